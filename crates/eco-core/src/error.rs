@@ -1,0 +1,71 @@
+//! Typed errors for bad input. A solve that merely does not converge is not an error:
+//! it returns a plan with a status (see `planner::PlanStatus`).
+
+use std::path::PathBuf;
+
+/// Everything that can be wrong with what a caller hands to ecotraj.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum EcoError {
+    /// A numeric parameter is out of its valid range.
+    #[error("invalid parameter `{name}`: {reason}")]
+    InvalidParameter { name: String, reason: String },
+
+    /// A data file (cycle, road, engine map) has bad content.
+    #[error("{}{}: {reason}", path.display(), line.map(|l| format!(", line {l}")).unwrap_or_default())]
+    InvalidData { path: PathBuf, line: Option<usize>, reason: String },
+
+    /// A file could not be read.
+    #[error("cannot read {}: {source}", path.display())]
+    Io { path: PathBuf, #[source] source: std::io::Error },
+
+    /// A name (cycle, vehicle, road, planner, preset) is not known.
+    #[error("unknown {kind} `{name}` (known: {known})")]
+    UnknownName { kind: &'static str, name: String, known: String },
+
+    /// The run was stopped by its observer (a user's interrupt) after `step` of `steps`.
+    #[error("interrupted after step {step} of {steps}")]
+    Interrupted { step: usize, steps: usize },
+
+    /// The optimisation back end refused the problem data (never a mere non-convergence).
+    #[error("solver setup failed: {0}")]
+    Solver(String),
+}
+
+impl EcoError {
+    pub(crate) fn param(name: impl Into<String>, reason: impl Into<String>) -> Self {
+        EcoError::InvalidParameter { name: name.into(), reason: reason.into() }
+    }
+    pub(crate) fn data(path: impl Into<PathBuf>, line: Option<usize>, reason: impl Into<String>) -> Self {
+        EcoError::InvalidData { path: path.into(), line, reason: reason.into() }
+    }
+}
+
+pub type Result<T, E = EcoError> = std::result::Result<T, E>;
+
+/// Checks that `value` is finite and strictly positive.
+pub(crate) fn positive(name: &str, value: f64) -> Result<()> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(EcoError::param(name, format!("must be a finite number > 0, got {value}")))
+    }
+}
+
+/// Checks that `value` is finite and not negative.
+pub(crate) fn non_negative(name: &str, value: f64) -> Result<()> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(())
+    } else {
+        Err(EcoError::param(name, format!("must be a finite number >= 0, got {value}")))
+    }
+}
+
+/// Checks that `value` is finite.
+pub(crate) fn finite(name: &str, value: f64) -> Result<()> {
+    if value.is_finite() {
+        Ok(())
+    } else {
+        Err(EcoError::param(name, format!("must be finite, got {value}")))
+    }
+}

@@ -1,0 +1,31 @@
+//! ecotraj's core: energy-aware longitudinal trajectory planning for an automated vehicle
+//! following a leader (eco-driving ACC). Pure Rust, f64 SI units throughout.
+//!
+//! - [`vehicle`], [`fuel`], [`road`], [`cycle`]: the model and its inputs;
+//! - [`problem`]: the horizon problem; [`planner`]: the planners behind one trait;
+//! - [`simulate`]: the closed loop; [`metrics`]: what a run is judged by.
+
+pub mod cycle;
+pub mod error;
+pub mod fuel;
+pub mod metrics;
+pub mod planner;
+pub mod problem;
+pub mod road;
+pub mod settings;
+pub mod simulate;
+pub mod sparse;
+mod table;
+pub mod vehicle;
+
+pub use cycle::{Cycle, LeaderTrace};
+pub use error::{EcoError, Result};
+pub use fuel::FuelModel;
+pub use metrics::{LeaderMetrics, RunMetrics, SolveStats};
+pub use planner::{Plan, PlanStatus, Planner, QpPlanner, QpSettings};
+pub use problem::{GapBand, HorizonProblem, VehicleModel, Weights};
+pub use road::Road;
+pub use settings::ControllerSettings;
+pub use simulate::{simulate, simulate_observed, SimConfig, SimResult, Trajectory};
+pub use sparse::ClarabelSettings;
+pub use vehicle::Vehicle;

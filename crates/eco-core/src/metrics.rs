@@ -1,0 +1,182 @@
+//! Per-run metrics of the ego and of the leader (DESIGN.md's list).
+
+use serde::{Deserialize, Serialize};
+
+use crate::cycle::LeaderTrace;
+use crate::planner::PlanStatus;
+use crate::problem::GapBand;
+use crate::road::Road;
+use crate::simulate::Trajectory;
+use crate::vehicle::Vehicle;
+
+/// Solve-time statistics (ms).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct SolveStats {
+    pub mean: f64,
+    pub p50: f64,
+    pub p95: f64,
+    pub p99: f64,
+    pub max: f64,
+}
+
+impl SolveStats {
+    pub fn from_samples(samples: &[f64]) -> Self {
+        if samples.is_empty() {
+            return SolveStats::default();
+        }
+        let mut sorted = samples.to_vec();
+        sorted.sort_by(f64::total_cmp);
+        SolveStats {
+            mean: sorted.iter().sum::<f64>() / sorted.len() as f64,
+            p50: percentile(&sorted, 50.0),
+            p95: percentile(&sorted, 95.0),
+            p99: percentile(&sorted, 99.0),
+            max: sorted[sorted.len() - 1],
+        }
+    }
+}
+
+/// Linear-interpolated percentile of sorted data (numpy's default).
+pub fn percentile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    let pos = q / 100.0 * (sorted.len() - 1) as f64;
+    let lo = pos.floor() as usize;
+    let hi = pos.ceil() as usize;
+    sorted[lo] + (sorted[hi] - sorted[lo]) * (pos - lo as f64)
+}
+
+/// The ego's metrics over a run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunMetrics {
+    /// (steps - 1) dt: the record holds the state before each step (the paper's convention).
+    pub travel_time_s: f64,
+    pub distance_m: f64,
+    pub fuel_ml: f64,
+    pub fuel_rate_ml_s: f64,
+    pub l_per_100km: f64,
+    pub mean_speed_m_s: f64,
+    /// L/100km saved against the leader (%).
+    pub improvement_pct: f64,
+    /// Smallest distance to the leader SL - S (m).
+    pub min_gap_m: f64,
+    /// Steps whose headway term lies outside the band by more than 1e-6 m.
+    pub acc_violations: usize,
+    /// Of those, below d_min.
+    pub acc_violations_below: usize,
+    /// Worst violation of the band (m).
+    pub max_acc_violation_m: f64,
+    pub max_jerk_m_s3: f64,
+    pub rms_accel_m_s2: f64,
+    /// Plans that failed (the fallback was executed).
+    pub planner_failures: usize,
+    /// Plans that could not meet the band and minimised the violation.
+    pub softened_plans: usize,
+    /// Plans that hit the iteration limit.
+    pub iteration_limit_plans: usize,
+    /// Steps braked beyond the comfort limits.
+    pub emergency_steps: usize,
+    pub solve_ms: SolveStats,
+    pub iterations_mean: f64,
+    /// Largest KKT residual of a usable plan (NaN if the planner reports none).
+    pub kkt_residual_max: f64,
+}
+
+impl RunMetrics {
+    /// From the trajectory and the state after the last step.
+    pub fn compute(t: &Trajectory, s_end: f64, v_end: f64, band: &GapBand, leader_l_per_100km: f64) -> Self {
+        let steps = t.time.len();
+        let dt = if steps > 1 { t.time[1] - t.time[0] } else { 0.0 };
+        let travel_time = (steps.saturating_sub(1)) as f64 * dt;
+        let distance = s_end - t.s[0];
+        let fuel: f64 = t.fuel_rate.iter().sum::<f64>() * dt;
+        let l100 = 100.0 * fuel / distance;
+        let _ = v_end;
+        let tol = 1e-6;
+        let (mut viol, mut below_count, mut worst) = (0, 0, 0.0f64);
+        for &term in &t.headway_term {
+            let below = band.below(term);
+            let above = band.above(term);
+            if below > tol || above > tol {
+                viol += 1;
+            }
+            if below > tol {
+                below_count += 1;
+            }
+            worst = worst.max(below).max(above);
+        }
+        let mut max_jerk = 0.0f64;
+        for k in 1..steps {
+            max_jerk = max_jerk.max(((t.a[k] - t.a[k - 1]) / dt).abs());
+        }
+        let rms = (t.a.iter().map(|a| a * a).sum::<f64>() / steps.max(1) as f64).sqrt();
+        let count = |st: PlanStatus| t.status.iter().filter(|&&x| x == st).count();
+        let kkt = t
+            .kkt_residual
+            .iter()
+            .zip(&t.status)
+            .filter(|(k, st)| st.is_usable() && k.is_finite())
+            .map(|(k, _)| *k)
+            .fold(f64::NAN, f64::max);
+        RunMetrics {
+            travel_time_s: travel_time,
+            distance_m: distance,
+            fuel_ml: fuel,
+            fuel_rate_ml_s: fuel / (steps as f64 * dt),
+            l_per_100km: l100,
+            mean_speed_m_s: distance / travel_time,
+            improvement_pct: 100.0 * (leader_l_per_100km - l100) / leader_l_per_100km,
+            min_gap_m: t.gap.iter().copied().fold(f64::INFINITY, f64::min),
+            acc_violations: viol,
+            acc_violations_below: below_count,
+            max_acc_violation_m: worst,
+            max_jerk_m_s3: max_jerk,
+            rms_accel_m_s2: rms,
+            planner_failures: count(PlanStatus::Failed),
+            softened_plans: count(PlanStatus::InfeasibleSoftened),
+            iteration_limit_plans: count(PlanStatus::MaxIterations),
+            emergency_steps: t.emergency.iter().filter(|&&e| e).count(),
+            solve_ms: SolveStats::from_samples(&t.solve_ms),
+            iterations_mean: t.iterations.iter().map(|&i| i as f64).sum::<f64>() / steps.max(1) as f64,
+            kkt_residual_max: kkt,
+        }
+    }
+}
+
+/// The leader's metrics over the same window.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LeaderMetrics {
+    pub travel_time_s: f64,
+    pub distance_m: f64,
+    pub fuel_ml: f64,
+    pub fuel_rate_ml_s: f64,
+    pub l_per_100km: f64,
+    pub mean_speed_m_s: f64,
+}
+
+impl LeaderMetrics {
+    /// The leader from grid index `i0` over `steps` steps. Distance is the cumulative-sum
+    /// distance gained; fuel pairs each grid speed with its backward-difference acceleration
+    /// over the grid points i0+1..=i0+steps (data/README.md: the authors' conventions).
+    pub fn compute(vehicle: &Vehicle, road: &Road, leader: &LeaderTrace, i0: usize, steps: usize) -> Self {
+        let dt = leader.dt;
+        let distance = leader.s[i0 + steps] - leader.s[i0];
+        let fuel: f64 = (i0 + 1..=i0 + steps)
+            .map(|k| {
+                let theta = road.grade(leader.s[k]);
+                let (u, _) = vehicle.actuation(leader.v[k], leader.a[k], theta);
+                vehicle.fuel.floored_rate(leader.v[k], u) * dt
+            })
+            .sum();
+        let travel_time = (steps - 1) as f64 * dt;
+        LeaderMetrics {
+            travel_time_s: travel_time,
+            distance_m: distance,
+            fuel_ml: fuel,
+            fuel_rate_ml_s: fuel / (steps as f64 * dt),
+            l_per_100km: 100.0 * fuel / distance,
+            mean_speed_m_s: distance / travel_time,
+        }
+    }
+}

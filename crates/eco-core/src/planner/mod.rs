@@ -1,0 +1,134 @@
+//! Planners: one trait, a plan with a status.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::Result;
+use crate::problem::HorizonProblem;
+
+pub mod qp;
+
+pub use qp::{QpPlanner, QpSettings};
+
+/// How a solve ended. Not converging is an outcome, not an error.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[non_exhaustive]
+pub enum PlanStatus {
+    /// Solved to tolerance with the gap band met.
+    #[default]
+    Converged,
+    /// Solved to tolerance, but the gap band could not be met: the plan minimises the
+    /// violation (exact L1 penalty) and `Plan::gap_violation` says by how much.
+    InfeasibleSoftened,
+    /// Iteration limit reached; the plan is the best iterate.
+    MaxIterations,
+    /// The solver failed; the plan must not be used (the simulator falls back).
+    Failed,
+}
+
+impl PlanStatus {
+    /// Whether the plan may be executed.
+    pub fn is_usable(self) -> bool {
+        !matches!(self, PlanStatus::Failed)
+    }
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            PlanStatus::Converged => "converged",
+            PlanStatus::InfeasibleSoftened => "infeasible_softened",
+            PlanStatus::MaxIterations => "max_iterations",
+            PlanStatus::Failed => "failed",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<Self> {
+        Some(match s {
+            "converged" => PlanStatus::Converged,
+            "infeasible_softened" => PlanStatus::InfeasibleSoftened,
+            "max_iterations" => PlanStatus::MaxIterations,
+            "failed" => PlanStatus::Failed,
+            _ => return None,
+        })
+    }
+}
+
+/// A planned trajectory over the horizon, stage-wise, with how the solve went.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Plan {
+    pub s: Vec<f64>,
+    pub v: Vec<f64>,
+    pub a: Vec<f64>,
+    pub u: Vec<f64>,
+    pub b: Vec<f64>,
+    pub status: PlanStatus,
+    /// Outer iterations (SQP: QPs solved; QP planner: 1).
+    pub iterations: u32,
+    /// Interior-point iterations of the QP solver, summed.
+    pub qp_iterations: u32,
+    /// The problem's objective at the plan.
+    pub objective: f64,
+    /// KKT residual at the plan (NaN where the planner does not compute one).
+    pub kkt_residual: f64,
+    /// Worst shortfall below d_min over the horizon (m).
+    pub gap_violation: f64,
+    /// Worst excess above d_max over the horizon (m).
+    pub gap_excess: f64,
+}
+
+impl Plan {
+    /// A plan sized for `n` stages, all zero.
+    pub fn with_stages(n: usize) -> Self {
+        Plan {
+            s: vec![0.0; n],
+            v: vec![0.0; n],
+            a: vec![0.0; n],
+            u: vec![0.0; n],
+            b: vec![0.0; n],
+            ..Default::default()
+        }
+    }
+
+    pub fn stages(&self) -> usize {
+        self.s.len()
+    }
+
+    pub(crate) fn resize(&mut self, n: usize) {
+        for x in [&mut self.s, &mut self.v, &mut self.a, &mut self.u, &mut self.b] {
+            x.resize(n, 0.0);
+        }
+    }
+
+    /// Fills U and B from A and V by the dynamics, the objective and the gap measures.
+    pub fn complete(&mut self, p: &HorizonProblem) {
+        for i in 0..p.stages() {
+            let need = self.a[i] + p.vehicle.resistance(self.v[i], p.grade[i]);
+            self.u[i] = need.max(0.0);
+            self.b[i] = (-need).max(0.0);
+        }
+        self.measure(p);
+    }
+
+    /// Objective and gap measures of the plan as it stands.
+    pub fn measure(&mut self, p: &HorizonProblem) {
+        self.objective = p.objective(&self.v, &self.a, &self.u, &self.b);
+        let (mut below, mut above) = (0.0f64, 0.0f64);
+        for i in 1..p.stages() {
+            let term = p.gap_term(i, self.s[i], self.v[i]);
+            below = below.max(p.band.below(term));
+            above = above.max(p.band.above(term));
+        }
+        self.gap_violation = below;
+        self.gap_excess = above;
+    }
+}
+
+/// A horizon planner. `plan` writes into `out` so that a planner can run without allocating.
+pub trait Planner: Send {
+    /// Short name used in results (`qp`, `sqp`, ...).
+    fn name(&self) -> &str;
+
+    /// Solves one horizon problem. An `Err` means the problem itself is malformed.
+    fn plan(&mut self, problem: &HorizonProblem, out: &mut Plan) -> Result<()>;
+
+    /// Forget any state carried from step to step (a new run starts).
+    fn reset(&mut self) {}
+}

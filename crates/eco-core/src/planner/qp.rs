@@ -1,0 +1,271 @@
+//! The model-agnostic QP planner (the paper's general-energy baseline):
+//!
+//! minimise w1 ||VL - V||^2 + w2 ||A||^2 over S, V, A with the kinematics, the gap band on
+//! every stage and bounds on V and A. The gap band is softened by slacks under an exact L1
+//! penalty (DESIGN.md), so a plan always exists; it is the hard solution whenever one does.
+//!
+//! Variables, stage-interleaved so the KKT matrix is banded: stage 0 holds A_0 (S_0, V_0 are
+//! the current state); stage i >= 1 holds S_i, V_i, A_i and the slacks sl_i (below d_min),
+//! su_i (above d_max). The pattern and P are fixed per horizon; each step only q and b change.
+
+use clarabel::solver::{DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, SupportedConeT, ZeroConeT};
+
+use crate::error::{EcoError, Result};
+use crate::planner::{Plan, PlanStatus, Planner};
+use crate::problem::HorizonProblem;
+use crate::sparse::{ClarabelSettings, Triplets};
+
+/// Settings of the QP planner.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct QpSettings {
+    /// L1 penalty per metre below d_min (safety side). Default 1e4.
+    pub penalty_below: f64,
+    /// L1 penalty per metre above d_max (consistency side). Default 1e2.
+    pub penalty_above: f64,
+    /// A slack above this (m) marks the plan as `InfeasibleSoftened`. Default 1e-6.
+    pub violation_tolerance: f64,
+    /// The interior-point solver.
+    pub clarabel: ClarabelSettings,
+}
+
+impl Default for QpSettings {
+    fn default() -> Self {
+        QpSettings { penalty_below: 1e4, penalty_above: 1e2, violation_tolerance: 1e-6, clarabel: ClarabelSettings::default() }
+    }
+}
+
+impl QpSettings {
+    pub fn validate(&self) -> Result<()> {
+        crate::error::positive("penalty_below", self.penalty_below)?;
+        crate::error::positive("penalty_above", self.penalty_above)?;
+        crate::error::positive("violation_tolerance", self.violation_tolerance)?;
+        self.clarabel.validate()
+    }
+}
+
+/// Column of each variable.
+#[derive(Debug, Clone, Copy)]
+struct Layout {
+    n: usize,
+}
+
+impl Layout {
+    const A0: usize = 0;
+    fn vars(&self) -> usize {
+        1 + 5 * (self.n - 1)
+    }
+    fn base(i: usize) -> usize {
+        1 + 5 * (i - 1)
+    }
+    fn s(i: usize) -> usize {
+        Self::base(i)
+    }
+    fn v(i: usize) -> usize {
+        Self::base(i) + 1
+    }
+    fn a(i: usize) -> usize {
+        if i == 0 {
+            Self::A0
+        } else {
+            Self::base(i) + 2
+        }
+    }
+    fn sl(i: usize) -> usize {
+        Self::base(i) + 3
+    }
+    fn su(i: usize) -> usize {
+        Self::base(i) + 4
+    }
+    /// Equality rows: 2 per transition.
+    fn eq_rows(&self) -> usize {
+        2 * (self.n - 1)
+    }
+    /// Inequality rows: 2 for A_0, 8 per later stage.
+    fn ineq_rows(&self) -> usize {
+        2 + 8 * (self.n - 1)
+    }
+}
+
+/// The solver of one horizon length, kept across steps.
+struct Workspace {
+    n: usize,
+    dt: f64,
+    time_headway: f64,
+    weights: (f64, f64),
+    solver: DefaultSolver<f64>,
+    q: Vec<f64>,
+    b: Vec<f64>,
+}
+
+/// The QP planner on Clarabel.
+pub struct QpPlanner {
+    settings: QpSettings,
+    work: Option<Workspace>,
+}
+
+impl QpPlanner {
+    pub fn new(settings: QpSettings) -> Result<Self> {
+        settings.validate()?;
+        Ok(QpPlanner { settings, work: None })
+    }
+
+    fn build(&self, p: &HorizonProblem) -> Result<Workspace> {
+        let n = p.stages();
+        let lay = Layout { n };
+        let nv = lay.vars();
+        let (dt, th) = (p.dt, p.band.time_headway);
+        let (w1, w2) = (p.weights.w1, p.weights.w2);
+
+        // P: diagonal (upper triangle); explicit zeros keep every diagonal slot in the pattern.
+        let mut pt = Triplets::new(nv, nv);
+        pt.push(Layout::A0, Layout::A0, 2.0 * w2);
+        for i in 1..n {
+            pt.push(Layout::s(i), Layout::s(i), 0.0);
+            pt.push(Layout::v(i), Layout::v(i), 2.0 * w1);
+            pt.push(Layout::a(i), Layout::a(i), 2.0 * w2);
+            pt.push(Layout::sl(i), Layout::sl(i), 0.0);
+            pt.push(Layout::su(i), Layout::su(i), 0.0);
+        }
+        let (pm, _) = pt.to_csc();
+
+        let rows = lay.eq_rows() + lay.ineq_rows();
+        let mut at = Triplets::new(rows, nv);
+        let mut r = 0;
+        for i in 0..n - 1 {
+            // S_{i+1} - S_i - dt V_i - dt^2/2 A_i = 0 (S_0, V_0 go to b)
+            at.push(r, Layout::s(i + 1), 1.0);
+            if i > 0 {
+                at.push(r, Layout::s(i), -1.0);
+                at.push(r, Layout::v(i), -dt);
+            }
+            at.push(r, Layout::a(i), -0.5 * dt * dt);
+            r += 1;
+            // V_{i+1} - V_i - dt A_i = 0
+            at.push(r, Layout::v(i + 1), 1.0);
+            if i > 0 {
+                at.push(r, Layout::v(i), -1.0);
+            }
+            at.push(r, Layout::a(i), -dt);
+            r += 1;
+        }
+        // A_0 bounds
+        at.push(r, Layout::A0, 1.0);
+        r += 1;
+        at.push(r, Layout::A0, -1.0);
+        r += 1;
+        for i in 1..n {
+            // lower gap: S + th V - sl <= SL - d_min
+            at.push(r, Layout::s(i), 1.0);
+            at.push(r, Layout::v(i), th);
+            at.push(r, Layout::sl(i), -1.0);
+            r += 1;
+            // upper gap: -S - th V - su <= d_max - SL
+            at.push(r, Layout::s(i), -1.0);
+            at.push(r, Layout::v(i), -th);
+            at.push(r, Layout::su(i), -1.0);
+            r += 1;
+            for (col, sign) in [(Layout::v(i), 1.0), (Layout::v(i), -1.0), (Layout::a(i), 1.0), (Layout::a(i), -1.0)] {
+                at.push(r, col, sign);
+                r += 1;
+            }
+            at.push(r, Layout::sl(i), -1.0);
+            r += 1;
+            at.push(r, Layout::su(i), -1.0);
+            r += 1;
+        }
+        debug_assert_eq!(r, rows);
+        let (am, _) = at.to_csc();
+        let cones: Vec<SupportedConeT<f64>> = vec![ZeroConeT(lay.eq_rows()), NonnegativeConeT(lay.ineq_rows())];
+        let q = vec![0.0; nv];
+        let b = vec![0.0; rows];
+        let solver = DefaultSolver::new(&pm, &q, &am, &b, &cones, self.settings.clarabel.to_clarabel())
+            .map_err(|e| EcoError::Solver(format!("QP set-up: {e:?}")))?;
+        Ok(Workspace { n, dt, time_headway: th, weights: (w1, w2), solver, q, b })
+    }
+
+    fn fill_data(&self, p: &HorizonProblem, q: &mut [f64], b: &mut [f64]) {
+        let n = p.stages();
+        let lay = Layout { n };
+        let (dt, w1) = (p.dt, p.weights.w1);
+        for i in 1..n {
+            q[Layout::v(i)] = -2.0 * w1 * p.leader_v[i];
+            q[Layout::sl(i)] = self.settings.penalty_below;
+            q[Layout::su(i)] = self.settings.penalty_above;
+        }
+        b.iter_mut().for_each(|x| *x = 0.0);
+        b[0] = p.s0 + dt * p.v0;
+        b[1] = p.v0;
+        let mut r = lay.eq_rows();
+        b[r] = p.a_max;
+        b[r + 1] = -p.a_min;
+        r += 2;
+        for i in 1..n {
+            b[r] = p.leader_s[i] - p.band.d_min;
+            b[r + 1] = p.band.d_max - p.leader_s[i];
+            b[r + 2] = p.vehicle.v_max;
+            b[r + 3] = 0.0;
+            b[r + 4] = p.a_max;
+            b[r + 5] = -p.a_min;
+            b[r + 6] = 0.0;
+            b[r + 7] = 0.0;
+            r += 8;
+        }
+    }
+}
+
+impl Planner for QpPlanner {
+    fn name(&self) -> &str {
+        "qp"
+    }
+
+    fn plan(&mut self, p: &HorizonProblem, out: &mut Plan) -> Result<()> {
+        p.validate()?;
+        let n = p.stages();
+        let stale = match &self.work {
+            Some(w) => {
+                w.n != n || w.dt != p.dt || w.time_headway != p.band.time_headway || w.weights != (p.weights.w1, p.weights.w2)
+            }
+            None => true,
+        };
+        if stale {
+            self.work = Some(self.build(p)?);
+        }
+        let mut work = self.work.take().expect("workspace built above");
+        self.fill_data(p, &mut work.q, &mut work.b);
+        let updated = work.solver.update_q(&work.q).and_then(|_| work.solver.update_b(&work.b));
+        if let Err(e) = updated {
+            self.work = Some(work);
+            return Err(EcoError::Solver(format!("QP data update: {e}")));
+        }
+        work.solver.solve();
+        let sol = &work.solver.solution;
+        out.resize(n);
+        out.iterations = 1;
+        out.qp_iterations = sol.iterations;
+        out.kkt_residual = sol.r_prim.max(sol.r_dual);
+        let ok = matches!(sol.status, SolverStatus::Solved | SolverStatus::AlmostSolved);
+        let finite = sol.x.iter().all(|x| x.is_finite());
+        if ok && finite {
+            out.s[0] = p.s0;
+            out.v[0] = p.v0;
+            out.a[0] = sol.x[Layout::A0];
+            for i in 1..n {
+                out.s[i] = sol.x[Layout::s(i)];
+                out.v[i] = sol.x[Layout::v(i)];
+                out.a[i] = sol.x[Layout::a(i)];
+            }
+            out.complete(p);
+            out.status = if out.gap_violation > self.settings.violation_tolerance || out.gap_excess > self.settings.violation_tolerance {
+                PlanStatus::InfeasibleSoftened
+            } else {
+                PlanStatus::Converged
+            };
+        } else {
+            out.status = PlanStatus::Failed;
+        }
+        self.work = Some(work);
+        Ok(())
+    }
+
+    fn reset(&mut self) {}
+}

@@ -1,0 +1,318 @@
+//! The closed loop (Algorithm 2 of the paper, as DESIGN.md sets it out): every dt, update
+//! the leader from the cycle, predict it, set the grade, plan, execute the first control
+//! under the jerk limit and the vehicle's physical limits, and account for the fuel.
+
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+
+use crate::cycle::{predict_leader, Cycle, LeaderTrace};
+use crate::error::{positive, EcoError, Result};
+use crate::metrics::{LeaderMetrics, RunMetrics};
+use crate::planner::{Plan, PlanStatus, Planner};
+use crate::problem::{HorizonProblem, VehicleModel};
+use crate::road::Road;
+use crate::settings::ControllerSettings;
+use crate::vehicle::Vehicle;
+
+/// How a closed-loop run is set up (everything but vehicle, road, cycle and planner).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SimConfig {
+    /// Step and stage length (s). Default 0.1.
+    pub dt: f64,
+    /// Planning horizon H (s); N = round(H / dt) stages. Default 5.
+    pub horizon: f64,
+    /// Simulated window ts..te (s of cycle time). None: the whole cycle.
+    pub window: Option<(f64, f64)>,
+    /// Initial distance to the leader (m), the ego at the leader's speed. Default 50.
+    pub d_init: f64,
+    /// Grade along the planned positions (true) or the current grade for every stage. Default true.
+    pub slope_prediction: bool,
+    /// A braking leader is predicted to stop rather than reverse. Default true (the paper: false).
+    pub leader_stops: bool,
+    /// Brake beyond the comfort limits when the gap's lower side needs it. Default true.
+    pub emergency_braking: bool,
+    pub controller: ControllerSettings,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        SimConfig {
+            dt: 0.1,
+            horizon: 5.0,
+            window: None,
+            d_init: 50.0,
+            slope_prediction: true,
+            leader_stops: true,
+            emergency_braking: true,
+            controller: ControllerSettings::default(),
+        }
+    }
+}
+
+impl SimConfig {
+    /// Number of horizon stages N.
+    pub fn stages(&self) -> usize {
+        (self.horizon / self.dt).round() as usize
+    }
+
+    pub fn validate(&self) -> Result<()> {
+        positive("dt", self.dt)?;
+        positive("horizon", self.horizon)?;
+        if self.stages() < 2 {
+            return Err(EcoError::param(
+                "horizon",
+                format!("{} s at dt = {} s is {} stage(s); at least 2 are needed", self.horizon, self.dt, self.stages()),
+            ));
+        }
+        crate::error::non_negative("d_init", self.d_init)?;
+        if let Some((ts, te)) = self.window {
+            if !(ts.is_finite() && te.is_finite() && ts < te) {
+                return Err(EcoError::param("window", format!("start must be before end, got {ts}..{te}")));
+            }
+        }
+        self.controller.validate()
+    }
+}
+
+/// The per-step record of a run: the state before each step and what was done in it.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Trajectory {
+    pub time: Vec<f64>,
+    pub s: Vec<f64>,
+    pub v: Vec<f64>,
+    /// Executed apparent acceleration in the step (m/s^2).
+    pub a: Vec<f64>,
+    pub u: Vec<f64>,
+    pub b: Vec<f64>,
+    /// Simulated (floored) fuel rate in the step (ml/s).
+    pub fuel_rate: Vec<f64>,
+    /// Distance to the leader SL - S (m).
+    pub gap: Vec<f64>,
+    /// The ACC headway term SL - (S + t_h V) (m).
+    pub headway_term: Vec<f64>,
+    pub leader_s: Vec<f64>,
+    pub leader_v: Vec<f64>,
+    /// Grade at the ego's position (rad).
+    pub grade: Vec<f64>,
+    /// Elevation at the ego's position (m).
+    pub elevation: Vec<f64>,
+    pub solve_ms: Vec<f64>,
+    pub status: Vec<PlanStatus>,
+    pub iterations: Vec<u32>,
+    pub kkt_residual: Vec<f64>,
+    /// The step braked beyond the comfort limits to keep the lower side of the gap band.
+    pub emergency: Vec<bool>,
+}
+
+/// The outcome of a closed-loop run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SimResult {
+    pub vehicle: String,
+    pub cycle: String,
+    pub road: String,
+    pub planner: String,
+    pub config: SimConfig,
+    pub window: (f64, f64),
+    pub ego: RunMetrics,
+    pub leader: LeaderMetrics,
+    pub trajectory: Trajectory,
+}
+
+/// What an observer of a run is told after every step; returning false stops the run.
+pub type Observer<'a> = dyn FnMut(usize, usize) -> bool + 'a;
+
+/// Runs one closed loop.
+pub fn simulate(vehicle: &Vehicle, road: &Road, cycle: &Cycle, config: &SimConfig, planner: &mut dyn Planner) -> Result<SimResult> {
+    simulate_observed(vehicle, road, cycle, config, planner, &mut |_, _| true)
+}
+
+/// As [`simulate`], calling `observer(step, steps)` after each step (progress, cancelling).
+pub fn simulate_observed(
+    vehicle: &Vehicle,
+    road: &Road,
+    cycle: &Cycle,
+    config: &SimConfig,
+    planner: &mut dyn Planner,
+    observer: &mut Observer<'_>,
+) -> Result<SimResult> {
+    vehicle.validate()?;
+    config.validate()?;
+    let dt = config.dt;
+    let leader = LeaderTrace::from_cycle(cycle, dt)?;
+    let (ts, te) = config.window.unwrap_or((cycle.time[0], cycle.time[cycle.time.len() - 1]));
+    let (c0, c1) = (cycle.time[0], cycle.time[cycle.time.len() - 1]);
+    if ts < c0 - 1e-9 || te > c1 + 1e-9 {
+        return Err(EcoError::param(
+            "window",
+            format!("{ts}..{te} s lies outside cycle `{}` ({c0}..{c1} s)", cycle.name),
+        ));
+    }
+    let i0 = leader.index_of(ts);
+    let steps = ((te - ts) / dt).round() as usize;
+    if steps < 1 || i0 + steps >= leader.len() {
+        return Err(EcoError::param("window", format!("{ts}..{te} s holds no full step of cycle `{}`", cycle.name)));
+    }
+    planner.reset();
+
+    let ctl = config.controller;
+    let n = config.stages();
+    let model = VehicleModel::from(vehicle);
+    let mut problem = HorizonProblem {
+        dt,
+        s0: 0.0,
+        v0: 0.0,
+        a_prev: 0.0,
+        leader_s: vec![0.0; n],
+        leader_v: vec![0.0; n],
+        grade: vec![0.0; n],
+        weights: ctl.weights,
+        band: ctl.band,
+        a_min: ctl.a_min,
+        a_max: ctl.a_max,
+        vehicle: model,
+    };
+    let mut plan = Plan::with_stages(n);
+    let mut emergency_plan = Plan::with_stages(n);
+    // The last usable plan and how many steps ago it was made (fallback, slope prediction).
+    let mut last_good = Plan::with_stages(n);
+    let mut last_age: Option<usize> = None;
+    let mut traj = Trajectory::default();
+
+    let mut s = leader.s[i0] - config.d_init;
+    let mut v = leader.v[i0];
+    let mut a_prev = 0.0;
+    let mut h = road.elevation(s);
+    let jerk_step = ctl.jerk_max * dt;
+    let tol = 1e-6;
+
+    for k in 0..steps {
+        let j = i0 + k;
+        let (sl, vl, al) = (leader.s[j], leader.v[j], leader.a[j]);
+        let theta = road.grade(s);
+
+        // Problem for this step.
+        problem.s0 = s;
+        problem.v0 = v;
+        problem.a_prev = a_prev;
+        problem.a_min = ctl.a_min;
+        predict_leader(sl, vl, al, dt, config.leader_stops, &mut problem.leader_s, &mut problem.leader_v);
+        if !config.slope_prediction {
+            problem.grade.iter_mut().for_each(|g| *g = theta);
+        } else if let Some(age) = last_age {
+            for i in 0..n {
+                problem.grade[i] = road.grade(last_good.s[(i + age + 1).min(n - 1)]);
+            }
+        } else {
+            for i in 0..n {
+                problem.grade[i] = road.grade(problem.leader_s[i] - config.d_init);
+            }
+        }
+
+        let started = Instant::now();
+        planner.plan(&problem, &mut plan)?;
+        let mut solve_ms = started.elapsed().as_secs_f64() * 1e3;
+        let mut status = plan.status;
+        let mut iterations = plan.iterations;
+        let mut kkt = plan.kkt_residual;
+        let mut emergency = false;
+
+        // The acceleration to command.
+        let mut a_cmd;
+        if status.is_usable() && plan.a[0].is_finite() {
+            a_cmd = plan.a[0];
+            if config.emergency_braking && plan.gap_violation > tol {
+                // The comfort limits cannot keep d_min: plan again with the physical brake limit.
+                let r_now = model.resistance(v, theta).max(0.0);
+                problem.a_min = -(model.b_max + r_now);
+                let again = Instant::now();
+                planner.plan(&problem, &mut emergency_plan)?;
+                solve_ms += again.elapsed().as_secs_f64() * 1e3;
+                if emergency_plan.status.is_usable() && emergency_plan.a[0] < a_cmd - jerk_step {
+                    a_cmd = emergency_plan.a[0];
+                    emergency = true;
+                    iterations += emergency_plan.iterations;
+                    kkt = emergency_plan.kkt_residual;
+                    status = emergency_plan.status;
+                }
+                problem.a_min = ctl.a_min;
+            }
+            if !emergency {
+                last_good.clone_from(&plan);
+                last_age = Some(0);
+            }
+        } else {
+            // Fallback of DESIGN.md: the shifted previous plan, else full braking.
+            a_cmd = match last_age {
+                Some(age) if age + 1 < n => {
+                    last_age = Some(age + 1);
+                    last_good.a[age + 1]
+                }
+                _ => {
+                    last_age = None;
+                    emergency = true;
+                    -(model.b_max + model.resistance(v, theta).max(0.0))
+                }
+            };
+        }
+
+        // Execution: jerk and comfort limits (not in an emergency), then physics.
+        let mut a = a_cmd;
+        if !emergency {
+            a = a.clamp(a_prev - jerk_step, a_prev + jerk_step).clamp(ctl.a_min, ctl.a_max);
+        }
+        let r = model.resistance(v, theta);
+        a = a.min(model.u_max - r).max(-model.b_max - r);
+        if v + a * dt < 0.0 {
+            a = -v / dt;
+        }
+        if v + a * dt > model.v_max {
+            a = ((model.v_max - v) / dt).max(a.min(0.0));
+        }
+        let (u, b) = vehicle.actuation(v, a, theta);
+        let rate = vehicle.fuel.floored_rate(v, u);
+
+        traj.time.push(leader.time[j]);
+        traj.s.push(s);
+        traj.v.push(v);
+        traj.a.push(a);
+        traj.u.push(u);
+        traj.b.push(b);
+        traj.fuel_rate.push(rate);
+        traj.gap.push(sl - s);
+        traj.headway_term.push(sl - s - ctl.band.time_headway * v);
+        traj.leader_s.push(sl);
+        traj.leader_v.push(vl);
+        traj.grade.push(theta);
+        traj.elevation.push(h);
+        traj.solve_ms.push(solve_ms);
+        traj.status.push(status);
+        traj.iterations.push(iterations);
+        traj.kkt_residual.push(kkt);
+        traj.emergency.push(emergency);
+
+        // Integrate; the elevation follows by the trapezoid rule on tan(theta).
+        let s_next = s + v * dt + 0.5 * a * dt * dt;
+        h += 0.5 * (theta.tan() + road.grade(s_next).tan()) * (s_next - s);
+        s = s_next;
+        v = (v + a * dt).max(0.0);
+        a_prev = a;
+        if !observer(k + 1, steps) {
+            return Err(EcoError::Interrupted { step: k + 1, steps });
+        }
+    }
+
+    let leader_metrics = LeaderMetrics::compute(vehicle, road, &leader, i0, steps);
+    let ego = RunMetrics::compute(&traj, s, v, &ctl.band, leader_metrics.l_per_100km);
+    Ok(SimResult {
+        vehicle: vehicle.name.clone(),
+        cycle: cycle.name.clone(),
+        road: road.name().to_string(),
+        planner: planner.name().to_string(),
+        config: config.clone(),
+        window: (ts, te),
+        ego,
+        leader: leader_metrics,
+        trajectory: traj,
+    })
+}
