@@ -33,6 +33,9 @@ pub struct SimConfig {
     /// Brake beyond the comfort limits when the gap's lower side needs it. Default true.
     pub emergency_braking: bool,
     pub controller: ControllerSettings,
+    /// Keep every k-th step's horizon problem in the result (0: none). Default 0. Used to
+    /// record fixtures and benchmark inputs from real closed loops.
+    pub record_problems_every: usize,
 }
 
 impl Default for SimConfig {
@@ -46,6 +49,7 @@ impl Default for SimConfig {
             leader_stops: true,
             emergency_braking: true,
             controller: ControllerSettings::default(),
+            record_problems_every: 0,
         }
     }
 }
@@ -117,6 +121,8 @@ pub struct SimResult {
     pub ego: RunMetrics,
     pub leader: LeaderMetrics,
     pub trajectory: Trajectory,
+    /// The recorded horizon problems (see `SimConfig::record_problems_every`).
+    pub problems: Vec<HorizonProblem>,
 }
 
 /// What an observer of a run is told after every step; returning false stops the run.
@@ -178,6 +184,7 @@ pub fn simulate_observed(
     let mut last_good = Plan::with_stages(n);
     let mut last_age: Option<usize> = None;
     let mut traj = Trajectory::default();
+    let mut recorded = Vec::new();
 
     let mut s = leader.s[i0] - config.d_init;
     let mut v = leader.v[i0];
@@ -209,6 +216,9 @@ pub fn simulate_observed(
             }
         }
 
+        if config.record_problems_every > 0 && k % config.record_problems_every == 0 {
+            recorded.push(problem.clone());
+        }
         let started = Instant::now();
         planner.plan(&problem, &mut plan)?;
         let mut solve_ms = started.elapsed().as_secs_f64() * 1e3;
@@ -314,5 +324,6 @@ pub fn simulate_observed(
         ego,
         leader: leader_metrics,
         trajectory: traj,
+        problems: recorded,
     })
 }

@@ -9,6 +9,17 @@ pub mod qp;
 
 pub use qp::{QpPlanner, QpSettings};
 
+/// The planner names `by_name` knows.
+pub const PLANNER_NAMES: &[&str] = &["qp"];
+
+/// A Rust planner by name, with its default settings.
+pub fn by_name(name: &str) -> Result<Box<dyn Planner>> {
+    match name {
+        "qp" => Ok(Box::new(QpPlanner::new(QpSettings::default())?)),
+        _ => Err(crate::EcoError::UnknownName { kind: "planner", name: name.into(), known: PLANNER_NAMES.join(", ") }),
+    }
+}
+
 /// How a solve ended. Not converging is an outcome, not an error.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[non_exhaustive]
