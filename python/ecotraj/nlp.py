@@ -1,0 +1,818 @@
+"""The NLP reference planner: the horizon problem of DESIGN.md as one CasADi ``nlpsol``.
+
+The planner solves exactly the horizon problem every ecotraj planner solves::
+
+    minimise  sum_i w1 (V_i - VL_i)^2 + w2 A_i^2 + w2 B_i^2 + w3 F(V_i, U_i)
+              + sum_{i>=1} (penalty_below * sl_i + penalty_above * su_i)
+    s.t.      S_0 = s0, V_0 = v0,
+              S_{i+1} = S_i + V_i dt + A_i dt^2/2,  V_{i+1} = V_i + A_i dt   (i = 0..N-2)
+              A_i = U_i - B_i - (k1 V_i^2 + k2 cos G_i + k3 sin G_i)          (i = 0..N-1)
+              d_min <= SL_i - (S_i + t_h V_i) + sl_i - su_i <= d_max          (i = 1..N-1)
+              0 <= V <= v_max, a_min <= A <= a_max, 0 <= U <= u_max, 0 <= B <= b_max,
+              sl, su >= 0
+
+with F(v, u) = o0 + o1 v + ... + o4 v^4 + (c0 + c1 v + c2 v^2) u. One two-sided row per stage
+carries both slacks: at the optimum it is the same exact L1 softening as the QP's two rows
+(a metre below d_min costs ``penalty_below``, a metre above d_max ``penalty_above``).
+
+The NLP is built once per horizon length N (and cached): everything a step changes is either
+in the parameter vector (dt, t_h, weights, vehicle and fuel coefficients, leader prediction,
+grade) or in the bounds (current state, d_min, d_max, speed/acceleration/traction/brake limits),
+so a closed loop never rebuilds it. Positions are solved relative to s0 (well scaled whatever
+the odometer says) and the lower slack is scaled by 1/100 inside the NLP so that no objective
+gradient exceeds 100 (IPOPT's gradient-based scaling then leaves the problem alone).
+
+Variables are stored stage-wise, states first: stage i holds S_i, V_i, then A_i, U_i, B_i and,
+for i >= 1, sl_i, su_i; the constraints come stage by stage, the two kinematic rows of stage i
+(with coefficient +1 on stage i+1) before stage i's own rows. That is the banded layout IPOPT's
+sparse solver likes and the structure fatrop (``solver="fatrop"``) needs.
+
+The planner protocol (what the Rust closed loop calls through the bindings): ``name``,
+``reset()`` and ``plan(problem: dict) -> dict``; see :meth:`NlpPlanner.plan`.
+
+Besides the planner, :func:`evaluate_trajectory` checks any trajectory (from any planner) on
+the same footing: objective, dynamics and bound violations, the gap band and a KKT-style
+stationarity residual, in plain numpy.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+
+__all__ = [
+    "CONFIGS",
+    "NlpPlanner",
+    "PENALTY_ABOVE",
+    "PENALTY_BELOW",
+    "evaluate_trajectory",
+    "fatrop_available",
+    "validate_problem",
+]
+
+#: L1 penalty per metre below d_min (the safety side), shared by all planners.
+PENALTY_BELOW = 1e4
+#: L1 penalty per metre above d_max (the consistency side), shared by all planners.
+PENALTY_ABOVE = 1e2
+#: The lower slack is solved as sl' = SL_SCALE * sl (keeps the objective gradient <= 100).
+_SL_SCALE = 100.0
+
+#: Named configurations: ``paper`` is IPOPT as the paper used it through CasADi (its defaults,
+#: tol 1e-8, primal warm start only); ``tuned`` warm-starts primal and dual variables and starts
+#: the barrier low; ``fatrop`` is CasADi's structure-exploiting interior-point solver.
+CONFIGS = ("paper", "tuned", "fatrop")
+
+_SCALAR_KEYS = (
+    "dt", "s0", "v0", "a_prev", "w1", "w2", "w3", "d_min", "d_max", "time_headway",
+    "a_min", "a_max", "k1", "k2", "k3", "v_max", "u_max", "b_max", "idle_rate",
+)
+_ARRAY_KEYS = ("leader_s", "leader_v", "grade")
+
+# Parameter vector layout: scalars first, then leader_s - s0, leader_v, grade (N each).
+_P_SCALARS = (
+    "dt", "time_headway", "w1", "w2", "w3", "k1", "k2", "k3",
+    "o0", "o1", "o2", "o3", "o4", "c0", "c1", "c2", "penalty_below", "penalty_above",
+)
+_NPS = len(_P_SCALARS)
+
+_IPOPT_STATUS = {
+    "Solve_Succeeded": "converged",
+    "Solved_To_Acceptable_Level": "converged",
+    "Feasible_Point_Found": "converged",
+    "Maximum_Iterations_Exceeded": "max_iterations",
+    "Maximum_CpuTime_Exceeded": "max_iterations",
+    "Maximum_WallTime_Exceeded": "max_iterations",
+}
+
+
+# ---------------------------------------------------------------------------------------------
+# Input validation
+# ---------------------------------------------------------------------------------------------
+
+
+def validate_problem(problem: Mapping[str, Any]) -> dict:
+    """Checks a problem dict and returns a normalised copy (floats, float64 arrays, lists).
+
+    Raises ``ValueError`` naming the offending field.
+    """
+    if not isinstance(problem, Mapping):
+        raise ValueError(f"problem must be a dict, got {type(problem).__name__}")
+    missing = [k for k in (*_SCALAR_KEYS, "stages", "fuel_o", "fuel_c", *_ARRAY_KEYS) if k not in problem]
+    if missing:
+        raise ValueError(f"problem is missing field(s): {', '.join(missing)}")
+    out: dict[str, Any] = {}
+    for k in _SCALAR_KEYS:
+        try:
+            x = float(problem[k])
+        except (TypeError, ValueError):
+            raise ValueError(f"problem['{k}'] must be a number, got {problem[k]!r}") from None
+        if not math.isfinite(x):
+            raise ValueError(f"problem['{k}'] must be finite, got {x}")
+        out[k] = x
+    stages = problem["stages"]
+    if isinstance(stages, bool) or not isinstance(stages, (int, np.integer)) or stages < 2:
+        raise ValueError(f"problem['stages'] must be an int >= 2, got {stages!r}")
+    n = int(stages)
+    out["stages"] = n
+    for k in _ARRAY_KEYS:
+        try:
+            arr = np.asarray(problem[k], dtype=np.float64).reshape(-1).copy()
+        except (TypeError, ValueError):
+            raise ValueError(f"problem['{k}'] must be an array of floats") from None
+        if arr.shape != (n,):
+            raise ValueError(f"problem['{k}'] must have length stages = {n}, got {arr.size}")
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"problem['{k}'] holds a non-finite value")
+        out[k] = arr
+    for k, m in (("fuel_o", 5), ("fuel_c", 3)):
+        try:
+            c = [float(x) for x in problem[k]]
+        except (TypeError, ValueError):
+            raise ValueError(f"problem['{k}'] must be a list of {m} numbers") from None
+        if len(c) != m or not all(math.isfinite(x) for x in c):
+            raise ValueError(f"problem['{k}'] must be {m} finite numbers, got {problem[k]!r}")
+        out[k] = c
+    checks = [
+        (out["dt"] > 0, "dt must be positive"),
+        (out["v0"] >= 0, "v0 must be >= 0"),
+        (out["time_headway"] >= 0, "time_headway must be >= 0"),
+        (out["d_min"] < out["d_max"], f"d_min must be below d_max ({out['d_min']} >= {out['d_max']})"),
+        (out["a_min"] < out["a_max"], f"a_min must be below a_max ({out['a_min']} >= {out['a_max']})"),
+        (out["v_max"] > 0, "v_max must be positive"),
+        (out["u_max"] > 0, "u_max must be positive"),
+        (out["b_max"] >= 0, "b_max must be >= 0"),
+        (min(out["w1"], out["w2"], out["w3"]) >= 0, "weights w1, w2, w3 must be >= 0"),
+        (out["idle_rate"] >= 0, "idle_rate must be >= 0"),
+    ]
+    for ok, msg in checks:
+        if not ok:
+            raise ValueError(f"invalid problem: {msg}")
+    return out
+
+
+def fatrop_available() -> bool:
+    """Whether the installed CasADi ships the fatrop NLP solver."""
+    try:
+        import casadi as ca
+    except ImportError:  # pragma: no cover - casadi is a dependency
+        return False
+    return bool(ca.has_nlpsol("fatrop"))
+
+
+# ---------------------------------------------------------------------------------------------
+# Pure-numpy evaluation of a trajectory
+# ---------------------------------------------------------------------------------------------
+
+
+def _resistance(p: Mapping[str, Any], v: np.ndarray) -> np.ndarray:
+    g = np.asarray(p["grade"], dtype=float)
+    return p["k1"] * v * v + p["k2"] * np.cos(g) + p["k3"] * np.sin(g)
+
+
+def _fuel(p: Mapping[str, Any], v: np.ndarray, u: np.ndarray):
+    o0, o1, o2, o3, o4 = p["fuel_o"]
+    c0, c1, c2 = p["fuel_c"]
+    f = o0 + v * (o1 + v * (o2 + v * (o3 + v * o4))) + (c0 + v * (c1 + c2 * v)) * u
+    fv = o1 + v * (2 * o2 + v * (3 * o3 + 4 * o4 * v)) + (c1 + 2 * c2 * v) * u
+    fu = c0 + v * (c1 + c2 * v)
+    return f, fv, fu
+
+
+def evaluate_trajectory(
+    problem: Mapping[str, Any],
+    traj: Mapping[str, Any],
+    *,
+    penalty_below: float = PENALTY_BELOW,
+    penalty_above: float = PENALTY_ABOVE,
+    active_tol: float = 1e-5,
+) -> dict:
+    """Measures a trajectory (dict of arrays ``s, v, a, u, b``) against a problem dict.
+
+    Returns a dict of floats:
+
+    - ``objective``: the horizon objective of DESIGN.md (no penalty), as the Rust planners
+      report it; ``penalty``: the L1 gap penalty of the implied slacks; ``total`` their sum.
+    - ``initial_violation``: |S_0 - s0| + |V_0 - v0|; ``dynamics_violation``: worst residual of
+      the kinematics and of A = U - B - R; ``bound_violation``: worst bound excess.
+    - ``gap_violation`` / ``gap_excess``: worst metres below d_min / above d_max (stages >= 1).
+    - ``stationarity``: inf-norm of the gradient of the (penalised) Lagrangian with least-squares
+      multipliers of the equalities and the active inequalities (those within ``active_tol``),
+      relative to max(1, inf-norm of the objective gradient without the slack penalties);
+      ``sign_violation``: the worst
+      multiplier of an active inequality with the wrong sign, on the same scale. A KKT point
+      has both near zero (up to the solver's tolerance).
+    """
+    p = validate_problem(problem)
+    n = p["stages"]
+    x = {}
+    for k in ("s", "v", "a", "u", "b"):
+        arr = np.asarray(traj[k], dtype=float).reshape(-1)
+        if arr.shape != (n,):
+            raise ValueError(f"trajectory['{k}'] must have length {n}, got {arr.size}")
+        x[k] = arr
+    s, v, a, u, b = x["s"], x["v"], x["a"], x["u"], x["b"]
+    dt, th = p["dt"], p["time_headway"]
+    w1, w2, w3 = p["w1"], p["w2"], p["w3"]
+    vl, sl_ = p["leader_v"], p["leader_s"]
+    f, fv, fu = _fuel(p, v, u)
+    objective = float(np.sum(w1 * (v - vl) ** 2 + w2 * a * a + w2 * b * b + w3 * f))
+    term = sl_ - (s + th * v)
+    below = np.maximum(p["d_min"] - term, 0.0)
+    above = np.maximum(term - p["d_max"], 0.0)
+    below[0] = above[0] = 0.0
+    penalty = float(penalty_below * below.sum() + penalty_above * above.sum())
+
+    res_s = s[1:] - (s[:-1] + v[:-1] * dt + 0.5 * a[:-1] * dt * dt)
+    res_v = v[1:] - (v[:-1] + a[:-1] * dt)
+    res_d = a - (u - b - _resistance(p, v))
+    dyn = float(max(np.max(np.abs(res_s)), np.max(np.abs(res_v)), np.max(np.abs(res_d))))
+    bnd = float(
+        max(
+            np.max(np.maximum(-v[1:], 0.0)), np.max(np.maximum(v[1:] - p["v_max"], 0.0)),
+            np.max(np.maximum(p["a_min"] - a, 0.0)), np.max(np.maximum(a - p["a_max"], 0.0)),
+            np.max(np.maximum(-u, 0.0)), np.max(np.maximum(u - p["u_max"], 0.0)),
+            np.max(np.maximum(-b, 0.0)), np.max(np.maximum(b - p["b_max"], 0.0)),
+        )
+    )
+
+    # KKT check on the NLP without S_0, V_0: per stage i the variables (S, V, A, U, B), with
+    # S_0, V_0 dropped, plus the implied slacks (sl, su) for i >= 1.
+    nz = 5 * n - 2 + 2 * (n - 1)
+
+    def col(i: int, k: int) -> int:  # k: 0 S, 1 V, 2 A, 3 U, 4 B, 5 sl, 6 su
+        if i == 0:
+            return k - 2
+        return 3 + 7 * (i - 1) + k
+
+    grad = np.zeros(nz)
+    rows: list[np.ndarray] = []  # equality rows (free multipliers)
+    ineq: list[tuple[np.ndarray, float]] = []  # (row gradient, sign): sign * y >= 0 required
+    gk = np.asarray(p["grade"], dtype=float)
+    for i in range(n):
+        if i > 0:
+            grad[col(i, 1)] += 2 * w1 * (v[i] - vl[i]) + w3 * fv[i]
+        grad[col(i, 2)] += 2 * w2 * a[i]
+        grad[col(i, 3)] += w3 * fu[i]
+        grad[col(i, 4)] += 2 * w2 * b[i]
+        # A - U + B + R(V) = 0
+        r = np.zeros(nz)
+        r[col(i, 2)] = 1.0
+        r[col(i, 3)] = -1.0
+        r[col(i, 4)] = 1.0
+        if i > 0:
+            r[col(i, 1)] = 2 * p["k1"] * v[i]
+        rows.append(r)
+        if i < n - 1:
+            rs = np.zeros(nz)
+            rv = np.zeros(nz)
+            rs[col(i + 1, 0)] = 1.0
+            rv[col(i + 1, 1)] = 1.0
+            if i > 0:
+                rs[col(i, 0)] = -1.0
+                rs[col(i, 1)] = -dt
+                rv[col(i, 1)] = -1.0
+            rs[col(i, 2)] = -0.5 * dt * dt
+            rv[col(i, 2)] = -dt
+            rows.append(rs)
+            rows.append(rv)
+    # Bounds: lower bound active -> multiplier on +e_j must be >= 0 (grad = sum y_j e_j ...).
+    # Convention: grad f + J_eq^T lam - sum_{active lower} z e_j + sum_{active upper} z e_j = 0,
+    # z >= 0. We collect columns c with sign: lower -> -1, upper -> +1.
+    def bound(j: int, val: float, lo: float, hi: float) -> None:
+        e = np.zeros(nz)
+        e[j] = 1.0
+        if val - lo <= active_tol:
+            ineq.append((e, -1.0))
+        elif hi - val <= active_tol:
+            ineq.append((e, 1.0))
+
+    for i in range(n):
+        if i > 0:
+            bound(col(i, 1), v[i], 0.0, p["v_max"])
+        bound(col(i, 2), a[i], p["a_min"], p["a_max"])
+        bound(col(i, 3), u[i], 0.0, p["u_max"])
+        bound(col(i, 4), b[i], 0.0, p["b_max"])
+        if i > 0:
+            grad[col(i, 5)] += penalty_below
+            grad[col(i, 6)] += penalty_above
+            bound(col(i, 5), below[i], 0.0, math.inf)
+            bound(col(i, 6), above[i], 0.0, math.inf)
+            # gap row: SL - S - th V + sl - su in [d_min, d_max]
+            e = np.zeros(nz)
+            e[col(i, 0)] = -1.0
+            e[col(i, 1)] = -th
+            e[col(i, 5)] = 1.0
+            e[col(i, 6)] = -1.0
+            g_row = term[i] + below[i] - above[i]
+            if g_row - p["d_min"] <= active_tol:
+                ineq.append((e, -1.0))
+            elif p["d_max"] - g_row <= active_tol:
+                ineq.append((e, 1.0))
+    _ = gk
+    mat_cols = rows + [e * sgn for e, sgn in ineq]
+    jt = np.stack(mat_cols, axis=1)  # nz x m
+    y, *_ = np.linalg.lstsq(jt, -grad, rcond=None)
+    resid = grad + jt @ y
+    # Scale by the smooth part of the gradient (the slack penalties would swamp it).
+    smooth = np.ones(nz, dtype=bool)
+    for i in range(1, n):
+        smooth[col(i, 5)] = smooth[col(i, 6)] = False
+    scale = max(1.0, float(np.max(np.abs(grad[smooth]))))
+    z = y[len(rows):]  # multipliers of the active inequalities, required >= 0
+    sign_violation = float(np.max(np.maximum(-z, 0.0))) / scale if z.size else 0.0
+    return {
+        "objective": objective,
+        "penalty": penalty,
+        "total": objective + penalty,
+        "initial_violation": float(abs(s[0] - p["s0"]) + abs(v[0] - p["v0"])),
+        "dynamics_violation": dyn,
+        "bound_violation": bnd,
+        "gap_violation": float(below.max()),
+        "gap_excess": float(above.max()),
+        "stationarity": float(np.max(np.abs(resid))) / scale,
+        "sign_violation": sign_violation,
+    }
+
+
+# ---------------------------------------------------------------------------------------------
+# The CasADi NLP
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """Column of each stage variable and row of each constraint, for N stages."""
+
+    n: int
+
+    def off(self, i: int) -> int:
+        return 0 if i == 0 else 5 + 7 * (i - 1)
+
+    @property
+    def nx(self) -> int:
+        return 5 + 7 * (self.n - 1)
+
+    @property
+    def ng(self) -> int:
+        return 4 * self.n - 3
+
+    def index_arrays(self) -> dict[str, np.ndarray]:
+        offs = np.array([self.off(i) for i in range(self.n)])
+        later = offs[1:]
+        rows_gap = []
+        rows_dyn = []
+        r = 0
+        for i in range(self.n):
+            if i < self.n - 1:
+                r += 2  # kinematic rows
+            rows_dyn.append(r)
+            r += 1
+            if i > 0:
+                rows_gap.append(r)
+                r += 1
+        assert r == self.ng
+        return {
+            "S": offs, "V": offs + 1, "A": offs + 2, "U": offs + 3, "B": offs + 4,
+            "SL": later + 5, "SU": later + 6,
+            "row_dyn": np.array(rows_dyn), "row_gap": np.array(rows_gap),
+        }
+
+
+def _build_nlp(n: int):
+    """The symbolic NLP for N stages: (dict for nlpsol, layout)."""
+    import casadi as ca
+
+    lay = _Layout(n)
+    x = ca.SX.sym("x", lay.nx)
+    p = ca.SX.sym("p", _NPS + 3 * n)
+    P = {k: p[j] for j, k in enumerate(_P_SCALARS)}
+    sl_rel = p[_NPS:_NPS + n]
+    vl = p[_NPS + n:_NPS + 2 * n]
+    gr = p[_NPS + 2 * n:_NPS + 3 * n]
+    dt, th = P["dt"], P["time_headway"]
+
+    obj = 0
+    g = []
+    for i in range(n):
+        o = lay.off(i)
+        S, V, A, U, B = x[o], x[o + 1], x[o + 2], x[o + 3], x[o + 4]
+        fuel = (
+            P["o0"] + V * (P["o1"] + V * (P["o2"] + V * (P["o3"] + V * P["o4"])))
+            + (P["c0"] + V * (P["c1"] + P["c2"] * V)) * U
+        )
+        obj += P["w1"] * (V - vl[i]) ** 2 + P["w2"] * (A * A + B * B) + P["w3"] * fuel
+        if i < n - 1:
+            o1 = lay.off(i + 1)
+            g.append(x[o1] - (S + V * dt + 0.5 * dt * dt * A))
+            g.append(x[o1 + 1] - (V + A * dt))
+        resist = P["k1"] * V * V + P["k2"] * ca.cos(gr[i]) + P["k3"] * ca.sin(gr[i])
+        g.append(A - U + B + resist)
+        if i > 0:
+            SLs, SU = x[o + 5], x[o + 6]
+            obj += P["penalty_below"] / _SL_SCALE * SLs + P["penalty_above"] * SU
+            g.append(sl_rel[i] - (S + th * V) + SLs / _SL_SCALE - SU)
+    gv = ca.vertcat(*g)
+    nlp = {"x": x, "p": p, "f": obj, "g": gv}
+    # Stationarity of the Lagrangian in CasADi's sign convention (grad f + J^T lam_g + lam_x).
+    lam_g = ca.SX.sym("lam_g", lay.ng)
+    lam_x = ca.SX.sym("lam_x", lay.nx)
+    grad_l = ca.gradient(obj + ca.dot(lam_g, gv), x) + lam_x
+    kkt = ca.Function("kkt", [x, p, lam_g, lam_x], [grad_l, gv])
+    return nlp, lay, kkt
+
+
+def _ipopt_options(config: str, tol: float, max_iter: int, linear_solver: str, print_level: int,
+                   extra: Mapping[str, Any]) -> dict:
+    ip: dict[str, Any] = {
+        "tol": tol,
+        "max_iter": max_iter,
+        "linear_solver": linear_solver,
+        "print_level": print_level,
+        "sb": "yes",
+    }
+    if config == "tuned":
+        ip.update(
+            {
+                # Restart from the shifted previous primal-dual point with a small barrier.
+                "warm_start_init_point": "yes",
+                "warm_start_bound_push": 1e-6,
+                "warm_start_slack_bound_push": 1e-6,
+                "warm_start_mult_bound_push": 1e-6,
+                "mu_init": 1e-4,
+                # The inequality rows (the gap band) are linear: evaluate their Jacobian once.
+                "jac_d_constant": "yes",
+                "hessian_approximation": "exact",
+                "mu_strategy": "monotone",
+            }
+        )
+    ip.update(extra)
+    return {"ipopt": ip, "print_time": False, "error_on_fail": False}
+
+
+def _fatrop_options(lay: _Layout, tol: float, max_iter: int, print_level: int,
+                    extra: Mapping[str, Any]) -> dict:
+    n = lay.n
+    fo: dict[str, Any] = {"tol": tol, "max_iter": max_iter, "print_level": print_level}
+    fo.update(extra)
+    return {
+        "structure_detection": "manual",
+        "N": n - 1,
+        "nx": [2] * n,
+        "nu": [3] + [5] * (n - 1),
+        "ng": [1] + [2] * (n - 1),
+        "fatrop": fo,
+        "print_time": False,
+        "error_on_fail": False,
+    }
+
+
+@dataclass
+class _Built:
+    cold: Any
+    warm: Any
+    lay: _Layout
+    idx: dict
+    kkt: Any
+
+
+class NlpPlanner:
+    """The CasADi NLP reference planner (IPOPT, or fatrop).
+
+    Parameters
+    ----------
+    config:
+        ``"paper"`` (IPOPT's defaults as the paper used it, tol 1e-8, primal warm start),
+        ``"tuned"`` (primal-dual warm start, small initial barrier, constant inequality
+        Jacobian; the same tolerances) or ``"fatrop"`` (``solver="fatrop"`` with tol 1e-8).
+    solver:
+        ``"ipopt"`` or ``"fatrop"``; defaults from ``config``.
+    tol, max_iter, linear_solver, print_level:
+        The solver's tolerance (default 1e-8), iteration limit (default 3000 for IPOPT, as its
+        own default, 1000 for fatrop), IPOPT's linear solver (default ``"mumps"``, the one the
+        CasADi wheel ships) and print level (default 0: silent).
+    warm_start:
+        Start each solve from the previous plan shifted one stage (and, for ``tuned``, its
+        multipliers). ``reset()`` forgets it.
+    dual_warm_start:
+        Pass the shifted multipliers too; default: True for ``tuned`` and ``fatrop``.
+    solver_options:
+        Extra options for the solver (IPOPT's or fatrop's own names), applied last.
+    penalty_below, penalty_above, violation_tolerance:
+        The L1 gap penalties (1e4, 1e2 per metre) and the slack above which a plan is
+        ``infeasible_softened`` (1e-6 m).
+    name:
+        Defaults to ``"nlp"`` for ``tuned``, ``"nlp-paper"``, ``"nlp-fatrop"``.
+    """
+
+    def __init__(
+        self,
+        config: str = "tuned",
+        *,
+        solver: str | None = None,
+        tol: float = 1e-8,
+        max_iter: int | None = None,
+        linear_solver: str = "mumps",
+        print_level: int = 0,
+        warm_start: bool = True,
+        dual_warm_start: bool | None = None,
+        solver_options: Mapping[str, Any] | None = None,
+        penalty_below: float = PENALTY_BELOW,
+        penalty_above: float = PENALTY_ABOVE,
+        violation_tolerance: float = 1e-6,
+        name: str | None = None,
+    ) -> None:
+        if config not in CONFIGS:
+            raise ValueError(f"config must be one of {', '.join(CONFIGS)}, got {config!r}")
+        if solver is None:
+            solver = "fatrop" if config == "fatrop" else "ipopt"
+        if solver not in ("ipopt", "fatrop"):
+            raise ValueError(f"solver must be 'ipopt' or 'fatrop', got {solver!r}")
+        if config == "fatrop" and solver != "fatrop":
+            raise ValueError("config 'fatrop' needs solver 'fatrop'")
+        if solver == "fatrop" and not fatrop_available():
+            raise ValueError("this CasADi build has no fatrop solver")
+        if not (isinstance(tol, (int, float)) and math.isfinite(tol) and tol > 0):
+            raise ValueError(f"tol must be a positive number, got {tol!r}")
+        if max_iter is None:
+            max_iter = 1000 if solver == "fatrop" else 3000
+        if isinstance(max_iter, bool) or not isinstance(max_iter, int) or max_iter < 1:
+            raise ValueError(f"max_iter must be a positive int, got {max_iter!r}")
+        if not isinstance(linear_solver, str) or not linear_solver:
+            raise ValueError(f"linear_solver must be a solver name, got {linear_solver!r}")
+        if isinstance(print_level, bool) or not isinstance(print_level, int) or not 0 <= print_level <= 12:
+            raise ValueError(f"print_level must be an int in 0..12, got {print_level!r}")
+        for label, val in (("penalty_below", penalty_below), ("penalty_above", penalty_above),
+                           ("violation_tolerance", violation_tolerance)):
+            if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
+                raise ValueError(f"{label} must be a positive number, got {val!r}")
+        self.config = config
+        self.solver = solver
+        self.tol = float(tol)
+        self.max_iter = max_iter
+        self.linear_solver = linear_solver
+        self.print_level = print_level
+        self.warm_start = bool(warm_start)
+        self.dual_warm_start = (config != "paper") if dual_warm_start is None else bool(dual_warm_start)
+        self.solver_options = dict(solver_options or {})
+        self.penalty_below = float(penalty_below)
+        self.penalty_above = float(penalty_above)
+        self.violation_tolerance = float(violation_tolerance)
+        if name is None:
+            name = {"tuned": "nlp", "paper": "nlp-paper", "fatrop": "nlp-fatrop"}[config]
+            if solver == "fatrop" and config != "fatrop":
+                name = f"nlp-fatrop-{config}"
+        self.name = name
+        self._solvers: dict[int, _Built] = {}
+        self._prev: dict | None = None
+        #: Seconds spent inside the last solver call (excludes packing and unpacking).
+        self.last_solve_seconds = math.nan
+        #: The raw solver statistics of the last solve.
+        self.last_stats: dict = {}
+
+    def __repr__(self) -> str:
+        return f"NlpPlanner(config={self.config!r}, solver={self.solver!r}, tol={self.tol:g})"
+
+    # -- protocol ------------------------------------------------------------------------------
+
+    def reset(self) -> None:
+        """Forget the warm start (a new closed-loop run begins)."""
+        self._prev = None
+
+    def build(self, stages: int):
+        """Builds (once) and returns the solvers for ``stages`` stages.
+
+        ``tuned`` keeps two IPOPT instances on the same NLP: one with the warm-start options
+        (used when a shifted previous solution with multipliers is at hand) and one with the
+        defaults (first step after ``reset()``, and a retry if a warm solve does not converge:
+        a small initial barrier is a poor start far from the solution).
+        """
+        if stages not in self._solvers:
+            import casadi as ca
+
+            nlp, lay, kkt = _build_nlp(stages)
+            warm = None
+            if self.solver == "fatrop":
+                opts = _fatrop_options(lay, self.tol, self.max_iter, self.print_level, self.solver_options)
+                cold = ca.nlpsol(f"ecotraj_nlp_{stages}", "fatrop", nlp, opts)
+            else:
+                base = _ipopt_options("paper", self.tol, self.max_iter, self.linear_solver,
+                                      self.print_level, self.solver_options)
+                cold = ca.nlpsol(f"ecotraj_nlp_{stages}", "ipopt", nlp, base)
+                if self.config == "tuned":
+                    opts = _ipopt_options("tuned", self.tol, self.max_iter, self.linear_solver,
+                                          self.print_level, self.solver_options)
+                    warm = ca.nlpsol(f"ecotraj_nlp_{stages}_warm", "ipopt", nlp, opts)
+            self._solvers[stages] = _Built(cold, warm, lay, lay.index_arrays(), kkt)
+        return self._solvers[stages]
+
+    def plan(self, problem: Mapping[str, Any]) -> dict:
+        """Solves one horizon problem (a dict as described in the module doc).
+
+        Returns arrays ``s, v, a, u, b`` (length N, s[0] = s0, v[0] = v0), ``status`` (one of
+        ``converged``, ``max_iterations``, ``infeasible_softened``, ``failed``), ``iterations``,
+        ``kkt_residual`` (max of the unscaled Lagrangian-gradient and constraint-violation
+        inf-norms at the returned primal-dual point, the same measure for IPOPT and fatrop;
+        about 1e-8 at a converged plan because IPOPT relaxes bounds by 1e-8), ``objective`` (the horizon
+        objective without penalty, as the Rust planners report it), ``penalty`` (the gap
+        penalty), ``gap_violation`` / ``gap_excess`` (m), ``solver_status`` (the solver's own
+        word) and ``solve_seconds``. Raises ``ValueError`` only for a malformed problem.
+        """
+        p = validate_problem(problem)
+        n = p["stages"]
+        built = self.build(n)
+        lay, idx = built.lay, built.idx
+        s0 = p["s0"]
+        par = self._parameters(p)
+        lbx, ubx, lbg, ubg = self._bounds(p, lay, idx)
+        guess = self._guess(p, lay, idx)
+        args = {"x0": guess["x"], "p": par, "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
+        attempts = []
+        if "lam_x" in guess and self.dual_warm_start:
+            warm_args = dict(args, lam_x0=guess["lam_x"], lam_g0=guess["lam_g"])
+            attempts.append((built.warm or built.cold, warm_args))
+            if built.warm is not None:
+                attempts.append((built.cold, args))
+        else:
+            attempts.append((built.cold, args))
+
+        t0 = time.perf_counter()
+        iterations = 0
+        for fn, fn_args in attempts:
+            status, solver_status, stats, xs, lam_x, lam_g = self._solve_once(fn, fn_args)
+            iterations += int(stats.get("iter_count", 0) or 0)
+            if status == "converged":
+                break
+        self.last_solve_seconds = time.perf_counter() - t0
+        self.last_stats = stats
+        kkt = math.nan
+        if status != "failed":
+            kkt = self._kkt_residual(built.kkt, xs, par, lam_g, lam_x, lbx, ubx, lbg, ubg)
+        else:
+            xs = guess["x"]
+        traj = {
+            "s": xs[idx["S"]] + s0,
+            "v": xs[idx["V"]].copy(),
+            "a": xs[idx["A"]].copy(),
+            "u": xs[idx["U"]].copy(),
+            "b": xs[idx["B"]].copy(),
+        }
+        traj["s"][0] = s0
+        traj["v"][0] = p["v0"]
+        measures = self._measure(p, traj)
+        if status == "converged" and max(measures["gap_violation"], measures["gap_excess"]) > self.violation_tolerance:
+            status = "infeasible_softened"
+        if status != "failed":
+            self._prev = {"n": n, "x": xs.copy(), "s": traj["s"].copy(), "lam_x": lam_x.copy(),
+                          "lam_g": lam_g.copy()}
+        return {
+            **traj,
+            "status": status,
+            "iterations": iterations,
+            "kkt_residual": kkt,
+            "objective": measures["objective"],
+            "penalty": measures["penalty"],
+            "gap_violation": measures["gap_violation"],
+            "gap_excess": measures["gap_excess"],
+            "solver_status": solver_status,
+            "solve_seconds": self.last_solve_seconds,
+        }
+
+    # -- internals -----------------------------------------------------------------------------
+
+    def _solve_once(self, fn, args):
+        """One solver call: (status, solver's word, stats, x, lam_x, lam_g); never raises."""
+        try:
+            sol = fn(**args)
+            stats = fn.stats()
+            xs = np.asarray(sol["x"], dtype=float).reshape(-1)
+            lam_x = np.asarray(sol["lam_x"], dtype=float).reshape(-1)
+            lam_g = np.asarray(sol["lam_g"], dtype=float).reshape(-1)
+        except Exception as exc:  # a solver failure is an outcome, never an exception
+            return "failed", f"exception: {exc}", {}, None, None, None
+        solver_status = str(stats.get("return_status", "unknown"))
+        status = self._status(stats, solver_status)
+        if not (np.all(np.isfinite(xs)) and np.all(np.isfinite(lam_x)) and np.all(np.isfinite(lam_g))):
+            status = "failed"
+        return status, solver_status, stats, xs, lam_x, lam_g
+
+    def _parameters(self, p: dict) -> np.ndarray:
+        o, c = p["fuel_o"], p["fuel_c"]
+        vals = {
+            "dt": p["dt"], "time_headway": p["time_headway"], "w1": p["w1"], "w2": p["w2"], "w3": p["w3"],
+            "k1": p["k1"], "k2": p["k2"], "k3": p["k3"],
+            "o0": o[0], "o1": o[1], "o2": o[2], "o3": o[3], "o4": o[4], "c0": c[0], "c1": c[1], "c2": c[2],
+            "penalty_below": self.penalty_below, "penalty_above": self.penalty_above,
+        }
+        head = np.array([vals[k] for k in _P_SCALARS])
+        return np.concatenate([head, p["leader_s"] - p["s0"], p["leader_v"], p["grade"]])
+
+    def _bounds(self, p: dict, lay: _Layout, idx: dict):
+        inf = math.inf
+        lbx = np.zeros(lay.nx)
+        ubx = np.full(lay.nx, inf)
+        lbx[idx["V"]], ubx[idx["V"]] = 0.0, p["v_max"]
+        lbx[idx["A"]], ubx[idx["A"]] = p["a_min"], p["a_max"]
+        lbx[idx["U"]], ubx[idx["U"]] = 0.0, p["u_max"]
+        lbx[idx["B"]], ubx[idx["B"]] = 0.0, p["b_max"]
+        lbx[idx["S"]], ubx[idx["S"]] = -inf, inf
+        # S_0 = 0 (relative), V_0 = v0 (even above v_max: the current state is given).
+        lbx[0] = ubx[0] = 0.0
+        lbx[1] = ubx[1] = p["v0"]
+        lbg = np.zeros(lay.ng)
+        ubg = np.zeros(lay.ng)
+        lbg[idx["row_gap"]] = p["d_min"]
+        ubg[idx["row_gap"]] = p["d_max"]
+        return lbx, ubx, lbg, ubg
+
+    def _cold_guess(self, p: dict, lay: _Layout, idx: dict) -> np.ndarray:
+        n = lay.n
+        x = np.zeros(lay.nx)
+        v = np.full(n, p["v0"])
+        s = p["v0"] * p["dt"] * np.arange(n)
+        r = p["k1"] * v * v + p["k2"] * np.cos(p["grade"]) + p["k3"] * np.sin(p["grade"])
+        x[idx["S"]] = s
+        x[idx["V"]] = v
+        x[idx["A"]] = 0.0
+        x[idx["U"]] = np.clip(r, 0.0, p["u_max"])
+        x[idx["B"]] = np.clip(-r, 0.0, p["b_max"])
+        term = p["leader_s"] - p["s0"] - (s + p["time_headway"] * v)
+        x[idx["SL"]] = _SL_SCALE * np.maximum(p["d_min"] - term[1:], 0.0)
+        x[idx["SU"]] = np.maximum(term[1:] - p["d_max"], 0.0)
+        return x
+
+    def _guess(self, p: dict, lay: _Layout, idx: dict) -> dict:
+        prev = self._prev
+        if not self.warm_start or prev is None or prev["n"] != lay.n:
+            return {"x": self._cold_guess(p, lay, idx)}
+        n = lay.n
+        # Shift every stage one to the left, the last one repeated.
+        src = np.minimum(np.arange(n) + 1, n - 1)
+        x = np.empty(lay.nx)
+        lam_x = np.empty(lay.nx)
+        for key in ("S", "V", "A", "U", "B"):
+            x[idx[key]] = prev["x"][idx[key][src]]
+            lam_x[idx[key]] = prev["lam_x"][idx[key][src]]
+        srcl = np.minimum(np.arange(n - 1) + 1, n - 2)
+        for key in ("SL", "SU"):
+            x[idx[key]] = prev["x"][idx[key][srcl]]
+            lam_x[idx[key]] = prev["lam_x"][idx[key][srcl]]
+        x[idx["S"]] = prev["s"][src] - p["s0"]
+        x[0] = 0.0
+        x[1] = p["v0"]
+        lam_x[0] = lam_x[1] = 0.0
+        # Constraint multipliers, stage by stage, in the same row order.
+        lam_g = np.empty(lay.ng)
+        rd, rg = idx["row_dyn"], idx["row_gap"]
+        lam_g[rd] = prev["lam_g"][rd[src]]
+        lam_g[rg] = prev["lam_g"][rg[srcl]]
+        kin = np.setdiff1d(np.arange(lay.ng), np.concatenate([rd, rg]))  # 2 rows per stage < N-1
+        kin = kin.reshape(n - 1, 2)
+        srck = np.minimum(np.arange(n - 1) + 1, n - 2)
+        lam_g[kin.reshape(-1)] = prev["lam_g"][kin[srck].reshape(-1)]
+        x = np.clip(x, *self._bounds(p, lay, idx)[:2])
+        return {"x": x, "lam_x": lam_x, "lam_g": lam_g}
+
+    @staticmethod
+    def _kkt_residual(kkt_fn, x, par, lam_g, lam_x, lbx, ubx, lbg, ubg) -> float:
+        """max(stationarity, primal infeasibility) at the solution, unscaled, for any solver."""
+        grad_l, g = kkt_fn(x, par, lam_g, lam_x)
+        grad_l = np.asarray(grad_l, dtype=float).reshape(-1)
+        g = np.asarray(g, dtype=float).reshape(-1)
+        # The fixed S_0, V_0 carry whatever multiplier closes their rows.
+        grad_l[:2] = 0.0
+        pr = max(
+            float(np.max(np.maximum(lbg - g, 0.0), initial=0.0)),
+            float(np.max(np.maximum(g - ubg, 0.0), initial=0.0)),
+            float(np.max(np.maximum(lbx - x, 0.0), initial=0.0)),
+            float(np.max(np.maximum(x - ubx, 0.0), initial=0.0)),
+        )
+        return max(float(np.max(np.abs(grad_l))), pr)
+
+    def _status(self, stats: dict, solver_status: str) -> str:
+        if not stats:
+            return "failed"
+        if self.solver == "fatrop":
+            if stats.get("success"):
+                return "converged"
+            if stats.get("unified_return_status") == "SOLVER_RET_LIMITED" or int(stats.get("iter_count", 0) or 0) >= self.max_iter:
+                return "max_iterations"
+            return "failed"
+        return _IPOPT_STATUS.get(solver_status, "failed")
+
+    def _measure(self, p: dict, traj: dict) -> dict:
+        v, u, a, b, s = traj["v"], traj["u"], traj["a"], traj["b"], traj["s"]
+        f, _, _ = _fuel(p, v, u)
+        objective = float(np.sum(p["w1"] * (v - p["leader_v"]) ** 2 + p["w2"] * (a * a + b * b) + p["w3"] * f))
+        term = p["leader_s"][1:] - (s[1:] + p["time_headway"] * v[1:])
+        below = np.maximum(p["d_min"] - term, 0.0)
+        above = np.maximum(term - p["d_max"], 0.0)
+        return {
+            "objective": objective,
+            "penalty": float(self.penalty_below * below.sum() + self.penalty_above * above.sum()),
+            "gap_violation": float(below.max(initial=0.0)),
+            "gap_excess": float(above.max(initial=0.0)),
+        }
