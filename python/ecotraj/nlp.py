@@ -39,7 +39,6 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
 from typing import Any, Mapping
 
 import numpy as np
@@ -343,11 +342,11 @@ def evaluate_trajectory(
 # ---------------------------------------------------------------------------------------------
 
 
-@dataclass(frozen=True)
 class _Layout:
     """Column of each stage variable and row of each constraint, for N stages."""
 
-    n: int
+    def __init__(self, n: int) -> None:
+        self.n = n
 
     def off(self, i: int) -> int:
         return 0 if i == 0 else 5 + 7 * (i - 1)
@@ -470,13 +469,11 @@ def _fatrop_options(lay: _Layout, tol: float, max_iter: int, print_level: int,
     }
 
 
-@dataclass
 class _Built:
-    cold: Any
-    warm: Any
-    lay: _Layout
-    idx: dict
-    kkt: Any
+    """The solvers of one horizon length and what goes with them."""
+
+    def __init__(self, cold: Any, warm: Any, lay: _Layout, idx: dict, kkt: Any) -> None:
+        self.cold, self.warm, self.lay, self.idx, self.kkt = cold, warm, lay, idx, kkt
 
 
 class NlpPlanner:
