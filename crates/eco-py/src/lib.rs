@@ -1,1 +1,24 @@
+//! ecotraj's Python bindings (`ecotraj._core`): conversions, numpy arrays, errors mapped to
+//! one exception hierarchy, the GIL released around the Rust closed loop, and a Python object
+//! accepted as an eco-core `Planner`. Nothing here models or solves anything: that is eco-core.
 
+use pyo3::prelude::*;
+
+mod errors;
+mod objects;
+mod planner;
+mod sim;
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    errors::register(m)?;
+    m.add_class::<objects::PyVehicle>()?;
+    m.add_class::<objects::PyRoad>()?;
+    m.add_class::<objects::PyCycle>()?;
+    m.add_function(wrap_pyfunction!(sim::simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(sim::preset_settings, m)?)?;
+    m.add_function(wrap_pyfunction!(planner::planner_names, m)?)?;
+    m.add_function(wrap_pyfunction!(planner::solve_horizon, m)?)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

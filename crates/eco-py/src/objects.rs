@@ -1,0 +1,544 @@
+//! Vehicle, Road and Cycle: thin Python classes around the eco-core values.
+
+use eco_core::{Cycle, FuelModel, Road, Vehicle};
+use numpy::{PyArray1, PyReadonlyArray1};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::errors::{invalid, to_py};
+
+/// A float or a 1-D array of floats, as the grade/elevation helpers take.
+#[derive(FromPyObject)]
+pub enum FloatOrArray<'py> {
+    Float(f64),
+    Array(PyReadonlyArray1<'py, f64>),
+}
+
+fn map_values<'py>(
+    py: Python<'py>,
+    x: FloatOrArray<'py>,
+    f: impl Fn(f64) -> f64,
+) -> PyResult<Bound<'py, PyAny>> {
+    match x {
+        FloatOrArray::Float(v) => Ok(f(v).into_pyobject(py)?.into_any()),
+        FloatOrArray::Array(a) => {
+            let out: Vec<f64> = a.as_array().iter().map(|&v| f(v)).collect();
+            Ok(PyArray1::from_vec(py, out).into_any())
+        }
+    }
+}
+
+fn vec_from(name: &str, a: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
+    if let Ok(arr) = a.extract::<PyReadonlyArray1<'_, f64>>() {
+        return Ok(arr.as_array().to_vec());
+    }
+    a.extract::<Vec<f64>>()
+        .map_err(|_| invalid(name, "must be a 1-D sequence of numbers"))
+}
+
+// ---------------------------------------------------------------------------------------------
+
+/// A vehicle: body, resistance, actuator limits and fuel model (SI units).
+///
+/// `Vehicle(...)` builds a custom vehicle from every parameter; `Vehicle.preset("truck",
+/// mass=...)` starts from a preset; `v.replace(...)` changes some parameters. Every
+/// construction is validated.
+#[pyclass(name = "Vehicle", module = "ecotraj._core", frozen)]
+#[derive(Clone)]
+pub struct PyVehicle {
+    pub inner: Vehicle,
+}
+
+const VEHICLE_KEYS: &[&str] = &[
+    "name",
+    "mass",
+    "frontal_area",
+    "air_density",
+    "drag_coefficient",
+    "rolling_resistance",
+    "gravity",
+    "v_max",
+    "u_max",
+    "b_max",
+    "fuel_o",
+    "fuel_c",
+    "idle_rate",
+];
+
+fn apply_overrides(mut v: Vehicle, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Vehicle> {
+    let Some(kw) = overrides else { return Ok(v) };
+    for (k, val) in kw.iter() {
+        let key: String = k.extract()?;
+        if val.is_none() {
+            continue;
+        }
+        let num = |name: &str| -> PyResult<f64> {
+            val.extract::<f64>()
+                .map_err(|_| invalid(&format!("vehicle.{name}"), "must be a number"))
+        };
+        match key.as_str() {
+            "name" => {
+                v.name = val
+                    .extract()
+                    .map_err(|_| invalid("vehicle.name", "must be a string"))?
+            }
+            "mass" => v.mass = num("mass")?,
+            "frontal_area" => v.frontal_area = num("frontal_area")?,
+            "air_density" => v.air_density = num("air_density")?,
+            "drag_coefficient" => v.drag_coefficient = num("drag_coefficient")?,
+            "rolling_resistance" => v.rolling_resistance = num("rolling_resistance")?,
+            "gravity" => v.gravity = num("gravity")?,
+            "v_max" => v.v_max = num("v_max")?,
+            "u_max" => v.u_max = num("u_max")?,
+            "b_max" => v.b_max = num("b_max")?,
+            "idle_rate" => v.fuel.idle_rate = num("idle_rate")?,
+            "fuel_o" => {
+                let o = vec_from("vehicle.fuel_o", &val)?;
+                v.fuel.o = o.try_into().map_err(|o: Vec<f64>| {
+                    invalid(
+                        "vehicle.fuel_o",
+                        format!("needs 5 coefficients o0..o4, got {}", o.len()),
+                    )
+                })?;
+            }
+            "fuel_c" => {
+                let c = vec_from("vehicle.fuel_c", &val)?;
+                v.fuel.c = c.try_into().map_err(|c: Vec<f64>| {
+                    invalid(
+                        "vehicle.fuel_c",
+                        format!("needs 3 coefficients c0..c2, got {}", c.len()),
+                    )
+                })?;
+            }
+            other => {
+                return Err(to_py(eco_core::EcoError::UnknownName {
+                    kind: "vehicle parameter",
+                    name: other.into(),
+                    known: VEHICLE_KEYS.join(", "),
+                }))
+            }
+        }
+    }
+    Ok(v)
+}
+
+#[pymethods]
+impl PyVehicle {
+    #[new]
+    #[pyo3(signature = (*, mass, frontal_area, drag_coefficient, rolling_resistance, v_max, u_max,
+                        fuel_o, fuel_c, idle_rate, b_max=5.0, air_density=1.184, gravity=9.81,
+                        name="custom".to_string()))]
+    fn new(
+        mass: f64,
+        frontal_area: f64,
+        drag_coefficient: f64,
+        rolling_resistance: f64,
+        v_max: f64,
+        u_max: f64,
+        fuel_o: &Bound<'_, PyAny>,
+        fuel_c: &Bound<'_, PyAny>,
+        idle_rate: f64,
+        b_max: f64,
+        air_density: f64,
+        gravity: f64,
+        name: String,
+    ) -> PyResult<Self> {
+        let o = vec_from("vehicle.fuel_o", fuel_o)?;
+        let c = vec_from("vehicle.fuel_c", fuel_c)?;
+        let o: [f64; 5] = o.try_into().map_err(|o: Vec<f64>| {
+            invalid(
+                "vehicle.fuel_o",
+                format!("needs 5 coefficients o0..o4, got {}", o.len()),
+            )
+        })?;
+        let c: [f64; 3] = c.try_into().map_err(|c: Vec<f64>| {
+            invalid(
+                "vehicle.fuel_c",
+                format!("needs 3 coefficients c0..c2, got {}", c.len()),
+            )
+        })?;
+        let inner = Vehicle {
+            name,
+            mass,
+            frontal_area,
+            air_density,
+            drag_coefficient,
+            rolling_resistance,
+            gravity,
+            v_max,
+            u_max,
+            b_max,
+            fuel: FuelModel { o, c, idle_rate },
+        };
+        inner.validate().map_err(to_py)?;
+        Ok(PyVehicle { inner })
+    }
+
+    /// A preset (`sedan` or `truck`), optionally with some parameters changed.
+    #[staticmethod]
+    #[pyo3(signature = (name, **overrides))]
+    fn preset(name: &str, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        let v = apply_overrides(Vehicle::preset(name).map_err(to_py)?, overrides)?;
+        v.validate().map_err(to_py)?;
+        Ok(PyVehicle { inner: v })
+    }
+
+    #[staticmethod]
+    fn sedan() -> Self {
+        PyVehicle {
+            inner: Vehicle::sedan(),
+        }
+    }
+
+    #[staticmethod]
+    fn truck() -> Self {
+        PyVehicle {
+            inner: Vehicle::truck(),
+        }
+    }
+
+    /// A copy with some parameters changed (validated).
+    #[pyo3(signature = (**overrides))]
+    fn replace(&self, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        let v = apply_overrides(self.inner.clone(), overrides)?;
+        v.validate().map_err(to_py)?;
+        Ok(PyVehicle { inner: v })
+    }
+
+    /// Every parameter as a dict (the keys `Vehicle(...)` and `replace` take).
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let v = &self.inner;
+        let d = PyDict::new(py);
+        d.set_item("name", &v.name)?;
+        d.set_item("mass", v.mass)?;
+        d.set_item("frontal_area", v.frontal_area)?;
+        d.set_item("air_density", v.air_density)?;
+        d.set_item("drag_coefficient", v.drag_coefficient)?;
+        d.set_item("rolling_resistance", v.rolling_resistance)?;
+        d.set_item("gravity", v.gravity)?;
+        d.set_item("v_max", v.v_max)?;
+        d.set_item("u_max", v.u_max)?;
+        d.set_item("b_max", v.b_max)?;
+        d.set_item("fuel_o", v.fuel.o.to_vec())?;
+        d.set_item("fuel_c", v.fuel.c.to_vec())?;
+        d.set_item("idle_rate", v.fuel.idle_rate)?;
+        Ok(d)
+    }
+
+    #[getter]
+    fn name(&self) -> &str {
+        &self.inner.name
+    }
+    #[getter]
+    fn mass(&self) -> f64 {
+        self.inner.mass
+    }
+    #[getter]
+    fn frontal_area(&self) -> f64 {
+        self.inner.frontal_area
+    }
+    #[getter]
+    fn air_density(&self) -> f64 {
+        self.inner.air_density
+    }
+    #[getter]
+    fn drag_coefficient(&self) -> f64 {
+        self.inner.drag_coefficient
+    }
+    #[getter]
+    fn rolling_resistance(&self) -> f64 {
+        self.inner.rolling_resistance
+    }
+    #[getter]
+    fn gravity(&self) -> f64 {
+        self.inner.gravity
+    }
+    #[getter]
+    fn v_max(&self) -> f64 {
+        self.inner.v_max
+    }
+    #[getter]
+    fn u_max(&self) -> f64 {
+        self.inner.u_max
+    }
+    #[getter]
+    fn b_max(&self) -> f64 {
+        self.inner.b_max
+    }
+    #[getter]
+    fn fuel_o(&self) -> Vec<f64> {
+        self.inner.fuel.o.to_vec()
+    }
+    #[getter]
+    fn fuel_c(&self) -> Vec<f64> {
+        self.inner.fuel.c.to_vec()
+    }
+    #[getter]
+    fn idle_rate(&self) -> f64 {
+        self.inner.fuel.idle_rate
+    }
+    #[getter]
+    fn k1(&self) -> f64 {
+        self.inner.k1()
+    }
+    #[getter]
+    fn k2(&self) -> f64 {
+        self.inner.k2()
+    }
+    #[getter]
+    fn k3(&self) -> f64 {
+        self.inner.k3()
+    }
+
+    /// Resistance acceleration R(v, theta) (m/s^2).
+    fn resistance(&self, v: f64, theta: f64) -> f64 {
+        self.inner.resistance(v, theta)
+    }
+
+    /// The simulated fuel rate max(F(v, u), idle) (ml/s).
+    fn fuel_rate(&self, v: f64, u: f64) -> f64 {
+        self.inner.fuel.floored_rate(v, u)
+    }
+
+    fn __eq__(&self, other: &Self) -> bool {
+        self.inner == other.inner
+    }
+
+    fn __repr__(&self) -> String {
+        let v = &self.inner;
+        format!(
+            "Vehicle(name={:?}, mass={}, frontal_area={}, drag_coefficient={}, rolling_resistance={}, v_max={}, u_max={}, b_max={})",
+            v.name, v.mass, v.frontal_area, v.drag_coefficient, v.rolling_resistance, v.v_max, v.u_max, v.b_max
+        )
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+
+/// A road grade profile theta(s) (rad) along the road coordinate s (m).
+#[pyclass(name = "Road", module = "ecotraj._core", frozen)]
+#[derive(Clone)]
+pub struct PyRoad {
+    pub inner: Road,
+}
+
+#[pymethods]
+impl PyRoad {
+    /// `flat`, `rolling` or `steep` (the paper's profiles).
+    #[staticmethod]
+    fn preset(name: &str) -> PyResult<Self> {
+        Ok(PyRoad {
+            inner: Road::preset(name).map_err(to_py)?,
+        })
+    }
+    #[staticmethod]
+    fn flat() -> Self {
+        PyRoad {
+            inner: Road::flat(),
+        }
+    }
+    #[staticmethod]
+    fn rolling() -> Self {
+        PyRoad {
+            inner: Road::rolling(),
+        }
+    }
+    #[staticmethod]
+    fn steep() -> Self {
+        PyRoad {
+            inner: Road::steep(),
+        }
+    }
+
+    /// theta(s) = theta0 + sum_k a_k sin(2 pi s / l_k); amplitudes (rad), wavelengths (m).
+    #[staticmethod]
+    #[pyo3(signature = (theta0, amplitudes, wavelengths, name="sines".to_string()))]
+    fn sines(
+        theta0: f64,
+        amplitudes: &Bound<'_, PyAny>,
+        wavelengths: &Bound<'_, PyAny>,
+        name: String,
+    ) -> PyResult<Self> {
+        let a = vec_from("road.amplitudes", amplitudes)?;
+        let l = vec_from("road.wavelengths", wavelengths)?;
+        Ok(PyRoad {
+            inner: Road::sines(&name, theta0, a, l).map_err(to_py)?,
+        })
+    }
+
+    /// A tabulated profile from a CSV file with `distance_m` and `grade_rad` or `elevation_m`.
+    #[staticmethod]
+    fn from_csv(py: Python<'_>, path: std::path::PathBuf) -> PyResult<Self> {
+        let r = py.detach(|| Road::from_csv(&path)).map_err(to_py)?;
+        Ok(PyRoad { inner: r })
+    }
+
+    /// A tabulated profile from arrays: distance (m, strictly increasing), grade (rad).
+    #[staticmethod]
+    #[pyo3(signature = (distance, grade, name="table".to_string()))]
+    fn from_grade(
+        distance: &Bound<'_, PyAny>,
+        grade: &Bound<'_, PyAny>,
+        name: String,
+    ) -> PyResult<Self> {
+        let d = vec_from("road.distance", distance)?;
+        let g = vec_from("road.grade", grade)?;
+        Ok(PyRoad {
+            inner: Road::from_grade_table(&name, d, g).map_err(to_py)?,
+        })
+    }
+
+    /// A tabulated profile from arrays: distance (m, strictly increasing), elevation (m).
+    #[staticmethod]
+    #[pyo3(signature = (distance, elevation, name="table".to_string()))]
+    fn from_elevation(
+        distance: &Bound<'_, PyAny>,
+        elevation: &Bound<'_, PyAny>,
+        name: String,
+    ) -> PyResult<Self> {
+        let d = vec_from("road.distance", distance)?;
+        let h = vec_from("road.elevation", elevation)?;
+        Ok(PyRoad {
+            inner: Road::from_elevation_table(&name, d, h).map_err(to_py)?,
+        })
+    }
+
+    #[getter]
+    fn name(&self) -> &str {
+        self.inner.name()
+    }
+
+    /// Grade (rad) at s (m): a float or a numpy array.
+    fn grade<'py>(&self, py: Python<'py>, s: FloatOrArray<'py>) -> PyResult<Bound<'py, PyAny>> {
+        map_values(py, s, |x| self.inner.grade(x))
+    }
+
+    /// Elevation (m) at s (m): a float or a numpy array.
+    fn elevation<'py>(&self, py: Python<'py>, s: FloatOrArray<'py>) -> PyResult<Bound<'py, PyAny>> {
+        map_values(py, s, |x| self.inner.elevation(x))
+    }
+
+    fn __eq__(&self, other: &Self) -> bool {
+        self.inner == other.inner
+    }
+
+    fn __repr__(&self) -> String {
+        match &self.inner {
+            Road::Sines {
+                name,
+                theta0,
+                amplitudes,
+                wavelengths,
+            } => {
+                format!("Road.sines(theta0={theta0}, amplitudes={amplitudes:?}, wavelengths={wavelengths:?}, name={name:?})")
+            }
+            Road::Table { name, distance, .. } => {
+                format!("Road(name={name:?}, table of {} points)", distance.len())
+            }
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+
+/// A driving cycle: the leader's speed (m/s) over time (s).
+#[pyclass(name = "Cycle", module = "ecotraj._core", frozen)]
+#[derive(Clone)]
+pub struct PyCycle {
+    pub inner: Cycle,
+    /// One of the bundled cycles (its default window is the paper's).
+    pub standard: bool,
+}
+
+#[pymethods]
+impl PyCycle {
+    /// A cycle from arrays: time (s, strictly increasing) and speed (m/s, >= 0).
+    #[new]
+    #[pyo3(signature = (time, speed, name="cycle".to_string()))]
+    fn new(time: &Bound<'_, PyAny>, speed: &Bound<'_, PyAny>, name: String) -> PyResult<Self> {
+        let t = vec_from("cycle.time", time)?;
+        let v = vec_from("cycle.speed", speed)?;
+        Ok(PyCycle {
+            inner: Cycle::new(&name, t, v).map_err(to_py)?,
+            standard: false,
+        })
+    }
+
+    /// One of the bundled cycles by name (case-insensitive).
+    #[staticmethod]
+    fn standard(name: &str) -> PyResult<Self> {
+        Ok(PyCycle {
+            inner: Cycle::standard(name).map_err(to_py)?,
+            standard: true,
+        })
+    }
+
+    /// The names of the bundled cycles.
+    #[staticmethod]
+    fn standard_names() -> Vec<&'static str> {
+        eco_core::cycle::STANDARD_CYCLES
+            .iter()
+            .map(|(n, _, _)| *n)
+            .collect()
+    }
+
+    /// A cycle from a CSV file with `time_s` and `speed_mph` or `speed_m_s`.
+    #[staticmethod]
+    fn from_csv(py: Python<'_>, path: std::path::PathBuf) -> PyResult<Self> {
+        let c = py.detach(|| Cycle::from_csv(&path)).map_err(to_py)?;
+        Ok(PyCycle {
+            inner: c,
+            standard: false,
+        })
+    }
+
+    #[getter]
+    fn name(&self) -> &str {
+        &self.inner.name
+    }
+    #[getter]
+    fn time<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, &self.inner.time)
+    }
+    #[getter]
+    fn speed<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, &self.inner.speed)
+    }
+    /// Duration from the first to the last point (s).
+    #[getter]
+    fn duration(&self) -> f64 {
+        self.inner.duration()
+    }
+    #[getter]
+    fn is_standard(&self) -> bool {
+        self.standard
+    }
+    /// The window a run uses by default: the paper's ts..te for a bundled cycle, else the
+    /// whole cycle (s).
+    #[getter]
+    fn default_window(&self) -> (f64, f64) {
+        default_window(self)
+    }
+
+    fn __len__(&self) -> usize {
+        self.inner.time.len()
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Cycle(name={:?}, points={}, duration={} s)",
+            self.inner.name,
+            self.inner.time.len(),
+            self.inner.duration()
+        )
+    }
+}
+
+pub fn default_window(c: &PyCycle) -> (f64, f64) {
+    let full = (c.inner.time[0], c.inner.time[c.inner.time.len() - 1]);
+    if c.standard {
+        Cycle::paper_window(&c.inner.name).unwrap_or(full)
+    } else {
+        full
+    }
+}

@@ -1,0 +1,299 @@
+//! `simulate`: one closed-loop run in Rust with the GIL released, Ctrl-C honoured, and the
+//! result as plain Python data (a summary dict and numpy arrays).
+
+use std::panic::{catch_unwind, AssertUnwindSafe};
+
+use eco_core::settings::preset;
+use eco_core::{simulate_observed, EcoError as CoreError, SimConfig, SimResult};
+use numpy::PyArray1;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+use crate::errors::{to_py, InternalError};
+use crate::objects::{default_window, PyCycle, PyRoad, PyVehicle};
+use crate::planner::{problem_to_dict, AnyPlanner};
+
+/// Steps between two checks for signals (Ctrl-C) and progress reports.
+const CHECK_EVERY: usize = 250;
+
+/// Why Rust work did not return a value.
+pub enum Failure {
+    Core(CoreError),
+    Panic(String),
+}
+
+impl From<Failure> for PyErr {
+    fn from(f: Failure) -> PyErr {
+        match f {
+            Failure::Core(e) => to_py(e),
+            Failure::Panic(m) => {
+                PyErr::new::<InternalError, _>(format!("internal error (please report): {m}"))
+            }
+        }
+    }
+}
+
+/// Runs `f`, turning a panic into a `Failure` so that nothing unwinds across the FFI boundary.
+pub fn guard<T>(f: impl FnOnce() -> eco_core::Result<T>) -> Result<T, Failure> {
+    match catch_unwind(AssertUnwindSafe(f)) {
+        Ok(Ok(x)) => Ok(x),
+        Ok(Err(e)) => Err(Failure::Core(e)),
+        Err(payload) => {
+            let m = payload
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| payload.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "a panic without message".into());
+            Err(Failure::Panic(m))
+        }
+    }
+}
+
+/// The default settings preset of a planner: its own name where there is one, else the
+/// NLP's settings (`sqp`).
+fn default_preset(planner: &str) -> &'static str {
+    match planner {
+        "qp" => "qp",
+        "paper-sqp" => "paper-sqp",
+        _ => "sqp",
+    }
+}
+
+/// Runs one closed loop. See `ecotraj.simulate` for the friendly front end.
+#[pyfunction]
+#[pyo3(signature = (vehicle, cycle, road, planner, *, horizon=5.0, dt=0.1, slope_prediction=true,
+                    start=None, end=None, preset=None, w1=None, w2=None, w3=None, d_min=None,
+                    d_max=None, time_headway=None, d_init=50.0, leader_stops=true,
+                    emergency_braking=true, record_problems_every=0, progress=None))]
+pub fn simulate<'py>(
+    py: Python<'py>,
+    vehicle: PyRef<'py, PyVehicle>,
+    cycle: PyRef<'py, PyCycle>,
+    road: PyRef<'py, PyRoad>,
+    planner: &Bound<'py, PyAny>,
+    horizon: f64,
+    dt: f64,
+    slope_prediction: bool,
+    start: Option<f64>,
+    end: Option<f64>,
+    preset: Option<String>,
+    w1: Option<f64>,
+    w2: Option<f64>,
+    w3: Option<f64>,
+    d_min: Option<f64>,
+    d_max: Option<f64>,
+    time_headway: Option<f64>,
+    d_init: f64,
+    leader_stops: bool,
+    emergency_braking: bool,
+    record_problems_every: usize,
+    progress: Option<Py<PyAny>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let mut planner = AnyPlanner::from_py(planner)?;
+    let planner_name = planner.name();
+    let preset_name = preset.unwrap_or_else(|| default_preset(&planner_name).to_string());
+    let mut controller = self::preset(&preset_name).map_err(to_py)?;
+    if let Some(x) = w1 {
+        controller.weights.w1 = x;
+    }
+    if let Some(x) = w2 {
+        controller.weights.w2 = x;
+    }
+    if let Some(x) = w3 {
+        controller.weights.w3 = x;
+    }
+    if let Some(x) = d_min {
+        controller.band.d_min = x;
+    }
+    if let Some(x) = d_max {
+        controller.band.d_max = x;
+    }
+    if let Some(x) = time_headway {
+        controller.band.time_headway = x;
+    }
+    let (ws, we) = default_window(&cycle);
+    let window = (start.unwrap_or(ws), end.unwrap_or(we));
+    let config = SimConfig {
+        dt,
+        horizon,
+        window: Some(window),
+        d_init,
+        slope_prediction,
+        leader_stops,
+        emergency_braking,
+        controller,
+        record_problems_every,
+    };
+    let (v, c, r) = (
+        vehicle.inner.clone(),
+        cycle.inner.clone(),
+        road.inner.clone(),
+    );
+
+    let mut interrupt: Option<PyErr> = None;
+    let outcome = {
+        let interrupt = &mut interrupt;
+        let progress = &progress;
+        let planner = &mut planner;
+        py.detach(move || {
+            let mut observer = |step: usize, steps: usize| -> bool {
+                if step % CHECK_EVERY != 0 && step != steps {
+                    return true;
+                }
+                Python::attach(|py| {
+                    if let Err(e) = py.check_signals() {
+                        *interrupt = Some(e);
+                        return false;
+                    }
+                    if let Some(cb) = progress {
+                        if let Err(e) = cb.call1(py, (step, steps)) {
+                            *interrupt = Some(e);
+                            return false;
+                        }
+                    }
+                    true
+                })
+            };
+            guard(|| simulate_observed(&v, &r, &c, &config, planner.as_dyn(), &mut observer))
+        })
+    };
+    // A Python error (Ctrl-C, a planner's exception or protocol violation) wins over the
+    // Rust error it caused.
+    if let Some(e) = interrupt.take().or_else(|| planner.take_error()) {
+        return Err(e);
+    }
+    let result = outcome?;
+    result_to_dict(py, &result, &preset_name)
+}
+
+fn json_to_py<'py>(py: Python<'py>, v: &serde_json::Value) -> PyResult<Bound<'py, PyAny>> {
+    use serde_json::Value;
+    Ok(match v {
+        Value::Null => py.None().into_bound(py),
+        Value::Bool(b) => pyo3::types::PyBool::new(py, *b).to_owned().into_any(),
+        Value::Number(n) => {
+            if let Some(i) = n.as_u64() {
+                i.into_pyobject(py)?.into_any()
+            } else if let Some(i) = n.as_i64() {
+                i.into_pyobject(py)?.into_any()
+            } else {
+                n.as_f64().unwrap_or(f64::NAN).into_pyobject(py)?.into_any()
+            }
+        }
+        Value::String(s) => s.into_pyobject(py)?.into_any(),
+        Value::Array(a) => {
+            let items = a
+                .iter()
+                .map(|x| json_to_py(py, x))
+                .collect::<PyResult<Vec<_>>>()?;
+            PyList::new(py, items)?.into_any()
+        }
+        Value::Object(o) => {
+            let d = PyDict::new(py);
+            for (k, x) in o {
+                d.set_item(k, json_to_py(py, x)?)?;
+            }
+            d.into_any()
+        }
+    })
+}
+
+fn to_py_value<'py>(
+    py: Python<'py>,
+    v: serde_json::Result<serde_json::Value>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let v = v.map_err(|e| PyErr::new::<InternalError, _>(e.to_string()))?;
+    json_to_py(py, &v)
+}
+
+fn result_to_dict<'py>(
+    py: Python<'py>,
+    r: &SimResult,
+    preset_name: &str,
+) -> PyResult<Bound<'py, PyDict>> {
+    let cfg = &r.config;
+    let ctl = &cfg.controller;
+    let summary = PyDict::new(py);
+    summary.set_item("vehicle", &r.vehicle)?;
+    summary.set_item("cycle", &r.cycle)?;
+    summary.set_item("road", &r.road)?;
+    summary.set_item("planner", &r.planner)?;
+    summary.set_item("horizon_s", cfg.horizon)?;
+    summary.set_item("slope_prediction", cfg.slope_prediction)?;
+    summary.set_item("ego", to_py_value(py, serde_json::to_value(&r.ego))?)?;
+    summary.set_item("leader", to_py_value(py, serde_json::to_value(&r.leader))?)?;
+    summary.set_item("window_s", vec![r.window.0, r.window.1])?;
+    summary.set_item("dt_s", cfg.dt)?;
+    summary.set_item("stages", cfg.stages())?;
+    let settings = PyDict::new(py);
+    settings.set_item("preset", preset_name)?;
+    settings.set_item("w1", ctl.weights.w1)?;
+    settings.set_item("w2", ctl.weights.w2)?;
+    settings.set_item("w3", ctl.weights.w3)?;
+    settings.set_item("d_min", ctl.band.d_min)?;
+    settings.set_item("d_max", ctl.band.d_max)?;
+    settings.set_item("band", "d_min <= SL - (S + t_h V) <= d_max")?;
+    settings.set_item("time_headway", ctl.band.time_headway)?;
+    settings.set_item("a_min", ctl.a_min)?;
+    settings.set_item("a_max", ctl.a_max)?;
+    settings.set_item("jerk_max", ctl.jerk_max)?;
+    settings.set_item("d_init", cfg.d_init)?;
+    settings.set_item("leader_stops", cfg.leader_stops)?;
+    settings.set_item("emergency_braking", cfg.emergency_braking)?;
+    summary.set_item("settings", settings)?;
+
+    let t = &r.trajectory;
+    let traj = PyDict::new(py);
+    let f = |name: &str, x: &Vec<f64>| traj.set_item(name, PyArray1::from_slice(py, x));
+    f("time", &t.time)?;
+    f("s", &t.s)?;
+    f("v", &t.v)?;
+    f("a", &t.a)?;
+    f("u", &t.u)?;
+    f("b", &t.b)?;
+    f("fuel_rate", &t.fuel_rate)?;
+    f("gap", &t.gap)?;
+    f("headway_term", &t.headway_term)?;
+    f("leader_s", &t.leader_s)?;
+    f("leader_v", &t.leader_v)?;
+    f("grade", &t.grade)?;
+    f("elevation", &t.elevation)?;
+    f("solve_ms", &t.solve_ms)?;
+    traj.set_item(
+        "status",
+        t.status.iter().map(|s| s.as_str()).collect::<Vec<_>>(),
+    )?;
+    traj.set_item(
+        "iterations",
+        PyArray1::from_vec(py, t.iterations.iter().map(|&i| i as i64).collect()),
+    )?;
+    f("kkt_residual", &t.kkt_residual)?;
+    traj.set_item("emergency", PyArray1::from_slice(py, &t.emergency))?;
+
+    let problems = PyList::empty(py);
+    for p in &r.problems {
+        problems.append(problem_to_dict(py, p)?)?;
+    }
+    let out = PyDict::new(py);
+    out.set_item("summary", summary)?;
+    out.set_item("trajectory", traj)?;
+    out.set_item("problems", problems)?;
+    Ok(out)
+}
+
+/// The settings of a named preset (`qp`, `sqp`, `nlp`, `paper-sqp`) as a dict.
+#[pyfunction]
+pub fn preset_settings<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyDict>> {
+    let s = preset(name).map_err(to_py)?;
+    let d = PyDict::new(py);
+    d.set_item("w1", s.weights.w1)?;
+    d.set_item("w2", s.weights.w2)?;
+    d.set_item("w3", s.weights.w3)?;
+    d.set_item("d_min", s.band.d_min)?;
+    d.set_item("d_max", s.band.d_max)?;
+    d.set_item("time_headway", s.band.time_headway)?;
+    d.set_item("a_min", s.a_min)?;
+    d.set_item("a_max", s.a_max)?;
+    d.set_item("jerk_max", s.jerk_max)?;
+    Ok(d)
+}

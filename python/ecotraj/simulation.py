@@ -1,0 +1,382 @@
+"""The front end of a closed-loop run: resolve names and files into Vehicle, Cycle, Road and a
+planner, run the Rust closed loop, and wrap what comes back.
+
+A planner is either the name of a Rust planner (``ecotraj.planner_names()``: ``"qp"``, ...),
+``"nlp"`` (the CasADi/IPOPT reference in :mod:`ecotraj.nlp`), or any object with a
+``plan(problem: dict) -> dict`` method (the planner protocol, see :class:`PlannerProtocol`).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping, Optional, Protocol, Sequence, Union
+
+import numpy as np
+
+from ecotraj import _core
+from ecotraj._core import Cycle, EcoError, InvalidParameterError, Road, UnknownNameError, Vehicle
+
+PathLike = Union[str, "os.PathLike[str]"]
+
+#: The order of the trajectory's columns (as in ``--csv`` output).
+TRAJECTORY_COLUMNS = (
+    "time",
+    "s",
+    "v",
+    "a",
+    "u",
+    "b",
+    "fuel_rate",
+    "gap",
+    "headway_term",
+    "leader_s",
+    "leader_v",
+    "grade",
+    "elevation",
+    "solve_ms",
+    "status",
+    "iterations",
+    "kkt_residual",
+    "emergency",
+)
+
+#: The CSV header of each trajectory column (name and unit).
+CSV_HEADER = {
+    "time": "time_s",
+    "s": "s_m",
+    "v": "v_m_s",
+    "a": "a_m_s2",
+    "u": "u_m_s2",
+    "b": "b_m_s2",
+    "fuel_rate": "fuel_rate_ml_s",
+    "gap": "gap_m",
+    "headway_term": "headway_term_m",
+    "leader_s": "leader_s_m",
+    "leader_v": "leader_v_m_s",
+    "grade": "grade_rad",
+    "elevation": "elevation_m",
+    "solve_ms": "solve_ms",
+    "status": "status",
+    "iterations": "iterations",
+    "kkt_residual": "kkt_residual",
+    "emergency": "emergency",
+}
+
+#: The summary's keys in the documented order (extra keys follow).
+SUMMARY_KEYS = ("vehicle", "cycle", "road", "planner", "horizon_s", "slope_prediction", "ego", "leader")
+EGO_KEYS = (
+    "travel_time_s",
+    "distance_m",
+    "fuel_ml",
+    "fuel_rate_ml_s",
+    "l_per_100km",
+    "mean_speed_m_s",
+    "improvement_pct",
+    "min_gap_m",
+    "acc_violations",
+    "max_acc_violation_m",
+    "max_jerk_m_s3",
+    "rms_accel_m_s2",
+    "planner_failures",
+    "solve_ms",
+    "iterations_mean",
+)
+LEADER_KEYS = ("travel_time_s", "distance_m", "fuel_ml", "fuel_rate_ml_s", "l_per_100km", "mean_speed_m_s")
+SOLVE_MS_KEYS = ("mean", "p50", "p95", "max")
+
+
+def _ordered(d: dict, keys: Sequence[str]) -> dict:
+    out = {k: d[k] for k in keys if k in d}
+    out.update((k, v) for k, v in d.items() if k not in out)
+    return out
+
+
+def _ordered_summary(summary: dict) -> dict:
+    s = _ordered(summary, SUMMARY_KEYS)
+    s["ego"] = _ordered(s["ego"], EGO_KEYS)
+    s["ego"]["solve_ms"] = _ordered(s["ego"]["solve_ms"], SOLVE_MS_KEYS)
+    s["leader"] = _ordered(s["leader"], LEADER_KEYS)
+    return s
+
+
+class PlannerProtocol(Protocol):
+    """What a Python planner provides. ``plan`` gets the horizon problem as a dict: ints
+    ``stages`` (N); floats ``dt, s0, v0, a_prev, w1, w2, w3, d_min, d_max, time_headway, a_min,
+    a_max, k1, k2, k3, v_max, u_max, b_max, idle_rate``; lists ``fuel_o`` (5) and ``fuel_c``
+    (3); float64 arrays of length N ``leader_s, leader_v, grade``. It returns a dict with
+    arrays of length N ``s, v, a, u, b`` (``s[0] = s0``, ``v[0] = v0``), ``status`` (one of
+    ``converged``, ``max_iterations``, ``infeasible_softened``, ``failed``) and optionally
+    ``iterations`` (int) and ``kkt_residual`` (float). Optional: ``reset()``, called at the
+    start of each run, and ``name`` (str)."""
+
+    def plan(self, problem: dict) -> dict: ...
+
+
+def _is_path(x: Any) -> bool:
+    if isinstance(x, os.PathLike):
+        return True
+    return isinstance(x, str) and (x.lower().endswith((".csv", ".json")) or os.sep in x or os.path.isfile(x))
+
+
+def load_cycle(cycle: Union[str, PathLike, Cycle]) -> Cycle:
+    """A Cycle from a Cycle, a bundled cycle's name (``Cycle.standard_names()``) or a CSV path
+    (``time_s`` with ``speed_mph`` or ``speed_m_s``)."""
+    if isinstance(cycle, Cycle):
+        return cycle
+    if _is_path(cycle):
+        return Cycle.from_csv(os.fspath(cycle))
+    if isinstance(cycle, str):
+        return Cycle.standard(cycle)
+    raise InvalidParameterError(f"invalid parameter `cycle`: expected a name, a CSV path or a Cycle, got {type(cycle).__name__}")
+
+
+def load_road(road: Union[str, PathLike, Road]) -> Road:
+    """A Road from a Road, a preset name (``flat``, ``rolling``, ``steep``) or a CSV path
+    (``distance_m`` with ``grade_rad`` or ``elevation_m``)."""
+    if isinstance(road, Road):
+        return road
+    if _is_path(road):
+        return Road.from_csv(os.fspath(road))
+    if isinstance(road, str):
+        return Road.preset(road)
+    raise InvalidParameterError(f"invalid parameter `road`: expected a name, a CSV path or a Road, got {type(road).__name__}")
+
+
+def vehicle_from_dict(params: Mapping[str, Any]) -> Vehicle:
+    """A Vehicle from a dict: ``{"base": "truck", "mass": 5000, ...}`` starts from a preset;
+    without ``base`` every parameter of ``Vehicle(...)`` is needed."""
+    params = dict(params)
+    base = params.pop("base", None)
+    try:
+        if base is not None:
+            return Vehicle.preset(str(base), **params)
+        return Vehicle(**params)
+    except TypeError as e:  # a missing or unexpected keyword
+        raise InvalidParameterError(f"invalid parameter `vehicle`: {e}") from None
+
+
+def load_vehicle(vehicle: Union[str, PathLike, Vehicle, Mapping[str, Any]]) -> Vehicle:
+    """A Vehicle from a Vehicle, a preset name (``sedan``, ``truck``), a dict of parameters or
+    a JSON file holding one (see :func:`vehicle_from_dict`)."""
+    if isinstance(vehicle, Vehicle):
+        return vehicle
+    if isinstance(vehicle, Mapping):
+        return vehicle_from_dict(vehicle)
+    if _is_path(vehicle):
+        path = os.fspath(vehicle)
+        try:
+            with open(path, encoding="utf-8") as f:
+                params = json.load(f)
+        except OSError as e:
+            raise _core.DataError(f"cannot read {path}: {e.strerror or e}") from None
+        except json.JSONDecodeError as e:
+            raise _core.DataError(f"{path}, line {e.lineno}: not valid JSON ({e.msg})") from None
+        if not isinstance(params, dict):
+            raise _core.DataError(f"{path}: expected a JSON object of vehicle parameters")
+        params.setdefault("name", os.path.splitext(os.path.basename(path))[0])
+        return vehicle_from_dict(params)
+    if isinstance(vehicle, str):
+        return Vehicle.preset(vehicle)
+    raise InvalidParameterError(f"invalid parameter `vehicle`: expected a name, a dict or a Vehicle, got {type(vehicle).__name__}")
+
+
+def _nlp_planner() -> Any:
+    """The CasADi/IPOPT reference planner, imported only when asked for."""
+    try:
+        from ecotraj.nlp import NlpPlanner  # noqa: PLC0415 (lazy on purpose)
+    except ModuleNotFoundError as e:
+        if e.name in ("ecotraj.nlp", "ecotraj"):
+            raise EcoError("planner `nlp` is not available: the module ecotraj.nlp is not installed") from None
+        raise EcoError(f"planner `nlp` needs the Python package `{e.name}` (pip install {e.name})") from None
+    except ImportError as e:
+        raise EcoError(f"planner `nlp` cannot be imported: {e}") from None
+    return NlpPlanner()
+
+
+def resolve_planner(planner: Any) -> Any:
+    """A Rust planner name (passed through), ``"nlp"`` (an NlpPlanner) or a planner object."""
+    if isinstance(planner, str):
+        if planner == "nlp":
+            return _nlp_planner()
+        known = list(_core.planner_names())
+        if planner not in known:
+            err = UnknownNameError(f"unknown planner `{planner}` (known: {', '.join(known + ['nlp'])})")
+            err.kind, err.name, err.known = "planner", planner, ", ".join(known + ["nlp"])
+            raise err
+        return planner
+    if callable(getattr(planner, "plan", None)):
+        return planner
+    raise InvalidParameterError(
+        "invalid parameter `planner`: expected a planner name or an object with a plan(problem) method, "
+        f"got {type(planner).__name__}"
+    )
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """One closed-loop run.
+
+    ``summary``: the run's metrics as plain data (see the README for the keys; JSON-ready);
+    ``trajectory``: per-step numpy arrays (the state before each step and what was done in it);
+    ``problems``: recorded horizon problems (planner-protocol dicts) when
+    ``record_problems_every`` was set; ``vehicle``, ``cycle``, ``road``: the inputs.
+    """
+
+    summary: dict
+    trajectory: dict
+    problems: list = field(default_factory=list, repr=False)
+    vehicle: Optional[Vehicle] = field(default=None, repr=False, compare=False)
+    cycle: Optional[Cycle] = field(default=None, repr=False, compare=False)
+    road: Optional[Road] = field(default=None, repr=False, compare=False)
+
+    @property
+    def steps(self) -> int:
+        return len(self.trajectory["time"])
+
+    @property
+    def label(self) -> str:
+        """A short name for tables and legends, e.g. ``truck-qp-5``."""
+        s = self.summary
+        h = s["horizon_s"]
+        h = int(h) if float(h).is_integer() else h
+        return f"{s['vehicle']}-{s['planner']}-{h}{'' if s['slope_prediction'] else 'F'}"
+
+    def to_json(self, indent: Optional[int] = None) -> str:
+        """The summary as one JSON object (non-finite numbers become null)."""
+        return json.dumps(_json_safe(self.summary), indent=indent, allow_nan=False)
+
+    def to_csv(self, path: PathLike) -> None:
+        """Writes the trajectory, one row per step, to a CSV file (header with units)."""
+        cols = TRAJECTORY_COLUMNS
+        header = [CSV_HEADER[c] for c in cols]
+        data = [self.trajectory[c] for c in cols]
+        with open(os.fspath(path), "w", newline="", encoding="utf-8") as f:
+            w = csv.writer(f)
+            w.writerow(header)
+            for row in zip(*data):
+                w.writerow([_csv_cell(x) for x in row])
+
+    def __repr__(self) -> str:
+        e = self.summary["ego"]
+        return (
+            f"SimulationResult({self.label}, {self.summary['cycle']}, {self.summary['road']}: "
+            f"{e['l_per_100km']:.4f} L/100km, {e['improvement_pct']:+.2f} % vs leader, {self.steps} steps)"
+        )
+
+
+def _csv_cell(x: Any) -> Any:
+    if isinstance(x, (bool, np.bool_)):
+        return int(x)
+    if isinstance(x, (float, np.floating)):
+        return repr(float(x)) if math.isfinite(x) else ""
+    return x
+
+
+def _json_safe(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {k: _json_safe(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_json_safe(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+def _check_number(name: str, x: Any) -> None:
+    if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)):
+        raise InvalidParameterError(f"invalid parameter `{name}`: must be a number, got {x!r}")
+
+
+def _opt_float(x: Any) -> Optional[float]:
+    return None if x is None else float(x)
+
+
+def simulate(
+    vehicle: Union[str, PathLike, Vehicle, Mapping[str, Any]],
+    cycle: Union[str, PathLike, Cycle],
+    road: Union[str, PathLike, Road] = "flat",
+    planner: Any = "qp",
+    horizon: float = 5.0,
+    slope_prediction: bool = True,
+    start: Optional[float] = None,
+    end: Optional[float] = None,
+    *,
+    w1: Optional[float] = None,
+    w2: Optional[float] = None,
+    w3: Optional[float] = None,
+    d_min: Optional[float] = None,
+    d_max: Optional[float] = None,
+    preset: Optional[str] = None,
+    time_headway: Optional[float] = None,
+    dt: float = 0.1,
+    d_init: float = 50.0,
+    leader_stops: bool = True,
+    emergency_braking: bool = True,
+    record_problems_every: int = 0,
+    progress: Optional[Callable[[int, int], Any]] = None,
+) -> SimulationResult:
+    """Runs one closed loop: the ego follows the leader driving ``cycle`` on ``road``.
+
+    - ``vehicle``: ``"sedan"``, ``"truck"``, a :class:`Vehicle`, a dict or a JSON path;
+    - ``cycle``: a bundled cycle's name, a CSV path or a :class:`Cycle`;
+    - ``road``: ``"flat"``, ``"rolling"``, ``"steep"``, a CSV path or a :class:`Road`;
+    - ``planner``: a Rust planner's name (``planner_names()``), ``"nlp"``, or an object with
+      ``plan(problem) -> dict``;
+    - ``horizon`` (s), ``dt`` (s): N = horizon / dt stages;
+    - ``slope_prediction``: grade along the planned positions (True) or the current grade
+      over the whole horizon (False, the paper's "F" agents);
+    - ``start``, ``end`` (s of cycle time): default the paper's window for a bundled cycle and
+      the whole cycle otherwise;
+    - ``preset``: ``qp``, ``sqp``, ``nlp`` or ``paper-sqp`` (default: the planner's own, else
+      ``sqp``); ``w1``, ``w2``, ``w3``, ``d_min``, ``d_max`` (m), ``time_headway`` (s) override it;
+    - ``d_init`` (m): initial distance to the leader, the ego at the leader's speed;
+    - ``record_problems_every``: keep every k-th horizon problem in ``result.problems``;
+    - ``progress(step, steps)``: called every few hundred steps.
+
+    Bad input raises an :class:`EcoError` subclass; Ctrl-C stops the run (KeyboardInterrupt).
+    """
+    v = load_vehicle(vehicle)
+    c = load_cycle(cycle)
+    r = load_road(road)
+    if preset is None and planner == "nlp":
+        preset = "nlp"
+    p = resolve_planner(planner)
+    for name, x in (("horizon", horizon), ("dt", dt), ("d_init", d_init)):
+        _check_number(name, x)
+    for name, x in (("start", start), ("end", end), ("w1", w1), ("w2", w2), ("w3", w3), ("d_min", d_min),
+                    ("d_max", d_max), ("time_headway", time_headway)):
+        if x is not None:
+            _check_number(name, x)
+    if isinstance(record_problems_every, bool) or not isinstance(record_problems_every, (int, np.integer)) or record_problems_every < 0:
+        raise InvalidParameterError(f"invalid parameter `record_problems_every`: must be an int >= 0, got {record_problems_every!r}")
+    out = _core.simulate(
+        v,
+        c,
+        r,
+        p,
+        horizon=float(horizon),
+        dt=float(dt),
+        slope_prediction=bool(slope_prediction),
+        start=_opt_float(start),
+        end=_opt_float(end),
+        preset=preset,
+        w1=_opt_float(w1),
+        w2=_opt_float(w2),
+        w3=_opt_float(w3),
+        d_min=_opt_float(d_min),
+        d_max=_opt_float(d_max),
+        time_headway=_opt_float(time_headway),
+        d_init=float(d_init),
+        leader_stops=bool(leader_stops),
+        emergency_braking=bool(emergency_braking),
+        record_problems_every=int(record_problems_every),
+        progress=progress,
+    )
+    traj = out["trajectory"]
+    traj["status"] = np.asarray(traj["status"], dtype=str)
+    return SimulationResult(summary=_ordered_summary(out["summary"]), trajectory=traj, problems=out["problems"], vehicle=v, cycle=c, road=r)
+
