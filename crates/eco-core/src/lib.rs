@@ -7,6 +7,7 @@
 
 pub mod cycle;
 pub mod error;
+pub mod fit;
 pub mod fuel;
 pub mod metrics;
 pub mod planner;
