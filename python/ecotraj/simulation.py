@@ -153,7 +153,7 @@ def vehicle_from_dict(params: Mapping[str, Any]) -> Vehicle:
     base = params.pop("base", None)
     try:
         if base is not None:
-            return Vehicle.preset(str(base), **params)
+            return Vehicle.preset(str(base)).replace(**params)
         return Vehicle(**params)
     except TypeError as e:  # a missing or unexpected keyword
         raise InvalidParameterError(f"invalid parameter `vehicle`: {e}") from None

@@ -1,0 +1,101 @@
+"""What the subcommands share: a parser whose errors are one line, the scenario flags, and
+output helpers."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any, NoReturn
+
+
+def fail(message: str) -> int:
+    """Prints a one-line error on stderr; returns the bad-input exit code (2)."""
+    line = " ".join(str(message).split())
+    print(f"ecotraj: error: {line}", file=sys.stderr)
+    return 2
+
+
+class Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are a single line on stderr (exit code 2)."""
+
+    def error(self, message: str) -> NoReturn:
+        line = " ".join(message.split())
+        self.exit(2, f"{self.prog}: error: {line} (see {self.prog} --help)\n")
+
+
+def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
+    """The flags that pick a scenario: vehicle, cycle, road, window, horizon, settings."""
+    g = p.add_argument_group("scenario")
+    g.add_argument(
+        "--vehicle",
+        default="truck",
+        metavar="{sedan,truck}|PATH.json",
+        help="vehicle preset, or a JSON file of parameters ({\"base\": \"truck\", \"mass\": 5000, ...}) (default: truck)",
+    )
+    g.add_argument(
+        "--cycle",
+        default="HWFET",
+        metavar="NAME|PATH.csv",
+        help="bundled cycle (HWFET, INDIA_HWY, INDIA_URBAN, MANHATTAN, NYCC, NYCTRUCK) or a CSV with "
+        "time_s and speed_mph or speed_m_s (default: HWFET)",
+    )
+    g.add_argument(
+        "--road",
+        default="flat",
+        metavar="{flat,rolling,steep}|PATH.csv",
+        help="road profile, or a CSV with distance_m and grade_rad or elevation_m (default: flat)",
+    )
+    g.add_argument("--horizon", type=float, default=5.0, metavar="S", help="planning horizon (s) (default: 5)")
+    g.add_argument("--dt", type=float, default=0.1, metavar="S", help="step and stage length (s) (default: 0.1)")
+    g.add_argument(
+        "--no-slope-prediction",
+        dest="slope_prediction",
+        action="store_false",
+        help="use the current grade over the whole horizon (the paper's 'F' agents)",
+    )
+    g.add_argument("--start", type=float, metavar="S", help="window start, s of cycle time (default: the paper's for a bundled cycle, else the cycle's start)")
+    g.add_argument("--end", type=float, metavar="S", help="window end, s of cycle time (default: the paper's for a bundled cycle, else the cycle's end)")
+    s = p.add_argument_group("controller settings (default: the planner's preset)")
+    s.add_argument("--preset", metavar="NAME", help="settings preset: qp, sqp, nlp or paper-sqp")
+    s.add_argument("--w1", type=float, help="speed-tracking weight")
+    s.add_argument("--w2", type=float, help="acceleration and brake weight")
+    s.add_argument("--w3", type=float, help="fuel weight (ignored by qp)")
+    s.add_argument("--d-min", dest="d_min", type=float, metavar="M", help="lower side of the gap band (m)")
+    s.add_argument("--d-max", dest="d_max", type=float, metavar="M", help="upper side of the gap band (m)")
+
+
+def scenario_kwargs(args: argparse.Namespace) -> dict[str, Any]:
+    """The ``ecotraj.simulate`` keywords of the scenario flags."""
+    return dict(
+        vehicle=args.vehicle,
+        cycle=args.cycle,
+        road=args.road,
+        horizon=args.horizon,
+        dt=args.dt,
+        slope_prediction=args.slope_prediction,
+        start=args.start,
+        end=args.end,
+        preset=args.preset,
+        w1=args.w1,
+        w2=args.w2,
+        w3=args.w3,
+        d_min=args.d_min,
+        d_max=args.d_max,
+    )
+
+
+def progress_bar(enabled: bool, desc: str):
+    """A tqdm progress callback for ``ecotraj.simulate`` (or None), and a closer."""
+    if not enabled:
+        return None, lambda: None
+    from tqdm import tqdm
+
+    bar = tqdm(total=0, desc=desc, unit="step", file=sys.stderr, leave=False)
+
+    def update(step: int, steps: int) -> None:
+        if bar.total != steps:
+            bar.total = steps
+        bar.n = step
+        bar.refresh()
+
+    return update, bar.close

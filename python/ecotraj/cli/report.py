@@ -1,0 +1,51 @@
+"""Readable text for results (the CLI's output without ``--json``)."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+
+def _num(x: Any, digits: int = 2) -> str:
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "-"
+    if isinstance(x, int):
+        return str(x)
+    return f"{x:,.{digits}f}"
+
+
+def format_summary(result: Any) -> str:
+    """A short report of one run: scenario, settings, ego against leader, safety, timing."""
+    s = result.summary
+    e, l, st = s["ego"], s["leader"], s["settings"]
+    ts, te = s["window_s"]
+    lines = [
+        f"{s['vehicle']} following {s['cycle']} ({ts:g}..{te:g} s) on {s['road']} road; planner {s['planner']}, "
+        f"horizon {s['horizon_s']:g} s ({s['stages']} stages), slope prediction {'on' if s['slope_prediction'] else 'off'}",
+        f"settings {st['preset']}: w1 {st['w1']:g}, w2 {st['w2']:g}, w3 {st['w3']:g}; "
+        f"gap band {st['d_min']:g}..{st['d_max']:g} m on SL - (S + {st['time_headway']:g} s * V)",
+        "",
+        f"{'':22}{'ego':>12}{'leader':>12}",
+    ]
+    rows = [
+        ("travel time (s)", "travel_time_s", 1),
+        ("distance (m)", "distance_m", 1),
+        ("fuel (ml)", "fuel_ml", 1),
+        ("fuel rate (ml/s)", "fuel_rate_ml_s", 4),
+        ("L/100km", "l_per_100km", 4),
+        ("mean speed (m/s)", "mean_speed_m_s", 3),
+    ]
+    for label, key, d in rows:
+        lines.append(f"{label:22}{_num(e[key], d):>12}{_num(l[key], d):>12}")
+    sm = e["solve_ms"]
+    lines += [
+        "",
+        f"fuel saved vs leader   {_num(e['improvement_pct'], 2)} % (L/100km)",
+        f"gap                    min {_num(e['min_gap_m'], 2)} m; ACC violations {e['acc_violations']} "
+        f"(worst {_num(e['max_acc_violation_m'], 3)} m); emergency steps {e.get('emergency_steps', 0)}",
+        f"comfort                max jerk {_num(e['max_jerk_m_s3'], 3)} m/s^3; RMS acceleration {_num(e['rms_accel_m_s2'], 3)} m/s^2",
+        f"planner                failures {e['planner_failures']}; softened {e.get('softened_plans', 0)}; "
+        f"iterations/step {_num(e['iterations_mean'], 2)}",
+        f"solve time (ms)        mean {_num(sm['mean'], 3)}, p50 {_num(sm['p50'], 3)}, p95 {_num(sm['p95'], 3)}, max {_num(sm['max'], 3)}",
+    ]
+    return "\n".join(lines) + "\n"
