@@ -149,3 +149,18 @@ def test_progress_callback_and_interrupt():
 
     with pytest.raises(KeyboardInterrupt):
         ecotraj.simulate(**SHORT, progress=stop)
+
+
+def test_the_gil_is_released_during_a_run():
+    # While a Rust planner runs the closed loop in a thread, Python keeps running here.
+    import threading
+
+    done = threading.Event()
+    worker = threading.Thread(target=lambda: (ecotraj.simulate("truck", "HWFET", "steep", start=100, end=200), done.set()))
+    ticks = 0
+    worker.start()
+    while not done.is_set() and worker.is_alive():
+        ticks += 1
+    worker.join()
+    assert done.is_set()
+    assert ticks > 10_000, ticks
