@@ -1,0 +1,157 @@
+//! Records horizon problems from QP closed loops into `tests/fixtures/horizon_problems.json`,
+//! the fixtures on which the planners (SQP, the NLP reference) are tested and benchmarked.
+//!
+//! Runs: truck and sedan x flat and steep x N = 50 and 100 (H = 5 s, 10 s) x two windows,
+//! NYCC 70..290 s (stop and go) and HWFET 100..320 s (highway speeds over the hills). The
+//! problems carry the `sqp` preset's weights and band (w = 0.1, 5, 10; 10..110 m), so that
+//! fuel is in their objective; the QP planner drives the loop (it ignores w3). Every step is
+//! recorded and 16 problems a run are kept, deterministically: 4 evenly spaced, 4 nearest a
+//! stop (lowest current or final predicted leader speed), 4 on the steepest grades (on a flat
+//! road: the hardest leader braking), 4 where the gap term is nearest d_min.
+//!
+//!     cargo run --release -p eco-core --example record_fixtures [-- OUT.json]
+
+use std::collections::BTreeSet;
+
+use eco_core::*;
+use serde::Serialize;
+
+/// One recorded problem with where it came from.
+#[derive(Serialize)]
+struct Fixture {
+    vehicle: String,
+    road: String,
+    cycle: String,
+    /// Closed-loop step (0-based from the window start) and its cycle time (s).
+    step: usize,
+    time_s: f64,
+    /// Why it was picked: `even`, `stop`, `hill`, `braking` or `gap`.
+    kind: &'static str,
+    problem: HorizonProblem,
+}
+
+#[derive(Serialize)]
+struct FixtureFile {
+    about: &'static str,
+    generator: &'static str,
+    settings_preset: &'static str,
+    driving_planner: &'static str,
+    problems: Vec<Fixture>,
+}
+
+const PER_KIND: usize = 4;
+/// Picked problems are at least this many steps apart within a run.
+const MIN_SEPARATION: usize = 50;
+
+/// Picks up to `PER_KIND` steps in the order of `score` (highest first), away from `taken`.
+fn pick(scores: &[f64], taken: &mut BTreeSet<usize>) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..scores.len()).collect();
+    order.sort_by(|&a, &b| scores[b].total_cmp(&scores[a]).then(a.cmp(&b)));
+    let mut out = Vec::new();
+    for k in order {
+        if out.len() == PER_KIND {
+            break;
+        }
+        if taken.iter().all(|&t| t.abs_diff(k) >= MIN_SEPARATION) {
+            taken.insert(k);
+            out.push(k);
+        }
+    }
+    out
+}
+
+fn record(vehicle: &Vehicle, road: &Road, cycle: &str, window: (f64, f64), horizon: f64) -> Vec<Fixture> {
+    let cyc = Cycle::standard(cycle).unwrap();
+    let mut cfg = SimConfig::default();
+    cfg.controller = settings::preset("sqp").unwrap();
+    cfg.horizon = horizon;
+    cfg.window = Some(window);
+    cfg.record_problems_every = 1;
+    let mut planner = planner::by_name("qp").unwrap();
+    let r = simulate(vehicle, road, &cyc, &cfg, planner.as_mut()).unwrap();
+    assert_eq!(r.ego.planner_failures, 0);
+    let probs = &r.problems;
+    let steps = probs.len();
+    let mut taken = BTreeSet::new();
+    let mut chosen: Vec<(usize, &'static str)> = Vec::new();
+
+    // Evenly spaced, starting a little into the run.
+    for j in 0..PER_KIND {
+        let k = (steps * (2 * j + 1)) / (2 * PER_KIND);
+        taken.insert(k);
+        chosen.push((k, "even"));
+    }
+    // Near a stop: the leader slow now or predicted to stop within the horizon, the ego moving.
+    let stop: Vec<f64> = probs
+        .iter()
+        .map(|p| {
+            let vl_end = *p.leader_v.last().unwrap();
+            if p.v0 < 0.05 && p.leader_v[0] < 0.05 {
+                f64::NEG_INFINITY // standing: nothing to plan
+            } else {
+                -(p.leader_v[0].min(vl_end) + 0.1 * p.v0)
+            }
+        })
+        .collect();
+    chosen.extend(pick(&stop, &mut taken).into_iter().map(|k| (k, "stop")));
+    // Hills (the largest grade over the horizon) or, on a flat road, the hardest braking.
+    let flat = probs.iter().all(|p| p.grade.iter().all(|&g| g == 0.0));
+    if flat {
+        let braking: Vec<f64> = probs.iter().map(|p| p.leader_v[0] - p.leader_v[1]).collect();
+        chosen.extend(pick(&braking, &mut taken).into_iter().map(|k| (k, "braking")));
+    } else {
+        let hill: Vec<f64> = probs.iter().map(|p| p.grade.iter().map(|g| g.abs()).fold(0.0, f64::max)).collect();
+        chosen.extend(pick(&hill, &mut taken).into_iter().map(|k| (k, "hill")));
+    }
+    // The gap term nearest d_min at the current state.
+    let gap: Vec<f64> = probs.iter().map(|p| -(p.gap_term(0, p.s0, p.v0) - p.band.d_min).abs()).collect();
+    chosen.extend(pick(&gap, &mut taken).into_iter().map(|k| (k, "gap")));
+
+    chosen.sort();
+    chosen
+        .into_iter()
+        .map(|(k, kind)| Fixture {
+            vehicle: vehicle.name.clone(),
+            road: road.name().to_string(),
+            cycle: cycle.to_string(),
+            step: k,
+            time_s: r.trajectory.time[k],
+            kind,
+            problem: probs[k].clone(),
+        })
+        .collect()
+}
+
+fn main() {
+    let out = std::env::args().nth(1).unwrap_or_else(|| {
+        concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/fixtures/horizon_problems.json").to_string()
+    });
+    let mut problems = Vec::new();
+    for vehicle in [Vehicle::truck(), Vehicle::sedan()] {
+        for road in [Road::flat(), Road::steep()] {
+            for horizon in [5.0, 10.0] {
+                let before = problems.len();
+                for (cycle, window) in [("NYCC", (70.0, 290.0)), ("HWFET", (100.0, 320.0))] {
+                    problems.extend(record(&vehicle, &road, cycle, window, horizon));
+                }
+                eprintln!(
+                    "{} {} N = {}: {} problems",
+                    vehicle.name,
+                    road.name(),
+                    (horizon / 0.1f64).round(),
+                    problems.len() - before
+                );
+            }
+        }
+    }
+    let file = FixtureFile {
+        about: "Horizon problems recorded from QP closed loops (see crates/eco-core/examples/record_fixtures.rs)",
+        generator: "cargo run --release -p eco-core --example record_fixtures",
+        settings_preset: "sqp",
+        driving_planner: "qp",
+        problems,
+    };
+    let json = serde_json::to_string(&file).unwrap();
+    std::fs::write(&out, &json).unwrap_or_else(|e| panic!("{out}: {e}"));
+    eprintln!("{} problems, {} bytes -> {out}", file.problems.len(), json.len());
+}
