@@ -182,13 +182,21 @@ impl LeaderTrace {
 }
 
 /// Predicts the leader over `out_s.len()` stages from its current (s, v, a) at constant
-/// acceleration. With `stop_at_zero` a braking leader stops at v = 0 instead of reversing.
+/// acceleration, in the discretisation of its trace (`LeaderTrace`: s_{k+1} = s_k +
+/// v_{k+1} dt), so that a leader that does keep its acceleration is predicted exactly. With
+/// `stop_at_zero` a braking leader stops at v = 0 instead of reversing.
 pub fn predict_leader(s: f64, v: f64, a: f64, dt: f64, stop_at_zero: bool, out_s: &mut [f64], out_v: &mut [f64]) {
-    let t_stop = if stop_at_zero && a < 0.0 { -v / a } else { f64::INFINITY };
+    let mut si = s;
     for (i, (os, ov)) in out_s.iter_mut().zip(out_v.iter_mut()).enumerate() {
-        let tau = (i as f64 * dt).min(t_stop);
-        *os = s + v * tau + 0.5 * a * tau * tau;
-        *ov = if tau >= t_stop { 0.0 } else { v + a * tau };
+        let mut vi = v + a * dt * i as f64;
+        if stop_at_zero {
+            vi = vi.max(0.0);
+        }
+        if i > 0 {
+            si += vi * dt;
+        }
+        *os = si;
+        *ov = vi;
     }
 }
 
@@ -211,10 +219,23 @@ mod tests {
         let mut v = [0.0; 50];
         predict_leader(0.0, 2.0, -1.0, 0.1, true, &mut s, &mut v);
         assert_eq!(v[49], 0.0);
-        assert!((s[49] - 2.0).abs() < 1e-12); // v^2 / (2 |a|)
+        // sum of the positive speeds 1.9, 1.8, ..., 0.1 times dt
+        assert!((s[49] - 1.9).abs() < 1e-12);
         assert!(v.iter().all(|&x| x >= 0.0));
         predict_leader(0.0, 2.0, -1.0, 0.1, false, &mut s, &mut v);
         assert!(v[49] < 0.0);
+    }
+
+    #[test]
+    fn prediction_matches_a_leader_that_keeps_its_acceleration() {
+        let c = Cycle::new("ramp", vec![0.0, 10.0], vec![5.0, 15.0]).unwrap();
+        let t = LeaderTrace::from_cycle(&c, 0.1).unwrap();
+        let mut s = [0.0; 30];
+        let mut v = [0.0; 30];
+        predict_leader(t.s[20], t.v[20], t.a[20], 0.1, true, &mut s, &mut v);
+        for i in 0..30 {
+            assert!((s[i] - t.s[20 + i]).abs() < 1e-9 && (v[i] - t.v[20 + i]).abs() < 1e-12);
+        }
     }
 
     #[test]

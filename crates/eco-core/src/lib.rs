@@ -23,7 +23,7 @@ pub use cycle::{Cycle, LeaderTrace};
 pub use error::{EcoError, Result};
 pub use fuel::FuelModel;
 pub use metrics::{LeaderMetrics, RunMetrics, SolveStats};
-pub use planner::{Plan, PlanStatus, Planner, QpPlanner, QpSettings};
+pub use planner::{Plan, PlanStatus, Planner, QpPlanner, QpSettings, SqpPlanner, SqpSettings};
 pub use problem::{GapBand, HorizonProblem, VehicleModel, Weights};
 pub use road::Road;
 pub use settings::ControllerSettings;

@@ -6,16 +6,19 @@ use crate::error::Result;
 use crate::problem::HorizonProblem;
 
 pub mod qp;
+pub mod sqp;
 
 pub use qp::{QpPlanner, QpSettings};
+pub use sqp::{SqpPlanner, SqpSettings};
 
 /// The planner names `by_name` knows.
-pub const PLANNER_NAMES: &[&str] = &["qp"];
+pub const PLANNER_NAMES: &[&str] = &["qp", "sqp"];
 
 /// A Rust planner by name, with its default settings.
 pub fn by_name(name: &str) -> Result<Box<dyn Planner>> {
     match name {
         "qp" => Ok(Box::new(QpPlanner::new(QpSettings::default())?)),
+        "sqp" => Ok(Box::new(SqpPlanner::new(SqpSettings::default())?)),
         _ => Err(crate::EcoError::UnknownName { kind: "planner", name: name.into(), known: PLANNER_NAMES.join(", ") }),
     }
 }

@@ -20,7 +20,7 @@ use crate::sparse::{ClarabelSettings, Triplets};
 pub struct QpSettings {
     /// L1 penalty per metre below d_min (safety side). Default 1e4.
     pub penalty_below: f64,
-    /// L1 penalty per metre above d_max (consistency side). Default 1e2.
+    /// L1 penalty per metre above d_max (consistency side). Default 1e3.
     pub penalty_above: f64,
     /// A slack above this (m) marks the plan as `InfeasibleSoftened`. Default 1e-6.
     pub violation_tolerance: f64,
@@ -30,7 +30,7 @@ pub struct QpSettings {
 
 impl Default for QpSettings {
     fn default() -> Self {
-        QpSettings { penalty_below: 1e4, penalty_above: 1e2, violation_tolerance: 1e-6, clarabel: ClarabelSettings::default() }
+        QpSettings { penalty_below: 1e4, penalty_above: 1e3, violation_tolerance: 1e-6, clarabel: ClarabelSettings::default() }
     }
 }
 

@@ -1,0 +1,948 @@
+//! The energy-model-aware SQP planner on Clarabel.
+//!
+//! It solves the full horizon problem of DESIGN.md (fuel in the objective, nonlinear
+//! dynamics with grade, the gap band on every stage, all bounds) by sequential quadratic
+//! programming, each iteration one convex QP on Clarabel.
+//!
+//! The QP is made small by eliminating what the equalities determine:
+//! - A_i = (V_{i+1} - V_i) / dt (the speed kinematics), with one extra speed V_N so that the
+//!   last stage's acceleration stays a decision as in the original problem;
+//! - U_i = A_i + B_i + R(V_i, G_i) (the dynamics), so the fuel is F(V_i, U_i(V, B)) and the
+//!   traction bounds 0 <= U <= u_max are the only nonlinear constraints left;
+//! - S_0, V_0 are the current state (constants).
+//!
+//! The variables are stage-interleaved: stage 0 holds B_0; stage i >= 1 holds S_i, V_i, B_i
+//! and the gap slacks sl_i, su_i; V_N comes last. Eliminating A keeps the Hessian banded and
+//! makes it the exact Hessian of the objective in (V, B): the bilinear fuel term's negative
+//! curvature along V-A telescopes away against the kinematics, so only the V-B coupling
+//! can make it indefinite. That is convexified along the direction of the bound that is
+//! active (B_i >= 0 in traction, U_i >= 0 in braking), which leaves the QP's solution on that
+//! active set unchanged; a banded LDL^T checks that the result is positive definite.
+//!
+//! Globalisation: an L1 merit line search. Stopping: the KKT residual of the NLP at the new
+//! iterate with the QP's multipliers (see [`SqpSettings::kkt_tolerance`]).
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, SupportedConeT, ZeroConeT};
+
+use crate::error::{positive, EcoError, Result};
+use crate::planner::{Plan, PlanStatus, Planner};
+use crate::problem::HorizonProblem;
+use crate::sparse::{ClarabelSettings, Triplets};
+
+/// Settings of the SQP planner.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SqpSettings {
+    /// SQP iteration limit per plan. Default 30.
+    pub max_iterations: u32,
+    /// Stop when the KKT residual is at most this. Default 1e-6. The residual is the largest
+    /// of: stationarity ||grad f + J^T z||_inf / (1 + ||grad f||_inf) (trajectory variables),
+    /// the worst constraint violation (m, m/s, m/s^2), and complementarity max |z_j s_j| /
+    /// (1 + ||grad f||_inf).
+    pub kkt_tolerance: f64,
+    /// L1 penalty per metre below d_min (safety side). Default 1e4.
+    pub penalty_below: f64,
+    /// L1 penalty per metre above d_max (consistency side). Default 1e3: large enough that
+    /// the band's upper side holds whenever it can (1e2 let fuel savings buy lag).
+    pub penalty_above: f64,
+    /// A slack above this (m) marks the plan as `InfeasibleSoftened`. Default 1e-6.
+    pub violation_tolerance: f64,
+    /// Armijo constant of the merit line search. Default 1e-4.
+    pub armijo: f64,
+    /// Smallest step length tried before the iteration is declared stalled. Default 1e-3.
+    pub min_step: f64,
+    /// The QP solver. Default: Clarabel with tolerance 1e-10 and iterative refinement.
+    pub clarabel: ClarabelSettings,
+}
+
+impl Default for SqpSettings {
+    fn default() -> Self {
+        SqpSettings {
+            max_iterations: 30,
+            kkt_tolerance: 1e-6,
+            penalty_below: 1e4,
+            penalty_above: 1e3,
+            violation_tolerance: 1e-6,
+            armijo: 1e-4,
+            min_step: 1e-3,
+            clarabel: ClarabelSettings { tolerance: 1e-10, ..ClarabelSettings::default() },
+        }
+    }
+}
+
+impl SqpSettings {
+    pub fn validate(&self) -> Result<()> {
+        if self.max_iterations == 0 {
+            return Err(EcoError::param("max_iterations", "must be at least 1"));
+        }
+        positive("kkt_tolerance", self.kkt_tolerance)?;
+        positive("penalty_below", self.penalty_below)?;
+        positive("penalty_above", self.penalty_above)?;
+        positive("violation_tolerance", self.violation_tolerance)?;
+        if !(self.armijo > 0.0 && self.armijo < 0.5) {
+            return Err(EcoError::param("armijo", format!("must lie in (0, 0.5), got {}", self.armijo)));
+        }
+        if !(self.min_step > 0.0 && self.min_step < 1.0) {
+            return Err(EcoError::param("min_step", format!("must lie in (0, 1), got {}", self.min_step)));
+        }
+        self.clarabel.validate()
+    }
+}
+
+/// Rows of stage 0 and of a later stage (each row reads value(x) <= ub).
+mod row {
+    pub const A_HI0: usize = 0;
+    pub const A_LO0: usize = 1;
+    pub const B_HI0: usize = 2;
+    pub const B_LO0: usize = 3;
+    pub const U_HI0: usize = 4;
+    pub const U_LO0: usize = 5;
+    pub const STAGE0: usize = 6;
+
+    pub const GAP_LO: usize = 0;
+    pub const GAP_HI: usize = 1;
+    pub const V_HI: usize = 2;
+    pub const V_LO: usize = 3;
+    pub const A_HI: usize = 4;
+    pub const A_LO: usize = 5;
+    pub const B_HI: usize = 6;
+    pub const B_LO: usize = 7;
+    pub const U_HI: usize = 8;
+    pub const U_LO: usize = 9;
+    pub const SL_LO: usize = 10;
+    pub const SU_LO: usize = 11;
+    pub const STAGE: usize = 12;
+}
+
+/// Where each variable and row lives.
+#[derive(Debug, Clone, Copy)]
+struct Layout {
+    n: usize,
+}
+
+impl Layout {
+    fn vars(self) -> usize {
+        5 * self.n - 3
+    }
+    fn base(i: usize) -> usize {
+        1 + 5 * (i - 1)
+    }
+    /// B_i, i in 0..n.
+    fn b(self, i: usize) -> usize {
+        if i == 0 {
+            0
+        } else {
+            Self::base(i) + 2
+        }
+    }
+    /// S_i, i in 1..n.
+    fn s(self, i: usize) -> usize {
+        Self::base(i)
+    }
+    /// V_i, i in 1..=n (V_n is the extra speed after the horizon).
+    fn v(self, i: usize) -> usize {
+        if i == self.n {
+            5 * self.n - 4
+        } else {
+            Self::base(i) + 1
+        }
+    }
+    fn sl(self, i: usize) -> usize {
+        Self::base(i) + 3
+    }
+    fn su(self, i: usize) -> usize {
+        Self::base(i) + 4
+    }
+    fn eq_rows(self) -> usize {
+        self.n - 1
+    }
+    fn rows(self) -> usize {
+        self.eq_rows() + row::STAGE0 + row::STAGE * (self.n - 1)
+    }
+    fn row0(self, k: usize) -> usize {
+        self.eq_rows() + k
+    }
+    fn row(self, i: usize, k: usize) -> usize {
+        self.eq_rows() + row::STAGE0 + row::STAGE * (i - 1) + k
+    }
+    /// Position of V_i / B_i in the banded (V, B) ordering B_0, V_1, B_1, V_2, ..., V_n.
+    fn band_v(i: usize) -> usize {
+        2 * i - 1
+    }
+    fn band_b(i: usize) -> usize {
+        2 * i
+    }
+}
+
+/// The stage quantities at an iterate.
+#[derive(Debug, Clone, Copy, Default)]
+struct StageEval {
+    v: f64,
+    a: f64,
+    b: f64,
+    u: f64,
+    f: f64,
+    f_v: f64,
+    f_u: f64,
+    f_vv: f64,
+    f_vu: f64,
+}
+
+/// A symmetric banded matrix of half-bandwidth 2 (the (V, B) Hessian) and its LDL^T check.
+#[derive(Debug, Clone, Default)]
+struct Band2 {
+    /// h[k] = [H(k,k), H(k,k-1), H(k,k-2)].
+    h: Vec<[f64; 3]>,
+    /// Work for the factorisation: [d_k, L(k,k-1), L(k,k-2)].
+    f: Vec<[f64; 3]>,
+}
+
+impl Band2 {
+    fn resize(&mut self, m: usize) {
+        self.h.resize(m, [0.0; 3]);
+        self.f.resize(m, [0.0; 3]);
+    }
+    fn clear(&mut self) {
+        self.h.iter_mut().for_each(|x| *x = [0.0; 3]);
+    }
+    /// Adds `value` at (r, c), |r - c| <= 2 (one triangle only).
+    fn add(&mut self, r: usize, c: usize, value: f64) {
+        let (hi, lo) = if r >= c { (r, c) } else { (c, r) };
+        self.h[hi][hi - lo] += value;
+    }
+    /// Whether the matrix is positive definite (LDL^T pivots above a relative floor).
+    fn is_positive_definite(&mut self) -> bool {
+        let m = self.h.len();
+        for k in 0..m {
+            let mut l1 = self.h[k][1];
+            let l2 = if k >= 2 { self.h[k][2] / self.f[k - 2][0] } else { 0.0 };
+            if k >= 2 {
+                // L(k,k-1) d_{k-1} = H(k,k-1) - L(k,k-2) L(k-1,k-2) d_{k-2}
+                l1 -= l2 * self.f[k - 1][1] * self.f[k - 2][0];
+            }
+            let l1 = if k >= 1 { l1 / self.f[k - 1][0] } else { 0.0 };
+            let mut d = self.h[k][0];
+            if k >= 1 {
+                d -= l1 * l1 * self.f[k - 1][0];
+            }
+            if k >= 2 {
+                d -= l2 * l2 * self.f[k - 2][0];
+            }
+            if !(d > 1e-9 * (1.0 + self.h[k][0].abs())) {
+                return false;
+            }
+            self.f[k] = [d, l1, l2];
+        }
+        true
+    }
+}
+
+/// P slots of the (V, B) band: for band position k, the slots of (k,k), (k-1,k), (k-2,k).
+type BandSlots = Vec<[Option<usize>; 3]>;
+
+/// Everything kept from step to step for one horizon length.
+struct Workspace {
+    lay: Layout,
+    dt: f64,
+    time_headway: f64,
+    solver: DefaultSolver<f64>,
+    p: CscMatrix<f64>,
+    a: CscMatrix<f64>,
+    band_slots: BandSlots,
+    /// A slots of d U_i / d V_i in the rows U_HI and U_LO, i in 1..n.
+    u_dv_slots: Vec<(usize, usize)>,
+    band: Band2,
+    q: Vec<f64>,
+    rhs: Vec<f64>,
+    x: Vec<f64>,
+    trial: Vec<f64>,
+    z: Vec<f64>,
+    grad: Vec<f64>,
+    value: Vec<f64>,
+    ub: Vec<f64>,
+    stages: Vec<StageEval>,
+    stages_trial: Vec<StageEval>,
+    warm: bool,
+}
+
+/// The SQP planner.
+pub struct SqpPlanner {
+    settings: SqpSettings,
+    work: Option<Workspace>,
+}
+
+impl SqpPlanner {
+    pub fn new(settings: SqpSettings) -> Result<Self> {
+        settings.validate()?;
+        Ok(SqpPlanner { settings, work: None })
+    }
+
+    pub fn settings(&self) -> &SqpSettings {
+        &self.settings
+    }
+}
+
+impl Planner for SqpPlanner {
+    fn name(&self) -> &str {
+        "sqp"
+    }
+
+    fn plan(&mut self, p: &HorizonProblem, out: &mut Plan) -> Result<()> {
+        p.validate()?;
+        let n = p.stages();
+        let stale = match &self.work {
+            Some(w) => w.lay.n != n || w.dt != p.dt || w.time_headway != p.band.time_headway,
+            None => true,
+        };
+        if stale {
+            self.work = Some(Workspace::new(p, &self.settings)?);
+        }
+        let work = self.work.as_mut().expect("workspace built above");
+        work.solve(p, &self.settings, out);
+        Ok(())
+    }
+
+    fn reset(&mut self) {
+        if let Some(w) = self.work.as_mut() {
+            w.warm = false;
+        }
+    }
+}
+
+impl Workspace {
+    fn new(p: &HorizonProblem, settings: &SqpSettings) -> Result<Self> {
+        let n = p.stages();
+        let lay = Layout { n };
+        let nv = lay.vars();
+        let nr = lay.rows();
+        let (dt, th) = (p.dt, p.band.time_headway);
+
+        // Hessian pattern: the (V, B) band, and explicit zero diagonals elsewhere.
+        let m = 2 * n;
+        let mut band_var = vec![0usize; m];
+        band_var[0] = lay.b(0);
+        for i in 1..n {
+            band_var[Layout::band_v(i)] = lay.v(i);
+            band_var[Layout::band_b(i)] = lay.b(i);
+        }
+        band_var[Layout::band_v(n)] = lay.v(n);
+        let is_b = |k: usize| k % 2 == 0;
+        let mut pt = Triplets::new(nv, nv);
+        let mut handles: Vec<[Option<usize>; 3]> = vec![[None; 3]; m];
+        for k in 0..m {
+            for off in 0..3 {
+                if off > k {
+                    continue;
+                }
+                let j = k - off;
+                if off == 2 && is_b(k) {
+                    continue; // B-B pairs never couple
+                }
+                let (r, c) = (band_var[j].min(band_var[k]), band_var[j].max(band_var[k]));
+                handles[k][off] = Some(pt.push(r, c, 0.0));
+            }
+        }
+        for i in 1..n {
+            pt.push(lay.s(i), lay.s(i), 0.0);
+            pt.push(lay.sl(i), lay.sl(i), 0.0);
+            pt.push(lay.su(i), lay.su(i), 0.0);
+        }
+        let (pm, pslot) = pt.to_csc();
+        let band_slots: BandSlots = handles.iter().map(|h| [h[0].map(|x| pslot[x]), h[1].map(|x| pslot[x]), h[2].map(|x| pslot[x])]).collect();
+
+        // Constraint Jacobian pattern (values for the constant parts; U rows' dU/dV_i later).
+        let mut at = Triplets::new(nr, nv);
+        for i in 0..n - 1 {
+            let r = i;
+            at.push(r, lay.s(i + 1), 1.0);
+            if i > 0 {
+                at.push(r, lay.s(i), -1.0);
+                at.push(r, lay.v(i), -0.5 * dt);
+            }
+            at.push(r, lay.v(i + 1), -0.5 * dt);
+        }
+        let inv = 1.0 / dt;
+        // stage 0
+        at.push(lay.row0(row::A_HI0), lay.v(1), inv);
+        at.push(lay.row0(row::A_LO0), lay.v(1), -inv);
+        at.push(lay.row0(row::B_HI0), lay.b(0), 1.0);
+        at.push(lay.row0(row::B_LO0), lay.b(0), -1.0);
+        at.push(lay.row0(row::U_HI0), lay.v(1), inv);
+        at.push(lay.row0(row::U_HI0), lay.b(0), 1.0);
+        at.push(lay.row0(row::U_LO0), lay.v(1), -inv);
+        at.push(lay.row0(row::U_LO0), lay.b(0), -1.0);
+        let mut u_handles = Vec::with_capacity(n - 1);
+        for i in 1..n {
+            let row = |k| lay.row(i, k);
+            at.push(row(row::GAP_LO), lay.s(i), 1.0);
+            at.push(row(row::GAP_LO), lay.v(i), th);
+            at.push(row(row::GAP_LO), lay.sl(i), -1.0);
+            at.push(row(row::GAP_HI), lay.s(i), -1.0);
+            at.push(row(row::GAP_HI), lay.v(i), -th);
+            at.push(row(row::GAP_HI), lay.su(i), -1.0);
+            at.push(row(row::V_HI), lay.v(i), 1.0);
+            at.push(row(row::V_LO), lay.v(i), -1.0);
+            at.push(row(row::A_HI), lay.v(i + 1), inv);
+            at.push(row(row::A_HI), lay.v(i), -inv);
+            at.push(row(row::A_LO), lay.v(i + 1), -inv);
+            at.push(row(row::A_LO), lay.v(i), inv);
+            at.push(row(row::B_HI), lay.b(i), 1.0);
+            at.push(row(row::B_LO), lay.b(i), -1.0);
+            at.push(row(row::U_HI), lay.v(i + 1), inv);
+            at.push(row(row::U_HI), lay.b(i), 1.0);
+            let hi = at.push(row(row::U_HI), lay.v(i), -inv);
+            at.push(row(row::U_LO), lay.v(i + 1), -inv);
+            at.push(row(row::U_LO), lay.b(i), -1.0);
+            let lo = at.push(row(row::U_LO), lay.v(i), inv);
+            at.push(row(row::SL_LO), lay.sl(i), -1.0);
+            at.push(row(row::SU_LO), lay.su(i), -1.0);
+            u_handles.push((hi, lo));
+        }
+        let (am, aslot) = at.to_csc();
+        let u_dv_slots = u_handles.iter().map(|&(h, l)| (aslot[h], aslot[l])).collect();
+
+        let cones: Vec<SupportedConeT<f64>> = vec![ZeroConeT(lay.eq_rows()), NonnegativeConeT(nr - lay.eq_rows())];
+        // Set up with a positive-definite placeholder P so that Clarabel's first
+        // factorisation is well posed; real values are written before every solve.
+        let mut p0 = pm.clone();
+        for k in 0..m {
+            if let Some(s) = band_slots[k][0] {
+                p0.nzval[s] = 1.0;
+            }
+        }
+        let solver = DefaultSolver::new(&p0, &vec![0.0; nv], &am, &vec![1.0; nr], &cones, settings.clarabel.to_clarabel())
+            .map_err(|e| EcoError::Solver(format!("SQP set-up: {e:?}")))?;
+        let mut band = Band2::default();
+        band.resize(m);
+        Ok(Workspace {
+            lay,
+            dt,
+            time_headway: th,
+            solver,
+            p: pm,
+            a: am,
+            band_slots,
+            u_dv_slots,
+            band,
+            q: vec![0.0; nv],
+            rhs: vec![0.0; nr],
+            x: vec![0.0; nv],
+            trial: vec![0.0; nv],
+            z: vec![0.0; nr],
+            grad: vec![0.0; nv],
+            value: vec![0.0; nr],
+            ub: vec![0.0; nr],
+            stages: vec![StageEval::default(); n],
+            stages_trial: vec![StageEval::default(); n],
+            warm: false,
+        })
+    }
+
+    /// Initial iterate: the previous plan shifted one stage, else constant speed.
+    fn initialise(&mut self, p: &HorizonProblem) {
+        let lay = self.lay;
+        let n = lay.n;
+        if self.warm {
+            for i in 1..n {
+                self.x[lay.v(i)] = self.x[lay.v(i + 1)];
+            }
+            for i in 0..n - 1 {
+                self.x[lay.b(i)] = self.x[lay.b(i + 1)];
+            }
+            // V_n and B_{n-1} keep their values (repeat the last stage).
+            for i in 1..n - 1 {
+                let (hi, lo) = (lay.row(i, row::U_HI), lay.row(i, row::U_LO));
+                self.z[hi] = self.z[hi + row::STAGE];
+                self.z[lo] = self.z[lo + row::STAGE];
+            }
+        } else {
+            let v = p.v0.min(p.vehicle.v_max);
+            for i in 1..=n {
+                self.x[lay.v(i)] = v;
+            }
+            for i in 0..n {
+                self.x[lay.b(i)] = 0.0;
+            }
+            self.z.iter_mut().for_each(|z| *z = 0.0);
+        }
+        // Positions from the kinematics, so the equalities hold exactly; slacks exact.
+        let mut s = p.s0;
+        let mut v = p.v0;
+        for i in 1..n {
+            let vi = self.x[lay.v(i)];
+            s += 0.5 * p.dt * (v + vi);
+            self.x[lay.s(i)] = s;
+            v = vi;
+        }
+        clean_slacks(lay, p, &mut self.x);
+    }
+
+    fn solve(&mut self, p: &HorizonProblem, st: &SqpSettings, out: &mut Plan) {
+        let lay = self.lay;
+        let n = lay.n;
+        self.initialise(p);
+        fill_bounds(lay, p, &mut self.ub);
+        evaluate_stages(lay, p, &self.x, &mut self.stages);
+        let mut f = objective(lay, p, st, &self.x, &self.stages);
+        gradient(lay, p, st, &self.stages, &mut self.grad);
+        constraint_values(lay, p, &self.x, &self.stages, &mut self.value);
+        let mut nu = 0.0f64;
+        let mut status = PlanStatus::MaxIterations;
+        let mut iterations = 0;
+        let mut qp_iterations = 0;
+        let mut kkt = f64::INFINITY;
+        let mut solved_once = false;
+
+        for _ in 0..st.max_iterations {
+            iterations += 1;
+            // The QP in the step d: min 1/2 d'Hd + g'd, J d <= ub - value(x).
+            self.update_jacobian(p);
+            self.build_hessian(p);
+            for k in 0..self.rhs.len() {
+                self.rhs[k] = self.ub[k] - self.value[k];
+            }
+            self.q.copy_from_slice(&self.grad);
+            let updated = self
+                .solver
+                .update_P(&self.p.nzval)
+                .and_then(|_| self.solver.update_A(&self.a.nzval))
+                .and_then(|_| self.solver.update_q(&self.q))
+                .and_then(|_| self.solver.update_b(&self.rhs));
+            if updated.is_err() {
+                status = PlanStatus::Failed;
+                break;
+            }
+            self.solver.solve();
+            let sol = &self.solver.solution;
+            qp_iterations += sol.iterations;
+            let ok = matches!(sol.status, SolverStatus::Solved | SolverStatus::AlmostSolved)
+                && sol.x.iter().all(|v| v.is_finite())
+                && sol.z.iter().all(|v| v.is_finite());
+            if !ok {
+                status = if solved_once && violation_inf(lay, &self.value, &self.ub) <= st.violation_tolerance {
+                    PlanStatus::MaxIterations
+                } else {
+                    PlanStatus::Failed
+                };
+                break;
+            }
+            solved_once = true;
+
+            // Merit line search on f + nu * ||violation||_1.
+            let z_max = sol.z.iter().fold(0.0f64, |m, z| m.max(z.abs()));
+            nu = nu.max(1.1 * z_max + 1.0);
+            let viol0 = violation_l1(lay, &self.value, &self.ub);
+            let merit0 = f + nu * viol0;
+            let slope: f64 = self.grad.iter().zip(&sol.x).map(|(g, d)| g * d).sum::<f64>() - nu * viol0;
+            let mut alpha = 1.0;
+            let mut accepted = false;
+            let mut f_trial = f;
+            while alpha >= st.min_step {
+                for k in 0..self.x.len() {
+                    self.trial[k] = self.x[k] + alpha * sol.x[k];
+                }
+                clean_slacks(lay, p, &mut self.trial);
+                evaluate_stages(lay, p, &self.trial, &mut self.stages_trial);
+                f_trial = objective(lay, p, st, &self.trial, &self.stages_trial);
+                constraint_values(lay, p, &self.trial, &self.stages_trial, &mut self.value);
+                let merit = f_trial + nu * violation_l1(lay, &self.value, &self.ub);
+                if merit <= merit0 + st.armijo * alpha * slope.min(0.0) || merit <= merit0 + 1e-12 * merit0.abs() {
+                    accepted = true;
+                    break;
+                }
+                alpha *= 0.5;
+            }
+            if !accepted {
+                // Stalled: keep the current iterate (restore its constraint values).
+                constraint_values(lay, p, &self.x, &self.stages, &mut self.value);
+                status = PlanStatus::MaxIterations;
+                break;
+            }
+            std::mem::swap(&mut self.x, &mut self.trial);
+            std::mem::swap(&mut self.stages, &mut self.stages_trial);
+            f = f_trial;
+            for k in 0..self.z.len() {
+                self.z[k] += alpha * (sol.z[k] - self.z[k]);
+            }
+            clean_slack_multipliers(lay, st, &mut self.z);
+            gradient(lay, p, st, &self.stages, &mut self.grad);
+            self.update_jacobian(p);
+            kkt = self.kkt_residual();
+            if kkt <= st.kkt_tolerance {
+                status = PlanStatus::Converged;
+                break;
+            }
+        }
+
+        // Output.
+        out.resize(n);
+        out.iterations = iterations;
+        out.qp_iterations = qp_iterations;
+        out.kkt_residual = kkt;
+        for i in 0..n {
+            let e = self.stages[i];
+            out.s[i] = if i == 0 { p.s0 } else { self.x[lay.s(i)] };
+            out.v[i] = e.v;
+            out.a[i] = e.a;
+            out.u[i] = e.u.max(0.0);
+            out.b[i] = e.b.max(0.0);
+        }
+        out.measure(p);
+        if !out.a.iter().chain(&out.v).chain(&out.s).all(|x| x.is_finite()) {
+            status = PlanStatus::Failed;
+        }
+        if status == PlanStatus::Converged
+            && (out.gap_violation > st.violation_tolerance || out.gap_excess > st.violation_tolerance)
+        {
+            status = PlanStatus::InfeasibleSoftened;
+        }
+        out.status = status;
+        // A failed plan must not seed the next step.
+        self.warm = status.is_usable();
+    }
+
+    /// The U rows' d U_i / d V_i = -1/dt + 2 k1 V_i at the current iterate.
+    fn update_jacobian(&mut self, p: &HorizonProblem) {
+        let inv = 1.0 / self.dt;
+        for i in 1..self.lay.n {
+            let d = -inv + 2.0 * p.vehicle.k1 * self.stages[i].v;
+            let (hi, lo) = self.u_dv_slots[i - 1];
+            self.a.nzval[hi] = d;
+            self.a.nzval[lo] = -d;
+        }
+    }
+
+    /// The Hessian of the Lagrangian in (V, B), convexified where needed, written into P.
+    fn build_hessian(&mut self, p: &HorizonProblem) {
+        let lay = self.lay;
+        let n = lay.n;
+        let dt = self.dt;
+        let w = p.weights;
+        let k1 = p.vehicle.k1;
+        let c2 = 2.0 * w.w2 / (dt * dt);
+        self.band.clear();
+        for i in 0..n {
+            let e = self.stages[i];
+            let vn = Layout::band_v(i + 1);
+            let bi = Layout::band_b(i);
+            self.band.add(vn, vn, c2);
+            self.band.add(bi, bi, 2.0 * w.w2);
+            if i > 0 {
+                let vi = Layout::band_v(i);
+                let pdu = -1.0 / dt + 2.0 * k1 * e.v;
+                let (zh, zl) = (self.z[lay.row(i, row::U_HI)], self.z[lay.row(i, row::U_LO)]);
+                let h_vv = 2.0 * w.w1 + c2 + w.w3 * (e.f_vv + 2.0 * e.f_vu * pdu + 2.0 * k1 * e.f_u) + 2.0 * k1 * (zh - zl);
+                self.band.add(vi, vi, h_vv);
+                self.band.add(vi, vn, -c2 + w.w3 * e.f_vu / dt);
+                self.band.add(vi, bi, w.w3 * e.f_vu);
+            }
+        }
+        if !self.band.is_positive_definite() {
+            self.convexify(p);
+        }
+        // Write the band into P.
+        for k in 0..self.band.h.len() {
+            for off in 0..3 {
+                if let Some(slot) = self.band_slots[k][off] {
+                    self.p.nzval[slot] = self.band.h[k][off];
+                }
+            }
+        }
+    }
+
+    /// Adds curvature along each stage's active-bound direction (B_i in traction, U_i in
+    /// braking) until the band is positive definite; a last resort shifts the diagonal.
+    fn convexify(&mut self, p: &HorizonProblem) {
+        let lay = self.lay;
+        let n = lay.n;
+        let w = p.weights;
+        let dt = self.dt;
+        let base: Vec<[f64; 3]> = self.band.h.clone();
+        let floor = 2.0 * w.w1 + 1e-3;
+        for scale in [2.0, 20.0, 200.0, 2000.0] {
+            self.band.h.copy_from_slice(&base);
+            for i in 0..n {
+                let e = self.stages[i];
+                let delta = scale * (w.w3 * e.f_vu).powi(2) / floor + 1e-6;
+                let bi = Layout::band_b(i);
+                if e.b <= e.u {
+                    self.band.add(bi, bi, delta);
+                } else {
+                    // delta * g g^T with g = grad U_i over (V_i, V_{i+1}, B_i).
+                    let vn = Layout::band_v(i + 1);
+                    let gn = 1.0 / dt;
+                    self.band.add(vn, vn, delta * gn * gn);
+                    self.band.add(bi, bi, delta);
+                    self.band.add(bi, vn, delta * gn);
+                    if i > 0 {
+                        let vi = Layout::band_v(i);
+                        let gi = -1.0 / dt + 2.0 * p.vehicle.k1 * e.v;
+                        self.band.add(vi, vi, delta * gi * gi);
+                        self.band.add(vi, vn, delta * gi * gn);
+                        self.band.add(vi, bi, delta * gi);
+                    }
+                }
+            }
+            if self.band.is_positive_definite() {
+                return;
+            }
+        }
+        let mut tau = 1e-3 * (1.0 + base.iter().fold(0.0f64, |m, h| m.max(h[0].abs())));
+        loop {
+            self.band.h.copy_from_slice(&base);
+            for k in 0..self.band.h.len() {
+                self.band.h[k][0] += tau;
+            }
+            if self.band.is_positive_definite() || tau > 1e12 {
+                return;
+            }
+            tau *= 10.0;
+        }
+    }
+
+    /// KKT residual of the NLP at x with multipliers z (see `SqpSettings::kkt_tolerance`).
+    fn kkt_residual(&self) -> f64 {
+        let lay = self.lay;
+        // Stationarity: grad f + A^T z, column by column of the CSC Jacobian.
+        let mut stat = 0.0f64;
+        let mut gnorm = 0.0f64;
+        for col in 0..self.a.n {
+            let mut r = self.grad[col];
+            for k in self.a.colptr[col]..self.a.colptr[col + 1] {
+                r += self.a.nzval[k] * self.z[self.a.rowval[k]];
+            }
+            stat = stat.max(r.abs());
+            if !is_slack(lay, col) {
+                gnorm = gnorm.max(self.grad[col].abs());
+            }
+        }
+        let scale = 1.0 + gnorm;
+        let feas = violation_inf(lay, &self.value, &self.ub);
+        let mut comp = 0.0f64;
+        for k in lay.eq_rows()..self.value.len() {
+            comp = comp.max((self.z[k] * (self.ub[k] - self.value[k])).abs());
+        }
+        (stat / scale).max(feas).max(comp / scale)
+    }
+}
+
+fn is_slack(lay: Layout, col: usize) -> bool {
+    col >= 1 && col < 1 + 5 * (lay.n - 1) && (col - 1) % 5 >= 3
+}
+
+/// Slacks at their least values given S and V: the gap rows hold with equality or slack.
+fn clean_slacks(lay: Layout, p: &HorizonProblem, x: &mut [f64]) {
+    for i in 1..lay.n {
+        let term = p.gap_term(i, x[lay.s(i)], x[lay.v(i)]);
+        x[lay.sl(i)] = p.band.below(term);
+        x[lay.su(i)] = p.band.above(term);
+    }
+}
+
+/// Multipliers of the slack bounds consistent with the penalty (slack stationarity exact).
+fn clean_slack_multipliers(lay: Layout, st: &SqpSettings, z: &mut [f64]) {
+    for i in 1..lay.n {
+        let (glo, ghi) = (lay.row(i, row::GAP_LO), lay.row(i, row::GAP_HI));
+        z[glo] = z[glo].clamp(0.0, st.penalty_below);
+        z[ghi] = z[ghi].clamp(0.0, st.penalty_above);
+        z[lay.row(i, row::SL_LO)] = st.penalty_below - z[glo];
+        z[lay.row(i, row::SU_LO)] = st.penalty_above - z[ghi];
+    }
+}
+
+fn evaluate_stages(lay: Layout, p: &HorizonProblem, x: &[f64], out: &mut [StageEval]) {
+    let fuel = &p.vehicle.fuel;
+    for i in 0..lay.n {
+        let v = if i == 0 { p.v0 } else { x[lay.v(i)] };
+        let v_next = x[lay.v(i + 1)];
+        let b = x[lay.b(i)];
+        let a = (v_next - v) / p.dt;
+        let u = a + b + p.vehicle.resistance(v, p.grade[i]);
+        let g = fuel.gradient(v, u);
+        let h = fuel.hessian(v, u);
+        out[i] = StageEval { v, a, b, u, f: fuel.rate(v, u), f_v: g.dv, f_u: g.du, f_vv: h.vv, f_vu: h.vu };
+    }
+}
+
+fn objective(lay: Layout, p: &HorizonProblem, st: &SqpSettings, x: &[f64], e: &[StageEval]) -> f64 {
+    let w = p.weights;
+    let mut f = 0.0;
+    for i in 0..lay.n {
+        let s = e[i];
+        let dv = s.v - p.leader_v[i];
+        f += w.w1 * dv * dv + w.w2 * (s.a * s.a + s.b * s.b) + w.w3 * s.f;
+        if i > 0 {
+            f += st.penalty_below * x[lay.sl(i)] + st.penalty_above * x[lay.su(i)];
+        }
+    }
+    f
+}
+
+fn gradient(lay: Layout, p: &HorizonProblem, st: &SqpSettings, e: &[StageEval], g: &mut [f64]) {
+    let w = p.weights;
+    let dt = p.dt;
+    let k1 = p.vehicle.k1;
+    g.iter_mut().for_each(|x| *x = 0.0);
+    for i in 0..lay.n {
+        let s = e[i];
+        g[lay.v(i + 1)] += 2.0 * w.w2 * s.a / dt + w.w3 * s.f_u / dt;
+        g[lay.b(i)] += 2.0 * w.w2 * s.b + w.w3 * s.f_u;
+        if i > 0 {
+            let pdu = -1.0 / dt + 2.0 * k1 * s.v;
+            g[lay.v(i)] += 2.0 * w.w1 * (s.v - p.leader_v[i]) - 2.0 * w.w2 * s.a / dt + w.w3 * (s.f_v + s.f_u * pdu);
+            g[lay.sl(i)] = st.penalty_below;
+            g[lay.su(i)] = st.penalty_above;
+        }
+    }
+}
+
+fn fill_bounds(lay: Layout, p: &HorizonProblem, ub: &mut [f64]) {
+    let vm = &p.vehicle;
+    for r in 0..lay.eq_rows() {
+        ub[r] = 0.0;
+    }
+    ub[lay.row0(row::A_HI0)] = p.a_max;
+    ub[lay.row0(row::A_LO0)] = -p.a_min;
+    ub[lay.row0(row::B_HI0)] = vm.b_max;
+    ub[lay.row0(row::B_LO0)] = 0.0;
+    ub[lay.row0(row::U_HI0)] = vm.u_max;
+    ub[lay.row0(row::U_LO0)] = 0.0;
+    for i in 1..lay.n {
+        let r = |k| lay.row(i, k);
+        ub[r(row::GAP_LO)] = p.leader_s[i] - p.band.d_min;
+        ub[r(row::GAP_HI)] = p.band.d_max - p.leader_s[i];
+        ub[r(row::V_HI)] = vm.v_max;
+        ub[r(row::V_LO)] = 0.0;
+        ub[r(row::A_HI)] = p.a_max;
+        ub[r(row::A_LO)] = -p.a_min;
+        ub[r(row::B_HI)] = vm.b_max;
+        ub[r(row::B_LO)] = 0.0;
+        ub[r(row::U_HI)] = vm.u_max;
+        ub[r(row::U_LO)] = 0.0;
+        ub[r(row::SL_LO)] = 0.0;
+        ub[r(row::SU_LO)] = 0.0;
+    }
+}
+
+fn constraint_values(lay: Layout, p: &HorizonProblem, x: &[f64], e: &[StageEval], val: &mut [f64]) {
+    let n = lay.n;
+    let th = p.band.time_headway;
+    for i in 0..n - 1 {
+        let (s_i, v_i) = if i == 0 { (p.s0, p.v0) } else { (x[lay.s(i)], x[lay.v(i)]) };
+        val[i] = x[lay.s(i + 1)] - s_i - 0.5 * p.dt * (v_i + x[lay.v(i + 1)]);
+    }
+    let s0 = e[0];
+    val[lay.row0(row::A_HI0)] = s0.a;
+    val[lay.row0(row::A_LO0)] = -s0.a;
+    val[lay.row0(row::B_HI0)] = s0.b;
+    val[lay.row0(row::B_LO0)] = -s0.b;
+    val[lay.row0(row::U_HI0)] = s0.u;
+    val[lay.row0(row::U_LO0)] = -s0.u;
+    for i in 1..n {
+        let s = e[i];
+        let r = |k| lay.row(i, k);
+        let sv = x[lay.s(i)] + th * s.v;
+        val[r(row::GAP_LO)] = sv - x[lay.sl(i)];
+        val[r(row::GAP_HI)] = -sv - x[lay.su(i)];
+        val[r(row::V_HI)] = s.v;
+        val[r(row::V_LO)] = -s.v;
+        val[r(row::A_HI)] = s.a;
+        val[r(row::A_LO)] = -s.a;
+        val[r(row::B_HI)] = s.b;
+        val[r(row::B_LO)] = -s.b;
+        val[r(row::U_HI)] = s.u;
+        val[r(row::U_LO)] = -s.u;
+        val[r(row::SL_LO)] = -x[lay.sl(i)];
+        val[r(row::SU_LO)] = -x[lay.su(i)];
+    }
+}
+
+fn violation_l1(lay: Layout, val: &[f64], ub: &[f64]) -> f64 {
+    let eq = lay.eq_rows();
+    let mut v = 0.0;
+    for k in 0..val.len() {
+        let d = val[k] - ub[k];
+        v += if k < eq { d.abs() } else { d.max(0.0) };
+    }
+    v
+}
+
+fn violation_inf(lay: Layout, val: &[f64], ub: &[f64]) -> f64 {
+    let eq = lay.eq_rows();
+    let mut v = 0.0f64;
+    for k in 0..val.len() {
+        let d = val[k] - ub[k];
+        v = v.max(if k < eq { d.abs() } else { d.max(0.0) });
+    }
+    v
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    #[ignore = "diagnostic run: cargo test --release -p eco-core probe -- --ignored --nocapture"]
+    fn probe_closed_loop() {
+        use crate::*;
+        for (veh, road, cyc) in [("truck", "steep", "HWFET"), ("sedan", "rolling", "HWFET"), ("truck", "steep", "NYCTRUCK")] {
+            let v = Vehicle::preset(veh).unwrap();
+            let road = Road::preset(road).unwrap();
+            let cycle = Cycle::standard(cyc).unwrap();
+            let mut cfg = SimConfig::default();
+            cfg.window = Cycle::paper_window(cyc);
+            let mut p = SqpPlanner::new(SqpSettings::default()).unwrap();
+            let t = std::time::Instant::now();
+            let r = simulate(&v, &road, &cycle, &cfg, &mut p).unwrap();
+            let mut it = r.trajectory.iterations.clone();
+            it.sort();
+            let t2 = std::time::Instant::now();
+            let mut plan = Plan::with_stages(50);
+            let (mut qpit, mut nqp, mut below, mut above) = (0u64, 0u64, 0usize, 0usize);
+            let mut cfg2 = cfg.clone();
+            cfg2.record_problems_every = 10;
+            let rr = simulate(&v, &road, &cycle, &cfg2, &mut QpPlanner::new(QpSettings::default()).unwrap()).unwrap();
+            let mut p2 = SqpPlanner::new(SqpSettings::default()).unwrap();
+            for prob in &rr.problems {
+                p2.plan(prob, &mut plan).unwrap();
+                qpit += plan.qp_iterations as u64;
+                nqp += plan.iterations as u64;
+                if plan.gap_violation > 1e-6 { below += 1; }
+                if plan.gap_excess > 1e-6 { above += 1; }
+            }
+            eprintln!("  recorded {} problems: clarabel iters/QP {:.1}, QPs/plan {:.2}, ms/QP {:.3}, below {} above {}", rr.problems.len(), qpit as f64 / nqp as f64, nqp as f64 / rr.problems.len() as f64, t2.elapsed().as_secs_f64() * 1e3 / nqp as f64, below, above);
+            let tr = &r.trajectory;
+            for k in 0..tr.time.len() {
+                let h = tr.headway_term[k];
+                if h < 10.0 - 1e-6 || h > 110.0 + 1e-6 {
+                    eprintln!("   viol t={:.1} term={:.4} v={:.3} vl={:.3} a={:.3} status={:?}", tr.time[k], h, tr.v[k], tr.leader_v[k], tr.a[k], tr.status[k]);
+                }
+            }
+            eprintln!("{veh} {cyc}: L/100km {:.4} leader {:.4} fail {} soft {} maxit {} emerg {} viol {} iters mean {:.2} p50 {} max {} kkt_max {:.2e} solve p50 {:.3} p99 {:.3} wall {:?}",
+                r.ego.l_per_100km, r.leader.l_per_100km, r.ego.planner_failures, r.ego.softened_plans, r.ego.iteration_limit_plans, r.ego.emergency_steps,
+                r.ego.acc_violations, r.ego.iterations_mean, it[it.len()/2], it[it.len()-1], r.ego.kkt_residual_max, r.ego.solve_ms.p50, r.ego.solve_ms.p99, t.elapsed());
+        }
+    }
+
+    #[test]
+    fn band_ldl_detects_definiteness() {
+        let mut b = Band2::default();
+        b.resize(4);
+        // Tridiagonal [2 -1; -1 2 -1; ...]: positive definite.
+        for k in 0..4 {
+            b.add(k, k, 2.0);
+            if k > 0 {
+                b.add(k, k - 1, -1.0);
+            }
+        }
+        assert!(b.is_positive_definite());
+        b.clear();
+        for k in 0..4 {
+            b.add(k, k, 1.0);
+            if k > 1 {
+                b.add(k, k - 2, 1.5);
+            }
+        }
+        assert!(!b.is_positive_definite());
+    }
+}
