@@ -33,12 +33,13 @@ fn vehicles() -> [Vehicle; 2] {
 }
 
 fn config(stages: usize, steps: usize, record: bool) -> SimConfig {
-    let mut cfg = SimConfig::default();
-    cfg.controller = settings::preset("sqp").unwrap();
-    cfg.horizon = stages as f64 * DT;
-    cfg.window = Some((START, START + steps as f64 * DT));
-    cfg.record_problems_every = usize::from(record);
-    cfg
+    SimConfig {
+        controller: settings::preset("sqp").unwrap(),
+        horizon: stages as f64 * DT,
+        window: Some((START, START + steps as f64 * DT)),
+        record_problems_every: usize::from(record),
+        ..Default::default()
+    }
 }
 
 /// `steps` consecutive horizon problems of N = `stages` from a QP closed loop.

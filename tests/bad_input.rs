@@ -260,10 +260,7 @@ fn sim(vehicle: &Vehicle, cfg: &SimConfig) -> Result<SimResult> {
 }
 
 fn short_config() -> SimConfig {
-    let mut cfg = SimConfig::default();
-    cfg.controller = settings::preset("qp").unwrap();
-    cfg.window = Some((12.0, 13.0));
-    cfg
+    SimConfig { controller: settings::preset("qp").unwrap(), window: Some((12.0, 13.0)), ..Default::default() }
 }
 
 #[test]
@@ -378,8 +375,7 @@ fn other_controller_settings() {
 
 #[test]
 fn planner_settings() {
-    let mut s = QpSettings::default();
-    s.penalty_below = 0.0;
+    let s = QpSettings { penalty_below: 0.0, ..Default::default() };
     assert_param_error(QpPlanner::new(s).err().unwrap(), "penalty_below", &["> 0"]);
 }
 

@@ -13,10 +13,7 @@ const TOL_GAP: f64 = 1e-6;
 const TOL_JERK: f64 = 1e-9;
 
 fn qp_config(window: Option<(f64, f64)>) -> SimConfig {
-    let mut cfg = SimConfig::default();
-    cfg.controller = settings::preset("qp").unwrap();
-    cfg.window = window;
-    cfg
+    SimConfig { controller: settings::preset("qp").unwrap(), window, ..Default::default() }
 }
 
 fn run(vehicle: &Vehicle, road: &Road, cycle: &Cycle, cfg: &SimConfig) -> SimResult {

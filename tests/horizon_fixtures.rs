@@ -44,14 +44,12 @@ fn fixtures_are_valid_problems_of_the_sqp_preset() {
         assert_eq!(p.dt, 0.1);
         let vehicle = Vehicle::preset(&f.vehicle).unwrap();
         assert_eq!(p.vehicle, VehicleModel::from(&vehicle), "{}", f.label());
-        let road = Road::preset(&f.road).unwrap();
         if f.road == "flat" {
             assert!(p.grade.iter().all(|&g| g == 0.0));
         } else {
             let (lo, hi) = (0.02 - 0.08, 0.02 + 0.08);
-            assert!(p.grade.iter().all(|&g| g >= lo && g <= hi), "{}", f.label());
-            // The grade was sampled from the steep profile.
-            let _ = road;
+            // Within the steep profile's range theta0 +- sum |a_k|.
+            assert!(p.grade.iter().all(|&g| (lo..=hi).contains(&g)), "{}", f.label());
         }
         // The leader prediction never reverses (leader_stops = true).
         assert!(p.leader_v.iter().all(|&v| v >= 0.0), "{}", f.label());

@@ -160,9 +160,7 @@ fn leader_metrics_match_what_simulate_reports() {
     let road = Road::steep();
     let cyc = Cycle::standard("NYCC").unwrap();
     let (ts, te) = (70.0, 90.0);
-    let mut cfg = SimConfig::default();
-    cfg.controller = settings::preset("qp").unwrap();
-    cfg.window = Some((ts, te));
+    let cfg = SimConfig { controller: settings::preset("qp").unwrap(), window: Some((ts, te)), ..Default::default() };
     let mut p = QpPlanner::new(QpSettings::default()).unwrap();
     let r = simulate(&veh, &road, &cyc, &cfg, &mut p).unwrap();
     let trace = LeaderTrace::from_cycle(&cyc, DT).unwrap();

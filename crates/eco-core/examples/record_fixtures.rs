@@ -62,11 +62,13 @@ fn pick(scores: &[f64], taken: &mut BTreeSet<usize>) -> Vec<usize> {
 
 fn record(vehicle: &Vehicle, road: &Road, cycle: &str, window: (f64, f64), horizon: f64) -> Vec<Fixture> {
     let cyc = Cycle::standard(cycle).unwrap();
-    let mut cfg = SimConfig::default();
-    cfg.controller = settings::preset("sqp").unwrap();
-    cfg.horizon = horizon;
-    cfg.window = Some(window);
-    cfg.record_problems_every = 1;
+    let cfg = SimConfig {
+        controller: settings::preset("sqp").unwrap(),
+        horizon,
+        window: Some(window),
+        record_problems_every: 1,
+        ..Default::default()
+    };
     let mut planner = planner::by_name("qp").unwrap();
     let r = simulate(vehicle, road, &cyc, &cfg, planner.as_mut()).unwrap();
     assert_eq!(r.ego.planner_failures, 0);
