@@ -160,6 +160,20 @@ impl EngineMap {
         )
     }
 
+    /// Bilinear BSFC (g/kWh) at (speed, torque) moved onto the grid rectangle first: outside
+    /// the map, the value at the nearest edge. Only [`Sampling::PaperCode`] uses it (the
+    /// authors' interpolant held its edge values beyond the grid); Algorithm 1 proper never
+    /// leaves the map.
+    ///
+    /// [`Sampling::PaperCode`]: super::gears::Sampling::PaperCode
+    pub fn bsfc_clamped(&self, speed: f64, torque: f64) -> f64 {
+        let (s, t) = (&self.speeds, &self.torques);
+        let w = speed.clamp(s[0], s[s.len() - 1]);
+        let q = torque.clamp(t[0], t[t.len() - 1]);
+        self.bsfc(w, q)
+            .expect("a point clamped onto the grid is on it")
+    }
+
     /// Full-load torque (N m) at `speed`, linear between the curve's points; `None` outside
     /// the curve's speed range.
     pub fn max_torque(&self, speed: f64) -> Option<f64> {

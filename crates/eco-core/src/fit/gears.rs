@@ -10,6 +10,10 @@
 //! Below the idle speed of the lowest gear (v < idle r / i_t1: 1.32 m/s for the truck, and
 //! below the map's first speed column, 1.51 m/s) no gear is feasible under Algorithm 1 as the
 //! paper prints it; [`LowSpeed`] says what to do there.
+//!
+//! [`Sampling::PaperCode`] computes the samples as the authors' code did instead (no limits,
+//! engine speed floored at idle, BSFC held at the map's edge): the sampling behind the
+//! published fit quality.
 
 use serde::{Deserialize, Serialize};
 
@@ -27,6 +31,26 @@ pub enum LowSpeed {
     /// max(idle, the map's lowest speed) and delivers the clutch torque T = M u r / (i_t eta);
     /// the fuel is that of (launch speed, T). Samples down to v = 0 are served.
     SlipClutch,
+}
+
+/// How the samples' fuel rates are computed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Sampling {
+    /// Algorithm 1 with the engine's limits: a gear serves a sample only when its engine
+    /// speed is within [idle, max] and the map, and its torque within the map and under the
+    /// full-load curve (see [`LowSpeed`] below idle). Default: what the engine can do.
+    #[default]
+    Physical,
+    /// As the authors' code computed the published fit's samples: no limit is checked, the
+    /// engine speed is raised to idle when the gear would turn it slower (power = torque x
+    /// that speed), and the BSFC beyond the map is the value at its nearest edge
+    /// ([`EngineMap::bsfc_clamped`]); every sample is kept. On the truck most samples then
+    /// run the engine above its full-load curve (up to 1.6 times the map's top torque), where
+    /// the edge BSFC (224..245 g/kWh) is near the map's best. This reproduces the published
+    /// fit quality (engines/README.md, "Reproducing the paper's fit"); it does not describe
+    /// a real engine's high-power fuel use.
+    PaperCode,
 }
 
 /// An engine operating point chosen for one (v, u).
@@ -92,6 +116,57 @@ pub fn gear_point(
     })
 }
 
+/// The operating point of gear `g` (0-based) at (v, u) as in [`Sampling::PaperCode`]: never
+/// `None` for finite v, u >= 0.
+pub fn paper_code_point(
+    map: &EngineMap,
+    dt: &Drivetrain,
+    g: usize,
+    v: f64,
+    u: f64,
+) -> Option<OperatingPoint> {
+    if !(u >= 0.0 && v >= 0.0 && v.is_finite() && u.is_finite()) {
+        return None;
+    }
+    let (w_gear, torque) = dt.engine_point(g, v, u);
+    let w = w_gear.max(dt.idle_speed);
+    let bsfc = map.bsfc_clamped(w, torque);
+    Some(OperatingPoint {
+        gear: g + 1,
+        engine_speed: w,
+        engine_torque: torque,
+        bsfc,
+        rate: dt.fuel_rate(bsfc, torque * w),
+        slipping: w > w_gear,
+    })
+}
+
+/// The gear with the lowest fuel rate at (v, u) under `sampling` (the lowest such gear on a
+/// tie); `low` applies to [`Sampling::Physical`] only.
+pub fn best_gear_sampled(
+    map: &EngineMap,
+    dt: &Drivetrain,
+    v: f64,
+    u: f64,
+    low: LowSpeed,
+    sampling: Sampling,
+) -> Option<OperatingPoint> {
+    let mut best: Option<OperatingPoint> = None;
+    for g in 0..dt.gear_ratios.len() {
+        let p = match sampling {
+            Sampling::Physical => gear_point(map, dt, g, v, u, low),
+            Sampling::PaperCode => paper_code_point(map, dt, g, v, u),
+        };
+        if let Some(p) = p {
+            match best {
+                Some(b) if b.rate <= p.rate => {}
+                _ => best = Some(p),
+            }
+        }
+    }
+    best
+}
+
 /// The feasible gear with the lowest fuel rate at (v, u) (the lowest such gear on a tie).
 pub fn best_gear(
     map: &EngineMap,
@@ -100,16 +175,7 @@ pub fn best_gear(
     u: f64,
     low: LowSpeed,
 ) -> Option<OperatingPoint> {
-    let mut best: Option<OperatingPoint> = None;
-    for g in 0..dt.gear_ratios.len() {
-        if let Some(p) = gear_point(map, dt, g, v, u, low) {
-            match best {
-                Some(b) if b.rate <= p.rate => {}
-                _ => best = Some(p),
-            }
-        }
-    }
-    best
+    best_gear_sampled(map, dt, v, u, low, Sampling::Physical)
 }
 
 /// `n` evenly spaced values from `lo` to `hi` inclusive (just `lo` when n = 1).
@@ -136,13 +202,14 @@ pub fn optimise_gears(
     speeds: impl Iterator<Item = f64>,
     accelerations: &[f64],
     low: LowSpeed,
+    sampling: Sampling,
 ) -> (Vec<GearSample>, usize) {
     let mut kept = Vec::new();
     let mut dropped = 0;
     for v in speeds {
         for &a in accelerations {
             let u = dt.traction(v, a);
-            match best_gear(map, dt, v, u, low) {
+            match best_gear_sampled(map, dt, v, u, low, sampling) {
                 Some(point) => kept.push(GearSample { v, a, u, point }),
                 None => dropped += 1,
             }

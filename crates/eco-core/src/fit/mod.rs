@@ -4,6 +4,10 @@
 //! optionally with every coefficient >= 0 and every fitted rate >= the idle rate
 //! ([`least_squares`]).
 //!
+//! The samples respect the engine's limits by default ([`Sampling::Physical`]);
+//! [`Sampling::PaperCode`] computes them as the authors' code did and reproduces the
+//! published fit quality (engines/README.md, "Reproducing the paper's fit").
+//!
 //! Entry points: [`fit`] (a map, a drivetrain, [`FitSettings`]) and [`fit_from_files`] (the
 //! command line's); a [`FitReport`] gives the coefficients, the error statistics, the gear map
 //! and the [`FuelModel`]; fitted models are saved and loaded as JSON (`o`, `c`, `idle_rate`,
@@ -20,7 +24,9 @@ use serde::{Deserialize, Serialize};
 
 pub use drivetrain::Drivetrain;
 pub use engine_map::EngineMap;
-pub use gears::{best_gear, optimise_gears, GearSample, LowSpeed, OperatingPoint};
+pub use gears::{
+    best_gear, best_gear_sampled, optimise_gears, GearSample, LowSpeed, OperatingPoint, Sampling,
+};
 pub use least_squares::QpOutcome;
 
 use crate::error::{finite, non_negative, EcoError, Result};
@@ -39,8 +45,13 @@ pub struct FitSettings {
     pub accel_range: (f64, f64),
     /// Number of accelerations. Default 20.
     pub accel_points: usize,
-    /// Below the idle speed of the lowest gear. Default [`LowSpeed::Drop`].
+    /// Below the idle speed of the lowest gear ([`Sampling::Physical`] only). Default
+    /// [`LowSpeed::Drop`].
     pub low_speed: LowSpeed,
+    /// How the samples' fuel rates are computed: with the engine's limits
+    /// ([`Sampling::Physical`], default) or as the authors' code did
+    /// ([`Sampling::PaperCode`], which reproduces the published fit quality).
+    pub sampling: Sampling,
     /// Coefficients >= 0 and fitted rates >= `rate_floor`. Default true (as the paper).
     pub constrained: bool,
     /// Floor of the fitted rates (ml/s) and the model's idle rate; `None`: the drivetrain's
@@ -63,6 +74,7 @@ impl Default for FitSettings {
             accel_range: (0.0, 2.0),
             accel_points: 20,
             low_speed: LowSpeed::Drop,
+            sampling: Sampling::Physical,
             constrained: true,
             rate_floor: None,
             general_speed: (5.0, 25.0),
@@ -284,7 +296,14 @@ pub fn fit(map: &EngineMap, drivetrain: &Drivetrain, settings: &FitSettings) -> 
         settings.speed_range.1,
         settings.speed_points,
     );
-    let (kept, dropped) = optimise_gears(map, drivetrain, speeds, &accels, settings.low_speed);
+    let (kept, dropped) = optimise_gears(
+        map,
+        drivetrain,
+        speeds,
+        &accels,
+        settings.low_speed,
+        settings.sampling,
+    );
     if kept.len() < least_squares::N_COEF {
         return Err(EcoError::param(
             "fit",
@@ -349,26 +368,37 @@ pub fn fit(map: &EngineMap, drivetrain: &Drivetrain, settings: &FitSettings) -> 
 }
 
 /// The command line's fit: a map CSV, its full-load curve CSV, an optional drivetrain TOML
-/// (the truck's when `None`), the paper's sampling.
+/// (the truck's when `None`), the paper's sampling grid with the engine's limits.
 pub fn fit_from_files(
     map: &Path,
     max_torque: &Path,
     drivetrain: Option<&Path>,
     constrained: bool,
 ) -> Result<FitReport> {
-    let engine = EngineMap::from_files(map, max_torque)?;
-    let dt = match drivetrain {
-        Some(p) => Drivetrain::from_file(p)?,
-        None => Drivetrain::truck(),
-    };
-    fit(
-        &engine,
-        &dt,
+    fit_files(
+        map,
+        max_torque,
+        drivetrain,
         &FitSettings {
             constrained,
             ..FitSettings::default()
         },
     )
+}
+
+/// [`fit_from_files`] with any [`FitSettings`].
+pub fn fit_files(
+    map: &Path,
+    max_torque: &Path,
+    drivetrain: Option<&Path>,
+    settings: &FitSettings,
+) -> Result<FitReport> {
+    let engine = EngineMap::from_files(map, max_torque)?;
+    let dt = match drivetrain {
+        Some(p) => Drivetrain::from_file(p)?,
+        None => Drivetrain::truck(),
+    };
+    fit(&engine, &dt, settings)
 }
 
 #[cfg(test)]

@@ -24,13 +24,16 @@ fn errors(r: &FitReport, model: &FuelModel) -> (f64, f64, f64) {
     (sum / n, gsum / gn as f64, (sum2 / n).sqrt())
 }
 
-/// The paper's sampling (300 x 20), constrained, on the shipped truck map. The published
-/// quality (mean |error| 0.1047 ml/s, 0.0596 in the general region) is NOT reached: with the
-/// physics of Algorithm 1 on this map the high-power samples (up to 33 ml/s at 28 m/s and
-/// u = 2.2 m/s^2) are convex in u, which the model's linear u term cannot follow. Even the
-/// unconstrained least-squares optimum has 0.370 / 0.155 ml/s. The bounds below are the
-/// measured figures (regression guards); the authors' coefficients do worse on these samples
-/// overall (mean 0.609, RMS 1.39) though better in the general region (0.105).
+/// The paper's sampling grid (300 x 20), constrained, on the shipped truck map, with the
+/// engine's limits (the default, [`Sampling::Physical`]). The published quality (mean |error|
+/// 0.1047 ml/s, 0.0596 in the general region) is NOT reached here, and cannot be: the
+/// published figures come from samples computed without the engine's limits (see
+/// `paper_code_sampling_reproduces_the_published_fit_quality` and engines/README.md). With
+/// the limits, the high-power samples (up to 33 ml/s at 28 m/s and u = 2.2 m/s^2) are convex
+/// in u, which the model's linear u term cannot follow: even the unconstrained least-squares
+/// optimum has 0.370 / 0.155 ml/s. The bounds below are the measured figures (regression
+/// guards); the authors' coefficients do worse on these samples overall (mean 0.609, RMS
+/// 1.39) though better in the general region (0.105).
 #[test]
 fn truck_fit_with_the_papers_sampling() {
     let r = truck_fit(&FitSettings::default());
@@ -219,4 +222,50 @@ fn bad_settings_and_an_empty_gearbox_are_errors() {
     };
     let e = fit(&EngineMap::truck(), &Drivetrain::truck(), &s).unwrap_err();
     assert!(e.to_string().contains("can be served"), "{e}");
+}
+
+/// The sampling of the authors' code ([`Sampling::PaperCode`]: no engine limits, engine speed
+/// floored at idle, BSFC held at the map's edge): every one of the 6000 samples is kept, the
+/// authors' published coefficients score exactly the published figures on them, and our
+/// constrained least squares does at least as well in both.
+#[test]
+fn paper_code_sampling_reproduces_the_published_fit_quality() {
+    let r = truck_fit(&FitSettings {
+        sampling: Sampling::PaperCode,
+        ..FitSettings::default()
+    });
+    assert_eq!((r.samples, r.dropped), (6000, 0));
+    assert_eq!(r.general_samples, 1682);
+    let (p_mean, p_general, _) = errors(&r, &FuelModel::truck());
+    assert!(
+        (p_mean - 0.1047).abs() < 2e-4 && (p_general - 0.0596).abs() < 5e-4,
+        "authors' coefficients: mean {p_mean} general {p_general}"
+    );
+    let general = r.mean_abs_error_general_ml_s.unwrap();
+    eprintln!(
+        "paper-code sampling: mean {:.4} general {general:.4} max {:.3}; authors' {p_mean:.4} / {p_general:.4}\no {:?}\nc {:?}",
+        r.mean_abs_error_ml_s, r.max_abs_error_ml_s, r.o, r.c
+    );
+    assert!(
+        r.mean_abs_error_ml_s <= 0.1047,
+        "mean {}",
+        r.mean_abs_error_ml_s
+    );
+    assert!(general <= 0.0596, "general {general}");
+    assert_eq!(r.solver_status.as_deref(), Some("Solved"));
+    // Most chosen operating points lie above the full-load curve: not a real engine.
+    let m = EngineMap::truck();
+    let g = &r.gear_map;
+    let above = (0..r.samples)
+        .filter(|&k| g.engine_torque[k] > m.max_torque(g.engine_speed[k]).unwrap_or(0.0))
+        .count();
+    assert!(above > r.samples / 2, "{above} of {}", r.samples);
+    // The coefficients are close to the authors' (same samples, same constraints).
+    let a = FuelModel::truck();
+    assert!(
+        (r.c[1] - a.c[1]).abs() < 0.02 && (r.o[0] - a.o[0]).abs() < 0.1,
+        "{:?} {:?}",
+        r.o,
+        r.c
+    );
 }
