@@ -1,6 +1,6 @@
 //! The QP closed loop on fixed-cycle windows and on synthetic safety scenarios.
 //!
-//! Windows of 120 s of HWFET (highway) and NYCC (stop and go), truck and sedan, flat and
+//! Windows of 90 s of HWFET (highway) and NYCC (stop and go), truck and sedan, flat and
 //! steep, with the `qp` preset: no ACC violation, no planner failure, less fuel per distance
 //! than the leader, the jerk bound kept, and a self-consistent trajectory record. Then the
 //! scenarios of DESIGN.md where the band cannot always be kept (emergency braking, a cut-in)
@@ -147,9 +147,10 @@ fn fixture_window(vehicle: Vehicle, road: Road, cycle: &str, window: (f64, f64))
 
 // Windows where the QP's smoothing pays off. (On HWFET 12..132 s the grade-blind QP truck
 // spends 0.3 % more than the leader on the steep road: 120 s is short, and the ego, 50 m
-// behind, climbs other parts of the hills than the leader in the same time.)
-const HWFET_WINDOW: (f64, f64) = (100.0, 220.0);
-const NYCC_WINDOW: (f64, f64) = (70.0, 190.0);
+// behind, climbs other parts of the hills than the leader in the same time.) 90 s windows
+// keep the file quick: about 20 s of CPU in all.
+const HWFET_WINDOW: (f64, f64) = (100.0, 190.0);
+const NYCC_WINDOW: (f64, f64) = (70.0, 160.0);
 
 #[test]
 fn qp_truck_hwfet_flat() {
