@@ -1,0 +1,154 @@
+"""``ecotraj table``: run a grid of closed loops (by default the paper's full grid with its
+weights) in parallel, resumably, and write the paper's Table I and Table II, runs.csv and
+the figures into one folder."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+from ecotraj.cli._common import fail
+
+DESCRIPTION = """\
+Run a grid of closed loops and write the paper's tables. Defaults: the paper's full grid
+(2 vehicles x 6 cycles x 3 roads x 3 planners x 2 horizons x slope prediction on/off = 432
+runs) with its weights (planner qp: preset qp; sqp and nlp: preset sqp).
+
+Every finished run is appended to DIR/runs.jsonl as it ends (one JSON line, on disk before
+the next); a rerun with the same --out skips the runs already there (keyed by every input),
+so an interrupted sweep (Ctrl-C, kill) resumes where it stopped. A run that raises is
+recorded as failed with its error and the sweep goes on.
+
+Writes in DIR: runs.jsonl (the journal), runs.csv (one row per run, its inputs, settings and
+every metric of the run and of its leader), table1.md/.csv (per agent, summed over cycles and
+roads), table2.md/.csv (SQP and NLP vs QP), fig3_*.png (chosen runs) and
+saving_vs_solve_time.png. Exit code 0; 1 if some runs of the grid failed; 2 bad input; 130
+interrupted."""
+
+WEIGHTS_HELP = """TOML file of settings: top-level keys for every planner, a [planner] table for one
+(keys preset, w1, w2, w3, d_min, d_max, d_init, time_headway), e.g. d_min = 20 / d_max = 320 /
+d_init = 60 / [sqp] w3 = 2"""
+
+
+def _list(kind: str, cast=str):
+    def parse(text: str):
+        items = [t.strip() for t in text.split(",") if t.strip()]
+        if not items:
+            raise argparse.ArgumentTypeError(f"empty list of {kind}")
+        try:
+            return [cast(t) for t in items]
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"invalid list of {kind}: {text!r}") from None
+    return parse
+
+
+def _on_off(text: str) -> bool:
+    t = text.lower()
+    if t in ("on", "true", "yes", "1"):
+        return True
+    if t in ("off", "false", "no", "0"):
+        return False
+    raise ValueError(text)
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    from ecotraj.sweep import PAPER_GRID
+
+    p = sub.add_parser(
+        "table",
+        help="run a grid of closed loops and write the paper's Table I and II",
+        description=DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    g = p.add_argument_group("grid (comma-separated lists; default: the paper's)")
+    g.add_argument("--vehicles", type=_list("vehicles"), default=list(PAPER_GRID["vehicles"]), metavar="V,..",
+                   help="vehicle presets or JSON files (default: sedan,truck)")
+    g.add_argument("--cycles", type=_list("cycles"), default=list(PAPER_GRID["cycles"]), metavar="C,..",
+                   help="bundled cycles or CSV files (default: all six bundled cycles)")
+    g.add_argument("--roads", type=_list("roads"), default=list(PAPER_GRID["roads"]), metavar="R,..",
+                   help="road profiles or CSV files (default: flat,rolling,steep)")
+    g.add_argument("--planners", type=_list("planners"), default=list(PAPER_GRID["planners"]), metavar="P,..",
+                   help="planners (default: qp,sqp,nlp)")
+    g.add_argument("--horizons", type=_list("horizons", float), default=list(PAPER_GRID["horizons"]), metavar="H,..",
+                   help="horizons in s (default: 5,10)")
+    g.add_argument("--slope-prediction", dest="slope_predictions", type=_list("slope-prediction values", _on_off),
+                   default=list(PAPER_GRID["slope_predictions"]), metavar="on,off",
+                   help="slope prediction on and/or off ('off' are the paper's F agents) (default: on,off)")
+    g.add_argument("--weights-file", metavar="W.toml", help=WEIGHTS_HELP)
+    g.add_argument("--start", type=float, metavar="S", help="window start for every cycle, s of cycle time (default: each cycle's)")
+    g.add_argument("--end", type=float, metavar="S", help="window end for every cycle (default: each cycle's)")
+    g.add_argument("--dt", type=float, default=0.1, metavar="S", help="step (s) (default: 0.1)")
+    r = p.add_argument_group("running")
+    r.add_argument("--out", required=True, metavar="DIR", help="output folder (also the resume point)")
+    r.add_argument("--jobs", type=int, default=os.cpu_count() or 1, metavar="N",
+                   help="parallel runs on this machine (default: the number of CPUs)")
+    r.add_argument("--executor", choices=("auto", "threads", "processes"), default="auto",
+                   help="auto: threads for Rust planners (they release the GIL), processes when the grid has nlp")
+    r.add_argument("--scheduler", metavar="ADDRESS",
+                   help="Dask scheduler (tcp://HOST:PORT) to run on instead of this machine (pip install 'ecotraj[dask]')")
+    r.add_argument("--retry-failed", action="store_true", help="run again the runs recorded as failed")
+    r.add_argument("--report-only", action="store_true", help="run nothing: write the tables from the runs already recorded")
+    r.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar")
+    o = p.add_argument_group("figures")
+    o.add_argument("--fig3", action="append", metavar="VEHICLE:CYCLE:ROAD",
+                   help="draw Fig. 3 (every planner of the grid at the first horizon, slope prediction on) for this "
+                   "scenario; repeatable; 'none' for no Fig. 3 (default: each vehicle on the first cycle and the last road)")
+    p.set_defaults(func=run)
+
+
+def _fig3_scenarios(args: argparse.Namespace) -> list[tuple[str, str, str]]:
+    if not args.fig3:
+        return [(v, args.cycles[0], args.roads[-1]) for v in args.vehicles]
+    out = []
+    for item in args.fig3:
+        if item.lower() == "none":
+            return []
+        parts = item.split(":")
+        if len(parts) != 3:
+            from ecotraj import InvalidParameterError
+
+            raise InvalidParameterError(f"invalid --fig3 {item!r}: expected VEHICLE:CYCLE:ROAD")
+        out.append(tuple(parts))
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    from ecotraj import EcoError, InvalidParameterError, sweep
+
+    if args.jobs < 1:
+        raise InvalidParameterError(f"invalid --jobs {args.jobs}: must be >= 1")
+    weights = sweep.load_weights(args.weights_file) if args.weights_file else None
+    specs = sweep.make_grid(args.vehicles, args.cycles, args.roads, args.planners, args.horizons,
+                            args.slope_predictions, weights=weights, start=args.start, end=args.end, dt=args.dt)
+    scenarios = _fig3_scenarios(args)
+    fig_specs = [s for s in specs if (s.vehicle, s.cycle, s.road) in set(scenarios)
+                 and s.horizon_s == specs[0].horizon_s and s.slope_prediction == args.slope_predictions[0]]
+    t0 = time.perf_counter()
+    if not args.report_only:
+        report = sweep.run_sweep(specs, args.out, jobs=args.jobs, executor=args.executor, scheduler=args.scheduler,
+                                 retry_failed=args.retry_failed, progress=args.progress,
+                                 keep_trajectories=[s.key for s in fig_specs])
+        print(f"{report.total} runs in the grid: {report.skipped} already done, {report.ran} run now "
+              f"({report.failed} failed) in {report.wall_s:.1f} s on {report.executor}", file=sys.stderr)
+    try:
+        from ecotraj import tables
+    except ImportError as e:  # pragma: no cover
+        raise EcoError(f"cannot write the tables: {e}") from None
+    written = tables.write_reports(specs, args.out, fig3=fig_specs)
+    sys.stdout.write(written.table1_md)
+    sys.stdout.write("\n")
+    sys.stdout.write(written.table2_md)
+    sys.stdout.write(f"\nwritten to {args.out}: {', '.join(written.files)} ({time.perf_counter() - t0:.1f} s)\n")
+    if written.missing:
+        print(f"ecotraj: {written.missing} runs of the grid are not recorded yet", file=sys.stderr)
+    if written.failed:
+        print(f"ecotraj: {written.failed} runs of the grid failed (status and error in runs.csv); "
+              "--retry-failed runs them again", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(fail("run as `ecotraj table`"))

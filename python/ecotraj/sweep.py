@@ -1,0 +1,689 @@
+"""Experiment sweeps: a grid of closed-loop runs (vehicles x cycles x roads x planners x
+horizons x slope prediction), run in parallel on this machine (threads or processes) or on a
+Dask cluster, each finished run recorded in the output folder's journal as it ends.
+
+>>> from ecotraj import sweep
+>>> specs = sweep.make_grid(vehicles=["truck"], cycles=["HWFET"], roads=["flat", "steep"],
+...                         planners=["qp", "sqp"], horizons=[5], slope_predictions=[True],
+...                         start=100, end=140)
+>>> report = sweep.run_sweep(specs, "out/sweep", jobs=2)      # doctest: +SKIP
+>>> records = sweep.records_for(specs, "out/sweep")           # doctest: +SKIP
+
+A run is keyed by every input (vehicle, cycle, road, planner, horizon, slope prediction,
+window, dt and every setting, the preset's values written out): a rerun on the same folder
+skips the runs already recorded, failed ones included unless ``retry_failed``. A run that
+raises is recorded with ``status = "failed"`` and its error, and the sweep goes on. See
+:mod:`ecotraj.journal` for why no finished run is ever lost.
+
+Executors: Rust planners (``qp``, ``sqp``) release the GIL for the whole closed loop, so
+threads run them in parallel; the NLP (CasADi/IPOPT) holds the GIL while it plans, so a grid
+with ``nlp`` runs in processes. ``scheduler="tcp://host:port"`` sends the runs to a Dask
+distributed scheduler (``pip install ecotraj[dask]``); records come back as they complete.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import dataclasses
+import datetime as _dt
+import math
+import os
+import signal
+import socket
+import sys
+import threading
+import time
+import traceback
+from dataclasses import dataclass
+from typing import Any, Callable, Iterable, Mapping, Optional, Sequence
+
+from ecotraj import _core
+from ecotraj._core import EcoError, InvalidParameterError, UnknownNameError
+from ecotraj.journal import JOURNAL, RUNS_CSV, Journal, JournalLockedError, run_key, write_runs_csv
+
+__all__ = [
+    "PAPER_GRID",
+    "PLANNER_PRESETS",
+    "SETTING_KEYS",
+    "RunSpec",
+    "SweepReport",
+    "agent_name",
+    "leader_name",
+    "load_weights",
+    "make_grid",
+    "records_for",
+    "run_one",
+    "run_sweep",
+]
+
+#: The settings preset of each planner in the paper's grid (the weights file overrides them).
+PLANNER_PRESETS = {"qp": "qp", "sqp": "sqp", "nlp": "sqp"}
+
+#: What a weights file (or ``settings``) may set, per planner or for all.
+SETTING_KEYS = ("preset", "w1", "w2", "w3", "d_min", "d_max", "d_init", "time_headway")
+
+#: The paper's Table I grid: 2 x 6 x 3 x 3 x 2 x 2 = 432 runs.
+PAPER_GRID = dict(
+    vehicles=("sedan", "truck"),
+    cycles=("HWFET", "INDIA_HWY", "INDIA_URBAN", "MANHATTAN", "NYCC", "NYCTRUCK"),
+    roads=("flat", "rolling", "steep"),
+    planners=("qp", "sqp", "nlp"),
+    horizons=(5.0, 10.0),
+    slope_predictions=(True, False),
+)
+
+#: Relative cost of a stage-step by planner, to start the long runs first (and for the ETA).
+_PLANNER_COST = {"qp": 1.0, "sqp": 4.0, "nlp": 10.0}
+
+DEFAULT_D_INIT = 50.0
+
+
+def _fmt_num(x: float) -> str:
+    return f"{x:g}"
+
+
+def _vehicle_label(vehicle: str) -> str:
+    base = os.path.splitext(os.path.basename(vehicle))[0] if (os.sep in vehicle or vehicle.endswith(".json")) else vehicle
+    return base[:1].upper() + base[1:]
+
+
+def agent_name(vehicle: str, planner: str, horizon_s: float, slope_prediction: bool) -> str:
+    """The paper's agent name: ``Truck-QP-5``, ``Sedan-NLP-10``, ``Truck-NLP-5F`` (F: no slope
+    prediction)."""
+    return f"{_vehicle_label(vehicle)}-{planner.upper()}-{_fmt_num(horizon_s)}{'' if slope_prediction else 'F'}"
+
+
+def leader_name(vehicle: str) -> str:
+    """The paper's name of the leader's row: ``Truck-L``."""
+    return f"{_vehicle_label(vehicle)}-L"
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """Every input of one closed-loop run (all explicit: no "default" left to resolve later,
+    so that the key of a run says exactly what ran). ``start_s``/``end_s`` are s of cycle time;
+    ``preset`` is recorded, its values are written out in ``w1 .. time_headway``."""
+
+    vehicle: str
+    cycle: str
+    road: str
+    planner: str
+    horizon_s: float
+    slope_prediction: bool
+    start_s: float
+    end_s: float
+    dt_s: float
+    preset: str
+    w1: float
+    w2: float
+    w3: float
+    d_min: float
+    d_max: float
+    d_init: float
+    time_headway: float
+
+    def inputs(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @property
+    def key(self) -> str:
+        return run_key(self.inputs())
+
+    @property
+    def agent(self) -> str:
+        return agent_name(self.vehicle, self.planner, self.horizon_s, self.slope_prediction)
+
+    @property
+    def steps(self) -> int:
+        return max(1, int(round((self.end_s - self.start_s) / self.dt_s)))
+
+    @property
+    def cost(self) -> float:
+        """A rough relative cost (steps x stages x planner factor)."""
+        stages = self.horizon_s / self.dt_s
+        return self.steps * stages * _PLANNER_COST.get(self.planner, 10.0)
+
+    def simulate_kwargs(self) -> dict:
+        return dict(
+            vehicle=self.vehicle,
+            cycle=self.cycle,
+            road=self.road,
+            planner=self.planner,
+            horizon=self.horizon_s,
+            slope_prediction=self.slope_prediction,
+            start=self.start_s,
+            end=self.end_s,
+            dt=self.dt_s,
+            preset=self.preset,
+            w1=self.w1,
+            w2=self.w2,
+            w3=self.w3,
+            d_min=self.d_min,
+            d_max=self.d_max,
+            d_init=self.d_init,
+            time_headway=self.time_headway,
+        )
+
+    @classmethod
+    def from_inputs(cls, inputs: Mapping[str, Any]) -> "RunSpec":
+        return cls(**{f.name: inputs[f.name] for f in dataclasses.fields(cls)})
+
+    def __str__(self) -> str:
+        return f"{self.agent} {self.cycle} {self.road} {self.start_s:g}..{self.end_s:g} s"
+
+
+# -- settings and the weights file ---------------------------------------------------------
+
+
+def _check_settings(where: str, d: Mapping[str, Any]) -> dict:
+    out = {}
+    for k, v in d.items():
+        if k not in SETTING_KEYS:
+            raise InvalidParameterError(f"{where}: unknown setting `{k}` (known: {', '.join(SETTING_KEYS)})")
+        if k == "preset":
+            if not isinstance(v, str):
+                raise InvalidParameterError(f"{where}: `preset` must be a string, got {v!r}")
+        elif isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise InvalidParameterError(f"{where}: `{k}` must be a number, got {v!r}")
+        out[k] = v if k == "preset" else float(v)
+    return out
+
+
+def load_weights(path: str) -> dict[str, dict]:
+    """Reads a weights file (TOML): top-level keys apply to every planner, a table per planner
+    overrides them, e.g.::
+
+        d_min = 20          # every planner: band 20..320 m, start 60 m behind
+        d_max = 320
+        d_init = 60
+
+        [qp]
+        w2 = 2
+
+        [sqp]
+        preset = "paper-sqp"  # the paper's SQP agent: w3 = 2, band 10..210 m
+        w3 = 2
+
+    Keys: ``preset, w1, w2, w3, d_min, d_max, d_init, time_headway``. Returns
+    ``{"*": {...}, "qp": {...}, ...}``."""
+    try:
+        import tomllib  # Python >= 3.11
+    except ModuleNotFoundError:  # pragma: no cover (Python < 3.11)
+        try:
+            import tomli as tomllib  # type: ignore[no-redef]
+        except ModuleNotFoundError:
+            raise EcoError("reading a weights file needs Python >= 3.11 or the package `tomli` (pip install tomli)") from None
+    try:
+        with open(path, "rb") as f:
+            data = tomllib.load(f)
+    except OSError as e:
+        raise _core.DataError(f"cannot read {path}: {e.strerror or e}") from None
+    except tomllib.TOMLDecodeError as e:
+        raise _core.DataError(f"{path}: not valid TOML ({e})") from None
+    common = {k: v for k, v in data.items() if not isinstance(v, dict)}
+    out = {"*": _check_settings(path, common)}
+    for planner, table in data.items():
+        if isinstance(table, dict):
+            out[planner] = _check_settings(f"{path} [{planner}]", table)
+    return out
+
+
+def resolve_settings(planner: str, weights: Optional[Mapping[str, Mapping[str, Any]]] = None) -> dict:
+    """The explicit settings of a planner: its preset's values (``PLANNER_PRESETS``; ``sqp``
+    for a planner not listed), then the weights' common keys, then its own."""
+    weights = weights or {}
+    over = {**dict(weights.get("*", {})), **dict(weights.get(planner, {}))}
+    preset = str(over.pop("preset", PLANNER_PRESETS.get(planner, "sqp")))
+    base = dict(_core.preset_settings(preset))
+    out = {
+        "preset": preset,
+        "w1": float(base["w1"]),
+        "w2": float(base["w2"]),
+        "w3": float(base["w3"]),
+        "d_min": float(base["d_min"]),
+        "d_max": float(base["d_max"]),
+        "d_init": DEFAULT_D_INIT,
+        "time_headway": float(base["time_headway"]),
+    }
+    out.update({k: float(v) for k, v in over.items()})
+    return out
+
+
+# -- the grid ------------------------------------------------------------------------------
+
+
+def _check_names(vehicles, cycles, roads, planners) -> dict:
+    from ecotraj.simulation import load_cycle, load_road, load_vehicle
+
+    for v in vehicles:
+        load_vehicle(v)
+    cyc = {c: load_cycle(c) for c in cycles}
+    for r in roads:
+        load_road(r)
+    known = list(_core.planner_names()) + ["nlp"]
+    for p in planners:
+        if p not in known:
+            err = UnknownNameError(f"unknown planner `{p}` (known: {', '.join(known)})")
+            err.kind, err.name, err.known = "planner", p, ", ".join(known)
+            raise err
+    return cyc
+
+
+def make_grid(
+    vehicles: Sequence[str] = PAPER_GRID["vehicles"],
+    cycles: Sequence[str] = PAPER_GRID["cycles"],
+    roads: Sequence[str] = PAPER_GRID["roads"],
+    planners: Sequence[str] = PAPER_GRID["planners"],
+    horizons: Sequence[float] = PAPER_GRID["horizons"],
+    slope_predictions: Sequence[bool] = PAPER_GRID["slope_predictions"],
+    *,
+    weights: Optional[Mapping[str, Mapping[str, Any]]] = None,
+    start: Optional[float] = None,
+    end: Optional[float] = None,
+    dt: float = 0.1,
+) -> list[RunSpec]:
+    """The runs of a grid, in a stable order (vehicle, planner, horizon, slope prediction,
+    cycle, road). Names are checked here (an unknown one raises); a window that does not fit
+    a cycle is not: that run fails and is recorded as failed. ``start``/``end`` default to
+    each cycle's own window (the paper's for a bundled cycle)."""
+    for name, seq in (("vehicles", vehicles), ("cycles", cycles), ("roads", roads), ("planners", planners),
+                      ("horizons", horizons), ("slope_predictions", slope_predictions)):
+        if not seq:
+            raise InvalidParameterError(f"invalid parameter `{name}`: empty")
+    cyc = _check_names(vehicles, cycles, roads, planners)
+    settings = {p: resolve_settings(p, weights) for p in planners}
+    specs = []
+    for v in vehicles:
+        for p in planners:
+            for h in horizons:
+                for sp in slope_predictions:
+                    for c in cycles:
+                        ws, we = cyc[c].default_window
+                        ts = float(ws if start is None else start)
+                        te = float(we if end is None else end)
+                        for r in roads:
+                            specs.append(RunSpec(vehicle=str(v), cycle=str(c), road=str(r), planner=str(p),
+                                                 horizon_s=float(h), slope_prediction=bool(sp), start_s=ts, end_s=te,
+                                                 dt_s=float(dt), **settings[p]))
+    return specs
+
+
+# -- one run -------------------------------------------------------------------------------
+
+
+class _Cancelled(Exception):
+    """Raised from a run's progress callback when the sweep is stopping."""
+
+
+def _now() -> str:
+    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+
+
+def run_one(spec: RunSpec, keep_trajectory: bool = False, cancel: Optional[threading.Event] = None):
+    """Runs one spec; returns ``(record, trajectory)``: the journal record (``status`` ``ok``
+    with the run's summary, or ``failed`` with its error) and the trajectory's arrays if
+    ``keep_trajectory`` (else None). Never raises for a failing run; a KeyboardInterrupt (or
+    ``cancel`` being set) does propagate (nothing is recorded for that run)."""
+    import ecotraj
+
+    t0 = time.perf_counter()
+    rec: dict[str, Any] = {"key": spec.key, "agent": spec.agent, "inputs": spec.inputs()}
+    traj = None
+
+    progress = None
+    if cancel is not None:
+        def progress(step: int, steps: int) -> None:
+            if cancel.is_set():
+                raise _Cancelled()
+
+    try:
+        result = ecotraj.simulate(progress=progress, **spec.simulate_kwargs())
+    except _Cancelled:
+        raise
+    except Exception as e:  # noqa: BLE001: any failure of a run is recorded, the sweep goes on
+        rec.update(status="failed", error=f"{type(e).__name__}: {' '.join(str(e).split())}",
+                   traceback="".join(traceback.format_exception(type(e), e, e.__traceback__)[-3:]), summary=None)
+    else:
+        rec.update(status="ok", error=None, summary=result.summary)
+        if keep_trajectory:
+            traj = dict(result.trajectory)
+    rec.update(
+        wall_s=time.perf_counter() - t0,
+        finished_at=_now(),
+        host=socket.gethostname(),
+        worker=f"{os.getpid()}/{threading.current_thread().name}",
+        ecotraj_version=ecotraj.__version__,
+    )
+    return rec, traj
+
+
+def _run_one_in_process(spec: RunSpec, keep_trajectory: bool):
+    return run_one(spec, keep_trajectory)
+
+
+def _ignore_sigint() -> None:  # process-pool initializer: the coordinator handles Ctrl-C
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+# -- the sweep -----------------------------------------------------------------------------
+
+
+@dataclass
+class SweepReport:
+    """What a sweep did: ``total`` runs in the grid, ``skipped`` (already in the journal),
+    ``ran`` now, of which ``failed``; ``failed_total``: failed runs of the grid in the
+    journal; ``interrupted``; ``wall_s``; ``executor`` used."""
+
+    total: int
+    skipped: int
+    ran: int = 0
+    failed: int = 0
+    failed_total: int = 0
+    interrupted: bool = False
+    wall_s: float = 0.0
+    executor: str = ""
+
+
+def trajectory_path(out: str, spec: RunSpec) -> str:
+    return os.path.join(out, "trajectories", f"{spec.agent}_{spec.cycle}_{spec.road}_{spec.key}.npz")
+
+
+def save_trajectory(out: str, spec: RunSpec, summary: Mapping[str, Any], traj: Mapping[str, Any]) -> str:
+    """Keeps a run's trajectory (for Fig. 3) as ``DIR/trajectories/<agent>_<cycle>_<road>_<key>.npz``."""
+    import json
+
+    import numpy as np
+
+    from ecotraj.journal import json_safe
+
+    path = trajectory_path(out, spec)
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    tmp = f"{path}.tmp{os.getpid()}.npz"
+    arrays = {k: np.asarray(v) for k, v in traj.items()}
+    arrays["__summary__"] = np.asarray(json.dumps(json_safe(dict(summary))))
+    np.savez_compressed(tmp, **arrays)
+    os.replace(tmp, path)
+    return path
+
+
+def load_trajectory(path: str):
+    """A SimulationResult (summary, trajectory, vehicle and road) from a kept trajectory."""
+    import json
+
+    import numpy as np
+
+    from ecotraj.simulation import SimulationResult, load_road, load_vehicle
+
+    with np.load(path, allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files}
+    summary = json.loads(str(arrays.pop("__summary__")))
+    return SimulationResult(summary=summary, trajectory=arrays, vehicle=load_vehicle(summary["vehicle"]),
+                            road=load_road(summary["road"]))
+
+
+def records_for(specs: Iterable[RunSpec], out: str) -> list[dict]:
+    """The journal's latest record of each spec that has one (in the specs' order)."""
+    latest = Journal(out).latest()
+    return [latest[s.key] for s in specs if s.key in latest]
+
+
+def _choose_executor(specs: Sequence[RunSpec], executor: str) -> str:
+    if executor not in ("auto", "threads", "processes"):
+        raise InvalidParameterError(f"invalid parameter `executor`: {executor!r} (expected auto, threads or processes)")
+    if executor != "auto":
+        return executor
+    rust = set(_core.planner_names())
+    return "threads" if all(s.planner in rust for s in specs) else "processes"
+
+
+class _Bar:
+    """A tqdm bar weighted by the runs' estimated cost (so that time left is fair when long
+    runs go first), showing runs done and failures."""
+
+    def __init__(self, pending: Sequence[RunSpec], enabled: bool, skipped: int) -> None:
+        self.n_total = len(pending)
+        self.n_done = 0
+        self.n_failed = 0
+        self.bar = None
+        if enabled and pending:
+            from tqdm import tqdm
+
+            self.bar = tqdm(
+                total=sum(s.cost for s in pending),
+                file=sys.stderr,
+                smoothing=0.0,
+                dynamic_ncols=True,
+                bar_format="{desc} {percentage:3.0f}%|{bar}| [{elapsed}<{remaining}]",
+            )
+            self._skipped = skipped
+            self._postfix()
+
+    def _postfix(self) -> None:
+        if self.bar is not None:
+            already = f" ({self._skipped} were done)" if self._skipped else ""
+            self.bar.set_description_str(f"runs {self.n_done}/{self.n_total}{already}, {self.n_failed} failed",
+                                         refresh=False)
+
+    def update(self, spec: RunSpec, failed: bool) -> None:
+        self.n_done += 1
+        self.n_failed += int(failed)
+        if self.bar is not None:
+            self._postfix()
+            self.bar.update(spec.cost)
+
+    def write(self, msg: str) -> None:
+        if self.bar is not None:
+            self.bar.write(msg, file=sys.stderr)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def run_sweep(
+    specs: Sequence[RunSpec],
+    out: str,
+    *,
+    jobs: int = 1,
+    executor: str = "auto",
+    scheduler: Optional[str] = None,
+    retry_failed: bool = False,
+    progress: bool = False,
+    keep_trajectories: Iterable[str] = (),
+    on_record: Optional[Callable[[dict], Any]] = None,
+    scheduler_timeout: float = 15.0,
+) -> SweepReport:
+    """Runs the specs not yet in ``out``'s journal and records each as it finishes; rebuilds
+    ``out/runs.csv`` (every run of the journal) at the end, also when interrupted.
+
+    ``jobs``: parallel runs on this machine (threads or processes, ``executor``: ``auto``
+    picks threads for Rust planners, processes when the grid has a Python planner such as
+    ``nlp``). ``scheduler``: a Dask scheduler's address (``tcp://host:port``) instead; the
+    cluster's workers must have ecotraj installed. ``keep_trajectories``: keys of runs whose
+    trajectory is kept in ``out/trajectories`` (for Fig. 3). ``on_record(record)`` is called
+    after each record is on disk. ``scheduler_timeout`` (s): for connecting to the
+    scheduler. A KeyboardInterrupt stops the
+    sweep (runs in flight are not recorded) and propagates after runs.csv is written.
+    """
+    specs = list(specs)
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+        raise InvalidParameterError(f"invalid parameter `jobs`: must be an int >= 1, got {jobs!r}")
+    keep = set(keep_trajectories)
+    t0 = time.perf_counter()
+    os.makedirs(out, exist_ok=True)
+    try:
+        journal = Journal(out).open_for_append()
+    except JournalLockedError as e:
+        raise EcoError(f"{out}: another sweep is writing to this folder") from e
+    with journal:
+        latest = journal.latest()
+        seen: set[str] = set()
+        pending: list[RunSpec] = []
+        for s in specs:
+            k = s.key
+            if k in seen:
+                continue
+            seen.add(k)
+            rec = latest.get(k)
+            if rec is not None and (rec.get("status") == "ok" or not retry_failed):
+                continue
+            pending.append(s)
+        # Longest first: better balance over workers, and the ETA is honest sooner.
+        pending.sort(key=lambda s: -s.cost)
+        report = SweepReport(total=len(seen), skipped=len(seen) - len(pending))
+        bar = _Bar(pending, progress, report.skipped)
+
+        def record(spec: RunSpec, rec: dict, traj: Optional[dict]) -> None:
+            journal.append(rec)
+            failed = rec.get("status") != "ok"
+            report.ran += 1
+            report.failed += int(failed)
+            if traj is not None and not failed:
+                save_trajectory(out, spec, rec["summary"], traj)
+            if failed:
+                bar.write(f"failed: {spec}: {rec.get('error')}")
+            bar.update(spec, failed)
+            if on_record is not None:
+                on_record(rec)
+
+        try:
+            if not pending:
+                report.executor = "none"
+            elif scheduler:
+                report.executor = "dask"
+                _run_dask(pending, scheduler, keep, record, scheduler_timeout)
+            else:
+                report.executor = _choose_executor(pending, executor)
+                if report.executor == "threads":
+                    _run_threads(pending, jobs, keep, record)
+                else:
+                    _run_processes(pending, jobs, keep, record)
+        except KeyboardInterrupt:
+            report.interrupted = True
+            raise
+        finally:
+            bar.close()
+            latest = journal.latest()
+            write_runs_csv(os.path.join(out, RUNS_CSV), latest.values())
+            report.failed_total = sum(1 for k in seen if latest.get(k, {}).get("status") == "failed")
+            report.wall_s = time.perf_counter() - t0
+    return report
+
+
+def _failed_record(spec: RunSpec, error: BaseException, where: str) -> dict:
+    import ecotraj
+
+    return {
+        "key": spec.key,
+        "agent": spec.agent,
+        "inputs": spec.inputs(),
+        "status": "failed",
+        "error": f"{type(error).__name__}: {' '.join(str(error).split())}",
+        "summary": None,
+        "wall_s": None,
+        "finished_at": _now(),
+        "host": where,
+        "worker": None,
+        "ecotraj_version": ecotraj.__version__,
+    }
+
+
+def _as_completed(futures) -> Iterable[cf.Future]:
+    """Like ``concurrent.futures.as_completed``, but waking up twice a second: a signal
+    (Ctrl-C) delivered to a worker thread only reaches Python when the main thread runs."""
+    todo = set(futures)
+    while todo:
+        done, todo = cf.wait(todo, timeout=0.5, return_when=cf.FIRST_COMPLETED)
+        yield from done
+
+
+def _run_threads(pending, jobs, keep, record) -> None:
+    cancel = threading.Event()
+    pool = cf.ThreadPoolExecutor(max_workers=jobs, thread_name_prefix="ecotraj-run")
+    futures = {pool.submit(run_one, s, s.key in keep, cancel): s for s in pending}
+    try:
+        for fut in _as_completed(futures):
+            spec = futures[fut]
+            try:
+                rec, traj = fut.result()
+            except _Cancelled:
+                continue
+            record(spec, rec, traj)
+    except BaseException:
+        # Stop: queued runs are dropped, running ones abort at their next progress check.
+        cancel.set()
+        for f in futures:
+            f.cancel()
+        raise
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _run_processes(pending, jobs, keep, record) -> None:
+    import multiprocessing as mp
+
+    ctx = mp.get_context("spawn")  # no fork of a process with threads and a Rust runtime
+    pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_ignore_sigint)
+    futures = {pool.submit(_run_one_in_process, s, s.key in keep): s for s in pending}
+    try:
+        for fut in _as_completed(futures):
+            spec = futures[fut]
+            try:
+                rec, traj = fut.result()
+            except cf.process.BrokenProcessPool as e:
+                raise EcoError(f"a worker process died ({e}); rerun the same command to resume") from None
+            record(spec, rec, traj)
+    except BaseException:
+        for f in futures:
+            f.cancel()
+        # Workers ignore SIGINT; stop the ones still busy so that the interrupt is prompt.
+        for p in list(getattr(pool, "_processes", {}).values() or ()):
+            try:
+                p.terminate()
+            except Exception:  # noqa: BLE001
+                pass
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
+
+
+def _run_dask(pending, scheduler, keep, record, timeout: float) -> None:
+    try:
+        from distributed import Client, as_completed
+    except ModuleNotFoundError:
+        raise EcoError("--scheduler needs Dask: pip install 'ecotraj[dask]'") from None
+    import uuid
+
+    try:
+        client = Client(scheduler, timeout=f"{timeout}s")
+    except (OSError, TimeoutError, ValueError) as e:
+        raise EcoError(f"cannot reach the Dask scheduler at {scheduler}: {e}") from None
+    token = uuid.uuid4().hex[:8]
+    futures = {}
+    try:
+        for s in pending:
+            fut = client.submit(run_one, s, s.key in keep, key=f"ecotraj-run-{s.key}-{token}", pure=False,
+                                priority=int(s.cost))
+            futures[fut] = s
+        for fut in as_completed(list(futures)):
+            spec = futures[fut]
+            if fut.status == "error":
+                # The task itself never raises for a failing run: this is a worker lost or a
+                # deserialisation problem on the cluster.
+                exc = fut.exception()
+                record(spec, _failed_record(spec, exc, f"dask:{scheduler}"), None)
+            elif fut.status == "cancelled":
+                continue
+            else:
+                rec, traj = fut.result()
+                record(spec, rec, traj)
+            fut.release()
+    except BaseException:
+        client.cancel(list(futures))
+        raise
+    finally:
+        client.close()
+
+
+def journal_path(out: str) -> str:
+    return os.path.join(out, JOURNAL)

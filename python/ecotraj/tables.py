@@ -1,0 +1,425 @@
+"""The paper's tables and figures from a sweep's records.
+
+Table I: per agent (vehicle x planner x horizon x slope prediction), the sums over the
+agent's runs (cycles x roads) as the paper sums them: travel time, distance, fuel; from the
+sums: mean fuel rate (fuel / time), L/100km (fuel / distance), mean speed (distance / time),
+improvement in L/100km vs the leader over the same runs; solve time per step (the mean over
+all steps of all runs, and the worst run's p95). A leader row per vehicle (``Truck-L``)
+sums the leader over the distinct (cycle, road, window) scenarios of the grid.
+
+Table II: SQP and NLP agents against the QP agent of the same vehicle, horizon and slope
+prediction, on the runs both completed: speed loss and fuel saving in % of the QP's, and
+the solve-time multiple.
+
+Only runs recorded ``ok`` count; an agent with failed runs says so (``runs`` column) and is
+compared with its leader on its completed runs only.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+from dataclasses import dataclass, field
+from typing import Any, Iterable, Mapping, Optional, Sequence
+
+from ecotraj.journal import atomic_write_text
+from ecotraj.sweep import RunSpec, agent_name, leader_name, load_trajectory, records_for, save_trajectory, trajectory_path
+
+__all__ = ["PAPER_TABLE1", "AgentRow", "table1", "table2", "write_reports", "markdown", "plot_saving_vs_solve_time"]
+
+#: The paper's Table I (data/README.md): agent -> (time s, distance m, fuel ml, L/100km,
+#: mean speed m/s, improvement %, solve ms on an i7).
+PAPER_TABLE1 = {
+    "Truck-L": (13477.20, 123177.83, 20525.89, 16.6636, 9.1397, 0.0, None),
+    "Truck-QP-5": (13477.20, 123058.27, 18861.42, 15.3272, 9.1308, 8.02, 1.18),
+    "Truck-SQP-5": (13477.20, 121924.53, 19398.65, 15.9104, 9.0467, 4.52, 5.31),
+    "Truck-NLP-5": (13477.20, 119981.86, 17074.13, 14.2306, 8.9026, 14.60, 10.97),
+    "Truck-QP-10": (13477.20, 122871.33, 19497.51, 15.8682, 9.1170, 4.77, 1.66),
+    "Truck-NLP-10": (13477.20, 119677.71, 17439.35, 14.5719, 8.8800, 12.55, 18.56),
+    "Truck-NLP-5F": (13477.20, 119987.92, 17079.31, 14.2342, 8.9030, 14.58, 10.86),
+    "Sedan-L": (13477.20, 123177.83, 8329.70, 6.7623, 9.1397, 0.0, None),
+    "Sedan-QP-5": (13477.20, 122265.88, 7814.52, 6.3914, 9.0721, 5.49, 1.20),
+    "Sedan-SQP-5": (13477.20, 120890.79, 7867.88, 6.5083, 8.9700, 3.76, 5.30),
+    "Sedan-NLP-5": (13477.20, 119719.42, 7368.26, 6.1546, 8.8831, 8.99, 10.44),
+    "Sedan-QP-10": (13477.20, 122912.78, 7996.89, 6.5061, 9.1201, 3.79, 1.64),
+    "Sedan-SQP-10": (13477.20, 120802.82, 7878.56, 6.5218, 8.9635, 3.56, 9.03),
+    "Sedan-NLP-10": (13477.20, 119437.12, 7432.23, 6.2227, 8.8622, 7.98, 18.51),
+}
+
+_PLANNER_ORDER = {"qp": 0, "sqp": 1, "nlp": 2}
+
+
+def _scenario(inputs: Mapping[str, Any]) -> tuple:
+    return (inputs["vehicle"], inputs["cycle"], inputs["road"], inputs["start_s"], inputs["end_s"], inputs["dt_s"])
+
+
+@dataclass
+class AgentRow:
+    """One row of Table I (sums over ``runs_ok`` runs; ``runs`` in the grid)."""
+
+    agent: str
+    vehicle: str
+    planner: Optional[str]  # None for the leader
+    horizon_s: Optional[float]
+    slope_prediction: Optional[bool]
+    runs: int = 0
+    runs_ok: int = 0
+    time_s: float = 0.0
+    distance_m: float = 0.0
+    fuel_ml: float = 0.0
+    leader_distance_m: float = 0.0
+    leader_fuel_ml: float = 0.0
+    solve_ms_sum: float = 0.0  # sum over runs of mean solve ms x steps
+    steps: float = 0.0
+    solve_ms_p95_worst: float = float("nan")
+    solve_ms_max: float = float("nan")
+    planner_failures: int = 0
+    acc_violations: int = 0
+    emergency_steps: int = 0
+    min_gap_m: float = float("inf")
+    settings: str = ""
+    scenarios: set = field(default_factory=set, repr=False)
+
+    @property
+    def fuel_rate_ml_s(self) -> float:
+        return self.fuel_ml / self.time_s if self.time_s > 0 else float("nan")
+
+    @property
+    def l_per_100km(self) -> float:
+        return self.fuel_ml * 100.0 / self.distance_m if self.distance_m > 0 else float("nan")
+
+    @property
+    def leader_l_per_100km(self) -> float:
+        return self.leader_fuel_ml * 100.0 / self.leader_distance_m if self.leader_distance_m > 0 else float("nan")
+
+    @property
+    def mean_speed_m_s(self) -> float:
+        return self.distance_m / self.time_s if self.time_s > 0 else float("nan")
+
+    @property
+    def improvement_pct(self) -> float:
+        """Improvement in L/100km vs the leader over the same runs (%)."""
+        if self.planner is None:
+            return 0.0
+        ll = self.leader_l_per_100km
+        return (ll - self.l_per_100km) / ll * 100.0 if ll > 0 else float("nan")
+
+    @property
+    def solve_ms_mean(self) -> float:
+        return self.solve_ms_sum / self.steps if self.steps > 0 else float("nan")
+
+
+def _finite(x: Any) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def _settings_text(inputs: Mapping[str, Any]) -> str:
+    return (f"{inputs['preset']}: w {inputs['w1']:g}/{inputs['w2']:g}/{inputs['w3']:g}, "
+            f"band {inputs['d_min']:g}..{inputs['d_max']:g} m, d_init {inputs['d_init']:g} m")
+
+
+def table1(specs: Sequence[RunSpec], records: Iterable[Mapping[str, Any]]) -> list[AgentRow]:
+    """Table I rows for the grid ``specs`` from journal ``records`` (latest per key)."""
+    by_key = {r["key"]: r for r in records}
+    agents: dict[str, AgentRow] = {}
+    leaders: dict[str, AgentRow] = {}
+    leader_seen: set = set()
+    order: list[tuple] = []
+    for s in specs:
+        a = agents.get(s.agent)
+        if a is None:
+            a = agents[s.agent] = AgentRow(s.agent, s.vehicle, s.planner, s.horizon_s, s.slope_prediction)
+            order.append((s.vehicle, 0, s.horizon_s, _PLANNER_ORDER.get(s.planner, 9), s.planner, s.agent))
+            a.settings = _settings_text(s.inputs())
+        if s.vehicle not in leaders:
+            leaders[s.vehicle] = AgentRow(leader_name(s.vehicle), s.vehicle, None, None, None)
+        a.runs += 1
+        rec = by_key.get(s.key)
+        if rec is None or rec.get("status") != "ok":
+            continue
+        ego, led = rec["summary"]["ego"], rec["summary"]["leader"]
+        a.runs_ok += 1
+        a.time_s += ego["travel_time_s"]
+        a.distance_m += ego["distance_m"]
+        a.fuel_ml += ego["fuel_ml"]
+        a.leader_distance_m += led["distance_m"]
+        a.leader_fuel_ml += led["fuel_ml"]
+        steps = ego["travel_time_s"] / s.dt_s
+        sm = ego.get("solve_ms") or {}
+        if _finite(sm.get("mean")):
+            a.solve_ms_sum += sm["mean"] * steps
+            a.steps += steps
+        if _finite(sm.get("p95")):
+            a.solve_ms_p95_worst = sm["p95"] if not math.isfinite(a.solve_ms_p95_worst) else max(a.solve_ms_p95_worst, sm["p95"])
+        if _finite(sm.get("max")):
+            a.solve_ms_max = sm["max"] if not math.isfinite(a.solve_ms_max) else max(a.solve_ms_max, sm["max"])
+        a.planner_failures += int(ego.get("planner_failures") or 0)
+        a.acc_violations += int(ego.get("acc_violations") or 0)
+        a.emergency_steps += int(ego.get("emergency_steps") or 0)
+        if _finite(ego.get("min_gap_m")):
+            a.min_gap_m = min(a.min_gap_m, ego["min_gap_m"])
+        a.scenarios.add(_scenario(s.inputs()))
+        sc = _scenario(s.inputs())
+        if sc not in leader_seen:
+            leader_seen.add(sc)
+            L = leaders[s.vehicle]
+            L.runs += 1
+            L.runs_ok += 1
+            L.time_s += led["travel_time_s"]
+            L.distance_m += led["distance_m"]
+            L.fuel_ml += led["fuel_ml"]
+            L.leader_distance_m += led["distance_m"]
+            L.leader_fuel_ml += led["fuel_ml"]
+    rows: list[AgentRow] = []
+    vehicles = list(dict.fromkeys(s.vehicle for s in specs))
+    # Paper's order: per vehicle, the leader, then slope prediction on by horizon and planner, then the F agents.
+    order.sort(key=lambda o: (vehicles.index(o[0]), not agents[o[5]].slope_prediction, o[2], o[3], o[4]))
+    for v in vehicles:
+        rows.append(leaders[v])
+        rows.extend(agents[o[5]] for o in order if o[0] == v)
+    return rows
+
+
+@dataclass
+class Comparison:
+    """One row of Table II: ``agent`` vs ``baseline`` on ``runs`` common completed runs."""
+
+    agent: str
+    baseline: str
+    runs: int
+    speed_loss_pct: float
+    fuel_saving_pct: float
+    solve_time_multiple: float
+    l_per_100km: float
+    baseline_l_per_100km: float
+    mean_speed_m_s: float
+    baseline_mean_speed_m_s: float
+
+
+def table2(specs: Sequence[RunSpec], records: Iterable[Mapping[str, Any]], baseline: str = "qp") -> list[Comparison]:
+    """Table II: each non-``baseline`` planner against the baseline agent with the same
+    vehicle, horizon and slope prediction, summed over the (cycle, road) runs both completed."""
+    by_key = {r["key"]: r for r in records}
+    ok: dict[tuple, dict] = {}
+    groups: dict[tuple, set] = {}
+    for s in specs:
+        rec = by_key.get(s.key)
+        g = (s.vehicle, s.horizon_s, s.slope_prediction)
+        groups.setdefault(g, set()).add(s.planner)
+        if rec is not None and rec.get("status") == "ok":
+            ok[(g, s.planner, _scenario(s.inputs()))] = rec
+    vehicles = list(dict.fromkeys(s.vehicle for s in specs))
+    out = []
+    for g in sorted(groups, key=lambda g: (vehicles.index(g[0]), not g[2], g[1])):
+        if baseline not in groups[g]:
+            continue
+        for p in sorted(groups[g] - {baseline}, key=lambda p: (_PLANNER_ORDER.get(p, 9), p)):
+            common = [sc for (gg, pp, sc) in ok if gg == g and pp == p and (g, baseline, sc) in ok]
+            sums = {}
+            for who in (p, baseline):
+                t = d = f = sms = steps = 0.0
+                for sc in common:
+                    ego = ok[(g, who, sc)]["summary"]["ego"]
+                    t += ego["travel_time_s"]
+                    d += ego["distance_m"]
+                    f += ego["fuel_ml"]
+                    m = (ego.get("solve_ms") or {}).get("mean")
+                    if _finite(m):
+                        n = ego["travel_time_s"] / sc[5]
+                        sms += m * n
+                        steps += n
+                sums[who] = (t, d, f, sms / steps if steps else float("nan"))
+            (t1, d1, f1, s1), (t0, d0, f0, s0) = sums[p], sums[baseline]
+            nan = float("nan")
+            l1 = f1 * 100 / d1 if d1 else nan
+            l0 = f0 * 100 / d0 if d0 else nan
+            v1 = d1 / t1 if t1 else nan
+            v0 = d0 / t0 if t0 else nan
+            out.append(Comparison(
+                agent=agent_name(g[0], p, g[1], g[2]),
+                baseline=agent_name(g[0], baseline, g[1], g[2]),
+                runs=len(common),
+                speed_loss_pct=(v0 - v1) / v0 * 100 if v0 == v0 and v0 else nan,
+                fuel_saving_pct=(l0 - l1) / l0 * 100 if l0 == l0 and l0 else nan,
+                solve_time_multiple=s1 / s0 if s0 == s0 and s0 else nan,
+                l_per_100km=l1, baseline_l_per_100km=l0, mean_speed_m_s=v1, baseline_mean_speed_m_s=v0,
+            ))
+    return out
+
+
+# -- formatting ----------------------------------------------------------------------------
+
+TABLE1_COLUMNS = (
+    ("agent", "agent", None),
+    ("runs", "runs", None),
+    ("time_s", "time (s)", 2),
+    ("distance_m", "distance (m)", 2),
+    ("fuel_ml", "fuel (ml)", 2),
+    ("fuel_rate_ml_s", "fuel rate (ml/s)", 4),
+    ("l_per_100km", "L/100km", 4),
+    ("mean_speed_m_s", "avg speed (m/s)", 4),
+    ("improvement_pct", "vs leader (%)", 2),
+    ("solve_ms_mean", "solve ms (mean)", 3),
+    ("solve_ms_p95_worst", "solve ms (worst p95)", 3),
+    ("planner_failures", "planner failures", None),
+    ("acc_violations", "ACC violations", None),
+    ("emergency_steps", "emergency steps", None),
+    ("min_gap_m", "min gap (m)", 2),
+    ("settings", "settings", None),
+)
+TABLE2_COLUMNS = (
+    ("agent", "agent", None),
+    ("baseline", "vs", None),
+    ("runs", "runs", None),
+    ("speed_loss_pct", "speed loss (%)", 2),
+    ("fuel_saving_pct", "fuel saving (%)", 2),
+    ("solve_time_multiple", "solve-time multiple (x)", 2),
+    ("l_per_100km", "L/100km", 4),
+    ("baseline_l_per_100km", "vs L/100km", 4),
+)
+
+
+def _value(row: Any, attr: str) -> Any:
+    if attr == "runs" and isinstance(row, AgentRow):
+        return f"{row.runs_ok}/{row.runs}" if row.runs_ok != row.runs else str(row.runs)
+    v = getattr(row, attr)
+    if isinstance(row, AgentRow) and row.planner is None and attr in (
+            "solve_ms_mean", "solve_ms_p95_worst", "planner_failures", "acc_violations", "emergency_steps",
+            "min_gap_m", "settings"):
+        return None
+    return v
+
+
+def _fmt(v: Any, digits: Optional[int]) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        if not math.isfinite(v):
+            return "-"
+        return f"{v:.{digits if digits is not None else 4}f}"
+    return str(v)
+
+
+def markdown(rows: Sequence[Any], columns=TABLE1_COLUMNS, title: str = "") -> str:
+    head = [c[1] for c in columns]
+    lines = [f"{title}\n" if title else ""]
+    lines.append("| " + " | ".join(head) + " |")
+    lines.append("| " + " | ".join("---" if i == 0 or c[0] == "settings" else "---:" for i, c in enumerate(columns)) + " |")
+    for r in rows:
+        lines.append("| " + " | ".join(_fmt(_value(r, c[0]), c[2]) for c in columns) + " |")
+    return "\n".join(line for line in lines if line is not None) + "\n"
+
+
+def _csv(rows: Sequence[Any], columns) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow([c[0] for c in columns])
+    for r in rows:
+        cells = []
+        for c in columns:
+            v = _value(r, c[0])
+            if isinstance(v, float):
+                v = repr(v) if math.isfinite(v) else ""
+            cells.append("" if v is None else v)
+        w.writerow(cells)
+    return buf.getvalue()
+
+
+# -- figures -------------------------------------------------------------------------------
+
+
+def plot_saving_vs_solve_time(rows: Sequence[AgentRow], path: str) -> None:
+    """Fuel saving vs the leader (%) against the mean solve time per step (ms, log scale),
+    one point per agent, marker by vehicle, colour by planner."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    colors = {"qp": "#1f77b4", "sqp": "#d62728", "nlp": "#2ca02c"}
+    markers = ["o", "s", "^", "D", "v"]
+    vehicles = list(dict.fromkeys(r.vehicle for r in rows))
+    fig = Figure(figsize=(7.5, 5), dpi=130, layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
+    for r in rows:
+        if r.planner is None or not math.isfinite(r.solve_ms_mean) or not math.isfinite(r.improvement_pct):
+            continue
+        ax.scatter(r.solve_ms_mean, r.improvement_pct, color=colors.get(r.planner, "#555555"),
+                   marker=markers[vehicles.index(r.vehicle) % len(markers)],
+                   facecolors="none" if r.slope_prediction is False else None, s=55)
+        ax.annotate(r.agent, (r.solve_ms_mean, r.improvement_pct), textcoords="offset points", xytext=(5, 3), fontsize=8)
+    ax.set_xscale("log")
+    ax.set_xlabel("mean solve time per step (ms, log)")
+    ax.set_ylabel("fuel saving vs leader (%, L/100km)")
+    ax.set_title("Fuel saving vs solve time per agent (hollow: no slope prediction)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.axhline(0.0, color="#888888", lw=0.8)
+    fig.savefig(path)
+
+
+@dataclass
+class Written:
+    files: list
+    table1_md: str
+    table2_md: str
+    failed: int
+    missing: int
+
+
+def _fig3(out: str, fig_specs: Sequence[RunSpec], records: Mapping[str, Mapping[str, Any]]) -> list[str]:
+    """Fig. 3 per scenario (vehicle, cycle, road) with every planner of ``fig_specs``: from
+    the kept trajectories, re-simulating a run whose trajectory was not kept."""
+    import ecotraj
+    from ecotraj.plots import plot_runs
+
+    groups: dict[tuple, list] = {}
+    for s in fig_specs:
+        groups.setdefault((s.vehicle, s.cycle, s.road), []).append(s)
+    files = []
+    for (v, c, r), specs in groups.items():
+        results = []
+        for s in specs:
+            rec = records.get(s.key)
+            if rec is not None and rec.get("status") != "ok":
+                continue
+            path = trajectory_path(out, s)
+            if not os.path.exists(path):
+                res = ecotraj.simulate(**s.simulate_kwargs())
+                save_trajectory(out, s, res.summary, res.trajectory)
+            results.append(load_trajectory(path))
+        if not results:
+            continue
+        name = f"fig3_{os.path.splitext(os.path.basename(v))[0]}_{c}_{r}.png"
+        plot_runs(results, os.path.join(out, name), title=f"{v} following {c} on {r} road")
+        files.append(name)
+    return files
+
+
+def write_reports(specs: Sequence[RunSpec], out: str, fig3: Sequence[RunSpec] = ()) -> Written:
+    """Writes table1.md/.csv, table2.md/.csv, saving_vs_solve_time.png and Fig. 3 for
+    ``fig3`` specs into ``out``, from the journal's records of the grid ``specs``."""
+    from ecotraj.journal import RUNS_CSV, Journal, write_runs_csv
+
+    write_runs_csv(os.path.join(out, RUNS_CSV), Journal(out).latest().values())
+    recs = records_for(specs, out)
+    by_key = {r["key"]: r for r in recs}
+    rows = table1(specs, recs)
+    comps = table2(specs, recs)
+    n = len({s.key for s in specs})
+    failed = sum(1 for r in recs if r.get("status") != "ok")
+    missing = n - len(recs)
+    note = f"{len(recs) - failed} of {n} runs completed" + (f", {failed} failed" if failed else "") + (
+        f", {missing} not run yet" if missing else "")
+    t1 = markdown(rows, TABLE1_COLUMNS, title=f"Table I: sums over cycles and roads per agent ({note})")
+    t2 = markdown(comps, TABLE2_COLUMNS, title="Table II: SQP and NLP vs QP (same vehicle, horizon, slope prediction; common completed runs)")
+    atomic_write_text(os.path.join(out, "table1.md"), t1)
+    atomic_write_text(os.path.join(out, "table1.csv"), _csv(rows, TABLE1_COLUMNS))
+    atomic_write_text(os.path.join(out, "table2.md"), t2)
+    atomic_write_text(os.path.join(out, "table2.csv"), _csv(comps, TABLE2_COLUMNS))
+    files = ["runs.jsonl", "runs.csv", "table1.md", "table1.csv", "table2.md", "table2.csv"]
+    if any(r.planner is not None and r.runs_ok for r in rows):
+        plot_saving_vs_solve_time(rows, os.path.join(out, "saving_vs_solve_time.png"))
+        files.append("saving_vs_solve_time.png")
+    files += _fig3(out, fig3, by_key)
+    return Written(files=files, table1_md=t1, table2_md=t2, failed=failed, missing=missing)
