@@ -106,7 +106,11 @@ impl Cycle {
                 return Err(EcoError::data(origin, Some(cols.line_of(i)), format!("negative speed {}", speed[i])));
             }
             if i > 0 && time[i] <= time[i - 1] {
-                return Err(EcoError::data(origin, Some(cols.line_of(i)), format!("time_s must increase strictly ({} after {})", time[i], time[i - 1])));
+                return Err(EcoError::data(
+                    origin,
+                    Some(cols.line_of(i)),
+                    format!("time_s must increase strictly ({} after {})", time[i], time[i - 1]),
+                ));
             }
         }
         if time.len() < 2 {

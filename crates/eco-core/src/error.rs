@@ -17,7 +17,11 @@ pub enum EcoError {
 
     /// A file could not be read.
     #[error("cannot read {}: {source}", path.display())]
-    Io { path: PathBuf, #[source] source: std::io::Error },
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
 
     /// A name (cycle, vehicle, road, planner, preset) is not known.
     #[error("unknown {kind} `{name}` (known: {known})")]

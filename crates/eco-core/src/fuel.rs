@@ -76,11 +76,7 @@ impl FuelModel {
     pub fn hessian(&self, v: f64, u: f64) -> FuelHessian {
         let [_, _, o2, o3, o4] = self.o;
         let [_, c1, c2] = self.c;
-        FuelHessian {
-            vv: 2.0 * o2 + v * (6.0 * o3 + v * 12.0 * o4) + 2.0 * c2 * u,
-            vu: c1 + 2.0 * c2 * v,
-            uu: 0.0,
-        }
+        FuelHessian { vv: 2.0 * o2 + v * (6.0 * o3 + v * 12.0 * o4) + 2.0 * c2 * u, vu: c1 + 2.0 * c2 * v, uu: 0.0 }
     }
 
     /// Sedan coefficients of the paper's appendix.

@@ -77,7 +77,15 @@ impl VehicleModel {
 
 impl From<&Vehicle> for VehicleModel {
     fn from(v: &Vehicle) -> Self {
-        VehicleModel { k1: v.k1(), k2: v.k2(), k3: v.k3(), v_max: v.v_max, u_max: v.u_max, b_max: v.b_max, fuel: v.fuel }
+        VehicleModel {
+            k1: v.k1(),
+            k2: v.k2(),
+            k3: v.k3(),
+            v_max: v.v_max,
+            u_max: v.u_max,
+            b_max: v.b_max,
+            fuel: v.fuel,
+        }
     }
 }
 
@@ -120,7 +128,11 @@ impl HorizonProblem {
         if self.leader_v.len() != n || self.grade.len() != n {
             return Err(EcoError::param(
                 "horizon",
-                format!("leader_s, leader_v and grade differ in length ({n}, {}, {})", self.leader_v.len(), self.grade.len()),
+                format!(
+                    "leader_s, leader_v and grade differ in length ({n}, {}, {})",
+                    self.leader_v.len(),
+                    self.grade.len()
+                ),
             ));
         }
         positive("dt", self.dt)?;
@@ -131,7 +143,7 @@ impl HorizonProblem {
             return Err(EcoError::param("horizon", "leader prediction or grade holds a non-finite value"));
         }
         self.band.validate()?;
-        if !(self.a_min < self.a_max) || !self.a_min.is_finite() || !self.a_max.is_finite() {
+        if self.a_min >= self.a_max || !self.a_min.is_finite() || !self.a_max.is_finite() {
             return Err(EcoError::param("a_min", format!("must be below a_max ({} vs {})", self.a_min, self.a_max)));
         }
         Ok(())

@@ -76,7 +76,10 @@ impl Road {
     pub fn from_grade_table(name: &str, distance: Vec<f64>, grade: Vec<f64>) -> Result<Self> {
         Self::check_table(&distance, &grade, "grade")?;
         if let Some(g) = grade.iter().find(|g| g.abs() >= 1.0) {
-            return Err(EcoError::param("road.grade", format!("{g} rad is not a road grade (|grade| must be < 1 rad)")));
+            return Err(EcoError::param(
+                "road.grade",
+                format!("{g} rad is not a road grade (|grade| must be < 1 rad)"),
+            ));
         }
         let mut elevation = vec![0.0; distance.len()];
         for i in 1..distance.len() {
@@ -125,7 +128,7 @@ impl Road {
         let origin = origin.as_ref();
         let table = crate::table::read_columns(text, origin, &["distance_m"], &[&["grade_rad", "elevation_m"]])?;
         let distance = table.column("distance_m").to_vec();
-        if distance.windows(2).enumerate().any(|(_, w)| w[1] <= w[0]) {
+        if distance.windows(2).any(|w| w[1] <= w[0]) {
             let i = distance.windows(2).position(|w| w[1] <= w[0]).unwrap_or(0);
             return Err(EcoError::data(origin, Some(table.line_of(i + 1)), "distance_m must be strictly increasing"));
         }
@@ -156,7 +159,10 @@ impl Road {
         if let Road::Sines { theta0, amplitudes, .. } = self {
             let bound = theta0.abs() + amplitudes.iter().map(|a| a.abs()).sum::<f64>();
             if bound >= 1.0 {
-                return Err(EcoError::param("road.amplitudes", format!("the grade can reach {bound} rad (must stay < 1 rad)")));
+                return Err(EcoError::param(
+                    "road.amplitudes",
+                    format!("the grade can reach {bound} rad (must stay < 1 rad)"),
+                ));
             }
         }
         Ok(())
@@ -255,7 +261,8 @@ mod tests {
         let r = Road::steep();
         let s: f64 = 1234.5;
         let tau = std::f64::consts::TAU;
-        let expected = 0.02 + 0.05 * (tau * s / 2380.0).sin() + 0.02 * (tau * s / 1860.0).sin() + 0.01 * (tau * s / 1430.0).sin();
+        let expected =
+            0.02 + 0.05 * (tau * s / 2380.0).sin() + 0.02 * (tau * s / 1860.0).sin() + 0.01 * (tau * s / 1430.0).sin();
         assert!((r.grade(s) - expected).abs() < 1e-15);
     }
 

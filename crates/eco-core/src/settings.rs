@@ -26,7 +26,11 @@ pub fn preset(name: &str) -> Result<ControllerSettings> {
         "sqp" | "nlp" => (Weights { w1: 0.1, w2: 5.0, w3: 10.0 }, band(110.0)),
         "paper-sqp" => (Weights { w1: 0.1, w2: 5.0, w3: 2.0 }, band(210.0)),
         _ => {
-            return Err(EcoError::UnknownName { kind: "preset", name: name.into(), known: "qp, sqp, nlp, paper-sqp".into() })
+            return Err(EcoError::UnknownName {
+                kind: "preset",
+                name: name.into(),
+                known: "qp, sqp, nlp, paper-sqp".into(),
+            })
         }
     };
     Ok(ControllerSettings { weights: w, band: b, a_min: -3.0, a_max: 2.0, jerk_max: 1.0 })
@@ -45,7 +49,10 @@ impl ControllerSettings {
         }
         self.band.validate()?;
         if !(self.a_min < 0.0 && self.a_max > 0.0) {
-            return Err(EcoError::param("a_min", format!("need a_min < 0 < a_max, got {} and {}", self.a_min, self.a_max)));
+            return Err(EcoError::param(
+                "a_min",
+                format!("need a_min < 0 < a_max, got {} and {}", self.a_min, self.a_max),
+            ));
         }
         positive("jerk_max", self.jerk_max)
     }

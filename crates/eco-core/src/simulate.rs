@@ -66,7 +66,12 @@ impl SimConfig {
         if self.stages() < 2 {
             return Err(EcoError::param(
                 "horizon",
-                format!("{} s at dt = {} s is {} stage(s); at least 2 are needed", self.horizon, self.dt, self.stages()),
+                format!(
+                    "{} s at dt = {} s is {} stage(s); at least 2 are needed",
+                    self.horizon,
+                    self.dt,
+                    self.stages()
+                ),
             ));
         }
         crate::error::non_negative("d_init", self.d_init)?;
@@ -129,7 +134,13 @@ pub struct SimResult {
 pub type Observer<'a> = dyn FnMut(usize, usize) -> bool + 'a;
 
 /// Runs one closed loop.
-pub fn simulate(vehicle: &Vehicle, road: &Road, cycle: &Cycle, config: &SimConfig, planner: &mut dyn Planner) -> Result<SimResult> {
+pub fn simulate(
+    vehicle: &Vehicle,
+    road: &Road,
+    cycle: &Cycle,
+    config: &SimConfig,
+    planner: &mut dyn Planner,
+) -> Result<SimResult> {
     simulate_observed(vehicle, road, cycle, config, planner, &mut |_, _| true)
 }
 

@@ -34,10 +34,8 @@ impl Columns {
 /// of each group must be present). Every value must parse as a finite number.
 pub(crate) fn read_columns(text: &str, origin: &Path, required: &[&str], one_of: &[&[&str]]) -> Result<Columns> {
     let mut reader = csv::ReaderBuilder::new().trim(csv::Trim::All).flexible(false).from_reader(text.as_bytes());
-    let headers = reader
-        .headers()
-        .map_err(|e| EcoError::data(origin, Some(1), format!("cannot read the header: {e}")))?
-        .clone();
+    let headers =
+        reader.headers().map_err(|e| EcoError::data(origin, Some(1), format!("cannot read the header: {e}")))?.clone();
     let find = |name: &str| headers.iter().position(|h| h == name);
     let mut wanted: Vec<(String, usize)> = Vec::new();
     for name in required {

@@ -30,7 +30,12 @@ pub struct QpSettings {
 
 impl Default for QpSettings {
     fn default() -> Self {
-        QpSettings { penalty_below: 1e4, penalty_above: 1e3, violation_tolerance: 1e-6, clarabel: ClarabelSettings::default() }
+        QpSettings {
+            penalty_below: 1e4,
+            penalty_above: 1e3,
+            violation_tolerance: 1e-6,
+            clarabel: ClarabelSettings::default(),
+        }
     }
 }
 
@@ -223,7 +228,10 @@ impl Planner for QpPlanner {
         let n = p.stages();
         let stale = match &self.work {
             Some(w) => {
-                w.n != n || w.dt != p.dt || w.time_headway != p.band.time_headway || w.weights != (p.weights.w1, p.weights.w2)
+                w.n != n
+                    || w.dt != p.dt
+                    || w.time_headway != p.band.time_headway
+                    || w.weights != (p.weights.w1, p.weights.w2)
             }
             None => true,
         };
@@ -255,7 +263,9 @@ impl Planner for QpPlanner {
                 out.a[i] = sol.x[Layout::a(i)];
             }
             out.complete(p);
-            out.status = if out.gap_violation > self.settings.violation_tolerance || out.gap_excess > self.settings.violation_tolerance {
+            out.status = if out.gap_violation > self.settings.violation_tolerance
+                || out.gap_excess > self.settings.violation_tolerance
+            {
                 PlanStatus::InfeasibleSoftened
             } else {
                 PlanStatus::Converged

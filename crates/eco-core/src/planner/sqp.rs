@@ -228,7 +228,7 @@ impl Band2 {
             if k >= 2 {
                 d -= l2 * l2 * self.f[k - 2][0];
             }
-            if !(d > 1e-9 * (1.0 + self.h[k][0].abs())) {
+            if d.is_nan() || d <= 1e-9 * (1.0 + self.h[k][0].abs()) {
                 return false;
             }
             self.f[k] = [d, l1, l2];
@@ -348,7 +348,8 @@ impl Workspace {
             pt.push(lay.su(i), lay.su(i), 0.0);
         }
         let (pm, pslot) = pt.to_csc();
-        let band_slots: BandSlots = handles.iter().map(|h| [h[0].map(|x| pslot[x]), h[1].map(|x| pslot[x]), h[2].map(|x| pslot[x])]).collect();
+        let band_slots: BandSlots =
+            handles.iter().map(|h| [h[0].map(|x| pslot[x]), h[1].map(|x| pslot[x]), h[2].map(|x| pslot[x])]).collect();
 
         // Constraint Jacobian pattern (values for the constant parts; U rows' dU/dV_i later).
         let mut at = Triplets::new(nr, nv);
@@ -410,8 +411,9 @@ impl Workspace {
                 p0.nzval[s] = 1.0;
             }
         }
-        let solver = DefaultSolver::new(&p0, &vec![0.0; nv], &am, &vec![1.0; nr], &cones, settings.clarabel.to_clarabel())
-            .map_err(|e| EcoError::Solver(format!("SQP set-up: {e:?}")))?;
+        let solver =
+            DefaultSolver::new(&p0, &vec![0.0; nv], &am, &vec![1.0; nr], &cones, settings.clarabel.to_clarabel())
+                .map_err(|e| EcoError::Solver(format!("SQP set-up: {e:?}")))?;
         let mut band = Band2::default();
         band.resize(m);
         Ok(Workspace {
@@ -443,13 +445,14 @@ impl Workspace {
         let lay = self.lay;
         let n = lay.n;
         if self.warm {
+            // The last stage is repeated: its acceleration starts at zero, which serves better
+            // than extrapolating it (measured on NYCTRUCK: 1.40 against 1.56 QPs a plan).
             for i in 1..n {
                 self.x[lay.v(i)] = self.x[lay.v(i + 1)];
             }
             for i in 0..n - 1 {
                 self.x[lay.b(i)] = self.x[lay.b(i + 1)];
             }
-            // V_n and B_{n-1} keep their values (repeat the last stage).
             for i in 1..n - 1 {
                 let (hi, lo) = (lay.row(i, row::U_HI), lay.row(i, row::U_LO));
                 self.z[hi] = self.z[hi + row::STAGE];
@@ -536,6 +539,9 @@ impl Workspace {
             let slope: f64 = self.grad.iter().zip(&sol.x).map(|(g, d)| g * d).sum::<f64>() - nu * viol0;
             let mut alpha = 1.0;
             let mut accepted = false;
+            // At the noise floor of the merit the model's predicted decrease cannot be
+            // measured: take the full step (it satisfies the linearised constraints).
+            let negligible = -slope <= 1e-10 * (1.0 + merit0.abs());
             let mut f_trial = f;
             while alpha >= st.min_step {
                 for k in 0..self.x.len() {
@@ -546,7 +552,7 @@ impl Workspace {
                 f_trial = objective(lay, p, st, &self.trial, &self.stages_trial);
                 constraint_values(lay, p, &self.trial, &self.stages_trial, &mut self.value);
                 let merit = f_trial + nu * violation_l1(lay, &self.value, &self.ub);
-                if merit <= merit0 + st.armijo * alpha * slope.min(0.0) || merit <= merit0 + 1e-12 * merit0.abs() {
+                if negligible || merit <= merit0 + st.armijo * alpha * slope.min(0.0) {
                     accepted = true;
                     break;
                 }
@@ -631,7 +637,8 @@ impl Workspace {
                 let vi = Layout::band_v(i);
                 let pdu = -1.0 / dt + 2.0 * k1 * e.v;
                 let (zh, zl) = (self.z[lay.row(i, row::U_HI)], self.z[lay.row(i, row::U_LO)]);
-                let h_vv = 2.0 * w.w1 + c2 + w.w3 * (e.f_vv + 2.0 * e.f_vu * pdu + 2.0 * k1 * e.f_u) + 2.0 * k1 * (zh - zl);
+                let h_vv =
+                    2.0 * w.w1 + c2 + w.w3 * (e.f_vv + 2.0 * e.f_vu * pdu + 2.0 * k1 * e.f_u) + 2.0 * k1 * (zh - zl);
                 self.band.add(vi, vi, h_vv);
                 self.band.add(vi, vn, -c2 + w.w3 * e.f_vu / dt);
                 self.band.add(vi, bi, w.w3 * e.f_vu);
@@ -700,8 +707,14 @@ impl Workspace {
         }
     }
 
-    /// KKT residual of the NLP at x with multipliers z (see `SqpSettings::kkt_tolerance`).
     fn kkt_residual(&self) -> f64 {
+        let (a, b, c) = self.kkt_parts();
+        a.max(b).max(c)
+    }
+
+    /// KKT residual of the NLP at x with multipliers z (see `SqpSettings::kkt_tolerance`):
+    /// (stationarity, feasibility, complementarity).
+    fn kkt_parts(&self) -> (f64, f64, f64) {
         let lay = self.lay;
         // Stationarity: grad f + A^T z, column by column of the CSC Jacobian.
         let mut stat = 0.0f64;
@@ -722,7 +735,7 @@ impl Workspace {
         for k in lay.eq_rows()..self.value.len() {
             comp = comp.max((self.z[k] * (self.ub[k] - self.value[k])).abs());
         }
-        (stat / scale).max(feas).max(comp / scale)
+        (stat / scale, feas, comp / scale)
     }
 }
 
@@ -857,12 +870,17 @@ fn constraint_values(lay: Layout, p: &HorizonProblem, x: &[f64], e: &[StageEval]
     }
 }
 
+/// L1 constraint violation for the merit function. Violations below 1e-9 (round-off of
+/// constraints that both points satisfy) are ignored, so that a large penalty parameter
+/// does not turn round-off into merit noise.
 fn violation_l1(lay: Layout, val: &[f64], ub: &[f64]) -> f64 {
+    const DEAD_ZONE: f64 = 1e-9;
     let eq = lay.eq_rows();
     let mut v = 0.0;
     for k in 0..val.len() {
         let d = val[k] - ub[k];
-        v += if k < eq { d.abs() } else { d.max(0.0) };
+        let d = if k < eq { d.abs() } else { d.max(0.0) };
+        v += (d - DEAD_ZONE).max(0.0);
     }
     v
 }
@@ -880,49 +898,6 @@ fn violation_inf(lay: Layout, val: &[f64], ub: &[f64]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    #[ignore = "diagnostic run: cargo test --release -p eco-core probe -- --ignored --nocapture"]
-    fn probe_closed_loop() {
-        use crate::*;
-        for (veh, road, cyc) in [("truck", "steep", "HWFET"), ("sedan", "rolling", "HWFET"), ("truck", "steep", "NYCTRUCK")] {
-            let v = Vehicle::preset(veh).unwrap();
-            let road = Road::preset(road).unwrap();
-            let cycle = Cycle::standard(cyc).unwrap();
-            let mut cfg = SimConfig::default();
-            cfg.window = Cycle::paper_window(cyc);
-            let mut p = SqpPlanner::new(SqpSettings::default()).unwrap();
-            let t = std::time::Instant::now();
-            let r = simulate(&v, &road, &cycle, &cfg, &mut p).unwrap();
-            let mut it = r.trajectory.iterations.clone();
-            it.sort();
-            let t2 = std::time::Instant::now();
-            let mut plan = Plan::with_stages(50);
-            let (mut qpit, mut nqp, mut below, mut above) = (0u64, 0u64, 0usize, 0usize);
-            let mut cfg2 = cfg.clone();
-            cfg2.record_problems_every = 10;
-            let rr = simulate(&v, &road, &cycle, &cfg2, &mut QpPlanner::new(QpSettings::default()).unwrap()).unwrap();
-            let mut p2 = SqpPlanner::new(SqpSettings::default()).unwrap();
-            for prob in &rr.problems {
-                p2.plan(prob, &mut plan).unwrap();
-                qpit += plan.qp_iterations as u64;
-                nqp += plan.iterations as u64;
-                if plan.gap_violation > 1e-6 { below += 1; }
-                if plan.gap_excess > 1e-6 { above += 1; }
-            }
-            eprintln!("  recorded {} problems: clarabel iters/QP {:.1}, QPs/plan {:.2}, ms/QP {:.3}, below {} above {}", rr.problems.len(), qpit as f64 / nqp as f64, nqp as f64 / rr.problems.len() as f64, t2.elapsed().as_secs_f64() * 1e3 / nqp as f64, below, above);
-            let tr = &r.trajectory;
-            for k in 0..tr.time.len() {
-                let h = tr.headway_term[k];
-                if h < 10.0 - 1e-6 || h > 110.0 + 1e-6 {
-                    eprintln!("   viol t={:.1} term={:.4} v={:.3} vl={:.3} a={:.3} status={:?}", tr.time[k], h, tr.v[k], tr.leader_v[k], tr.a[k], tr.status[k]);
-                }
-            }
-            eprintln!("{veh} {cyc}: L/100km {:.4} leader {:.4} fail {} soft {} maxit {} emerg {} viol {} iters mean {:.2} p50 {} max {} kkt_max {:.2e} solve p50 {:.3} p99 {:.3} wall {:?}",
-                r.ego.l_per_100km, r.leader.l_per_100km, r.ego.planner_failures, r.ego.softened_plans, r.ego.iteration_limit_plans, r.ego.emergency_steps,
-                r.ego.acc_violations, r.ego.iterations_mean, it[it.len()/2], it[it.len()-1], r.ego.kkt_residual_max, r.ego.solve_ms.p50, r.ego.solve_ms.p99, t.elapsed());
-        }
-    }
 
     #[test]
     fn band_ldl_detects_definiteness() {
