@@ -528,8 +528,10 @@ def run_sweep(
             if rec is not None and (rec.get("status") == "ok" or not retry_failed):
                 continue
             pending.append(s)
-        # Longest first: better balance over workers, and the ETA is honest sooner.
-        pending.sort(key=lambda s: -s.cost)
+        # Agent by agent in the grid's order (so that a sweep stopped part way leaves whole
+        # agents for the tables), the longest runs of each agent first (balance over workers).
+        agent_rank = {a: i for i, a in enumerate(dict.fromkeys(s.agent for s in pending))}
+        pending.sort(key=lambda s: (agent_rank[s.agent], -s.cost))
         report = SweepReport(total=len(seen), skipped=len(seen) - len(pending))
         bar = _Bar(pending, progress, report.skipped)
 

@@ -135,6 +135,8 @@ def table1(specs: Sequence[RunSpec], records: Iterable[Mapping[str, Any]]) -> li
             a.settings = _settings_text(s.inputs())
         if s.vehicle not in leaders:
             leaders[s.vehicle] = AgentRow(leader_name(s.vehicle), s.vehicle, None, None, None)
+        leaders[s.vehicle].scenarios.add(_scenario(s.inputs()))
+        leaders[s.vehicle].runs = len(leaders[s.vehicle].scenarios)
         a.runs += 1
         rec = by_key.get(s.key)
         if rec is None or rec.get("status") != "ok":
@@ -165,7 +167,6 @@ def table1(specs: Sequence[RunSpec], records: Iterable[Mapping[str, Any]]) -> li
         if sc not in leader_seen:
             leader_seen.add(sc)
             L = leaders[s.vehicle]
-            L.runs += 1
             L.runs_ok += 1
             L.time_s += led["travel_time_s"]
             L.distance_m += led["distance_m"]
@@ -285,6 +286,8 @@ def _value(row: Any, attr: str) -> Any:
     if attr == "runs" and isinstance(row, AgentRow):
         return f"{row.runs_ok}/{row.runs}" if row.runs_ok != row.runs else str(row.runs)
     v = getattr(row, attr)
+    if isinstance(row, AgentRow) and row.runs_ok == 0 and attr not in ("agent", "settings"):
+        return None
     if isinstance(row, AgentRow) and row.planner is None and attr in (
             "solve_ms_mean", "solve_ms_p95_worst", "planner_failures", "acc_violations", "emergency_steps",
             "min_gap_m", "settings"):
@@ -350,12 +353,51 @@ def plot_saving_vs_solve_time(rows: Sequence[AgentRow], path: str) -> None:
                    facecolors="none" if r.slope_prediction is False else None, s=55)
         ax.annotate(r.agent, (r.solve_ms_mean, r.improvement_pct), textcoords="offset points", xytext=(5, 3), fontsize=8)
     ax.set_xscale("log")
+    ax.margins(x=0.25, y=0.15)
+    from matplotlib.ticker import ScalarFormatter
+
+    ax.xaxis.set_major_formatter(ScalarFormatter())
     ax.set_xlabel("mean solve time per step (ms, log)")
     ax.set_ylabel("fuel saving vs leader (%, L/100km)")
     ax.set_title("Fuel saving vs solve time per agent (hollow: no slope prediction)")
     ax.grid(True, which="both", alpha=0.3)
     ax.axhline(0.0, color="#888888", lw=0.8)
     fig.savefig(path)
+
+
+def paper_comparison(rows: Sequence[AgentRow]) -> str:
+    """Markdown: our Table I rows beside the paper's (``PAPER_TABLE1``), for the agents the
+    paper has; differences in % of the paper's value (percentage points for "vs leader")."""
+    head = ("agent", "runs", "distance (m) ours / paper", "fuel (ml) ours / paper", "L/100km ours / paper (diff %)",
+            "avg speed (m/s) ours / paper", "vs leader (%) ours / paper", "solve ms ours / paper (i7)")
+    lines = ["| " + " | ".join(head) + " |", "| --- | " + " | ".join("---:" for _ in head[1:]) + " |"]
+    for r in rows:
+        p = PAPER_TABLE1.get(r.agent)
+        if p is None or not r.runs_ok:
+            continue
+        _, dist, fuel, lkm, spd, imp, ms = p
+        d = (r.l_per_100km - lkm) / lkm * 100
+        runs = f"{r.runs_ok}/{r.runs}" if r.runs_ok != r.runs else str(r.runs)
+        solve = "-" if r.planner is None else f"{r.solve_ms_mean:.2f} / {ms:.2f}"
+        lines.append(f"| {r.agent} | {runs} | {r.distance_m:,.1f} / {dist:,.1f} | {r.fuel_ml:,.1f} / {fuel:,.1f} | "
+                     f"{r.l_per_100km:.4f} / {lkm:.4f} ({d:+.2f}) | {r.mean_speed_m_s:.4f} / {spd:.4f} | "
+                     f"{r.improvement_pct:.2f} / {imp:.2f} | {solve} |")
+    return "\n".join(lines) + "\n"
+
+
+def _paper_windows(specs: Sequence[RunSpec]) -> bool:
+    from ecotraj.simulation import load_cycle
+
+    windows = {}
+    for s in specs:
+        if s.cycle not in windows:
+            try:
+                windows[s.cycle] = tuple(load_cycle(s.cycle).default_window)
+            except Exception:  # noqa: BLE001 (a user cycle: not the paper's)
+                windows[s.cycle] = None
+        if windows[s.cycle] != (s.start_s, s.end_s) or s.dt_s != 0.1:
+            return False
+    return True
 
 
 @dataclass
@@ -418,6 +460,11 @@ def write_reports(specs: Sequence[RunSpec], out: str, fig3: Sequence[RunSpec] = 
     atomic_write_text(os.path.join(out, "table2.md"), t2)
     atomic_write_text(os.path.join(out, "table2.csv"), _csv(comps, TABLE2_COLUMNS))
     files = ["runs.jsonl", "runs.csv", "table1.md", "table1.csv", "table2.md", "table2.csv"]
+    if _paper_windows(specs) and any(r.agent in PAPER_TABLE1 and r.runs_ok for r in rows):
+        atomic_write_text(os.path.join(out, "table1_vs_paper.md"),
+                          "Table I beside the paper's (data/README.md); the paper's runs used its own conventions\n\n"
+                          + paper_comparison(rows))
+        files.append("table1_vs_paper.md")
     if any(r.planner is not None and r.runs_ok for r in rows):
         plot_saving_vs_solve_time(rows, os.path.join(out, "saving_vs_solve_time.png"))
         files.append("saving_vs_solve_time.png")

@@ -1,0 +1,65 @@
+"""Table I and II from synthetic records: the sums, the leader counted once per scenario,
+failed runs left out (and the comparison restricted to the runs both agents completed), the
+paper's agent names and the side-by-side with the paper's figures."""
+
+from __future__ import annotations
+
+import pytest
+
+from ecotraj import sweep, tables
+
+
+def _rec(spec, fuel, dist, time_s=100.0, solve=1.0, lfuel=10.0, ldist=1000.0, status="ok"):
+    summary = {
+        "ego": {"travel_time_s": time_s, "distance_m": dist, "fuel_ml": fuel, "solve_ms": {"mean": solve, "p95": 2 * solve, "max": 3 * solve},
+                "planner_failures": 1, "acc_violations": 0, "emergency_steps": 0, "min_gap_m": 12.0},
+        "leader": {"travel_time_s": time_s, "distance_m": ldist, "fuel_ml": lfuel},
+    }
+    return {"key": spec.key, "agent": spec.agent, "inputs": spec.inputs(), "status": status,
+            "summary": summary if status == "ok" else None}
+
+
+@pytest.fixture
+def grid():
+    return sweep.make_grid(["truck"], ["HWFET", "NYCC"], ["flat"], ["qp", "nlp"], [5], [True, False], start=100, end=200)
+
+
+def test_sums_leader_once_and_failed_runs(grid):
+    by = {(s.planner, s.cycle, s.slope_prediction): s for s in grid}
+    recs = [
+        _rec(by[("qp", "HWFET", True)], fuel=9.0, dist=1000.0, solve=1.0, lfuel=10.0, ldist=1000.0),
+        _rec(by[("qp", "NYCC", True)], fuel=18.0, dist=1000.0, solve=3.0, lfuel=20.0, ldist=1000.0),
+        _rec(by[("nlp", "HWFET", True)], fuel=8.0, dist=990.0, solve=10.0, lfuel=10.0, ldist=1000.0),
+        _rec(by[("nlp", "NYCC", True)], fuel=0.0, dist=0.0, status="failed"),
+    ]
+    rows = {r.agent: r for r in tables.table1(grid, recs)}
+    assert list(rows) == ["Truck-L", "Truck-QP-5", "Truck-NLP-5", "Truck-QP-5F", "Truck-NLP-5F"]
+    L = rows["Truck-L"]
+    assert (L.runs, L.runs_ok, L.fuel_ml, L.distance_m) == (2, 2, 30.0, 2000.0)  # each scenario once
+    qp = rows["Truck-QP-5"]
+    assert (qp.runs, qp.runs_ok, qp.fuel_ml, qp.distance_m, qp.time_s) == (2, 2, 27.0, 2000.0, 200.0)
+    assert qp.l_per_100km == pytest.approx(1.35)
+    assert qp.improvement_pct == pytest.approx(10.0)
+    assert qp.solve_ms_mean == pytest.approx(2.0) and qp.solve_ms_p95_worst == 6.0 and qp.planner_failures == 2
+    nlp = rows["Truck-NLP-5"]
+    assert (nlp.runs, nlp.runs_ok) == (2, 1)
+    assert nlp.improvement_pct == pytest.approx((1.0 - 8.0 * 100 / 990.0) / 1.0 * 100)  # vs its own leader runs
+    md = tables.markdown(list(rows.values()))
+    assert "| Truck-NLP-5 | 1/2 |" in md
+    assert "| Truck-QP-5F | 0/2 | - |" in md
+
+    c, f = tables.table2(grid, recs)
+    assert (f.agent, f.baseline, f.runs) == ("Truck-NLP-5F", "Truck-QP-5F", 0)  # nothing run: no numbers
+    assert (c.agent, c.baseline, c.runs) == ("Truck-NLP-5", "Truck-QP-5", 1)  # HWFET only: both completed
+    assert c.fuel_saving_pct == pytest.approx((0.9 - 8.0 * 100 / 990.0) / 0.9 * 100)
+    assert c.speed_loss_pct == pytest.approx(1.0)
+    assert c.solve_time_multiple == pytest.approx(10.0)
+
+
+def test_paper_comparison_names_and_values(grid):
+    rows = tables.table1(grid, [_rec(s, fuel=15.0, dist=1000.0) for s in grid])
+    text = tables.paper_comparison(rows)
+    assert "| Truck-QP-5 | 2 |" in text and "15.3272" in text and "Truck-L" in text
+    assert "Truck-QP-5F" not in text  # not in the paper's table
+    assert sweep.agent_name("sedan", "sqp", 10.0, False) == "Sedan-SQP-10F"
+    assert sweep.agent_name("trucks/heavy.json", "qp", 2.5, True) == "Heavy-QP-2.5"
