@@ -1,0 +1,143 @@
+//! The SQP planner on recorded horizon problems and in closed loop.
+//!
+//! On the recorded problems (truck and sedan, flat and steep, N = 50 and 100) each plan must
+//! be fully converged: the planner's KKT residual at most 1e-6, and the constraints of the
+//! horizon problem checked here independently, from the returned trajectory, to 1e-6. In
+//! closed loop the SQP must keep the band, never fail, and use less fuel than the QP.
+
+mod common;
+
+use eco_core::*;
+
+const TOL: f64 = 1e-6;
+
+/// Worst violation of the horizon problem's constraints by a plan (m, m/s, m/s^2).
+fn worst_violation(p: &HorizonProblem, plan: &Plan) -> (f64, &'static str) {
+    let n = p.stages();
+    let dt = p.dt;
+    let mut worst = (0.0f64, "none");
+    let mut check = |value: f64, what: &'static str| {
+        if value > worst.0 {
+            worst = (value, what);
+        }
+    };
+    check((plan.s[0] - p.s0).abs(), "initial position");
+    check((plan.v[0] - p.v0).abs(), "initial speed");
+    for i in 0..n {
+        if i + 1 < n {
+            check((plan.s[i + 1] - plan.s[i] - plan.v[i] * dt - 0.5 * plan.a[i] * dt * dt).abs(), "position kinematics");
+            check((plan.v[i + 1] - plan.v[i] - plan.a[i] * dt).abs(), "speed kinematics");
+        }
+        let r = p.vehicle.resistance(plan.v[i], p.grade[i]);
+        check((plan.u[i] - plan.b[i] - r - plan.a[i]).abs(), "dynamics");
+        check(-plan.v[i], "v >= 0");
+        check(plan.v[i] - p.vehicle.v_max, "v <= v_max");
+        check(p.a_min - plan.a[i], "a >= a_min");
+        check(plan.a[i] - p.a_max, "a <= a_max");
+        check(-plan.u[i], "u >= 0");
+        check(plan.u[i] - p.vehicle.u_max, "u <= u_max");
+        check(-plan.b[i], "b >= 0");
+        check(plan.b[i] - p.vehicle.b_max, "b <= b_max");
+        if i > 0 {
+            let term = p.gap_term(i, plan.s[i], plan.v[i]);
+            check(p.band.below(term), "gap above d_min");
+            check(p.band.above(term), "gap below d_max");
+        }
+    }
+    worst
+}
+
+#[test]
+fn sqp_converges_on_every_recorded_problem() {
+    let fixtures = common::horizon_problems();
+    assert!(fixtures.len() >= 200, "only {} fixtures", fixtures.len());
+    let mut worst_kkt = 0.0f64;
+    let mut iterations = 0u32;
+    for f in fixtures {
+        // Cold, as a planner meeting this problem first: the hardest case for the SQP.
+        let mut planner = SqpPlanner::new(SqpSettings::default()).unwrap();
+        let mut plan = Plan::default();
+        planner.plan(&f.problem, &mut plan).unwrap();
+        let tag = f.label();
+        assert!(
+            matches!(plan.status, PlanStatus::Converged | PlanStatus::InfeasibleSoftened),
+            "{tag}: status {:?} after {} iterations, KKT {:.2e}",
+            plan.status,
+            plan.iterations,
+            plan.kkt_residual
+        );
+        assert!(plan.kkt_residual <= TOL, "{tag}: KKT residual {:.3e}", plan.kkt_residual);
+        let (v, what) = worst_violation(&f.problem, &plan);
+        if plan.status == PlanStatus::Converged {
+            assert!(v <= TOL, "{tag}: {what} violated by {v:.3e}");
+        } else {
+            // Softened: only the gap band may be violated, and it is reported.
+            assert!(what.starts_with("gap") || v <= TOL, "{tag}: {what} violated by {v:.3e}");
+            assert!((plan.gap_violation.max(plan.gap_excess) - v).abs() <= TOL || v <= TOL, "{tag}: violation misreported");
+        }
+        worst_kkt = worst_kkt.max(plan.kkt_residual);
+        iterations += plan.iterations;
+    }
+    eprintln!(
+        "{} problems: worst KKT {worst_kkt:.2e}, {:.2} SQP iterations a problem (cold)",
+        fixtures.len(),
+        iterations as f64 / fixtures.len() as f64
+    );
+}
+
+#[test]
+fn sqp_plan_is_no_worse_than_the_qp_plan_on_the_same_problem() {
+    // The QP's plan, completed with the dynamics, is a feasible point of the SQP's problem
+    // whenever its traction and brake stay within bounds: the SQP optimum can only be lower.
+    let mut compared = 0;
+    for f in common::horizon_problems().iter().step_by(7) {
+        let p = &f.problem;
+        let mut sqp = SqpPlanner::new(SqpSettings::default()).unwrap();
+        let mut qp = QpPlanner::new(QpSettings::default()).unwrap();
+        let (mut a, mut b) = (Plan::default(), Plan::default());
+        sqp.plan(p, &mut a).unwrap();
+        qp.plan(p, &mut b).unwrap();
+        let feasible = worst_violation(p, &b).0 <= TOL;
+        if feasible && a.status == PlanStatus::Converged {
+            assert!(a.objective <= b.objective + 1e-6 * b.objective.abs(), "{}: sqp {} > qp {}", f.label(), a.objective, b.objective);
+            compared += 1;
+        }
+    }
+    assert!(compared >= 10, "only {compared} comparable problems");
+}
+
+fn closed_loop(vehicle: &Vehicle, road: &Road, cycle: &str, window: (f64, f64), planner: &str) -> SimResult {
+    let cycle = Cycle::standard(cycle).unwrap();
+    let preset = if planner == "qp" { "qp" } else { "sqp" };
+    let cfg = SimConfig { controller: settings::preset(preset).unwrap(), window: Some(window), ..Default::default() };
+    let mut p = planner::by_name(planner).unwrap();
+    simulate(vehicle, road, &cycle, &cfg, p.as_mut()).unwrap()
+}
+
+#[test]
+fn sqp_closed_loop_keeps_the_band_and_saves_fuel_over_the_qp() {
+    for (vehicle, road, cycle, window) in [
+        (Vehicle::truck(), Road::steep(), "HWFET", (300.0, 390.0)),
+        (Vehicle::sedan(), Road::rolling(), "NYCC", (100.0, 190.0)),
+    ] {
+        let sqp = closed_loop(&vehicle, &road, cycle, window, "sqp");
+        let qp = closed_loop(&vehicle, &road, cycle, window, "qp");
+        let tag = format!("{} {} {}", vehicle.name, road.name(), cycle);
+        let m = &sqp.ego;
+        assert_eq!(m.planner_failures, 0, "{tag}: failures");
+        assert_eq!(m.acc_violations, 0, "{tag}: {} violations, worst {} m", m.acc_violations, m.max_acc_violation_m);
+        assert_eq!(m.iteration_limit_plans, 0, "{tag}: plans at the iteration limit");
+        assert!(m.kkt_residual_max <= TOL, "{tag}: KKT {:.2e}", m.kkt_residual_max);
+        assert!(m.max_jerk_m_s3 <= 1.0 + 1e-9, "{tag}: jerk {}", m.max_jerk_m_s3);
+        assert!(
+            m.l_per_100km < qp.ego.l_per_100km,
+            "{tag}: sqp {:.4} L/100km, qp {:.4}",
+            m.l_per_100km,
+            qp.ego.l_per_100km
+        );
+        eprintln!(
+            "{tag}: sqp {:.4} L/100km, qp {:.4}, leader {:.4}; {:.2} QPs a step",
+            m.l_per_100km, qp.ego.l_per_100km, sqp.leader.l_per_100km, m.iterations_mean
+        );
+    }
+}
