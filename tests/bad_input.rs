@@ -172,10 +172,22 @@ fn a_good_cycle_file_loads() {
 
 #[test]
 fn cycle_from_arrays() {
-    assert_param_error(Cycle::new("c", vec![0.0, 1.0], vec![1.0]).unwrap_err(), "cycle.speed", &["2 times but 1 speeds"]);
+    assert_param_error(
+        Cycle::new("c", vec![0.0, 1.0], vec![1.0]).unwrap_err(),
+        "cycle.speed",
+        &["2 times but 1 speeds"],
+    );
     assert_param_error(Cycle::new("c", vec![0.0], vec![1.0]).unwrap_err(), "cycle.time", &["at least 2"]);
-    assert_param_error(Cycle::new("c", vec![0.0, 1.0], vec![1.0, f64::NAN]).unwrap_err(), "cycle", &["point 1", "not finite"]);
-    assert_param_error(Cycle::new("c", vec![0.0, 1.0], vec![1.0, -1.0]).unwrap_err(), "cycle.speed", &["point 1", "negative"]);
+    assert_param_error(
+        Cycle::new("c", vec![0.0, 1.0], vec![1.0, f64::NAN]).unwrap_err(),
+        "cycle",
+        &["point 1", "not finite"],
+    );
+    assert_param_error(
+        Cycle::new("c", vec![0.0, 1.0], vec![1.0, -1.0]).unwrap_err(),
+        "cycle.speed",
+        &["point 1", "negative"],
+    );
     assert_param_error(Cycle::new("c", vec![0.0, 0.0], vec![1.0, 1.0]).unwrap_err(), "cycle.time", &["point 1"]);
 }
 
@@ -242,7 +254,11 @@ fn road_grade_out_of_range_is_named() {
 
 #[test]
 fn road_from_sines() {
-    assert_param_error(Road::sines("r", 0.0, vec![0.1], vec![]).unwrap_err(), "road.amplitudes", &["1 amplitudes but 0 wavelengths"]);
+    assert_param_error(
+        Road::sines("r", 0.0, vec![0.1], vec![]).unwrap_err(),
+        "road.amplitudes",
+        &["1 amplitudes but 0 wavelengths"],
+    );
     assert_param_error(Road::sines("r", 0.0, vec![0.1], vec![0.0]).unwrap_err(), "road.wavelengths", &["> 0"]);
     assert_param_error(Road::sines("r", 0.5, vec![0.6], vec![100.0]).unwrap_err(), "road.amplitudes", &["1.1 rad"]);
     assert_param_error(Road::sines("r", f64::NAN, vec![], vec![]).unwrap_err(), "road.theta0", &["finite"]);

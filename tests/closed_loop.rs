@@ -52,7 +52,9 @@ fn check_consistency(r: &SimResult, vehicle: &Vehicle, road: &Road) {
     }
     let th = r.config.controller.band.time_headway;
     for k in 0..n {
-        for (name, x) in [("s", t.s[k]), ("v", t.v[k]), ("a", t.a[k]), ("u", t.u[k]), ("b", t.b[k]), ("fuel", t.fuel_rate[k])] {
+        for (name, x) in
+            [("s", t.s[k]), ("v", t.v[k]), ("a", t.a[k]), ("u", t.u[k]), ("b", t.b[k]), ("fuel", t.fuel_rate[k])]
+        {
             assert!(x.is_finite(), "{tag}: {name}[{k}] = {x}");
         }
         assert!(t.v[k] >= 0.0 && t.v[k] <= vehicle.v_max + 1e-9, "{tag}: v[{k}] = {}", t.v[k]);
@@ -223,7 +225,9 @@ fn report(r: &SimResult) {
 fn leader_emergency_braking_at_8_m_s2_from_25_m_s() {
     // 25 m/s for 10 s, then 8 m/s^2 to a stop (3.125 s) and standing.
     let cyc = scenario("emergency-brake", vec![0.0, 10.0, 13.125, 25.0], vec![25.0, 25.0, 0.0, 0.0]);
-    for (vehicle, road) in [(Vehicle::truck(), Road::flat()), (Vehicle::sedan(), Road::flat()), (Vehicle::truck(), Road::steep())] {
+    for (vehicle, road) in
+        [(Vehicle::truck(), Road::flat()), (Vehicle::sedan(), Road::flat()), (Vehicle::truck(), Road::steep())]
+    {
         let cfg = qp_config(None);
         let r = run(&vehicle, &road, &cyc, &cfg);
         report(&r);
@@ -312,7 +316,11 @@ fn start_from_standstill() {
         assert!(m.max_acc_violation_m <= TOL_GAP, "{tag}: violated by {} m", m.max_acc_violation_m);
         assert!(m.max_jerk_m_s3 <= 1.0 + TOL_JERK, "{tag}: jerk {}", m.max_jerk_m_s3);
         // It follows: at the end at about the leader's speed.
-        assert!((r.trajectory.v.last().unwrap() - 15.0).abs() < 1.5, "{tag}: end speed {}", r.trajectory.v.last().unwrap());
+        assert!(
+            (r.trajectory.v.last().unwrap() - 15.0).abs() < 1.5,
+            "{tag}: end speed {}",
+            r.trajectory.v.last().unwrap()
+        );
     }
 }
 
@@ -345,7 +353,11 @@ fn cut_in_starts_inside_the_lower_side_of_the_band() {
     // A car cuts in 20 m ahead at 20 m/s: the headway term is 20 - 1.5 * 20 = -10 m, 20 m
     // below d_min; at 25 m/s a cut-in halves the 50 m gap (term 25 - 37.5 = -12.5 m).
     // The ego drops back; the violation is reported; no collision.
-    for (vehicle, road, speed, d_init) in [(Vehicle::truck(), Road::flat(), 20.0, 20.0), (Vehicle::sedan(), Road::steep(), 20.0, 20.0), (Vehicle::truck(), Road::steep(), 25.0, 25.0)] {
+    for (vehicle, road, speed, d_init) in [
+        (Vehicle::truck(), Road::flat(), 20.0, 20.0),
+        (Vehicle::sedan(), Road::steep(), 20.0, 20.0),
+        (Vehicle::truck(), Road::steep(), 25.0, 25.0),
+    ] {
         let cyc = scenario("cut-in", vec![0.0, 30.0], vec![speed, speed]);
         let mut cfg = qp_config(None);
         cfg.d_init = d_init;
@@ -363,9 +375,14 @@ fn cut_in_starts_inside_the_lower_side_of_the_band() {
         assert_eq!(m.planner_failures, 0, "{tag}");
         assert!(m.min_gap_m > 0.0, "{tag}: collision");
         // Once back in the band, the band is kept.
-        let back = t.headway_term.iter().position(|&h| h >= 10.0 - TOL_GAP).expect("the ego never got back into the band");
+        let back =
+            t.headway_term.iter().position(|&h| h >= 10.0 - TOL_GAP).expect("the ego never got back into the band");
         assert!(t.headway_term[back..].iter().all(|&h| h >= 10.0 - TOL_GAP), "{tag}: left the band again");
         assert_eq!(m.acc_violations_below, back, "{tag}");
-        eprintln!("{tag}: back in the band after {:.1} s, worst shortfall {:.2} m", back as f64 * DT, m.max_acc_violation_m);
+        eprintln!(
+            "{tag}: back in the band after {:.1} s, worst shortfall {:.2} m",
+            back as f64 * DT,
+            m.max_acc_violation_m
+        );
     }
 }

@@ -27,7 +27,10 @@ fn fixtures_cover_every_combination() {
         }
     }
     // Near stops and on hills, as promised.
-    assert!(all.iter().any(|f| f.problem.leader_v.last() == Some(&0.0) && f.problem.v0 > 0.5), "no problem before a stop");
+    assert!(
+        all.iter().any(|f| f.problem.leader_v.last() == Some(&0.0) && f.problem.v0 > 0.5),
+        "no problem before a stop"
+    );
     assert!(all.iter().any(|f| f.problem.grade.iter().any(|g| g.abs() > 0.07)), "no problem on a steep grade");
 }
 

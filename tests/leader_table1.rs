@@ -69,8 +69,14 @@ fn check_table_row(vehicle: &'static str, row: (f64, f64, f64, f64, f64)) {
         rel(l100, pl),
         rel(speed, ps)
     );
-    for (what, ours, paper) in [("time", time, pt), ("distance", dist, pd), ("fuel", fuel, pf), ("L/100km", l100, pl), ("speed", speed, ps)] {
-        assert!(rel(ours, paper) <= 1e-3, "{vehicle}-L {what}: {ours} vs the paper's {paper} (rel {:.3e})", rel(ours, paper));
+    for (what, ours, paper) in
+        [("time", time, pt), ("distance", dist, pd), ("fuel", fuel, pf), ("L/100km", l100, pl), ("speed", speed, ps)]
+    {
+        assert!(
+            rel(ours, paper) <= 1e-3,
+            "{vehicle}-L {what}: {ours} vs the paper's {paper} (rel {:.3e})",
+            rel(ours, paper)
+        );
     }
     // Time and distance come out to the printed digit. The fuel sums land within 5e-5
     // (relative) of the paper: guard that, so that a change of convention shows up here.
