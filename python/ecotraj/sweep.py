@@ -361,8 +361,18 @@ def _run_one_in_process(spec: RunSpec, keep_trajectory: bool):
     return run_one(spec, keep_trajectory)
 
 
-def _ignore_sigint() -> None:  # process-pool initializer: the coordinator handles Ctrl-C
+def _worker_init(parent: int) -> None:
+    """Process-pool initializer: the coordinator handles Ctrl-C (workers ignore SIGINT), and
+    a worker whose coordinator died (kill -9) exits instead of waiting on its queue forever."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    def watch() -> None:
+        while True:
+            time.sleep(1.0)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="ecotraj-parent-watch", daemon=True).start()
 
 
 # -- the sweep -----------------------------------------------------------------------------
@@ -625,7 +635,8 @@ def _run_processes(pending, jobs, keep, record) -> None:
     import multiprocessing as mp
 
     ctx = mp.get_context("spawn")  # no fork of a process with threads and a Rust runtime
-    pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_ignore_sigint)
+    pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_worker_init,
+                                 initargs=(os.getpid(),))
     futures = {pool.submit(_run_one_in_process, s, s.key in keep): s for s in pending}
     try:
         for fut in _as_completed(futures):

@@ -133,12 +133,42 @@ def _check_complete(out: Path, first: list[str], total: int) -> None:
     assert len(_csv(out / "runs.csv")) == total
 
 
-def test_resume_after_kill_9(tmp_path):
+def _children(pid: int) -> list[int]:
+    out = []
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                with open(f"/proc/{d}/stat") as f:
+                    fields = f.read().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid:
+                out.append(int(d))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.parametrize("executor", ["threads", "processes"])
+def test_resume_after_kill_9(tmp_path, executor):
     out = tmp_path / "k"
-    proc = _spawn(["table", *RESUME, "--jobs", "1", "--out", str(out)])
+    proc = _spawn(["table", *RESUME, "--jobs", "1", "--executor", executor, "--out", str(out)])
     _wait_for_lines(out, 2, proc)
+    workers = [c for c in _children(proc.pid) if os.path.isdir("/proc")]
     proc.send_signal(signal.SIGKILL)
     proc.communicate()
+    if executor == "processes":
+        # Orphaned workers notice and exit (they do not wait on their queue forever).
+        t0 = time.monotonic()
+        while any(_alive(w) for w in workers) and time.monotonic() - t0 < 30:
+            time.sleep(0.2)
+        assert not [w for w in workers if _alive(w)]
     first = _journal_lines(out)
     assert 2 <= len(first) < 4, "the sweep ended before it could be killed"
     for line in first:
