@@ -438,7 +438,7 @@ def _fig3(out: str, fig_specs: Sequence[RunSpec], records: Mapping[str, Mapping[
     return files
 
 
-def write_reports(specs: Sequence[RunSpec], out: str, fig3: Sequence[RunSpec] = ()) -> Written:
+def write_reports(specs: Sequence[RunSpec], out: str, fig3: Sequence[RunSpec] = (), figures: bool = True) -> Written:
     """Writes table1.md/.csv, table2.md/.csv, saving_vs_solve_time.png and Fig. 3 for
     ``fig3`` specs into ``out``, from the journal's records of the grid ``specs``."""
     from ecotraj.journal import RUNS_CSV, Journal, write_runs_csv
@@ -465,8 +465,9 @@ def write_reports(specs: Sequence[RunSpec], out: str, fig3: Sequence[RunSpec] = 
                           "Table I beside the paper's (data/README.md); the paper's runs used its own conventions\n\n"
                           + paper_comparison(rows))
         files.append("table1_vs_paper.md")
-    if any(r.planner is not None and r.runs_ok for r in rows):
+    if figures and any(r.planner is not None and r.runs_ok for r in rows):
         plot_saving_vs_solve_time(rows, os.path.join(out, "saving_vs_solve_time.png"))
         files.append("saving_vs_solve_time.png")
-    files += _fig3(out, fig3, by_key)
+    if figures:
+        files += _fig3(out, fig3, by_key)
     return Written(files=files, table1_md=t1, table2_md=t2, failed=failed, missing=missing)

@@ -189,6 +189,7 @@ def test_ctrl_c_stops_and_resumes(tmp_path):
     assert proc.returncode == 130, err
     assert "interrupted" in err
     assert len(_csv(out / "runs.csv")) == len(first)  # runs.csv written on the way out
+    assert "runs completed" in (out / "table1.md").read_text()  # and the tables of what is done
     assert main(["table", *RESUME, "--jobs", "2", "--out", str(out)]) == 0
     _check_complete(out, first, 4)
 

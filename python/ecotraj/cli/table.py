@@ -115,7 +115,7 @@ def _fig3_scenarios(args: argparse.Namespace) -> list[tuple[str, str, str]]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ecotraj import EcoError, InvalidParameterError, sweep
+    from ecotraj import InvalidParameterError, sweep
 
     if args.jobs < 1:
         raise InvalidParameterError(f"invalid --jobs {args.jobs}: must be >= 1")
@@ -126,16 +126,21 @@ def run(args: argparse.Namespace) -> int:
     fig_specs = [s for s in specs if (s.vehicle, s.cycle, s.road) in set(scenarios)
                  and s.horizon_s == specs[0].horizon_s and s.slope_prediction == args.slope_predictions[0]]
     t0 = time.perf_counter()
+    from ecotraj import tables
+
     if not args.report_only:
-        report = sweep.run_sweep(specs, args.out, jobs=args.jobs, executor=args.executor, scheduler=args.scheduler,
-                                 retry_failed=args.retry_failed, progress=args.progress,
-                                 keep_trajectories=[s.key for s in fig_specs])
+        try:
+            report = sweep.run_sweep(specs, args.out, jobs=args.jobs, executor=args.executor,
+                                     scheduler=args.scheduler, retry_failed=args.retry_failed,
+                                     progress=args.progress, keep_trajectories=[s.key for s in fig_specs])
+        except KeyboardInterrupt:
+            # The tables of what is done so far (no figures: they may need runs); then exit 130.
+            tables.write_reports(specs, args.out, fig3=[], figures=False)
+            print(f"ecotraj: stopped; the finished runs are in {args.out} (tables of them written); "
+                  "the same command resumes", file=sys.stderr)
+            raise
         print(f"{report.total} runs in the grid: {report.skipped} already done, {report.ran} run now "
               f"({report.failed} failed) in {report.wall_s:.1f} s on {report.executor}", file=sys.stderr)
-    try:
-        from ecotraj import tables
-    except ImportError as e:  # pragma: no cover
-        raise EcoError(f"cannot write the tables: {e}") from None
     written = tables.write_reports(specs, args.out, fig3=fig_specs)
     sys.stdout.write(written.table1_md)
     sys.stdout.write("\n")
