@@ -262,7 +262,7 @@ INPUT_COLUMNS = (
     "time_headway",
 )
 OUTCOME_COLUMNS = ("agent", "key", "status", "error")
-TAIL_COLUMNS = ("wall_s", "finished_at", "host", "worker", "ecotraj_version")
+TAIL_COLUMNS = ("wall_s", "cpu_s", "finished_at", "host", "worker", "ecotraj_version")
 
 
 def _flatten(prefix: str, d: Mapping[str, Any], out: dict) -> None:

@@ -326,7 +326,7 @@ def run_one(spec: RunSpec, keep_trajectory: bool = False, cancel: Optional[threa
     ``cancel`` being set) does propagate (nothing is recorded for that run)."""
     import ecotraj
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.thread_time()
     rec: dict[str, Any] = {"key": spec.key, "agent": spec.agent, "inputs": spec.inputs()}
     traj = None
 
@@ -349,6 +349,7 @@ def run_one(spec: RunSpec, keep_trajectory: bool = False, cancel: Optional[threa
             traj = dict(result.trajectory)
     rec.update(
         wall_s=time.perf_counter() - t0,
+        cpu_s=time.thread_time() - c0,  # this thread's CPU time: the run's own work on a shared machine
         finished_at=_now(),
         host=socket.gethostname(),
         worker=f"{os.getpid()}/{threading.current_thread().name}",

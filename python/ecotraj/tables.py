@@ -79,6 +79,8 @@ class AgentRow:
     acc_violations: int = 0
     emergency_steps: int = 0
     min_gap_m: float = float("inf")
+    cpu_s: float = 0.0  # CPU time of the runs (s; runs recorded without it count 0)
+    wall_s: float = 0.0
     settings: str = ""
     scenarios: set = field(default_factory=set, repr=False)
 
@@ -157,6 +159,8 @@ def table1(specs: Sequence[RunSpec], records: Iterable[Mapping[str, Any]]) -> li
             a.solve_ms_p95_worst = sm["p95"] if not math.isfinite(a.solve_ms_p95_worst) else max(a.solve_ms_p95_worst, sm["p95"])
         if _finite(sm.get("max")):
             a.solve_ms_max = sm["max"] if not math.isfinite(a.solve_ms_max) else max(a.solve_ms_max, sm["max"])
+        a.cpu_s += float(rec.get("cpu_s") or 0.0)
+        a.wall_s += float(rec.get("wall_s") or 0.0)
         a.planner_failures += int(ego.get("planner_failures") or 0)
         a.acc_violations += int(ego.get("acc_violations") or 0)
         a.emergency_steps += int(ego.get("emergency_steps") or 0)
@@ -268,6 +272,8 @@ TABLE1_COLUMNS = (
     ("acc_violations", "ACC violations", None),
     ("emergency_steps", "emergency steps", None),
     ("min_gap_m", "min gap (m)", 2),
+    ("cpu_s", "run CPU (s)", 1),
+    ("wall_s", "run wall (s)", 1),
     ("settings", "settings", None),
 )
 TABLE2_COLUMNS = (
@@ -290,7 +296,7 @@ def _value(row: Any, attr: str) -> Any:
         return None
     if isinstance(row, AgentRow) and row.planner is None and attr in (
             "solve_ms_mean", "solve_ms_p95_worst", "planner_failures", "acc_violations", "emergency_steps",
-            "min_gap_m", "settings"):
+            "min_gap_m", "cpu_s", "wall_s", "settings"):
         return None
     return v
 

@@ -79,6 +79,8 @@ def test_small_grid_end_to_end(tmp_path):
         w = [float(x["ego_travel_time_s"]) for x in rows]
         m = [float(x["ego_solve_ms_mean"]) for x in rows]
         assert float(a["solve_ms_mean"]) == pytest.approx(sum(a_ * b for a_, b in zip(w, m)) / sum(w), rel=1e-9)
+        assert float(a["cpu_s"]) == pytest.approx(sum(float(x["cpu_s"]) for x in rows), rel=1e-9)
+        assert 0 < float(a["cpu_s"])
     # The leader row: each scenario once.
     qp_rows = by_planner["qp"]
     assert float(t1["Truck-L"]["fuel_ml"]) == pytest.approx(sum(float(x["leader_fuel_ml"]) for x in qp_rows), rel=1e-12)
