@@ -19,8 +19,12 @@ The NLP is built once per horizon length N (and cached): everything a step chang
 in the parameter vector (dt, t_h, weights, vehicle and fuel coefficients, leader prediction,
 grade) or in the bounds (current state, d_min, d_max, speed/acceleration/traction/brake limits),
 so a closed loop never rebuilds it. Positions are solved relative to s0 (well scaled whatever
-the odometer says) and the lower slack is scaled by 1/100 inside the NLP so that no objective
-gradient exceeds 100 (IPOPT's gradient-based scaling then leaves the problem alone).
+the odometer says) and the slacks are scaled inside the NLP (the lower by 1/100, the upper by
+1/10) so that no objective gradient exceeds 100 (IPOPT's gradient-based scaling then leaves
+the problem alone).
+
+The gap penalties are the Rust planners' (QP and SQP): 1e4 per metre below d_min (safety)
+and 1e3 per metre above d_max (consistency; 1e2 let the fuel term buy lag beyond d_max).
 
 Variables are stored stage-wise, states first: stage i holds S_i, V_i, then A_i, U_i, B_i and,
 for i >= 1, sl_i, su_i; the constraints come stage by stage, the two kinematic rows of stage i
@@ -33,13 +37,24 @@ The planner protocol (what the Rust closed loop calls through the bindings): ``n
 Besides the planner, :func:`evaluate_trajectory` checks any trajectory (from any planner) on
 the same footing: objective, dynamics and bound violations, the gap band and a KKT-style
 stationarity residual, in plain numpy.
+
+Reference solutions: :func:`reference_planner` is IPOPT run to tol 1e-12 with no bound
+relaxation, cold on every problem; :func:`record_solutions` solves the recorded horizon
+problems (``tests/fixtures/horizon_problems.json``, in the Rust ``HorizonProblem`` serde form,
+converted by :func:`protocol_problem`) with it and writes the optima to a JSON fixture, which
+the parity tests compare the Rust SQP against. From the command line::
+
+    python -m ecotraj.nlp --record tests/fixtures/nlp_horizon_solutions.json
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
+import os
 import time
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping, Optional
 
 import numpy as np
 
@@ -48,17 +63,25 @@ __all__ = [
     "NlpPlanner",
     "PENALTY_ABOVE",
     "PENALTY_BELOW",
+    "REFERENCE_SOLVER_OPTIONS",
+    "REFERENCE_TOL",
     "evaluate_trajectory",
     "fatrop_available",
+    "protocol_problem",
+    "record_solutions",
+    "reference_planner",
     "validate_problem",
 ]
 
 #: L1 penalty per metre below d_min (the safety side), shared by all planners.
 PENALTY_BELOW = 1e4
 #: L1 penalty per metre above d_max (the consistency side), shared by all planners.
-PENALTY_ABOVE = 1e2
-#: The lower slack is solved as sl' = SL_SCALE * sl (keeps the objective gradient <= 100).
+PENALTY_ABOVE = 1e3
+#: The slacks are solved as sl' = _SL_SCALE * sl and su' = _SU_SCALE * su, so that with the
+#: default penalties no objective gradient exceeds 100 (IPOPT then does not rescale the
+#: objective, and its tolerance means what it says).
 _SL_SCALE = 100.0
+_SU_SCALE = 10.0
 
 #: Named configurations: ``paper`` is IPOPT as the paper used it through CasADi (its defaults,
 #: tol 1e-8, primal warm start only); ``tuned`` warm-starts primal and dual variables and starts
@@ -411,9 +434,9 @@ def _build_nlp(n: int):
         resist = P["k1"] * V * V + P["k2"] * ca.cos(gr[i]) + P["k3"] * ca.sin(gr[i])
         g.append(A - U + B + resist)
         if i > 0:
-            SLs, SU = x[o + 5], x[o + 6]
-            obj += P["penalty_below"] / _SL_SCALE * SLs + P["penalty_above"] * SU
-            g.append(sl_rel[i] - (S + th * V) + SLs / _SL_SCALE - SU)
+            SLs, SUs = x[o + 5], x[o + 6]
+            obj += P["penalty_below"] / _SL_SCALE * SLs + P["penalty_above"] / _SU_SCALE * SUs
+            g.append(sl_rel[i] - (S + th * V) + SLs / _SL_SCALE - SUs / _SU_SCALE)
     gv = ca.vertcat(*g)
     nlp = {"x": x, "p": p, "f": obj, "g": gv}
     # Stationarity of the Lagrangian in CasADi's sign convention (grad f + J^T lam_g + lam_x).
@@ -446,6 +469,9 @@ def _ipopt_options(config: str, tol: float, max_iter: int, linear_solver: str, p
                 "jac_d_constant": "yes",
                 "hessian_approximation": "exact",
                 "mu_strategy": "monotone",
+                # Hard bounds mean hard: IPOPT's default relaxes each bound by 1e-8 relative
+                # (1.1e-6 m on d_max = 110 m); without it the plan keeps the band exactly.
+                "bound_relax_factor": 0.0,
             }
         )
     ip.update(extra)
@@ -484,7 +510,7 @@ class NlpPlanner:
     config:
         ``"paper"`` (IPOPT's defaults as the paper used it, tol 1e-8, primal warm start),
         ``"tuned"`` (primal-dual warm start, small initial barrier, constant inequality
-        Jacobian; the same tolerances) or ``"fatrop"`` (``solver="fatrop"`` with tol 1e-8).
+        Jacobian, no bound relaxation; the same tolerances) or ``"fatrop"`` (``solver="fatrop"`` with tol 1e-8).
     solver:
         ``"ipopt"`` or ``"fatrop"``; defaults from ``config``.
     tol, max_iter, linear_solver, print_level:
@@ -499,8 +525,8 @@ class NlpPlanner:
     solver_options:
         Extra options for the solver (IPOPT's or fatrop's own names), applied last.
     penalty_below, penalty_above, violation_tolerance:
-        The L1 gap penalties (1e4, 1e2 per metre) and the slack above which a plan is
-        ``infeasible_softened`` (1e-6 m).
+        The L1 gap penalties (1e4, 1e3 per metre, as the Rust planners') and the slack above
+        which a plan is ``infeasible_softened`` (1e-6 m).
     name:
         Defaults to ``"nlp"`` for ``tuned``, ``"nlp-paper"``, ``"nlp-fatrop"``.
     """
@@ -598,6 +624,8 @@ class NlpPlanner:
             else:
                 base = _ipopt_options("paper", self.tol, self.max_iter, self.linear_solver,
                                       self.print_level, self.solver_options)
+                if self.config == "tuned" and "bound_relax_factor" not in self.solver_options:
+                    base["ipopt"]["bound_relax_factor"] = 0.0  # as the warm instance
                 cold = ca.nlpsol(f"ecotraj_nlp_{stages}", "ipopt", nlp, base)
                 if self.config == "tuned":
                     opts = _ipopt_options("tuned", self.tol, self.max_iter, self.linear_solver,
@@ -660,8 +688,14 @@ class NlpPlanner:
         traj["s"][0] = s0
         traj["v"][0] = p["v0"]
         measures = self._measure(p, traj)
-        if status == "converged" and max(measures["gap_violation"], measures["gap_excess"]) > self.violation_tolerance:
-            status = "infeasible_softened"
+        # Softened means a slack is in use. Judge by the slacks, not by the gap term: IPOPT
+        # relaxes every bound by bound_relax_factor (1e-8 relative, so 1.1e-6 m on d_max =
+        # 110 m) and a hard plan may sit that far outside the band with zero slack.
+        if status == "converged" and xs is not None:
+            slack = max(float(np.max(xs[idx["SL"]], initial=0.0)) / _SL_SCALE,
+                        float(np.max(xs[idx["SU"]], initial=0.0)) / _SU_SCALE)
+            if slack > self.violation_tolerance:
+                status = "infeasible_softened"
         if status != "failed":
             self._prev = {"n": n, "x": xs.copy(), "s": traj["s"].copy(), "lam_x": lam_x.copy(),
                           "lam_g": lam_g.copy()}
@@ -738,7 +772,7 @@ class NlpPlanner:
         x[idx["B"]] = np.clip(-r, 0.0, p["b_max"])
         term = p["leader_s"] - p["s0"] - (s + p["time_headway"] * v)
         x[idx["SL"]] = _SL_SCALE * np.maximum(p["d_min"] - term[1:], 0.0)
-        x[idx["SU"]] = np.maximum(term[1:] - p["d_max"], 0.0)
+        x[idx["SU"]] = _SU_SCALE * np.maximum(term[1:] - p["d_max"], 0.0)
         return x
 
     def _guess(self, p: dict, lay: _Layout, idx: dict) -> dict:
@@ -813,3 +847,126 @@ class NlpPlanner:
             "gap_violation": float(below.max(initial=0.0)),
             "gap_excess": float(above.max(initial=0.0)),
         }
+
+
+# ---------------------------------------------------------------------------------------------
+# Reference solutions of recorded horizon problems
+# ---------------------------------------------------------------------------------------------
+
+#: IPOPT's tolerance for reference solutions.
+REFERENCE_TOL = 1e-12
+#: IPOPT options of reference solutions: no bound relaxation (IPOPT's default relaxes every
+#: bound by 1e-8 relative, 1.1e-6 m on d_max = 110 m), so that the optimum is the problem's.
+REFERENCE_SOLVER_OPTIONS: Mapping[str, Any] = {"bound_relax_factor": 0.0}
+
+
+def reference_planner() -> NlpPlanner:
+    """IPOPT (``paper`` configuration) to tol 1e-12 without bound relaxation, no warm start:
+    every call solves its problem cold, to the problem's own optimum."""
+    return NlpPlanner("paper", tol=REFERENCE_TOL, warm_start=False,
+                      solver_options=dict(REFERENCE_SOLVER_OPTIONS), name="nlp-reference")
+
+
+def protocol_problem(problem: Mapping[str, Any]) -> dict:
+    """A planner-protocol problem dict from a Rust ``HorizonProblem`` in its serde JSON form
+    (``weights``, ``band`` and ``vehicle`` nested, as in ``tests/fixtures/horizon_problems.json``);
+    a protocol dict is returned as a copy."""
+    if "weights" not in problem:
+        return dict(problem)
+    w, band, veh = problem["weights"], problem["band"], problem["vehicle"]
+    fuel = veh["fuel"]
+    return {
+        "stages": len(problem["leader_s"]),
+        "dt": problem["dt"], "s0": problem["s0"], "v0": problem["v0"], "a_prev": problem["a_prev"],
+        "w1": w["w1"], "w2": w["w2"], "w3": w["w3"],
+        "d_min": band["d_min"], "d_max": band["d_max"], "time_headway": band["time_headway"],
+        "a_min": problem["a_min"], "a_max": problem["a_max"],
+        "k1": veh["k1"], "k2": veh["k2"], "k3": veh["k3"],
+        "v_max": veh["v_max"], "u_max": veh["u_max"], "b_max": veh["b_max"],
+        "idle_rate": fuel["idle_rate"], "fuel_o": list(fuel["o"]), "fuel_c": list(fuel["c"]),
+        "leader_s": np.asarray(problem["leader_s"], dtype=float),
+        "leader_v": np.asarray(problem["leader_v"], dtype=float),
+        "grade": np.asarray(problem["grade"], dtype=float),
+    }
+
+
+def _sha256(path: str) -> str:
+    with open(path, "rb") as f:
+        return hashlib.sha256(f.read()).hexdigest()
+
+
+def _rounded(x: Any) -> list:
+    # 12 significant digits: 1e-8 m on positions of a few km, far below the tests' 1e-4.
+    return [float(f"{float(v):.12g}") for v in np.asarray(x, dtype=float)]
+
+
+def record_solutions(problems_path: str, out_path: str, *,
+                     progress: Optional[Callable[[int, int], Any]] = None) -> dict:
+    """Solves every problem of a horizon-problem fixture file with :func:`reference_planner`
+    and writes the optima to ``out_path`` (JSON, one solution a line). Returns the header."""
+    import casadi as ca
+
+    with open(problems_path, encoding="utf-8") as f:
+        entries = json.load(f)["problems"]
+    planner = reference_planner()
+    header = {
+        "about": "IPOPT's optima of the horizon problems of horizon_problems.json, in the same order",
+        "generator": "python -m ecotraj.nlp --record tests/fixtures/nlp_horizon_solutions.json",
+        "problems_file": os.path.basename(problems_path),
+        "problems_sha256": _sha256(problems_path),
+        "solver": {"name": "ipopt", "config": planner.config, "tol": planner.tol,
+                   "options": dict(REFERENCE_SOLVER_OPTIONS), "linear_solver": planner.linear_solver,
+                   "casadi": ca.__version__, "warm_start": False},
+        "penalty_below": planner.penalty_below,
+        "penalty_above": planner.penalty_above,
+        "count": len(entries),
+    }
+    lines = []
+    for k, entry in enumerate(entries):
+        p = protocol_problem(entry["problem"])
+        r = planner.plan(p)
+        sol = {
+            "index": k, "vehicle": entry["vehicle"], "road": entry["road"], "cycle": entry["cycle"],
+            "step": entry["step"], "kind": entry["kind"], "stages": p["stages"], "s0": p["s0"],
+            "status": r["status"], "solver_status": r["solver_status"], "iterations": r["iterations"],
+            "objective": r["objective"], "penalty": r["penalty"], "kkt_residual": r["kkt_residual"],
+            "gap_violation": r["gap_violation"], "gap_excess": r["gap_excess"],
+        }
+        for key in ("s", "v", "a", "u", "b"):
+            sol[key] = _rounded(r[key])
+        lines.append(json.dumps(sol, separators=(",", ":"), allow_nan=False))
+        if progress is not None:
+            progress(k + 1, len(entries))
+    text = json.dumps(header, indent=1)[:-2] + ',\n "solutions": [\n' + ",\n".join(lines) + "\n]}\n"
+    tmp = f"{out_path}.tmp"
+    with open(tmp, "w", encoding="utf-8") as f:
+        f.write(text)
+    os.replace(tmp, out_path)
+    return header
+
+
+def _main(argv: Optional[list] = None) -> int:
+    import argparse
+    import sys
+
+    here = os.path.dirname(os.path.abspath(__file__))
+    default_problems = os.path.normpath(os.path.join(here, "..", "..", "tests", "fixtures", "horizon_problems.json"))
+    ap = argparse.ArgumentParser(prog="python -m ecotraj.nlp",
+                                 description="Record IPOPT's reference optima of recorded horizon problems.")
+    ap.add_argument("--record", metavar="OUT.json", required=True, help="fixture file to write")
+    ap.add_argument("--problems", metavar="PROBLEMS.json", default=default_problems,
+                    help="horizon-problem fixture to solve (default: tests/fixtures/horizon_problems.json)")
+    args = ap.parse_args(argv)
+    t0 = time.perf_counter()
+
+    def report(k: int, n: int) -> None:
+        if k % 32 == 0 or k == n:
+            print(f"{k}/{n} solved", file=sys.stderr)
+
+    header = record_solutions(args.problems, args.record, progress=report)
+    print(f"wrote {header['count']} solutions to {args.record} in {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(_main())

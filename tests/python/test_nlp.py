@@ -309,3 +309,29 @@ def test_missing_field_and_bad_options_raise_value_error():
         nlp.NlpPlanner(max_iter=0)
     with pytest.raises(ValueError, match="solver"):
         nlp.NlpPlanner(solver="snopt")
+
+
+def test_gap_penalties_are_the_rust_planners():
+    """1e4 per metre below d_min, 1e3 above d_max (the Rust QP and SQP): with 1e2 the fuel term
+    buys lag beyond d_max when the leader pulls away; with 1e3 the band's upper side holds."""
+    assert (nlp.PENALTY_BELOW, nlp.PENALTY_ABOVE) == (1e4, 1e3)
+    pl = nlp.NlpPlanner("tuned")
+    assert (pl.penalty_below, pl.penalty_above) == (1e4, 1e3)
+    p = make_problem("truck", "steep", v0=15.0, gap=105.0, leader_acc=1.0)
+    hard = nlp.NlpPlanner("tuned").plan(p)
+    assert hard["status"] == "converged"
+    assert hard["gap_excess"] <= 1e-9 and hard["penalty"] <= 1e-6  # tuned: no bound relaxation
+    term = p["leader_s"][1:] - (hard["s"][1:] + 1.5 * hard["v"][1:])
+    assert term.max() > p["d_max"] - 1e-3  # the upper side binds
+    cheap = nlp.NlpPlanner("tuned", penalty_above=1e2).plan(p)
+    assert cheap["status"] == "infeasible_softened" and cheap["gap_excess"] > 0.1
+    assert cheap["objective"] < hard["objective"]  # the lag was bought with fuel
+
+
+def test_bound_relaxation_is_not_softening():
+    """The paper configuration keeps IPOPT's bound relaxation (1e-8 relative: 1.1e-6 m on
+    d_max = 110 m); a plan that sits there with zero slack is still a hard plan."""
+    p = make_problem("truck", "steep", v0=15.0, gap=105.0, leader_acc=1.0)
+    r = nlp.NlpPlanner("paper").plan(p)
+    assert 1e-6 < r["gap_excess"] < 2e-6
+    assert r["status"] == "converged"
