@@ -176,3 +176,23 @@ def simulate(
 def preset_settings(name: str) -> dict[str, float]: ...
 def planner_names() -> list[str]: ...
 def solve_horizon(planner: str, problem: Mapping[str, Any]) -> dict[str, Any]: ...
+
+# The fuel fit (crates/eco-py/src/fit.rs; the friendly front end is ecotraj.fit).
+def fit_fuel_model(
+    map: Optional[str] = None,
+    max_torque: Optional[str] = None,
+    drivetrain: Optional[str] = None,
+    *,
+    constrained: bool = True,
+    sampling: str = "physical",
+    low_speed: str = "drop",
+    speed_range: Optional[tuple[float, float]] = None,
+    speed_points: Optional[int] = None,
+    accel_range: Optional[tuple[float, float]] = None,
+    accel_points: Optional[int] = None,
+    rate_floor: Optional[float] = None,
+) -> tuple[dict[str, Any], str]:
+    """Algorithm 1 and least squares; returns (the report as plain data, the MODEL.json text)."""
+
+def load_fuel_model(path: str) -> dict[str, Any]:
+    """``{"o": [5 floats], "c": [3 floats], "idle_rate": float}`` from a model file."""

@@ -318,6 +318,7 @@ def simulate(
     emergency_braking: bool = True,
     record_problems_every: int = 0,
     progress: Optional[Callable[[int, int], Any]] = None,
+    fuel_model: Any = None,
 ) -> SimulationResult:
     """Runs one closed loop: the ego follows the leader driving ``cycle`` on ``road``.
 
@@ -335,11 +336,17 @@ def simulate(
       ``sqp``); ``w1``, ``w2``, ``w3``, ``d_min``, ``d_max`` (m), ``time_headway`` (s) override it;
     - ``d_init`` (m): initial distance to the leader, the ego at the leader's speed;
     - ``record_problems_every``: keep every k-th horizon problem in ``result.problems``;
-    - ``progress(step, steps)``: called every few hundred steps.
+    - ``progress(step, steps)``: called every few hundred steps;
+    - ``fuel_model``: replaces the vehicle's fuel model: a MODEL.json path (``ecotraj fit
+      --out``), a :class:`ecotraj.fit.FitResult` or a dict with ``o``, ``c``, ``idle_rate``.
 
     Bad input raises an :class:`EcoError` subclass; Ctrl-C stops the run (KeyboardInterrupt).
     """
     v = load_vehicle(vehicle)
+    if fuel_model is not None:
+        from ecotraj.fit import with_fuel_model  # noqa: PLC0415 (only when asked for)
+
+        v = with_fuel_model(v, fuel_model)
     c = load_cycle(cycle)
     r = load_road(road)
     if preset is None and planner == "nlp":

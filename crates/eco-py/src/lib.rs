@@ -5,6 +5,7 @@
 use pyo3::prelude::*;
 
 mod errors;
+mod fit;
 mod objects;
 mod planner;
 mod sim;
@@ -19,6 +20,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sim::preset_settings, m)?)?;
     m.add_function(wrap_pyfunction!(planner::planner_names, m)?)?;
     m.add_function(wrap_pyfunction!(planner::solve_horizon, m)?)?;
+    fit::register(m)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

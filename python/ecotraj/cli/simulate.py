@@ -17,6 +17,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     add_scenario_arguments(p)
     p.add_argument("--planner", default="qp", metavar="NAME", help="planner: qp, sqp, nlp, ... (default: qp)")
+    p.add_argument("--fuel-model", dest="fuel_model", metavar="MODEL.json",
+                   help="the vehicle's fuel model from a file written by `ecotraj fit --out` (default: the vehicle's own)")
     out = p.add_argument_group("output")
     out.add_argument("--json", action="store_true", help="print exactly one JSON object (the summary) on stdout")
     out.add_argument("--csv", metavar="TRAJ.csv", help="write the per-step trajectory to a CSV file")
@@ -31,7 +33,9 @@ def run(args: argparse.Namespace) -> int:
 
     progress, close = progress_bar(args.progress, "simulate")
     try:
-        result = ecotraj.simulate(planner=args.planner, progress=progress, **scenario_kwargs(args))
+        result = ecotraj.simulate(
+            planner=args.planner, progress=progress, fuel_model=args.fuel_model, **scenario_kwargs(args)
+        )
     finally:
         close()
     if args.csv:

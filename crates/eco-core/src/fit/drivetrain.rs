@@ -84,20 +84,14 @@ impl Drivetrain {
     pub fn preset(name: &str) -> Result<Self> {
         match name.to_ascii_lowercase().as_str() {
             "truck" => Ok(Self::truck()),
-            _ => Err(EcoError::UnknownName {
-                kind: "drivetrain",
-                name: name.into(),
-                known: "truck".into(),
-            }),
+            _ => Err(EcoError::UnknownName { kind: "drivetrain", name: name.into(), known: "truck".into() }),
         }
     }
 
     /// Parses and validates a drivetrain TOML text; `origin` names it in errors.
     pub fn from_toml_str(text: &str, origin: &Path) -> Result<Self> {
         let d: Drivetrain = toml::from_str(text).map_err(|e| {
-            let line = e
-                .span()
-                .map(|s| text[..s.start.min(text.len())].lines().count().max(1));
+            let line = e.span().map(|s| text[..s.start.min(text.len())].lines().count().max(1));
             EcoError::data(origin, line, e.message().to_string())
         })?;
         d.validate()?;
@@ -107,10 +101,7 @@ impl Drivetrain {
     /// Reads and validates a drivetrain TOML file.
     pub fn from_file(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| EcoError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text = std::fs::read_to_string(path).map_err(|source| EcoError::Io { path: path.to_path_buf(), source })?;
         Self::from_toml_str(&text, path)
     }
 
@@ -122,19 +113,13 @@ impl Drivetrain {
     /// Checks every field.
     pub fn validate(&self) -> Result<()> {
         if self.gear_ratios.is_empty() {
-            return Err(EcoError::param(
-                "drivetrain.gear_ratios",
-                "no gears: at least one gear ratio is needed",
-            ));
+            return Err(EcoError::param("drivetrain.gear_ratios", "no gears: at least one gear ratio is needed"));
         }
         for (k, g) in self.gear_ratios.iter().enumerate() {
             positive(&format!("drivetrain.gear_ratios[{k}]"), *g)?;
         }
         positive("drivetrain.final_drive", self.final_drive)?;
-        positive(
-            "drivetrain.transmission_efficiency",
-            self.transmission_efficiency,
-        )?;
+        positive("drivetrain.transmission_efficiency", self.transmission_efficiency)?;
         if self.transmission_efficiency > 1.0 {
             return Err(EcoError::param(
                 "drivetrain.transmission_efficiency",
@@ -147,10 +132,7 @@ impl Drivetrain {
         if self.max_speed <= self.idle_speed {
             return Err(EcoError::param(
                 "drivetrain.max_speed",
-                format!(
-                    "must exceed the idle speed {} rad/s, got {}",
-                    self.idle_speed, self.max_speed
-                ),
+                format!("must exceed the idle speed {} rad/s, got {}", self.idle_speed, self.max_speed),
             ));
         }
         positive("drivetrain.fuel_density", self.fuel_density)?;
@@ -178,10 +160,7 @@ impl Drivetrain {
     #[inline]
     pub fn engine_point(&self, g: usize, v: f64, u: f64) -> (f64, f64) {
         let it = self.overall_ratio(g);
-        (
-            v * it / self.wheel_radius,
-            self.mass * u * self.wheel_radius / (it * self.transmission_efficiency),
-        )
+        (v * it / self.wheel_radius, self.mass * u * self.wheel_radius / (it * self.transmission_efficiency))
     }
 
     /// Fuel rate (ml/s) of an engine at `bsfc` (g/kWh) delivering `power` (W).
@@ -201,14 +180,7 @@ mod tests {
         let d = Drivetrain::from_toml_str(text, Path::new("truck_drivetrain.toml")).unwrap();
         let t = Drivetrain::truck();
         assert_eq!(d.gear_ratios, t.gear_ratios);
-        assert!(
-            (d.k1 - t.k1).abs() < 1e-12 && (d.k2 - t.k2).abs() < 1e-12,
-            "{} {} vs {} {}",
-            d.k1,
-            d.k2,
-            t.k1,
-            t.k2
-        );
+        assert!((d.k1 - t.k1).abs() < 1e-12 && (d.k2 - t.k2).abs() < 1e-12, "{} {} vs {} {}", d.k1, d.k2, t.k1, t.k2);
         let back = Drivetrain::from_toml_str(&t.to_toml_string(), Path::new("x.toml")).unwrap();
         assert_eq!(back, t);
     }
@@ -220,38 +192,22 @@ mod tests {
         let e = d.validate().unwrap_err();
         assert!(matches!(e, EcoError::InvalidParameter { .. }));
         assert!(e.to_string().contains("no gears"), "{e}");
-        let text = Drivetrain::truck()
-            .to_toml_string()
-            .replace("[7.59, 5.06, 3.38, 2.25, 1.5, 1.0, 0.75]", "[]");
+        let text = Drivetrain::truck().to_toml_string().replace("[7.59, 5.06, 3.38, 2.25, 1.5, 1.0, 0.75]", "[]");
         assert!(text.contains("gear_ratios = []"), "{text}");
-        let e = Drivetrain::from_toml_str(&text, Path::new("d.toml"))
-            .unwrap_err()
-            .to_string();
+        let e = Drivetrain::from_toml_str(&text, Path::new("d.toml")).unwrap_err().to_string();
         assert!(e.contains("no gears"), "{e}");
     }
 
     #[test]
     fn bad_toml_names_the_file_and_field() {
-        let text = Drivetrain::truck()
-            .to_toml_string()
-            .replace("final_drive", "final_drvie");
-        let e = Drivetrain::from_toml_str(&text, Path::new("d.toml"))
-            .unwrap_err()
-            .to_string();
+        let text = Drivetrain::truck().to_toml_string().replace("final_drive", "final_drvie");
+        let e = Drivetrain::from_toml_str(&text, Path::new("d.toml")).unwrap_err().to_string();
         assert!(e.contains("d.toml") && e.contains("final_drvie"), "{e}");
         let mut d = Drivetrain::truck();
         d.max_speed = 50.0;
-        assert!(d
-            .validate()
-            .unwrap_err()
-            .to_string()
-            .contains("drivetrain.max_speed"));
+        assert!(d.validate().unwrap_err().to_string().contains("drivetrain.max_speed"));
         d = Drivetrain::truck();
         d.gear_ratios[2] = -1.0;
-        assert!(d
-            .validate()
-            .unwrap_err()
-            .to_string()
-            .contains("gear_ratios[2]"));
+        assert!(d.validate().unwrap_err().to_string().contains("gear_ratios[2]"));
     }
 }

@@ -44,10 +44,8 @@ impl EngineMap {
         full_load_speed: Vec<f64>,
         full_load_torque: Vec<f64>,
     ) -> Result<Self> {
-        check_axis("engine_map.speeds", &speeds)
-            .map_err(|(_, r)| EcoError::param("engine_map.speeds", r))?;
-        check_axis("engine_map.torques", &torques)
-            .map_err(|(_, r)| EcoError::param("engine_map.torques", r))?;
+        check_axis("engine_map.speeds", &speeds).map_err(|(_, r)| EcoError::param("engine_map.speeds", r))?;
+        check_axis("engine_map.torques", &torques).map_err(|(_, r)| EcoError::param("engine_map.torques", r))?;
         if bsfc.len() != speeds.len() * torques.len() {
             return Err(EcoError::param(
                 "engine_map.bsfc",
@@ -68,24 +66,14 @@ impl EngineMap {
         }
         check_full_load(&full_load_speed, &full_load_torque)
             .map_err(|(_, r)| EcoError::param("engine_map.full_load", r))?;
-        Ok(EngineMap {
-            speeds,
-            torques,
-            bsfc,
-            full_load_speed,
-            full_load_torque,
-        })
+        Ok(EngineMap { speeds, torques, bsfc, full_load_speed, full_load_torque })
     }
 
     /// Reads the map and the full-load curve from their CSV files.
     pub fn from_files(map: impl AsRef<Path>, full_load: impl AsRef<Path>) -> Result<Self> {
         let (map, full_load) = (map.as_ref(), full_load.as_ref());
-        let read = |p: &Path| {
-            std::fs::read_to_string(p).map_err(|source| EcoError::Io {
-                path: p.to_path_buf(),
-                source,
-            })
-        };
+        let read =
+            |p: &Path| std::fs::read_to_string(p).map_err(|source| EcoError::Io { path: p.to_path_buf(), source });
         Self::from_csv_str(&read(map)?, map, &read(full_load)?, full_load)
     }
 
@@ -98,13 +86,7 @@ impl EngineMap {
     ) -> Result<Self> {
         let (speeds, torques, bsfc) = parse_map(map_text, map_origin)?;
         let (fs, ft) = parse_full_load(full_load_text, full_load_origin)?;
-        Ok(EngineMap {
-            speeds,
-            torques,
-            bsfc,
-            full_load_speed: fs,
-            full_load_torque: ft,
-        })
+        Ok(EngineMap { speeds, torques, bsfc, full_load_speed: fs, full_load_torque: ft })
     }
 
     /// The truck engine shipped with ecotraj (`engines/truck_*.csv`, embedded at build time).
@@ -170,8 +152,7 @@ impl EngineMap {
         let (s, t) = (&self.speeds, &self.torques);
         let w = speed.clamp(s[0], s[s.len() - 1]);
         let q = torque.clamp(t[0], t[t.len() - 1]);
-        self.bsfc(w, q)
-            .expect("a point clamped onto the grid is on it")
+        self.bsfc(w, q).expect("a point clamped onto the grid is on it")
     }
 
     /// Full-load torque (N m) at `speed`, linear between the curve's points; `None` outside
@@ -183,10 +164,7 @@ impl EngineMap {
         }
         let k = s.partition_point(|&x| x <= speed).clamp(1, s.len() - 1) - 1;
         let f = (speed - s[k]) / (s[k + 1] - s[k]);
-        Some(
-            self.full_load_torque[k]
-                + f * (self.full_load_torque[k + 1] - self.full_load_torque[k]),
-        )
+        Some(self.full_load_torque[k] + f * (self.full_load_torque[k + 1] - self.full_load_torque[k]))
     }
 }
 
@@ -203,24 +181,14 @@ fn cell(axis: &[f64], x: f64) -> (usize, f64) {
 /// offending point and the reason.
 fn check_axis(name: &str, axis: &[f64]) -> std::result::Result<(), (usize, String)> {
     if axis.len() < 2 {
-        return Err((
-            0,
-            format!("{name} needs at least 2 grid values, got {}", axis.len()),
-        ));
+        return Err((0, format!("{name} needs at least 2 grid values, got {}", axis.len())));
     }
     if let Some(k) = axis.iter().position(|x| !x.is_finite()) {
         return Err((k, format!("{name} value {} is not finite", axis[k])));
     }
     for k in 1..axis.len() {
         if axis[k] <= axis[k - 1] {
-            return Err((
-                k,
-                format!(
-                    "{name} is not increasing: {} after {}",
-                    axis[k],
-                    axis[k - 1]
-                ),
-            ));
+            return Err((k, format!("{name} is not increasing: {} after {}", axis[k], axis[k - 1])));
         }
     }
     let n = axis.len();
@@ -230,10 +198,7 @@ fn check_axis(name: &str, axis: &[f64]) -> std::result::Result<(), (usize, Strin
         if (axis[k] - expected).abs() > SPACING_TOLERANCE * step {
             return Err((
                 k,
-                format!(
-                    "{name} is irregular: {} where a regular grid of step {step} has {expected}",
-                    axis[k]
-                ),
+                format!("{name} is irregular: {} where a regular grid of step {step} has {expected}", axis[k]),
             ));
         }
     }
@@ -242,24 +207,11 @@ fn check_axis(name: &str, axis: &[f64]) -> std::result::Result<(), (usize, Strin
 
 fn check_full_load(speed: &[f64], torque: &[f64]) -> std::result::Result<(), (usize, String)> {
     if speed.len() < 2 || speed.len() != torque.len() {
-        return Err((
-            0,
-            format!(
-                "the full-load curve needs at least 2 (speed, torque) points, got {}",
-                speed.len()
-            ),
-        ));
+        return Err((0, format!("the full-load curve needs at least 2 (speed, torque) points, got {}", speed.len())));
     }
     for k in 1..speed.len() {
         if speed[k] <= speed[k - 1] {
-            return Err((
-                k,
-                format!(
-                    "speeds are not increasing: {} after {}",
-                    speed[k],
-                    speed[k - 1]
-                ),
-            ));
+            return Err((k, format!("speeds are not increasing: {} after {}", speed[k], speed[k - 1])));
         }
     }
     if let Some(k) = torque.iter().position(|t| !(t.is_finite() && *t >= 0.0)) {
@@ -272,37 +224,20 @@ fn check_full_load(speed: &[f64], torque: &[f64]) -> std::result::Result<(), (us
 }
 
 fn parse_map(text: &str, origin: &Path) -> Result<(Vec<f64>, Vec<f64>, Vec<f64>)> {
-    let cols = read_columns(
-        text,
-        origin,
-        &["speed_rad_s", "torque_nm", "bsfc_g_per_kwh"],
-        &[],
-    )?;
-    let (sp, tq, bs) = (
-        cols.column("speed_rad_s"),
-        cols.column("torque_nm"),
-        cols.column("bsfc_g_per_kwh"),
-    );
+    let cols = read_columns(text, origin, &["speed_rad_s", "torque_nm", "bsfc_g_per_kwh"], &[])?;
+    let (sp, tq, bs) = (cols.column("speed_rad_s"), cols.column("torque_nm"), cols.column("bsfc_g_per_kwh"));
     let n = cols.rows();
-    let err = |row: usize, reason: String| {
-        EcoError::data(PathBuf::from(origin), Some(cols.line_of(row)), reason)
-    };
+    let err = |row: usize, reason: String| EcoError::data(PathBuf::from(origin), Some(cols.line_of(row)), reason);
     for k in 0..n {
         if bs[k] <= 0.0 {
             return Err(err(k, format!("bsfc_g_per_kwh must be > 0, got {}", bs[k])));
         }
         if k > 0 && sp[k] == sp[k - 1] && tq[k] == tq[k - 1] {
-            return Err(err(
-                k,
-                format!("duplicated point (speed {}, torque {})", sp[k], tq[k]),
-            ));
+            return Err(err(k, format!("duplicated point (speed {}, torque {})", sp[k], tq[k])));
         }
     }
     if n < 4 {
-        return Err(err(
-            n - 1,
-            format!("a map needs at least a 2x2 grid, got {n} rows"),
-        ));
+        return Err(err(n - 1, format!("a map needs at least a 2x2 grid, got {n} rows")));
     }
     let fast = if tq[1] == tq[0] {
         Fast::Speed
@@ -320,7 +255,10 @@ fn parse_map(text: &str, origin: &Path) -> Result<(Vec<f64>, Vec<f64>, Vec<f64>)
     let fast_axis: Vec<f64> = f[..nf].to_vec();
     check_axis(fname, &fast_axis).map_err(|(k, r)| err(k, r))?;
     if n % nf != 0 {
-        return Err(err(n - 1, format!("{n} rows do not make a full grid of rows of {nf} `{fname}` values: points are missing")));
+        return Err(err(
+            n - 1,
+            format!("{n} rows do not make a full grid of rows of {nf} `{fname}` values: points are missing"),
+        ));
     }
     let ns = n / nf;
     let mut slow_axis = Vec::with_capacity(ns);
@@ -328,17 +266,23 @@ fn parse_map(text: &str, origin: &Path) -> Result<(Vec<f64>, Vec<f64>, Vec<f64>)
         let value = s[b * nf];
         for k in b * nf..(b + 1) * nf {
             if s[k] != value {
-                return Err(err(k, format!("`{sname}` {} inside the block of {sname} = {value}: the grid is incomplete or out of order", s[k])));
+                return Err(err(
+                    k,
+                    format!(
+                        "`{sname}` {} inside the block of {sname} = {value}: the grid is incomplete or out of order",
+                        s[k]
+                    ),
+                ));
             }
             let want = fast_axis[k - b * nf];
             if f[k] != want {
                 if (0..nf).any(|m| fast_axis[m] == f[k]) {
-                    return Err(err(k, format!("`{fname}` {} out of order (expected {want}): duplicated or misplaced point", f[k])));
+                    return Err(err(
+                        k,
+                        format!("`{fname}` {} out of order (expected {want}): duplicated or misplaced point", f[k]),
+                    ));
                 }
-                return Err(err(
-                    k,
-                    format!("`{fname}` {} is off the grid (expected {want})", f[k]),
-                ));
+                return Err(err(k, format!("`{fname}` {} is off the grid (expected {want})", f[k])));
             }
         }
         slow_axis.push(value);
@@ -362,10 +306,7 @@ fn parse_map(text: &str, origin: &Path) -> Result<(Vec<f64>, Vec<f64>, Vec<f64>)
 
 fn parse_full_load(text: &str, origin: &Path) -> Result<(Vec<f64>, Vec<f64>)> {
     let cols = read_columns(text, origin, &["speed_rad_s", "max_torque_nm"], &[])?;
-    let (s, t) = (
-        cols.column("speed_rad_s").to_vec(),
-        cols.column("max_torque_nm").to_vec(),
-    );
+    let (s, t) = (cols.column("speed_rad_s").to_vec(), cols.column("max_torque_nm").to_vec());
     check_full_load(&s, &t).map_err(|(k, r)| EcoError::data(origin, Some(cols.line_of(k)), r))?;
     Ok((s, t))
 }
@@ -403,30 +344,19 @@ mod tests {
             for j in [0, 5, 50, 99] {
                 let (w, t) = (m.speeds()[i], m.torques()[j]);
                 let b = m.bsfc(w, t).unwrap();
-                assert!(
-                    (b - m.grid_bsfc(i, j)).abs() <= 1e-9 * b,
-                    "({i},{j}) {b} vs {}",
-                    m.grid_bsfc(i, j)
-                );
+                assert!((b - m.grid_bsfc(i, j)).abs() <= 1e-9 * b, "({i},{j}) {b} vs {}", m.grid_bsfc(i, j));
             }
         }
         // At a cell centre, the mean of its four corners.
-        let (w, t) = (
-            (m.speeds()[10] + m.speeds()[11]) / 2.0,
-            (m.torques()[20] + m.torques()[21]) / 2.0,
-        );
-        let mean =
-            (m.grid_bsfc(10, 20) + m.grid_bsfc(11, 20) + m.grid_bsfc(10, 21) + m.grid_bsfc(11, 21))
-                / 4.0;
+        let (w, t) = ((m.speeds()[10] + m.speeds()[11]) / 2.0, (m.torques()[20] + m.torques()[21]) / 2.0);
+        let mean = (m.grid_bsfc(10, 20) + m.grid_bsfc(11, 20) + m.grid_bsfc(10, 21) + m.grid_bsfc(11, 21)) / 4.0;
         assert!((m.bsfc(w, t).unwrap() - mean).abs() < 1e-9);
         assert_eq!(m.bsfc(m.speeds()[0] - 1.0, 100.0), None);
         assert_eq!(m.bsfc(300.0, 725.0), None);
         // Full-load curve: its points, linear between them, none outside.
         let (fs, ft) = m.full_load();
         assert_eq!(m.max_torque(fs[3]), Some(ft[3]));
-        assert!(
-            (m.max_torque(0.5 * (fs[3] + fs[4])).unwrap() - 0.5 * (ft[3] + ft[4])).abs() < 1e-12
-        );
+        assert!((m.max_torque(0.5 * (fs[3] + fs[4])).unwrap() - 0.5 * (ft[3] + ft[4])).abs() < 1e-12);
         assert_eq!(m.max_torque(fs[0] - 0.1), None);
     }
 
@@ -449,14 +379,8 @@ mod tests {
         let good = small();
         let cases: Vec<(String, &str)> = vec![
             (String::new(), "m.csv"),
-            (
-                "speed_rad_s,torque_nm,bsfc_g_per_kwh\n".into(),
-                "no data rows",
-            ),
-            (
-                good.replace("bsfc_g_per_kwh", "bsfc"),
-                "missing column `bsfc_g_per_kwh`",
-            ),
+            ("speed_rad_s,torque_nm,bsfc_g_per_kwh\n".into(), "no data rows"),
+            (good.replace("bsfc_g_per_kwh", "bsfc"), "missing column `bsfc_g_per_kwh`"),
             (good.replace("2,10,112", "2,10,NaN"), "line 6"),
             (good.replace("2,0,102", "2,0,nan"), "not finite"),
             (good.replace("2,0,102", "0.5,0,102"), "not increasing"),
@@ -464,9 +388,7 @@ mod tests {
             (good.replace("3,0,103\n", "2,0,102\n"), "duplicated point"),
             (good.replace("2,10,112\n", ""), "missing"),
             (
-                good.replace("1,10,111", "1,0,111")
-                    .replace("2,10,112", "2,0,112")
-                    .replace("3,10,113", "3,0,113"),
+                good.replace("1,10,111", "1,0,111").replace("2,10,112", "2,0,112").replace("3,10,113", "3,0,113"),
                 "line 5",
             ),
             (good.replace("3,10,113", "2,10,113"), "duplicated"),
@@ -486,32 +408,15 @@ mod tests {
         )
         .unwrap_err()
         .to_string();
-        assert!(
-            e.contains("c.csv") && e.contains("line 4") && e.contains("not increasing"),
-            "{e}"
-        );
-        let e = EngineMap::from_csv_str(
-            &good,
-            Path::new("m.csv"),
-            "speed_rad_s,torque\n0,1\n",
-            Path::new("c.csv"),
-        )
-        .unwrap_err()
-        .to_string();
+        assert!(e.contains("c.csv") && e.contains("line 4") && e.contains("not increasing"), "{e}");
+        let e = EngineMap::from_csv_str(&good, Path::new("m.csv"), "speed_rad_s,torque\n0,1\n", Path::new("c.csv"))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("missing column `max_torque_nm`"), "{e}");
         // Programmatic construction.
-        let e = EngineMap::new(
-            vec![1.0, 2.0, 4.0],
-            vec![0.0, 1.0],
-            vec![1.0; 6],
-            vec![0.0, 1.0],
-            vec![1.0, 1.0],
-        )
-        .unwrap_err();
-        assert!(
-            matches!(e, EcoError::InvalidParameter { .. }) && e.to_string().contains("irregular"),
-            "{e}"
-        );
+        let e = EngineMap::new(vec![1.0, 2.0, 4.0], vec![0.0, 1.0], vec![1.0; 6], vec![0.0, 1.0], vec![1.0, 1.0])
+            .unwrap_err();
+        assert!(matches!(e, EcoError::InvalidParameter { .. }) && e.to_string().contains("irregular"), "{e}");
         let e = EngineMap::new(
             vec![1.0, 2.0],
             vec![0.0, 1.0],

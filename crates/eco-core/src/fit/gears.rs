@@ -84,14 +84,7 @@ pub struct GearSample {
 }
 
 /// The operating point of gear `g` (0-based) at (v, u), if the gear can serve it.
-pub fn gear_point(
-    map: &EngineMap,
-    dt: &Drivetrain,
-    g: usize,
-    v: f64,
-    u: f64,
-    low: LowSpeed,
-) -> Option<OperatingPoint> {
+pub fn gear_point(map: &EngineMap, dt: &Drivetrain, g: usize, v: f64, u: f64, low: LowSpeed) -> Option<OperatingPoint> {
     if !(u >= 0.0 && v >= 0.0) {
         return None;
     }
@@ -118,13 +111,7 @@ pub fn gear_point(
 
 /// The operating point of gear `g` (0-based) at (v, u) as in [`Sampling::PaperCode`]: never
 /// `None` for finite v, u >= 0.
-pub fn paper_code_point(
-    map: &EngineMap,
-    dt: &Drivetrain,
-    g: usize,
-    v: f64,
-    u: f64,
-) -> Option<OperatingPoint> {
+pub fn paper_code_point(map: &EngineMap, dt: &Drivetrain, g: usize, v: f64, u: f64) -> Option<OperatingPoint> {
     if !(u >= 0.0 && v >= 0.0 && v.is_finite() && u.is_finite()) {
         return None;
     }
@@ -168,30 +155,14 @@ pub fn best_gear_sampled(
 }
 
 /// The feasible gear with the lowest fuel rate at (v, u) (the lowest such gear on a tie).
-pub fn best_gear(
-    map: &EngineMap,
-    dt: &Drivetrain,
-    v: f64,
-    u: f64,
-    low: LowSpeed,
-) -> Option<OperatingPoint> {
+pub fn best_gear(map: &EngineMap, dt: &Drivetrain, v: f64, u: f64, low: LowSpeed) -> Option<OperatingPoint> {
     best_gear_sampled(map, dt, v, u, low, Sampling::Physical)
 }
 
 /// `n` evenly spaced values from `lo` to `hi` inclusive (just `lo` when n = 1).
 pub(crate) fn linspace(lo: f64, hi: f64, n: usize) -> impl Iterator<Item = f64> {
-    let step = if n > 1 {
-        (hi - lo) / (n - 1) as f64
-    } else {
-        0.0
-    };
-    (0..n).map(move |k| {
-        if k + 1 == n && n > 1 {
-            hi
-        } else {
-            lo + step * k as f64
-        }
-    })
+    let step = if n > 1 { (hi - lo) / (n - 1) as f64 } else { 0.0 };
+    (0..n).map(move |k| if k + 1 == n && n > 1 { hi } else { lo + step * k as f64 })
 }
 
 /// Algorithm 1 over a (v, a) grid: the best gear for each sample that some gear can serve,
@@ -246,10 +217,7 @@ mod tests {
         for v in [0.0, 0.5, 1.0, 1.4] {
             assert_eq!(best_gear(&m, &d, v, 0.5, LowSpeed::Drop), None, "v = {v}");
             let p = best_gear(&m, &d, v, 0.5, LowSpeed::SlipClutch).unwrap();
-            assert!(
-                p.slipping && p.gear == 1 && p.engine_speed == m.speeds()[0],
-                "{p:?}"
-            );
+            assert!(p.slipping && p.gear == 1 && p.engine_speed == m.speeds()[0], "{p:?}");
         }
         let p = best_gear(&m, &d, 5.0, 0.5, LowSpeed::SlipClutch).unwrap();
         assert!(!p.slipping);
@@ -271,11 +239,7 @@ mod tests {
                 let Some(p) = best_gear(&m, &d, v, u, LowSpeed::Drop) else {
                     continue;
                 };
-                assert!(
-                    p.gear >= last,
-                    "u = {u}: gear {} after {last} at v = {v}",
-                    p.gear
-                );
+                assert!(p.gear >= last, "u = {u}: gear {} after {last} at v = {v}", p.gear);
                 last = p.gear;
             }
             assert!(last >= 3, "u = {u}: ends in gear {last}");

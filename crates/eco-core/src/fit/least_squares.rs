@@ -57,20 +57,11 @@ fn check(samples: &[(f64, f64, f64)]) -> Result<()> {
     if samples.len() < N_COEF {
         return Err(EcoError::param(
             "fit.samples",
-            format!(
-                "{} samples cannot determine {N_COEF} coefficients",
-                samples.len()
-            ),
+            format!("{} samples cannot determine {N_COEF} coefficients", samples.len()),
         ));
     }
-    if samples
-        .iter()
-        .any(|(v, u, f)| !(v.is_finite() && u.is_finite() && f.is_finite()))
-    {
-        return Err(EcoError::param(
-            "fit.samples",
-            "every (v, u, rate) must be finite",
-        ));
+    if samples.iter().any(|(v, u, f)| !(v.is_finite() && u.is_finite() && f.is_finite())) {
+        return Err(EcoError::param("fit.samples", "every (v, u, rate) must be finite"));
     }
     Ok(())
 }
@@ -83,9 +74,7 @@ pub fn fit_unconstrained(samples: &[(f64, f64, f64)]) -> Result<[f64; N_COEF]> {
     let qr = x.qr();
     let r = qr.r();
     let rhs = qr.q().transpose() * f;
-    let smallest = (0..N_COEF)
-        .map(|k| r[(k, k)].abs())
-        .fold(f64::INFINITY, f64::min);
+    let smallest = (0..N_COEF).map(|k| r[(k, k)].abs()).fold(f64::INFINITY, f64::min);
     let largest = (0..N_COEF).map(|k| r[(k, k)].abs()).fold(0.0, f64::max);
     if smallest.is_nan() || smallest <= 1e-12 * largest {
         return Err(EcoError::param(
@@ -93,9 +82,7 @@ pub fn fit_unconstrained(samples: &[(f64, f64, f64)]) -> Result<[f64; N_COEF]> {
             "the samples do not determine the coefficients (too few distinct speeds or tractions)",
         ));
     }
-    let d = r
-        .solve_upper_triangular(&rhs)
-        .ok_or_else(|| EcoError::Solver("singular least-squares system".into()))?;
+    let d = r.solve_upper_triangular(&rhs).ok_or_else(|| EcoError::Solver("singular least-squares system".into()))?;
     Ok(std::array::from_fn(|k| d[k] / scale[k]))
 }
 
@@ -115,10 +102,7 @@ pub fn fit_constrained(
     // Objective |X d - f|^2 / n = d' (X'X / n) d - 2 (X'f / n)' d + const; Clarabel minimises
     // d' P d / 2 + q' d, so P = 2 X'X / n, q = -2 X'f / n.
     let g = x.transpose() * &x * (2.0 / n as f64);
-    let q: Vec<f64> = (x.transpose() * &f * (-2.0 / n as f64))
-        .iter()
-        .copied()
-        .collect();
+    let q: Vec<f64> = (x.transpose() * &f * (-2.0 / n as f64)).iter().copied().collect();
     let mut p = Triplets::new(N_COEF, N_COEF);
     for c in 0..N_COEF {
         for r in 0..=c {
@@ -144,50 +128,24 @@ pub fn fit_constrained(
         .map_err(|e| EcoError::Solver(format!("constrained fit set-up: {e:?}")))?;
     solver.solve();
     let sol = &solver.solution;
-    let converged = matches!(
-        sol.status,
-        SolverStatus::Solved | SolverStatus::AlmostSolved
-    );
-    if !converged
-        && matches!(
-            sol.status,
-            SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible
-        )
-    {
-        return Err(EcoError::Solver(format!(
-            "constrained fit: the constraints cannot be met ({:?})",
-            sol.status
-        )));
+    let converged = matches!(sol.status, SolverStatus::Solved | SolverStatus::AlmostSolved);
+    if !converged && matches!(sol.status, SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible) {
+        return Err(EcoError::Solver(format!("constrained fit: the constraints cannot be met ({:?})", sol.status)));
     }
     if sol.x.iter().any(|v| !v.is_finite()) {
-        return Err(EcoError::Solver(format!(
-            "constrained fit: no finite solution ({:?})",
-            sol.status
-        )));
+        return Err(EcoError::Solver(format!("constrained fit: no finite solution ({:?})", sol.status)));
     }
     let active: Vec<usize> = (0..N_COEF + n).filter(|&i| sol.z[i] > sol.s[i]).collect();
     let d = polish(&x, &f, floor, &active).unwrap_or_else(|| DVector::from_column_slice(&sol.x));
     let coef = std::array::from_fn(|k| (d[k] / scale[k]).max(0.0));
-    Ok((
-        coef,
-        QpOutcome {
-            status: format!("{:?}", sol.status),
-            converged,
-            iterations: sol.iterations,
-        },
-    ))
+    Ok((coef, QpOutcome { status: format!("{:?}", sol.status), converged, iterations: sol.iterations }))
 }
 
 /// The exact optimum on the interior-point solution's active set: the equality-constrained
 /// least squares (active bounds d_k = 0, active floors X_r d = floor) solved from its KKT
 /// system, kept only if it is feasible and its multipliers are >= 0 (so it is the QP's exact
 /// solution); otherwise `None` and the interior-point solution stands.
-fn polish(
-    x: &DMatrix<f64>,
-    f: &DVector<f64>,
-    floor: f64,
-    active: &[usize],
-) -> Option<DVector<f64>> {
+fn polish(x: &DMatrix<f64>, f: &DVector<f64>, floor: f64, active: &[usize]) -> Option<DVector<f64>> {
     let n = x.nrows();
     let m = active.len();
     if m > N_COEF {
@@ -202,9 +160,7 @@ fn polish(
     rhs.rows_mut(0, N_COEF).copy_from(&xf);
     for (j, &i) in active.iter().enumerate() {
         let row: Vec<f64> = if i < N_COEF {
-            (0..N_COEF)
-                .map(|c| if c == i { 1.0 } else { 0.0 })
-                .collect()
+            (0..N_COEF).map(|c| if c == i { 1.0 } else { 0.0 }).collect()
         } else {
             (0..N_COEF).map(|c| x[(i - N_COEF, c)]).collect()
         };
@@ -218,8 +174,8 @@ fn polish(
     let sol = k.lu().solve(&rhs)?;
     let d = sol.rows(0, N_COEF).into_owned();
     let tol = 1e-9;
-    let feasible = d.iter().all(|&v| v >= -tol)
-        && (0..n).all(|r| x.row(r).dot(&d.transpose()) >= floor - tol * floor.max(1.0));
+    let feasible =
+        d.iter().all(|&v| v >= -tol) && (0..n).all(|r| x.row(r).dot(&d.transpose()) >= floor - tol * floor.max(1.0));
     let dual_ok = (0..m).all(|j| sol[N_COEF + j] >= -1e-9 * (1.0 + xf.amax()));
     (feasible && dual_ok && d.iter().all(|v| v.is_finite())).then_some(d)
 }
@@ -245,39 +201,22 @@ mod tests {
         let coef = [0.3, 9e-3, -2e-4, 3e-6, 7e-8, 0.17, 0.36, 2.4e-4];
         let c = fit_unconstrained(&synthetic(coef)).unwrap();
         for k in 0..N_COEF {
-            assert!(
-                (c[k] - coef[k]).abs() <= 1e-9 * coef[k].abs().max(1e-3),
-                "{k}: {} vs {}",
-                c[k],
-                coef[k]
-            );
+            assert!((c[k] - coef[k]).abs() <= 1e-9 * coef[k].abs().max(1e-3), "{k}: {} vs {}", c[k], coef[k]);
         }
         // Feasible truth: the constrained fit finds it too.
         let coef = [0.3, 9e-3, 2e-4, 3e-6, 7e-8, 0.17, 0.36, 2.4e-4];
-        let (c, out) =
-            fit_constrained(&synthetic(coef), 0.058, &ClarabelSettings::default()).unwrap();
+        let (c, out) = fit_constrained(&synthetic(coef), 0.058, &ClarabelSettings::default()).unwrap();
         assert!(out.converged, "{out:?}");
         for k in 0..N_COEF {
-            assert!(
-                (c[k] - coef[k]).abs() <= 1e-5 * coef[k].abs().max(1e-2),
-                "{k}: {} vs {}",
-                c[k],
-                coef[k]
-            );
+            assert!((c[k] - coef[k]).abs() <= 1e-5 * coef[k].abs().max(1e-2), "{k}: {} vs {}", c[k], coef[k]);
         }
     }
 
     #[test]
     fn too_few_samples_is_an_error() {
         let s = vec![(1.0, 1.0, 1.0); 5];
-        assert!(fit_unconstrained(&s)
-            .unwrap_err()
-            .to_string()
-            .contains("fit.samples"));
+        assert!(fit_unconstrained(&s).unwrap_err().to_string().contains("fit.samples"));
         let s = vec![(1.0, 1.0, 1.0); 50];
-        assert!(fit_unconstrained(&s)
-            .unwrap_err()
-            .to_string()
-            .contains("do not determine"));
+        assert!(fit_unconstrained(&s).unwrap_err().to_string().contains("do not determine"));
     }
 }

@@ -24,9 +24,7 @@ use serde::{Deserialize, Serialize};
 
 pub use drivetrain::Drivetrain;
 pub use engine_map::EngineMap;
-pub use gears::{
-    best_gear, best_gear_sampled, optimise_gears, GearSample, LowSpeed, OperatingPoint, Sampling,
-};
+pub use gears::{best_gear, best_gear_sampled, optimise_gears, GearSample, LowSpeed, OperatingPoint, Sampling};
 pub use least_squares::QpOutcome;
 
 use crate::error::{finite, non_negative, EcoError, Result};
@@ -91,10 +89,7 @@ impl FitSettings {
             finite(name, lo)?;
             finite(name, hi)?;
             if hi < lo {
-                return Err(EcoError::param(
-                    name,
-                    format!("range ({lo}, {hi}) is reversed"),
-                ));
+                return Err(EcoError::param(name, format!("range ({lo}, {hi}) is reversed")));
             }
             Ok(())
         };
@@ -104,10 +99,7 @@ impl FitSettings {
         range("fit.general_speed", self.general_speed)?;
         range("fit.general_traction", self.general_traction)?;
         if self.speed_points == 0 || self.accel_points == 0 {
-            return Err(EcoError::param(
-                "fit.speed_points",
-                "speed_points and accel_points must be at least 1",
-            ));
+            return Err(EcoError::param("fit.speed_points", "speed_points and accel_points must be at least 1"));
         }
         if let Some(f) = self.rate_floor {
             non_negative("fit.rate_floor", f)?;
@@ -196,11 +188,7 @@ struct FitSummary<'a> {
 impl FitReport {
     /// The fitted model, floored at the idle rate.
     pub fn model(&self) -> FuelModel {
-        FuelModel {
-            o: self.o,
-            c: self.c,
-            idle_rate: self.idle_rate,
-        }
+        FuelModel { o: self.o, c: self.c, idle_rate: self.idle_rate }
     }
 
     /// MODEL.json text: `o`, `c`, `idle_rate` and a `fit` summary (no per-sample data).
@@ -215,12 +203,7 @@ impl FitReport {
             rms_error_ml_s: self.rms_error_ml_s,
             settings: &self.settings,
         };
-        let m = ModelJson {
-            o: self.o,
-            c: self.c,
-            idle_rate: self.idle_rate,
-            fit: Some(fit),
-        };
+        let m = ModelJson { o: self.o, c: self.c, idle_rate: self.idle_rate, fit: Some(fit) };
         serde_json::to_string_pretty(&m).expect("a model serialises to JSON")
     }
 
@@ -236,10 +219,7 @@ impl FitReport {
 }
 
 fn write(path: &Path, text: &str) -> Result<()> {
-    std::fs::write(path, text).map_err(|source| EcoError::Io {
-        path: path.to_path_buf(),
-        source,
-    })
+    std::fs::write(path, text).map_err(|source| EcoError::Io { path: path.to_path_buf(), source })
 }
 
 /// Fitted-model files: any JSON object with `o` (5 numbers), `c` (3) and `idle_rate`; other
@@ -247,9 +227,8 @@ fn write(path: &Path, text: &str) -> Result<()> {
 impl FuelModel {
     /// Parses a model from JSON text; `origin` names it in errors.
     pub fn from_json_str(text: &str, origin: &Path) -> Result<Self> {
-        let m: FuelModel = serde_json::from_str(text).map_err(|e| {
-            EcoError::data(origin, Some(e.line()).filter(|&l| l > 0), e.to_string())
-        })?;
+        let m: FuelModel = serde_json::from_str(text)
+            .map_err(|e| EcoError::data(origin, Some(e.line()).filter(|&l| l > 0), e.to_string()))?;
         m.validate()?;
         Ok(m)
     }
@@ -257,21 +236,13 @@ impl FuelModel {
     /// Reads a model file (MODEL.json).
     pub fn load_json(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| EcoError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text = std::fs::read_to_string(path).map_err(|source| EcoError::Io { path: path.to_path_buf(), source })?;
         Self::from_json_str(&text, path)
     }
 
     /// `{"o": [...], "c": [...], "idle_rate": ...}`.
     pub fn to_json_string(&self) -> String {
-        let m = ModelJson {
-            o: self.o,
-            c: self.c,
-            idle_rate: self.idle_rate,
-            fit: None,
-        };
+        let m = ModelJson { o: self.o, c: self.c, idle_rate: self.idle_rate, fit: None };
         serde_json::to_string_pretty(&m).expect("a model serialises to JSON")
     }
 
@@ -285,29 +256,18 @@ impl FuelModel {
 pub fn fit(map: &EngineMap, drivetrain: &Drivetrain, settings: &FitSettings) -> Result<FitReport> {
     drivetrain.validate()?;
     settings.validate()?;
-    let accels: Vec<f64> = gears::linspace(
-        settings.accel_range.0,
-        settings.accel_range.1,
-        settings.accel_points,
-    )
-    .collect();
-    let speeds = gears::linspace(
-        settings.speed_range.0,
-        settings.speed_range.1,
-        settings.speed_points,
-    );
-    let (kept, dropped) = optimise_gears(
-        map,
-        drivetrain,
-        speeds,
-        &accels,
-        settings.low_speed,
-        settings.sampling,
-    );
+    let accels: Vec<f64> =
+        gears::linspace(settings.accel_range.0, settings.accel_range.1, settings.accel_points).collect();
+    let speeds = gears::linspace(settings.speed_range.0, settings.speed_range.1, settings.speed_points);
+    let (kept, dropped) = optimise_gears(map, drivetrain, speeds, &accels, settings.low_speed, settings.sampling);
     if kept.len() < least_squares::N_COEF {
         return Err(EcoError::param(
             "fit",
-            format!("only {} of {} samples can be served by some gear: check the map, the drivetrain and the sampling", kept.len(), kept.len() + dropped),
+            format!(
+                "only {} of {} samples can be served by some gear: check the map, the drivetrain and the sampling",
+                kept.len(),
+                kept.len() + dropped
+            ),
         ));
     }
     let data: Vec<(f64, f64, f64)> = kept.iter().map(|s| (s.v, s.u, s.point.rate)).collect();
@@ -318,11 +278,8 @@ pub fn fit(map: &EngineMap, drivetrain: &Drivetrain, settings: &FitSettings) -> 
     } else {
         (least_squares::fit_unconstrained(&data)?, None)
     };
-    let model = FuelModel {
-        o: [coef[0], coef[1], coef[2], coef[3], coef[4]],
-        c: [coef[5], coef[6], coef[7]],
-        idle_rate,
-    };
+    let model =
+        FuelModel { o: [coef[0], coef[1], coef[2], coef[3], coef[4]], c: [coef[5], coef[6], coef[7]], idle_rate };
     let (gv, gu) = (settings.general_speed, settings.general_traction);
     let mut map_out = GearMap::default();
     let (mut sum, mut sum2, mut max, mut min_fit) = (0.0, 0.0, 0.0f64, f64::INFINITY);
@@ -375,15 +332,7 @@ pub fn fit_from_files(
     drivetrain: Option<&Path>,
     constrained: bool,
 ) -> Result<FitReport> {
-    fit_files(
-        map,
-        max_torque,
-        drivetrain,
-        &FitSettings {
-            constrained,
-            ..FitSettings::default()
-        },
-    )
+    fit_files(map, max_torque, drivetrain, &FitSettings { constrained, ..FitSettings::default() })
 }
 
 /// [`fit_from_files`] with any [`FitSettings`].

@@ -40,11 +40,7 @@ fn truck_fit_with_the_papers_sampling() {
     assert_eq!((r.samples, r.dropped), (5620, 380));
     assert_eq!(r.general_samples, 1682);
     let general = r.mean_abs_error_general_ml_s.unwrap();
-    assert!(
-        r.mean_abs_error_ml_s <= 0.418,
-        "mean {}",
-        r.mean_abs_error_ml_s
-    );
+    assert!(r.mean_abs_error_ml_s <= 0.418, "mean {}", r.mean_abs_error_ml_s);
     assert!(general <= 0.236, "general {general}");
     assert!(r.max_abs_error_ml_s <= 5.21, "max {}", r.max_abs_error_ml_s);
     let (p_mean, p_general, p_rms) = errors(&r, &FuelModel::truck());
@@ -56,20 +52,13 @@ fn truck_fit_with_the_papers_sampling() {
     assert!(r.rms_error_ml_s < p_rms);
     assert!(r.mean_abs_error_ml_s < p_mean);
     // The unconstrained optimum bounds what any coefficients can do in RMS.
-    let u = truck_fit(&FitSettings {
-        constrained: false,
-        ..FitSettings::default()
-    });
+    let u = truck_fit(&FitSettings { constrained: false, ..FitSettings::default() });
     assert!(u.rms_error_ml_s <= r.rms_error_ml_s);
     assert!(
-        (u.mean_abs_error_ml_s - 0.3704).abs() < 1e-3
-            && (u.mean_abs_error_general_ml_s.unwrap() - 0.1549).abs() < 1e-3
+        (u.mean_abs_error_ml_s - 0.3704).abs() < 1e-3 && (u.mean_abs_error_general_ml_s.unwrap() - 0.1549).abs() < 1e-3
     );
     // The slipping-clutch variant serves the 320 samples below 1.51 m/s too.
-    let s = truck_fit(&FitSettings {
-        low_speed: LowSpeed::SlipClutch,
-        ..FitSettings::default()
-    });
+    let s = truck_fit(&FitSettings { low_speed: LowSpeed::SlipClutch, ..FitSettings::default() });
     assert_eq!((s.samples, s.dropped), (5940, 60));
     assert!(s.mean_abs_error_ml_s <= 0.408 && s.mean_abs_error_general_ml_s.unwrap() <= 0.224);
 }
@@ -77,30 +66,16 @@ fn truck_fit_with_the_papers_sampling() {
 #[test]
 fn the_constrained_fit_satisfies_its_constraints_exactly() {
     for low in [LowSpeed::Drop, LowSpeed::SlipClutch] {
-        let r = truck_fit(&FitSettings {
-            low_speed: low,
-            ..FitSettings::default()
-        });
+        let r = truck_fit(&FitSettings { low_speed: low, ..FitSettings::default() });
         assert_eq!(r.solver_status.as_deref(), Some("Solved"));
-        assert!(
-            r.o.iter().chain(r.c.iter()).all(|&x| x >= 0.0),
-            "{:?} {:?}",
-            r.o,
-            r.c
-        );
-        assert!(
-            r.min_fitted_rate_ml_s >= r.idle_rate - 1e-9,
-            "{}",
-            r.min_fitted_rate_ml_s
-        );
+        assert!(r.o.iter().chain(r.c.iter()).all(|&x| x >= 0.0), "{:?} {:?}", r.o, r.c);
+        assert!(r.min_fitted_rate_ml_s >= r.idle_rate - 1e-9, "{}", r.min_fitted_rate_ml_s);
         assert_eq!(r.idle_rate, 0.058);
         // Optimality against feasible perturbations of the coefficients.
         let m = r.model();
         let sse = |m: &FuelModel| -> f64 {
             let g = &r.gear_map;
-            (0..g.v.len())
-                .map(|k| (m.rate(g.v[k], g.u[k]) - g.rate_ml_s[k]).powi(2))
-                .sum()
+            (0..g.v.len()).map(|k| (m.rate(g.v[k], g.u[k]) - g.rate_ml_s[k]).powi(2)).sum()
         };
         let base = sse(&m);
         for k in 0..8 {
@@ -113,17 +88,9 @@ fn the_constrained_fit_satisfies_its_constraints_exactly() {
                     p.c[k - 5] += step / scale
                 }
                 let feasible = p.o.iter().chain(p.c.iter()).all(|&x| x >= 0.0)
-                    && r.gear_map
-                        .v
-                        .iter()
-                        .zip(&r.gear_map.u)
-                        .all(|(&v, &u)| p.rate(v, u) >= p.idle_rate);
+                    && r.gear_map.v.iter().zip(&r.gear_map.u).all(|(&v, &u)| p.rate(v, u) >= p.idle_rate);
                 if feasible {
-                    assert!(
-                        sse(&p) >= base - 1e-9 * base,
-                        "coefficient {k} step {step}: {} < {base}",
-                        sse(&p)
-                    );
+                    assert!(sse(&p) >= base - 1e-9 * base, "coefficient {k} step {step}: {} < {base}", sse(&p));
                 }
             }
         }
@@ -159,11 +126,7 @@ fn report_json_has_the_keys_and_a_model_file_round_trips() {
     FuelModel::truck().save_json(&path).unwrap();
     assert_eq!(FuelModel::load_json(&path).unwrap(), FuelModel::truck());
     // Bad files.
-    std::fs::write(
-        &path,
-        "{\"o\": [1, 2], \"c\": [0, 0, 0], \"idle_rate\": 0.05}",
-    )
-    .unwrap();
+    std::fs::write(&path, "{\"o\": [1, 2], \"c\": [0, 0, 0], \"idle_rate\": 0.05}").unwrap();
     let e = FuelModel::load_json(&path).unwrap_err().to_string();
     assert!(e.contains("MODEL.json"), "{e}");
     std::fs::write(&path, "{\"o\": [0, 0, 0, 0, 0], \"c\": [0, 0, 0]}").unwrap();
@@ -189,13 +152,7 @@ fn fit_from_the_shipped_files_matches_the_presets() {
     for k in 0..3 {
         assert!((r.c[k] - p.c[k]).abs() <= 1e-9 * p.c[k].abs().max(1e-6));
     }
-    let e = fit_from_files(
-        &root.join("absent.csv"),
-        &root.join("truck_max_torque.csv"),
-        None,
-        true,
-    )
-    .unwrap_err();
+    let e = fit_from_files(&root.join("absent.csv"), &root.join("truck_max_torque.csv"), None, true).unwrap_err();
     assert!(e.to_string().contains("absent.csv"));
 }
 
@@ -205,21 +162,11 @@ fn bad_settings_and_an_empty_gearbox_are_errors() {
     d.gear_ratios.clear();
     let e = fit(&EngineMap::truck(), &d, &FitSettings::default()).unwrap_err();
     assert!(e.to_string().contains("no gears"), "{e}");
-    let e = fit(
-        &EngineMap::truck(),
-        &Drivetrain::truck(),
-        &FitSettings {
-            speed_points: 0,
-            ..FitSettings::default()
-        },
-    )
-    .unwrap_err();
+    let e = fit(&EngineMap::truck(), &Drivetrain::truck(), &FitSettings { speed_points: 0, ..FitSettings::default() })
+        .unwrap_err();
     assert!(matches!(e, EcoError::InvalidParameter { .. }));
     // A sampling no gear can serve.
-    let s = FitSettings {
-        speed_range: (0.0, 1.0),
-        ..FitSettings::default()
-    };
+    let s = FitSettings { speed_range: (0.0, 1.0), ..FitSettings::default() };
     let e = fit(&EngineMap::truck(), &Drivetrain::truck(), &s).unwrap_err();
     assert!(e.to_string().contains("can be served"), "{e}");
 }
@@ -230,10 +177,7 @@ fn bad_settings_and_an_empty_gearbox_are_errors() {
 /// constrained least squares does at least as well in both.
 #[test]
 fn paper_code_sampling_reproduces_the_published_fit_quality() {
-    let r = truck_fit(&FitSettings {
-        sampling: Sampling::PaperCode,
-        ..FitSettings::default()
-    });
+    let r = truck_fit(&FitSettings { sampling: Sampling::PaperCode, ..FitSettings::default() });
     assert_eq!((r.samples, r.dropped), (6000, 0));
     assert_eq!(r.general_samples, 1682);
     let (p_mean, p_general, _) = errors(&r, &FuelModel::truck());
@@ -246,26 +190,15 @@ fn paper_code_sampling_reproduces_the_published_fit_quality() {
         "paper-code sampling: mean {:.4} general {general:.4} max {:.3}; authors' {p_mean:.4} / {p_general:.4}\no {:?}\nc {:?}",
         r.mean_abs_error_ml_s, r.max_abs_error_ml_s, r.o, r.c
     );
-    assert!(
-        r.mean_abs_error_ml_s <= 0.1047,
-        "mean {}",
-        r.mean_abs_error_ml_s
-    );
+    assert!(r.mean_abs_error_ml_s <= 0.1047, "mean {}", r.mean_abs_error_ml_s);
     assert!(general <= 0.0596, "general {general}");
     assert_eq!(r.solver_status.as_deref(), Some("Solved"));
     // Most chosen operating points lie above the full-load curve: not a real engine.
     let m = EngineMap::truck();
     let g = &r.gear_map;
-    let above = (0..r.samples)
-        .filter(|&k| g.engine_torque[k] > m.max_torque(g.engine_speed[k]).unwrap_or(0.0))
-        .count();
+    let above = (0..r.samples).filter(|&k| g.engine_torque[k] > m.max_torque(g.engine_speed[k]).unwrap_or(0.0)).count();
     assert!(above > r.samples / 2, "{above} of {}", r.samples);
     // The coefficients are close to the authors' (same samples, same constraints).
     let a = FuelModel::truck();
-    assert!(
-        (r.c[1] - a.c[1]).abs() < 0.02 && (r.o[0] - a.o[0]).abs() < 0.1,
-        "{:?} {:?}",
-        r.o,
-        r.c
-    );
+    assert!((r.c[1] - a.c[1]).abs() < 0.02 && (r.o[0] - a.o[0]).abs() < 0.1, "{:?} {:?}", r.o, r.c);
 }

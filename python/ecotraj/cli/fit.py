@@ -1,0 +1,106 @@
+"""``ecotraj fit``: fit the planners' fuel model F(v, u) from an engine map (Algorithm 1 and
+least squares); print the coefficients and the error statistics, or one JSON object with
+``--json``; optionally write MODEL.json (``--out``) and the paper's Fig. 2 (``--plot``).
+
+Without ``--map`` the shipped truck engine (``engines/truck_*.csv``) is fitted; without
+``--drivetrain`` the truck's drivetrain and road load are used (a map of another engine
+almost always needs its own drivetrain: the output says which one was used).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "fit",
+        help="fit the fuel model F(v, u) from an engine map",
+        description="Fit F(v, u) = o0 + o1 v + ... + o4 v^4 + (c0 + c1 v + c2 v^2) u from an engine's BSFC map, "
+        "its full-load curve and a drivetrain: pick the best gear for each sampled (v, u) (the paper's "
+        "Algorithm 1), then least squares. Without --map: the shipped truck engine.",
+    )
+    i = p.add_argument_group("engine and drivetrain (default: the shipped truck)")
+    i.add_argument("--map", metavar="MAP.csv", help="BSFC map, columns speed_rad_s,torque_nm,bsfc_g_per_kwh (a full grid)")
+    i.add_argument("--max-torque", dest="max_torque", metavar="CURVE.csv",
+                   help="full-load curve, columns speed_rad_s,max_torque_nm (required with --map)")
+    i.add_argument("--drivetrain", metavar="D.toml",
+                   help="gear ratios, final drive, efficiency, wheel radius, engine speed limits, fuel density, "
+                   "idle rate, mass and road load (see engines/truck_drivetrain.toml) (default: the truck's)")
+    f = p.add_argument_group("fit")
+    f.add_argument("--constrained", action="store_true",
+                   help="every coefficient >= 0 and every fitted rate >= the idle rate (the paper's fit)")
+    f.add_argument("--sampling", choices=("physical", "paper-code"), default="physical",
+                   help="physical: only operating points the engine can reach (default); paper-code: the samples "
+                   "as the authors' code computed them (no engine limits), which reproduces the published fit quality")
+    f.add_argument("--slip-clutch", dest="low_speed", action="store_const", const="slip-clutch", default="drop",
+                   help="below the lowest gear's idle speed, let the clutch slip instead of dropping the samples")
+    out = p.add_argument_group("output")
+    out.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
+    out.add_argument("--out", metavar="MODEL.json",
+                     help="write the fitted model (o, c, idle_rate and how it was fitted) for simulate --fuel-model")
+    out.add_argument("--plot", metavar="FIG.png", help="draw the fitted surface and the chosen gears (the paper's Fig. 2)")
+    p.set_defaults(func=run)
+
+
+def _fmt(x) -> str:
+    return "n/a" if x is None else f"{x:.4f}"
+
+
+def format_fit(r) -> str:
+    s = r.summary()
+    lines = [
+        f"engine map   {s['map']}",
+        f"full load    {s['max_torque']}",
+        f"drivetrain   {s['drivetrain']}",
+        f"fit          {'constrained (coefficients >= 0, F >= idle rate)' if r.constrained else 'unconstrained least squares'}, "
+        f"{r.sampling} sampling",
+        "",
+        "F(v, u) = o0 + o1 v + o2 v^2 + o3 v^3 + o4 v^4 + (c0 + c1 v + c2 v^2) u   (ml/s; v m/s, u m/s^2)",
+    ]
+    lines += [f"  o{k} = {x: .8e}" for k, x in enumerate(r.o)]
+    lines += [f"  c{k} = {x: .8e}" for k, x in enumerate(r.c)]
+    lines += [
+        f"  idle rate {r.idle_rate} ml/s (the simulated rate is max(F, idle))",
+        "",
+        f"samples                  {r.samples} ({r.dropped} dropped: no gear can serve them)",
+        f"mean |error|             {_fmt(r.mean_abs_error_ml_s)} ml/s",
+        f"mean |error|, general    {_fmt(r.mean_abs_error_general_ml_s)} ml/s "
+        f"({r.general_samples} samples with 5 < v < 25 m/s, 0.1 < u < 1.0 m/s^2)",
+        f"max |error|              {_fmt(r.max_abs_error_ml_s)} ml/s",
+        f"rms error                {_fmt(r.rms_error_ml_s)} ml/s",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def run(args: argparse.Namespace) -> int:
+    from ecotraj import InvalidParameterError
+    from ecotraj.fit import fit_fuel_model, summary_json
+
+    if args.map and not args.max_torque:
+        raise InvalidParameterError("--map needs its full-load curve: give --max-torque CURVE.csv")
+    if args.max_torque and not args.map:
+        raise InvalidParameterError("--max-torque needs its engine map: give --map MAP.csv")
+    r = fit_fuel_model(
+        args.map,
+        args.max_torque,
+        args.drivetrain,
+        constrained=args.constrained,
+        sampling=args.sampling,
+        low_speed=args.low_speed,
+    )
+    if args.out:
+        r.save(args.out)
+    if args.plot:
+        from ecotraj.fit import plot_fit
+
+        plot_fit(r, args.plot)
+    if args.json:
+        sys.stdout.write(summary_json(r) + "\n")
+    else:
+        sys.stdout.write(format_fit(r))
+        for what, path in (("model", args.out), ("figure", args.plot)):
+            if path:
+                sys.stdout.write(f"{what} written to {path}\n")
+    return 0
