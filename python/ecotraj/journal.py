@@ -341,12 +341,3 @@ def read_runs_csv(path: str) -> list[dict]:
     with open(path, newline="", encoding="utf-8") as f:
         return list(csv.DictReader(f))
 
-
-def columns_of(records: Sequence[Mapping[str, Any]]) -> list[str]:
-    """The runs.csv columns these records give (for documentation and tests)."""
-    cols: list[str] = []
-    for r in records:
-        for k in flatten_record(r):
-            if k not in cols:
-                cols.append(k)
-    return cols

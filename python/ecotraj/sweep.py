@@ -39,7 +39,7 @@ from typing import Any, Callable, Iterable, Mapping, Optional, Sequence
 
 from ecotraj import _core
 from ecotraj._core import EcoError, InvalidParameterError, UnknownNameError
-from ecotraj.journal import JOURNAL, RUNS_CSV, Journal, JournalLockedError, run_key, write_runs_csv
+from ecotraj.journal import RUNS_CSV, Journal, JournalLockedError, run_key, write_runs_csv
 
 __all__ = [
     "PAPER_GRID",
@@ -417,8 +417,9 @@ def save_trajectory(out: str, spec: RunSpec, summary: Mapping[str, Any], traj: M
     return path
 
 
-def load_trajectory(path: str):
-    """A SimulationResult (summary, trajectory, vehicle and road) from a kept trajectory."""
+def load_trajectory(path: str, vehicle: Any = None, road: Any = None):
+    """A SimulationResult (summary, trajectory, vehicle and road) from a kept trajectory;
+    ``vehicle``/``road`` (names, paths or objects) default to the summary's names."""
     import json
 
     import numpy as np
@@ -428,8 +429,9 @@ def load_trajectory(path: str):
     with np.load(path, allow_pickle=False) as z:
         arrays = {k: z[k] for k in z.files}
     summary = json.loads(str(arrays.pop("__summary__")))
-    return SimulationResult(summary=summary, trajectory=arrays, vehicle=load_vehicle(summary["vehicle"]),
-                            road=load_road(summary["road"]))
+    return SimulationResult(summary=summary, trajectory=arrays,
+                            vehicle=load_vehicle(summary["vehicle"] if vehicle is None else vehicle),
+                            road=load_road(summary["road"] if road is None else road))
 
 
 def records_for(specs: Iterable[RunSpec], out: str) -> list[dict]:
@@ -698,6 +700,3 @@ def _run_dask(pending, scheduler, keep, record, timeout: float) -> None:
     finally:
         client.close()
 
-
-def journal_path(out: str) -> str:
-    return os.path.join(out, JOURNAL)

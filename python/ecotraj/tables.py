@@ -435,7 +435,7 @@ def _fig3(out: str, fig_specs: Sequence[RunSpec], records: Mapping[str, Mapping[
             if not os.path.exists(path):
                 res = ecotraj.simulate(**s.simulate_kwargs())
                 save_trajectory(out, s, res.summary, res.trajectory)
-            results.append(load_trajectory(path))
+            results.append(load_trajectory(path, vehicle=s.vehicle, road=s.road))
         if not results:
             continue
         name = f"fig3_{os.path.splitext(os.path.basename(v))[0]}_{c}_{r}.png"
