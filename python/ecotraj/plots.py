@@ -22,7 +22,9 @@ ELEVATION_COLOR = "#b9a27a"
 COLORS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#17becf", "#8c564b")
 
 
-def _label(result: Any) -> str:
+def _label(result: Any, labels: Optional[Sequence[str]] = None, k: int = 0) -> str:
+    if labels is not None:
+        return str(labels[k])
     label = getattr(result, "label", None)
     return label if label else str(result.summary.get("planner", "ego"))
 
@@ -52,16 +54,23 @@ def plot_runs(
     *,
     title: Optional[str] = None,
     dpi: int = 130,
+    labels: Optional[Sequence[str]] = None,
 ) -> Figure:
     """Draws one or more runs of the same scenario in one figure (Fig. 3 of the paper) and
     writes it to ``path`` (PNG, by extension) if given. Returns the figure.
 
     The leader and the elevation come from the first run (the runs are meant to share vehicle,
-    cycle, road and window; a mismatch is noted in the title).
+    cycle, road and window; a mismatch is noted in the title). ``labels`` names the runs in
+    the legends (default: each run's label, e.g. ``truck-qp-5``).
     """
     results = list(results)
     if not results:
         raise ValueError("plot_runs needs at least one result")
+    names = None if labels is None else [str(x) for x in labels]
+    # Overlaid runs get thinner one after another, so that identical curves stay visible.
+    widths = [1.3] if len(results) == 1 else [2.6 - 1.6 * k / (len(results) - 1) for k in range(len(results))]
+    if names is not None and len(names) != len(results):
+        raise ValueError(f"plot_runs got {len(names)} labels for {len(results)} runs")
     first = results[0]
     s0 = first.summary
     t0 = first.trajectory
@@ -84,7 +93,7 @@ def plot_runs(
     ax_v.patch.set_visible(False)
     ax_v.plot(time, t0["leader_v"], color=LEADER_COLOR, lw=1.4, ls="--", label="leader")
     for k, r in enumerate(results):
-        ax_v.plot(r.trajectory["time"], r.trajectory["v"], color=COLORS[k % len(COLORS)], lw=1.3, label=_label(r))
+        ax_v.plot(r.trajectory["time"], r.trajectory["v"], color=COLORS[k % len(COLORS)], lw=widths[k], label=_label(r, names, k))
     ax_v.set_ylabel("speed (m/s)")
     vmax = max(float(np.max(t0["leader_v"])), *(float(np.max(r.trajectory["v"])) for r in results))
     ax_v.set_ylim(0, 1.22 * max(vmax, 1.0))  # room for the legend above the curves
@@ -103,7 +112,7 @@ def plot_runs(
             ax_g.fill_between(tr["time"], lower, upper, color=color, alpha=0.10 if len(results) > 1 else 0.15, lw=0)
             ax_g.plot(tr["time"], lower, color=color, lw=0.7, ls=":")
             ax_g.plot(tr["time"], upper, color=color, lw=0.7, ls=":")
-        ax_g.plot(tr["time"], tr["gap"], color=color, lw=1.3, label=f"{_label(r)} gap")
+        ax_g.plot(tr["time"], tr["gap"], color=color, lw=widths[k], label=f"{_label(r, names, k)} gap")
     ax_g.plot([], [], color="grey", lw=0.7, ls=":", label="ACC band d + t_h v")
     ax_g.set_ylabel("gap to leader (m)")
     ax_g.set_ylim(bottom=0)
@@ -122,8 +131,8 @@ def plot_runs(
         tr = r.trajectory
         dt = float(tr["time"][1] - tr["time"][0]) if len(tr["time"]) > 1 else 0.1
         e = r.summary["ego"]
-        ax_f.plot(tr["time"], np.cumsum(tr["fuel_rate"]) * dt, color=COLORS[k % len(COLORS)], lw=1.3,
-                  label=f"{_label(r)}: {e['fuel_ml']:.0f} ml, {e['l_per_100km']:.2f} L/100km ({e['improvement_pct']:+.1f} %)")
+        ax_f.plot(tr["time"], np.cumsum(tr["fuel_rate"]) * dt, color=COLORS[k % len(COLORS)], lw=widths[k],
+                  label=f"{_label(r, names, k)}: {e['fuel_ml']:.0f} ml, {e['l_per_100km']:.2f} L/100km ({e['improvement_pct']:+.1f} %)")
     ax_f.set_ylabel("cumulative fuel (ml)")
     ax_f.set_xlabel("time (s)")
     ax_f.set_ylim(bottom=0)
