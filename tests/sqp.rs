@@ -25,7 +25,10 @@ fn worst_violation(p: &HorizonProblem, plan: &Plan) -> (f64, &'static str) {
     check((plan.v[0] - p.v0).abs(), "initial speed");
     for i in 0..n {
         if i + 1 < n {
-            check((plan.s[i + 1] - plan.s[i] - plan.v[i] * dt - 0.5 * plan.a[i] * dt * dt).abs(), "position kinematics");
+            check(
+                (plan.s[i + 1] - plan.s[i] - plan.v[i] * dt - 0.5 * plan.a[i] * dt * dt).abs(),
+                "position kinematics",
+            );
             check((plan.v[i + 1] - plan.v[i] - plan.a[i] * dt).abs(), "speed kinematics");
         }
         let r = p.vehicle.resistance(plan.v[i], p.grade[i]);
@@ -73,7 +76,10 @@ fn sqp_converges_on_every_recorded_problem() {
         } else {
             // Softened: only the gap band may be violated, and it is reported.
             assert!(what.starts_with("gap") || v <= TOL, "{tag}: {what} violated by {v:.3e}");
-            assert!((plan.gap_violation.max(plan.gap_excess) - v).abs() <= TOL || v <= TOL, "{tag}: violation misreported");
+            assert!(
+                (plan.gap_violation.max(plan.gap_excess) - v).abs() <= TOL || v <= TOL,
+                "{tag}: violation misreported"
+            );
         }
         worst_kkt = worst_kkt.max(plan.kkt_residual);
         iterations += plan.iterations;
@@ -99,7 +105,13 @@ fn sqp_plan_is_no_worse_than_the_qp_plan_on_the_same_problem() {
         qp.plan(p, &mut b).unwrap();
         let feasible = worst_violation(p, &b).0 <= TOL;
         if feasible && a.status == PlanStatus::Converged {
-            assert!(a.objective <= b.objective + 1e-6 * b.objective.abs(), "{}: sqp {} > qp {}", f.label(), a.objective, b.objective);
+            assert!(
+                a.objective <= b.objective + 1e-6 * b.objective.abs(),
+                "{}: sqp {} > qp {}",
+                f.label(),
+                a.objective,
+                b.objective
+            );
             compared += 1;
         }
     }

@@ -24,7 +24,8 @@ pub struct QpSettings {
     pub penalty_above: f64,
     /// A slack above this (m) marks the plan as `InfeasibleSoftened`. Default 1e-6.
     pub violation_tolerance: f64,
-    /// The interior-point solver.
+    /// The interior-point solver: Clarabel at tolerance 1e-8 without iterative refinement,
+    /// as for the SQP, so that solve times compare like with like.
     pub clarabel: ClarabelSettings,
 }
 

@@ -51,7 +51,9 @@ pub struct SqpSettings {
     pub armijo: f64,
     /// Smallest step length tried before the iteration is declared stalled. Default 1e-3.
     pub min_step: f64,
-    /// The QP solver. Default: Clarabel with tolerance 1e-10 and iterative refinement.
+    /// The QP solver. Default: Clarabel at tolerance 1e-8 without iterative refinement
+    /// (half the work of Clarabel's defaults, and the SQP still reaches KKT 1e-6: measured
+    /// with `examples/sqp_profile.rs` under callgrind, 16.0M against 30.4M instructions a plan).
     pub clarabel: ClarabelSettings,
 }
 
@@ -65,7 +67,7 @@ impl Default for SqpSettings {
             violation_tolerance: 1e-6,
             armijo: 1e-4,
             min_step: 1e-3,
-            clarabel: ClarabelSettings { tolerance: 1e-10, ..ClarabelSettings::default() },
+            clarabel: ClarabelSettings { tolerance: 1e-8, iterative_refinement: false, ..ClarabelSettings::default() },
         }
     }
 }
