@@ -35,7 +35,7 @@ impl Default for QpSettings {
             penalty_below: 1e4,
             penalty_above: 1e3,
             violation_tolerance: 1e-6,
-            clarabel: ClarabelSettings::default(),
+            clarabel: ClarabelSettings { iterative_refinement: false, ..ClarabelSettings::default() },
         }
     }
 }
