@@ -16,9 +16,18 @@ help: ## Show this help
 install: ## Build the Rust extension (release) and install ecotraj with its deps (editable, with pytest)
 	$(PIP) install $(BUILD_ISOLATION) -e '.[dev]'
 
-demo: install ## Install, then run the main job on the bundled data (figure in out/demo.png)
+# The demo compares the three planners on the first 300 s of HWFET's paper window (12..750 s):
+# the NLP (IPOPT, about 10 ms a step) over the whole window would take the demo past two minutes
+# on a 2-core machine. It installs first unless the installed extension is newer than every Rust
+# source and the build files (an unchanged tree then skips a rebuild of about a minute).
+demo: ## Install (if the sources changed), then compare qp, sqp and nlp on HWFET steep (figure in out/demo.png)
+	@if [ -f python/ecotraj/_core.abi3.so ] && $(PYTHON) -c "import ecotraj._core, casadi" 2>/dev/null \
+	   && [ -z "$$(find crates Cargo.toml Cargo.lock pyproject.toml -type f -newer python/ecotraj/_core.abi3.so 2>/dev/null | head -n 1)" ]; then \
+	   echo "ecotraj is installed and newer than its sources (make install rebuilds it)"; \
+	 else $(MAKE) --no-print-directory install; fi
 	@mkdir -p out
-	ecotraj simulate --vehicle truck --cycle HWFET --road steep --planner qp --plot out/demo.png
+	@echo "demo: qp, sqp and nlp on the first 300 s of HWFET's paper window (12..750 s), so that it finishes within two minutes"
+	ecotraj compare --vehicle truck --cycle HWFET --road steep --planners qp,sqp,nlp --start 12 --end 312 --plot out/demo.png
 
 test: install test-rust test-python ## Install what the tests need, run cargo test and pytest
 
