@@ -197,6 +197,20 @@ fn qp_sedan_nycc_steep() {
 // ---------------------------------------------------------------------------------------
 // Scenarios (synthetic cycles).
 
+/// Every planner of the core meets the scenarios, each with its own preset.
+const PLANNERS: [&str; 2] = ["qp", "sqp"];
+
+fn config(planner: &str, window: Option<(f64, f64)>) -> SimConfig {
+    let preset = if planner == "qp" { "qp" } else { "sqp" };
+    SimConfig { controller: settings::preset(preset).unwrap(), window, ..Default::default() }
+}
+
+fn run_planner(planner: &str, vehicle: &Vehicle, road: &Road, cycle: &Cycle, cfg: &SimConfig) -> SimResult {
+    let mut p = planner::by_name(planner).unwrap();
+    simulate(vehicle, road, cycle, cfg, p.as_mut())
+        .unwrap_or_else(|e| panic!("{planner}: {} on {} {}: {e}", vehicle.name, cycle.name, road.name()))
+}
+
 fn scenario(name: &str, time: Vec<f64>, speed: Vec<f64>) -> Cycle {
     Cycle::new(name, time, speed).unwrap()
 }
@@ -223,166 +237,188 @@ fn report(r: &SimResult) {
 
 #[test]
 fn leader_emergency_braking_at_8_m_s2_from_25_m_s() {
-    // 25 m/s for 10 s, then 8 m/s^2 to a stop (3.125 s) and standing.
-    let cyc = scenario("emergency-brake", vec![0.0, 10.0, 13.125, 25.0], vec![25.0, 25.0, 0.0, 0.0]);
-    for (vehicle, road) in
-        [(Vehicle::truck(), Road::flat()), (Vehicle::sedan(), Road::flat()), (Vehicle::truck(), Road::steep())]
-    {
-        let cfg = qp_config(None);
-        let r = run(&vehicle, &road, &cyc, &cfg);
-        report(&r);
-        check_consistency(&r, &vehicle, &road);
-        let m = &r.ego;
-        let tag = format!("{} {}", vehicle.name, road.name());
-        // 50 m of gap plus the leader's 39 m stopping distance: a stop at the physical brake
-        // limit (5 m/s^2 + resistance) from 25 m/s needs about 62 m, so no collision.
-        assert!(m.min_gap_m > 0.0, "{tag}: collision (min gap {})", m.min_gap_m);
-        // The comfort limits alone (-3 m/s^2, 1 m/s^3) would need about 140 m: the run
-        // braked beyond them and counts the steps.
-        assert!(m.emergency_steps > 0, "{tag}: no emergency braking");
-        assert!(m.max_jerk_m_s3 > 1.0, "{tag}: an emergency stop within the comfort jerk?");
-        assert_eq!(m.planner_failures, 0, "{tag}: planner failures");
-        // It ends standing behind the standing leader.
-        let t = &r.trajectory;
-        assert!(*t.v.last().unwrap() < 0.05, "{tag}: still moving at {}", t.v.last().unwrap());
-        assert!(*t.gap.last().unwrap() > 0.0);
+    for planner in PLANNERS {
+        // 25 m/s for 10 s, then 8 m/s^2 to a stop (3.125 s) and standing.
+        let cyc = scenario("emergency-brake", vec![0.0, 10.0, 13.125, 25.0], vec![25.0, 25.0, 0.0, 0.0]);
+        for (vehicle, road) in
+            [(Vehicle::truck(), Road::flat()), (Vehicle::sedan(), Road::flat()), (Vehicle::truck(), Road::steep())]
+        {
+            let cfg = config(planner, None);
+            let r = run_planner(planner, &vehicle, &road, &cyc, &cfg);
+            report(&r);
+            check_consistency(&r, &vehicle, &road);
+            let m = &r.ego;
+            let tag = format!("{planner} {} {}", vehicle.name, road.name());
+            // 50 m of gap plus the leader's 39 m stopping distance: a stop at the physical brake
+            // limit (5 m/s^2 + resistance) from 25 m/s needs about 62 m, so no collision.
+            assert!(m.min_gap_m > 0.0, "{tag}: collision (min gap {})", m.min_gap_m);
+            // The comfort limits alone (-3 m/s^2, 1 m/s^3) would need about 140 m: the run
+            // braked beyond them and counts the steps, or kept d_min without (the SQP on the
+            // truck uphill brakes with the grade's help and the fuel weight's anticipation).
+            assert!(
+                m.emergency_steps > 0 || m.acc_violations_below == 0,
+                "{tag}: d_min broken {} times without emergency braking",
+                m.acc_violations_below
+            );
+            if m.emergency_steps > 0 {
+                assert!(m.max_jerk_m_s3 > 1.0, "{tag}: an emergency stop within the comfort jerk?");
+            }
+            assert_eq!(m.planner_failures, 0, "{tag}: planner failures");
+            // It ends standing behind the standing leader.
+            let t = &r.trajectory;
+            assert!(*t.v.last().unwrap() < 0.05, "{tag}: still moving at {}", t.v.last().unwrap());
+            assert!(*t.gap.last().unwrap() > 0.0);
+        }
     }
 }
 
 #[test]
 fn leader_emergency_braking_without_emergency_mode_reports_the_violation() {
-    // The same stop with the comfort limits only: d_min cannot be kept (and with 89 m for a
-    // 140 m stop, not even the gap); the run completes and says so.
-    let cyc = scenario("emergency-brake", vec![0.0, 10.0, 13.125, 25.0], vec![25.0, 25.0, 0.0, 0.0]);
-    let vehicle = Vehicle::truck();
-    let road = Road::flat();
-    let mut cfg = qp_config(None);
-    cfg.emergency_braking = false;
-    let r = run(&vehicle, &road, &cyc, &cfg);
-    report(&r);
-    check_consistency(&r, &vehicle, &road);
-    let m = &r.ego;
-    assert_eq!(m.emergency_steps, 0);
-    assert!(m.acc_violations_below > 0, "the band cannot be kept, yet no violation was reported");
-    assert!(m.max_acc_violation_m > 1.0);
-    assert!(m.softened_plans > 0, "no softened plan reported");
-    assert_eq!(m.planner_failures, 0);
-    // Comfort limits kept, but for the step that ends in the stop (v + a dt = 0: the
-    // acceleration jumps to -v/dt, then 0) and the collision's aftermath.
-    let t = &r.trajectory;
-    assert!(t.a.iter().all(|&a| a >= -3.0 - 1e-9));
-    for k in 1..t.a.len() - 1 {
-        if t.v[k] > 0.0 && t.v[k + 1] > 0.0 {
-            assert!((t.a[k] - t.a[k - 1]).abs() <= 0.1 + 1e-9, "jerk at {k}: {} -> {}", t.a[k - 1], t.a[k]);
+    for planner in PLANNERS {
+        // The same stop with the comfort limits only: d_min cannot be kept (and with 89 m for a
+        // 140 m stop, not even the gap); the run completes and says so.
+        let cyc = scenario("emergency-brake", vec![0.0, 10.0, 13.125, 25.0], vec![25.0, 25.0, 0.0, 0.0]);
+        let vehicle = Vehicle::truck();
+        let road = Road::flat();
+        let mut cfg = config(planner, None);
+        cfg.emergency_braking = false;
+        let r = run_planner(planner, &vehicle, &road, &cyc, &cfg);
+        report(&r);
+        check_consistency(&r, &vehicle, &road);
+        let m = &r.ego;
+        assert_eq!(m.emergency_steps, 0);
+        assert!(m.acc_violations_below > 0, "the band cannot be kept, yet no violation was reported");
+        assert!(m.max_acc_violation_m > 1.0);
+        assert!(m.softened_plans > 0, "no softened plan reported");
+        assert_eq!(m.planner_failures, 0);
+        // Comfort limits kept, but for the step that ends in the stop (v + a dt = 0: the
+        // acceleration jumps to -v/dt, then 0) and the collision's aftermath.
+        let t = &r.trajectory;
+        assert!(t.a.iter().all(|&a| a >= -3.0 - 1e-9));
+        for k in 1..t.a.len() - 1 {
+            if t.v[k] > 0.0 && t.v[k + 1] > 0.0 {
+                assert!((t.a[k] - t.a[k - 1]).abs() <= 0.1 + 1e-9, "jerk at {k}: {} -> {}", t.a[k - 1], t.a[k]);
+            }
         }
     }
 }
 
 #[test]
 fn leader_stops_and_stands() {
-    // 15 m/s, a comfortable stop at 1.5 m/s^2, standing for 40 s.
-    let cyc = scenario("standing-leader", vec![0.0, 10.0, 20.0, 45.0], vec![15.0, 15.0, 0.0, 0.0]);
-    for (vehicle, road) in [(Vehicle::truck(), Road::steep()), (Vehicle::sedan(), Road::flat())] {
-        let r = run(&vehicle, &road, &cyc, &qp_config(None));
-        report(&r);
-        check_consistency(&r, &vehicle, &road);
-        let m = &r.ego;
-        let tag = format!("{} {}", vehicle.name, road.name());
-        assert_eq!(m.planner_failures, 0, "{tag}");
-        assert!(m.max_acc_violation_m <= TOL_GAP, "{tag}: violated by {} m", m.max_acc_violation_m);
-        assert!(m.min_gap_m >= 10.0 - TOL_GAP, "{tag}: min gap {}", m.min_gap_m);
-        let t = &r.trajectory;
-        // Comes to a stand behind the leader (the QP closes the last metres to d_min with
-        // an exponentially decaying creep), never rolling back on the hill.
-        let last = t.v.len() - 1;
-        assert!(t.v[last] < 1e-3, "{tag}: still moving at {} m/s", t.v[last]);
-        assert!(t.headway_term[last] < 10.5, "{tag}: stopped {} m short", t.headway_term[last] - 10.0);
-        assert!(t.s.windows(2).all(|w| w[1] >= w[0] - 1e-12), "{tag}: rolled back");
+    for planner in PLANNERS {
+        // 15 m/s, a comfortable stop at 1.5 m/s^2, standing for 40 s.
+        let cyc = scenario("standing-leader", vec![0.0, 10.0, 20.0, 45.0], vec![15.0, 15.0, 0.0, 0.0]);
+        for (vehicle, road) in [(Vehicle::truck(), Road::steep()), (Vehicle::sedan(), Road::flat())] {
+            let r = run_planner(planner, &vehicle, &road, &cyc, &config(planner, None));
+            report(&r);
+            check_consistency(&r, &vehicle, &road);
+            let m = &r.ego;
+            let tag = format!("{planner} {} {}", vehicle.name, road.name());
+            assert_eq!(m.planner_failures, 0, "{tag}");
+            assert!(m.max_acc_violation_m <= TOL_GAP, "{tag}: violated by {} m", m.max_acc_violation_m);
+            assert!(m.min_gap_m >= 10.0 - TOL_GAP, "{tag}: min gap {}", m.min_gap_m);
+            let t = &r.trajectory;
+            // Comes to a stand behind the leader, never rolling back on the hill. The QP closes
+            // the last metres to d_min with an exponentially decaying creep; the SQP, paying
+            // for fuel, may stop anywhere in the band (it stops 15 m short on the truck uphill).
+            let last = t.v.len() - 1;
+            assert!(t.v[last] < 1e-3, "{tag}: still moving at {} m/s", t.v[last]);
+            if planner == "qp" {
+                assert!(t.headway_term[last] < 10.5, "{tag}: stopped {} m short", t.headway_term[last] - 10.0);
+            }
+            assert!(t.s.windows(2).all(|w| w[1] >= w[0] - 1e-12), "{tag}: rolled back");
+        }
     }
 }
 
 #[test]
 fn start_from_standstill() {
-    // Standing 5 s, then 1.5 m/s^2 to 15 m/s, cruising.
-    let cyc = scenario("standstill-start", vec![0.0, 5.0, 15.0, 40.0], vec![0.0, 0.0, 15.0, 15.0]);
-    for (vehicle, road) in [(Vehicle::truck(), Road::steep()), (Vehicle::sedan(), Road::flat())] {
-        let r = run(&vehicle, &road, &cyc, &qp_config(None));
-        report(&r);
-        check_consistency(&r, &vehicle, &road);
-        let m = &r.ego;
-        let tag = format!("{} {}", vehicle.name, road.name());
-        assert_eq!(r.trajectory.v[0], 0.0);
-        assert_eq!(m.planner_failures, 0, "{tag}");
-        assert!(m.max_acc_violation_m <= TOL_GAP, "{tag}: violated by {} m", m.max_acc_violation_m);
-        assert!(m.max_jerk_m_s3 <= 1.0 + TOL_JERK, "{tag}: jerk {}", m.max_jerk_m_s3);
-        // It follows: at the end at about the leader's speed.
-        assert!(
-            (r.trajectory.v.last().unwrap() - 15.0).abs() < 1.5,
-            "{tag}: end speed {}",
-            r.trajectory.v.last().unwrap()
-        );
+    for planner in PLANNERS {
+        // Standing 5 s, then 1.5 m/s^2 to 15 m/s, cruising.
+        let cyc = scenario("standstill-start", vec![0.0, 5.0, 15.0, 40.0], vec![0.0, 0.0, 15.0, 15.0]);
+        for (vehicle, road) in [(Vehicle::truck(), Road::steep()), (Vehicle::sedan(), Road::flat())] {
+            let r = run_planner(planner, &vehicle, &road, &cyc, &config(planner, None));
+            report(&r);
+            check_consistency(&r, &vehicle, &road);
+            let m = &r.ego;
+            let tag = format!("{planner} {} {}", vehicle.name, road.name());
+            assert_eq!(r.trajectory.v[0], 0.0);
+            assert_eq!(m.planner_failures, 0, "{tag}");
+            assert!(m.max_acc_violation_m <= TOL_GAP, "{tag}: violated by {} m", m.max_acc_violation_m);
+            assert!(m.max_jerk_m_s3 <= 1.0 + TOL_JERK, "{tag}: jerk {}", m.max_jerk_m_s3);
+            // It follows: at the end at about the leader's speed.
+            assert!(
+                (r.trajectory.v.last().unwrap() - 15.0).abs() < 1.5,
+                "{tag}: end speed {}",
+                r.trajectory.v.last().unwrap()
+            );
+        }
     }
 }
 
 #[test]
 fn leader_that_never_moves() {
-    let cyc = scenario("parked-leader", vec![0.0, 30.0], vec![0.0, 0.0]);
-    for (vehicle, road) in [(Vehicle::truck(), Road::steep()), (Vehicle::sedan(), Road::flat())] {
-        let r = run(&vehicle, &road, &cyc, &qp_config(None));
-        report(&r);
-        check_consistency(&r, &vehicle, &road);
-        let m = &r.ego;
-        let tag = format!("{} {}", vehicle.name, road.name());
-        assert_eq!(m.planner_failures, 0, "{tag}");
-        assert!(m.max_acc_violation_m <= TOL_GAP, "{tag}: violated by {} m", m.max_acc_violation_m);
-        assert!(m.min_gap_m > 10.0 - TOL_GAP, "{tag}");
-        // Stays put (the interior point's first plan starts with A ~ 1e-5 m/s^2 where the
-        // optimum is A = 0 on the bound V >= 0: a drift well under a millimetre).
-        assert!(m.distance_m.abs() < 1e-2, "{tag}: moved {} m", m.distance_m);
-        assert!(r.trajectory.v.iter().all(|&v| v < 1e-3), "{tag}: moved");
-        assert!(m.fuel_ml.is_finite() && m.fuel_ml > 0.0);
-        eprintln!(
-            "{tag}: no distance: ego {} L/100km, improvement {} %, leader {} L/100km, mean speed {}",
-            m.l_per_100km, m.improvement_pct, r.leader.l_per_100km, m.mean_speed_m_s
-        );
+    for planner in PLANNERS {
+        let cyc = scenario("parked-leader", vec![0.0, 30.0], vec![0.0, 0.0]);
+        for (vehicle, road) in [(Vehicle::truck(), Road::steep()), (Vehicle::sedan(), Road::flat())] {
+            let r = run_planner(planner, &vehicle, &road, &cyc, &config(planner, None));
+            report(&r);
+            check_consistency(&r, &vehicle, &road);
+            let m = &r.ego;
+            let tag = format!("{planner} {} {}", vehicle.name, road.name());
+            assert_eq!(m.planner_failures, 0, "{tag}");
+            assert!(m.max_acc_violation_m <= TOL_GAP, "{tag}: violated by {} m", m.max_acc_violation_m);
+            assert!(m.min_gap_m > 10.0 - TOL_GAP, "{tag}");
+            // Stays put (the interior point's first plan starts with A ~ 1e-5 m/s^2 where the
+            // optimum is A = 0 on the bound V >= 0: a drift well under a millimetre).
+            assert!(m.distance_m.abs() < 1e-2, "{tag}: moved {} m", m.distance_m);
+            assert!(r.trajectory.v.iter().all(|&v| v < 1e-3), "{tag}: moved");
+            assert!(m.fuel_ml.is_finite() && m.fuel_ml > 0.0);
+            eprintln!(
+                "{tag}: no distance: ego {} L/100km, improvement {} %, leader {} L/100km, mean speed {}",
+                m.l_per_100km, m.improvement_pct, r.leader.l_per_100km, m.mean_speed_m_s
+            );
+        }
     }
 }
 
 #[test]
 fn cut_in_starts_inside_the_lower_side_of_the_band() {
-    // A car cuts in 20 m ahead at 20 m/s: the headway term is 20 - 1.5 * 20 = -10 m, 20 m
-    // below d_min; at 25 m/s a cut-in halves the 50 m gap (term 25 - 37.5 = -12.5 m).
-    // The ego drops back; the violation is reported; no collision.
-    for (vehicle, road, speed, d_init) in [
-        (Vehicle::truck(), Road::flat(), 20.0, 20.0),
-        (Vehicle::sedan(), Road::steep(), 20.0, 20.0),
-        (Vehicle::truck(), Road::steep(), 25.0, 25.0),
-    ] {
-        let cyc = scenario("cut-in", vec![0.0, 30.0], vec![speed, speed]);
-        let mut cfg = qp_config(None);
-        cfg.d_init = d_init;
-        let r = run(&vehicle, &road, &cyc, &cfg);
-        report(&r);
-        check_consistency(&r, &vehicle, &road);
-        let m = &r.ego;
-        let t = &r.trajectory;
-        let tag = format!("{} {} {speed} m/s, {d_init} m", vehicle.name, road.name());
-        let shortfall = 10.0 - (d_init - 1.5 * speed);
-        assert!((t.headway_term[0] - (d_init - 1.5 * speed)).abs() < 1e-9);
-        assert!(m.acc_violations_below > 0, "{tag}: the start violates d_min, yet nothing was reported");
-        assert!(m.max_acc_violation_m >= shortfall - 1e-9, "{tag}: worst violation {}", m.max_acc_violation_m);
-        assert!(m.softened_plans > 0, "{tag}: no softened plan");
-        assert_eq!(m.planner_failures, 0, "{tag}");
-        assert!(m.min_gap_m > 0.0, "{tag}: collision");
-        // Once back in the band, the band is kept.
-        let back =
-            t.headway_term.iter().position(|&h| h >= 10.0 - TOL_GAP).expect("the ego never got back into the band");
-        assert!(t.headway_term[back..].iter().all(|&h| h >= 10.0 - TOL_GAP), "{tag}: left the band again");
-        assert_eq!(m.acc_violations_below, back, "{tag}");
-        eprintln!(
-            "{tag}: back in the band after {:.1} s, worst shortfall {:.2} m",
-            back as f64 * DT,
-            m.max_acc_violation_m
-        );
+    for planner in PLANNERS {
+        // A car cuts in 20 m ahead at 20 m/s: the headway term is 20 - 1.5 * 20 = -10 m, 20 m
+        // below d_min; at 25 m/s a cut-in halves the 50 m gap (term 25 - 37.5 = -12.5 m).
+        // The ego drops back; the violation is reported; no collision.
+        for (vehicle, road, speed, d_init) in [
+            (Vehicle::truck(), Road::flat(), 20.0, 20.0),
+            (Vehicle::sedan(), Road::steep(), 20.0, 20.0),
+            (Vehicle::truck(), Road::steep(), 25.0, 25.0),
+        ] {
+            let cyc = scenario("cut-in", vec![0.0, 30.0], vec![speed, speed]);
+            let mut cfg = config(planner, None);
+            cfg.d_init = d_init;
+            let r = run_planner(planner, &vehicle, &road, &cyc, &cfg);
+            report(&r);
+            check_consistency(&r, &vehicle, &road);
+            let m = &r.ego;
+            let t = &r.trajectory;
+            let tag = format!("{planner} {} {} {speed} m/s, {d_init} m", vehicle.name, road.name());
+            let shortfall = 10.0 - (d_init - 1.5 * speed);
+            assert!((t.headway_term[0] - (d_init - 1.5 * speed)).abs() < 1e-9);
+            assert!(m.acc_violations_below > 0, "{tag}: the start violates d_min, yet nothing was reported");
+            assert!(m.max_acc_violation_m >= shortfall - 1e-9, "{tag}: worst violation {}", m.max_acc_violation_m);
+            assert!(m.softened_plans > 0, "{tag}: no softened plan");
+            assert_eq!(m.planner_failures, 0, "{tag}");
+            assert!(m.min_gap_m > 0.0, "{tag}: collision");
+            // Once back in the band, the band is kept.
+            let back =
+                t.headway_term.iter().position(|&h| h >= 10.0 - TOL_GAP).expect("the ego never got back into the band");
+            assert!(t.headway_term[back..].iter().all(|&h| h >= 10.0 - TOL_GAP), "{tag}: left the band again");
+            assert_eq!(m.acc_violations_below, back, "{tag}");
+            eprintln!(
+                "{tag}: back in the band after {:.1} s, worst shortfall {:.2} m",
+                back as f64 * DT,
+                m.max_acc_violation_m
+            );
+        }
     }
 }

@@ -120,52 +120,71 @@ mod row {
 #[derive(Debug, Clone, Copy)]
 struct Layout {
     n: usize,
+    /// With gap slacks (the softened problem) or without (the hard one).
+    soft: bool,
 }
 
 impl Layout {
-    fn vars(self) -> usize {
-        5 * self.n - 3
+    /// Variables per stage: S, V, B (and sl, su when soft).
+    fn width(self) -> usize {
+        if self.soft {
+            5
+        } else {
+            3
+        }
     }
-    fn base(i: usize) -> usize {
-        1 + 5 * (i - 1)
+    fn stage_rows(self) -> usize {
+        if self.soft {
+            row::STAGE
+        } else {
+            row::STAGE - 2
+        }
+    }
+    fn vars(self) -> usize {
+        self.width() * (self.n - 1) + 2
+    }
+    fn base(self, i: usize) -> usize {
+        1 + self.width() * (i - 1)
     }
     /// B_i, i in 0..n.
     fn b(self, i: usize) -> usize {
         if i == 0 {
             0
         } else {
-            Self::base(i) + 2
+            self.base(i) + 2
         }
     }
     /// S_i, i in 1..n.
     fn s(self, i: usize) -> usize {
-        Self::base(i)
+        self.base(i)
     }
     /// V_i, i in 1..=n (V_n is the extra speed after the horizon).
     fn v(self, i: usize) -> usize {
         if i == self.n {
-            5 * self.n - 4
+            self.width() * (self.n - 1) + 1
         } else {
-            Self::base(i) + 1
+            self.base(i) + 1
         }
     }
     fn sl(self, i: usize) -> usize {
-        Self::base(i) + 3
+        debug_assert!(self.soft);
+        self.base(i) + 3
     }
     fn su(self, i: usize) -> usize {
-        Self::base(i) + 4
+        debug_assert!(self.soft);
+        self.base(i) + 4
     }
     fn eq_rows(self) -> usize {
         self.n - 1
     }
     fn rows(self) -> usize {
-        self.eq_rows() + row::STAGE0 + row::STAGE * (self.n - 1)
+        self.eq_rows() + row::STAGE0 + self.stage_rows() * (self.n - 1)
     }
     fn row0(self, k: usize) -> usize {
         self.eq_rows() + k
     }
     fn row(self, i: usize, k: usize) -> usize {
-        self.eq_rows() + row::STAGE0 + row::STAGE * (i - 1) + k
+        self.eq_rows() + row::STAGE0 + self.stage_rows() * (i - 1) + k
     }
     /// Position of V_i / B_i in the banded (V, B) ordering B_0, V_1, B_1, V_2, ..., V_n.
     fn band_v(i: usize) -> usize {
@@ -264,19 +283,35 @@ struct Workspace {
     ub: Vec<f64>,
     stages: Vec<StageEval>,
     stages_trial: Vec<StageEval>,
-    warm: bool,
+}
+
+/// The previous plan, layout-free, to warm-start the next: V_1..=V_N, B_0..B_{N-1} and the
+/// traction rows' multipliers.
+#[derive(Debug, Clone, Default)]
+struct WarmStart {
+    valid: bool,
+    v: Vec<f64>,
+    b: Vec<f64>,
+    z_u_hi: Vec<f64>,
+    z_u_lo: Vec<f64>,
 }
 
 /// The SQP planner.
+///
+/// Each plan is first solved without gap slacks (a smaller QP: 3 variables and 10 rows a
+/// stage instead of 5 and 12); only when that problem is infeasible is it solved again with
+/// the band softened under the exact L1 penalty.
 pub struct SqpPlanner {
     settings: SqpSettings,
-    work: Option<Workspace>,
+    hard: Option<Workspace>,
+    soft: Option<Workspace>,
+    warm: WarmStart,
 }
 
 impl SqpPlanner {
     pub fn new(settings: SqpSettings) -> Result<Self> {
         settings.validate()?;
-        Ok(SqpPlanner { settings, work: None })
+        Ok(SqpPlanner { settings, hard: None, soft: None, warm: WarmStart::default() })
     }
 
     pub fn settings(&self) -> &SqpSettings {
@@ -292,29 +327,51 @@ impl Planner for SqpPlanner {
     fn plan(&mut self, p: &HorizonProblem, out: &mut Plan) -> Result<()> {
         p.validate()?;
         let n = p.stages();
-        let stale = match &self.work {
+        let stale = match &self.hard {
             Some(w) => w.lay.n != n || w.dt != p.dt || w.time_headway != p.band.time_headway,
             None => true,
         };
         if stale {
-            self.work = Some(Workspace::new(p, &self.settings)?);
+            self.hard = Some(Workspace::new(p, &self.settings, false)?);
+            self.soft = None;
+            self.warm = WarmStart {
+                valid: false,
+                v: vec![0.0; n + 1],
+                b: vec![0.0; n],
+                z_u_hi: vec![0.0; n],
+                z_u_lo: vec![0.0; n],
+            };
         }
-        let work = self.work.as_mut().expect("workspace built above");
-        work.solve(p, &self.settings, out);
+        let hard = self.hard.as_mut().expect("workspace built above");
+        if hard.solve(p, &self.settings, out, &mut self.warm) == Outcome::Done {
+            return Ok(());
+        }
+        if self.soft.is_none() {
+            self.soft = Some(Workspace::new(p, &self.settings, true)?);
+        }
+        let soft = self.soft.as_mut().expect("workspace built above");
+        soft.solve(p, &self.settings, out, &mut self.warm);
         Ok(())
     }
 
     fn reset(&mut self) {
-        if let Some(w) = self.work.as_mut() {
-            w.warm = false;
-        }
+        self.warm.valid = false;
     }
 }
 
+/// How a workspace's solve ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Outcome {
+    /// The plan is written (whatever its status).
+    Done,
+    /// The hard problem's QP is infeasible: solve the softened problem instead.
+    Infeasible,
+}
+
 impl Workspace {
-    fn new(p: &HorizonProblem, settings: &SqpSettings) -> Result<Self> {
+    fn new(p: &HorizonProblem, settings: &SqpSettings, soft: bool) -> Result<Self> {
         let n = p.stages();
-        let lay = Layout { n };
+        let lay = Layout { n, soft };
         let nv = lay.vars();
         let nr = lay.rows();
         let (dt, th) = (p.dt, p.band.time_headway);
@@ -346,8 +403,10 @@ impl Workspace {
         }
         for i in 1..n {
             pt.push(lay.s(i), lay.s(i), 0.0);
-            pt.push(lay.sl(i), lay.sl(i), 0.0);
-            pt.push(lay.su(i), lay.su(i), 0.0);
+            if soft {
+                pt.push(lay.sl(i), lay.sl(i), 0.0);
+                pt.push(lay.su(i), lay.su(i), 0.0);
+            }
         }
         let (pm, pslot) = pt.to_csc();
         let band_slots: BandSlots =
@@ -379,10 +438,14 @@ impl Workspace {
             let row = |k| lay.row(i, k);
             at.push(row(row::GAP_LO), lay.s(i), 1.0);
             at.push(row(row::GAP_LO), lay.v(i), th);
-            at.push(row(row::GAP_LO), lay.sl(i), -1.0);
+            if soft {
+                at.push(row(row::GAP_LO), lay.sl(i), -1.0);
+            }
             at.push(row(row::GAP_HI), lay.s(i), -1.0);
             at.push(row(row::GAP_HI), lay.v(i), -th);
-            at.push(row(row::GAP_HI), lay.su(i), -1.0);
+            if soft {
+                at.push(row(row::GAP_HI), lay.su(i), -1.0);
+            }
             at.push(row(row::V_HI), lay.v(i), 1.0);
             at.push(row(row::V_LO), lay.v(i), -1.0);
             at.push(row(row::A_HI), lay.v(i + 1), inv);
@@ -397,8 +460,10 @@ impl Workspace {
             at.push(row(row::U_LO), lay.v(i + 1), -inv);
             at.push(row(row::U_LO), lay.b(i), -1.0);
             let lo = at.push(row(row::U_LO), lay.v(i), inv);
-            at.push(row(row::SL_LO), lay.sl(i), -1.0);
-            at.push(row(row::SU_LO), lay.su(i), -1.0);
+            if soft {
+                at.push(row(row::SL_LO), lay.sl(i), -1.0);
+                at.push(row(row::SU_LO), lay.su(i), -1.0);
+            }
             u_handles.push((hi, lo));
         }
         let (am, aslot) = at.to_csc();
@@ -438,27 +503,27 @@ impl Workspace {
             ub: vec![0.0; nr],
             stages: vec![StageEval::default(); n],
             stages_trial: vec![StageEval::default(); n],
-            warm: false,
         })
     }
 
     /// Initial iterate: the previous plan shifted one stage, else constant speed.
-    fn initialise(&mut self, p: &HorizonProblem) {
+    fn initialise(&mut self, p: &HorizonProblem, warm: &WarmStart) {
         let lay = self.lay;
         let n = lay.n;
-        if self.warm {
-            // The last stage is repeated: its acceleration starts at zero, which serves better
-            // than extrapolating it (measured on NYCTRUCK: 1.40 against 1.56 QPs a plan).
+        if warm.valid {
+            // Shifted one stage; the last stage is repeated: its acceleration starts at zero,
+            // which serves better than extrapolating it (NYCTRUCK: 1.40 against 1.56 QPs a plan).
+            for i in 1..=n {
+                self.x[lay.v(i)] = warm.v[(i + 1).min(n)];
+            }
+            for i in 0..n {
+                self.x[lay.b(i)] = warm.b[(i + 1).min(n - 1)];
+            }
+            self.z.iter_mut().for_each(|z| *z = 0.0);
             for i in 1..n {
-                self.x[lay.v(i)] = self.x[lay.v(i + 1)];
-            }
-            for i in 0..n - 1 {
-                self.x[lay.b(i)] = self.x[lay.b(i + 1)];
-            }
-            for i in 1..n - 1 {
-                let (hi, lo) = (lay.row(i, row::U_HI), lay.row(i, row::U_LO));
-                self.z[hi] = self.z[hi + row::STAGE];
-                self.z[lo] = self.z[lo + row::STAGE];
+                let from = (i + 1).min(n - 1);
+                self.z[lay.row(i, row::U_HI)] = warm.z_u_hi[from];
+                self.z[lay.row(i, row::U_LO)] = warm.z_u_lo[from];
             }
         } else {
             let v = p.v0.min(p.vehicle.v_max);
@@ -482,10 +547,10 @@ impl Workspace {
         clean_slacks(lay, p, &mut self.x);
     }
 
-    fn solve(&mut self, p: &HorizonProblem, st: &SqpSettings, out: &mut Plan) {
+    fn solve(&mut self, p: &HorizonProblem, st: &SqpSettings, out: &mut Plan, warm: &mut WarmStart) -> Outcome {
         let lay = self.lay;
         let n = lay.n;
-        self.initialise(p);
+        self.initialise(p, warm);
         fill_bounds(lay, p, &mut self.ub);
         evaluate_stages(lay, p, &self.x, &mut self.stages);
         let mut f = objective(lay, p, st, &self.x, &self.stages);
@@ -523,6 +588,10 @@ impl Workspace {
             let ok = matches!(sol.status, SolverStatus::Solved | SolverStatus::AlmostSolved)
                 && sol.x.iter().all(|v| v.is_finite())
                 && sol.z.iter().all(|v| v.is_finite());
+            if !lay.soft && matches!(sol.status, SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible)
+            {
+                return Outcome::Infeasible;
+            }
             if !ok {
                 status = if solved_once && violation_inf(lay, &self.value, &self.ub) <= st.violation_tolerance {
                     PlanStatus::MaxIterations
@@ -606,7 +675,20 @@ impl Workspace {
         }
         out.status = status;
         // A failed plan must not seed the next step.
-        self.warm = status.is_usable();
+        warm.valid = status.is_usable();
+        if warm.valid {
+            for i in 1..=n {
+                warm.v[i] = self.x[lay.v(i)];
+            }
+            for i in 0..n {
+                warm.b[i] = self.x[lay.b(i)];
+            }
+            for i in 1..n {
+                warm.z_u_hi[i] = self.z[lay.row(i, row::U_HI)];
+                warm.z_u_lo[i] = self.z[lay.row(i, row::U_LO)];
+            }
+        }
+        Outcome::Done
     }
 
     /// The U rows' d U_i / d V_i = -1/dt + 2 k1 V_i at the current iterate.
@@ -742,11 +824,14 @@ impl Workspace {
 }
 
 fn is_slack(lay: Layout, col: usize) -> bool {
-    col >= 1 && col < 1 + 5 * (lay.n - 1) && (col - 1) % 5 >= 3
+    lay.soft && col >= 1 && col < lay.v(lay.n) && (col - 1) % 5 >= 3
 }
 
 /// Slacks at their least values given S and V: the gap rows hold with equality or slack.
 fn clean_slacks(lay: Layout, p: &HorizonProblem, x: &mut [f64]) {
+    if !lay.soft {
+        return;
+    }
     for i in 1..lay.n {
         let term = p.gap_term(i, x[lay.s(i)], x[lay.v(i)]);
         x[lay.sl(i)] = p.band.below(term);
@@ -756,6 +841,9 @@ fn clean_slacks(lay: Layout, p: &HorizonProblem, x: &mut [f64]) {
 
 /// Multipliers of the slack bounds consistent with the penalty (slack stationarity exact).
 fn clean_slack_multipliers(lay: Layout, st: &SqpSettings, z: &mut [f64]) {
+    if !lay.soft {
+        return;
+    }
     for i in 1..lay.n {
         let (glo, ghi) = (lay.row(i, row::GAP_LO), lay.row(i, row::GAP_HI));
         z[glo] = z[glo].clamp(0.0, st.penalty_below);
@@ -786,7 +874,7 @@ fn objective(lay: Layout, p: &HorizonProblem, st: &SqpSettings, x: &[f64], e: &[
         let s = e[i];
         let dv = s.v - p.leader_v[i];
         f += w.w1 * dv * dv + w.w2 * (s.a * s.a + s.b * s.b) + w.w3 * s.f;
-        if i > 0 {
+        if i > 0 && lay.soft {
             f += st.penalty_below * x[lay.sl(i)] + st.penalty_above * x[lay.su(i)];
         }
     }
@@ -805,8 +893,10 @@ fn gradient(lay: Layout, p: &HorizonProblem, st: &SqpSettings, e: &[StageEval], 
         if i > 0 {
             let pdu = -1.0 / dt + 2.0 * k1 * s.v;
             g[lay.v(i)] += 2.0 * w.w1 * (s.v - p.leader_v[i]) - 2.0 * w.w2 * s.a / dt + w.w3 * (s.f_v + s.f_u * pdu);
-            g[lay.sl(i)] = st.penalty_below;
-            g[lay.su(i)] = st.penalty_above;
+            if lay.soft {
+                g[lay.sl(i)] = st.penalty_below;
+                g[lay.su(i)] = st.penalty_above;
+            }
         }
     }
 }
@@ -834,8 +924,10 @@ fn fill_bounds(lay: Layout, p: &HorizonProblem, ub: &mut [f64]) {
         ub[r(row::B_LO)] = 0.0;
         ub[r(row::U_HI)] = vm.u_max;
         ub[r(row::U_LO)] = 0.0;
-        ub[r(row::SL_LO)] = 0.0;
-        ub[r(row::SU_LO)] = 0.0;
+        if lay.soft {
+            ub[r(row::SL_LO)] = 0.0;
+            ub[r(row::SU_LO)] = 0.0;
+        }
     }
 }
 
@@ -857,8 +949,9 @@ fn constraint_values(lay: Layout, p: &HorizonProblem, x: &[f64], e: &[StageEval]
         let s = e[i];
         let r = |k| lay.row(i, k);
         let sv = x[lay.s(i)] + th * s.v;
-        val[r(row::GAP_LO)] = sv - x[lay.sl(i)];
-        val[r(row::GAP_HI)] = -sv - x[lay.su(i)];
+        let (sl, su) = if lay.soft { (x[lay.sl(i)], x[lay.su(i)]) } else { (0.0, 0.0) };
+        val[r(row::GAP_LO)] = sv - sl;
+        val[r(row::GAP_HI)] = -sv - su;
         val[r(row::V_HI)] = s.v;
         val[r(row::V_LO)] = -s.v;
         val[r(row::A_HI)] = s.a;
@@ -867,8 +960,10 @@ fn constraint_values(lay: Layout, p: &HorizonProblem, x: &[f64], e: &[StageEval]
         val[r(row::B_LO)] = -s.b;
         val[r(row::U_HI)] = s.u;
         val[r(row::U_LO)] = -s.u;
-        val[r(row::SL_LO)] = -x[lay.sl(i)];
-        val[r(row::SU_LO)] = -x[lay.su(i)];
+        if lay.soft {
+            val[r(row::SL_LO)] = -sl;
+            val[r(row::SU_LO)] = -su;
+        }
     }
 }
 
