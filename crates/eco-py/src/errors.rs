@@ -5,12 +5,7 @@ use eco_core::EcoError as CoreError;
 use pyo3::exceptions::{PyKeyboardInterrupt, PyValueError};
 use pyo3::prelude::*;
 
-pyo3::create_exception!(
-    ecotraj,
-    EcoError,
-    PyValueError,
-    "Base class of every ecotraj error (a ValueError)."
-);
+pyo3::create_exception!(ecotraj, EcoError, PyValueError, "Base class of every ecotraj error (a ValueError).");
 pyo3::create_exception!(
     ecotraj,
     InvalidParameterError,
@@ -29,31 +24,17 @@ pyo3::create_exception!(
     EcoError,
     "A name (cycle, vehicle, road, planner, preset) is not known; `.kind`, `.name` and `.known` say which."
 );
-pyo3::create_exception!(
-    ecotraj,
-    SolverError,
-    EcoError,
-    "The optimisation back end refused the problem data."
-);
+pyo3::create_exception!(ecotraj, SolverError, EcoError, "The optimisation back end refused the problem data.");
 pyo3::create_exception!(
     ecotraj,
     PlannerError,
     EcoError,
     "A Python planner broke the planner protocol (bad keys, lengths, values or status)."
 );
-pyo3::create_exception!(
-    ecotraj,
-    InternalError,
-    EcoError,
-    "A bug inside ecotraj (please report it)."
-);
+pyo3::create_exception!(ecotraj, InternalError, EcoError, "A bug inside ecotraj (please report it).");
 
 /// Builds an exception of class `T` with `message` and the given attributes.
-fn with_attrs<T: pyo3::PyTypeInfo>(
-    py: Python<'_>,
-    message: String,
-    attrs: &[(&str, Py<PyAny>)],
-) -> PyErr {
+fn with_attrs<T: pyo3::PyTypeInfo>(py: Python<'_>, message: String, attrs: &[(&str, Py<PyAny>)]) -> PyErr {
     let err = PyErr::new::<T, _>(message);
     let value = err.value(py);
     for (k, v) in attrs {
@@ -73,30 +54,18 @@ pub fn to_py(e: CoreError) -> PyErr {
             CoreError::InvalidParameter { name, .. } => {
                 with_attrs::<InvalidParameterError>(py, message, &[("parameter", obj(name))])
             }
-            CoreError::InvalidData { path, line, .. } => with_attrs::<DataError>(
-                py,
-                message,
-                &[
-                    ("path", obj(&path.display().to_string())),
-                    ("line", obj(line)),
-                ],
-            ),
+            CoreError::InvalidData { path, line, .. } => {
+                with_attrs::<DataError>(py, message, &[("path", obj(&path.display().to_string())), ("line", obj(line))])
+            }
             CoreError::Io { path, .. } => with_attrs::<DataError>(
                 py,
                 message,
-                &[
-                    ("path", obj(&path.display().to_string())),
-                    ("line", obj(&None::<usize>)),
-                ],
+                &[("path", obj(&path.display().to_string())), ("line", obj(&None::<usize>))],
             ),
             CoreError::UnknownName { kind, name, known } => with_attrs::<UnknownNameError>(
                 py,
                 message,
-                &[
-                    ("kind", obj(&kind.to_string())),
-                    ("name", obj(name)),
-                    ("known", obj(known)),
-                ],
+                &[("kind", obj(&kind.to_string())), ("name", obj(name)), ("known", obj(known))],
             ),
             CoreError::Interrupted { .. } => PyKeyboardInterrupt::new_err(message),
             CoreError::Solver(_) => PyErr::new::<SolverError, _>(message),
@@ -107,10 +76,7 @@ pub fn to_py(e: CoreError) -> PyErr {
 
 /// An invalid parameter raised from the binding layer itself.
 pub fn invalid(name: &str, reason: impl Into<String>) -> PyErr {
-    to_py(CoreError::InvalidParameter {
-        name: name.into(),
-        reason: reason.into(),
-    })
+    to_py(CoreError::InvalidParameter { name: name.into(), reason: reason.into() })
 }
 
 /// A planner-protocol violation.
@@ -132,10 +98,7 @@ impl ToPy for String {
 impl ToPy for Option<usize> {
     fn to_py(&self, py: Python<'_>) -> Py<PyAny> {
         match self {
-            Some(l) => l
-                .into_pyobject(py)
-                .map(|x| x.into_any().unbind())
-                .unwrap_or_else(|_| py.None()),
+            Some(l) => l.into_pyobject(py).map(|x| x.into_any().unbind()).unwrap_or_else(|_| py.None()),
             None => py.None(),
         }
     }
@@ -144,10 +107,7 @@ impl ToPy for Option<usize> {
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     m.add("EcoError", py.get_type::<EcoError>())?;
-    m.add(
-        "InvalidParameterError",
-        py.get_type::<InvalidParameterError>(),
-    )?;
+    m.add("InvalidParameterError", py.get_type::<InvalidParameterError>())?;
     m.add("DataError", py.get_type::<DataError>())?;
     m.add("UnknownNameError", py.get_type::<UnknownNameError>())?;
     m.add("SolverError", py.get_type::<SolverError>())?;

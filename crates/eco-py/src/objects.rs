@@ -14,11 +14,7 @@ pub enum FloatOrArray<'py> {
     Array(PyReadonlyArray1<'py, f64>),
 }
 
-fn map_values<'py>(
-    py: Python<'py>,
-    x: FloatOrArray<'py>,
-    f: impl Fn(f64) -> f64,
-) -> PyResult<Bound<'py, PyAny>> {
+fn map_values<'py>(py: Python<'py>, x: FloatOrArray<'py>, f: impl Fn(f64) -> f64) -> PyResult<Bound<'py, PyAny>> {
     match x {
         FloatOrArray::Float(v) => Ok(f(v).into_pyobject(py)?.into_any()),
         FloatOrArray::Array(a) => {
@@ -32,8 +28,7 @@ fn vec_from(name: &str, a: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
     if let Ok(arr) = a.extract::<PyReadonlyArray1<'_, f64>>() {
         return Ok(arr.as_array().to_vec());
     }
-    a.extract::<Vec<f64>>()
-        .map_err(|_| invalid(name, "must be a 1-D sequence of numbers"))
+    a.extract::<Vec<f64>>().map_err(|_| invalid(name, "must be a 1-D sequence of numbers"))
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -73,15 +68,10 @@ fn apply_overrides(mut v: Vehicle, overrides: Option<&Bound<'_, PyDict>>) -> PyR
             continue;
         }
         let num = |name: &str| -> PyResult<f64> {
-            val.extract::<f64>()
-                .map_err(|_| invalid(&format!("vehicle.{name}"), "must be a number"))
+            val.extract::<f64>().map_err(|_| invalid(&format!("vehicle.{name}"), "must be a number"))
         };
         match key.as_str() {
-            "name" => {
-                v.name = val
-                    .extract()
-                    .map_err(|_| invalid("vehicle.name", "must be a string"))?
-            }
+            "name" => v.name = val.extract().map_err(|_| invalid("vehicle.name", "must be a string"))?,
             "mass" => v.mass = num("mass")?,
             "frontal_area" => v.frontal_area = num("frontal_area")?,
             "air_density" => v.air_density = num("air_density")?,
@@ -95,19 +85,13 @@ fn apply_overrides(mut v: Vehicle, overrides: Option<&Bound<'_, PyDict>>) -> PyR
             "fuel_o" => {
                 let o = vec_from("vehicle.fuel_o", &val)?;
                 v.fuel.o = o.try_into().map_err(|o: Vec<f64>| {
-                    invalid(
-                        "vehicle.fuel_o",
-                        format!("needs 5 coefficients o0..o4, got {}", o.len()),
-                    )
+                    invalid("vehicle.fuel_o", format!("needs 5 coefficients o0..o4, got {}", o.len()))
                 })?;
             }
             "fuel_c" => {
                 let c = vec_from("vehicle.fuel_c", &val)?;
                 v.fuel.c = c.try_into().map_err(|c: Vec<f64>| {
-                    invalid(
-                        "vehicle.fuel_c",
-                        format!("needs 3 coefficients c0..c2, got {}", c.len()),
-                    )
+                    invalid("vehicle.fuel_c", format!("needs 3 coefficients c0..c2, got {}", c.len()))
                 })?;
             }
             other => {
@@ -146,16 +130,10 @@ impl PyVehicle {
         let o = vec_from("vehicle.fuel_o", fuel_o)?;
         let c = vec_from("vehicle.fuel_c", fuel_c)?;
         let o: [f64; 5] = o.try_into().map_err(|o: Vec<f64>| {
-            invalid(
-                "vehicle.fuel_o",
-                format!("needs 5 coefficients o0..o4, got {}", o.len()),
-            )
+            invalid("vehicle.fuel_o", format!("needs 5 coefficients o0..o4, got {}", o.len()))
         })?;
         let c: [f64; 3] = c.try_into().map_err(|c: Vec<f64>| {
-            invalid(
-                "vehicle.fuel_c",
-                format!("needs 3 coefficients c0..c2, got {}", c.len()),
-            )
+            invalid("vehicle.fuel_c", format!("needs 3 coefficients c0..c2, got {}", c.len()))
         })?;
         let inner = Vehicle {
             name,
@@ -185,16 +163,12 @@ impl PyVehicle {
 
     #[staticmethod]
     fn sedan() -> Self {
-        PyVehicle {
-            inner: Vehicle::sedan(),
-        }
+        PyVehicle { inner: Vehicle::sedan() }
     }
 
     #[staticmethod]
     fn truck() -> Self {
-        PyVehicle {
-            inner: Vehicle::truck(),
-        }
+        PyVehicle { inner: Vehicle::truck() }
     }
 
     /// A copy with some parameters changed (validated).
@@ -327,27 +301,19 @@ impl PyRoad {
     /// `flat`, `rolling` or `steep` (the paper's profiles).
     #[staticmethod]
     fn preset(name: &str) -> PyResult<Self> {
-        Ok(PyRoad {
-            inner: Road::preset(name).map_err(to_py)?,
-        })
+        Ok(PyRoad { inner: Road::preset(name).map_err(to_py)? })
     }
     #[staticmethod]
     fn flat() -> Self {
-        PyRoad {
-            inner: Road::flat(),
-        }
+        PyRoad { inner: Road::flat() }
     }
     #[staticmethod]
     fn rolling() -> Self {
-        PyRoad {
-            inner: Road::rolling(),
-        }
+        PyRoad { inner: Road::rolling() }
     }
     #[staticmethod]
     fn steep() -> Self {
-        PyRoad {
-            inner: Road::steep(),
-        }
+        PyRoad { inner: Road::steep() }
     }
 
     /// theta(s) = theta0 + sum_k a_k sin(2 pi s / l_k); amplitudes (rad), wavelengths (m).
@@ -361,9 +327,7 @@ impl PyRoad {
     ) -> PyResult<Self> {
         let a = vec_from("road.amplitudes", amplitudes)?;
         let l = vec_from("road.wavelengths", wavelengths)?;
-        Ok(PyRoad {
-            inner: Road::sines(&name, theta0, a, l).map_err(to_py)?,
-        })
+        Ok(PyRoad { inner: Road::sines(&name, theta0, a, l).map_err(to_py)? })
     }
 
     /// A tabulated profile from a CSV file with `distance_m` and `grade_rad` or `elevation_m`.
@@ -376,31 +340,19 @@ impl PyRoad {
     /// A tabulated profile from arrays: distance (m, strictly increasing), grade (rad).
     #[staticmethod]
     #[pyo3(signature = (distance, grade, name="table".to_string()))]
-    fn from_grade(
-        distance: &Bound<'_, PyAny>,
-        grade: &Bound<'_, PyAny>,
-        name: String,
-    ) -> PyResult<Self> {
+    fn from_grade(distance: &Bound<'_, PyAny>, grade: &Bound<'_, PyAny>, name: String) -> PyResult<Self> {
         let d = vec_from("road.distance", distance)?;
         let g = vec_from("road.grade", grade)?;
-        Ok(PyRoad {
-            inner: Road::from_grade_table(&name, d, g).map_err(to_py)?,
-        })
+        Ok(PyRoad { inner: Road::from_grade_table(&name, d, g).map_err(to_py)? })
     }
 
     /// A tabulated profile from arrays: distance (m, strictly increasing), elevation (m).
     #[staticmethod]
     #[pyo3(signature = (distance, elevation, name="table".to_string()))]
-    fn from_elevation(
-        distance: &Bound<'_, PyAny>,
-        elevation: &Bound<'_, PyAny>,
-        name: String,
-    ) -> PyResult<Self> {
+    fn from_elevation(distance: &Bound<'_, PyAny>, elevation: &Bound<'_, PyAny>, name: String) -> PyResult<Self> {
         let d = vec_from("road.distance", distance)?;
         let h = vec_from("road.elevation", elevation)?;
-        Ok(PyRoad {
-            inner: Road::from_elevation_table(&name, d, h).map_err(to_py)?,
-        })
+        Ok(PyRoad { inner: Road::from_elevation_table(&name, d, h).map_err(to_py)? })
     }
 
     #[getter]
@@ -424,12 +376,7 @@ impl PyRoad {
 
     fn __repr__(&self) -> String {
         match &self.inner {
-            Road::Sines {
-                name,
-                theta0,
-                amplitudes,
-                wavelengths,
-            } => {
+            Road::Sines { name, theta0, amplitudes, wavelengths } => {
                 format!("Road.sines(theta0={theta0}, amplitudes={amplitudes:?}, wavelengths={wavelengths:?}, name={name:?})")
             }
             Road::Table { name, distance, .. } => {
@@ -458,38 +405,26 @@ impl PyCycle {
     fn new(time: &Bound<'_, PyAny>, speed: &Bound<'_, PyAny>, name: String) -> PyResult<Self> {
         let t = vec_from("cycle.time", time)?;
         let v = vec_from("cycle.speed", speed)?;
-        Ok(PyCycle {
-            inner: Cycle::new(&name, t, v).map_err(to_py)?,
-            standard: false,
-        })
+        Ok(PyCycle { inner: Cycle::new(&name, t, v).map_err(to_py)?, standard: false })
     }
 
     /// One of the bundled cycles by name (case-insensitive).
     #[staticmethod]
     fn standard(name: &str) -> PyResult<Self> {
-        Ok(PyCycle {
-            inner: Cycle::standard(name).map_err(to_py)?,
-            standard: true,
-        })
+        Ok(PyCycle { inner: Cycle::standard(name).map_err(to_py)?, standard: true })
     }
 
     /// The names of the bundled cycles.
     #[staticmethod]
     fn standard_names() -> Vec<&'static str> {
-        eco_core::cycle::STANDARD_CYCLES
-            .iter()
-            .map(|(n, _, _)| *n)
-            .collect()
+        eco_core::cycle::STANDARD_CYCLES.iter().map(|(n, _, _)| *n).collect()
     }
 
     /// A cycle from a CSV file with `time_s` and `speed_mph` or `speed_m_s`.
     #[staticmethod]
     fn from_csv(py: Python<'_>, path: std::path::PathBuf) -> PyResult<Self> {
         let c = py.detach(|| Cycle::from_csv(&path)).map_err(to_py)?;
-        Ok(PyCycle {
-            inner: c,
-            standard: false,
-        })
+        Ok(PyCycle { inner: c, standard: false })
     }
 
     #[getter]

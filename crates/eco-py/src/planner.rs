@@ -63,19 +63,14 @@ fn get<'py>(d: &Bound<'py, PyAny>, key: &str) -> PyResult<Option<Bound<'py, PyAn
 pub fn problem_from_dict(d: &Bound<'_, PyAny>) -> PyResult<HorizonProblem> {
     let f = |k: &str| -> PyResult<f64> {
         let v = get(d, k)?.ok_or_else(|| invalid(k, "missing from the problem dict"))?;
-        v.extract::<f64>()
-            .map_err(|_| invalid(k, "must be a number"))
+        v.extract::<f64>().map_err(|_| invalid(k, "must be a number"))
     };
     let arr = |k: &str| -> PyResult<Vec<f64>> {
         let v = get(d, k)?.ok_or_else(|| invalid(k, "missing from the problem dict"))?;
         float_seq(k, &v).ok_or_else(|| invalid(k, "must be a 1-D sequence of numbers"))
     };
-    let o: [f64; 5] = arr("fuel_o")?
-        .try_into()
-        .map_err(|_| invalid("fuel_o", "needs 5 coefficients"))?;
-    let c: [f64; 3] = arr("fuel_c")?
-        .try_into()
-        .map_err(|_| invalid("fuel_c", "needs 3 coefficients"))?;
+    let o: [f64; 5] = arr("fuel_o")?.try_into().map_err(|_| invalid("fuel_o", "needs 5 coefficients"))?;
+    let c: [f64; 3] = arr("fuel_c")?.try_into().map_err(|_| invalid("fuel_c", "needs 3 coefficients"))?;
     let p = HorizonProblem {
         dt: f("dt")?,
         s0: f("s0")?,
@@ -84,16 +79,8 @@ pub fn problem_from_dict(d: &Bound<'_, PyAny>) -> PyResult<HorizonProblem> {
         leader_s: arr("leader_s")?,
         leader_v: arr("leader_v")?,
         grade: arr("grade")?,
-        weights: Weights {
-            w1: f("w1")?,
-            w2: f("w2")?,
-            w3: f("w3")?,
-        },
-        band: GapBand {
-            d_min: f("d_min")?,
-            d_max: f("d_max")?,
-            time_headway: f("time_headway")?,
-        },
+        weights: Weights { w1: f("w1")?, w2: f("w2")?, w3: f("w3")? },
+        band: GapBand { d_min: f("d_min")?, d_max: f("d_max")?, time_headway: f("time_headway")? },
         a_min: f("a_min")?,
         a_max: f("a_max")?,
         vehicle: VehicleModel {
@@ -103,11 +90,7 @@ pub fn problem_from_dict(d: &Bound<'_, PyAny>) -> PyResult<HorizonProblem> {
             v_max: f("v_max")?,
             u_max: f("u_max")?,
             b_max: f("b_max")?,
-            fuel: FuelModel {
-                o,
-                c,
-                idle_rate: f("idle_rate")?,
-            },
+            fuel: FuelModel { o, c, idle_rate: f("idle_rate")? },
         },
     };
     p.validate().map_err(to_py)?;
@@ -147,20 +130,13 @@ impl PyPlanner {
     pub fn new(obj: &Bound<'_, PyAny>) -> PyResult<Self> {
         let plan = obj.getattr_opt("plan")?;
         if !plan.map(|p| p.is_callable()).unwrap_or(false) {
-            return Err(invalid(
-                "planner",
-                "must be a planner name or an object with a plan(problem) method",
-            ));
+            return Err(invalid("planner", "must be a planner name or an object with a plan(problem) method"));
         }
         let name = match obj.getattr_opt("name")? {
             Some(n) if n.extract::<String>().is_ok() => n.extract::<String>()?,
             _ => obj.get_type().name()?.to_string(),
         };
-        Ok(PyPlanner {
-            obj: obj.clone().unbind(),
-            name,
-            error: None,
-        })
+        Ok(PyPlanner { obj: obj.clone().unbind(), name, error: None })
     }
 
     fn call(&self, py: Python<'_>, p: &HorizonProblem, out: &mut Plan) -> PyResult<()> {
@@ -170,18 +146,11 @@ impl PyPlanner {
         let n = p.stages();
         let status = match get(&ret, "status") {
             Ok(Some(s)) => s.extract::<String>().ok(),
-            Ok(None) => {
-                return Err(planner_error(format!(
-                    "planner `{who}`: plan() returned no `status`"
-                )))
-            }
+            Ok(None) => return Err(planner_error(format!("planner `{who}`: plan() returned no `status`"))),
             Err(_) => {
                 return Err(planner_error(format!(
                     "planner `{who}`: plan() must return a dict, got {}",
-                    ret.get_type()
-                        .name()
-                        .map(|s| s.to_string())
-                        .unwrap_or_default()
+                    ret.get_type().name().map(|s| s.to_string()).unwrap_or_default()
                 )))
             }
         };
@@ -192,14 +161,10 @@ impl PyPlanner {
         })?;
         let usable = status.is_usable();
         let take = |key: &str| -> PyResult<Vec<f64>> {
-            let v = get(&ret, key)?.ok_or_else(|| {
-                planner_error(format!("planner `{who}`: plan() returned no `{key}`"))
-            })?;
-            let x = float_seq(key, &v).ok_or_else(|| {
-                planner_error(format!(
-                    "planner `{who}`: `{key}` must be a 1-D array of numbers"
-                ))
-            })?;
+            let v =
+                get(&ret, key)?.ok_or_else(|| planner_error(format!("planner `{who}`: plan() returned no `{key}`")))?;
+            let x = float_seq(key, &v)
+                .ok_or_else(|| planner_error(format!("planner `{who}`: `{key}` must be a 1-D array of numbers")))?;
             if x.len() != n {
                 return Err(planner_error(format!(
                     "planner `{who}`: `{key}` has {} values, the horizon has {n} stages",
@@ -230,16 +195,16 @@ impl PyPlanner {
         let iterations = match get(&ret, "iterations")? {
             None => 1,
             Some(x) if x.is_none() => 1,
-            Some(x) => x.extract::<u32>().map_err(|_| {
-                planner_error(format!("planner `{who}`: `iterations` must be an int >= 0"))
-            })?,
+            Some(x) => x
+                .extract::<u32>()
+                .map_err(|_| planner_error(format!("planner `{who}`: `iterations` must be an int >= 0")))?,
         };
         let kkt = match get(&ret, "kkt_residual")? {
             None => f64::NAN,
             Some(x) if x.is_none() => f64::NAN,
-            Some(x) => x.extract::<f64>().map_err(|_| {
-                planner_error(format!("planner `{who}`: `kkt_residual` must be a number"))
-            })?,
+            Some(x) => x
+                .extract::<f64>()
+                .map_err(|_| planner_error(format!("planner `{who}`: `kkt_residual` must be a number")))?,
         };
         out.s = s;
         out.v = v;
@@ -301,9 +266,7 @@ pub enum AnyPlanner {
 impl AnyPlanner {
     pub fn from_py(obj: &Bound<'_, PyAny>) -> PyResult<Self> {
         if let Ok(name) = obj.extract::<String>() {
-            return Ok(AnyPlanner::Rust(
-                eco_core::planner::by_name(&name).map_err(to_py)?,
-            ));
+            return Ok(AnyPlanner::Rust(eco_core::planner::by_name(&name).map_err(to_py)?));
         }
         Ok(AnyPlanner::Python(PyPlanner::new(obj)?))
     }
@@ -340,11 +303,7 @@ pub fn planner_names() -> Vec<&'static str> {
 /// Solves one horizon problem (a protocol dict) with a Rust planner by name; returns the plan
 /// as a dict. The GIL is released during the solve.
 #[pyfunction]
-pub fn solve_horizon<'py>(
-    py: Python<'py>,
-    planner: &str,
-    problem: &Bound<'py, PyAny>,
-) -> PyResult<Bound<'py, PyDict>> {
+pub fn solve_horizon<'py>(py: Python<'py>, planner: &str, problem: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
     let p = problem_from_dict(problem)?;
     let mut rust = eco_core::planner::by_name(planner).map_err(to_py)?;
     let mut plan = Plan::with_stages(p.stages());

@@ -26,9 +26,7 @@ impl From<Failure> for PyErr {
     fn from(f: Failure) -> PyErr {
         match f {
             Failure::Core(e) => to_py(e),
-            Failure::Panic(m) => {
-                PyErr::new::<InternalError, _>(format!("internal error (please report): {m}"))
-            }
+            Failure::Panic(m) => PyErr::new::<InternalError, _>(format!("internal error (please report): {m}")),
         }
     }
 }
@@ -124,11 +122,7 @@ pub fn simulate<'py>(
         controller,
         record_problems_every,
     };
-    let (v, c, r) = (
-        vehicle.inner.clone(),
-        cycle.inner.clone(),
-        road.inner.clone(),
-    );
+    let (v, c, r) = (vehicle.inner.clone(), cycle.inner.clone(), road.inner.clone());
 
     let mut interrupt: Option<PyErr> = None;
     let outcome = {
@@ -182,10 +176,7 @@ fn json_to_py<'py>(py: Python<'py>, v: &serde_json::Value) -> PyResult<Bound<'py
         }
         Value::String(s) => s.into_pyobject(py)?.into_any(),
         Value::Array(a) => {
-            let items = a
-                .iter()
-                .map(|x| json_to_py(py, x))
-                .collect::<PyResult<Vec<_>>>()?;
+            let items = a.iter().map(|x| json_to_py(py, x)).collect::<PyResult<Vec<_>>>()?;
             PyList::new(py, items)?.into_any()
         }
         Value::Object(o) => {
@@ -198,19 +189,12 @@ fn json_to_py<'py>(py: Python<'py>, v: &serde_json::Value) -> PyResult<Bound<'py
     })
 }
 
-fn to_py_value<'py>(
-    py: Python<'py>,
-    v: serde_json::Result<serde_json::Value>,
-) -> PyResult<Bound<'py, PyAny>> {
+fn to_py_value<'py>(py: Python<'py>, v: serde_json::Result<serde_json::Value>) -> PyResult<Bound<'py, PyAny>> {
     let v = v.map_err(|e| PyErr::new::<InternalError, _>(e.to_string()))?;
     json_to_py(py, &v)
 }
 
-fn result_to_dict<'py>(
-    py: Python<'py>,
-    r: &SimResult,
-    preset_name: &str,
-) -> PyResult<Bound<'py, PyDict>> {
+fn result_to_dict<'py>(py: Python<'py>, r: &SimResult, preset_name: &str) -> PyResult<Bound<'py, PyDict>> {
     let cfg = &r.config;
     let ctl = &cfg.controller;
     let summary = PyDict::new(py);
@@ -259,14 +243,8 @@ fn result_to_dict<'py>(
     f("grade", &t.grade)?;
     f("elevation", &t.elevation)?;
     f("solve_ms", &t.solve_ms)?;
-    traj.set_item(
-        "status",
-        t.status.iter().map(|s| s.as_str()).collect::<Vec<_>>(),
-    )?;
-    traj.set_item(
-        "iterations",
-        PyArray1::from_vec(py, t.iterations.iter().map(|&i| i as i64).collect()),
-    )?;
+    traj.set_item("status", t.status.iter().map(|s| s.as_str()).collect::<Vec<_>>())?;
+    traj.set_item("iterations", PyArray1::from_vec(py, t.iterations.iter().map(|&i| i as i64).collect()))?;
     f("kkt_residual", &t.kkt_residual)?;
     traj.set_item("emergency", PyArray1::from_slice(py, &t.emergency))?;
 
