@@ -137,3 +137,16 @@ def test_plot_runs_labels():
     assert "a" in texts and "b" in texts
     with pytest.raises(ValueError, match="labels"):
         plot_runs([r], labels=["a", "b"])
+
+
+def test_simulate_planner_nlp_end_to_end():
+    """`--planner nlp` runs the CasADi/IPOPT reference in the Rust closed loop, timed by Rust."""
+    pytest.importorskip("casadi")
+    out = run_cli("simulate", *WINDOW, "--planner", "nlp", "--json")
+    assert out.returncode == 0, out.stderr
+    obj = json.loads(out.stdout)
+    assert obj["planner"] == "nlp" and obj["settings"]["preset"] == "nlp"
+    e = obj["ego"]
+    assert e["planner_failures"] == 0 and e["softened_plans"] == 0
+    assert 0 < e["solve_ms"]["p50"] <= e["solve_ms"]["p95"] <= e["solve_ms"]["max"]
+    assert e["iterations_mean"] > 1  # IPOPT's iterations, reported through the protocol
