@@ -19,7 +19,7 @@ import pytest
 
 import ecotraj
 from ecotraj import _core
-from ecotraj.nlp import evaluate_trajectory, protocol_problem  # noqa: F401
+from ecotraj.nlp import protocol_problem
 
 FIXTURES = Path(__file__).resolve().parents[1] / "fixtures"
 PROBLEMS = FIXTURES / "horizon_problems.json"
