@@ -177,6 +177,13 @@ def preset_settings(name: str) -> dict[str, float]: ...
 def planner_names() -> list[str]: ...
 def solve_horizon(planner: str, problem: Mapping[str, Any]) -> dict[str, Any]: ...
 
+# The benchmark binding (crates/eco-py/src/bench.rs; the friendly front end is ecotraj.bench).
+def solve_sequence(planner: str, problems: Sequence[Mapping[str, Any]], *, repeat: int = 1) -> dict[str, Any]:
+    """Solves the problems in order with one Rust planner (warm as in the closed loop), each
+    ``plan`` call timed in Rust with the GIL released. Returns numpy arrays ``solve_ms``,
+    ``iterations``, ``qp_iterations``, ``objective``, ``kkt_residual``, ``gap_violation``, a
+    list ``status`` and ``planner``; with ``repeat`` > 1 the fastest time of each problem."""
+
 # The fuel fit (crates/eco-py/src/fit.rs; the friendly front end is ecotraj.fit).
 def fit_fuel_model(
     map: Optional[str] = None,

@@ -4,6 +4,7 @@
 
 use pyo3::prelude::*;
 
+mod bench;
 mod errors;
 mod fit;
 mod objects;
@@ -21,6 +22,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(planner::planner_names, m)?)?;
     m.add_function(wrap_pyfunction!(planner::solve_horizon, m)?)?;
     fit::register(m)?;
+    bench::register(m)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -1,0 +1,50 @@
+"""``ecotraj bench``: the planners' solve times on the same recorded horizon problems (one table,
+or one JSON object with ``--json``)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    from ecotraj.bench import DEFAULT_PLANNERS
+
+    p = sub.add_parser(
+        "bench",
+        help="time the planners on the same recorded horizon problems",
+        description="Record the sqp closed loop's horizon problems once (every step, at each horizon), then "
+        "solve that sequence with each planner in order, warm as in the closed loop, and print the median, "
+        "p95, p99 and max solve time, the iterations, each planner's ratio to the fastest and whether all "
+        "reached the SQP's objective. Rust planners (qp, sqp) are timed in Rust; NLP planners around plan() "
+        "in Python. Planners: qp, sqp, nlp (IPOPT in the paper's configuration; also nlp-paper), nlp-tuned "
+        "(IPOPT tuned, what --planner nlp runs elsewhere), nlp-fatrop.",
+    )
+    g = p.add_argument_group("scenario")
+    g.add_argument("--vehicle", default="truck", metavar="{sedan,truck}|PATH.json", help="vehicle (default: truck)")
+    g.add_argument("--cycle", default="HWFET", metavar="NAME|PATH.csv", help="leader's cycle (default: HWFET)")
+    g.add_argument("--road", default="steep", metavar="{flat,rolling,steep}|PATH.csv", help="road (default: steep)")
+    g.add_argument("--start", type=float, metavar="S",
+                   help="cycle time of the first problem (default: the start of the cycle's default window)")
+    g.add_argument("--preset", metavar="NAME", help="settings preset of the recorded problems (default: sqp)")
+    p.add_argument("--planners", default=DEFAULT_PLANNERS, metavar="LIST",
+                   help=f"comma-separated planners (default: {DEFAULT_PLANNERS})")
+    p.add_argument("--horizons", default="5,10", metavar="LIST", help="horizons in seconds (default: 5,10: N = 50, 100)")
+    p.add_argument("--steps", type=int, default=300, metavar="K", help="problems recorded at each horizon (default: 300)")
+    p.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
+    p.add_argument("--progress", action="store_true", help="report each planner as it starts on stderr")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ecotraj.bench import bench
+
+    def progress(name: str, done: int, total: int) -> None:
+        if done == 0:
+            print(f"bench: {name} on {total} problems", file=sys.stderr, flush=True)
+
+    extra = {} if args.preset is None else {"preset": args.preset}
+    result = bench(args.vehicle, args.cycle, args.road, planners=args.planners, horizons=args.horizons,
+                   steps=args.steps, start=args.start, progress=progress if args.progress else None, **extra)
+    sys.stdout.write(result.to_json() + "\n" if args.json else result.table())
+    return 0
