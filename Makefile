@@ -13,8 +13,10 @@ BUILD_ISOLATION := $(if $(shell $(PYTHON) -c "import maturin" 2>/dev/null && ech
 help: ## Show this help
 	@awk 'BEGIN {FS = ":.*?## "} /^[a-zA-Z_-]+:.*?## / {printf "  \033[36m%-12s\033[0m %s\n", $$1, $$2}' $(MAKEFILE_LIST)
 
+# maturin builds in its own target folder: sharing target/ with cargo test (other features,
+# another PYO3 environment) made every install rebuild from scratch.
 install: ## Build the Rust extension (release) and install ecotraj with its deps (editable, with pytest and Dask)
-	$(PIP) install $(BUILD_ISOLATION) -e '.[dev,dask]'
+	CARGO_TARGET_DIR=target/maturin $(PIP) install $(BUILD_ISOLATION) -e '.[dev,dask]'
 
 # The demo compares the three planners on the first 300 s of HWFET's paper window (12..750 s):
 # the NLP (IPOPT, about 10 ms a step) over the whole window would take the demo past two minutes

@@ -84,15 +84,14 @@ pub struct RunMetrics {
 }
 
 impl RunMetrics {
-    /// From the trajectory and the state after the last step.
-    pub fn compute(t: &Trajectory, s_end: f64, v_end: f64, band: &GapBand, leader_l_per_100km: f64) -> Self {
+    /// From the trajectory of steps of `dt`, the position after the last step, the band and
+    /// the leader's consumption.
+    pub fn compute(t: &Trajectory, dt: f64, s_end: f64, band: &GapBand, leader_l_per_100km: f64) -> Self {
         let steps = t.time.len();
-        let dt = if steps > 1 { t.time[1] - t.time[0] } else { 0.0 };
         let travel_time = (steps.saturating_sub(1)) as f64 * dt;
         let distance = s_end - t.s[0];
         let fuel: f64 = t.fuel_rate.iter().sum::<f64>() * dt;
         let l100 = 100.0 * fuel / distance;
-        let _ = v_end;
         let tol = 1e-6;
         let (mut viol, mut below_count, mut worst) = (0, 0, 0.0f64);
         for &term in &t.headway_term {

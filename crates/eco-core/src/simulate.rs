@@ -114,6 +114,33 @@ pub struct Trajectory {
     pub emergency: Vec<bool>,
 }
 
+impl Trajectory {
+    /// An empty record with room for `steps` steps (no reallocation in the loop).
+    pub fn with_capacity(steps: usize) -> Self {
+        let f = || Vec::with_capacity(steps);
+        Trajectory {
+            time: f(),
+            s: f(),
+            v: f(),
+            a: f(),
+            u: f(),
+            b: f(),
+            fuel_rate: f(),
+            gap: f(),
+            headway_term: f(),
+            leader_s: f(),
+            leader_v: f(),
+            grade: f(),
+            elevation: f(),
+            solve_ms: f(),
+            status: Vec::with_capacity(steps),
+            iterations: Vec::with_capacity(steps),
+            kkt_residual: f(),
+            emergency: Vec::with_capacity(steps),
+        }
+    }
+}
+
 /// The outcome of a closed-loop run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SimResult {
@@ -194,7 +221,7 @@ pub fn simulate_observed(
     // The last usable plan and how many steps ago it was made (fallback, slope prediction).
     let mut last_good = Plan::with_stages(n);
     let mut last_age: Option<usize> = None;
-    let mut traj = Trajectory::default();
+    let mut traj = Trajectory::with_capacity(steps);
     let mut recorded = Vec::new();
 
     let mut s = leader.s[i0] - config.d_init;
@@ -324,7 +351,7 @@ pub fn simulate_observed(
     }
 
     let leader_metrics = LeaderMetrics::compute(vehicle, road, &leader, i0, steps);
-    let ego = RunMetrics::compute(&traj, s, v, &ctl.band, leader_metrics.l_per_100km);
+    let ego = RunMetrics::compute(&traj, dt, s, &ctl.band, leader_metrics.l_per_100km);
     Ok(SimResult {
         vehicle: vehicle.name.clone(),
         cycle: cycle.name.clone(),

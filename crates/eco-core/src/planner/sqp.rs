@@ -51,9 +51,11 @@ pub struct SqpSettings {
     pub armijo: f64,
     /// Smallest step length tried before the iteration is declared stalled. Default 1e-3.
     pub min_step: f64,
-    /// The QP solver. Default: Clarabel at tolerance 1e-8 without iterative refinement
-    /// (half the work of Clarabel's defaults, and the SQP still reaches KKT 1e-6: measured
-    /// with `examples/sqp_profile.rs` under callgrind, 16.0M against 30.4M instructions a plan).
+    /// The QP solver. Default: Clarabel at tolerance 1e-9 without iterative refinement (half
+    /// the work of Clarabel's defaults: `examples/sqp_profile.rs` under callgrind). At 1e-8
+    /// the interior point leaves weakly active bounds (coasting: U = B = 0) a few 1e-7 off,
+    /// which moved the objective 6.4e-7 from IPOPT's on one recorded problem; 1e-9 keeps the
+    /// parity margin for 4 % more work.
     pub clarabel: ClarabelSettings,
 }
 
@@ -67,7 +69,7 @@ impl Default for SqpSettings {
             violation_tolerance: 1e-6,
             armijo: 1e-4,
             min_step: 1e-3,
-            clarabel: ClarabelSettings { tolerance: 1e-8, iterative_refinement: false, ..ClarabelSettings::default() },
+            clarabel: ClarabelSettings { tolerance: 1e-9, iterative_refinement: false, ..ClarabelSettings::default() },
         }
     }
 }
@@ -214,6 +216,8 @@ struct StageEval {
 struct Band2 {
     /// h[k] = [H(k,k), H(k,k-1), H(k,k-2)].
     h: Vec<[f64; 3]>,
+    /// The unmodified Hessian while convexifying (kept to avoid allocating per solve).
+    base: Vec<[f64; 3]>,
     /// Work for the factorisation: [d_k, L(k,k-1), L(k,k-2)].
     f: Vec<[f64; 3]>,
 }
@@ -221,6 +225,7 @@ struct Band2 {
 impl Band2 {
     fn resize(&mut self, m: usize) {
         self.h.resize(m, [0.0; 3]);
+        self.base.resize(m, [0.0; 3]);
         self.f.resize(m, [0.0; 3]);
     }
     fn clear(&mut self) {
@@ -748,10 +753,10 @@ impl Workspace {
         let n = lay.n;
         let w = p.weights;
         let dt = self.dt;
-        let base: Vec<[f64; 3]> = self.band.h.clone();
+        self.band.base.copy_from_slice(&self.band.h);
         let floor = 2.0 * w.w1 + 1e-3;
         for scale in [2.0, 20.0, 200.0, 2000.0] {
-            self.band.h.copy_from_slice(&base);
+            self.band.h.copy_from_slice(&self.band.base);
             for i in 0..n {
                 let e = self.stages[i];
                 let delta = scale * (w.w3 * e.f_vu).powi(2) / floor + 1e-6;
@@ -778,9 +783,9 @@ impl Workspace {
                 return;
             }
         }
-        let mut tau = 1e-3 * (1.0 + base.iter().fold(0.0f64, |m, h| m.max(h[0].abs())));
+        let mut tau = 1e-3 * (1.0 + self.band.base.iter().fold(0.0f64, |m, h| m.max(h[0].abs())));
         loop {
-            self.band.h.copy_from_slice(&base);
+            self.band.h.copy_from_slice(&self.band.base);
             for k in 0..self.band.h.len() {
                 self.band.h[k][0] += tau;
             }
