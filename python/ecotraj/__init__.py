@@ -26,6 +26,7 @@ from ecotraj._core import (
     preset_settings,
     solve_horizon,
 )
+from ecotraj.fit import FitResult, fit_fuel_model, load_fuel_model
 from ecotraj.simulation import (
     SimulationResult,
     load_cycle,
@@ -38,6 +39,7 @@ __all__ = [
     "Cycle",
     "DataError",
     "EcoError",
+    "FitResult",
     "InternalError",
     "InvalidParameterError",
     "PlannerError",
@@ -47,7 +49,9 @@ __all__ = [
     "UnknownNameError",
     "Vehicle",
     "__version__",
+    "fit_fuel_model",
     "load_cycle",
+    "load_fuel_model",
     "load_road",
     "load_vehicle",
     "planner_names",
