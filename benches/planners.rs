@@ -5,11 +5,16 @@
 //!     cargo bench --bench planners -- solve/qp     # one group
 //!     cargo bench --bench planners -- --quick      # a fast smoke run
 //!
-//! Inputs are fixed: the problems are recorded in the set-up from QP closed loops on HWFET
+//! Inputs are fixed: the problems are recorded in the set-up from SQP closed loops on HWFET
 //! (from 100 s, steep road, truck and sedan) with the `sqp` preset's weights and band, so
 //! that every planner sees the same problems and fuel is in their objective. Each planner
 //! solves the recorded sequence in order with one planner object, warm as in the closed
-//! loop (reset at the start of each pass over the sequence, outside the timing).
+//! loop (reset at the start of each pass over the sequence, outside the timing). The set-up
+//! pass prints, per planner and N, the QPs a plan and Clarabel's interior-point iterations a
+//! QP (on stderr), so that the time per stage can be read against the iteration count.
+//!
+//! Time: about 4 s a benchmark (1 s warm-up, 3 s measured), 10 samples from N = 500; the
+//! whole run takes a few minutes on a 2-core machine.
 //!
 //! Adding a planner is one entry in `PLANNERS` (it comes from `eco_core::planner::by_name`).
 
@@ -20,7 +25,7 @@ use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Through
 use eco_core::*;
 
 /// The planners benchmarked on the recorded problems, by `planner::by_name` name.
-const PLANNERS: &[&str] = &["qp"];
+const PLANNERS: &[&str] = &["qp", "sqp"];
 
 /// Horizon lengths N and how many consecutive closed-loop problems to record at each.
 const HORIZONS: &[(usize, usize)] = &[(20, 200), (50, 200), (100, 200), (200, 150), (500, 60), (1000, 40)];
@@ -42,11 +47,11 @@ fn config(stages: usize, steps: usize, record: bool) -> SimConfig {
     }
 }
 
-/// `steps` consecutive horizon problems of N = `stages` from a QP closed loop.
+/// `steps` consecutive horizon problems of N = `stages` from an SQP closed loop.
 fn record(vehicle: &Vehicle, stages: usize, steps: usize) -> Vec<HorizonProblem> {
     let cycle = Cycle::standard("HWFET").unwrap();
-    let mut qp = planner::by_name("qp").unwrap();
-    let r = simulate(vehicle, &Road::steep(), &cycle, &config(stages, steps, true), qp.as_mut()).unwrap();
+    let mut sqp = planner::by_name("sqp").unwrap();
+    let r = simulate(vehicle, &Road::steep(), &cycle, &config(stages, steps, true), sqp.as_mut()).unwrap();
     assert_eq!(r.problems.len(), steps);
     assert!(r.problems.iter().all(|p| p.stages() == stages));
     r.problems
@@ -60,22 +65,30 @@ fn solves(c: &mut Criterion) {
     for &name in PLANNERS {
         let mut group = c.benchmark_group(format!("solve/{name}"));
         group.throughput(Throughput::Elements(1));
+        group.warm_up_time(Duration::from_secs(1));
+        group.measurement_time(Duration::from_secs(3));
         for (vehicle, n, problems) in &recorded {
-            if *n >= 500 {
-                group.sample_size(10);
-            } else {
-                group.sample_size(30);
+            group.sample_size(if *n >= 500 { 10 } else { 30 });
+            // One pass outside the timing builds the solver, checks the plans and counts the
+            // iterations (criterion calls the routine below once per sample: keep it lean).
+            let mut planner = planner::by_name(name).unwrap();
+            let mut plan = Plan::with_stages(*n);
+            let (mut outer, mut ipm) = (0u64, 0u64);
+            for p in problems {
+                planner.plan(p, &mut plan).unwrap();
+                assert!(plan.status.is_usable(), "{name} failed on a recorded problem");
+                outer += u64::from(plan.iterations);
+                ipm += u64::from(plan.qp_iterations);
             }
+            eprintln!(
+                "solve/{name}/{vehicle}/{n}: {:.2} QPs a plan, {:.1} Clarabel iterations a QP over {} problems",
+                outer as f64 / problems.len() as f64,
+                ipm as f64 / outer.max(1) as f64,
+                problems.len()
+            );
+            planner.reset();
+            let mut k = 0;
             group.bench_with_input(BenchmarkId::new(vehicle.as_str(), n), problems, |b, problems| {
-                let mut planner = planner::by_name(name).unwrap();
-                let mut plan = Plan::with_stages(*n);
-                // One pass outside the timing builds the solver and checks the plans.
-                for p in problems {
-                    planner.plan(p, &mut plan).unwrap();
-                    assert!(plan.status.is_usable(), "{name} failed on a recorded problem");
-                }
-                planner.reset();
-                let mut k = 0;
                 b.iter_custom(|iters| {
                     let mut total = Duration::ZERO;
                     for _ in 0..iters {
@@ -105,7 +118,9 @@ fn closed_loop(c: &mut Criterion) {
     for &name in PLANNERS {
         let mut group = c.benchmark_group(format!("closed_loop/{name}"));
         group.throughput(Throughput::Elements(STEPS as u64));
-        group.sample_size(20);
+        group.sample_size(10);
+        group.warm_up_time(Duration::from_secs(1));
+        group.measurement_time(Duration::from_secs(4));
         for vehicle in vehicles() {
             for n in [50, 100] {
                 let cfg = config(n, STEPS, false);
@@ -124,6 +139,8 @@ fn fuel_model(c: &mut Criterion) {
     let points: Vec<(f64, f64)> = (0..1000).map(|k| (0.03 * k as f64, (k % 37) as f64 * 0.05)).collect();
     let mut group = c.benchmark_group("fuel");
     group.throughput(Throughput::Elements(points.len() as u64));
+    group.warm_up_time(Duration::from_millis(500));
+    group.measurement_time(Duration::from_secs(2));
     for vehicle in vehicles() {
         let m = vehicle.fuel;
         group.bench_function(BenchmarkId::new("rate", &vehicle.name), |b| {
