@@ -238,18 +238,12 @@ fn road_bad_values() {
 
 #[test]
 fn road_grade_out_of_range_is_named() {
-    // A grade of 1.5 rad is no road. The error names the parameter; it does not (yet) name
-    // the file or line (see the report: eco-core road.rs, from_csv_text).
-    let (_f, e) = road_file("road_cliff.csv", "distance_m,grade_rad\n0,0.01\n100,1.5\n");
-    let msg = e.to_string();
-    eprintln!("grade 1.5 rad in a road CSV: {e:?}");
-    assert!(matches!(e, EcoError::InvalidParameter { .. } | EcoError::InvalidData { .. }), "{msg}");
-    assert!(msg.contains("1.5"), "{msg}");
+    // A grade of 1.5 rad is no road: the error names the file and the line.
+    let (f, e) = road_file("road_cliff.csv", "distance_m,grade_rad\n0,0.01\n100,1.5\n");
+    assert_data_error(e, f.path(), Some(3), &["grade_rad", "1.5"]);
     // An elevation table needs two points.
-    let (_f, e) = road_file("road_one_point.csv", "distance_m,elevation_m\n0,100\n");
-    let msg = e.to_string();
-    assert!(matches!(e, EcoError::InvalidParameter { .. } | EcoError::InvalidData { .. }), "{msg}");
-    assert!(msg.contains("2 points"), "{msg}");
+    let (f, e) = road_file("road_one_point.csv", "distance_m,elevation_m\n0,100\n");
+    assert_data_error(e, f.path(), None, &["at least 2 rows"]);
 }
 
 #[test]

@@ -133,8 +133,16 @@ impl Road {
             return Err(EcoError::data(origin, Some(table.line_of(i + 1)), "distance_m must be strictly increasing"));
         }
         if table.has("grade_rad") {
-            Self::from_grade_table(name, distance, table.column("grade_rad").to_vec())
+            let grade = table.column("grade_rad");
+            if let Some(i) = grade.iter().position(|g| g.abs() >= 1.0) {
+                let reason = format!("grade_rad {} is not a road grade (|grade| must be < 1 rad)", grade[i]);
+                return Err(EcoError::data(origin, Some(table.line_of(i)), reason));
+            }
+            Self::from_grade_table(name, distance, grade.to_vec())
         } else {
+            if distance.len() < 2 {
+                return Err(EcoError::data(origin, None, "an elevation profile needs at least 2 rows"));
+            }
             Self::from_elevation_table(name, distance, table.column("elevation_m").to_vec())
         }
     }
