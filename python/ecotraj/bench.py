@@ -11,9 +11,9 @@ Python overhead (``ecotraj._core.solve_sequence``, GIL released). The CasADi NLP
 timed in Python around ``NlpPlanner.plan()`` (the solver call plus packing and unpacking the
 problem; the solver call alone is kept as ``solver_ms``).
 
-Planner names: ``qp``, ``sqp`` (Rust); ``nlp`` (IPOPT in the paper's configuration, the
-paper's NLP agent; also ``nlp-paper``), ``nlp-tuned`` (IPOPT tuned: primal-dual warm start,
-small initial barrier; what ``ecotraj simulate --planner nlp`` runs) and ``nlp-fatrop``
+Planner names: ``qp``, ``sqp`` (Rust); ``nlp-paper`` (IPOPT in the paper's configuration, the
+paper's NLP agent), ``nlp-tuned`` (IPOPT tuned: primal-dual warm start, small initial barrier;
+also ``nlp``, the same planner as ``ecotraj simulate --planner nlp``) and ``nlp-fatrop``
 (CasADi's fatrop). Timings on a shared machine are noisy: compare planners measured in one
 run, quote medians and ratios.
 """
@@ -35,17 +35,17 @@ from ecotraj._core import EcoError, InvalidParameterError, UnknownNameError
 #: Rust planners, by their registry name.
 RUST_PLANNERS = ("qp", "sqp")
 #: NLP planners: bench name -> NlpPlanner configuration.
-NLP_PLANNERS = {"nlp": "paper", "nlp-paper": "paper", "nlp-tuned": "tuned", "nlp-fatrop": "fatrop"}
+NLP_PLANNERS = {"nlp": "tuned", "nlp-paper": "paper", "nlp-tuned": "tuned", "nlp-fatrop": "fatrop"}
 #: What each planner is, for the table.
 DESCRIPTIONS = {
     "qp": "Rust QP (model-agnostic: its own problem)",
     "sqp": "Rust SQP on Clarabel",
-    "nlp": "IPOPT, the paper's configuration",
+    "nlp": "IPOPT tuned (warm primal-dual)",
     "nlp-paper": "IPOPT, the paper's configuration",
     "nlp-tuned": "IPOPT tuned (warm primal-dual)",
     "nlp-fatrop": "fatrop (CasADi)",
 }
-DEFAULT_PLANNERS = "qp,sqp,nlp,nlp-tuned,nlp-fatrop"
+DEFAULT_PLANNERS = "qp,sqp,nlp-paper,nlp-tuned,nlp-fatrop"
 #: The planner whose objective the others are compared with.
 REFERENCE = "sqp"
 #: Relative objective difference up to which two planners "reached the same objective"
@@ -55,7 +55,7 @@ SAME_OBJECTIVE_RTOL = 1e-6
 
 def parse_planners(text: Union[str, Sequence[str]]) -> list:
     """``"qp,sqp,nlp"`` -> ``["qp", "sqp", "nlp"]``; rejects unknown, empty and repeated names
-    (``nlp`` and ``nlp-paper`` are the same planner)."""
+    (``nlp`` and ``nlp-tuned`` are the same planner)."""
     names = [p.strip() for p in (text.split(",") if isinstance(text, str) else text)]
     if not names or any(not n for n in names):
         raise InvalidParameterError(f"invalid parameter `planners`: expected a comma-separated list of names, got {text!r}")

@@ -24,7 +24,7 @@ def _nlp_planners() -> list[str]:
     pytest.importorskip("casadi")
     from ecotraj.nlp import fatrop_available
 
-    return ["nlp", "nlp-tuned"] + (["nlp-fatrop"] if fatrop_available() else [])
+    return ["nlp-paper", "nlp-tuned"] + (["nlp-fatrop"] if fatrop_available() else [])
 
 
 @pytest.fixture(scope="module")
@@ -105,7 +105,7 @@ def test_parsers():
     with pytest.raises(ecotraj.UnknownNameError):
         parse_planners("qp,ipopt")
     with pytest.raises(ecotraj.InvalidParameterError):
-        parse_planners("nlp,nlp-paper")  # the same planner twice
+        parse_planners("nlp,nlp-tuned")  # the same planner twice
     with pytest.raises(ecotraj.InvalidParameterError):
         parse_horizons("5,-1")
 
