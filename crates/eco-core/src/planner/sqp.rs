@@ -37,8 +37,9 @@ pub struct SqpSettings {
     pub max_iterations: u32,
     /// Stop when the KKT residual is at most this. Default 1e-6. The residual is the largest
     /// of: stationarity ||grad f + J^T z||_inf / (1 + ||grad f||_inf) (trajectory variables),
-    /// the worst constraint violation (m, m/s, m/s^2), and complementarity max |z_j s_j| /
-    /// (1 + ||grad f||_inf).
+    /// the worst constraint violation (m, m/s, m/s^2), and complementarity max |z_j s_j|
+    /// (unscaled: scaled by the gradient it let a coasting stage keep traction and brake both
+    /// 1e-5 above zero, 1.5e-6 above the optimum).
     pub kkt_tolerance: f64,
     /// L1 penalty per metre below d_min (safety side). Default 1e4.
     pub penalty_below: f64,
@@ -824,7 +825,7 @@ impl Workspace {
         for k in lay.eq_rows()..self.value.len() {
             comp = comp.max((self.z[k] * (self.ub[k] - self.value[k])).abs());
         }
-        (stat / scale, feas, comp / scale)
+        (stat / scale, feas, comp)
     }
 }
 
