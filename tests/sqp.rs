@@ -153,3 +153,32 @@ fn sqp_closed_loop_keeps_the_band_and_saves_fuel_over_the_qp() {
         );
     }
 }
+
+#[test]
+fn warm_started_plans_reach_the_cold_optimum() {
+    // A closed loop's own sequence of problems, solved warm (as in the loop) and each again
+    // cold: the two must agree, or the warm start stopped short (as it once did on coasting
+    // stages, with traction and brake both 1e-5 above zero).
+    let cycle = Cycle::standard("HWFET").unwrap();
+    let cfg = SimConfig {
+        window: Some((100.0, 104.0)),
+        record_problems_every: 1,
+        controller: settings::preset("sqp").unwrap(),
+        ..Default::default()
+    };
+    let mut recorder = SqpPlanner::new(SqpSettings::default()).unwrap();
+    let problems = simulate(&Vehicle::truck(), &Road::steep(), &cycle, &cfg, &mut recorder).unwrap().problems;
+    let mut warm = SqpPlanner::new(SqpSettings::default()).unwrap();
+    let (mut a, mut b) = (Plan::default(), Plan::default());
+    let mut worst = 0.0f64;
+    for (k, p) in problems.iter().enumerate() {
+        warm.plan(p, &mut a).unwrap();
+        SqpPlanner::new(SqpSettings::default()).unwrap().plan(p, &mut b).unwrap();
+        assert_eq!(a.status, PlanStatus::Converged, "step {k}");
+        assert_eq!(b.status, PlanStatus::Converged, "step {k}");
+        let rel = (a.objective - b.objective).abs() / b.objective.abs();
+        assert!(rel <= 1e-6, "step {k}: warm {} cold {} ({rel:.2e})", a.objective, b.objective);
+        worst = worst.max(rel);
+    }
+    eprintln!("{} steps: warm and cold objectives within {worst:.2e}", problems.len());
+}
