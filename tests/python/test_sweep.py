@@ -103,6 +103,17 @@ def test_small_grid_end_to_end(tmp_path):
     assert _journal_lines(out) == before
     assert _csv(out / "table1.csv") == list(t1.values())
 
+    # --report-only runs nothing: the tables of a sub-grid (qp only), and of a grid not run.
+    qp_only = list(SMALL)
+    qp_only[qp_only.index("qp,sqp")] = "qp"
+    assert main(["table", *qp_only, "--out", str(out), "--report-only", "--fig3", "none"]) == 0
+    assert [x["agent"] for x in _csv(out / "table1.csv")] == ["Truck-L", "Truck-QP-5"]
+    assert _journal_lines(out) == before
+    other = list(qp_only)
+    other[other.index("flat,steep")] = "rolling"
+    assert main(["table", *other, "--out", str(out), "--report-only", "--fig3", "none"]) == 0
+    assert "0 of 1 runs completed, 1 not run yet" in (out / "table1.md").read_text()
+
 
 # A grid of 4 qp runs of 80 s each (about a second each): long enough to kill part way.
 RESUME = ["--vehicles", "truck", "--cycles", "HWFET", "--roads", "flat,steep", "--planners", "qp",
