@@ -625,7 +625,6 @@ impl Workspace {
                     self.trial[k] = self.x[k] + alpha * sol.x[k];
                 }
                 clean_slacks(lay, p, &mut self.trial);
-                clean_traction_and_brake(lay, p, &mut self.trial);
                 evaluate_stages(lay, p, &self.trial, &mut self.stages_trial);
                 f_trial = objective(lay, p, st, &self.trial, &self.stages_trial);
                 constraint_values(lay, p, &self.trial, &self.stages_trial, &mut self.value);
@@ -843,21 +842,6 @@ fn clean_slacks(lay: Layout, p: &HorizonProblem, x: &mut [f64]) {
         let term = p.gap_term(i, x[lay.s(i)], x[lay.v(i)]);
         x[lay.sl(i)] = p.band.below(term);
         x[lay.su(i)] = p.band.above(term);
-    }
-}
-
-/// Traction and brake are never both needed: where both are positive (the interior point
-/// leaves coasting stages, U = B = 0, a little inside both bounds), lower both by the smaller,
-/// which keeps A and the dynamics and lowers the cost whenever F_u >= 0.
-fn clean_traction_and_brake(lay: Layout, p: &HorizonProblem, x: &mut [f64]) {
-    for i in 0..lay.n {
-        let v = if i == 0 { p.v0 } else { x[lay.v(i)] };
-        let a = (x[lay.v(i + 1)] - v) / p.dt;
-        let b = x[lay.b(i)];
-        let u = a + b + p.vehicle.resistance(v, p.grade[i]);
-        if b > 0.0 && u > 0.0 && p.vehicle.fuel.gradient(v, u).du >= 0.0 {
-            x[lay.b(i)] = b - b.min(u);
-        }
     }
 }
 
