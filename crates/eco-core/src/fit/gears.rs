@@ -70,6 +70,21 @@ pub struct OperatingPoint {
     pub slipping: bool,
 }
 
+impl OperatingPoint {
+    /// Gear `g` (0-based) at engine speed `w` and torque `torque` with its BSFC: the fuel rate
+    /// follows from the drivetrain.
+    fn at(dt: &Drivetrain, g: usize, w: f64, torque: f64, bsfc: f64, slipping: bool) -> Self {
+        OperatingPoint {
+            gear: g + 1,
+            engine_speed: w,
+            engine_torque: torque,
+            bsfc,
+            rate: dt.fuel_rate(bsfc, torque * w),
+            slipping,
+        }
+    }
+}
+
 /// One sample of the gear optimisation.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct GearSample {
@@ -99,14 +114,7 @@ pub fn gear_point(map: &EngineMap, dt: &Drivetrain, g: usize, v: f64, u: f64, lo
         return None;
     }
     let bsfc = map.bsfc(w, torque)?;
-    Some(OperatingPoint {
-        gear: g + 1,
-        engine_speed: w,
-        engine_torque: torque,
-        bsfc,
-        rate: dt.fuel_rate(bsfc, torque * w),
-        slipping,
-    })
+    Some(OperatingPoint::at(dt, g, w, torque, bsfc, slipping))
 }
 
 /// The operating point of gear `g` (0-based) at (v, u) as in [`Sampling::PaperCode`]: never
@@ -118,14 +126,7 @@ pub fn paper_code_point(map: &EngineMap, dt: &Drivetrain, g: usize, v: f64, u: f
     let (w_gear, torque) = dt.engine_point(g, v, u);
     let w = w_gear.max(dt.idle_speed);
     let bsfc = map.bsfc_clamped(w, torque);
-    Some(OperatingPoint {
-        gear: g + 1,
-        engine_speed: w,
-        engine_torque: torque,
-        bsfc,
-        rate: dt.fuel_rate(bsfc, torque * w),
-        slipping: w > w_gear,
-    })
+    Some(OperatingPoint::at(dt, g, w, torque, bsfc, w > w_gear))
 }
 
 /// The gear with the lowest fuel rate at (v, u) under `sampling` (the lowest such gear on a
