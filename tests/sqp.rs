@@ -156,12 +156,14 @@ fn sqp_closed_loop_keeps_the_band_and_saves_fuel_over_the_qp() {
 
 #[test]
 fn warm_started_plans_reach_the_cold_optimum() {
-    // A closed loop's own sequence of problems, solved warm (as in the loop) and each again
-    // cold: the two must agree, or the warm start stopped short (as it once did on coasting
-    // stages, with traction and brake both 1e-5 above zero).
+    // A closed loop's own sequence of problems, solved warm (as in the loop: most plans end in
+    // active-set Newton steps from the previous plan's active set, no QP) and each again cold
+    // (QPs from a constant-speed guess): the two must agree, or the warm path stopped short
+    // or at another point (as it once did on coasting stages, with traction and brake both
+    // 1e-5 above zero). 30 s of HWFET on the steep road: cruising, climbs, coasting descents.
     let cycle = Cycle::standard("HWFET").unwrap();
     let cfg = SimConfig {
-        window: Some((100.0, 104.0)),
+        window: Some((100.0, 130.0)),
         record_problems_every: 1,
         controller: settings::preset("sqp").unwrap(),
         ..Default::default()
@@ -170,15 +172,22 @@ fn warm_started_plans_reach_the_cold_optimum() {
     let problems = simulate(&Vehicle::truck(), &Road::steep(), &cycle, &cfg, &mut recorder).unwrap().problems;
     let mut warm = SqpPlanner::new(SqpSettings::default()).unwrap();
     let (mut a, mut b) = (Plan::default(), Plan::default());
-    let mut worst = 0.0f64;
+    let (mut worst, mut worst_v, mut newton_only) = (0.0f64, 0.0f64, 0);
     for (k, p) in problems.iter().enumerate() {
         warm.plan(p, &mut a).unwrap();
         SqpPlanner::new(SqpSettings::default()).unwrap().plan(p, &mut b).unwrap();
         assert_eq!(a.status, PlanStatus::Converged, "step {k}");
         assert_eq!(b.status, PlanStatus::Converged, "step {k}");
+        assert!(b.qp_solves >= 1, "step {k}: a cold plan starts with a QP");
+        newton_only += usize::from(a.qp_solves == 0);
         let rel = (a.objective - b.objective).abs() / b.objective.abs();
         assert!(rel <= 1e-6, "step {k}: warm {} cold {} ({rel:.2e})", a.objective, b.objective);
+        let dv = a.v.iter().zip(&b.v).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+        assert!(dv <= 1e-4, "step {k}: warm and cold speeds differ by {dv:.2e} m/s");
         worst = worst.max(rel);
+        worst_v = worst_v.max(dv);
     }
-    eprintln!("{} steps: warm and cold objectives within {worst:.2e}", problems.len());
+    let n = problems.len();
+    assert!(newton_only * 2 > n, "only {newton_only} of {n} warm plans were solved by Newton steps alone");
+    eprintln!("{n} steps ({newton_only} without a QP): objectives within {worst:.2e}, speeds within {worst_v:.2e} m/s");
 }

@@ -139,7 +139,7 @@ def solve_nlp(config: str, problems: Sequence[Mapping[str, Any]], *, name: Optio
     k = len(problems)
     res = {
         "solve_ms": np.full(k, np.nan), "solver_ms": np.full(k, np.nan), "iterations": np.zeros(k, dtype=np.uint32),
-        "qp_iterations": np.zeros(k, dtype=np.uint32), "objective": np.full(k, np.nan),
+        "qp_iterations": np.zeros(k, dtype=np.uint32), "qp_solves": np.zeros(k, dtype=np.uint32), "objective": np.full(k, np.nan),
         "kkt_residual": np.full(k, np.nan), "gap_violation": np.full(k, np.nan), "status": np.empty(k, dtype=object),
     }
     if k:
@@ -200,6 +200,7 @@ class PlannerBench:
         kkt = kkt[np.isfinite(kkt)]
         it = np.asarray(self.raw["iterations"], dtype=float)
         qpit = np.asarray(self.raw["qp_iterations"], dtype=float)
+        qps = np.asarray(self.raw.get("qp_solves", []), dtype=float)
         return {
             "planner": self.planner,
             "description": DESCRIPTIONS[self.planner],
@@ -216,6 +217,7 @@ class PlannerBench:
             "solver_p50_ms": float(np.nanmedian(self.raw["solver_ms"])) if self.solve_ms.size else math.nan,
             "iterations_mean": float(np.mean(it)) if it.size else math.nan,
             "qp_iterations_mean": float(np.mean(qpit)) if self.timed_in == "rust" and qpit.size else None,
+            "qp_solves_mean": float(np.mean(qps)) if self.timed_in == "rust" and qps.size else None,
             "ratio_to_fastest": self.ratio_to_fastest,
             "objective_rel_diff_max": self.objective_rel_diff_max,
             "same_objective": (None if self.planner == "qp" or not math.isfinite(self.objective_rel_diff_max)
@@ -269,7 +271,7 @@ class Benchmark:
             f"{' '.join(f'{x:.2f}' for x in self.load_after)} after ({os.cpu_count()} CPUs); timings vary with load",
         ]
         head = (f"{'planner':<12}{'p50 ms':>9}{'p95 ms':>9}{'p99 ms':>9}{'max ms':>9}{'x fastest':>11}"
-                f"{'iter/plan':>11}{'ipm/plan':>10}{'converged':>11}{'obj rel diff':>14}  same objective")
+                f"{'iter/plan':>11}{'QPs/plan':>10}{'ipm/plan':>10}{'converged':>11}{'obj rel diff':>14}  same objective")
         for h in dict.fromkeys(r.horizon_s for r in self.runs):
             rows = [r.summary() for r in self.runs if r.horizon_s == h]
             lines += ["", f"horizon {h:g} s ({rows[0]['stages']} stages)", head]
@@ -279,16 +281,17 @@ class Benchmark:
                 if s["planner"] == REFERENCE:
                     same = "(reference)"
                 ipm = f"{s['qp_iterations_mean']:.1f}" if s["qp_iterations_mean"] is not None else "-"
+                qps = f"{s['qp_solves_mean']:.2f}" if s["qp_solves_mean"] is not None else "-"
                 lines.append(
                     f"{s['planner']:<12}{s['p50_ms']:>9.3f}{s['p95_ms']:>9.3f}{s['p99_ms']:>9.3f}{s['max_ms']:>9.3f}"
-                    f"{s['ratio_to_fastest']:>11.2f}{s['iterations_mean']:>11.2f}{ipm:>10}"
+                    f"{s['ratio_to_fastest']:>11.2f}{s['iterations_mean']:>11.2f}{qps:>10}{ipm:>10}"
                     f"{str(conv) + '/' + str(s['problems']):>11}"
                     f"{s['objective_rel_diff_max']:>14.1e}  {same}"
                 )
         lines += [
             "",
-            "x fastest: median over the fastest median at that horizon; iter/plan: SQP QPs or IPOPT/fatrop iterations; "
-            "ipm/plan: Clarabel iterations; obj rel diff: max |f - f_sqp| / |f_sqp| on the same problem "
+            "x fastest: median over the fastest median at that horizon; iter/plan: SQP iterations (QPs and active-set "
+            "Newton steps) or IPOPT/fatrop iterations; QPs/plan: interior-point QPs; ipm/plan: Clarabel iterations; obj rel diff: max |f - f_sqp| / |f_sqp| on the same problem "
             f"(same objective: <= {SAME_OBJECTIVE_RTOL:g}); the qp solves its own model-agnostic problem.",
         ]
         return "\n".join(lines) + "\n"

@@ -34,11 +34,14 @@ def problems():
 
 def test_solve_sequence_arrays(problems):
     out = _core.solve_sequence("sqp", problems)
-    for key in ("solve_ms", "iterations", "qp_iterations", "objective", "kkt_residual", "gap_violation"):
+    for key in ("solve_ms", "iterations", "qp_solves", "qp_iterations", "objective", "kkt_residual", "gap_violation"):
         assert isinstance(out[key], np.ndarray) and out[key].shape == (STEPS,), key
     assert len(out["status"]) == STEPS and set(out["status"]) <= {"converged", "infeasible_softened", "max_iterations"}
     assert np.all(out["solve_ms"] > 0) and np.all(np.isfinite(out["objective"]))
-    assert np.all(out["iterations"] >= 1) and np.all(out["qp_iterations"] >= 1)
+    assert np.all(out["iterations"] >= 1) and np.all(out["qp_solves"] <= out["iterations"])
+    assert np.all(out["qp_iterations"] >= out["qp_solves"])
+    # The first plan is cold (QPs); warm plans mostly end in active-set Newton steps alone.
+    assert out["qp_solves"][0] >= 1 and out["qp_solves"][1:].mean() < 0.5
     assert np.all(out["kkt_residual"] <= 1e-6)
 
 

@@ -26,7 +26,7 @@ fn main() {
             let m = &res.ego;
             println!(
                 "{vehicle} {cycle} {road} {planner}: {:.4} L/100km (authors' NLP {nlp}, QP {qp_ref}; leader {:.4}); \
-                 violations {}, failures {}, softened {}, iteration limit {}, emergency {}, QPs/step {:.3}, KKT max {:.1e}, \
+                 violations {}, failures {}, softened {}, iteration limit {}, emergency {}, iterations/step {:.3} (QPs {:.3}), KKT max {:.1e}, \
                  solve p50 {:.3} p95 {:.3} p99 {:.3} max {:.3} ms",
                 m.l_per_100km,
                 res.leader.l_per_100km,
@@ -36,6 +36,7 @@ fn main() {
                 m.iteration_limit_plans,
                 m.emergency_steps,
                 m.iterations_mean,
+                m.qp_solves_mean,
                 m.kkt_residual_max,
                 m.solve_ms.p50,
                 m.solve_ms.p95,

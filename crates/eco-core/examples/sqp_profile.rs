@@ -19,6 +19,7 @@ fn main() {
     let problems = simulate(&veh, &Road::steep(), &cycle, &cfg, &mut rec).unwrap().problems;
     let variants: Vec<(&str, SqpSettings)> = vec![
         ("default", SqpSettings::default()),
+        ("qp only", SqpSettings { active_set_newton: false, ..Default::default() }),
         (
             "tol1e-8",
             SqpSettings { clarabel: ClarabelSettings { tolerance: 1e-8, ..Default::default() }, ..Default::default() },
@@ -49,12 +50,13 @@ fn main() {
             let mut p = SqpPlanner::new(*st).unwrap();
             let mut plan = Plan::default();
             let mut times = Vec::new();
-            let (mut qps, mut ipm, mut worst_kkt, mut notconv) = (0u32, 0u32, 0.0f64, 0);
+            let (mut its, mut qps, mut ipm, mut worst_kkt, mut notconv) = (0u32, 0u32, 0u32, 0.0f64, 0);
             for prob in &problems {
                 let t = Instant::now();
                 p.plan(prob, &mut plan).unwrap();
                 times.push(t.elapsed().as_secs_f64() * 1e3);
-                qps += plan.iterations;
+                its += plan.iterations;
+                qps += plan.qp_solves;
                 ipm += plan.qp_iterations;
                 worst_kkt = worst_kkt.max(plan.kkt_residual);
                 if plan.status != PlanStatus::Converged {
@@ -62,8 +64,9 @@ fn main() {
                 }
             }
             let s = SolveStats::from_samples(&times[1..]);
-            println!("round {round} {name:>16}: p50 {:.3} ms p99 {:.3} max {:.3} | {:.2} QPs/plan, {:.1} IPM it/QP, worst kkt {:.1e}, not converged {notconv}",
-                s.p50, s.p99, s.max, qps as f64 / problems.len() as f64, ipm as f64 / qps as f64, worst_kkt);
+            println!("round {round} {name:>16}: p50 {:.3} ms p99 {:.3} max {:.3} | {:.2} iterations/plan, {:.2} QPs/plan, {:.1} IPM it/QP, worst kkt {:.1e}, not converged {notconv}",
+                s.p50, s.p99, s.max, its as f64 / problems.len() as f64, qps as f64 / problems.len() as f64,
+                ipm as f64 / qps.max(1) as f64, worst_kkt);
         }
     }
 }
@@ -75,7 +78,7 @@ fn solve_sequence(problems: &[HorizonProblem], st: SqpSettings) -> (u32, u32) {
     let (mut qps, mut ipm) = (0, 0);
     for prob in problems {
         p.plan(prob, &mut plan).unwrap();
-        qps += plan.iterations;
+        qps += plan.qp_solves;
         ipm += plan.qp_iterations;
     }
     (qps, ipm)

@@ -79,6 +79,9 @@ pub struct RunMetrics {
     pub emergency_steps: usize,
     pub solve_ms: SolveStats,
     pub iterations_mean: f64,
+    /// Interior-point QPs per step (SQP: the rest of its iterations are Newton steps).
+    #[serde(default)]
+    pub qp_solves_mean: f64,
     /// Largest KKT residual of a usable plan (NaN if the planner reports none).
     pub kkt_residual_max: f64,
 }
@@ -138,6 +141,7 @@ impl RunMetrics {
             emergency_steps: t.emergency.iter().filter(|&&e| e).count(),
             solve_ms: SolveStats::from_samples(&t.solve_ms),
             iterations_mean: t.iterations.iter().map(|&i| i as f64).sum::<f64>() / steps.max(1) as f64,
+            qp_solves_mean: t.qp_solves.iter().map(|&i| i as f64).sum::<f64>() / steps.max(1) as f64,
             kkt_residual_max: kkt,
         }
     }

@@ -109,6 +109,9 @@ pub struct Trajectory {
     pub solve_ms: Vec<f64>,
     pub status: Vec<PlanStatus>,
     pub iterations: Vec<u32>,
+    /// QPs solved by the interior-point solver in the step.
+    #[serde(default)]
+    pub qp_solves: Vec<u32>,
     pub kkt_residual: Vec<f64>,
     /// The step braked beyond the comfort limits to keep the lower side of the gap band.
     pub emergency: Vec<bool>,
@@ -135,6 +138,7 @@ impl Trajectory {
             solve_ms: f(),
             status: Vec::with_capacity(steps),
             iterations: Vec::with_capacity(steps),
+            qp_solves: Vec::with_capacity(steps),
             kkt_residual: f(),
             emergency: Vec::with_capacity(steps),
         }
@@ -262,6 +266,7 @@ pub fn simulate_observed(
         let mut solve_ms = started.elapsed().as_secs_f64() * 1e3;
         let mut status = plan.status;
         let mut iterations = plan.iterations;
+        let mut qp_solves = plan.qp_solves;
         let mut kkt = plan.kkt_residual;
         let mut emergency = false;
 
@@ -280,6 +285,7 @@ pub fn simulate_observed(
                     a_cmd = emergency_plan.a[0];
                     emergency = true;
                     iterations += emergency_plan.iterations;
+                    qp_solves += emergency_plan.qp_solves;
                     kkt = emergency_plan.kkt_residual;
                     status = emergency_plan.status;
                 }
@@ -336,6 +342,7 @@ pub fn simulate_observed(
         traj.solve_ms.push(solve_ms);
         traj.status.push(status);
         traj.iterations.push(iterations);
+        traj.qp_solves.push(qp_solves);
         traj.kkt_residual.push(kkt);
         traj.emergency.push(emergency);
 

@@ -14,8 +14,9 @@ use crate::planner::problem_from_dict;
 
 /// Solves `problems` (protocol dicts, e.g. a run's recorded ones) in order with one Rust
 /// planner by name, after `reset()`, warm from step to step as in the closed loop. Returns
-/// numpy arrays `solve_ms` (the `plan` call, timed in Rust), `iterations` (SQP: QPs solved),
-/// `qp_iterations` (interior-point iterations), `objective`, `kkt_residual`, `gap_violation`,
+/// numpy arrays `solve_ms` (the `plan` call, timed in Rust), `iterations` (SQP: QPs and
+/// active-set Newton steps), `qp_solves` (of those, QPs), `qp_iterations` (interior-point
+/// iterations), `objective`, `kkt_residual`, `gap_violation`,
 /// and a list `status`. `repeat` > 1 solves the whole sequence that many times (a reset
 /// before each pass) and keeps, per problem, the fastest time (the other values of the last
 /// pass).
@@ -40,6 +41,7 @@ pub fn solve_sequence<'py>(
     let mut solve_ms = vec![f64::INFINITY; k];
     let mut iterations = vec![0u32; k];
     let mut qp_iterations = vec![0u32; k];
+    let mut qp_solves = vec![0u32; k];
     let mut objective = vec![f64::NAN; k];
     let mut kkt = vec![f64::NAN; k];
     let mut gap_violation = vec![f64::NAN; k];
@@ -56,6 +58,7 @@ pub fn solve_sequence<'py>(
                     solve_ms[i] = solve_ms[i].min(ms);
                     iterations[i] = plan.iterations;
                     qp_iterations[i] = plan.qp_iterations;
+                    qp_solves[i] = plan.qp_solves;
                     objective[i] = plan.objective;
                     kkt[i] = plan.kkt_residual;
                     gap_violation[i] = plan.gap_violation;
@@ -70,6 +73,7 @@ pub fn solve_sequence<'py>(
     d.set_item("solve_ms", PyArray1::from_vec(py, solve_ms))?;
     d.set_item("iterations", PyArray1::from_vec(py, iterations))?;
     d.set_item("qp_iterations", PyArray1::from_vec(py, qp_iterations))?;
+    d.set_item("qp_solves", PyArray1::from_vec(py, qp_solves))?;
     d.set_item("objective", PyArray1::from_vec(py, objective))?;
     d.set_item("kkt_residual", PyArray1::from_vec(py, kkt))?;
     d.set_item("gap_violation", PyArray1::from_vec(py, gap_violation))?;

@@ -108,6 +108,7 @@ pub fn plan_to_dict<'py>(py: Python<'py>, p: &Plan) -> PyResult<Bound<'py, PyDic
     d.set_item("status", p.status.as_str())?;
     d.set_item("iterations", p.iterations)?;
     d.set_item("qp_iterations", p.qp_iterations)?;
+    d.set_item("qp_solves", p.qp_solves)?;
     d.set_item("objective", p.objective)?;
     d.set_item("kkt_residual", p.kkt_residual)?;
     d.set_item("gap_violation", p.gap_violation)?;
@@ -214,6 +215,7 @@ impl PyPlanner {
         out.status = status;
         out.iterations = iterations;
         out.qp_iterations = 0;
+        out.qp_solves = 0;
         out.kkt_residual = kkt;
         Ok(())
     }

@@ -245,6 +245,7 @@ fn result_to_dict<'py>(py: Python<'py>, r: &SimResult, preset_name: &str) -> PyR
     f("solve_ms", &t.solve_ms)?;
     traj.set_item("status", t.status.iter().map(|s| s.as_str()).collect::<Vec<_>>())?;
     traj.set_item("iterations", PyArray1::from_vec(py, t.iterations.iter().map(|&i| i as i64).collect()))?;
+    traj.set_item("qp_solves", PyArray1::from_vec(py, t.qp_solves.iter().map(|&i| i as i64).collect()))?;
     f("kkt_residual", &t.kkt_residual)?;
     traj.set_item("emergency", PyArray1::from_slice(py, &t.emergency))?;
 

@@ -5,6 +5,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::Result;
 use crate::problem::HorizonProblem;
 
+mod eqp;
 pub mod qp;
 pub mod sqp;
 
@@ -74,8 +75,12 @@ pub struct Plan {
     pub u: Vec<f64>,
     pub b: Vec<f64>,
     pub status: PlanStatus,
-    /// Outer iterations (SQP: QPs solved; QP planner: 1).
+    /// Outer iterations (SQP: linearisations, each a QP or an active-set Newton step; QP
+    /// planner: 1).
     pub iterations: u32,
+    /// Of those, the QPs solved by the interior-point solver.
+    #[serde(default)]
+    pub qp_solves: u32,
     /// Interior-point iterations of the QP solver, summed.
     pub qp_iterations: u32,
     /// The problem's objective at the plan.

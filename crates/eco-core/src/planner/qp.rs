@@ -250,6 +250,7 @@ impl Planner for QpPlanner {
         let sol = &work.solver.solution;
         out.resize(n);
         out.iterations = 1;
+        out.qp_solves = 1;
         out.qp_iterations = sol.iterations;
         out.kkt_residual = sol.r_prim.max(sol.r_dual);
         let ok = matches!(sol.status, SolverStatus::Solved | SolverStatus::AlmostSolved);

@@ -21,11 +21,23 @@
 //!
 //! Globalisation: an L1 merit line search. Stopping: the KKT residual of the NLP at the new
 //! iterate with the QP's multipliers (see [`SqpSettings::kkt_tolerance`]).
+//!
+//! Active-set Newton steps ([`SqpSettings::active_set_newton`]): in closed loop the active set
+//! barely moves from one step to the next, and once it is known an SQP iteration is an
+//! equality-constrained QP, one sparse LDL^T solve (`planner/eqp.rs`) instead of ~13
+//! interior-point iterations. Each plan therefore starts with Newton steps on the previous
+//! plan's active set shifted one stage, corrected row by row where a multiplier comes out
+//! negative or a linearised bound is crossed; a step is kept only if it lowers the KKT
+//! residual tenfold, and a plan ends there only at the same KKT tolerance, so what it
+//! returns is a KKT point of the NLP like any other. Otherwise the QPs take over, and after a
+//! full QP step Newton steps on that QP's active set finish the job (the QP's linearisation
+//! leaves the coasting rows ~1e-6 off, which is what used to cost a second QP).
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, SupportedConeT, ZeroConeT};
 
 use crate::error::{positive, EcoError, Result};
+use crate::planner::eqp::EqpSolver;
 use crate::planner::{Plan, PlanStatus, Planner};
 use crate::problem::HorizonProblem;
 use crate::sparse::{ClarabelSettings, Triplets};
@@ -52,6 +64,11 @@ pub struct SqpSettings {
     pub armijo: f64,
     /// Smallest step length tried before the iteration is declared stalled. Default 1e-3.
     pub min_step: f64,
+    /// Newton steps on a known active set (one sparse LDL^T each) before and after the QPs:
+    /// from the previous plan's active set shifted one stage, and after a full QP step.
+    /// Default true; false solves every iteration as a QP (the plain SQP, for comparison).
+    #[serde(default = "enabled")]
+    pub active_set_newton: bool,
     /// The QP solver. Default: Clarabel at tolerance 1e-9 without iterative refinement (half
     /// the work of Clarabel's defaults: `examples/sqp_profile.rs` under callgrind). At 1e-8
     /// the interior point leaves weakly active bounds (coasting: U = B = 0) a few 1e-7 off,
@@ -70,9 +87,14 @@ impl Default for SqpSettings {
             violation_tolerance: 1e-6,
             armijo: 1e-4,
             min_step: 1e-3,
+            active_set_newton: true,
             clarabel: ClarabelSettings { tolerance: 1e-9, iterative_refinement: false, ..ClarabelSettings::default() },
         }
     }
+}
+
+fn enabled() -> bool {
+    true
 }
 
 impl SqpSettings {
@@ -93,6 +115,9 @@ impl SqpSettings {
         self.clarabel.validate()
     }
 }
+
+/// Passes of the active-set Newton step that may drop rows with negative multipliers.
+const ACTIVE_SET_PASSES: usize = 8;
 
 /// Rows of stage 0 and of a later stage (each row reads value(x) <= ub).
 mod row {
@@ -289,6 +314,15 @@ struct Workspace {
     ub: Vec<f64>,
     stages: Vec<StageEval>,
     stages_trial: Vec<StageEval>,
+    /// The active-set Newton step (None if its factorisation could not be set up).
+    eqp: Option<EqpSolver>,
+    /// Rows the last QP held active (equalities always).
+    active: Vec<bool>,
+    /// Whether `active` is the active set of the plan that seeds the next (this workspace's).
+    active_seeds: bool,
+    step: Vec<f64>,
+    z_saved: Vec<f64>,
+    lin_slack: Vec<f64>,
 }
 
 /// The previous plan, layout-free, to warm-start the next: V_1..=V_N, B_0..B_{N-1} and the
@@ -350,8 +384,12 @@ impl Planner for SqpPlanner {
         }
         let hard = self.hard.as_mut().expect("workspace built above");
         if hard.solve(p, &self.settings, out, &mut self.warm) == Outcome::Done {
+            if let Some(soft) = self.soft.as_mut() {
+                soft.active_seeds = false;
+            }
             return Ok(());
         }
+        hard.active_seeds = false;
         if self.soft.is_none() {
             self.soft = Some(Workspace::new(p, &self.settings, true)?);
         }
@@ -489,6 +527,7 @@ impl Workspace {
                 .map_err(|e| EcoError::Solver(format!("SQP set-up: {e:?}")))?;
         let mut band = Band2::default();
         band.resize(m);
+        let eqp = EqpSolver::new(&pm, &am);
         Ok(Workspace {
             lay,
             dt,
@@ -509,6 +548,12 @@ impl Workspace {
             ub: vec![0.0; nr],
             stages: vec![StageEval::default(); n],
             stages_trial: vec![StageEval::default(); n],
+            eqp,
+            active: vec![false; nr],
+            active_seeds: false,
+            step: vec![0.0; nv],
+            z_saved: vec![0.0; nr],
+            lin_slack: vec![0.0; nr],
         })
     }
 
@@ -566,10 +611,37 @@ impl Workspace {
         let mut status = PlanStatus::MaxIterations;
         let mut iterations = 0;
         let mut qp_iterations = 0;
+        let mut qp_solves = 0;
         let mut kkt = f64::INFINITY;
         let mut solved_once = false;
 
+        // From the previous plan's active set, shifted one stage, Newton steps alone often
+        // reach the tolerance: no QP at all. Anything short of it goes on to the QPs.
+        let mut need_qp = true;
+        if st.active_set_newton && warm.valid && self.active_seeds {
+            self.shift_active();
+            self.update_jacobian(p);
+            kkt = self.kkt_residual();
+            while kkt > st.kkt_tolerance && iterations < st.max_iterations {
+                match self.newton_step(p, st, kkt) {
+                    Some((new_kkt, new_f)) => {
+                        iterations += 1;
+                        kkt = new_kkt;
+                        f = new_f;
+                    }
+                    None => break,
+                }
+            }
+            if kkt <= st.kkt_tolerance {
+                status = PlanStatus::Converged;
+                need_qp = false;
+            }
+        }
+
         for _ in 0..st.max_iterations {
+            if !need_qp || iterations >= st.max_iterations {
+                break;
+            }
             iterations += 1;
             // The QP in the step d: min 1/2 d'Hd + g'd, J d <= ub - value(x).
             self.update_jacobian(p);
@@ -589,6 +661,7 @@ impl Workspace {
                 break;
             }
             self.solver.solve();
+            qp_solves += 1;
             let sol = &self.solver.solution;
             qp_iterations += sol.iterations;
             let ok = matches!(sol.status, SolverStatus::Solved | SolverStatus::AlmostSolved)
@@ -607,6 +680,9 @@ impl Workspace {
                 break;
             }
             solved_once = true;
+            for k in 0..lay.rows() {
+                self.active[k] = k < lay.eq_rows() || sol.z[k] > sol.s[k];
+            }
 
             // Merit line search on f + nu * ||violation||_1.
             let z_max = sol.z.iter().fold(0.0f64, |m, z| m.max(z.abs()));
@@ -651,6 +727,18 @@ impl Workspace {
             gradient(lay, p, st, &self.stages, &mut self.grad);
             self.update_jacobian(p);
             kkt = self.kkt_residual();
+            // After a full step the QP's active set is trusted: finish with Newton steps on
+            // it, each one sparse factorisation instead of an interior-point QP.
+            while st.active_set_newton && alpha == 1.0 && kkt > st.kkt_tolerance && iterations < st.max_iterations {
+                match self.newton_step(p, st, kkt) {
+                    Some((new_kkt, new_f)) => {
+                        iterations += 1;
+                        kkt = new_kkt;
+                        f = new_f;
+                    }
+                    None => break,
+                }
+            }
             if kkt <= st.kkt_tolerance {
                 status = PlanStatus::Converged;
                 break;
@@ -661,6 +749,7 @@ impl Workspace {
         out.resize(n);
         out.iterations = iterations;
         out.qp_iterations = qp_iterations;
+        out.qp_solves = qp_solves;
         out.kkt_residual = kkt;
         for i in 0..n {
             let e = self.stages[i];
@@ -682,6 +771,7 @@ impl Workspace {
         out.status = status;
         // A failed plan must not seed the next step.
         warm.valid = status.is_usable();
+        self.active_seeds = warm.valid;
         if warm.valid {
             for i in 1..=n {
                 warm.v[i] = self.x[lay.v(i)];
@@ -695,6 +785,110 @@ impl Workspace {
             }
         }
         Outcome::Done
+    }
+
+    /// One Newton step on the last QP's active set from the current iterate. Kept, with its
+    /// multipliers, when they are dual feasible and the KKT residual falls to the tolerance
+    /// or by a factor 10; otherwise the iterate is left as it was. Returns (KKT, objective).
+    fn newton_step(&mut self, p: &HorizonProblem, st: &SqpSettings, kkt: f64) -> Option<(f64, f64)> {
+        let lay = self.lay;
+        self.build_hessian(p);
+        for k in 0..self.rhs.len() {
+            self.rhs[k] = self.ub[k] - self.value[k];
+        }
+        let eqp = self.eqp.as_mut()?;
+        self.z_saved.copy_from_slice(&self.z);
+        // The active set is corrected as in a primal-dual active-set method: a row whose
+        // multiplier comes out negative leaves it, a row the step would violate (linearised)
+        // joins it. A few such passes, then the QP decides.
+        let mut consistent = false;
+        for _ in 0..ACTIVE_SET_PASSES {
+            eqp.solve(&self.p, &self.a, &self.active, &self.grad, &self.rhs, &mut self.step, &mut self.z)?;
+            if !self.step.iter().all(|d| d.is_finite()) {
+                break;
+            }
+            let z_max = self.z[lay.eq_rows()..].iter().fold(0.0f64, |m, z| m.max(z.abs()));
+            // Linearised slack of each row after the step: rhs - J d.
+            self.lin_slack.copy_from_slice(&self.rhs);
+            for col in 0..self.a.n {
+                let d = self.step[col];
+                for k in self.a.colptr[col]..self.a.colptr[col + 1] {
+                    self.lin_slack[self.a.rowval[k]] -= self.a.nzval[k] * d;
+                }
+            }
+            // One change each way per pass: the most negative multiplier leaves, the most
+            // violated row joins (changing every flagged row at once oscillates).
+            let (mut drop, mut z_min) = (None, -1e-9 * (1.0 + z_max));
+            let (mut add, mut s_min) = (None, -1e-9);
+            for k in lay.eq_rows()..self.z.len() {
+                if self.active[k] && self.z[k] < z_min {
+                    (drop, z_min) = (Some(k), self.z[k]);
+                }
+                if !self.active[k] && self.lin_slack[k] < s_min {
+                    (add, s_min) = (Some(k), self.lin_slack[k]);
+                }
+            }
+            consistent = drop.is_none() && add.is_none();
+            if let Some(k) = drop {
+                self.active[k] = false;
+            }
+            if let Some(k) = add {
+                self.active[k] = true;
+            }
+            if consistent {
+                break;
+            }
+        }
+        if !consistent {
+            self.z.copy_from_slice(&self.z_saved);
+            return None;
+        }
+        for z in &mut self.z[lay.eq_rows()..] {
+            *z = z.max(0.0);
+        }
+        for k in 0..self.x.len() {
+            self.trial[k] = self.x[k] + self.step[k];
+        }
+        clean_slacks(lay, p, &mut self.trial);
+        clean_slack_multipliers(lay, st, &mut self.z);
+        std::mem::swap(&mut self.x, &mut self.trial);
+        std::mem::swap(&mut self.stages, &mut self.stages_trial);
+        self.evaluate_at_x(p, st);
+        let new_kkt = self.kkt_residual();
+        if new_kkt <= st.kkt_tolerance || new_kkt <= 0.1 * kkt {
+            return Some((new_kkt, objective(lay, p, st, &self.x, &self.stages)));
+        }
+        std::mem::swap(&mut self.x, &mut self.trial);
+        std::mem::swap(&mut self.stages, &mut self.stages_trial);
+        self.z.copy_from_slice(&self.z_saved);
+        self.evaluate_at_x(p, st);
+        None
+    }
+
+    /// The active set of the previous plan moved one stage earlier, the last stage repeated
+    /// (as the warm start does with the variables); stage 0 takes stage 1's bound rows.
+    fn shift_active(&mut self) {
+        let lay = self.lay;
+        let n = lay.n;
+        let stage0_from = [row::A_HI, row::A_LO, row::B_HI, row::B_LO, row::U_HI, row::U_LO];
+        for (k, &from) in stage0_from.iter().enumerate() {
+            self.active[lay.row0(k)] = self.active[lay.row(1, from)];
+        }
+        for i in 1..n {
+            let from = (i + 1).min(n - 1);
+            for k in 0..lay.stage_rows() {
+                self.active[lay.row(i, k)] = self.active[lay.row(from, k)];
+            }
+        }
+    }
+
+    /// Stage values, constraint values, gradient and Jacobian at the current iterate.
+    fn evaluate_at_x(&mut self, p: &HorizonProblem, st: &SqpSettings) {
+        let lay = self.lay;
+        evaluate_stages(lay, p, &self.x, &mut self.stages);
+        constraint_values(lay, p, &self.x, &self.stages, &mut self.value);
+        gradient(lay, p, st, &self.stages, &mut self.grad);
+        self.update_jacobian(p);
     }
 
     /// The U rows' d U_i / d V_i = -1/dt + 2 k1 V_i at the current iterate.

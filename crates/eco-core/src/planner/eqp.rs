@@ -1,0 +1,216 @@
+//! The equality-constrained QP on a fixed active set: one sparse LDL^T solve instead of an
+//! interior-point QP.
+//!
+//! Near a solution an SQP's active set stops changing, and its step is then the solution of
+//!
+//! ```text
+//!   [ H  J_W^T ] [ d ]   [ -g  ]
+//!   [ J_W   0  ] [ y ] = [ r_W ]
+//! ```
+//!
+//! with J_W the rows of the equalities and of the inequalities held active (r their residual
+//! to the bound) and y their multipliers; the other rows get y = 0. The KKT matrix keeps the
+//! pattern of every row (inactive rows carry zeros and a unit diagonal), so its symbolic
+//! factorisation (AMD ordering, QDLDL from Clarabel) is done once per horizon length and each
+//! solve is a numeric refactorisation, a few percent of one Clarabel solve.
+//!
+//! The matrix is quasidefinite only with a small static regularisation (H is singular along the
+//! positions, active rows may be dependent), so the regularised factors are used as the
+//! preconditioner of a few steps of iterative refinement on the exact system.
+
+use clarabel::algebra::CscMatrix;
+use clarabel::qdldl::{QDLDLFactorisation, QDLDLSettingsBuilder};
+
+use crate::sparse::Triplets;
+
+/// Static regularisation of the KKT matrix's diagonal (+ on variables, - on active rows).
+const REGULARISATION: f64 = 1e-9;
+/// Refinement steps on the exact system.
+const REFINEMENT_STEPS: usize = 3;
+
+/// A reusable solver of the equality-constrained QP for one (P, A) sparsity pattern.
+pub(crate) struct EqpSolver {
+    nv: usize,
+    nr: usize,
+    /// The KKT matrix's upper triangle: pattern fixed, values rewritten per solve.
+    kkt: CscMatrix<f64>,
+    /// K slot of each nonzero of P, of A (its transpose block), and of each row's diagonal.
+    slot_p: Vec<usize>,
+    slot_a: Vec<usize>,
+    slot_row: Vec<usize>,
+    /// K slot of each variable's diagonal.
+    slot_var: Vec<usize>,
+    ldl: QDLDLFactorisation<f64>,
+    all_slots: Vec<usize>,
+    /// The regularised values handed to the factorisation.
+    regularised: Vec<f64>,
+    rhs: Vec<f64>,
+    sol: Vec<f64>,
+    residual: Vec<f64>,
+}
+
+impl EqpSolver {
+    /// Builds the pattern from P (upper triangle, every diagonal present) and A.
+    pub fn new(p: &CscMatrix<f64>, a: &CscMatrix<f64>) -> Option<Self> {
+        let (nv, nr) = (p.n, a.m);
+        let dim = nv + nr;
+        let mut t = Triplets::new(dim, dim);
+        let mut h_p = Vec::with_capacity(p.nzval.len());
+        let mut h_var = vec![None; nv];
+        for col in 0..nv {
+            for k in p.colptr[col]..p.colptr[col + 1] {
+                let row = p.rowval[k];
+                h_p.push(t.push(row, col, 0.0));
+                if row == col {
+                    h_var[col] = h_p.last().copied();
+                }
+            }
+        }
+        let mut h_a = vec![0usize; a.nzval.len()];
+        for col in 0..a.n {
+            for k in a.colptr[col]..a.colptr[col + 1] {
+                h_a[k] = t.push(col, nv + a.rowval[k], 0.0);
+            }
+        }
+        let h_row: Vec<usize> = (0..nr).map(|r| t.push(nv + r, nv + r, 0.0)).collect();
+        let h_var: Vec<usize> = h_var.into_iter().collect::<Option<Vec<_>>>()?;
+        let (mut kkt, slot) = t.to_csc();
+        let slot_p: Vec<usize> = h_p.iter().map(|&h| slot[h]).collect();
+        let slot_a: Vec<usize> = h_a.iter().map(|&h| slot[h]).collect();
+        let slot_row: Vec<usize> = h_row.iter().map(|&h| slot[h]).collect();
+        let slot_var: Vec<usize> = h_var.iter().map(|&h| slot[h]).collect();
+        // A well-posed placeholder for the symbolic factorisation.
+        for &s in &slot_var {
+            kkt.nzval[s] = 1.0;
+        }
+        for &s in &slot_row {
+            kkt.nzval[s] = -1.0;
+        }
+        let signs: Vec<i8> = (0..dim).map(|k| if k < nv { 1 } else { -1 }).collect();
+        let settings = QDLDLSettingsBuilder::default().Dsigns(signs).build().ok()?;
+        let ldl = QDLDLFactorisation::new(&kkt, Some(settings)).ok()?;
+        let nnz = kkt.nzval.len();
+        Some(EqpSolver {
+            nv,
+            nr,
+            kkt,
+            slot_p,
+            slot_a,
+            slot_row,
+            slot_var,
+            ldl,
+            all_slots: (0..nnz).collect(),
+            regularised: vec![0.0; nnz],
+            rhs: vec![0.0; dim],
+            sol: vec![0.0; dim],
+            residual: vec![0.0; dim],
+        })
+    }
+
+    /// Solves the QP on the rows marked `active` (equalities included): the step `d` and the
+    /// multipliers `y` (zero on the other rows). `r[j]` is row j's residual to its bound.
+    /// Returns the largest residual of the exact system, or None if the factorisation failed.
+    pub fn solve(
+        &mut self,
+        p: &CscMatrix<f64>,
+        a: &CscMatrix<f64>,
+        active: &[bool],
+        grad: &[f64],
+        r: &[f64],
+        d: &mut [f64],
+        y: &mut [f64],
+    ) -> Option<f64> {
+        let (nv, nr) = (self.nv, self.nr);
+        let k = &mut self.kkt.nzval;
+        for (i, &s) in self.slot_p.iter().enumerate() {
+            k[s] = p.nzval[i];
+        }
+        for col in 0..a.n {
+            for j in a.colptr[col]..a.colptr[col + 1] {
+                k[self.slot_a[j]] = if active[a.rowval[j]] { a.nzval[j] } else { 0.0 };
+            }
+        }
+        for row in 0..nr {
+            k[self.slot_row[row]] = if active[row] { 0.0 } else { -1.0 };
+        }
+        self.regularised.copy_from_slice(k);
+        for &s in &self.slot_var {
+            self.regularised[s] += REGULARISATION;
+        }
+        for row in 0..nr {
+            if active[row] {
+                self.regularised[self.slot_row[row]] -= REGULARISATION;
+            }
+        }
+        self.ldl.update_values(&self.all_slots, &self.regularised);
+        self.ldl.refactor().ok()?;
+
+        for i in 0..nv {
+            self.rhs[i] = -grad[i];
+        }
+        for row in 0..nr {
+            self.rhs[nv + row] = if active[row] { r[row] } else { 0.0 };
+        }
+        self.sol.copy_from_slice(&self.rhs);
+        self.ldl.solve(&mut self.sol);
+        let mut worst = self.refine_residual();
+        for _ in 0..REFINEMENT_STEPS {
+            if worst <= 1e-13 || worst.is_nan() {
+                break;
+            }
+            self.ldl.solve(&mut self.residual);
+            for (x, c) in self.sol.iter_mut().zip(&self.residual) {
+                *x += c;
+            }
+            worst = self.refine_residual();
+        }
+        if !worst.is_finite() {
+            return None;
+        }
+        d.copy_from_slice(&self.sol[..nv]);
+        y.copy_from_slice(&self.sol[nv..]);
+        Some(worst)
+    }
+
+    /// residual = rhs - K sol with the exact (unregularised) K; returns its largest entry.
+    fn refine_residual(&mut self) -> f64 {
+        self.residual.copy_from_slice(&self.rhs);
+        let k = &self.kkt;
+        for col in 0..k.n {
+            for j in k.colptr[col]..k.colptr[col + 1] {
+                let (row, v) = (k.rowval[j], k.nzval[j]);
+                self.residual[row] -= v * self.sol[col];
+                if row != col {
+                    self.residual[col] -= v * self.sol[row];
+                }
+            }
+        }
+        self.residual.iter().fold(0.0f64, |m, x| m.max(x.abs()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// min 1/2 (x0^2 + x1^2) - x0 - x1  s.t. x0 + x1 = 1 (active), x0 <= 5 (inactive):
+    /// x = (0.5, 0.5), y = 0.5 on the active row.
+    #[test]
+    fn solves_a_small_equality_qp() {
+        let mut pt = Triplets::new(2, 2);
+        pt.push(0, 0, 1.0);
+        pt.push(1, 1, 1.0);
+        let (p, _) = pt.to_csc();
+        let mut at = Triplets::new(2, 2);
+        at.push(0, 0, 1.0);
+        at.push(0, 1, 1.0);
+        at.push(1, 0, 1.0);
+        let (a, _) = at.to_csc();
+        let mut eqp = EqpSolver::new(&p, &a).unwrap();
+        let (mut d, mut y) = (vec![0.0; 2], vec![0.0; 2]);
+        let res = eqp.solve(&p, &a, &[true, false], &[-1.0, -1.0], &[1.0, 5.0], &mut d, &mut y).unwrap();
+        assert!(res < 1e-12);
+        assert!((d[0] - 0.5).abs() < 1e-9 && (d[1] - 0.5).abs() < 1e-9, "{d:?}");
+        assert!((y[0] - 0.5).abs() < 1e-9 && y[1] == 0.0, "{y:?}");
+    }
+}
