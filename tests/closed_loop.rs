@@ -422,3 +422,34 @@ fn cut_in_starts_inside_the_lower_side_of_the_band() {
         }
     }
 }
+
+#[test]
+fn qp_active_set_warm_start_reaches_clarabels_optimum() {
+    // A QP closed loop's own problems (NYCC, stop and go on the steep road), each solved by
+    // the warm planner (mostly one LDL^T on the shifted active set) and again by Clarabel
+    // alone: a consistent active set is the convex QP's optimum, so the plans must agree.
+    let cycle = Cycle::standard("NYCC").unwrap();
+    let cfg = SimConfig { record_problems_every: 1, ..qp_config(Some(NYCC_WINDOW)) };
+    let mut recorder = QpPlanner::new(QpSettings::default()).unwrap();
+    let problems = simulate(&Vehicle::truck(), &Road::steep(), &cycle, &cfg, &mut recorder).unwrap().problems;
+    let mut warm = QpPlanner::new(QpSettings::default()).unwrap();
+    let mut cold = QpPlanner::new(QpSettings { active_set_warm_start: false, ..Default::default() }).unwrap();
+    let (mut a, mut b) = (Plan::default(), Plan::default());
+    let (mut without_qp, mut worst_rel, mut worst_dv) = (0, 0.0f64, 0.0f64);
+    for (k, p) in problems.iter().enumerate() {
+        warm.plan(p, &mut a).unwrap();
+        cold.plan(p, &mut b).unwrap();
+        assert_eq!(b.qp_solves, 1, "step {k}");
+        assert_eq!(a.status, b.status, "step {k}");
+        without_qp += usize::from(a.qp_solves == 0);
+        let rel = (a.objective - b.objective).abs() / b.objective.abs().max(1.0);
+        let dv = a.v.iter().zip(&b.v).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+        assert!(rel <= 1e-7 && dv <= 1e-5, "step {k}: objective {rel:.2e} apart, speeds {dv:.2e} m/s");
+        assert!(a.kkt_residual <= 1e-6, "step {k}: KKT residual {:.2e}", a.kkt_residual);
+        worst_rel = worst_rel.max(rel);
+        worst_dv = worst_dv.max(dv);
+    }
+    let n = problems.len();
+    assert!(without_qp * 2 > n, "only {without_qp} of {n} plans used the active set");
+    eprintln!("{n} plans, {without_qp} without Clarabel: objectives within {worst_rel:.2e}, speeds {worst_dv:.2e} m/s");
+}

@@ -135,15 +135,16 @@ def test_nlp_without_its_module_is_a_clear_error(monkeypatch):
 
 
 def test_ctrl_c_stops_a_long_run():
-    # A full HWFET run takes seconds; SIGINT after 0.5 s must stop it at the next check.
+    # A full HWFET run of the SQP with a 20 s horizon takes seconds; SIGINT after 0.5 s must
+    # stop it at the next check.
     code = textwrap.dedent(
         """
         import os, signal, threading, time, ecotraj
         threading.Timer(0.5, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
         t = time.perf_counter()
         try:
-            ecotraj.simulate("truck", "HWFET", "steep", planner="qp")
-            print("finished")
+            ecotraj.simulate("truck", "HWFET", "steep", planner="sqp", horizon=20.0)
+            print("finished", round(time.perf_counter() - t, 2))
         except KeyboardInterrupt:
             print("interrupted", round(time.perf_counter() - t, 2))
         """

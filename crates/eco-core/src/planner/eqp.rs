@@ -27,6 +27,8 @@ use crate::sparse::Triplets;
 const REGULARISATION: f64 = 1e-9;
 /// Refinement steps on the exact system.
 const REFINEMENT_STEPS: usize = 3;
+/// Passes of the active-set correction before giving up (to the interior-point QP).
+const ACTIVE_SET_PASSES: usize = 8;
 
 /// A reusable solver of the equality-constrained QP for one (P, A) sparsity pattern.
 pub(crate) struct EqpSolver {
@@ -47,6 +49,8 @@ pub(crate) struct EqpSolver {
     rhs: Vec<f64>,
     sol: Vec<f64>,
     residual: Vec<f64>,
+    /// Linearised slack of each row after the step: r - J d.
+    lin_slack: Vec<f64>,
 }
 
 impl EqpSolver {
@@ -104,6 +108,7 @@ impl EqpSolver {
             rhs: vec![0.0; dim],
             sol: vec![0.0; dim],
             residual: vec![0.0; dim],
+            lin_slack: vec![0.0; nr],
         })
     }
 
@@ -170,6 +175,62 @@ impl EqpSolver {
         d.copy_from_slice(&self.sol[..nv]);
         y.copy_from_slice(&self.sol[nv..]);
         Some(worst)
+    }
+
+    /// Solves the QP on a guessed active set and corrects the guess as a primal-dual
+    /// active-set method would, one row each way per pass: the most negative multiplier
+    /// leaves, the most violated inactive row joins (changing every flagged row at once
+    /// oscillates). Rows below `eq_rows` are equalities, always active. Returns whether the
+    /// final set is consistent (multipliers >= 0, every other row satisfied to 1e-9): then
+    /// (d, y) is a KKT point of the QP, with the multipliers clamped at zero.
+    #[allow(clippy::too_many_arguments)]
+    pub fn solve_active_set(
+        &mut self,
+        p: &CscMatrix<f64>,
+        a: &CscMatrix<f64>,
+        active: &mut [bool],
+        eq_rows: usize,
+        grad: &[f64],
+        r: &[f64],
+        d: &mut [f64],
+        y: &mut [f64],
+    ) -> Option<bool> {
+        for _ in 0..ACTIVE_SET_PASSES {
+            self.solve(p, a, active, grad, r, d, y)?;
+            if !d.iter().all(|x| x.is_finite()) {
+                return Some(false);
+            }
+            let y_max = y[eq_rows..].iter().fold(0.0f64, |m, z| m.max(z.abs()));
+            self.lin_slack.copy_from_slice(r);
+            for col in 0..a.n {
+                for k in a.colptr[col]..a.colptr[col + 1] {
+                    self.lin_slack[a.rowval[k]] -= a.nzval[k] * d[col];
+                }
+            }
+            let (mut leave, mut y_min) = (None, -1e-9 * (1.0 + y_max));
+            let (mut join, mut s_min) = (None, -1e-9);
+            for k in eq_rows..y.len() {
+                if active[k] && y[k] < y_min {
+                    (leave, y_min) = (Some(k), y[k]);
+                }
+                if !active[k] && self.lin_slack[k] < s_min {
+                    (join, s_min) = (Some(k), self.lin_slack[k]);
+                }
+            }
+            if leave.is_none() && join.is_none() {
+                for z in &mut y[eq_rows..] {
+                    *z = z.max(0.0);
+                }
+                return Some(true);
+            }
+            if let Some(k) = leave {
+                active[k] = false;
+            }
+            if let Some(k) = join {
+                active[k] = true;
+            }
+        }
+        Some(false)
     }
 
     /// residual = rhs - K sol with the exact (unregularised) K; returns its largest entry.

@@ -7,10 +7,18 @@
 //! Variables, stage-interleaved so the KKT matrix is banded: stage 0 holds A_0 (S_0, V_0 are
 //! the current state); stage i >= 1 holds S_i, V_i, A_i and the slacks sl_i (below d_min),
 //! su_i (above d_max). The pattern and P are fixed per horizon; each step only q and b change.
+//!
+//! Active-set warm start ([`QpSettings::active_set_warm_start`]): the previous plan's active
+//! set, shifted one stage, is solved as an equality-constrained QP (one sparse LDL^T,
+//! `planner/eqp.rs`) and corrected row by row. When the result is consistent (every
+//! multiplier >= 0, every other row satisfied) it is a KKT point of this convex QP, hence its
+//! optimum; otherwise Clarabel solves the QP as before.
 
+use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, SupportedConeT, ZeroConeT};
 
 use crate::error::{EcoError, Result};
+use crate::planner::eqp::EqpSolver;
 use crate::planner::{Plan, PlanStatus, Planner};
 use crate::problem::HorizonProblem;
 use crate::sparse::{ClarabelSettings, Triplets};
@@ -27,6 +35,14 @@ pub struct QpSettings {
     /// The interior-point solver: Clarabel at tolerance 1e-8 without iterative refinement,
     /// as for the SQP, so that solve times compare like with like.
     pub clarabel: ClarabelSettings,
+    /// Try the previous plan's active set (shifted one stage) by one sparse LDL^T solve before
+    /// calling Clarabel. Default true; the plan is the same QP optimum either way.
+    #[serde(default = "enabled")]
+    pub active_set_warm_start: bool,
+}
+
+fn enabled() -> bool {
+    true
 }
 
 impl Default for QpSettings {
@@ -36,6 +52,7 @@ impl Default for QpSettings {
             penalty_above: 1e3,
             violation_tolerance: 1e-6,
             clarabel: ClarabelSettings { iterative_refinement: false, ..ClarabelSettings::default() },
+            active_set_warm_start: true,
         }
     }
 }
@@ -90,7 +107,22 @@ impl Layout {
     fn ineq_rows(&self) -> usize {
         2 + 8 * (self.n - 1)
     }
+    fn rows(&self) -> usize {
+        self.eq_rows() + self.ineq_rows()
+    }
+    /// Row k (0..8) of stage i >= 1; rows 0, 1 of stage 0 are A_0's upper and lower bounds.
+    fn stage_row(&self, i: usize, k: usize) -> usize {
+        if i == 0 {
+            self.eq_rows() + k
+        } else {
+            self.eq_rows() + 2 + 8 * (i - 1) + k
+        }
+    }
 }
+
+/// Stage-row indices (within a stage i >= 1) of A's upper and lower bounds.
+const A_HI: usize = 4;
+const A_LO: usize = 5;
 
 /// The solver of one horizon length, kept across steps.
 struct Workspace {
@@ -101,6 +133,18 @@ struct Workspace {
     solver: DefaultSolver<f64>,
     q: Vec<f64>,
     b: Vec<f64>,
+    p: CscMatrix<f64>,
+    a: CscMatrix<f64>,
+    /// The active-set solve (None if its factorisation could not be set up).
+    eqp: Option<EqpSolver>,
+    /// Rows active at the last plan (equalities always), and whether they may seed the next.
+    active: Vec<bool>,
+    active_seeds: bool,
+    x: Vec<f64>,
+    z: Vec<f64>,
+    /// Work for the KKT residual.
+    grad: Vec<f64>,
+    slack: Vec<f64>,
 }
 
 /// The QP planner on Clarabel.
@@ -186,7 +230,25 @@ impl QpPlanner {
         let b = vec![0.0; rows];
         let solver = DefaultSolver::new(&pm, &q, &am, &b, &cones, self.settings.clarabel.to_clarabel())
             .map_err(|e| EcoError::Solver(format!("QP set-up: {e:?}")))?;
-        Ok(Workspace { n, dt, time_headway: th, weights: (w1, w2), solver, q, b })
+        let eqp = EqpSolver::new(&pm, &am);
+        Ok(Workspace {
+            n,
+            dt,
+            time_headway: th,
+            weights: (w1, w2),
+            solver,
+            q,
+            b,
+            p: pm,
+            a: am,
+            eqp,
+            active: vec![false; rows],
+            active_seeds: false,
+            x: vec![0.0; nv],
+            z: vec![0.0; rows],
+            grad: vec![0.0; nv],
+            slack: vec![0.0; rows],
+        })
     }
 
     fn fill_data(&self, p: &HorizonProblem, q: &mut [f64], b: &mut [f64]) {
@@ -219,6 +281,68 @@ impl QpPlanner {
     }
 }
 
+impl Workspace {
+    /// The previous active set shifted one stage (the last stage repeated), solved and
+    /// corrected by the active-set method; true if that reached the QP's optimum.
+    fn try_active_set(&mut self, lay: Layout) -> bool {
+        let n = lay.n;
+        self.active[lay.stage_row(0, 0)] = self.active[lay.stage_row(1, A_HI)];
+        self.active[lay.stage_row(0, 1)] = self.active[lay.stage_row(1, A_LO)];
+        for i in 1..n {
+            let from = (i + 1).min(n - 1);
+            for k in 0..8 {
+                self.active[lay.stage_row(i, k)] = self.active[lay.stage_row(from, k)];
+            }
+        }
+        let Some(eqp) = self.eqp.as_mut() else { return false };
+        // The QP in x itself: gradient q at x = 0, residual b.
+        let found = eqp.solve_active_set(
+            &self.p,
+            &self.a,
+            &mut self.active,
+            lay.eq_rows(),
+            &self.q,
+            &self.b,
+            &mut self.x,
+            &mut self.z,
+        );
+        found == Some(true)
+    }
+
+    /// KKT residual of the QP at (x, z): the largest of stationarity ||P x + q + A^T z||_inf,
+    /// primal violation and complementarity |z_j (b - A x)_j|.
+    fn kkt_residual(&mut self, lay: Layout) -> f64 {
+        let grad = &mut self.grad;
+        grad.copy_from_slice(&self.q);
+        for col in 0..self.p.n {
+            for k in self.p.colptr[col]..self.p.colptr[col + 1] {
+                let (row, v) = (self.p.rowval[k], self.p.nzval[k]);
+                grad[row] += v * self.x[col];
+                if row != col {
+                    grad[col] += v * self.x[row];
+                }
+            }
+        }
+        let slack = &mut self.slack;
+        slack.copy_from_slice(&self.b);
+        for col in 0..self.a.n {
+            for k in self.a.colptr[col]..self.a.colptr[col + 1] {
+                let row = self.a.rowval[k];
+                grad[col] += self.a.nzval[k] * self.z[row];
+                slack[row] -= self.a.nzval[k] * self.x[col];
+            }
+        }
+        let stat = grad.iter().fold(0.0f64, |m, g| m.max(g.abs()));
+        let mut worst = stat;
+        for (k, s) in slack.iter().enumerate() {
+            let viol = if k < lay.eq_rows() { s.abs() } else { (-s).max(0.0) };
+            let comp = if k < lay.eq_rows() { 0.0 } else { (self.z[k] * s).abs() };
+            worst = worst.max(viol).max(comp);
+        }
+        worst
+    }
+}
+
 impl Planner for QpPlanner {
     fn name(&self) -> &str {
         "qp"
@@ -246,23 +370,41 @@ impl Planner for QpPlanner {
             self.work = Some(work);
             return Err(EcoError::Solver(format!("QP data update: {e}")));
         }
-        work.solver.solve();
-        let sol = &work.solver.solution;
+        let lay = Layout { n };
+        let warm = self.settings.active_set_warm_start && work.active_seeds && work.try_active_set(lay);
+        let ok = if warm {
+            out.qp_solves = 0;
+            out.qp_iterations = 0;
+            true
+        } else {
+            work.solver.solve();
+            let sol = &work.solver.solution;
+            out.qp_solves = 1;
+            out.qp_iterations = sol.iterations;
+            let ok = matches!(sol.status, SolverStatus::Solved | SolverStatus::AlmostSolved)
+                && sol.x.iter().all(|x| x.is_finite());
+            if ok {
+                work.x.copy_from_slice(&sol.x);
+                work.z.copy_from_slice(&sol.z);
+                for k in 0..lay.rows() {
+                    work.active[k] = k < lay.eq_rows() || sol.z[k] > sol.s[k];
+                }
+            }
+            ok
+        };
         out.resize(n);
         out.iterations = 1;
-        out.qp_solves = 1;
-        out.qp_iterations = sol.iterations;
-        out.kkt_residual = sol.r_prim.max(sol.r_dual);
-        let ok = matches!(sol.status, SolverStatus::Solved | SolverStatus::AlmostSolved);
-        let finite = sol.x.iter().all(|x| x.is_finite());
-        if ok && finite {
+        work.active_seeds = ok;
+        if ok {
+            out.kkt_residual = work.kkt_residual(lay);
+            let x = &work.x;
             out.s[0] = p.s0;
             out.v[0] = p.v0;
-            out.a[0] = sol.x[Layout::A0];
+            out.a[0] = x[Layout::A0];
             for i in 1..n {
-                out.s[i] = sol.x[Layout::s(i)];
-                out.v[i] = sol.x[Layout::v(i)];
-                out.a[i] = sol.x[Layout::a(i)];
+                out.s[i] = x[Layout::s(i)];
+                out.v[i] = x[Layout::v(i)];
+                out.a[i] = x[Layout::a(i)];
             }
             out.complete(p);
             out.status = if out.gap_violation > self.settings.violation_tolerance
@@ -273,11 +415,16 @@ impl Planner for QpPlanner {
                 PlanStatus::Converged
             };
         } else {
+            out.kkt_residual = f64::NAN;
             out.status = PlanStatus::Failed;
         }
         self.work = Some(work);
         Ok(())
     }
 
-    fn reset(&mut self) {}
+    fn reset(&mut self) {
+        if let Some(w) = self.work.as_mut() {
+            w.active_seeds = false;
+        }
+    }
 }

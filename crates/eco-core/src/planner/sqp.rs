@@ -116,9 +116,6 @@ impl SqpSettings {
     }
 }
 
-/// Passes of the active-set Newton step that may drop rows with negative multipliers.
-const ACTIVE_SET_PASSES: usize = 8;
-
 /// Rows of stage 0 and of a later stage (each row reads value(x) <= ub).
 mod row {
     pub const A_HI0: usize = 0;
@@ -322,7 +319,6 @@ struct Workspace {
     active_seeds: bool,
     step: Vec<f64>,
     z_saved: Vec<f64>,
-    lin_slack: Vec<f64>,
 }
 
 /// The previous plan, layout-free, to warm-start the next: V_1..=V_N, B_0..B_{N-1} and the
@@ -553,7 +549,6 @@ impl Workspace {
             active_seeds: false,
             step: vec![0.0; nv],
             z_saved: vec![0.0; nr],
-            lin_slack: vec![0.0; nr],
         })
     }
 
@@ -798,53 +793,19 @@ impl Workspace {
         }
         let eqp = self.eqp.as_mut()?;
         self.z_saved.copy_from_slice(&self.z);
-        // The active set is corrected as in a primal-dual active-set method: a row whose
-        // multiplier comes out negative leaves it, a row the step would violate (linearised)
-        // joins it. A few such passes, then the QP decides.
-        let mut consistent = false;
-        for _ in 0..ACTIVE_SET_PASSES {
-            eqp.solve(&self.p, &self.a, &self.active, &self.grad, &self.rhs, &mut self.step, &mut self.z)?;
-            if !self.step.iter().all(|d| d.is_finite()) {
-                break;
-            }
-            let z_max = self.z[lay.eq_rows()..].iter().fold(0.0f64, |m, z| m.max(z.abs()));
-            // Linearised slack of each row after the step: rhs - J d.
-            self.lin_slack.copy_from_slice(&self.rhs);
-            for col in 0..self.a.n {
-                let d = self.step[col];
-                for k in self.a.colptr[col]..self.a.colptr[col + 1] {
-                    self.lin_slack[self.a.rowval[k]] -= self.a.nzval[k] * d;
-                }
-            }
-            // One change each way per pass: the most negative multiplier leaves, the most
-            // violated row joins (changing every flagged row at once oscillates).
-            let (mut drop, mut z_min) = (None, -1e-9 * (1.0 + z_max));
-            let (mut add, mut s_min) = (None, -1e-9);
-            for k in lay.eq_rows()..self.z.len() {
-                if self.active[k] && self.z[k] < z_min {
-                    (drop, z_min) = (Some(k), self.z[k]);
-                }
-                if !self.active[k] && self.lin_slack[k] < s_min {
-                    (add, s_min) = (Some(k), self.lin_slack[k]);
-                }
-            }
-            consistent = drop.is_none() && add.is_none();
-            if let Some(k) = drop {
-                self.active[k] = false;
-            }
-            if let Some(k) = add {
-                self.active[k] = true;
-            }
-            if consistent {
-                break;
-            }
-        }
-        if !consistent {
+        let consistent = eqp.solve_active_set(
+            &self.p,
+            &self.a,
+            &mut self.active,
+            lay.eq_rows(),
+            &self.grad,
+            &self.rhs,
+            &mut self.step,
+            &mut self.z,
+        );
+        if consistent != Some(true) {
             self.z.copy_from_slice(&self.z_saved);
             return None;
-        }
-        for z in &mut self.z[lay.eq_rows()..] {
-            *z = z.max(0.0);
         }
         for k in 0..self.x.len() {
             self.trial[k] = self.x[k] + self.step[k];
