@@ -16,7 +16,9 @@
 //! Time: about 4 s a benchmark (1 s warm-up, 3 s measured), 10 samples from N = 500; the
 //! whole run takes a few minutes on a 2-core machine.
 //!
-//! Adding a planner is one entry in `PLANNERS` (it comes from `eco_core::planner::by_name`).
+//! Adding a planner is one entry in `PLANNERS`: the two planners as shipped (`qp`, `sqp`, with
+//! their active-set warm start and Newton steps) and each with every plan solved by Clarabel
+//! (`qp-clarabel`, `sqp-qp-only`), so that the gain of the active-set path is measured here.
 
 use std::hint::black_box;
 use std::time::{Duration, Instant};
@@ -24,8 +26,17 @@ use std::time::{Duration, Instant};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use eco_core::*;
 
-/// The planners benchmarked on the recorded problems, by `planner::by_name` name.
-const PLANNERS: &[&str] = &["qp", "sqp"];
+/// The planners benchmarked: a name and how to build one.
+const PLANNERS: &[(&str, fn() -> Box<dyn Planner>)] = &[
+    ("qp", || planner::by_name("qp").unwrap()),
+    ("qp-clarabel", || {
+        Box::new(QpPlanner::new(QpSettings { active_set_warm_start: false, ..Default::default() }).unwrap())
+    }),
+    ("sqp", || planner::by_name("sqp").unwrap()),
+    ("sqp-qp-only", || {
+        Box::new(SqpPlanner::new(SqpSettings { active_set_newton: false, ..Default::default() }).unwrap())
+    }),
+];
 
 /// Horizon lengths N and how many consecutive closed-loop problems to record at each.
 const HORIZONS: &[(usize, usize)] = &[(20, 200), (50, 200), (100, 200), (200, 150), (500, 60), (1000, 40)];
@@ -62,7 +73,7 @@ fn solves(c: &mut Criterion) {
         .iter()
         .flat_map(|v| HORIZONS.iter().map(move |&(n, steps)| (v.name.clone(), n, record(v, n, steps))))
         .collect();
-    for &name in PLANNERS {
+    for &(name, make) in PLANNERS {
         let mut group = c.benchmark_group(format!("solve/{name}"));
         group.throughput(Throughput::Elements(1));
         group.warm_up_time(Duration::from_secs(1));
@@ -71,20 +82,22 @@ fn solves(c: &mut Criterion) {
             group.sample_size(if *n >= 500 { 10 } else { 30 });
             // One pass outside the timing builds the solver, checks the plans and counts the
             // iterations (criterion calls the routine below once per sample: keep it lean).
-            let mut planner = planner::by_name(name).unwrap();
+            let mut planner = make();
             let mut plan = Plan::with_stages(*n);
-            let (mut outer, mut ipm) = (0u64, 0u64);
+            let (mut outer, mut qps, mut ipm) = (0u64, 0u64, 0u64);
             for p in problems {
                 planner.plan(p, &mut plan).unwrap();
                 assert!(plan.status.is_usable(), "{name} failed on a recorded problem");
                 outer += u64::from(plan.iterations);
+                qps += u64::from(plan.qp_solves);
                 ipm += u64::from(plan.qp_iterations);
             }
+            let k = problems.len() as f64;
             eprintln!(
-                "solve/{name}/{vehicle}/{n}: {:.2} QPs a plan, {:.1} Clarabel iterations a QP over {} problems",
-                outer as f64 / problems.len() as f64,
-                ipm as f64 / outer.max(1) as f64,
-                problems.len()
+                "solve/{name}/{vehicle}/{n}: {:.2} iterations, {:.2} QPs a plan, {:.1} Clarabel iterations a QP over {k} problems",
+                outer as f64 / k,
+                qps as f64 / k,
+                ipm as f64 / qps.max(1) as f64,
             );
             planner.reset();
             let mut k = 0;
@@ -115,7 +128,7 @@ fn closed_loop(c: &mut Criterion) {
     const STEPS: usize = 100;
     let cycle = Cycle::standard("HWFET").unwrap();
     let road = Road::steep();
-    for &name in PLANNERS {
+    for &(name, make) in PLANNERS {
         let mut group = c.benchmark_group(format!("closed_loop/{name}"));
         group.throughput(Throughput::Elements(STEPS as u64));
         group.sample_size(10);
@@ -124,7 +137,7 @@ fn closed_loop(c: &mut Criterion) {
         for vehicle in vehicles() {
             for n in [50, 100] {
                 let cfg = config(n, STEPS, false);
-                let mut planner = planner::by_name(name).unwrap();
+                let mut planner = make();
                 group.bench_function(BenchmarkId::new(format!("{}/100-steps", vehicle.name), n), |b| {
                     b.iter(|| simulate(&vehicle, &road, &cycle, black_box(&cfg), planner.as_mut()).unwrap().ego.fuel_ml)
                 });
