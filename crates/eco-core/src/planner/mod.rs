@@ -6,6 +6,7 @@ use crate::error::Result;
 use crate::problem::HorizonProblem;
 
 mod eqp;
+pub(crate) mod sqp_core;
 pub mod qp;
 pub mod sqp;
 

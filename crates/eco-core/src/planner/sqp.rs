@@ -34,10 +34,12 @@
 //! leaves the coasting rows ~1e-6 off, which is what used to cost a second QP).
 
 use clarabel::algebra::CscMatrix;
-use clarabel::solver::{DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, SupportedConeT, ZeroConeT};
 
 use crate::error::{positive, EcoError, Result};
-use crate::planner::eqp::EqpSolver;
+use crate::planner::sqp_core::{
+    add_band_hessian, band_b, band_slots, band_v, convexify, push_band_pattern, Band2, BandSlots, SqpCore, SqpModel,
+    StageEval,
+};
 use crate::planner::{Plan, PlanStatus, Planner};
 use crate::problem::HorizonProblem;
 use crate::sparse::{ClarabelSettings, Triplets};
@@ -115,9 +117,6 @@ impl SqpSettings {
         self.clarabel.validate()
     }
 }
-
-/// Passes of the active-set Newton step that may drop rows with negative multipliers.
-const ACTIVE_SET_PASSES: usize = 8;
 
 /// Rows of stage 0 and of a later stage (each row reads value(x) <= ub).
 mod row {
@@ -214,115 +213,27 @@ impl Layout {
     fn row(self, i: usize, k: usize) -> usize {
         self.eq_rows() + row::STAGE0 + self.stage_rows() * (i - 1) + k
     }
-    /// Position of V_i / B_i in the banded (V, B) ordering B_0, V_1, B_1, V_2, ..., V_n.
-    fn band_v(i: usize) -> usize {
-        2 * i - 1
-    }
-    fn band_b(i: usize) -> usize {
-        2 * i
-    }
 }
 
-/// The stage quantities at an iterate.
-#[derive(Debug, Clone, Copy, Default)]
-struct StageEval {
-    v: f64,
-    a: f64,
-    b: f64,
-    u: f64,
-    f: f64,
-    f_v: f64,
-    f_u: f64,
-    f_vv: f64,
-    f_vu: f64,
-}
-
-/// A symmetric banded matrix of half-bandwidth 2 (the (V, B) Hessian) and its LDL^T check.
-#[derive(Debug, Clone, Default)]
-struct Band2 {
-    /// h[k] = [H(k,k), H(k,k-1), H(k,k-2)].
-    h: Vec<[f64; 3]>,
-    /// The unmodified Hessian while convexifying (kept to avoid allocating per solve).
-    base: Vec<[f64; 3]>,
-    /// Work for the factorisation: [d_k, L(k,k-1), L(k,k-2)].
-    f: Vec<[f64; 3]>,
-}
-
-impl Band2 {
-    fn resize(&mut self, m: usize) {
-        self.h.resize(m, [0.0; 3]);
-        self.base.resize(m, [0.0; 3]);
-        self.f.resize(m, [0.0; 3]);
-    }
-    fn clear(&mut self) {
-        self.h.iter_mut().for_each(|x| *x = [0.0; 3]);
-    }
-    /// Adds `value` at (r, c), |r - c| <= 2 (one triangle only).
-    fn add(&mut self, r: usize, c: usize, value: f64) {
-        let (hi, lo) = if r >= c { (r, c) } else { (c, r) };
-        self.h[hi][hi - lo] += value;
-    }
-    /// Whether the matrix is positive definite (LDL^T pivots above a relative floor).
-    fn is_positive_definite(&mut self) -> bool {
-        let m = self.h.len();
-        for k in 0..m {
-            let mut l1 = self.h[k][1];
-            let l2 = if k >= 2 { self.h[k][2] / self.f[k - 2][0] } else { 0.0 };
-            if k >= 2 {
-                // L(k,k-1) d_{k-1} = H(k,k-1) - L(k,k-2) L(k-1,k-2) d_{k-2}
-                l1 -= l2 * self.f[k - 1][1] * self.f[k - 2][0];
-            }
-            let l1 = if k >= 1 { l1 / self.f[k - 1][0] } else { 0.0 };
-            let mut d = self.h[k][0];
-            if k >= 1 {
-                d -= l1 * l1 * self.f[k - 1][0];
-            }
-            if k >= 2 {
-                d -= l2 * l2 * self.f[k - 2][0];
-            }
-            if d.is_nan() || d <= 1e-9 * (1.0 + self.h[k][0].abs()) {
-                return false;
-            }
-            self.f[k] = [d, l1, l2];
-        }
-        true
-    }
-}
-
-/// P slots of the (V, B) band: for band position k, the slots of (k,k), (k-1,k), (k-2,k).
-type BandSlots = Vec<[Option<usize>; 3]>;
-
-/// Everything kept from step to step for one horizon length.
-struct Workspace {
+/// The horizon problem as the SQP loop sees it: layout, stage evaluations, Hessian band.
+struct HorizonModel {
     lay: Layout,
-    dt: f64,
-    time_headway: f64,
-    solver: DefaultSolver<f64>,
-    p: CscMatrix<f64>,
-    a: CscMatrix<f64>,
     band_slots: BandSlots,
     /// A slots of d U_i / d V_i in the rows U_HI and U_LO, i in 1..n.
     u_dv_slots: Vec<(usize, usize)>,
     band: Band2,
-    q: Vec<f64>,
-    rhs: Vec<f64>,
-    x: Vec<f64>,
-    trial: Vec<f64>,
-    z: Vec<f64>,
-    grad: Vec<f64>,
-    value: Vec<f64>,
-    ub: Vec<f64>,
     stages: Vec<StageEval>,
     stages_trial: Vec<StageEval>,
-    /// The active-set Newton step (None if its factorisation could not be set up).
-    eqp: Option<EqpSolver>,
-    /// Rows the last QP held active (equalities always).
-    active: Vec<bool>,
-    /// Whether `active` is the active set of the plan that seeds the next (this workspace's).
+}
+
+/// Everything kept from step to step for one horizon length.
+struct Workspace {
+    dt: f64,
+    time_headway: f64,
+    core: SqpCore,
+    model: HorizonModel,
+    /// Whether `core.active` is the active set of the plan that seeds the next (this workspace's).
     active_seeds: bool,
-    step: Vec<f64>,
-    z_saved: Vec<f64>,
-    lin_slack: Vec<f64>,
 }
 
 /// The previous plan, layout-free, to warm-start the next: V_1..=V_N, B_0..B_{N-1} and the
@@ -368,7 +279,7 @@ impl Planner for SqpPlanner {
         p.validate()?;
         let n = p.stages();
         let stale = match &self.hard {
-            Some(w) => w.lay.n != n || w.dt != p.dt || w.time_headway != p.band.time_headway,
+            Some(w) => w.model.lay.n != n || w.dt != p.dt || w.time_headway != p.band.time_headway,
             None => true,
         };
         if stale {
@@ -412,6 +323,71 @@ enum Outcome {
     Infeasible,
 }
 
+impl SqpModel for HorizonModel {
+    type Problem = HorizonProblem;
+
+    fn bounds(&self, p: &HorizonProblem, ub: &mut [f64]) {
+        fill_bounds(self.lay, p, ub);
+    }
+
+    fn evaluate(&mut self, p: &HorizonProblem, x: &[f64], trial: bool) {
+        let out = if trial { &mut self.stages_trial } else { &mut self.stages };
+        evaluate_stages(self.lay, p, x, out);
+    }
+
+    fn objective(&self, p: &HorizonProblem, st: &SqpSettings, x: &[f64], trial: bool) -> f64 {
+        objective(self.lay, p, st, x, if trial { &self.stages_trial } else { &self.stages })
+    }
+
+    fn constraints(&self, p: &HorizonProblem, x: &[f64], trial: bool, val: &mut [f64]) {
+        constraint_values(self.lay, p, x, if trial { &self.stages_trial } else { &self.stages }, val);
+    }
+
+    fn gradient(&self, p: &HorizonProblem, st: &SqpSettings, _x: &[f64], g: &mut [f64]) {
+        gradient(self.lay, p, st, &self.stages, g);
+    }
+
+    /// The U rows' d U_i / d V_i = -1/dt + 2 k1 V_i at the current iterate.
+    fn jacobian(&self, p: &HorizonProblem, a: &mut CscMatrix<f64>) {
+        let inv = 1.0 / p.dt;
+        for i in 1..self.lay.n {
+            let d = -inv + 2.0 * p.vehicle.k1 * self.stages[i].v;
+            let (hi, lo) = self.u_dv_slots[i - 1];
+            a.nzval[hi] = d;
+            a.nzval[lo] = -d;
+        }
+    }
+
+    /// The Hessian of the Lagrangian in (V, B), convexified where needed, written into P.
+    fn hessian(&mut self, p: &HorizonProblem, z: &[f64], pm: &mut CscMatrix<f64>) {
+        let lay = self.lay;
+        let w = p.weights;
+        let k1 = p.vehicle.k1;
+        let zu = |i: usize| z[lay.row(i, row::U_HI)] - z[lay.row(i, row::U_LO)];
+        add_band_hessian(&mut self.band, &self.stages, p.dt, k1, w.w1, w.w2, |_| w.w3, zu);
+        if !self.band.is_positive_definite() {
+            convexify(&mut self.band, &self.stages, p.dt, k1, w.w1, |_| w.w3, false);
+        }
+        self.band.write(&self.band_slots, pm);
+    }
+
+    fn accept_trial(&mut self) {
+        std::mem::swap(&mut self.stages, &mut self.stages_trial);
+    }
+
+    fn clean_point(&self, p: &HorizonProblem, x: &mut [f64]) {
+        clean_slacks(self.lay, p, x);
+    }
+
+    fn clean_multipliers(&self, st: &SqpSettings, z: &mut [f64]) {
+        clean_slack_multipliers(self.lay, st, z);
+    }
+
+    fn scales_stationarity(&self, col: usize) -> bool {
+        !is_slack(self.lay, col)
+    }
+}
+
 impl Workspace {
     fn new(p: &HorizonProblem, settings: &SqpSettings, soft: bool) -> Result<Self> {
         let n = p.stages();
@@ -425,26 +401,12 @@ impl Workspace {
         let mut band_var = vec![0usize; m];
         band_var[0] = lay.b(0);
         for i in 1..n {
-            band_var[Layout::band_v(i)] = lay.v(i);
-            band_var[Layout::band_b(i)] = lay.b(i);
+            band_var[band_v(i)] = lay.v(i);
+            band_var[band_b(i)] = lay.b(i);
         }
-        band_var[Layout::band_v(n)] = lay.v(n);
-        let is_b = |k: usize| k % 2 == 0;
+        band_var[band_v(n)] = lay.v(n);
         let mut pt = Triplets::new(nv, nv);
-        let mut handles: Vec<[Option<usize>; 3]> = vec![[None; 3]; m];
-        for k in 0..m {
-            for off in 0..3 {
-                if off > k {
-                    continue;
-                }
-                let j = k - off;
-                if off == 2 && is_b(k) {
-                    continue; // B-B pairs never couple
-                }
-                let (r, c) = (band_var[j].min(band_var[k]), band_var[j].max(band_var[k]));
-                handles[k][off] = Some(pt.push(r, c, 0.0));
-            }
-        }
+        let handles = push_band_pattern(&mut pt, m, |k| band_var[k]);
         for i in 1..n {
             pt.push(lay.s(i), lay.s(i), 0.0);
             if soft {
@@ -453,8 +415,7 @@ impl Workspace {
             }
         }
         let (pm, pslot) = pt.to_csc();
-        let band_slots: BandSlots =
-            handles.iter().map(|h| [h[0].map(|x| pslot[x]), h[1].map(|x| pslot[x]), h[2].map(|x| pslot[x])]).collect();
+        let band_slots = band_slots(&handles, &pslot);
 
         // Constraint Jacobian pattern (values for the constant parts; U rows' dU/dV_i later).
         let mut at = Triplets::new(nr, nv);
@@ -513,247 +474,99 @@ impl Workspace {
         let (am, aslot) = at.to_csc();
         let u_dv_slots = u_handles.iter().map(|&(h, l)| (aslot[h], aslot[l])).collect();
 
-        let cones: Vec<SupportedConeT<f64>> = vec![ZeroConeT(lay.eq_rows()), NonnegativeConeT(nr - lay.eq_rows())];
-        // Set up with a positive-definite placeholder P so that Clarabel's first
-        // factorisation is well posed; real values are written before every solve.
         let mut p0 = pm.clone();
         for k in 0..m {
             if let Some(s) = band_slots[k][0] {
                 p0.nzval[s] = 1.0;
             }
         }
-        let solver =
-            DefaultSolver::new(&p0, &vec![0.0; nv], &am, &vec![1.0; nr], &cones, settings.clarabel.to_clarabel())
-                .map_err(|e| EcoError::Solver(format!("SQP set-up: {e:?}")))?;
+        let core = SqpCore::new(pm, &p0, am, lay.eq_rows(), settings)?;
         let mut band = Band2::default();
         band.resize(m);
-        let eqp = EqpSolver::new(&pm, &am);
         Ok(Workspace {
-            lay,
             dt,
             time_headway: th,
-            solver,
-            p: pm,
-            a: am,
-            band_slots,
-            u_dv_slots,
-            band,
-            q: vec![0.0; nv],
-            rhs: vec![0.0; nr],
-            x: vec![0.0; nv],
-            trial: vec![0.0; nv],
-            z: vec![0.0; nr],
-            grad: vec![0.0; nv],
-            value: vec![0.0; nr],
-            ub: vec![0.0; nr],
-            stages: vec![StageEval::default(); n],
-            stages_trial: vec![StageEval::default(); n],
-            eqp,
-            active: vec![false; nr],
+            core,
+            model: HorizonModel {
+                lay,
+                band_slots,
+                u_dv_slots,
+                band,
+                stages: vec![StageEval::default(); n],
+                stages_trial: vec![StageEval::default(); n],
+            },
             active_seeds: false,
-            step: vec![0.0; nv],
-            z_saved: vec![0.0; nr],
-            lin_slack: vec![0.0; nr],
         })
     }
 
     /// Initial iterate: the previous plan shifted one stage, else constant speed.
     fn initialise(&mut self, p: &HorizonProblem, warm: &WarmStart) {
-        let lay = self.lay;
+        let lay = self.model.lay;
         let n = lay.n;
+        let (x, z) = (&mut self.core.x, &mut self.core.z);
         if warm.valid {
             // Shifted one stage; the last stage is repeated: its acceleration starts at zero,
             // which serves better than extrapolating it (NYCTRUCK: 1.40 against 1.56 QPs a plan).
             for i in 1..=n {
-                self.x[lay.v(i)] = warm.v[(i + 1).min(n)];
+                x[lay.v(i)] = warm.v[(i + 1).min(n)];
             }
             for i in 0..n {
-                self.x[lay.b(i)] = warm.b[(i + 1).min(n - 1)];
+                x[lay.b(i)] = warm.b[(i + 1).min(n - 1)];
             }
-            self.z.iter_mut().for_each(|z| *z = 0.0);
+            z.iter_mut().for_each(|z| *z = 0.0);
             for i in 1..n {
                 let from = (i + 1).min(n - 1);
-                self.z[lay.row(i, row::U_HI)] = warm.z_u_hi[from];
-                self.z[lay.row(i, row::U_LO)] = warm.z_u_lo[from];
+                z[lay.row(i, row::U_HI)] = warm.z_u_hi[from];
+                z[lay.row(i, row::U_LO)] = warm.z_u_lo[from];
             }
         } else {
             let v = p.v0.min(p.vehicle.v_max);
             for i in 1..=n {
-                self.x[lay.v(i)] = v;
+                x[lay.v(i)] = v;
             }
             for i in 0..n {
-                self.x[lay.b(i)] = 0.0;
+                x[lay.b(i)] = 0.0;
             }
-            self.z.iter_mut().for_each(|z| *z = 0.0);
+            z.iter_mut().for_each(|z| *z = 0.0);
         }
         // Positions from the kinematics, so the equalities hold exactly; slacks exact.
         let mut s = p.s0;
         let mut v = p.v0;
         for i in 1..n {
-            let vi = self.x[lay.v(i)];
+            let vi = x[lay.v(i)];
             s += 0.5 * p.dt * (v + vi);
-            self.x[lay.s(i)] = s;
+            x[lay.s(i)] = s;
             v = vi;
         }
-        clean_slacks(lay, p, &mut self.x);
+        clean_slacks(lay, p, x);
     }
 
     fn solve(&mut self, p: &HorizonProblem, st: &SqpSettings, out: &mut Plan, warm: &mut WarmStart) -> Outcome {
-        let lay = self.lay;
+        let lay = self.model.lay;
         let n = lay.n;
         self.initialise(p, warm);
-        fill_bounds(lay, p, &mut self.ub);
-        evaluate_stages(lay, p, &self.x, &mut self.stages);
-        let mut f = objective(lay, p, st, &self.x, &self.stages);
-        gradient(lay, p, st, &self.stages, &mut self.grad);
-        constraint_values(lay, p, &self.x, &self.stages, &mut self.value);
-        let mut nu = 0.0f64;
-        let mut status = PlanStatus::MaxIterations;
-        let mut iterations = 0;
-        let mut qp_iterations = 0;
-        let mut qp_solves = 0;
-        let mut kkt = f64::INFINITY;
-        let mut solved_once = false;
-
         // From the previous plan's active set, shifted one stage, Newton steps alone often
-        // reach the tolerance: no QP at all. Anything short of it goes on to the QPs.
-        let mut need_qp = true;
-        if st.active_set_newton && warm.valid && self.active_seeds {
+        // reach the tolerance: no QP at all.
+        let newton_first = st.active_set_newton && warm.valid && self.active_seeds;
+        if newton_first {
             self.shift_active();
-            self.update_jacobian(p);
-            kkt = self.kkt_residual();
-            while kkt > st.kkt_tolerance && iterations < st.max_iterations {
-                match self.newton_step(p, st, kkt) {
-                    Some((new_kkt, new_f)) => {
-                        iterations += 1;
-                        kkt = new_kkt;
-                        f = new_f;
-                    }
-                    None => break,
-                }
-            }
-            if kkt <= st.kkt_tolerance {
-                status = PlanStatus::Converged;
-                need_qp = false;
-            }
         }
-
-        for _ in 0..st.max_iterations {
-            if !need_qp || iterations >= st.max_iterations {
-                break;
-            }
-            iterations += 1;
-            // The QP in the step d: min 1/2 d'Hd + g'd, J d <= ub - value(x).
-            self.update_jacobian(p);
-            self.build_hessian(p);
-            for k in 0..self.rhs.len() {
-                self.rhs[k] = self.ub[k] - self.value[k];
-            }
-            self.q.copy_from_slice(&self.grad);
-            let updated = self
-                .solver
-                .update_P(&self.p.nzval)
-                .and_then(|_| self.solver.update_A(&self.a.nzval))
-                .and_then(|_| self.solver.update_q(&self.q))
-                .and_then(|_| self.solver.update_b(&self.rhs));
-            if updated.is_err() {
-                status = PlanStatus::Failed;
-                break;
-            }
-            self.solver.solve();
-            qp_solves += 1;
-            let sol = &self.solver.solution;
-            qp_iterations += sol.iterations;
-            let ok = matches!(sol.status, SolverStatus::Solved | SolverStatus::AlmostSolved)
-                && sol.x.iter().all(|v| v.is_finite())
-                && sol.z.iter().all(|v| v.is_finite());
-            if !lay.soft && matches!(sol.status, SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible)
-            {
-                return Outcome::Infeasible;
-            }
-            if !ok {
-                status = if solved_once && violation_inf(lay, &self.value, &self.ub) <= st.violation_tolerance {
-                    PlanStatus::MaxIterations
-                } else {
-                    PlanStatus::Failed
-                };
-                break;
-            }
-            solved_once = true;
-            for k in 0..lay.rows() {
-                self.active[k] = k < lay.eq_rows() || sol.z[k] > sol.s[k];
-            }
-
-            // Merit line search on f + nu * ||violation||_1.
-            let z_max = sol.z.iter().fold(0.0f64, |m, z| m.max(z.abs()));
-            nu = nu.max(1.1 * z_max + 1.0);
-            let viol0 = violation_l1(lay, &self.value, &self.ub);
-            let merit0 = f + nu * viol0;
-            let slope: f64 = self.grad.iter().zip(&sol.x).map(|(g, d)| g * d).sum::<f64>() - nu * viol0;
-            let mut alpha = 1.0;
-            let mut accepted = false;
-            // At the noise floor of the merit the model's predicted decrease cannot be
-            // measured: take the full step (it satisfies the linearised constraints).
-            let negligible = -slope <= 1e-10 * (1.0 + merit0.abs());
-            let mut f_trial = f;
-            while alpha >= st.min_step {
-                for k in 0..self.x.len() {
-                    self.trial[k] = self.x[k] + alpha * sol.x[k];
-                }
-                clean_slacks(lay, p, &mut self.trial);
-                evaluate_stages(lay, p, &self.trial, &mut self.stages_trial);
-                f_trial = objective(lay, p, st, &self.trial, &self.stages_trial);
-                constraint_values(lay, p, &self.trial, &self.stages_trial, &mut self.value);
-                let merit = f_trial + nu * violation_l1(lay, &self.value, &self.ub);
-                if negligible || merit <= merit0 + st.armijo * alpha * slope.min(0.0) {
-                    accepted = true;
-                    break;
-                }
-                alpha *= 0.5;
-            }
-            if !accepted {
-                // Stalled: keep the current iterate (restore its constraint values).
-                constraint_values(lay, p, &self.x, &self.stages, &mut self.value);
-                status = PlanStatus::MaxIterations;
-                break;
-            }
-            std::mem::swap(&mut self.x, &mut self.trial);
-            std::mem::swap(&mut self.stages, &mut self.stages_trial);
-            f = f_trial;
-            for k in 0..self.z.len() {
-                self.z[k] += alpha * (sol.z[k] - self.z[k]);
-            }
-            clean_slack_multipliers(lay, st, &mut self.z);
-            gradient(lay, p, st, &self.stages, &mut self.grad);
-            self.update_jacobian(p);
-            kkt = self.kkt_residual();
-            // After a full step the QP's active set is trusted: finish with Newton steps on
-            // it, each one sparse factorisation instead of an interior-point QP.
-            while st.active_set_newton && alpha == 1.0 && kkt > st.kkt_tolerance && iterations < st.max_iterations {
-                match self.newton_step(p, st, kkt) {
-                    Some((new_kkt, new_f)) => {
-                        iterations += 1;
-                        kkt = new_kkt;
-                        f = new_f;
-                    }
-                    None => break,
-                }
-            }
-            if kkt <= st.kkt_tolerance {
-                status = PlanStatus::Converged;
-                break;
-            }
+        let run = self.core.run(&mut self.model, p, st, newton_first, !lay.soft);
+        if run.infeasible {
+            return Outcome::Infeasible;
         }
+        let mut status = run.status;
 
         // Output.
+        let (x, z) = (&self.core.x, &self.core.z);
         out.resize(n);
-        out.iterations = iterations;
-        out.qp_iterations = qp_iterations;
-        out.qp_solves = qp_solves;
-        out.kkt_residual = kkt;
+        out.iterations = run.iterations;
+        out.qp_iterations = run.qp_iterations;
+        out.qp_solves = run.qp_solves;
+        out.kkt_residual = run.kkt;
         for i in 0..n {
-            let e = self.stages[i];
-            out.s[i] = if i == 0 { p.s0 } else { self.x[lay.s(i)] };
+            let e = self.model.stages[i];
+            out.s[i] = if i == 0 { p.s0 } else { x[lay.s(i)] };
             out.v[i] = e.v;
             out.a[i] = e.a;
             out.u[i] = e.u.max(0.0);
@@ -774,252 +587,35 @@ impl Workspace {
         self.active_seeds = warm.valid;
         if warm.valid {
             for i in 1..=n {
-                warm.v[i] = self.x[lay.v(i)];
+                warm.v[i] = x[lay.v(i)];
             }
             for i in 0..n {
-                warm.b[i] = self.x[lay.b(i)];
+                warm.b[i] = x[lay.b(i)];
             }
             for i in 1..n {
-                warm.z_u_hi[i] = self.z[lay.row(i, row::U_HI)];
-                warm.z_u_lo[i] = self.z[lay.row(i, row::U_LO)];
+                warm.z_u_hi[i] = z[lay.row(i, row::U_HI)];
+                warm.z_u_lo[i] = z[lay.row(i, row::U_LO)];
             }
         }
         Outcome::Done
     }
 
-    /// One Newton step on the last QP's active set from the current iterate. Kept, with its
-    /// multipliers, when they are dual feasible and the KKT residual falls to the tolerance
-    /// or by a factor 10; otherwise the iterate is left as it was. Returns (KKT, objective).
-    fn newton_step(&mut self, p: &HorizonProblem, st: &SqpSettings, kkt: f64) -> Option<(f64, f64)> {
-        let lay = self.lay;
-        self.build_hessian(p);
-        for k in 0..self.rhs.len() {
-            self.rhs[k] = self.ub[k] - self.value[k];
-        }
-        let eqp = self.eqp.as_mut()?;
-        self.z_saved.copy_from_slice(&self.z);
-        // The active set is corrected as in a primal-dual active-set method: a row whose
-        // multiplier comes out negative leaves it, a row the step would violate (linearised)
-        // joins it. A few such passes, then the QP decides.
-        let mut consistent = false;
-        for _ in 0..ACTIVE_SET_PASSES {
-            eqp.solve(&self.p, &self.a, &self.active, &self.grad, &self.rhs, &mut self.step, &mut self.z)?;
-            if !self.step.iter().all(|d| d.is_finite()) {
-                break;
-            }
-            let z_max = self.z[lay.eq_rows()..].iter().fold(0.0f64, |m, z| m.max(z.abs()));
-            // Linearised slack of each row after the step: rhs - J d.
-            self.lin_slack.copy_from_slice(&self.rhs);
-            for col in 0..self.a.n {
-                let d = self.step[col];
-                for k in self.a.colptr[col]..self.a.colptr[col + 1] {
-                    self.lin_slack[self.a.rowval[k]] -= self.a.nzval[k] * d;
-                }
-            }
-            // One change each way per pass: the most negative multiplier leaves, the most
-            // violated row joins (changing every flagged row at once oscillates).
-            let (mut drop, mut z_min) = (None, -1e-9 * (1.0 + z_max));
-            let (mut add, mut s_min) = (None, -1e-9);
-            for k in lay.eq_rows()..self.z.len() {
-                if self.active[k] && self.z[k] < z_min {
-                    (drop, z_min) = (Some(k), self.z[k]);
-                }
-                if !self.active[k] && self.lin_slack[k] < s_min {
-                    (add, s_min) = (Some(k), self.lin_slack[k]);
-                }
-            }
-            consistent = drop.is_none() && add.is_none();
-            if let Some(k) = drop {
-                self.active[k] = false;
-            }
-            if let Some(k) = add {
-                self.active[k] = true;
-            }
-            if consistent {
-                break;
-            }
-        }
-        if !consistent {
-            self.z.copy_from_slice(&self.z_saved);
-            return None;
-        }
-        for z in &mut self.z[lay.eq_rows()..] {
-            *z = z.max(0.0);
-        }
-        for k in 0..self.x.len() {
-            self.trial[k] = self.x[k] + self.step[k];
-        }
-        clean_slacks(lay, p, &mut self.trial);
-        clean_slack_multipliers(lay, st, &mut self.z);
-        std::mem::swap(&mut self.x, &mut self.trial);
-        std::mem::swap(&mut self.stages, &mut self.stages_trial);
-        self.evaluate_at_x(p, st);
-        let new_kkt = self.kkt_residual();
-        if new_kkt <= st.kkt_tolerance || new_kkt <= 0.1 * kkt {
-            return Some((new_kkt, objective(lay, p, st, &self.x, &self.stages)));
-        }
-        std::mem::swap(&mut self.x, &mut self.trial);
-        std::mem::swap(&mut self.stages, &mut self.stages_trial);
-        self.z.copy_from_slice(&self.z_saved);
-        self.evaluate_at_x(p, st);
-        None
-    }
-
     /// The active set of the previous plan moved one stage earlier, the last stage repeated
     /// (as the warm start does with the variables); stage 0 takes stage 1's bound rows.
     fn shift_active(&mut self) {
-        let lay = self.lay;
+        let lay = self.model.lay;
         let n = lay.n;
+        let active = &mut self.core.active;
         let stage0_from = [row::A_HI, row::A_LO, row::B_HI, row::B_LO, row::U_HI, row::U_LO];
         for (k, &from) in stage0_from.iter().enumerate() {
-            self.active[lay.row0(k)] = self.active[lay.row(1, from)];
+            active[lay.row0(k)] = active[lay.row(1, from)];
         }
         for i in 1..n {
             let from = (i + 1).min(n - 1);
             for k in 0..lay.stage_rows() {
-                self.active[lay.row(i, k)] = self.active[lay.row(from, k)];
+                active[lay.row(i, k)] = active[lay.row(from, k)];
             }
         }
-    }
-
-    /// Stage values, constraint values, gradient and Jacobian at the current iterate.
-    fn evaluate_at_x(&mut self, p: &HorizonProblem, st: &SqpSettings) {
-        let lay = self.lay;
-        evaluate_stages(lay, p, &self.x, &mut self.stages);
-        constraint_values(lay, p, &self.x, &self.stages, &mut self.value);
-        gradient(lay, p, st, &self.stages, &mut self.grad);
-        self.update_jacobian(p);
-    }
-
-    /// The U rows' d U_i / d V_i = -1/dt + 2 k1 V_i at the current iterate.
-    fn update_jacobian(&mut self, p: &HorizonProblem) {
-        let inv = 1.0 / self.dt;
-        for i in 1..self.lay.n {
-            let d = -inv + 2.0 * p.vehicle.k1 * self.stages[i].v;
-            let (hi, lo) = self.u_dv_slots[i - 1];
-            self.a.nzval[hi] = d;
-            self.a.nzval[lo] = -d;
-        }
-    }
-
-    /// The Hessian of the Lagrangian in (V, B), convexified where needed, written into P.
-    fn build_hessian(&mut self, p: &HorizonProblem) {
-        let lay = self.lay;
-        let n = lay.n;
-        let dt = self.dt;
-        let w = p.weights;
-        let k1 = p.vehicle.k1;
-        let c2 = 2.0 * w.w2 / (dt * dt);
-        self.band.clear();
-        for i in 0..n {
-            let e = self.stages[i];
-            let vn = Layout::band_v(i + 1);
-            let bi = Layout::band_b(i);
-            self.band.add(vn, vn, c2);
-            self.band.add(bi, bi, 2.0 * w.w2);
-            if i > 0 {
-                let vi = Layout::band_v(i);
-                let pdu = -1.0 / dt + 2.0 * k1 * e.v;
-                let (zh, zl) = (self.z[lay.row(i, row::U_HI)], self.z[lay.row(i, row::U_LO)]);
-                let h_vv =
-                    2.0 * w.w1 + c2 + w.w3 * (e.f_vv + 2.0 * e.f_vu * pdu + 2.0 * k1 * e.f_u) + 2.0 * k1 * (zh - zl);
-                self.band.add(vi, vi, h_vv);
-                self.band.add(vi, vn, -c2 + w.w3 * e.f_vu / dt);
-                self.band.add(vi, bi, w.w3 * e.f_vu);
-            }
-        }
-        if !self.band.is_positive_definite() {
-            self.convexify(p);
-        }
-        // Write the band into P.
-        for k in 0..self.band.h.len() {
-            for off in 0..3 {
-                if let Some(slot) = self.band_slots[k][off] {
-                    self.p.nzval[slot] = self.band.h[k][off];
-                }
-            }
-        }
-    }
-
-    /// Adds curvature along each stage's active-bound direction (B_i in traction, U_i in
-    /// braking) until the band is positive definite; a last resort shifts the diagonal.
-    fn convexify(&mut self, p: &HorizonProblem) {
-        let lay = self.lay;
-        let n = lay.n;
-        let w = p.weights;
-        let dt = self.dt;
-        self.band.base.copy_from_slice(&self.band.h);
-        let floor = 2.0 * w.w1 + 1e-3;
-        for scale in [2.0, 20.0, 200.0, 2000.0] {
-            self.band.h.copy_from_slice(&self.band.base);
-            for i in 0..n {
-                let e = self.stages[i];
-                let delta = scale * (w.w3 * e.f_vu).powi(2) / floor + 1e-6;
-                let bi = Layout::band_b(i);
-                if e.b <= e.u {
-                    self.band.add(bi, bi, delta);
-                } else {
-                    // delta * g g^T with g = grad U_i over (V_i, V_{i+1}, B_i).
-                    let vn = Layout::band_v(i + 1);
-                    let gn = 1.0 / dt;
-                    self.band.add(vn, vn, delta * gn * gn);
-                    self.band.add(bi, bi, delta);
-                    self.band.add(bi, vn, delta * gn);
-                    if i > 0 {
-                        let vi = Layout::band_v(i);
-                        let gi = -1.0 / dt + 2.0 * p.vehicle.k1 * e.v;
-                        self.band.add(vi, vi, delta * gi * gi);
-                        self.band.add(vi, vn, delta * gi * gn);
-                        self.band.add(vi, bi, delta * gi);
-                    }
-                }
-            }
-            if self.band.is_positive_definite() {
-                return;
-            }
-        }
-        let mut tau = 1e-3 * (1.0 + self.band.base.iter().fold(0.0f64, |m, h| m.max(h[0].abs())));
-        loop {
-            self.band.h.copy_from_slice(&self.band.base);
-            for k in 0..self.band.h.len() {
-                self.band.h[k][0] += tau;
-            }
-            if self.band.is_positive_definite() || tau > 1e12 {
-                return;
-            }
-            tau *= 10.0;
-        }
-    }
-
-    fn kkt_residual(&self) -> f64 {
-        let (a, b, c) = self.kkt_parts();
-        a.max(b).max(c)
-    }
-
-    /// KKT residual of the NLP at x with multipliers z (see `SqpSettings::kkt_tolerance`):
-    /// (stationarity, feasibility, complementarity).
-    fn kkt_parts(&self) -> (f64, f64, f64) {
-        let lay = self.lay;
-        // Stationarity: grad f + A^T z, column by column of the CSC Jacobian.
-        let mut stat = 0.0f64;
-        let mut gnorm = 0.0f64;
-        for col in 0..self.a.n {
-            let mut r = self.grad[col];
-            for k in self.a.colptr[col]..self.a.colptr[col + 1] {
-                r += self.a.nzval[k] * self.z[self.a.rowval[k]];
-            }
-            stat = stat.max(r.abs());
-            if !is_slack(lay, col) {
-                gnorm = gnorm.max(self.grad[col].abs());
-            }
-        }
-        let scale = 1.0 + gnorm;
-        let feas = violation_inf(lay, &self.value, &self.ub);
-        let mut comp = 0.0f64;
-        for k in lay.eq_rows()..self.value.len() {
-            comp = comp.max((self.z[k] * (self.ub[k] - self.value[k])).abs());
-        }
-        (stat / scale, feas, comp)
     }
 }
 
@@ -1167,54 +763,3 @@ fn constraint_values(lay: Layout, p: &HorizonProblem, x: &[f64], e: &[StageEval]
     }
 }
 
-/// L1 constraint violation for the merit function. Violations below 1e-9 (round-off of
-/// constraints that both points satisfy) are ignored, so that a large penalty parameter
-/// does not turn round-off into merit noise.
-fn violation_l1(lay: Layout, val: &[f64], ub: &[f64]) -> f64 {
-    const DEAD_ZONE: f64 = 1e-9;
-    let eq = lay.eq_rows();
-    let mut v = 0.0;
-    for k in 0..val.len() {
-        let d = val[k] - ub[k];
-        let d = if k < eq { d.abs() } else { d.max(0.0) };
-        v += (d - DEAD_ZONE).max(0.0);
-    }
-    v
-}
-
-fn violation_inf(lay: Layout, val: &[f64], ub: &[f64]) -> f64 {
-    let eq = lay.eq_rows();
-    let mut v = 0.0f64;
-    for k in 0..val.len() {
-        let d = val[k] - ub[k];
-        v = v.max(if k < eq { d.abs() } else { d.max(0.0) });
-    }
-    v
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn band_ldl_detects_definiteness() {
-        let mut b = Band2::default();
-        b.resize(4);
-        // Tridiagonal [2 -1; -1 2 -1; ...]: positive definite.
-        for k in 0..4 {
-            b.add(k, k, 2.0);
-            if k > 0 {
-                b.add(k, k - 1, -1.0);
-            }
-        }
-        assert!(b.is_positive_definite());
-        b.clear();
-        for k in 0..4 {
-            b.add(k, k, 1.0);
-            if k > 1 {
-                b.add(k, k - 2, 1.5);
-            }
-        }
-        assert!(!b.is_positive_definite());
-    }
-}

@@ -1,0 +1,692 @@
+//! The SQP machinery shared by the receding-horizon planner (`planner/sqp.rs`) and the
+//! whole-window optimum (`optimum.rs`): one Clarabel solver on a fixed sparsity pattern with
+//! in-place updates, the L1 merit line search, the KKT residual, the active-set Newton steps
+//! (`planner/eqp.rs`), and the banded (V, B) Hessian with its convexification.
+//!
+//! What differs between the two problems (the variables and rows, the stage evaluation, the
+//! objective, gradient, Hessian and constraints) sits behind [`SqpModel`]; the loop is
+//! generic over it, so each problem gets its own monomorphised copy and the planner's hot
+//! path is what it was before the split.
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, SupportedConeT, ZeroConeT};
+
+use crate::error::{EcoError, Result};
+use crate::planner::eqp::EqpSolver;
+use crate::planner::sqp::SqpSettings;
+use crate::planner::PlanStatus;
+use crate::sparse::Triplets;
+
+/// Passes of the active-set Newton step that may drop rows with negative multipliers.
+const ACTIVE_SET_PASSES: usize = 8;
+
+/// A nonlinear program as the SQP loop sees it. Rows read value(x) <= ub; the first
+/// `eq_rows()` are equalities. The model keeps its stage evaluations twice (current iterate
+/// and trial point) and swaps them on acceptance.
+pub(crate) trait SqpModel {
+    type Problem: ?Sized;
+    fn bounds(&self, p: &Self::Problem, ub: &mut [f64]);
+    /// Stage quantities at `x` into the current (`trial == false`) or the trial evaluation.
+    fn evaluate(&mut self, p: &Self::Problem, x: &[f64], trial: bool);
+    fn objective(&self, p: &Self::Problem, st: &SqpSettings, x: &[f64], trial: bool) -> f64;
+    fn constraints(&self, p: &Self::Problem, x: &[f64], trial: bool, val: &mut [f64]);
+    /// Gradient of the objective at the current evaluation.
+    fn gradient(&self, p: &Self::Problem, st: &SqpSettings, x: &[f64], g: &mut [f64]);
+    /// The nonlinear rows' Jacobian entries at the current evaluation, written into `a`.
+    fn jacobian(&self, p: &Self::Problem, a: &mut CscMatrix<f64>);
+    /// The (convexified) Hessian of the Lagrangian with multipliers `z`, written into `pm`.
+    fn hessian(&mut self, p: &Self::Problem, z: &[f64], pm: &mut CscMatrix<f64>);
+    /// The trial evaluation becomes the current one (and the current one the trial).
+    fn accept_trial(&mut self);
+    /// Variables implied by others (e.g. slacks) set to their exact values.
+    fn clean_point(&self, _p: &Self::Problem, _x: &mut [f64]) {}
+    /// Multipliers implied by others set consistently.
+    fn clean_multipliers(&self, _st: &SqpSettings, _z: &mut [f64]) {}
+    /// Whether column `col`'s gradient counts in the stationarity scale (slacks do not).
+    fn scales_stationarity(&self, _col: usize) -> bool {
+        true
+    }
+}
+
+/// How a run of the SQP loop ended.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct RunOutcome {
+    pub status: PlanStatus,
+    pub iterations: u32,
+    pub qp_iterations: u32,
+    pub qp_solves: u32,
+    pub kkt: f64,
+    /// The QP was primal infeasible (only reported when the caller asked to stop on it).
+    pub infeasible: bool,
+}
+
+/// The numeric state of an SQP: Clarabel, the matrices, iterate, multipliers and work.
+pub(crate) struct SqpCore {
+    eq_rows: usize,
+    solver: DefaultSolver<f64>,
+    pub p: CscMatrix<f64>,
+    pub a: CscMatrix<f64>,
+    q: Vec<f64>,
+    rhs: Vec<f64>,
+    /// The iterate and its multipliers (the caller initialises and reads them).
+    pub x: Vec<f64>,
+    pub z: Vec<f64>,
+    trial: Vec<f64>,
+    grad: Vec<f64>,
+    value: Vec<f64>,
+    ub: Vec<f64>,
+    /// The active-set Newton step (None if its factorisation could not be set up).
+    eqp: Option<EqpSolver>,
+    /// Rows the last QP held active (equalities always); the caller may seed it.
+    pub active: Vec<bool>,
+    step: Vec<f64>,
+    z_saved: Vec<f64>,
+    lin_slack: Vec<f64>,
+}
+
+impl SqpCore {
+    /// Sets up Clarabel and the Newton step on the patterns of P (upper triangle, every
+    /// diagonal present) and A. `p0` is P with a positive-definite placeholder so that
+    /// Clarabel's first factorisation is well posed; real values are written per solve.
+    pub fn new(
+        p: CscMatrix<f64>,
+        p0: &CscMatrix<f64>,
+        a: CscMatrix<f64>,
+        eq_rows: usize,
+        st: &SqpSettings,
+    ) -> Result<Self> {
+        let (nv, nr) = (a.n, a.m);
+        let cones: Vec<SupportedConeT<f64>> = vec![ZeroConeT(eq_rows), NonnegativeConeT(nr - eq_rows)];
+        let solver = DefaultSolver::new(p0, &vec![0.0; nv], &a, &vec![1.0; nr], &cones, st.clarabel.to_clarabel())
+            .map_err(|e| EcoError::Solver(format!("SQP set-up: {e:?}")))?;
+        let eqp = EqpSolver::new(&p, &a);
+        Ok(SqpCore {
+            eq_rows,
+            solver,
+            p,
+            a,
+            q: vec![0.0; nv],
+            rhs: vec![0.0; nr],
+            x: vec![0.0; nv],
+            z: vec![0.0; nr],
+            trial: vec![0.0; nv],
+            grad: vec![0.0; nv],
+            value: vec![0.0; nr],
+            ub: vec![0.0; nr],
+            eqp,
+            active: vec![false; nr],
+            step: vec![0.0; nv],
+            z_saved: vec![0.0; nr],
+            lin_slack: vec![0.0; nr],
+        })
+    }
+
+    /// Constraint values at the iterate (valid after [`SqpCore::run`]).
+    pub fn values(&self) -> &[f64] {
+        &self.value
+    }
+
+    /// Upper bounds of the rows (valid after [`SqpCore::run`]).
+    pub fn upper(&self) -> &[f64] {
+        &self.ub
+    }
+
+    /// The SQP from the iterate in `x`, `z`. With `newton_first`, Newton steps on the active
+    /// set the caller left in `active` come before any QP. With `stop_on_infeasible`, a
+    /// primal-infeasible QP ends the run with `infeasible` set.
+    pub fn run<M: SqpModel>(
+        &mut self,
+        m: &mut M,
+        p: &M::Problem,
+        st: &SqpSettings,
+        newton_first: bool,
+        stop_on_infeasible: bool,
+    ) -> RunOutcome {
+        let eq = self.eq_rows;
+        m.bounds(p, &mut self.ub);
+        m.evaluate(p, &self.x, false);
+        let mut f = m.objective(p, st, &self.x, false);
+        m.gradient(p, st, &self.x, &mut self.grad);
+        m.constraints(p, &self.x, false, &mut self.value);
+        let mut nu = 0.0f64;
+        let mut status = PlanStatus::MaxIterations;
+        let mut iterations = 0;
+        let mut qp_iterations = 0;
+        let mut qp_solves = 0;
+        let mut kkt = f64::INFINITY;
+        let mut solved_once = false;
+        let out = |status, iterations, qp_iterations, qp_solves, kkt, infeasible| RunOutcome {
+            status,
+            iterations,
+            qp_iterations,
+            qp_solves,
+            kkt,
+            infeasible,
+        };
+
+        // From a known active set (the previous plan's, shifted one stage), Newton steps
+        // alone often reach the tolerance: no QP at all. Anything short of it goes on to the QPs.
+        let mut need_qp = true;
+        if newton_first {
+            m.jacobian(p, &mut self.a);
+            kkt = self.kkt_residual(m);
+            while kkt > st.kkt_tolerance && iterations < st.max_iterations {
+                match self.newton_step(m, p, st, kkt) {
+                    Some((new_kkt, new_f)) => {
+                        iterations += 1;
+                        kkt = new_kkt;
+                        f = new_f;
+                    }
+                    None => break,
+                }
+            }
+            if kkt <= st.kkt_tolerance {
+                status = PlanStatus::Converged;
+                need_qp = false;
+            }
+        }
+
+        for _ in 0..st.max_iterations {
+            if !need_qp || iterations >= st.max_iterations {
+                break;
+            }
+            iterations += 1;
+            // The QP in the step d: min 1/2 d'Hd + g'd, J d <= ub - value(x).
+            m.jacobian(p, &mut self.a);
+            m.hessian(p, &self.z, &mut self.p);
+            for k in 0..self.rhs.len() {
+                self.rhs[k] = self.ub[k] - self.value[k];
+            }
+            self.q.copy_from_slice(&self.grad);
+            let updated = self
+                .solver
+                .update_P(&self.p.nzval)
+                .and_then(|_| self.solver.update_A(&self.a.nzval))
+                .and_then(|_| self.solver.update_q(&self.q))
+                .and_then(|_| self.solver.update_b(&self.rhs));
+            if updated.is_err() {
+                status = PlanStatus::Failed;
+                break;
+            }
+            self.solver.solve();
+            qp_solves += 1;
+            let sol = &self.solver.solution;
+            qp_iterations += sol.iterations;
+            let ok = matches!(sol.status, SolverStatus::Solved | SolverStatus::AlmostSolved)
+                && sol.x.iter().all(|v| v.is_finite())
+                && sol.z.iter().all(|v| v.is_finite());
+            if stop_on_infeasible
+                && matches!(sol.status, SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible)
+            {
+                return out(status, iterations, qp_iterations, qp_solves, kkt, true);
+            }
+            if !ok {
+                status = if solved_once && violation_inf(eq, &self.value, &self.ub) <= st.violation_tolerance {
+                    PlanStatus::MaxIterations
+                } else {
+                    PlanStatus::Failed
+                };
+                break;
+            }
+            solved_once = true;
+            for k in 0..self.active.len() {
+                self.active[k] = k < eq || sol.z[k] > sol.s[k];
+            }
+
+            // Merit line search on f + nu * ||violation||_1.
+            let z_max = sol.z.iter().fold(0.0f64, |m, z| m.max(z.abs()));
+            nu = nu.max(1.1 * z_max + 1.0);
+            let viol0 = violation_l1(eq, &self.value, &self.ub);
+            let merit0 = f + nu * viol0;
+            let slope: f64 = self.grad.iter().zip(&sol.x).map(|(g, d)| g * d).sum::<f64>() - nu * viol0;
+            let mut alpha = 1.0;
+            let mut accepted = false;
+            // At the noise floor of the merit the model's predicted decrease cannot be
+            // measured: take the full step (it satisfies the linearised constraints).
+            let negligible = -slope <= 1e-10 * (1.0 + merit0.abs());
+            let mut f_trial = f;
+            while alpha >= st.min_step {
+                for k in 0..self.x.len() {
+                    self.trial[k] = self.x[k] + alpha * sol.x[k];
+                }
+                m.clean_point(p, &mut self.trial);
+                m.evaluate(p, &self.trial, true);
+                f_trial = m.objective(p, st, &self.trial, true);
+                m.constraints(p, &self.trial, true, &mut self.value);
+                let merit = f_trial + nu * violation_l1(eq, &self.value, &self.ub);
+                if negligible || merit <= merit0 + st.armijo * alpha * slope.min(0.0) {
+                    accepted = true;
+                    break;
+                }
+                alpha *= 0.5;
+            }
+            if !accepted {
+                // Stalled: keep the current iterate (restore its constraint values).
+                m.constraints(p, &self.x, false, &mut self.value);
+                status = PlanStatus::MaxIterations;
+                break;
+            }
+            std::mem::swap(&mut self.x, &mut self.trial);
+            m.accept_trial();
+            f = f_trial;
+            let sol = &self.solver.solution;
+            for k in 0..self.z.len() {
+                self.z[k] += alpha * (sol.z[k] - self.z[k]);
+            }
+            m.clean_multipliers(st, &mut self.z);
+            m.gradient(p, st, &self.x, &mut self.grad);
+            m.jacobian(p, &mut self.a);
+            kkt = self.kkt_residual(m);
+            // After a full step the QP's active set is trusted: finish with Newton steps on
+            // it, each one sparse factorisation instead of an interior-point QP.
+            while st.active_set_newton && alpha == 1.0 && kkt > st.kkt_tolerance && iterations < st.max_iterations {
+                match self.newton_step(m, p, st, kkt) {
+                    Some((new_kkt, new_f)) => {
+                        iterations += 1;
+                        kkt = new_kkt;
+                        f = new_f;
+                    }
+                    None => break,
+                }
+            }
+            if kkt <= st.kkt_tolerance {
+                status = PlanStatus::Converged;
+                break;
+            }
+        }
+        let _ = f;
+        out(status, iterations, qp_iterations, qp_solves, kkt, false)
+    }
+
+    /// One Newton step on the current active set from the current iterate. Kept, with its
+    /// multipliers, when they are dual feasible and the KKT residual falls to the tolerance
+    /// or by a factor 10; otherwise the iterate is left as it was. Returns (KKT, objective).
+    fn newton_step<M: SqpModel>(
+        &mut self,
+        m: &mut M,
+        p: &M::Problem,
+        st: &SqpSettings,
+        kkt: f64,
+    ) -> Option<(f64, f64)> {
+        let eq = self.eq_rows;
+        m.hessian(p, &self.z, &mut self.p);
+        for k in 0..self.rhs.len() {
+            self.rhs[k] = self.ub[k] - self.value[k];
+        }
+        let eqp = self.eqp.as_mut()?;
+        self.z_saved.copy_from_slice(&self.z);
+        // The active set is corrected as in a primal-dual active-set method: a row whose
+        // multiplier comes out negative leaves it, a row the step would violate (linearised)
+        // joins it. A few such passes, then the QP decides.
+        let mut consistent = false;
+        for _ in 0..ACTIVE_SET_PASSES {
+            eqp.solve(&self.p, &self.a, &self.active, &self.grad, &self.rhs, &mut self.step, &mut self.z)?;
+            if !self.step.iter().all(|d| d.is_finite()) {
+                break;
+            }
+            let z_max = self.z[eq..].iter().fold(0.0f64, |m, z| m.max(z.abs()));
+            // Linearised slack of each row after the step: rhs - J d.
+            self.lin_slack.copy_from_slice(&self.rhs);
+            for col in 0..self.a.n {
+                let d = self.step[col];
+                for k in self.a.colptr[col]..self.a.colptr[col + 1] {
+                    self.lin_slack[self.a.rowval[k]] -= self.a.nzval[k] * d;
+                }
+            }
+            // One change each way per pass: the most negative multiplier leaves, the most
+            // violated row joins (changing every flagged row at once oscillates).
+            let (mut drop, mut z_min) = (None, -1e-9 * (1.0 + z_max));
+            let (mut add, mut s_min) = (None, -1e-9);
+            for k in eq..self.z.len() {
+                if self.active[k] && self.z[k] < z_min {
+                    (drop, z_min) = (Some(k), self.z[k]);
+                }
+                if !self.active[k] && self.lin_slack[k] < s_min {
+                    (add, s_min) = (Some(k), self.lin_slack[k]);
+                }
+            }
+            consistent = drop.is_none() && add.is_none();
+            if let Some(k) = drop {
+                self.active[k] = false;
+            }
+            if let Some(k) = add {
+                self.active[k] = true;
+            }
+            if consistent {
+                break;
+            }
+        }
+        if !consistent {
+            self.z.copy_from_slice(&self.z_saved);
+            return None;
+        }
+        for z in &mut self.z[eq..] {
+            *z = z.max(0.0);
+        }
+        for k in 0..self.x.len() {
+            self.trial[k] = self.x[k] + self.step[k];
+        }
+        m.clean_point(p, &mut self.trial);
+        m.clean_multipliers(st, &mut self.z);
+        std::mem::swap(&mut self.x, &mut self.trial);
+        m.accept_trial();
+        self.evaluate_at_x(m, p, st);
+        let new_kkt = self.kkt_residual(m);
+        if new_kkt <= st.kkt_tolerance || new_kkt <= 0.1 * kkt {
+            return Some((new_kkt, m.objective(p, st, &self.x, false)));
+        }
+        std::mem::swap(&mut self.x, &mut self.trial);
+        m.accept_trial();
+        self.z.copy_from_slice(&self.z_saved);
+        self.evaluate_at_x(m, p, st);
+        None
+    }
+
+    /// Stage values, constraint values, gradient and Jacobian at the current iterate.
+    fn evaluate_at_x<M: SqpModel>(&mut self, m: &mut M, p: &M::Problem, st: &SqpSettings) {
+        m.evaluate(p, &self.x, false);
+        m.constraints(p, &self.x, false, &mut self.value);
+        m.gradient(p, st, &self.x, &mut self.grad);
+        m.jacobian(p, &mut self.a);
+    }
+
+    pub fn kkt_residual<M: SqpModel>(&self, m: &M) -> f64 {
+        let (a, b, c) = self.kkt_parts(m);
+        a.max(b).max(c)
+    }
+
+    /// KKT residual of the NLP at x with multipliers z (see `SqpSettings::kkt_tolerance`):
+    /// (stationarity, feasibility, complementarity).
+    pub fn kkt_parts<M: SqpModel>(&self, m: &M) -> (f64, f64, f64) {
+        // Stationarity: grad f + A^T z, column by column of the CSC Jacobian.
+        let mut stat = 0.0f64;
+        let mut gnorm = 0.0f64;
+        for col in 0..self.a.n {
+            let mut r = self.grad[col];
+            for k in self.a.colptr[col]..self.a.colptr[col + 1] {
+                r += self.a.nzval[k] * self.z[self.a.rowval[k]];
+            }
+            stat = stat.max(r.abs());
+            if m.scales_stationarity(col) {
+                gnorm = gnorm.max(self.grad[col].abs());
+            }
+        }
+        let scale = 1.0 + gnorm;
+        let feas = violation_inf(self.eq_rows, &self.value, &self.ub);
+        let mut comp = 0.0f64;
+        for k in self.eq_rows..self.value.len() {
+            comp = comp.max((self.z[k] * (self.ub[k] - self.value[k])).abs());
+        }
+        (stat / scale, feas, comp)
+    }
+}
+
+/// L1 constraint violation for the merit function. Violations below 1e-9 (round-off of
+/// constraints that both points satisfy) are ignored, so that a large penalty parameter
+/// does not turn round-off into merit noise.
+fn violation_l1(eq: usize, val: &[f64], ub: &[f64]) -> f64 {
+    const DEAD_ZONE: f64 = 1e-9;
+    let mut v = 0.0;
+    for k in 0..val.len() {
+        let d = val[k] - ub[k];
+        let d = if k < eq { d.abs() } else { d.max(0.0) };
+        v += (d - DEAD_ZONE).max(0.0);
+    }
+    v
+}
+
+/// Worst constraint violation (equalities both ways).
+pub(crate) fn violation_inf(eq: usize, val: &[f64], ub: &[f64]) -> f64 {
+    let mut v = 0.0f64;
+    for k in 0..val.len() {
+        let d = val[k] - ub[k];
+        v = v.max(if k < eq { d.abs() } else { d.max(0.0) });
+    }
+    v
+}
+
+/// The stage quantities at an iterate.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct StageEval {
+    pub v: f64,
+    pub a: f64,
+    pub b: f64,
+    pub u: f64,
+    pub f: f64,
+    pub f_v: f64,
+    pub f_u: f64,
+    pub f_vv: f64,
+    pub f_vu: f64,
+}
+
+/// Position of V_i / B_i in the banded (V, B) ordering B_0, V_1, B_1, V_2, ..., V_n.
+#[inline]
+pub(crate) fn band_v(i: usize) -> usize {
+    2 * i - 1
+}
+#[inline]
+pub(crate) fn band_b(i: usize) -> usize {
+    2 * i
+}
+
+/// A symmetric banded matrix of half-bandwidth 2 (the (V, B) Hessian) and its LDL^T check.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Band2 {
+    /// h[k] = [H(k,k), H(k,k-1), H(k,k-2)].
+    pub h: Vec<[f64; 3]>,
+    /// The unmodified Hessian while convexifying (kept to avoid allocating per solve).
+    pub base: Vec<[f64; 3]>,
+    /// Work for the factorisation: [d_k, L(k,k-1), L(k,k-2)].
+    f: Vec<[f64; 3]>,
+}
+
+impl Band2 {
+    pub fn resize(&mut self, m: usize) {
+        self.h.resize(m, [0.0; 3]);
+        self.base.resize(m, [0.0; 3]);
+        self.f.resize(m, [0.0; 3]);
+    }
+    pub fn clear(&mut self) {
+        self.h.iter_mut().for_each(|x| *x = [0.0; 3]);
+    }
+    /// Adds `value` at (r, c), |r - c| <= 2 (one triangle only).
+    #[inline]
+    pub fn add(&mut self, r: usize, c: usize, value: f64) {
+        let (hi, lo) = if r >= c { (r, c) } else { (c, r) };
+        self.h[hi][hi - lo] += value;
+    }
+    /// Whether the matrix is positive definite (LDL^T pivots above a relative floor).
+    pub fn is_positive_definite(&mut self) -> bool {
+        let m = self.h.len();
+        for k in 0..m {
+            let mut l1 = self.h[k][1];
+            let l2 = if k >= 2 { self.h[k][2] / self.f[k - 2][0] } else { 0.0 };
+            if k >= 2 {
+                // L(k,k-1) d_{k-1} = H(k,k-1) - L(k,k-2) L(k-1,k-2) d_{k-2}
+                l1 -= l2 * self.f[k - 1][1] * self.f[k - 2][0];
+            }
+            let l1 = if k >= 1 { l1 / self.f[k - 1][0] } else { 0.0 };
+            let mut d = self.h[k][0];
+            if k >= 1 {
+                d -= l1 * l1 * self.f[k - 1][0];
+            }
+            if k >= 2 {
+                d -= l2 * l2 * self.f[k - 2][0];
+            }
+            if d.is_nan() || d <= 1e-9 * (1.0 + self.h[k][0].abs()) {
+                return false;
+            }
+            self.f[k] = [d, l1, l2];
+        }
+        true
+    }
+
+    /// Writes the band into P through its slots.
+    pub fn write(&self, slots: &BandSlots, pm: &mut CscMatrix<f64>) {
+        for k in 0..self.h.len() {
+            for off in 0..3 {
+                if let Some(slot) = slots[k][off] {
+                    pm.nzval[slot] = self.h[k][off];
+                }
+            }
+        }
+    }
+}
+
+/// P slots of the (V, B) band: for band position k, the slots of (k,k), (k-1,k), (k-2,k).
+pub(crate) type BandSlots = Vec<[Option<usize>; 3]>;
+
+/// Pushes the (V, B) band's pattern for `n` stages into `pt`; `var(k)` is the variable of
+/// band position k. Returns the push handles (map them through `to_csc`'s slots).
+pub(crate) fn push_band_pattern(pt: &mut Triplets, m: usize, var: impl Fn(usize) -> usize) -> Vec<[Option<usize>; 3]> {
+    let is_b = |k: usize| k % 2 == 0;
+    let mut handles: Vec<[Option<usize>; 3]> = vec![[None; 3]; m];
+    for k in 0..m {
+        for off in 0..3 {
+            if off > k {
+                continue;
+            }
+            let j = k - off;
+            if off == 2 && is_b(k) {
+                continue; // B-B pairs never couple
+            }
+            let (r, c) = (var(j).min(var(k)), var(j).max(var(k)));
+            handles[k][off] = Some(pt.push(r, c, 0.0));
+        }
+    }
+    handles
+}
+
+/// Band slots from push handles and `to_csc`'s slot map.
+pub(crate) fn band_slots(handles: &[[Option<usize>; 3]], slot: &[usize]) -> BandSlots {
+    handles.iter().map(|h| [h[0].map(|x| slot[x]), h[1].map(|x| slot[x]), h[2].map(|x| slot[x])]).collect()
+}
+
+/// The (V, B) terms of the Lagrangian's Hessian for stages whose objective is
+/// w1 (V_i - VL_i)^2 + w2 (A_i^2 + B_i^2) + fw(i) F(V_i, U_i), A_i = (V_{i+1} - V_i) / dt,
+/// U_i = A_i + B_i + k1 V_i^2 + (grade), with `zu(i)` the net multiplier of the traction rows
+/// (upper minus lower) and V_0 fixed.
+#[inline]
+pub(crate) fn add_band_hessian(
+    band: &mut Band2,
+    stages: &[StageEval],
+    dt: f64,
+    k1: f64,
+    w1: f64,
+    w2: f64,
+    fw: impl Fn(usize) -> f64,
+    zu: impl Fn(usize) -> f64,
+) {
+    let c2 = 2.0 * w2 / (dt * dt);
+    band.clear();
+    for (i, e) in stages.iter().enumerate() {
+        let vn = band_v(i + 1);
+        let bi = band_b(i);
+        band.add(vn, vn, c2);
+        band.add(bi, bi, 2.0 * w2);
+        if i > 0 {
+            let w3 = fw(i);
+            let vi = band_v(i);
+            let pdu = -1.0 / dt + 2.0 * k1 * e.v;
+            let h_vv = 2.0 * w1 + c2 + w3 * (e.f_vv + 2.0 * e.f_vu * pdu + 2.0 * k1 * e.f_u) + 2.0 * k1 * zu(i);
+            band.add(vi, vi, h_vv);
+            band.add(vi, vn, -c2 + w3 * e.f_vu / dt);
+            band.add(vi, bi, w3 * e.f_vu);
+        }
+    }
+}
+
+/// Adds curvature along each stage's active-bound direction (B_i in traction, U_i in
+/// braking) until the band is positive definite. With `prox`, each attempt also adds
+/// curvature along the accelerations (V_{i+1} - V_i)^2, scaled like the fuel's bilinear
+/// term, which nothing else bounds when the objective has no acceleration weight. A last
+/// resort shifts the diagonal.
+pub(crate) fn convexify(
+    band: &mut Band2,
+    stages: &[StageEval],
+    dt: f64,
+    k1: f64,
+    w1: f64,
+    fw: impl Fn(usize) -> f64,
+    prox: bool,
+) {
+    band.base.copy_from_slice(&band.h);
+    let floor = 2.0 * w1 + 1e-3;
+    for scale in [2.0, 20.0, 200.0, 2000.0] {
+        band.h.copy_from_slice(&band.base);
+        for (i, e) in stages.iter().enumerate() {
+            let w3 = fw(i);
+            let delta = scale * (w3 * e.f_vu).powi(2) / floor + 1e-6;
+            let bi = band_b(i);
+            let vn = band_v(i + 1);
+            if prox {
+                // rho (V_{i+1} - V_i)^2 with rho ~ |fw F_vu| / dt, the size of the
+                // indefinite V_i V_{i+1} coupling.
+                let rho = 0.05 * scale * (w3 * e.f_vu).abs() / dt + 1e-6;
+                band.add(vn, vn, rho);
+                if i > 0 {
+                    let vi = band_v(i);
+                    band.add(vi, vi, rho);
+                    band.add(vi, vn, -rho);
+                }
+            }
+            if e.b <= e.u {
+                band.add(bi, bi, delta);
+            } else {
+                // delta * g g^T with g = grad U_i over (V_i, V_{i+1}, B_i).
+                let gn = 1.0 / dt;
+                band.add(vn, vn, delta * gn * gn);
+                band.add(bi, bi, delta);
+                band.add(bi, vn, delta * gn);
+                if i > 0 {
+                    let vi = band_v(i);
+                    let gi = -1.0 / dt + 2.0 * k1 * e.v;
+                    band.add(vi, vi, delta * gi * gi);
+                    band.add(vi, vn, delta * gi * gn);
+                    band.add(vi, bi, delta * gi);
+                }
+            }
+        }
+        if band.is_positive_definite() {
+            return;
+        }
+    }
+    let mut tau = 1e-3 * (1.0 + band.base.iter().fold(0.0f64, |m, h| m.max(h[0].abs())));
+    loop {
+        band.h.copy_from_slice(&band.base);
+        for k in 0..band.h.len() {
+            band.h[k][0] += tau;
+        }
+        if band.is_positive_definite() || tau > 1e12 {
+            return;
+        }
+        tau *= 10.0;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn band_ldl_detects_definiteness() {
+        let mut b = Band2::default();
+        b.resize(4);
+        // Tridiagonal [2 -1; -1 2 -1; ...]: positive definite.
+        for k in 0..4 {
+            b.add(k, k, 2.0);
+            if k > 0 {
+                b.add(k, k - 1, -1.0);
+            }
+        }
+        assert!(b.is_positive_definite());
+        b.clear();
+        for k in 0..4 {
+            b.add(k, k, 1.0);
+            if k > 1 {
+                b.add(k, k - 2, 1.5);
+            }
+        }
+        assert!(!b.is_positive_definite());
+    }
+}
