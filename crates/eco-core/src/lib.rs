@@ -3,13 +3,15 @@
 //!
 //! - [`vehicle`], [`fuel`], [`road`], [`cycle`]: the model and its inputs;
 //! - [`problem`]: the horizon problem; [`planner`]: the planners behind one trait;
-//! - [`simulate`]: the closed loop; [`metrics`]: what a run is judged by.
+//! - [`simulate`]: the closed loop; [`metrics`]: what a run is judged by;
+//! - [`optimum`]: the clairvoyant whole-window optimum, the bound on any controller's fuel.
 
 pub mod cycle;
 pub mod error;
 pub mod fit;
 pub mod fuel;
 pub mod metrics;
+pub mod optimum;
 pub mod planner;
 pub mod problem;
 pub mod road;
@@ -23,6 +25,9 @@ pub use cycle::{Cycle, LeaderTrace};
 pub use error::{EcoError, Result};
 pub use fuel::FuelModel;
 pub use metrics::{LeaderMetrics, RunMetrics, SolveStats};
+pub use optimum::{
+    optimum, optimum_from, OptimumObjective, OptimumResult, OptimumSettings, OptimumStatus, WindowProblem,
+};
 pub use planner::{Plan, PlanStatus, Planner, QpPlanner, QpSettings, SqpPlanner, SqpSettings};
 pub use problem::{GapBand, HorizonProblem, VehicleModel, Weights};
 pub use road::Road;

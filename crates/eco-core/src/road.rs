@@ -212,6 +212,21 @@ impl Road {
         }
     }
 
+    /// d^2 theta / ds^2 (rad/m^2): exact for sines, 0 for tables (piecewise linear).
+    pub fn grade_second_derivative(&self, s: f64) -> f64 {
+        match self {
+            Road::Sines { amplitudes, wavelengths, .. } => {
+                let mut d = 0.0;
+                for (a, l) in amplitudes.iter().zip(wavelengths) {
+                    let w = std::f64::consts::TAU / l;
+                    d -= a * w * w * (w * s).sin();
+                }
+                d
+            }
+            Road::Table { .. } => 0.0,
+        }
+    }
+
     /// Elevation h(s) = integral of tan(theta) from s = 0 (sines: h(0) = 0) or, for tables,
     /// from the first point (at the table's first elevation) (m).
     pub fn elevation(&self, s: f64) -> f64 {
@@ -281,6 +296,17 @@ mod tests {
                 let h = 1e-3;
                 let fd = (road.grade(s + h) - road.grade(s - h)) / (2.0 * h);
                 assert!((road.grade_derivative(s) - fd).abs() < 1e-9);
+            }
+        }
+    }
+
+    #[test]
+    fn grade_second_derivative_matches_central_differences() {
+        for road in [Road::rolling(), Road::steep()] {
+            for s in [0.0, 100.0, 777.7, 5000.0] {
+                let h = 1e-2;
+                let fd = (road.grade_derivative(s + h) - road.grade_derivative(s - h)) / (2.0 * h);
+                assert!((road.grade_second_derivative(s) - fd).abs() < 1e-11);
             }
         }
     }

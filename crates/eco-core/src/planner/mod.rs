@@ -6,9 +6,9 @@ use crate::error::Result;
 use crate::problem::HorizonProblem;
 
 mod eqp;
-pub(crate) mod sqp_core;
 pub mod qp;
 pub mod sqp;
+pub(crate) mod sqp_core;
 
 pub use qp::{QpPlanner, QpSettings};
 pub use sqp::{SqpPlanner, SqpSettings};

@@ -358,8 +358,9 @@ impl SqpModel for HorizonModel {
         }
     }
 
-    /// The Hessian of the Lagrangian in (V, B), convexified where needed, written into P.
-    fn hessian(&mut self, p: &HorizonProblem, z: &[f64], pm: &mut CscMatrix<f64>) {
+    /// The Hessian of the Lagrangian in (V, B), convexified where needed (along active-bound
+    /// directions, which leaves a Newton step on that active set unchanged), written into P.
+    fn hessian(&mut self, p: &HorizonProblem, z: &[f64], pm: &mut CscMatrix<f64>, _newton: bool) {
         let lay = self.lay;
         let w = p.weights;
         let k1 = p.vehicle.k1;
@@ -762,4 +763,3 @@ fn constraint_values(lay: Layout, p: &HorizonProblem, x: &[f64], e: &[StageEval]
         }
     }
 }
-

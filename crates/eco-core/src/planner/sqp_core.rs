@@ -34,8 +34,9 @@ pub(crate) trait SqpModel {
     fn gradient(&self, p: &Self::Problem, st: &SqpSettings, x: &[f64], g: &mut [f64]);
     /// The nonlinear rows' Jacobian entries at the current evaluation, written into `a`.
     fn jacobian(&self, p: &Self::Problem, a: &mut CscMatrix<f64>);
-    /// The (convexified) Hessian of the Lagrangian with multipliers `z`, written into `pm`.
-    fn hessian(&mut self, p: &Self::Problem, z: &[f64], pm: &mut CscMatrix<f64>);
+    /// The Hessian of the Lagrangian with multipliers `z`, written into `pm`: convexified for
+    /// a QP; for a Newton step on an active set (`newton`) a model may give the exact one.
+    fn hessian(&mut self, p: &Self::Problem, z: &[f64], pm: &mut CscMatrix<f64>, newton: bool);
     /// The trial evaluation becomes the current one (and the current one the trial).
     fn accept_trial(&mut self);
     /// Variables implied by others (e.g. slacks) set to their exact values.
@@ -193,7 +194,7 @@ impl SqpCore {
             iterations += 1;
             // The QP in the step d: min 1/2 d'Hd + g'd, J d <= ub - value(x).
             m.jacobian(p, &mut self.a);
-            m.hessian(p, &self.z, &mut self.p);
+            m.hessian(p, &self.z, &mut self.p, false);
             for k in 0..self.rhs.len() {
                 self.rhs[k] = self.ub[k] - self.value[k];
             }
@@ -309,7 +310,7 @@ impl SqpCore {
         kkt: f64,
     ) -> Option<(f64, f64)> {
         let eq = self.eq_rows;
-        m.hessian(p, &self.z, &mut self.p);
+        m.hessian(p, &self.z, &mut self.p, true);
         for k in 0..self.rhs.len() {
             self.rhs[k] = self.ub[k] - self.value[k];
         }
@@ -620,9 +621,11 @@ pub(crate) fn convexify(
             let bi = band_b(i);
             let vn = band_v(i + 1);
             if prox {
-                // rho (V_{i+1} - V_i)^2 with rho ~ |fw F_vu| / dt, the size of the
-                // indefinite V_i V_{i+1} coupling.
-                let rho = 0.05 * scale * (w3 * e.f_vu).abs() / dt + 1e-6;
+                // rho (V_{i+1} - V_i)^2 with rho just above |fw F_vu| / dt: the fuel's
+                // bilinear term is fw F_vu / dt [[-2, 1], [1, 0]] in (V_i, V_{i+1}), which
+                // rho [[1, -1], [-1, 1]] turns into rho (V_{i+1}^2 - V_i^2), telescoping to
+                // nearly nothing; more would only shorten the steps.
+                let rho = (1.0 + 0.05 * scale) * (w3 * e.f_vu).abs() / dt + 1e-6;
                 band.add(vn, vn, rho);
                 if i > 0 {
                     let vi = band_v(i);

@@ -1,0 +1,1012 @@
+//! The clairvoyant optimum: one problem over the whole window, with the leader's exact
+//! trajectory from the cycle, giving the least fuel any controller can use under the limits
+//! of the closed loop. Solved by the planners' SQP (`planner/sqp_core.rs`), warm-started
+//! from a feasible trajectory (by default the QP planner's closed loop on the same window).
+//!
+//! Steps k = 0..K-1 of dt, as in the closed loop (K = (te - ts) / dt): the state (S_k, V_k)
+//! before each step, the apparent acceleration A_k = (V_{k+1} - V_k) / dt executed in it,
+//! S_{k+1} = S_k + V_k dt + A_k dt^2 / 2 (written S_k + dt (V_k + V_{k+1}) / 2), and
+//! U_k = A_k + B_k + R(V_k, theta(S_k)), the grade at the decision positions. Limits, all
+//! as the closed loop executes them: the gap band at every state k = 1..K-1, 0 <= V <= v_max,
+//! a_min <= A <= a_max, 0 <= U <= u_max, 0 <= B <= b_max, and the jerk limit
+//! |A_k - A_{k-1}| <= jerk_max dt with A_{-1} = 0 (the closed loop starts from a_prev = 0).
+//!
+//! Objective `Fuel`: sum_k max(F(V_k, U_k), idle) dt, the closed loop's floored fuel
+//! accounting, written smoothly as sum_k (F_k + r_k) dt with r_k >= idle - F_k, r_k >= 0 (r is
+//! the floor's top-up; an epigraph r_k >= F_k would put a nonlinear row in every traction step,
+//! and its curvature there made the merit line search cut every step to 1/8). `Mpc`: the
+//! planners' own objective over the window.
+//!
+//! Where the optimum's model and the closed loop's differ:
+//! - the band is hard here; a closed loop may leave it (counted as ACC violations) or brake
+//!   beyond the comfort limits in an emergency; runs that do are not held to the bound;
+//! - the closed loop executes u = max(0, a + R): the optimum may hold U above that (B > 0 and
+//!   U > 0 at once) only where the floor makes it free; the reported fuel is always recomputed
+//!   from (S, V, A) with the closed loop's accounting (`metrics.rs`), so it is never above the
+//!   objective;
+
+use std::time::Instant;
+
+use clarabel::algebra::CscMatrix;
+use serde::{Deserialize, Serialize};
+
+use crate::cycle::{Cycle, LeaderTrace};
+use crate::error::{EcoError, Result};
+use crate::metrics::{LeaderMetrics, RunMetrics};
+use crate::planner::sqp_core::{
+    add_band_hessian, band_slots, convexify, push_band_pattern, violation_inf, Band2, BandSlots, SqpCore, SqpModel,
+    StageEval,
+};
+use crate::planner::{PlanStatus, QpPlanner, QpSettings, SqpSettings};
+use crate::problem::{GapBand, VehicleModel, Weights};
+use crate::road::Road;
+use crate::simulate::{simulate, SimConfig, Trajectory};
+use crate::sparse::{ClarabelSettings, Triplets};
+use crate::vehicle::Vehicle;
+
+/// What the whole-window problem minimises.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum OptimumObjective {
+    /// The fuel of the closed loop's accounting: sum of max(F, idle) dt (an epigraph).
+    #[default]
+    Fuel,
+    /// The planners' objective (w1, w2, w3 of the settings) summed over the window.
+    Mpc,
+}
+
+impl OptimumObjective {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            OptimumObjective::Fuel => "fuel",
+            OptimumObjective::Mpc => "mpc",
+        }
+    }
+    pub fn parse(s: &str) -> Result<Self> {
+        match s {
+            "fuel" => Ok(OptimumObjective::Fuel),
+            "mpc" => Ok(OptimumObjective::Mpc),
+            _ => Err(EcoError::UnknownName { kind: "objective", name: s.into(), known: "fuel, mpc".into() }),
+        }
+    }
+}
+
+/// Settings of the whole-window solve.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct OptimumSettings {
+    pub objective: OptimumObjective,
+    /// With the fuel objective: a weight on sum (A_k^2 + B_k^2) (ml per (m/s^2)^2). Default
+    /// 1e-2. The pure fuel problem is flat along the accelerations (F is affine in u, so in
+    /// the discretisation its curvature there is about -c1 dt^2, i.e. slightly concave): the
+    /// SQP then crawls (200 QPs to KKT 4e-3 on 60 s of HWFET). With 1e-2 it converges in 8
+    /// iterations, and the fuel it finds is 0.06 % above the unregularised SQP's best after 200
+    /// iterations; the term's value at the optimum is reported (`regularisation_ml`).
+    pub regularisation: f64,
+    /// The SQP (the planners' settings; here: up to 200 iterations, Clarabel at 1e-9).
+    pub sqp: SqpSettings,
+}
+
+impl Default for OptimumSettings {
+    fn default() -> Self {
+        OptimumSettings {
+            objective: OptimumObjective::Fuel,
+            regularisation: 1e-2,
+            sqp: SqpSettings {
+                max_iterations: 200,
+                clarabel: ClarabelSettings {
+                    tolerance: 1e-9,
+                    iterative_refinement: false,
+                    max_iter: 200,
+                    ..ClarabelSettings::default()
+                },
+                ..SqpSettings::default()
+            },
+        }
+    }
+}
+
+/// How the whole-window solve ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+#[non_exhaustive]
+pub enum OptimumStatus {
+    /// KKT residual at most the tolerance.
+    Converged,
+    /// Iteration limit or a stalled line search; the result is the last iterate.
+    MaxIterations,
+    /// A QP of the SQP was infeasible: no trajectory keeps the limits from this iterate.
+    Infeasible,
+    /// The QP solver failed.
+    Failed,
+}
+
+impl OptimumStatus {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            OptimumStatus::Converged => "converged",
+            OptimumStatus::MaxIterations => "max_iterations",
+            OptimumStatus::Infeasible => "infeasible",
+            OptimumStatus::Failed => "failed",
+        }
+    }
+}
+
+/// The whole-window problem's data (what an independent solver needs to build it).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WindowProblem {
+    pub dt: f64,
+    /// Cycle time of each state k = 0..K-1 (s).
+    pub time: Vec<f64>,
+    /// The start state (m, m/s) and the acceleration before it (m/s^2).
+    pub s0: f64,
+    pub v0: f64,
+    pub a_prev: f64,
+    /// The leader at each state k = 0..K-1, exact from the cycle.
+    pub leader_s: Vec<f64>,
+    pub leader_v: Vec<f64>,
+    pub band: GapBand,
+    pub a_min: f64,
+    pub a_max: f64,
+    pub jerk_max: f64,
+    pub weights: Weights,
+    pub vehicle: VehicleModel,
+    pub road: Road,
+    pub objective: OptimumObjective,
+    /// With the fuel objective, the weight of sum (A_k^2 + B_k^2) added to it (ml per
+    /// (m/s^2)^2); see [`OptimumSettings::regularisation`].
+    pub regularisation: f64,
+}
+
+impl WindowProblem {
+    /// Number of steps K.
+    pub fn steps(&self) -> usize {
+        self.leader_s.len()
+    }
+
+    /// The problem of a window of `cycle` with the closed loop's conventions of `config`
+    /// (dt, window, d_init, comfort limits, band, weights), and the grid index of its start.
+    pub fn new(
+        vehicle: &Vehicle,
+        road: &Road,
+        cycle: &Cycle,
+        config: &SimConfig,
+        objective: OptimumObjective,
+        regularisation: f64,
+    ) -> Result<(Self, LeaderTrace, usize)> {
+        crate::error::non_negative("regularisation", regularisation)?;
+        vehicle.validate()?;
+        config.validate()?;
+        let dt = config.dt;
+        let leader = LeaderTrace::from_cycle(cycle, dt)?;
+        let (c0, c1) = (cycle.time[0], cycle.time[cycle.time.len() - 1]);
+        let (ts, te) = config.window.unwrap_or((c0, c1));
+        if ts < c0 - 1e-9 || te > c1 + 1e-9 {
+            return Err(EcoError::param(
+                "window",
+                format!("{ts}..{te} s lies outside cycle `{}` ({c0}..{c1} s)", cycle.name),
+            ));
+        }
+        let i0 = leader.index_of(ts);
+        let steps = ((te - ts) / dt).round() as usize;
+        if steps < 3 || i0 + steps >= leader.len() {
+            return Err(EcoError::param(
+                "window",
+                format!("{ts}..{te} s holds fewer than 3 steps of {dt} s of cycle `{}`", cycle.name),
+            ));
+        }
+        let ctl = config.controller;
+        let model = VehicleModel::from(vehicle);
+        let s0 = leader.s[i0] - config.d_init;
+        let v0 = leader.v[i0];
+        let term = leader.s[i0] - s0 - ctl.band.time_headway * v0;
+        if term < ctl.band.d_min - 1e-9 || term > ctl.band.d_max + 1e-9 {
+            return Err(EcoError::param(
+                "d_init",
+                format!(
+                    "the start state is outside the gap band: SL - (S + t_h V) = {term:.3} m at {ts} s (gap {} m, \
+                     speed {v0:.3} m/s) is not in [{}, {}] m, so no trajectory can keep the band",
+                    config.d_init, ctl.band.d_min, ctl.band.d_max
+                ),
+            ));
+        }
+        if v0 > model.v_max + 1e-9 {
+            return Err(EcoError::param(
+                "window",
+                format!(
+                    "the leader's speed {v0:.3} m/s at {ts} s, the ego's start, exceeds v_max = {} m/s",
+                    model.v_max
+                ),
+            ));
+        }
+        let range = i0..i0 + steps;
+        Ok((
+            WindowProblem {
+                dt,
+                time: leader.time[range.clone()].to_vec(),
+                s0,
+                v0,
+                a_prev: 0.0,
+                leader_s: leader.s[range.clone()].to_vec(),
+                leader_v: leader.v[range].to_vec(),
+                band: ctl.band,
+                a_min: ctl.a_min,
+                a_max: ctl.a_max,
+                jerk_max: ctl.jerk_max,
+                weights: ctl.weights,
+                vehicle: model,
+                road: road.clone(),
+                objective,
+                regularisation: if objective == OptimumObjective::Fuel { regularisation } else { 0.0 },
+            },
+            leader,
+            i0,
+        ))
+    }
+}
+
+/// The optimum of a window: the trajectory, how the solve went, and the closed loop's
+/// metrics of that trajectory.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OptimumResult {
+    pub status: OptimumStatus,
+    pub objective: OptimumObjective,
+    /// SQP iterations (QPs and active-set Newton steps) and, of those, QPs.
+    pub iterations: u32,
+    pub qp_solves: u32,
+    pub qp_iterations: u32,
+    pub kkt_residual: f64,
+    /// Worst violation of the problem's constraints at the result (m, m/s, m/s^2, ml/s).
+    pub max_violation: f64,
+    /// The problem's objective at the result (ml for `Fuel`, with the regularisation).
+    pub objective_value: f64,
+    /// The regularisation term's value at the result (ml; 0 for `Mpc`).
+    pub regularisation_ml: f64,
+    /// Wall time of the SQP alone, and of the warm start's closed loop (s).
+    pub solve_s: f64,
+    pub warm_start_s: f64,
+    /// Fuel of the warm start (ml, closed-loop accounting).
+    pub warm_start_fuel_ml: f64,
+    pub window: (f64, f64),
+    /// The optimum's metrics, computed exactly as a closed-loop run's.
+    pub ego: RunMetrics,
+    pub leader: LeaderMetrics,
+    pub trajectory: Trajectory,
+}
+
+/// The optimum of a window, warm-started from the QP planner's closed loop on it.
+pub fn optimum(
+    vehicle: &Vehicle,
+    road: &Road,
+    cycle: &Cycle,
+    config: &SimConfig,
+    settings: &OptimumSettings,
+) -> Result<OptimumResult> {
+    settings.sqp.validate()?;
+    // Validate the window and start before running the warm start.
+    WindowProblem::new(vehicle, road, cycle, config, settings.objective, settings.regularisation)?;
+    let started = Instant::now();
+    let mut qp = QpPlanner::new(QpSettings::default())?;
+    let warm = simulate(vehicle, road, cycle, config, &mut qp)?;
+    let warm_s = started.elapsed().as_secs_f64();
+    let mut r = optimum_from(vehicle, road, cycle, config, settings, &warm.trajectory)?;
+    r.warm_start_s = warm_s;
+    Ok(r)
+}
+
+/// The optimum of a window from a given start trajectory (a closed loop's record on the same
+/// window: its v, a and b per step are used).
+pub fn optimum_from(
+    vehicle: &Vehicle,
+    road: &Road,
+    cycle: &Cycle,
+    config: &SimConfig,
+    settings: &OptimumSettings,
+    start: &Trajectory,
+) -> Result<OptimumResult> {
+    settings.sqp.validate()?;
+    let (p, leader, i0) =
+        WindowProblem::new(vehicle, road, cycle, config, settings.objective, settings.regularisation)?;
+    let k = p.steps();
+    if start.v.len() != k || start.a.len() != k || start.b.len() != k {
+        return Err(EcoError::param(
+            "start",
+            format!("the start trajectory has {} steps, the window {k}", start.v.len()),
+        ));
+    }
+    if start.v.iter().chain(&start.a).chain(&start.b).any(|x| !x.is_finite()) {
+        return Err(EcoError::param("start", "the start trajectory holds a non-finite value"));
+    }
+    let started = Instant::now();
+    let mut ws = WindowSolver::new(&p, &settings.sqp)?;
+    ws.initialise(&p, start);
+    let warm_fuel = start.fuel_rate.iter().sum::<f64>() * p.dt;
+    let run = ws.core.run(&mut ws.model, &p, &settings.sqp, false, true);
+    let solve_s = started.elapsed().as_secs_f64();
+    let status = if run.infeasible {
+        OptimumStatus::Infeasible
+    } else {
+        match run.status {
+            PlanStatus::Converged => OptimumStatus::Converged,
+            PlanStatus::Failed => OptimumStatus::Failed,
+            _ => OptimumStatus::MaxIterations,
+        }
+    };
+    let lay = ws.model.lay;
+    let max_violation = violation_inf(lay.eq_rows(), ws.core.values(), ws.core.upper());
+    let objective_value = ws.model.objective(&p, &settings.sqp, &ws.core.x, false);
+    let regularisation_ml = p.regularisation * ws.model.stages.iter().map(|e| e.a * e.a + e.b * e.b).sum::<f64>();
+    let traj = ws.trajectory(&p, vehicle, road);
+    let x = &ws.core.x;
+    let s_end = x[lay.s(k - 1)] + 0.5 * p.dt * (x[lay.v(k - 1)] + x[lay.v(k)]);
+    let leader_metrics = LeaderMetrics::compute(vehicle, road, &leader, i0, k);
+    let ego = RunMetrics::compute(&traj, p.dt, s_end, &p.band, leader_metrics.l_per_100km);
+    Ok(OptimumResult {
+        status,
+        objective: settings.objective,
+        iterations: run.iterations,
+        qp_solves: run.qp_solves,
+        qp_iterations: run.qp_iterations,
+        kkt_residual: run.kkt,
+        max_violation,
+        objective_value,
+        regularisation_ml,
+        solve_s,
+        warm_start_s: 0.0,
+        warm_start_fuel_ml: warm_fuel,
+        window: (p.time[0], p.time[0] + k as f64 * p.dt),
+        ego,
+        leader: leader_metrics,
+        trajectory: traj,
+    })
+}
+
+/// Rows of stage 0 and of a later stage (each row reads value(x) <= ub); FLOOR
+/// (idle - F - r <= 0) and R_LO (-r <= 0) only with the fuel objective.
+mod row {
+    pub const A_HI0: usize = 0;
+    pub const A_LO0: usize = 1;
+    pub const B_HI0: usize = 2;
+    pub const B_LO0: usize = 3;
+    pub const U_HI0: usize = 4;
+    pub const U_LO0: usize = 5;
+    pub const J_HI0: usize = 6;
+    pub const J_LO0: usize = 7;
+    pub const FLOOR0: usize = 8;
+    pub const R_LO0: usize = 9;
+
+    pub const GAP_LO: usize = 0;
+    pub const GAP_HI: usize = 1;
+    pub const V_HI: usize = 2;
+    pub const V_LO: usize = 3;
+    pub const A_HI: usize = 4;
+    pub const A_LO: usize = 5;
+    pub const B_HI: usize = 6;
+    pub const B_LO: usize = 7;
+    pub const U_HI: usize = 8;
+    pub const U_LO: usize = 9;
+    pub const J_HI: usize = 10;
+    pub const J_LO: usize = 11;
+    pub const FLOOR: usize = 12;
+    pub const R_LO: usize = 13;
+}
+
+/// Variables: stage 0 holds B_0 (and r_0); stage i >= 1 holds S_i, V_i, B_i (and r_i); V_K
+/// last. The (V, B) part is ordered as the planner's, so its Hessian is the same band.
+#[derive(Debug, Clone, Copy)]
+struct Layout {
+    n: usize,
+    /// With the floor top-ups r (fuel objective).
+    epi: bool,
+}
+
+impl Layout {
+    fn w0(self) -> usize {
+        if self.epi {
+            2
+        } else {
+            1
+        }
+    }
+    fn width(self) -> usize {
+        if self.epi {
+            4
+        } else {
+            3
+        }
+    }
+    fn stage0_rows(self) -> usize {
+        if self.epi {
+            10
+        } else {
+            8
+        }
+    }
+    fn stage_rows(self) -> usize {
+        if self.epi {
+            14
+        } else {
+            12
+        }
+    }
+    fn vars(self) -> usize {
+        self.w0() + self.width() * (self.n - 1) + 1
+    }
+    fn base(self, i: usize) -> usize {
+        self.w0() + self.width() * (i - 1)
+    }
+    fn b(self, i: usize) -> usize {
+        if i == 0 {
+            0
+        } else {
+            self.base(i) + 2
+        }
+    }
+    fn r(self, i: usize) -> usize {
+        debug_assert!(self.epi);
+        if i == 0 {
+            1
+        } else {
+            self.base(i) + 3
+        }
+    }
+    fn s(self, i: usize) -> usize {
+        self.base(i)
+    }
+    fn v(self, i: usize) -> usize {
+        if i == self.n {
+            self.vars() - 1
+        } else {
+            self.base(i) + 1
+        }
+    }
+    fn eq_rows(self) -> usize {
+        self.n - 1
+    }
+    fn rows(self) -> usize {
+        self.eq_rows() + self.stage0_rows() + self.stage_rows() * (self.n - 1)
+    }
+    fn row0(self, k: usize) -> usize {
+        self.eq_rows() + k
+    }
+    fn row(self, i: usize, k: usize) -> usize {
+        self.eq_rows() + self.stage0_rows() + self.stage_rows() * (i - 1) + k
+    }
+    /// The traction rows (upper, lower) of stage i.
+    fn u_rows(self, i: usize) -> (usize, usize) {
+        if i == 0 {
+            (self.row0(row::U_HI0), self.row0(row::U_LO0))
+        } else {
+            (self.row(i, row::U_HI), self.row(i, row::U_LO))
+        }
+    }
+    fn floor_row(self, i: usize) -> usize {
+        if i == 0 {
+            self.row0(row::FLOOR0)
+        } else {
+            self.row(i, row::FLOOR)
+        }
+    }
+    fn r_lo_row(self, i: usize) -> usize {
+        if i == 0 {
+            self.row0(row::R_LO0)
+        } else {
+            self.row(i, row::R_LO)
+        }
+    }
+}
+
+/// Per stage beyond `StageEval`: the position, d U / d S and d^2 U / d S^2.
+#[derive(Debug, Clone, Copy, Default)]
+struct StageExtra {
+    s: f64,
+    u_s: f64,
+    u_ss: f64,
+}
+
+/// A slots of the nonlinear Jacobian entries of stage i.
+#[derive(Debug, Clone, Copy, Default)]
+struct JacSlots {
+    /// d U / d V_i and d U / d S_i in the rows U_HI, U_LO (i >= 1).
+    u_dv: (usize, usize),
+    u_ds: (usize, usize),
+    /// The floor row (-F): d/dV_i, d/dV_{i+1}, d/dB_i, d/dS_i (the first and last for i >= 1).
+    epi: [usize; 4],
+}
+
+struct WindowModel {
+    lay: Layout,
+    band_slots: BandSlots,
+    /// P slots of (S_i, S_i) and (S_i, V_i), i >= 1 (index 0 unused).
+    s_slots: Vec<(usize, usize)>,
+    jac: Vec<JacSlots>,
+    band: Band2,
+    stages: Vec<StageEval>,
+    stages_trial: Vec<StageEval>,
+    extra: Vec<StageExtra>,
+    extra_trial: Vec<StageExtra>,
+}
+
+struct WindowSolver {
+    core: SqpCore,
+    model: WindowModel,
+}
+
+impl WindowSolver {
+    fn new(p: &WindowProblem, st: &SqpSettings) -> Result<Self> {
+        let n = p.steps();
+        let lay = Layout { n, epi: p.objective == OptimumObjective::Fuel };
+        let (nv, nr) = (lay.vars(), lay.rows());
+        let (dt, th) = (p.dt, p.band.time_headway);
+
+        let m = 2 * n;
+        let band_var = |k: usize| {
+            if k % 2 == 0 {
+                lay.b(k / 2)
+            } else {
+                lay.v(k.div_ceil(2))
+            }
+        };
+        let mut pt = Triplets::new(nv, nv);
+        let handles = push_band_pattern(&mut pt, m, band_var);
+        let mut s_handles = vec![(0usize, 0usize); n];
+        for i in 0..n {
+            if i > 0 {
+                s_handles[i] = (pt.push(lay.s(i), lay.s(i), 0.0), pt.push(lay.s(i), lay.v(i), 0.0));
+            }
+            if lay.epi {
+                pt.push(lay.r(i), lay.r(i), 0.0);
+            }
+        }
+        let (pm, pslot) = pt.to_csc();
+        let band_slots = band_slots(&handles, &pslot);
+        let s_slots = s_handles.iter().map(|&(a, b)| (pslot[a], pslot[b])).collect();
+
+        let inv = 1.0 / dt;
+        let mut at = Triplets::new(nr, nv);
+        for i in 0..n - 1 {
+            at.push(i, lay.s(i + 1), 1.0);
+            if i > 0 {
+                at.push(i, lay.s(i), -1.0);
+                at.push(i, lay.v(i), -0.5 * dt);
+            }
+            at.push(i, lay.v(i + 1), -0.5 * dt);
+        }
+        let mut handles_j = vec![[0usize; 8]; n];
+        // Stage 0: V_0 is fixed, so A_0 = (V_1 - v0) / dt and U_0 depends on V_1 and B_0.
+        at.push(lay.row0(row::A_HI0), lay.v(1), inv);
+        at.push(lay.row0(row::A_LO0), lay.v(1), -inv);
+        at.push(lay.row0(row::B_HI0), lay.b(0), 1.0);
+        at.push(lay.row0(row::B_LO0), lay.b(0), -1.0);
+        at.push(lay.row0(row::U_HI0), lay.v(1), inv);
+        at.push(lay.row0(row::U_HI0), lay.b(0), 1.0);
+        at.push(lay.row0(row::U_LO0), lay.v(1), -inv);
+        at.push(lay.row0(row::U_LO0), lay.b(0), -1.0);
+        at.push(lay.row0(row::J_HI0), lay.v(1), inv);
+        at.push(lay.row0(row::J_LO0), lay.v(1), -inv);
+        if lay.epi {
+            let r = lay.row0(row::FLOOR0);
+            handles_j[0][5] = at.push(r, lay.v(1), 0.0);
+            handles_j[0][6] = at.push(r, lay.b(0), 0.0);
+            at.push(r, lay.r(0), -1.0);
+            at.push(lay.row0(row::R_LO0), lay.r(0), -1.0);
+        }
+        for i in 1..n {
+            let row = |k| lay.row(i, k);
+            at.push(row(row::GAP_LO), lay.s(i), 1.0);
+            at.push(row(row::GAP_LO), lay.v(i), th);
+            at.push(row(row::GAP_HI), lay.s(i), -1.0);
+            at.push(row(row::GAP_HI), lay.v(i), -th);
+            at.push(row(row::V_HI), lay.v(i), 1.0);
+            at.push(row(row::V_LO), lay.v(i), -1.0);
+            at.push(row(row::A_HI), lay.v(i + 1), inv);
+            at.push(row(row::A_HI), lay.v(i), -inv);
+            at.push(row(row::A_LO), lay.v(i + 1), -inv);
+            at.push(row(row::A_LO), lay.v(i), inv);
+            at.push(row(row::B_HI), lay.b(i), 1.0);
+            at.push(row(row::B_LO), lay.b(i), -1.0);
+            at.push(row(row::U_HI), lay.v(i + 1), inv);
+            at.push(row(row::U_HI), lay.b(i), 1.0);
+            handles_j[i][0] = at.push(row(row::U_HI), lay.v(i), -inv);
+            handles_j[i][1] = at.push(row(row::U_HI), lay.s(i), 0.0);
+            at.push(row(row::U_LO), lay.v(i + 1), -inv);
+            at.push(row(row::U_LO), lay.b(i), -1.0);
+            handles_j[i][2] = at.push(row(row::U_LO), lay.v(i), inv);
+            handles_j[i][3] = at.push(row(row::U_LO), lay.s(i), 0.0);
+            // Jerk: A_i - A_{i-1} = (V_{i+1} - 2 V_i + V_{i-1}) / dt, V_0 fixed.
+            at.push(row(row::J_HI), lay.v(i + 1), inv);
+            at.push(row(row::J_HI), lay.v(i), -2.0 * inv);
+            at.push(row(row::J_LO), lay.v(i + 1), -inv);
+            at.push(row(row::J_LO), lay.v(i), 2.0 * inv);
+            if i > 1 {
+                at.push(row(row::J_HI), lay.v(i - 1), inv);
+                at.push(row(row::J_LO), lay.v(i - 1), -inv);
+            }
+            if lay.epi {
+                let r = row(row::FLOOR);
+                handles_j[i][4] = at.push(r, lay.v(i), 0.0);
+                handles_j[i][5] = at.push(r, lay.v(i + 1), 0.0);
+                handles_j[i][6] = at.push(r, lay.b(i), 0.0);
+                handles_j[i][7] = at.push(r, lay.s(i), 0.0);
+                at.push(r, lay.r(i), -1.0);
+                at.push(row(row::R_LO), lay.r(i), -1.0);
+            }
+        }
+        let (am, aslot) = at.to_csc();
+        let jac = (0..n)
+            .map(|i| {
+                let h = handles_j[i];
+                let s = |k: usize| aslot[h[k]];
+                if i == 0 {
+                    JacSlots { epi: if lay.epi { [0, s(5), s(6), 0] } else { [0; 4] }, ..Default::default() }
+                } else {
+                    JacSlots {
+                        u_dv: (s(0), s(2)),
+                        u_ds: (s(1), s(3)),
+                        epi: if lay.epi { [s(4), s(5), s(6), s(7)] } else { [0; 4] },
+                    }
+                }
+            })
+            .collect();
+
+        let mut p0 = pm.clone();
+        for k in 0..p0.n {
+            for j in p0.colptr[k]..p0.colptr[k + 1] {
+                if p0.rowval[j] == k {
+                    p0.nzval[j] = 1.0;
+                }
+            }
+        }
+        let core = SqpCore::new(pm, &p0, am, lay.eq_rows(), st)?;
+        let mut band = Band2::default();
+        band.resize(m);
+        Ok(WindowSolver {
+            core,
+            model: WindowModel {
+                lay,
+                band_slots,
+                s_slots,
+                jac,
+                band,
+                stages: vec![StageEval::default(); n],
+                stages_trial: vec![StageEval::default(); n],
+                extra: vec![StageExtra::default(); n],
+                extra_trial: vec![StageExtra::default(); n],
+            },
+        })
+    }
+
+    /// The start iterate from a closed loop's record: speeds by its accelerations, positions
+    /// by the kinematics (so the equalities hold), brakes as recorded, r at the floored rate.
+    fn initialise(&mut self, p: &WindowProblem, start: &Trajectory) {
+        let lay = self.model.lay;
+        let n = lay.n;
+        let x = &mut self.core.x;
+        let (mut s, mut v) = (p.s0, p.v0);
+        for i in 0..n {
+            let vn = (v + start.a[i] * p.dt).max(0.0);
+            x[lay.b(i)] = start.b[i].max(0.0);
+            x[lay.v(i + 1)] = vn;
+            if i + 1 < n {
+                s += 0.5 * p.dt * (v + vn);
+                x[lay.s(i + 1)] = s;
+            }
+            v = vn;
+        }
+        let z = &mut self.core.z;
+        z.iter_mut().for_each(|z| *z = 0.0);
+        if lay.epi {
+            // r at the floor's top-up, and the multipliers r's stationarity implies (dt on
+            // the binding side).
+            self.model.evaluate(p, x, false);
+            let idle = p.vehicle.fuel.idle_rate;
+            for i in 0..n {
+                let f = self.model.stages[i].f;
+                x[lay.r(i)] = (idle - f).max(0.0);
+                z[if f < idle { lay.floor_row(i) } else { lay.r_lo_row(i) }] = p.dt;
+            }
+        }
+    }
+
+    /// The result as a closed-loop record: the state before each step and what it executes,
+    /// with the closed loop's actuation and floored fuel accounting.
+    fn trajectory(&self, p: &WindowProblem, vehicle: &Vehicle, road: &Road) -> Trajectory {
+        let n = self.model.lay.n;
+        let mut t = Trajectory::with_capacity(n);
+        let th = p.band.time_headway;
+        for i in 0..n {
+            let e = self.model.stages[i];
+            let s = self.model.extra[i].s;
+            let theta = road.grade(s);
+            let (u, b) = vehicle.actuation(e.v, e.a, theta);
+            t.time.push(p.time[i]);
+            t.s.push(s);
+            t.v.push(e.v);
+            t.a.push(e.a);
+            t.u.push(u);
+            t.b.push(b);
+            t.fuel_rate.push(vehicle.fuel.floored_rate(e.v, u));
+            t.gap.push(p.leader_s[i] - s);
+            t.headway_term.push(p.leader_s[i] - s - th * e.v);
+            t.leader_s.push(p.leader_s[i]);
+            t.leader_v.push(p.leader_v[i]);
+            t.grade.push(theta);
+            t.elevation.push(road.elevation(s));
+            t.status.push(PlanStatus::Converged);
+            t.iterations.push(0);
+            t.qp_solves.push(0);
+            t.kkt_residual.push(f64::NAN);
+            t.emergency.push(false);
+        }
+        t
+    }
+}
+
+/// The weights of the smooth part of the objective: the fuel objective is dt F per step.
+fn objective_weights(p: &WindowProblem) -> Weights {
+    match p.objective {
+        OptimumObjective::Fuel => Weights { w1: 0.0, w2: p.regularisation, w3: p.dt },
+        OptimumObjective::Mpc => p.weights,
+    }
+}
+
+impl SqpModel for WindowModel {
+    type Problem = WindowProblem;
+
+    fn bounds(&self, p: &WindowProblem, ub: &mut [f64]) {
+        let lay = self.lay;
+        let vm = &p.vehicle;
+        let jerk = p.jerk_max * p.dt;
+        for r in 0..lay.eq_rows() {
+            ub[r] = 0.0;
+        }
+        ub[lay.row0(row::A_HI0)] = p.a_max;
+        ub[lay.row0(row::A_LO0)] = -p.a_min;
+        ub[lay.row0(row::B_HI0)] = vm.b_max;
+        ub[lay.row0(row::B_LO0)] = 0.0;
+        ub[lay.row0(row::U_HI0)] = vm.u_max;
+        ub[lay.row0(row::U_LO0)] = 0.0;
+        ub[lay.row0(row::J_HI0)] = jerk;
+        ub[lay.row0(row::J_LO0)] = jerk;
+        if lay.epi {
+            ub[lay.row0(row::FLOOR0)] = -vm.fuel.idle_rate;
+            ub[lay.row0(row::R_LO0)] = 0.0;
+        }
+        for i in 1..lay.n {
+            let r = |k| lay.row(i, k);
+            ub[r(row::GAP_LO)] = p.leader_s[i] - p.band.d_min;
+            ub[r(row::GAP_HI)] = p.band.d_max - p.leader_s[i];
+            ub[r(row::V_HI)] = vm.v_max;
+            ub[r(row::V_LO)] = 0.0;
+            ub[r(row::A_HI)] = p.a_max;
+            ub[r(row::A_LO)] = -p.a_min;
+            ub[r(row::B_HI)] = vm.b_max;
+            ub[r(row::B_LO)] = 0.0;
+            ub[r(row::U_HI)] = vm.u_max;
+            ub[r(row::U_LO)] = 0.0;
+            ub[r(row::J_HI)] = jerk;
+            ub[r(row::J_LO)] = jerk;
+            if lay.epi {
+                ub[r(row::FLOOR)] = -vm.fuel.idle_rate;
+                ub[r(row::R_LO)] = 0.0;
+            }
+        }
+    }
+
+    fn evaluate(&mut self, p: &WindowProblem, x: &[f64], trial: bool) {
+        let lay = self.lay;
+        let (out, ext) =
+            if trial { (&mut self.stages_trial, &mut self.extra_trial) } else { (&mut self.stages, &mut self.extra) };
+        let fuel = &p.vehicle.fuel;
+        let vm = &p.vehicle;
+        for i in 0..lay.n {
+            let (s, v) = if i == 0 { (p.s0, p.v0) } else { (x[lay.s(i)], x[lay.v(i)]) };
+            let v_next = x[lay.v(i + 1)];
+            let b = x[lay.b(i)];
+            let a = (v_next - v) / p.dt;
+            let theta = p.road.grade(s);
+            let (sin, cos) = theta.sin_cos();
+            let u = a + b + vm.k1 * v * v + vm.k2 * cos + vm.k3 * sin;
+            let (u_s, u_ss) = if i == 0 {
+                (0.0, 0.0)
+            } else {
+                // R_theta = k3 cos - k2 sin, R_theta_theta = -(k2 cos + k3 sin).
+                let (d1, d2) = (p.road.grade_derivative(s), p.road.grade_second_derivative(s));
+                let r1 = vm.k3 * cos - vm.k2 * sin;
+                (r1 * d1, -(vm.k2 * cos + vm.k3 * sin) * d1 * d1 + r1 * d2)
+            };
+            let g = fuel.gradient(v, u);
+            let h = fuel.hessian(v, u);
+            out[i] = StageEval { v, a, b, u, f: fuel.rate(v, u), f_v: g.dv, f_u: g.du, f_vv: h.vv, f_vu: h.vu };
+            ext[i] = StageExtra { s, u_s, u_ss };
+        }
+    }
+
+    fn objective(&self, p: &WindowProblem, _st: &SqpSettings, x: &[f64], trial: bool) -> f64 {
+        let lay = self.lay;
+        let e = if trial { &self.stages_trial } else { &self.stages };
+        let w = objective_weights(p);
+        let mut f = 0.0;
+        for i in 0..lay.n {
+            let s = e[i];
+            let dv = s.v - p.leader_v[i];
+            f += w.w1 * dv * dv + w.w2 * (s.a * s.a + s.b * s.b) + w.w3 * s.f;
+            if lay.epi {
+                f += p.dt * x[lay.r(i)];
+            }
+        }
+        f
+    }
+
+    fn constraints(&self, p: &WindowProblem, x: &[f64], trial: bool, val: &mut [f64]) {
+        let lay = self.lay;
+        let n = lay.n;
+        let th = p.band.time_headway;
+        let e = if trial { &self.stages_trial } else { &self.stages };
+        for i in 0..n - 1 {
+            let (s_i, v_i) = if i == 0 { (p.s0, p.v0) } else { (x[lay.s(i)], x[lay.v(i)]) };
+            val[i] = x[lay.s(i + 1)] - s_i - 0.5 * p.dt * (v_i + x[lay.v(i + 1)]);
+        }
+        let s0 = e[0];
+        val[lay.row0(row::A_HI0)] = s0.a;
+        val[lay.row0(row::A_LO0)] = -s0.a;
+        val[lay.row0(row::B_HI0)] = s0.b;
+        val[lay.row0(row::B_LO0)] = -s0.b;
+        val[lay.row0(row::U_HI0)] = s0.u;
+        val[lay.row0(row::U_LO0)] = -s0.u;
+        val[lay.row0(row::J_HI0)] = s0.a - p.a_prev;
+        val[lay.row0(row::J_LO0)] = p.a_prev - s0.a;
+        if lay.epi {
+            let r0 = x[lay.r(0)];
+            val[lay.row0(row::FLOOR0)] = -s0.f - r0;
+            val[lay.row0(row::R_LO0)] = -r0;
+        }
+        for i in 1..n {
+            let s = e[i];
+            let r = |k| lay.row(i, k);
+            let sv = x[lay.s(i)] + th * s.v;
+            let jerk = s.a - e[i - 1].a;
+            val[r(row::GAP_LO)] = sv;
+            val[r(row::GAP_HI)] = -sv;
+            val[r(row::V_HI)] = s.v;
+            val[r(row::V_LO)] = -s.v;
+            val[r(row::A_HI)] = s.a;
+            val[r(row::A_LO)] = -s.a;
+            val[r(row::B_HI)] = s.b;
+            val[r(row::B_LO)] = -s.b;
+            val[r(row::U_HI)] = s.u;
+            val[r(row::U_LO)] = -s.u;
+            val[r(row::J_HI)] = jerk;
+            val[r(row::J_LO)] = -jerk;
+            if lay.epi {
+                let ri = x[lay.r(i)];
+                val[r(row::FLOOR)] = -s.f - ri;
+                val[r(row::R_LO)] = -ri;
+            }
+        }
+    }
+
+    fn gradient(&self, p: &WindowProblem, _st: &SqpSettings, _x: &[f64], g: &mut [f64]) {
+        let lay = self.lay;
+        g.iter_mut().for_each(|x| *x = 0.0);
+        let w = objective_weights(p);
+        if lay.epi {
+            for i in 0..lay.n {
+                g[lay.r(i)] = p.dt;
+            }
+        }
+        let dt = p.dt;
+        let k1 = p.vehicle.k1;
+        for i in 0..lay.n {
+            let s = self.stages[i];
+            g[lay.v(i + 1)] += 2.0 * w.w2 * s.a / dt + w.w3 * s.f_u / dt;
+            g[lay.b(i)] += 2.0 * w.w2 * s.b + w.w3 * s.f_u;
+            if i > 0 {
+                let pdu = -1.0 / dt + 2.0 * k1 * s.v;
+                g[lay.v(i)] +=
+                    2.0 * w.w1 * (s.v - p.leader_v[i]) - 2.0 * w.w2 * s.a / dt + w.w3 * (s.f_v + s.f_u * pdu);
+                g[lay.s(i)] += w.w3 * s.f_u * self.extra[i].u_s;
+            }
+        }
+    }
+
+    fn jacobian(&self, p: &WindowProblem, a: &mut CscMatrix<f64>) {
+        let lay = self.lay;
+        let inv = 1.0 / p.dt;
+        let k1 = p.vehicle.k1;
+        for i in 0..lay.n {
+            let e = self.stages[i];
+            let j = self.jac[i];
+            if i > 0 {
+                let d = -inv + 2.0 * k1 * e.v;
+                let u_s = self.extra[i].u_s;
+                a.nzval[j.u_dv.0] = d;
+                a.nzval[j.u_dv.1] = -d;
+                a.nzval[j.u_ds.0] = u_s;
+                a.nzval[j.u_ds.1] = -u_s;
+                if lay.epi {
+                    a.nzval[j.epi[0]] = -(e.f_v + e.f_u * d);
+                    a.nzval[j.epi[3]] = -e.f_u * u_s;
+                }
+            }
+            if lay.epi {
+                a.nzval[j.epi[1]] = -e.f_u * inv;
+                a.nzval[j.epi[2]] = -e.f_u;
+            }
+        }
+    }
+
+    /// The (V, B) band as the planner's, and the grade's terms in S: (S_i, S_i) holds
+    /// (fw F_u + zu) d^2U/dS^2 and (S_i, V_i) fw F_vu dU/dS. For a Newton step the Hessian is
+    /// exact; for a QP the band is convexified, the (S, S) terms taken in absolute value and
+    /// the (S, V) coupling left out (S_i couples to nothing else, so P stays PSD).
+    fn hessian(&mut self, p: &WindowProblem, z: &[f64], pm: &mut CscMatrix<f64>, newton: bool) {
+        let lay = self.lay;
+        let k1 = p.vehicle.k1;
+        let zu = |i: usize| {
+            let (hi, lo) = lay.u_rows(i);
+            z[hi] - z[lo]
+        };
+        let w = objective_weights(p);
+        let (w1, w2, w3) = (w.w1, w.w2, w.w3);
+        // The floor row holds -F: its multiplier takes the fuel's curvature off (z <= dt).
+        let fw = |i: usize| if lay.epi { (w3 - z[lay.floor_row(i)]).clamp(0.0, w3) } else { w3 };
+        add_band_hessian(&mut self.band, &self.stages, p.dt, k1, w1, w2, fw, zu);
+        if !newton && !self.band.is_positive_definite() {
+            convexify(&mut self.band, &self.stages, p.dt, k1, w1, fw, lay.epi);
+        }
+        self.band.write(&self.band_slots, pm);
+        for i in 1..lay.n {
+            let (e, x) = (self.stages[i], self.extra[i]);
+            let ss = (fw(i) * e.f_u + zu(i)) * x.u_ss;
+            let sv = fw(i) * e.f_vu * x.u_s;
+            let (d, c) = self.s_slots[i];
+            if newton {
+                pm.nzval[d] = ss;
+                pm.nzval[c] = sv;
+            } else {
+                pm.nzval[d] = ss.abs();
+                pm.nzval[c] = 0.0;
+            }
+        }
+    }
+
+    fn accept_trial(&mut self) {
+        std::mem::swap(&mut self.stages, &mut self.stages_trial);
+        std::mem::swap(&mut self.extra, &mut self.extra_trial);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    use crate::planner::sqp_core::{band_b, band_v};
+
+    #[test]
+    fn layout_indices_are_distinct_and_dense() {
+        for epi in [false, true] {
+            let lay = Layout { n: 6, epi };
+            let mut seen = vec![false; lay.vars()];
+            for i in 0..lay.n {
+                let mut idx = vec![lay.b(i)];
+                if i > 0 {
+                    idx.push(lay.s(i));
+                    idx.push(lay.v(i));
+                }
+                if epi {
+                    idx.push(lay.r(i));
+                }
+                for k in idx {
+                    assert!(!seen[k]);
+                    seen[k] = true;
+                }
+            }
+            assert!(!seen[lay.v(lay.n)]);
+            seen[lay.v(lay.n)] = true;
+            assert!(seen.iter().all(|&s| s));
+            // band ordering: B_i at 2i, V_i at 2i - 1
+            assert_eq!(band_b(3), 6);
+            assert_eq!(band_v(3), 5);
+        }
+    }
+}
