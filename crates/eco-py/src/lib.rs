@@ -8,6 +8,7 @@ mod bench;
 mod errors;
 mod fit;
 mod objects;
+mod optimum;
 mod planner;
 mod sim;
 
@@ -19,6 +20,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<objects::PyCycle>()?;
     m.add_function(wrap_pyfunction!(sim::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(sim::preset_settings, m)?)?;
+    m.add_function(wrap_pyfunction!(optimum::optimum, m)?)?;
     m.add_function(wrap_pyfunction!(planner::planner_names, m)?)?;
     m.add_function(wrap_pyfunction!(planner::solve_horizon, m)?)?;
     fit::register(m)?;

@@ -160,7 +160,7 @@ pub fn simulate<'py>(
     result_to_dict(py, &result, &preset_name)
 }
 
-fn json_to_py<'py>(py: Python<'py>, v: &serde_json::Value) -> PyResult<Bound<'py, PyAny>> {
+pub(crate) fn json_to_py<'py>(py: Python<'py>, v: &serde_json::Value) -> PyResult<Bound<'py, PyAny>> {
     use serde_json::Value;
     Ok(match v {
         Value::Null => py.None().into_bound(py),
@@ -189,7 +189,10 @@ fn json_to_py<'py>(py: Python<'py>, v: &serde_json::Value) -> PyResult<Bound<'py
     })
 }
 
-fn to_py_value<'py>(py: Python<'py>, v: serde_json::Result<serde_json::Value>) -> PyResult<Bound<'py, PyAny>> {
+pub(crate) fn to_py_value<'py>(
+    py: Python<'py>,
+    v: serde_json::Result<serde_json::Value>,
+) -> PyResult<Bound<'py, PyAny>> {
     let v = v.map_err(|e| PyErr::new::<InternalError, _>(e.to_string()))?;
     json_to_py(py, &v)
 }

@@ -24,6 +24,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     out.add_argument("--csv", metavar="TRAJ.csv", help="write the per-step trajectory to a CSV file")
     out.add_argument("--plot", metavar="FIG.png", help="draw the run as the paper's Fig. 3 to a PNG file")
     out.add_argument("--progress", action="store_true", help="show a progress bar on stderr")
+    out.add_argument("--optimum", action="store_true",
+                     help="also solve the window's clairvoyant optimum and report the run's gap to it "
+                     "(JSON: optimum_l_per_100km, gap_to_optimum_pct)")
     p.set_defaults(func=run)
 
 
@@ -38,6 +41,16 @@ def run(args: argparse.Namespace) -> int:
         )
     finally:
         close()
+    if args.optimum:
+        from ecotraj.optimum import optimum
+
+        w = result.summary["window_s"]
+        bound = optimum(args.vehicle, args.cycle, args.road, start=w[0], end=w[1], dt=args.dt,
+                        d_min=args.d_min, d_max=args.d_max)
+        result.summary["optimum_l_per_100km"] = bound.summary["l_per_100km"]
+        result.summary["optimum_fuel_ml"] = bound.summary["fuel_ml"]
+        result.summary["optimum_status"] = bound.summary["status"]
+        result.summary["gap_to_optimum_pct"] = bound.gap_pct(result.summary["ego"]["l_per_100km"])
     if args.csv:
         result.to_csv(args.csv)
     if args.plot:
@@ -48,6 +61,10 @@ def run(args: argparse.Namespace) -> int:
         sys.stdout.write(result.to_json() + "\n")
     else:
         sys.stdout.write(format_summary(result))
+        if args.optimum:
+            s = result.summary
+            sys.stdout.write(f"optimum                {s['optimum_l_per_100km']:.4f} L/100km ({s['optimum_status']}); "
+                             f"this run {s['gap_to_optimum_pct']:.2f} % above it\n")
         for what, path in (("trajectory", args.csv), ("figure", args.plot)):
             if path:
                 sys.stdout.write(f"{what} written to {path}\n")

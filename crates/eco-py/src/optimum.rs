@@ -1,0 +1,136 @@
+//! `optimum`: the clairvoyant whole-window optimum in Rust with the GIL released; the result
+//! as plain Python data (a summary dict, numpy arrays, and the problem's data for an
+//! independent solver).
+
+use eco_core::settings::preset;
+use eco_core::{optimum as core_optimum, OptimumObjective, OptimumSettings, SimConfig, WindowProblem};
+use numpy::PyArray1;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::errors::to_py;
+use crate::objects::{default_window, PyCycle, PyRoad, PyVehicle};
+use crate::sim::{guard, to_py_value};
+
+/// The closed loop's conventions for a window: the preset's limits and band, overridden.
+fn config(
+    cycle: &PyCycle,
+    dt: f64,
+    start: Option<f64>,
+    end: Option<f64>,
+    preset_name: &str,
+    overrides: [Option<f64>; 5],
+    d_init: f64,
+) -> PyResult<SimConfig> {
+    let mut c = preset(preset_name).map_err(to_py)?;
+    let [w1, w2, w3, d_min, d_max] = overrides;
+    if let Some(x) = w1 {
+        c.weights.w1 = x;
+    }
+    if let Some(x) = w2 {
+        c.weights.w2 = x;
+    }
+    if let Some(x) = w3 {
+        c.weights.w3 = x;
+    }
+    if let Some(x) = d_min {
+        c.band.d_min = x;
+    }
+    if let Some(x) = d_max {
+        c.band.d_max = x;
+    }
+    let (ws, we) = default_window(cycle);
+    Ok(SimConfig {
+        dt,
+        window: Some((start.unwrap_or(ws), end.unwrap_or(we))),
+        d_init,
+        controller: c,
+        ..Default::default()
+    })
+}
+
+/// The whole-window optimum. See `ecotraj.optimum` for the front end.
+#[pyfunction]
+#[pyo3(signature = (vehicle, cycle, road, *, objective="fuel", dt=0.1, start=None, end=None, preset="sqp",
+                    w1=None, w2=None, w3=None, d_min=None, d_max=None, d_init=50.0, regularisation=1e-2,
+                    max_iterations=200, problem_only=false))]
+pub fn optimum<'py>(
+    py: Python<'py>,
+    vehicle: PyRef<'py, PyVehicle>,
+    cycle: PyRef<'py, PyCycle>,
+    road: PyRef<'py, PyRoad>,
+    objective: &str,
+    dt: f64,
+    start: Option<f64>,
+    end: Option<f64>,
+    preset: &str,
+    w1: Option<f64>,
+    w2: Option<f64>,
+    w3: Option<f64>,
+    d_min: Option<f64>,
+    d_max: Option<f64>,
+    d_init: f64,
+    regularisation: f64,
+    max_iterations: u32,
+    problem_only: bool,
+) -> PyResult<Bound<'py, PyDict>> {
+    let objective = OptimumObjective::parse(objective).map_err(to_py)?;
+    let cfg = config(&cycle, dt, start, end, preset, [w1, w2, w3, d_min, d_max], d_init)?;
+    let mut settings = OptimumSettings { objective, regularisation, ..Default::default() };
+    settings.sqp.max_iterations = max_iterations;
+    let (v, c, r) = (vehicle.inner.clone(), cycle.inner.clone(), road.inner.clone());
+    let out = PyDict::new(py);
+    let (problem, _, _) = WindowProblem::new(&v, &r, &c, &cfg, objective, regularisation).map_err(to_py)?;
+    out.set_item("problem", to_py_value(py, serde_json::to_value(&problem))?)?;
+    if problem_only {
+        return Ok(out);
+    }
+    let result = py.detach(|| guard(|| core_optimum(&v, &r, &c, &cfg, &settings)))?;
+    let summary = PyDict::new(py);
+    summary.set_item("fuel_ml", result.ego.fuel_ml)?;
+    summary.set_item("distance_m", result.ego.distance_m)?;
+    summary.set_item("l_per_100km", result.ego.l_per_100km)?;
+    summary.set_item("mean_speed_m_s", result.ego.mean_speed_m_s)?;
+    summary.set_item("status", result.status.as_str())?;
+    summary.set_item("iterations", result.iterations)?;
+    summary.set_item("solve_s", result.solve_s)?;
+    summary.set_item("kkt_residual", result.kkt_residual)?;
+    summary.set_item("objective", objective.as_str())?;
+    summary.set_item("objective_value", result.objective_value)?;
+    summary.set_item("regularisation_ml", result.regularisation_ml)?;
+    summary.set_item("max_violation", result.max_violation)?;
+    summary.set_item("qp_solves", result.qp_solves)?;
+    summary.set_item("qp_iterations", result.qp_iterations)?;
+    summary.set_item("warm_start_s", result.warm_start_s)?;
+    summary.set_item("warm_start_fuel_ml", result.warm_start_fuel_ml)?;
+    summary.set_item("vehicle", &v.name)?;
+    summary.set_item("cycle", &c.name)?;
+    summary.set_item("road", r.name())?;
+    summary.set_item("window_s", vec![result.window.0, result.window.1])?;
+    summary.set_item("dt_s", dt)?;
+    summary.set_item("steps", result.trajectory.time.len())?;
+    summary.set_item("ego", to_py_value(py, serde_json::to_value(&result.ego))?)?;
+    summary.set_item("leader", to_py_value(py, serde_json::to_value(&result.leader))?)?;
+    let t = &result.trajectory;
+    let traj = PyDict::new(py);
+    for (name, x) in [
+        ("time", &t.time),
+        ("s", &t.s),
+        ("v", &t.v),
+        ("a", &t.a),
+        ("u", &t.u),
+        ("b", &t.b),
+        ("fuel_rate", &t.fuel_rate),
+        ("gap", &t.gap),
+        ("headway_term", &t.headway_term),
+        ("leader_s", &t.leader_s),
+        ("leader_v", &t.leader_v),
+        ("grade", &t.grade),
+        ("elevation", &t.elevation),
+    ] {
+        traj.set_item(name, PyArray1::from_slice(py, x))?;
+    }
+    out.set_item("summary", summary)?;
+    out.set_item("trajectory", traj)?;
+    Ok(out)
+}

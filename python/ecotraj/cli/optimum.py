@@ -1,0 +1,75 @@
+"""``ecotraj optimum``: the clairvoyant whole-window optimum (the least fuel any controller can
+use on the window under the closed loop's limits); a readable summary, or one JSON object
+with ``--json``; optionally a figure overlaying it on the leader and on planners' closed loops."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from ecotraj.cli._common import fail
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "optimum",
+        help="the least fuel any controller can use on a window (the clairvoyant bound)",
+        description="Solve one problem over the whole window with the leader's exact trajectory: the bound "
+        "on any controller's fuel under the closed loop's limits (eco-core's SQP).",
+    )
+    g = p.add_argument_group("scenario")
+    g.add_argument("--vehicle", default="truck", metavar="{sedan,truck}|PATH.json", help="vehicle (default: truck)")
+    g.add_argument("--cycle", default="HWFET", metavar="NAME|PATH.csv", help="cycle (default: HWFET)")
+    g.add_argument("--road", default="flat", metavar="{flat,rolling,steep}|PATH.csv", help="road (default: flat)")
+    g.add_argument("--start", type=float, metavar="S", help="window start (default: the paper's)")
+    g.add_argument("--end", type=float, metavar="S", help="window end (default: the paper's)")
+    g.add_argument("--dt", type=float, default=0.1, metavar="S", help="step length (s) (default: 0.1)")
+    g.add_argument("--objective", choices=("fuel", "mpc"), default="fuel",
+                   help="fuel: the floored fuel of the closed loop's accounting; mpc: the planners' objective")
+    g.add_argument("--preset", default="sqp", metavar="NAME", help="limits and band (and mpc weights) (default: sqp)")
+    g.add_argument("--d-min", dest="d_min", type=float, metavar="M", help="lower side of the gap band (m)")
+    g.add_argument("--d-max", dest="d_max", type=float, metavar="M", help="upper side of the gap band (m)")
+    g.add_argument("--regularisation", type=float, default=1e-2, metavar="W",
+                   help="weight of sum(A^2 + B^2) added to the fuel objective (default: 1e-2; see README)")
+    out = p.add_argument_group("output")
+    out.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
+    out.add_argument("--plot", metavar="FIG.png", help="overlay the optimum on the leader and the planners' runs")
+    out.add_argument("--planners", default="qp,sqp", metavar="LIST",
+                     help="planners whose closed loops the plot shows (default: qp,sqp)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import ecotraj
+    from ecotraj.optimum import optimum
+
+    if args.dt <= 0:
+        return fail("--dt must be > 0")
+    kw = dict(start=args.start, end=args.end, dt=args.dt)
+    r = optimum(args.vehicle, args.cycle, args.road, objective=args.objective, preset=args.preset,
+                d_min=args.d_min, d_max=args.d_max, regularisation=args.regularisation, **kw)
+    if args.plot:
+        from ecotraj.plots import plot_runs
+
+        runs = [ecotraj.simulate(args.vehicle, args.cycle, args.road, planner=name.strip(), d_min=args.d_min,
+                                 d_max=args.d_max, **kw) for name in args.planners.split(",") if name.strip()]
+        plot_runs([*runs, r], args.plot, labels=[*[x.summary["planner"] for x in runs], "optimum"])
+    s = r.summary
+    if args.json:
+        sys.stdout.write(r.to_json() + "\n")
+    else:
+        w = s["window_s"]
+        sys.stdout.write(
+            f"optimum ({s['objective']}) of {s['vehicle']} following {s['cycle']} ({w[0]:g}..{w[1]:g} s, "
+            f"{s['steps']} steps) on {s['road']} road\n"
+            f"fuel (ml)          {s['fuel_ml']:.3f}\n"
+            f"distance (m)       {s['distance_m']:.1f}\n"
+            f"L/100km            {s['l_per_100km']:.4f}   (leader {s['leader']['l_per_100km']:.4f})\n"
+            f"mean speed (m/s)   {s['mean_speed_m_s']:.3f}\n"
+            f"status             {s['status']} after {s['iterations']} iterations ({s['qp_solves']} QPs), "
+            f"KKT {s['kkt_residual']:.1e}, worst violation {s['max_violation']:.1e}\n"
+            f"solve (s)          {s['solve_s']:.2f} (warm start, the QP closed loop: {s['warm_start_s']:.2f})\n"
+        )
+        if args.plot:
+            sys.stdout.write(f"figure written to {args.plot}\n")
+    return 0 if s["status"] in ("converged", "max_iterations") else 1

@@ -1,0 +1,59 @@
+"""The clairvoyant optimum against an independent CasADi/IPOPT build of the same problem, the
+closed loops it bounds, and its command line."""
+
+import json
+
+import numpy as np
+import pytest
+
+import ecotraj
+from ecotraj.cli import main
+from ecotraj.optimum import SUMMARY_KEYS, optimum, solve_ipopt
+
+
+@pytest.mark.parametrize("vehicle,road,end", [("truck", "steep", 160.0), ("sedan", "rolling", 220.0)])
+def test_rust_optimum_matches_ipopt_and_bounds_the_closed_loops(vehicle, road, end):
+    r = optimum(vehicle, "HWFET", road, start=100.0, end=end)
+    s = r.summary
+    assert s["status"] == "converged" and s["kkt_residual"] <= 1e-6 and s["max_violation"] <= 1e-6
+    qp = ecotraj.simulate(vehicle, "HWFET", road, planner="qp", preset="sqp", start=100.0, end=end)
+    ip = solve_ipopt(r.problem, qp.trajectory)
+    assert ip["success"], ip["status"]
+    assert abs(ip["objective"] - s["objective_value"]) <= 1e-6 * abs(ip["objective"])
+    # Never above any planner's closed-loop fuel on the same window.
+    for planner in ("qp", "sqp"):
+        run = ecotraj.simulate(vehicle, "HWFET", road, planner=planner, start=100.0, end=end)
+        assert run.summary["ego"]["acc_violations"] == 0
+        assert s["fuel_ml"] <= run.summary["ego"]["fuel_ml"]
+        assert r.gap_pct(run.summary["ego"]["l_per_100km"]) > 0
+
+
+def test_mpc_objective_matches_ipopt():
+    r = optimum("truck", "HWFET", "steep", objective="mpc", start=100.0, end=160.0)
+    ip = solve_ipopt(r.problem)
+    assert ip["success"]
+    assert abs(ip["objective"] - r.summary["objective_value"]) <= 1e-6 * abs(ip["objective"])
+
+
+def test_cli_json_keys_and_bad_windows(capsys):
+    assert main(["optimum", "--cycle", "HWFET", "--start", "100", "--end", "130", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert tuple(d)[: len(SUMMARY_KEYS)] == SUMMARY_KEYS
+    assert main(["optimum", "--start", "700", "--end", "900"]) == 2
+    assert "outside cycle" in capsys.readouterr().err
+    assert main(["optimum", "--start", "200", "--end", "100"]) == 2
+    assert "start must be before end" in capsys.readouterr().err
+
+
+def test_an_infeasible_start_is_a_clear_error():
+    with pytest.raises(ecotraj.InvalidParameterError, match="outside the gap band"):
+        optimum("truck", "HWFET", "flat", start=100.0, end=130.0, d_init=10.0)
+
+
+def test_simulate_reports_the_gap_to_the_optimum(capsys):
+    args = ["simulate", "--vehicle", "truck", "--road", "steep", "--start", "100", "--end", "160", "--json"]
+    assert main([*args, "--optimum"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["optimum_status"] == "converged"
+    expected = 100 * (d["ego"]["l_per_100km"] - d["optimum_l_per_100km"]) / d["optimum_l_per_100km"]
+    assert np.isclose(d["gap_to_optimum_pct"], expected) and expected > 0
