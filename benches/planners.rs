@@ -26,8 +26,11 @@ use std::time::{Duration, Instant};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use eco_core::*;
 
+/// How to build a planner to benchmark.
+type MakePlanner = fn() -> Box<dyn Planner>;
+
 /// The planners benchmarked: a name and how to build one.
-const PLANNERS: &[(&str, fn() -> Box<dyn Planner>)] = &[
+const PLANNERS: &[(&str, MakePlanner)] = &[
     ("qp", || planner::by_name("qp").unwrap()),
     ("qp-clarabel", || {
         Box::new(QpPlanner::new(QpSettings { active_set_warm_start: false, ..Default::default() }).unwrap())

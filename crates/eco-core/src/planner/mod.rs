@@ -8,6 +8,7 @@ use crate::problem::HorizonProblem;
 mod eqp;
 pub mod qp;
 pub mod sqp;
+pub(crate) mod sqp_core;
 
 pub use qp::{QpPlanner, QpSettings};
 pub use sqp::{SqpPlanner, SqpSettings};
