@@ -120,9 +120,9 @@ class Journal:
     the lock.
     """
 
-    def __init__(self, directory: str) -> None:
+    def __init__(self, directory: str, name: str = JOURNAL) -> None:
         self.directory = os.fspath(directory)
-        self.path = os.path.join(self.directory, JOURNAL)
+        self.path = os.path.join(self.directory, name)
         self._fd: Optional[int] = None
         self._lock_fd: Optional[int] = None
 
@@ -302,6 +302,8 @@ def flatten_record(rec: Mapping[str, Any]) -> dict:
             row[f"run_{k}"] = summary[k]
     if isinstance(summary.get("settings"), Mapping):
         _flatten("settings_", summary["settings"], row)
+    if isinstance(rec.get("bound"), Mapping):
+        _flatten("bound_", rec["bound"], row)
     for k in TAIL_COLUMNS:
         row[k] = rec.get(k)
     return row

@@ -54,6 +54,12 @@ __all__ = [
     "records_for",
     "run_one",
     "run_sweep",
+    "BOUNDS",
+    "BoundSpec",
+    "BoundsReport",
+    "bound_spec",
+    "bounds_for",
+    "run_bounds",
 ]
 
 #: The settings preset of each planner in the paper's grid (the weights file overrides them).
@@ -700,3 +706,114 @@ def _run_dask(pending, scheduler, keep, record, timeout: float) -> None:
     finally:
         client.close()
 
+
+
+# -- the clairvoyant bound per scenario ----------------------------------------------------
+
+#: The bounds' journal in a sweep's folder (same loss-free format as ``runs.jsonl``).
+BOUNDS = "bounds.jsonl"
+
+
+@dataclass(frozen=True)
+class BoundSpec:
+    """The inputs of one scenario's bound (``ecotraj.optimum.optimum``): the least fuel any
+    controller can use on (vehicle, cycle, road, window) under the closed loop's limits of
+    ``preset`` (the ``sqp`` band 10..110 m for every agent of the scenario)."""
+
+    vehicle: str
+    cycle: str
+    road: str
+    start_s: float
+    end_s: float
+    dt_s: float
+    d_init: float
+    preset: str = "sqp"
+    objective: str = "fuel"
+    regularisation: float = 1e-2
+
+    def inputs(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @property
+    def key(self) -> str:
+        return run_key({"kind": "bound", **self.inputs()})
+
+
+def bound_spec(spec: RunSpec) -> BoundSpec:
+    """The bound a run is measured against (one per scenario, whatever the planner)."""
+    return BoundSpec(spec.vehicle, spec.cycle, spec.road, spec.start_s, spec.end_s, spec.dt_s, spec.d_init)
+
+
+@dataclass
+class BoundsReport:
+    """What :func:`run_bounds` did: ``total`` scenarios, ``skipped`` (already journalled),
+    ``ran`` now, of those ``failed`` (an error, or the SQP not converged)."""
+
+    total: int = 0
+    skipped: int = 0
+    ran: int = 0
+    failed: int = 0
+    wall_s: float = 0.0
+
+
+def _bound_record(b: BoundSpec) -> dict:
+    from ecotraj.optimum import optimum
+
+    t0 = time.perf_counter()
+    rec: dict[str, Any] = {"key": b.key, "kind": "bound", "inputs": b.inputs()}
+    try:
+        r = optimum(b.vehicle, b.cycle, b.road, objective=b.objective, dt=b.dt_s, start=b.start_s, end=b.end_s,
+                    preset=b.preset, d_init=b.d_init, regularisation=b.regularisation)
+        sm = r.summary
+        rec["summary"] = {k: sm.get(k) for k in ("l_per_100km", "fuel_ml", "distance_m", "status", "iterations",
+                                                  "qp_solves", "kkt_residual", "solve_s")}
+        # Only a converged optimum is a bound; the last iterate of a stalled one is not.
+        rec["status"] = "ok" if sm.get("status") == "converged" else "failed"
+        rec["error"] = None if rec["status"] == "ok" else (
+            f"optimum {sm.get('status')} (KKT {sm.get('kkt_residual')!r})")
+    except Exception as e:  # noqa: BLE001 (recorded, never fatal to the sweep)
+        rec.update(status="failed", summary=None, error=f"{type(e).__name__}: {' '.join(str(e).split())}")
+    rec["wall_s"] = time.perf_counter() - t0
+    rec["finished_at"] = _now()
+    return rec
+
+
+def run_bounds(specs: Iterable[RunSpec], out: str, retry_failed: bool = False,
+               on_record: Optional[Callable[[dict], Any]] = None) -> BoundsReport:
+    """Computes the bound of each distinct scenario of ``specs`` not yet in ``out``'s bounds
+    journal (``bounds.jsonl``), one after the other (each is one large sparse solve), and
+    journals each as it ends; a failed bound is recorded (``--retry-failed`` redoes it)."""
+    t0 = time.perf_counter()
+    todo = list(dict.fromkeys(bound_spec(s) for s in specs))
+    os.makedirs(out, exist_ok=True)
+    try:
+        journal = Journal(out, BOUNDS).open_for_append()
+    except JournalLockedError as e:
+        raise EcoError(f"{out}: another sweep is writing to this folder") from e
+    report = BoundsReport(total=len(todo))
+    with journal:
+        latest = journal.latest()
+        for b in todo:
+            rec = latest.get(b.key)
+            if rec is not None and (rec.get("status") == "ok" or not retry_failed):
+                report.skipped += 1
+                continue
+            rec = _bound_record(b)
+            journal.append(rec)
+            report.ran += 1
+            report.failed += int(rec["status"] != "ok")
+            if on_record is not None:
+                on_record(rec)
+    report.wall_s = time.perf_counter() - t0
+    return report
+
+
+def bounds_for(specs: Iterable[RunSpec], out: str) -> dict[str, dict]:
+    """Run key -> the latest bound record of its scenario (runs without one are left out)."""
+    latest = Journal(out, BOUNDS).latest()
+    out_map = {}
+    for s in specs:
+        rec = latest.get(bound_spec(s).key)
+        if rec is not None:
+            out_map[s.key] = rec
+    return out_map

@@ -11,6 +11,13 @@ Table II: SQP and NLP agents against the QP agent of the same vehicle, horizon a
 prediction, on the runs both completed: speed loss and fuel saving in % of the QP's, and
 the solve-time multiple.
 
+The gap to the bound (``above bound (%)``): with each scenario's clairvoyant optimum
+(``bounds.jsonl``, :func:`ecotraj.sweep.run_bounds`), a run's L/100km above its bound in
+runs.csv (``bound_gap_pct``), and per agent computed from the sums over the agent's runs whose
+bound converged: (fuel / distance of those runs) against (the bounds' fuel / distance on the
+same scenarios), not a mean of per-run gaps (so a short run weighs by its distance, as in
+the L/100km column).
+
 Only runs recorded ``ok`` count; an agent with failed runs says so (``runs`` column) and is
 compared with its leader on its completed runs only.
 """
@@ -27,7 +34,7 @@ from typing import Any, Iterable, Mapping, Optional, Sequence
 from ecotraj.journal import atomic_write_text
 from ecotraj.sweep import RunSpec, agent_name, leader_name, load_trajectory, records_for, save_trajectory, trajectory_path
 
-__all__ = ["PAPER_TABLE1", "AgentRow", "table1", "table2", "write_reports", "markdown", "plot_saving_vs_solve_time"]
+__all__ = ["PAPER_TABLE1", "AgentRow", "run_gap_pct", "table1", "table2", "write_reports", "markdown", "plot_saving_vs_solve_time"]
 
 #: The paper's Table I (data/README.md): agent -> (time s, distance m, fuel ml, L/100km,
 #: mean speed m/s, improvement %, solve ms on an i7).
@@ -83,6 +90,20 @@ class AgentRow:
     wall_s: float = 0.0
     settings: str = ""
     scenarios: set = field(default_factory=set, repr=False)
+    # Over the runs whose scenario has a converged bound: the agent's and the bounds' sums.
+    bound_runs: int = 0
+    bounded_fuel_ml: float = 0.0
+    bounded_distance_m: float = 0.0
+    bound_fuel_ml: float = 0.0
+    bound_distance_m: float = 0.0
+
+    @property
+    def gap_to_bound_pct(self) -> float:
+        """L/100km above the clairvoyant bound (%), from the sums over the bounded runs."""
+        if self.bound_runs == 0 or self.bounded_distance_m <= 0 or self.bound_distance_m <= 0:
+            return float("nan")
+        lb = self.bound_fuel_ml / self.bound_distance_m
+        return (self.bounded_fuel_ml / self.bounded_distance_m - lb) / lb * 100.0
 
     @property
     def fuel_rate_ml_s(self) -> float:
@@ -122,9 +143,29 @@ def _settings_text(inputs: Mapping[str, Any]) -> str:
             f"band {inputs['d_min']:g}..{inputs['d_max']:g} m, d_init {inputs['d_init']:g} m")
 
 
-def table1(specs: Sequence[RunSpec], records: Iterable[Mapping[str, Any]]) -> list[AgentRow]:
-    """Table I rows for the grid ``specs`` from journal ``records`` (latest per key)."""
+def _bound_summary(bound: Optional[Mapping[str, Any]]) -> Optional[Mapping[str, Any]]:
+    if not bound or bound.get("status") != "ok":
+        return None
+    sm = bound.get("summary") or {}
+    return sm if _finite(sm.get("fuel_ml")) and _finite(sm.get("distance_m")) and sm["distance_m"] > 0 else None
+
+
+def run_gap_pct(record: Mapping[str, Any], bound: Optional[Mapping[str, Any]]) -> float:
+    """A run's L/100km above its scenario's bound (%), NaN without a converged bound."""
+    b = _bound_summary(bound)
+    if b is None or record.get("status") != "ok":
+        return float("nan")
+    lb = b["fuel_ml"] / b["distance_m"]
+    ego = record["summary"]["ego"]
+    return (ego["fuel_ml"] / ego["distance_m"] - lb) / lb * 100.0
+
+
+def table1(specs: Sequence[RunSpec], records: Iterable[Mapping[str, Any]],
+           bounds: Optional[Mapping[str, Mapping[str, Any]]] = None) -> list[AgentRow]:
+    """Table I rows for the grid ``specs`` from journal ``records`` (latest per key);
+    ``bounds``: run key -> its scenario's bound record (see :func:`ecotraj.sweep.bounds_for`)."""
     by_key = {r["key"]: r for r in records}
+    bounds = bounds or {}
     agents: dict[str, AgentRow] = {}
     leaders: dict[str, AgentRow] = {}
     leader_seen: set = set()
@@ -167,6 +208,13 @@ def table1(specs: Sequence[RunSpec], records: Iterable[Mapping[str, Any]]) -> li
         if _finite(ego.get("min_gap_m")):
             a.min_gap_m = min(a.min_gap_m, ego["min_gap_m"])
         a.scenarios.add(_scenario(s.inputs()))
+        b = _bound_summary(bounds.get(s.key))
+        if b is not None:
+            a.bound_runs += 1
+            a.bounded_fuel_ml += ego["fuel_ml"]
+            a.bounded_distance_m += ego["distance_m"]
+            a.bound_fuel_ml += b["fuel_ml"]
+            a.bound_distance_m += b["distance_m"]
         sc = _scenario(s.inputs())
         if sc not in leader_seen:
             leader_seen.add(sc)
@@ -266,6 +314,7 @@ TABLE1_COLUMNS = (
     ("l_per_100km", "L/100km", 4),
     ("mean_speed_m_s", "avg speed (m/s)", 4),
     ("improvement_pct", "vs leader (%)", 2),
+    ("gap_to_bound_pct", "above bound (%)", 2),
     ("solve_ms_mean", "solve ms (mean)", 3),
     ("solve_ms_p95_worst", "solve ms (worst p95)", 3),
     ("planner_failures", "planner failures", None),
@@ -296,7 +345,7 @@ def _value(row: Any, attr: str) -> Any:
         return None
     if isinstance(row, AgentRow) and row.planner is None and attr in (
             "solve_ms_mean", "solve_ms_p95_worst", "planner_failures", "acc_violations", "emergency_steps",
-            "min_gap_m", "cpu_s", "wall_s", "settings"):
+            "min_gap_m", "cpu_s", "wall_s", "settings", "gap_to_bound_pct"):
         return None
     return v
 
@@ -444,15 +493,32 @@ def _fig3(out: str, fig_specs: Sequence[RunSpec], records: Mapping[str, Mapping[
     return files
 
 
-def write_reports(specs: Sequence[RunSpec], out: str, fig3: Sequence[RunSpec] = (), figures: bool = True) -> Written:
+def write_reports(specs: Sequence[RunSpec], out: str, fig3: Sequence[RunSpec] = (), figures: bool = True,
+                  bound: bool = True) -> Written:
     """Writes table1.md/.csv, table2.md/.csv, saving_vs_solve_time.png and Fig. 3 for
-    ``fig3`` specs into ``out``, from the journal's records of the grid ``specs``."""
+    ``fig3`` specs into ``out``, from the journal's records of the grid ``specs``; with
+    ``bound``, each run's gap to its scenario's bound from ``bounds.jsonl`` (what is there)."""
     from ecotraj.journal import RUNS_CSV, Journal, write_runs_csv
+    from ecotraj.sweep import BOUNDS, bound_spec, bounds_for
 
-    write_runs_csv(os.path.join(out, RUNS_CSV), Journal(out).latest().values())
+    bounds = bounds_for(specs, out) if bound else {}
+    latest = list(Journal(out).latest().values())
+    if bound:
+        by_scenario = Journal(out, BOUNDS).latest()
+        for i, rec in enumerate(latest):
+            try:
+                spec = RunSpec(**rec["inputs"])
+            except (KeyError, TypeError):
+                continue
+            b = by_scenario.get(bound_spec(spec).key)
+            if b is not None:
+                sm = b.get("summary") or {}
+                latest[i] = {**rec, "bound": {"status": b.get("status"), "l_per_100km": sm.get("l_per_100km"),
+                                              "gap_pct": run_gap_pct(rec, b)}}
+    write_runs_csv(os.path.join(out, RUNS_CSV), latest)
     recs = records_for(specs, out)
     by_key = {r["key"]: r for r in recs}
-    rows = table1(specs, recs)
+    rows = table1(specs, recs, bounds)
     comps = table2(specs, recs)
     n = len({s.key for s in specs})
     failed = sum(1 for r in recs if r.get("status") != "ok")

@@ -360,3 +360,50 @@ def test_python_api(tmp_path):
     rep2 = sweep.run_sweep(specs, str(tmp_path / "api"))
     assert (rep2.skipped, rep2.ran) == (2, 0)
     assert os.path.exists(tmp_path / "api" / "runs.csv")
+
+
+def test_bounds_are_journalled_once_and_a_failed_bound_is_not_fatal(tmp_path, monkeypatch):
+    """One bound per scenario (not per planner), journalled; a resumed sweep reads it back
+    instead of solving again; a failing bound is recorded and its runs get no gap."""
+    import ecotraj.optimum
+    from ecotraj import tables
+
+    out = str(tmp_path / "b")
+    specs = sweep.make_grid(["truck"], ["HWFET"], ["flat", "steep"], ["qp", "sqp"], [5], [True], start=100, end=160)
+    assert sweep.run_sweep(specs, out, jobs=1).failed == 0
+    real = ecotraj.optimum.optimum
+    calls = []
+
+    def optimum(vehicle, cycle, road, **kw):
+        calls.append(road)
+        if road == "flat":
+            raise ecotraj.InvalidParameterError("injected")
+        return real(vehicle, cycle, road, **kw)
+
+    monkeypatch.setattr(ecotraj.optimum, "optimum", optimum)
+    rep = sweep.run_bounds(specs, out)
+    assert (rep.total, rep.ran, rep.failed) == (2, 2, 1) and sorted(calls) == ["flat", "steep"]
+    again = sweep.run_bounds(specs, out)
+    assert (again.skipped, again.ran) == (2, 0) and len(calls) == 2
+    bounds = sweep.bounds_for(specs, out)
+    assert {b["status"] for b in bounds.values()} == {"ok", "failed"}
+    recs = sweep.records_for(specs, out)
+    rows = {r.agent: r for r in tables.table1(specs, recs, bounds)}
+    steep = {s.key: s for s in specs if s.road == "steep"}
+    for agent in ("Truck-QP-5", "Truck-SQP-5"):
+        r = rows[agent]
+        assert r.bound_runs == 1 and r.runs_ok == 2
+        # From the sums over the one bounded run: that run's own gap.
+        (rec,) = [x for x in recs if x["agent"] == agent and x["key"] in steep]
+        gap = tables.run_gap_pct(rec, bounds[rec["key"]])
+        assert gap > 0 and math.isclose(r.gap_to_bound_pct, gap, rel_tol=1e-12)
+    w = tables.write_reports(specs, out, figures=False)
+    assert "above bound (%)" in w.table1_md
+    runs = _csv(Path(out) / "runs.csv")
+    by_road = {(x["planner"], x["road"]): x for x in runs}
+    assert float(by_road[("qp", "steep")]["bound_gap_pct"]) > 0 and by_road[("qp", "flat")]["bound_gap_pct"] == ""
+    assert by_road[("qp", "flat")]["bound_status"] == "failed"
+    off = tables.write_reports(specs, out, figures=False, bound=False)
+    lines = [line.split(" | ") for line in off.table1_md.splitlines() if line.startswith("| Truck-")]
+    col = [c.strip() for c in off.table1_md.splitlines()[2].split("|")].index("above bound (%)") - 1
+    assert lines and all(cells[col].strip() == "-" for cells in lines)

@@ -91,6 +91,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     r.add_argument("--retry-failed", action="store_true", help="run again the runs recorded as failed")
     r.add_argument("--report-only", action="store_true", help="run nothing: write the tables from the runs already recorded")
     r.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar")
+    r.add_argument("--no-bound", dest="bound", action="store_false",
+                   help="no clairvoyant bound per scenario (by default each (vehicle, cycle, road, window) gets "
+                   "one, journalled in bounds.jsonl, and the tables give each run's L/100km above it)")
     o = p.add_argument_group("figures")
     o.add_argument("--fig3", action="append", metavar="VEHICLE:CYCLE:ROAD",
                    help="draw Fig. 3 (every planner of the grid at the first horizon, slope prediction on) for this "
@@ -141,7 +144,17 @@ def run(args: argparse.Namespace) -> int:
             raise
         print(f"{report.total} runs in the grid: {report.skipped} already done, {report.ran} run now "
               f"({report.failed} failed) in {report.wall_s:.1f} s on {report.executor}", file=sys.stderr)
-    written = tables.write_reports(specs, args.out, fig3=fig_specs)
+        if args.bound:
+            try:
+                b = sweep.run_bounds(specs, args.out, retry_failed=args.retry_failed)
+            except KeyboardInterrupt:
+                tables.write_reports(specs, args.out, fig3=[], figures=False)
+                print(f"ecotraj: stopped; the finished runs and bounds are in {args.out}; the same command resumes",
+                      file=sys.stderr)
+                raise
+            print(f"{b.total} bounds (one per scenario): {b.skipped} already done, {b.ran} computed now "
+                  f"({b.failed} failed or not converged: their runs have no gap) in {b.wall_s:.1f} s", file=sys.stderr)
+    written = tables.write_reports(specs, args.out, fig3=fig_specs, bound=args.bound)
     sys.stdout.write(written.table1_md)
     sys.stdout.write("\n")
     sys.stdout.write(written.table2_md)

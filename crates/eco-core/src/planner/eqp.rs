@@ -27,8 +27,9 @@ use crate::sparse::Triplets;
 const REGULARISATION: f64 = 1e-9;
 /// Refinement steps on the exact system.
 const REFINEMENT_STEPS: usize = 3;
-/// Passes of the active-set correction before giving up (to the interior-point QP).
-const ACTIVE_SET_PASSES: usize = 8;
+/// Passes of the active-set correction before giving up (to the interior-point QP), unless
+/// the caller asks for more.
+pub(crate) const ACTIVE_SET_PASSES: usize = 8;
 
 /// A reusable solver of the equality-constrained QP for one (P, A) sparsity pattern.
 pub(crate) struct EqpSolver {
@@ -51,6 +52,10 @@ pub(crate) struct EqpSolver {
     residual: Vec<f64>,
     /// Linearised slack of each row after the step: r - J d.
     lin_slack: Vec<f64>,
+    /// After the last pass: active rows with a negative multiplier, inactive rows violated.
+    pub flagged: (usize, usize),
+    /// Passes the last `solve_active_set` took.
+    pub passes: usize,
 }
 
 impl EqpSolver {
@@ -109,6 +114,8 @@ impl EqpSolver {
             sol: vec![0.0; dim],
             residual: vec![0.0; dim],
             lin_slack: vec![0.0; nr],
+            flagged: (0, 0),
+            passes: 0,
         })
     }
 
@@ -178,11 +185,13 @@ impl EqpSolver {
     }
 
     /// Solves the QP on a guessed active set and corrects the guess as a primal-dual
-    /// active-set method would, one row each way per pass: the most negative multiplier
-    /// leaves, the most violated inactive row joins (changing every flagged row at once
-    /// oscillates). Rows below `eq_rows` are equalities, always active. Returns whether the
-    /// final set is consistent (multipliers >= 0, every other row satisfied to 1e-9): then
-    /// (d, y) is a KKT point of the QP, with the multipliers clamped at zero.
+    /// active-set method would, one row each way per pass (the most negative multiplier
+    /// leaves, the most violated inactive row joins; changing every flagged row at once
+    /// oscillates), for up to `passes` passes, each one numeric refactorisation; with
+    /// `give_up_early`, stops as soon as too many rows are flagged to finish. Rows below
+    /// `eq_rows` are equalities, always active. Returns whether the final set is consistent
+    /// (multipliers >= 0, every other row satisfied to 1e-9): then (d, y) is a KKT point of
+    /// the QP, with the multipliers clamped at zero.
     #[allow(clippy::too_many_arguments)]
     pub fn solve_active_set(
         &mut self,
@@ -194,8 +203,12 @@ impl EqpSolver {
         r: &[f64],
         d: &mut [f64],
         y: &mut [f64],
+        passes: usize,
+        give_up_early: bool,
     ) -> Option<bool> {
-        for _ in 0..ACTIVE_SET_PASSES {
+        self.passes = 0;
+        for pass in 0..passes {
+            self.passes += 1;
             self.solve(p, a, active, grad, r, d, y)?;
             if !d.iter().all(|x| x.is_finite()) {
                 return Some(false);
@@ -207,14 +220,22 @@ impl EqpSolver {
                     self.lin_slack[a.rowval[k]] -= a.nzval[k] * d[col];
                 }
             }
-            let (mut leave, mut y_min) = (None, -1e-9 * (1.0 + y_max));
+            let y_tol = -1e-9 * (1.0 + y_max);
+            let (mut leave, mut y_min) = (None, y_tol);
             let (mut join, mut s_min) = (None, -1e-9);
+            self.flagged = (0, 0);
             for k in eq_rows..y.len() {
-                if active[k] && y[k] < y_min {
-                    (leave, y_min) = (Some(k), y[k]);
+                if active[k] && y[k] < y_tol {
+                    self.flagged.0 += 1;
+                    if y[k] < y_min {
+                        (leave, y_min) = (Some(k), y[k]);
+                    }
                 }
-                if !active[k] && self.lin_slack[k] < s_min {
-                    (join, s_min) = (Some(k), self.lin_slack[k]);
+                if !active[k] && self.lin_slack[k] < -1e-9 {
+                    self.flagged.1 += 1;
+                    if self.lin_slack[k] < s_min {
+                        (join, s_min) = (Some(k), self.lin_slack[k]);
+                    }
                 }
             }
             if leave.is_none() && join.is_none() {
@@ -222,6 +243,12 @@ impl EqpSolver {
                     *z = z.max(0.0);
                 }
                 return Some(true);
+            }
+            // Each pass moves one row each way (a joining row may fix a neighbour too): with
+            // more than twice the passes left flagged, the set cannot be corrected in time.
+            let left = passes - pass - 1;
+            if give_up_early && self.flagged.0.max(self.flagged.1) > 2 * left {
+                return Some(false);
             }
             if let Some(k) = leave {
                 active[k] = false;

@@ -305,6 +305,8 @@ impl Workspace {
             &self.b,
             &mut self.x,
             &mut self.z,
+            crate::planner::eqp::ACTIVE_SET_PASSES,
+            false,
         );
         found == Some(true)
     }

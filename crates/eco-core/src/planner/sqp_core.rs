@@ -12,7 +12,10 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, SupportedConeT, ZeroConeT};
 
 use crate::error::{EcoError, Result};
-use crate::planner::eqp::EqpSolver;
+use crate::planner::eqp::{EqpSolver, ACTIVE_SET_PASSES};
+
+/// Cap on a Newton step's active-set passes (each costs about one interior-point iteration).
+const MAX_PASSES: usize = 160;
 use crate::planner::sqp::SqpSettings;
 use crate::planner::PlanStatus;
 use crate::sparse::Triplets;
@@ -79,6 +82,12 @@ pub(crate) struct SqpCore {
     pub active: Vec<bool>,
     step: Vec<f64>,
     z_saved: Vec<f64>,
+    /// Log every iteration to stderr (step length, KKT parts, active-set changes, merit).
+    pub trace: bool,
+    /// Active-set passes of a Newton step after a QP, per row the QP changed (0: the
+    /// planner's fixed 8). A whole window's QP leaves tens of rows for the Newton step to
+    /// correct, one a pass; a horizon plan's, a few.
+    pub passes_per_change: usize,
 }
 
 impl SqpCore {
@@ -114,6 +123,8 @@ impl SqpCore {
             active: vec![false; nr],
             step: vec![0.0; nv],
             z_saved: vec![0.0; nr],
+            trace: false,
+            passes_per_change: 0,
         })
     }
 
@@ -167,7 +178,7 @@ impl SqpCore {
             m.jacobian(p, &mut self.a);
             kkt = self.kkt_residual(m);
             while kkt > st.kkt_tolerance && iterations < st.max_iterations {
-                match self.newton_step(m, p, st, kkt) {
+                match self.newton_step(m, p, st, kkt, ACTIVE_SET_PASSES) {
                     Some((new_kkt, new_f)) => {
                         iterations += 1;
                         kkt = new_kkt;
@@ -204,7 +215,11 @@ impl SqpCore {
                 status = PlanStatus::Failed;
                 break;
             }
+            let t0 = std::time::Instant::now();
             self.solver.solve();
+            if self.trace {
+                eprintln!("qp {:.1} ms", t0.elapsed().as_secs_f64() * 1e3);
+            }
             qp_solves += 1;
             let sol = &self.solver.solution;
             qp_iterations += sol.iterations;
@@ -225,8 +240,11 @@ impl SqpCore {
                 break;
             }
             solved_once = true;
+            let mut changed = 0usize;
             for k in 0..self.active.len() {
-                self.active[k] = k < eq || sol.z[k] > sol.s[k];
+                let now = k < eq || sol.z[k] > sol.s[k];
+                changed += usize::from(now != self.active[k]);
+                self.active[k] = now;
             }
 
             // Merit line search on f + nu * ||violation||_1.
@@ -273,10 +291,34 @@ impl SqpCore {
             m.gradient(p, st, &self.x, &mut self.grad);
             m.jacobian(p, &mut self.a);
             kkt = self.kkt_residual(m);
+            if self.trace {
+                let (ks, kf, kc) = self.kkt_parts(m);
+                let mut worst = (0usize, 0.0f64);
+                for col in 0..self.a.n {
+                    let mut r = self.grad[col];
+                    for k in self.a.colptr[col]..self.a.colptr[col + 1] {
+                        r += self.a.nzval[k] * self.z[self.a.rowval[k]];
+                    }
+                    if r.abs() > worst.1 {
+                        worst = (col, r.abs());
+                    }
+                }
+                eprintln!("  worst stationarity: column {} residual {:.3e}", worst.0, worst.1);
+                eprintln!(
+                    "sqp {iterations:3} qp ipm {:3} changed {changed:5} alpha {alpha:.4} merit0 {merit0:.6e} slope \
+                     {slope:.3e} nu {nu:.3e} f {f:.6e} kkt stat {ks:.2e} feas {kf:.2e} comp {kc:.2e}",
+                    self.solver.solution.iterations
+                );
+            }
             // After a full step the QP's active set is trusted: finish with Newton steps on
             // it, each one sparse factorisation instead of an interior-point QP.
+            let passes = if self.passes_per_change == 0 {
+                ACTIVE_SET_PASSES
+            } else {
+                (ACTIVE_SET_PASSES + self.passes_per_change * changed).min(MAX_PASSES)
+            };
             while st.active_set_newton && alpha == 1.0 && kkt > st.kkt_tolerance && iterations < st.max_iterations {
-                match self.newton_step(m, p, st, kkt) {
+                match self.newton_step(m, p, st, kkt, passes) {
                     Some((new_kkt, new_f)) => {
                         iterations += 1;
                         kkt = new_kkt;
@@ -303,6 +345,7 @@ impl SqpCore {
         p: &M::Problem,
         st: &SqpSettings,
         kkt: f64,
+        passes: usize,
     ) -> Option<(f64, f64)> {
         let eq = self.eq_rows;
         m.hessian(p, &self.z, &mut self.p, true);
@@ -310,6 +353,7 @@ impl SqpCore {
             self.rhs[k] = self.ub[k] - self.value[k];
         }
         let eqp = self.eqp.as_mut()?;
+        let t0 = std::time::Instant::now();
         self.z_saved.copy_from_slice(&self.z);
         let consistent = eqp.solve_active_set(
             &self.p,
@@ -320,8 +364,18 @@ impl SqpCore {
             &self.rhs,
             &mut self.step,
             &mut self.z,
+            passes,
+            passes > ACTIVE_SET_PASSES,
         );
         if consistent != Some(true) {
+            if self.trace {
+                eprintln!(
+                    "  newton: active set not consistent ({consistent:?}) after {} passes, flagged {:?}, {:.1} ms",
+                    eqp.passes,
+                    eqp.flagged,
+                    t0.elapsed().as_secs_f64() * 1e3
+                );
+            }
             self.z.copy_from_slice(&self.z_saved);
             return None;
         }
@@ -334,6 +388,13 @@ impl SqpCore {
         m.accept_trial();
         self.evaluate_at_x(m, p, st);
         let new_kkt = self.kkt_residual(m);
+        if self.trace {
+            let (ks, kf, kc) = self.kkt_parts(m);
+            let passes = self.eqp.as_ref().map_or(0, |e| e.passes);
+            eprintln!(
+                "  newton: {passes} passes, kkt {kkt:.2e} -> {new_kkt:.2e} (stat {ks:.2e} feas {kf:.2e} comp {kc:.2e})"
+            );
+        }
         if new_kkt <= st.kkt_tolerance || new_kkt <= 0.1 * kkt {
             return Some((new_kkt, m.objective(p, st, &self.x, false)));
         }
