@@ -215,9 +215,9 @@ impl SqpCore {
                 status = PlanStatus::Failed;
                 break;
             }
-            let t0 = std::time::Instant::now();
+            let t0 = self.trace.then(std::time::Instant::now);
             self.solver.solve();
-            if self.trace {
+            if let Some(t0) = t0 {
                 eprintln!("qp {:.1} ms", t0.elapsed().as_secs_f64() * 1e3);
             }
             qp_solves += 1;
@@ -353,7 +353,7 @@ impl SqpCore {
             self.rhs[k] = self.ub[k] - self.value[k];
         }
         let eqp = self.eqp.as_mut()?;
-        let t0 = std::time::Instant::now();
+        let t0 = self.trace.then(std::time::Instant::now);
         self.z_saved.copy_from_slice(&self.z);
         let consistent = eqp.solve_active_set(
             &self.p,
@@ -373,7 +373,7 @@ impl SqpCore {
                     "  newton: active set not consistent ({consistent:?}) after {} passes, flagged {:?}, {:.1} ms",
                     eqp.passes,
                     eqp.flagged,
-                    t0.elapsed().as_secs_f64() * 1e3
+                    t0.map_or(0.0, |t| t.elapsed().as_secs_f64() * 1e3)
                 );
             }
             self.z.copy_from_slice(&self.z_saved);
