@@ -183,6 +183,36 @@ impl LeaderTrace {
     pub fn is_empty(&self) -> bool {
         self.time.is_empty()
     }
+
+    /// A window `ts..te` of `cycle` (the whole cycle if None) on this trace: (ts, te, the index
+    /// of ts, the number of steps), or an error naming the window if it lies outside the cycle
+    /// or holds fewer than `min_steps` whole steps.
+    pub fn window(
+        &self,
+        cycle: &Cycle,
+        window: Option<(f64, f64)>,
+        min_steps: usize,
+    ) -> Result<(f64, f64, usize, usize)> {
+        let (c0, c1) = (cycle.time[0], cycle.time[cycle.time.len() - 1]);
+        let (ts, te) = window.unwrap_or((c0, c1));
+        if ts < c0 - 1e-9 || te > c1 + 1e-9 {
+            return Err(EcoError::param(
+                "window",
+                format!("{ts}..{te} s lies outside cycle `{}` ({c0}..{c1} s)", cycle.name),
+            ));
+        }
+        let i0 = self.index_of(ts);
+        let steps = ((te - ts) / self.dt).round() as usize;
+        if steps < min_steps || i0 + steps >= self.len() {
+            let what =
+                if min_steps <= 1 { "no full step".to_string() } else { format!("fewer than {min_steps} steps") };
+            return Err(EcoError::param(
+                "window",
+                format!("{ts}..{te} s holds {what} of {} s of cycle `{}`", self.dt, cycle.name),
+            ));
+        }
+        Ok((ts, te, i0, steps))
+    }
 }
 
 /// Predicts the leader over `out_s.len()` stages from its current (s, v, a) at constant

@@ -190,22 +190,7 @@ impl WindowProblem {
         config.validate()?;
         let dt = config.dt;
         let leader = LeaderTrace::from_cycle(cycle, dt)?;
-        let (c0, c1) = (cycle.time[0], cycle.time[cycle.time.len() - 1]);
-        let (ts, te) = config.window.unwrap_or((c0, c1));
-        if ts < c0 - 1e-9 || te > c1 + 1e-9 {
-            return Err(EcoError::param(
-                "window",
-                format!("{ts}..{te} s lies outside cycle `{}` ({c0}..{c1} s)", cycle.name),
-            ));
-        }
-        let i0 = leader.index_of(ts);
-        let steps = ((te - ts) / dt).round() as usize;
-        if steps < 3 || i0 + steps >= leader.len() {
-            return Err(EcoError::param(
-                "window",
-                format!("{ts}..{te} s holds fewer than 3 steps of {dt} s of cycle `{}`", cycle.name),
-            ));
-        }
+        let (ts, _te, i0, steps) = leader.window(cycle, config.window, 3)?;
         let ctl = config.controller;
         let model = VehicleModel::from(vehicle);
         let s0 = leader.s[i0] - config.d_init;

@@ -188,19 +188,7 @@ pub fn simulate_observed(
     config.validate()?;
     let dt = config.dt;
     let leader = LeaderTrace::from_cycle(cycle, dt)?;
-    let (ts, te) = config.window.unwrap_or((cycle.time[0], cycle.time[cycle.time.len() - 1]));
-    let (c0, c1) = (cycle.time[0], cycle.time[cycle.time.len() - 1]);
-    if ts < c0 - 1e-9 || te > c1 + 1e-9 {
-        return Err(EcoError::param(
-            "window",
-            format!("{ts}..{te} s lies outside cycle `{}` ({c0}..{c1} s)", cycle.name),
-        ));
-    }
-    let i0 = leader.index_of(ts);
-    let steps = ((te - ts) / dt).round() as usize;
-    if steps < 1 || i0 + steps >= leader.len() {
-        return Err(EcoError::param("window", format!("{ts}..{te} s holds no full step of cycle `{}`", cycle.name)));
-    }
+    let (ts, te, i0, steps) = leader.window(cycle, config.window, 1)?;
     planner.reset();
 
     let ctl = config.controller;

@@ -177,16 +177,7 @@ impl SqpCore {
         if newton_first {
             m.jacobian(p, &mut self.a);
             kkt = self.kkt_residual(m);
-            while kkt > st.kkt_tolerance && iterations < st.max_iterations {
-                match self.newton_step(m, p, st, kkt, ACTIVE_SET_PASSES) {
-                    Some((new_kkt, new_f)) => {
-                        iterations += 1;
-                        kkt = new_kkt;
-                        f = new_f;
-                    }
-                    None => break,
-                }
-            }
+            kkt = self.newton_steps(m, p, st, kkt, ACTIVE_SET_PASSES, &mut iterations, &mut f);
             if kkt <= st.kkt_tolerance {
                 status = PlanStatus::Converged;
                 need_qp = false;
@@ -317,15 +308,8 @@ impl SqpCore {
             } else {
                 (ACTIVE_SET_PASSES + self.passes_per_change * changed).min(MAX_PASSES)
             };
-            while st.active_set_newton && alpha == 1.0 && kkt > st.kkt_tolerance && iterations < st.max_iterations {
-                match self.newton_step(m, p, st, kkt, passes) {
-                    Some((new_kkt, new_f)) => {
-                        iterations += 1;
-                        kkt = new_kkt;
-                        f = new_f;
-                    }
-                    None => break,
-                }
+            if st.active_set_newton && alpha == 1.0 {
+                kkt = self.newton_steps(m, p, st, kkt, passes, &mut iterations, &mut f);
             }
             if kkt <= st.kkt_tolerance {
                 status = PlanStatus::Converged;
@@ -339,6 +323,32 @@ impl SqpCore {
     /// One Newton step on the current active set from the current iterate. Kept, with its
     /// multipliers, when they are dual feasible and the KKT residual falls to the tolerance
     /// or by a factor 10; otherwise the iterate is left as it was. Returns (KKT, objective).
+    /// Newton steps while they are kept and the tolerance is not reached (each counted as an
+    /// iteration, the objective `f` updated); returns the KKT residual reached.
+    #[allow(clippy::too_many_arguments)]
+    fn newton_steps<M: SqpModel>(
+        &mut self,
+        m: &mut M,
+        p: &M::Problem,
+        st: &SqpSettings,
+        mut kkt: f64,
+        passes: usize,
+        iterations: &mut u32,
+        f: &mut f64,
+    ) -> f64 {
+        while kkt > st.kkt_tolerance && *iterations < st.max_iterations {
+            match self.newton_step(m, p, st, kkt, passes) {
+                Some((new_kkt, new_f)) => {
+                    *iterations += 1;
+                    kkt = new_kkt;
+                    *f = new_f;
+                }
+                None => break,
+            }
+        }
+        kkt
+    }
+
     fn newton_step<M: SqpModel>(
         &mut self,
         m: &mut M,
