@@ -31,6 +31,29 @@ const REFINEMENT_STEPS: usize = 3;
 /// the caller asks for more.
 pub(crate) const ACTIVE_SET_PASSES: usize = 8;
 
+/// Moves a plan's active set one stage earlier to guess the next plan's (the last stage
+/// repeated, as the warm start repeats the variables): row k of stage i >= 1 takes row k of
+/// stage i + 1, and stage 0's row j takes row `stage0_from[j]` of stage 1. `row(i, k)` is
+/// the index of row k of stage i >= 1, `row0(j)` that of stage 0's row j.
+pub(crate) fn shift_active_set(
+    active: &mut [bool],
+    stages: usize,
+    rows_per_stage: usize,
+    row: impl Fn(usize, usize) -> usize,
+    row0: impl Fn(usize) -> usize,
+    stage0_from: &[usize],
+) {
+    for (j, &from) in stage0_from.iter().enumerate() {
+        active[row0(j)] = active[row(1, from)];
+    }
+    for i in 1..stages {
+        let from = (i + 1).min(stages - 1);
+        for k in 0..rows_per_stage {
+            active[row(i, k)] = active[row(from, k)];
+        }
+    }
+}
+
 /// A reusable solver of the equality-constrained QP for one (P, A) sparsity pattern.
 pub(crate) struct EqpSolver {
     nv: usize,

@@ -18,7 +18,7 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, SupportedConeT, ZeroConeT};
 
 use crate::error::{EcoError, Result};
-use crate::planner::eqp::EqpSolver;
+use crate::planner::eqp::{shift_active_set, EqpSolver};
 use crate::planner::{Plan, PlanStatus, Planner};
 use crate::problem::HorizonProblem;
 use crate::sparse::{ClarabelSettings, Triplets};
@@ -285,15 +285,14 @@ impl Workspace {
     /// The previous active set shifted one stage (the last stage repeated), solved and
     /// corrected by the active-set method; true if that reached the QP's optimum.
     fn try_active_set(&mut self, lay: Layout) -> bool {
-        let n = lay.n;
-        self.active[lay.stage_row(0, 0)] = self.active[lay.stage_row(1, A_HI)];
-        self.active[lay.stage_row(0, 1)] = self.active[lay.stage_row(1, A_LO)];
-        for i in 1..n {
-            let from = (i + 1).min(n - 1);
-            for k in 0..8 {
-                self.active[lay.stage_row(i, k)] = self.active[lay.stage_row(from, k)];
-            }
-        }
+        shift_active_set(
+            &mut self.active,
+            lay.n,
+            8,
+            |i, k| lay.stage_row(i, k),
+            |j| lay.stage_row(0, j),
+            &[A_HI, A_LO],
+        );
         let Some(eqp) = self.eqp.as_mut() else { return false };
         // The QP in x itself: gradient q at x = 0, residual b.
         let found = eqp.solve_active_set(

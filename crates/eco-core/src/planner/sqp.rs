@@ -36,6 +36,7 @@
 use clarabel::algebra::CscMatrix;
 
 use crate::error::{positive, EcoError, Result};
+use crate::planner::eqp::shift_active_set;
 use crate::planner::sqp_core::{
     add_band_hessian, band_b, band_slots, band_v, convexify, push_band_pattern, Band2, BandSlots, SqpCore, SqpModel,
     StageEval,
@@ -605,18 +606,16 @@ impl Workspace {
     /// (as the warm start does with the variables); stage 0 takes stage 1's bound rows.
     fn shift_active(&mut self) {
         let lay = self.model.lay;
-        let n = lay.n;
-        let active = &mut self.core.active;
+        // Stage 0's rows are A, B, U bounds in the order of stage 1's.
         let stage0_from = [row::A_HI, row::A_LO, row::B_HI, row::B_LO, row::U_HI, row::U_LO];
-        for (k, &from) in stage0_from.iter().enumerate() {
-            active[lay.row0(k)] = active[lay.row(1, from)];
-        }
-        for i in 1..n {
-            let from = (i + 1).min(n - 1);
-            for k in 0..lay.stage_rows() {
-                active[lay.row(i, k)] = active[lay.row(from, k)];
-            }
-        }
+        shift_active_set(
+            &mut self.core.active,
+            lay.n,
+            lay.stage_rows(),
+            |i, k| lay.row(i, k),
+            |j| lay.row0(j),
+            &stage0_from,
+        );
     }
 }
 
