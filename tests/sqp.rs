@@ -191,3 +191,40 @@ fn warm_started_plans_reach_the_cold_optimum() {
     assert!(newton_only * 2 > n, "only {newton_only} of {n} warm plans were solved by Newton steps alone");
     eprintln!("{n} steps ({newton_only} without a QP): objectives within {worst:.2e}, speeds within {worst_v:.2e} m/s");
 }
+
+#[test]
+fn a_leader_pulling_away_is_planned_softened_without_proving_it_again_each_step() {
+    // A leader that accelerates to 40 m/s (the ego's limit is 27): from about 20 s the band
+    // cannot be kept and every plan is softened. After the first, each plan starts on the
+    // softened problem with the previous plan's active set: no QP to prove the hard problem
+    // infeasible again (at N = 1000 that proof took half of a plan's time). It must reach
+    // the same optimum as a cold planner, which first proves it and then solves by QPs.
+    let cycle = Cycle::new("pulling away", vec![0.0, 10.0, 17.0, 30.0], vec![26.0, 26.0, 40.0, 40.0]).unwrap();
+    let cfg = SimConfig {
+        window: Some((0.0, 30.0)),
+        record_problems_every: 1,
+        controller: settings::preset("sqp").unwrap(),
+        ..Default::default()
+    };
+    let mut recorder = SqpPlanner::new(SqpSettings::default()).unwrap();
+    let problems = simulate(&Vehicle::truck(), &Road::flat(), &cycle, &cfg, &mut recorder).unwrap().problems;
+    let mut warm = SqpPlanner::new(SqpSettings::default()).unwrap();
+    let (mut a, mut b) = (Plan::default(), Plan::default());
+    let (mut softened, mut without_qp, mut previous_softened) = (0, 0, false);
+    for (k, p) in problems.iter().enumerate() {
+        warm.plan(p, &mut a).unwrap();
+        SqpPlanner::new(SqpSettings::default()).unwrap().plan(p, &mut b).unwrap();
+        assert_eq!(a.status, b.status, "step {k}");
+        let rel = (a.objective - b.objective).abs() / b.objective.abs();
+        assert!(rel <= 1e-6, "step {k}: warm {} cold {} ({rel:.2e})", a.objective, b.objective);
+        if a.status == PlanStatus::InfeasibleSoftened {
+            assert!(b.qp_solves >= 2, "step {k}: a cold softened plan proves infeasibility first");
+            softened += 1;
+            without_qp += usize::from(previous_softened && a.qp_solves == 0);
+        }
+        previous_softened = a.status == PlanStatus::InfeasibleSoftened;
+    }
+    assert!(softened >= 50, "only {softened} softened plans");
+    assert!(without_qp * 10 >= softened * 8, "{without_qp} of {softened} softened plans without a QP");
+    eprintln!("{softened} softened plans, {without_qp} of them without a QP");
+}

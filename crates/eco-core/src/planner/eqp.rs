@@ -31,10 +31,15 @@ const REFINEMENT_STEPS: usize = 3;
 /// the caller asks for more.
 pub(crate) const ACTIVE_SET_PASSES: usize = 8;
 
-/// Moves a plan's active set one stage earlier to guess the next plan's (the last stage
-/// repeated, as the warm start repeats the variables): row k of stage i >= 1 takes row k of
-/// stage i + 1, and stage 0's row j takes row `stage0_from[j]` of stage 1. `row(i, k)` is
-/// the index of row k of stage i >= 1, `row0(j)` that of stage 0's row j.
+/// Moves a plan's active set one stage earlier to guess the next plan's: row k of stage
+/// 1 <= i < N - 2 takes row k of stage i + 1, and stage 0's row j takes row `stage0_from[j]`
+/// of stage 1. The last stage keeps its rows and stage N - 2 its own (so stage N - 2's
+/// pattern is repeated, not the last stage's): what happens at the end of a horizon (the
+/// tail coasts, the gap opens to its bound on the last stage) stays at the end, as it does
+/// in the next plan. Repeating the last stage instead put that end pattern on two stages;
+/// at N = 200 the correction then started with about 130 negative multipliers and 450
+/// violated rows. `row(i, k)` is the index of row k of stage i >= 1, `row0(j)` that of
+/// stage 0's row j.
 pub(crate) fn shift_active_set(
     active: &mut [bool],
     stages: usize,
@@ -46,10 +51,9 @@ pub(crate) fn shift_active_set(
     for (j, &from) in stage0_from.iter().enumerate() {
         active[row0(j)] = active[row(1, from)];
     }
-    for i in 1..stages {
-        let from = (i + 1).min(stages - 1);
+    for i in 1..stages.saturating_sub(2) {
         for k in 0..rows_per_stage {
-            active[row(i, k)] = active[row(from, k)];
+            active[row(i, k)] = active[row(i + 1, k)];
         }
     }
 }
@@ -79,6 +83,8 @@ pub(crate) struct EqpSolver {
     pub flagged: (usize, usize),
     /// Passes the last `solve_active_set` took.
     pub passes: usize,
+    /// Log each correction pass to stderr (`ECOTRAJ_SQP_TRACE`, read once here).
+    trace: bool,
 }
 
 impl EqpSolver {
@@ -139,6 +145,7 @@ impl EqpSolver {
             lin_slack: vec![0.0; nr],
             flagged: (0, 0),
             passes: 0,
+            trace: std::env::var_os("ECOTRAJ_SQP_TRACE").is_some(),
         })
     }
 
@@ -261,7 +268,7 @@ impl EqpSolver {
                     }
                 }
             }
-            if leave.is_none() && join.is_none() {
+            if self.flagged == (0, 0) {
                 for z in &mut y[eq_rows..] {
                     *z = z.max(0.0);
                 }
@@ -272,6 +279,9 @@ impl EqpSolver {
             let left = passes - pass - 1;
             if give_up_early && self.flagged.0.max(self.flagged.1) > 2 * left {
                 return Some(false);
+            }
+            if self.trace {
+                eprintln!("    pass {pass}: leave {leave:?} join {join:?} flagged {:?}", self.flagged);
             }
             if let Some(k) = leave {
                 active[k] = false;
@@ -303,6 +313,16 @@ impl EqpSolver {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_shift_keeps_the_end_of_the_horizon_at_the_end() {
+        // 5 stages of 2 rows (stage 0 has 1 row, taken from stage 1's row 1).
+        let row = |i: usize, k: usize| 1 + 2 * (i - 1) + k;
+        let mut active = vec![false, true, false, false, true, false, false, true, true];
+        shift_active_set(&mut active, 5, 2, row, |_| 0, &[1]);
+        // stage 0 <- stage 1 row 1; stage 1 <- 2, stage 2 <- 3; stage 3 and the last keep theirs.
+        assert_eq!(active, vec![false, false, true, false, false, false, false, true, true]);
+    }
 
     /// min 1/2 (x0^2 + x1^2) - x0 - x1  s.t. x0 + x1 = 1 (active), x0 <= 5 (inactive):
     /// x = (0.5, 0.5), y = 0.5 on the active row.

@@ -38,8 +38,8 @@ use clarabel::algebra::CscMatrix;
 use crate::error::{positive, EcoError, Result};
 use crate::planner::eqp::shift_active_set;
 use crate::planner::sqp_core::{
-    add_band_hessian, band_b, band_slots, band_v, convexify, push_band_pattern, Band2, BandSlots, SqpCore, SqpModel,
-    StageEval,
+    add_band_hessian, band_b, band_slots, band_v, convexify, push_band_pattern, Band2, BandSlots, RunOutcome, SqpCore,
+    SqpModel, StageEval,
 };
 use crate::planner::{Plan, PlanStatus, Planner};
 use crate::problem::HorizonProblem;
@@ -258,12 +258,14 @@ pub struct SqpPlanner {
     hard: Option<Workspace>,
     soft: Option<Workspace>,
     warm: WarmStart,
+    /// The previous plan needed the softened band (its workspace holds the seeding active set).
+    softened: bool,
 }
 
 impl SqpPlanner {
     pub fn new(settings: SqpSettings) -> Result<Self> {
         settings.validate()?;
-        Ok(SqpPlanner { settings, hard: None, soft: None, warm: WarmStart::default() })
+        Ok(SqpPlanner { settings, hard: None, soft: None, warm: WarmStart::default(), softened: false })
     }
 
     pub fn settings(&self) -> &SqpSettings {
@@ -294,34 +296,58 @@ impl Planner for SqpPlanner {
                 z_u_lo: vec![0.0; n],
             };
         }
-        let hard = self.hard.as_mut().expect("workspace built above");
-        if hard.solve(p, &self.settings, out, &mut self.warm) == Outcome::Done {
-            if let Some(soft) = self.soft.as_mut() {
-                soft.active_seeds = false;
+        // After a plan that needed the softened band, the next one most likely does too:
+        // proving the hard problem infeasible first would cost a QP (at N = 1000 about half
+        // of a plan's time). The exact penalty gives the hard optimum whenever one exists,
+        // so a softened solve that needs no slack is that optimum.
+        let soft_first = self.softened && self.soft.as_ref().is_some_and(|w| w.active_seeds);
+        let mut proof = None;
+        if !soft_first {
+            let hard = self.hard.as_mut().expect("workspace built above");
+            match hard.solve(p, &self.settings, out, &mut self.warm) {
+                Outcome::Done => {
+                    if let Some(soft) = self.soft.as_mut() {
+                        soft.active_seeds = false;
+                    }
+                    self.softened = false;
+                    return Ok(());
+                }
+                Outcome::Infeasible(run) => proof = Some(run),
             }
-            return Ok(());
+            hard.active_seeds = false;
         }
-        hard.active_seeds = false;
         if self.soft.is_none() {
             self.soft = Some(Workspace::new(p, &self.settings, true)?);
         }
         let soft = self.soft.as_mut().expect("workspace built above");
         soft.solve(p, &self.settings, out, &mut self.warm);
+        if let Some(run) = proof {
+            // The plan's work includes the hard attempt that proved the band infeasible.
+            out.iterations += run.iterations;
+            out.qp_iterations += run.qp_iterations;
+            out.qp_solves += run.qp_solves;
+        }
+        self.softened = out.status == PlanStatus::InfeasibleSoftened;
+        if !self.softened {
+            // The hard workspace's active set is stale: its next solve starts without it.
+            self.hard.as_mut().expect("workspace built above").active_seeds = false;
+        }
         Ok(())
     }
 
     fn reset(&mut self) {
         self.warm.valid = false;
+        self.softened = false;
     }
 }
 
 /// How a workspace's solve ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy)]
 enum Outcome {
     /// The plan is written (whatever its status).
     Done,
-    /// The hard problem's QP is infeasible: solve the softened problem instead.
-    Infeasible,
+    /// The hard problem's QP is infeasible (the work it took): solve the softened problem.
+    Infeasible(RunOutcome),
 }
 
 impl SqpModel for HorizonModel {
@@ -482,7 +508,8 @@ impl Workspace {
                 p0.nzval[s] = 1.0;
             }
         }
-        let core = SqpCore::new(pm, &p0, am, lay.eq_rows(), settings)?;
+        let mut core = SqpCore::new(pm, &p0, am, lay.eq_rows(), settings)?;
+        core.trace = std::env::var_os("ECOTRAJ_SQP_TRACE").is_some();
         let mut band = Band2::default();
         band.resize(m);
         Ok(Workspace {
@@ -554,8 +581,12 @@ impl Workspace {
             self.shift_active();
         }
         let run = self.core.run(&mut self.model, p, st, newton_first, !lay.soft);
+        if self.core.trace {
+            let problem = if lay.soft { "softened" } else { "hard" };
+            eprintln!("plan ({problem} band, Newton first: {newton_first}): {run:?}");
+        }
         if run.infeasible {
-            return Outcome::Infeasible;
+            return Outcome::Infeasible(run);
         }
         let mut status = run.status;
 

@@ -1,0 +1,62 @@
+//! Time per stage against the horizon: record the SQP closed loop's problems at each N (truck
+//! or sedan, HWFET from START, steep road), solve them with each planner warm as in the
+//! closed loop, print the median per plan and per stage, the iterations, QPs and statuses.
+//! cargo run --release --example horizon_scaling -- [truck|sedan] [START] [STEPS] [N,N,...]
+//! PLANNERS=qp,sqp selects the planners; with ECOTRAJ_SQP_TRACE=1 the SQP logs every plan
+//! and every active-set correction pass.
+use eco_core::*;
+use std::time::Instant;
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let veh = Vehicle::preset(args.get(1).map(String::as_str).unwrap_or("truck")).unwrap();
+    let start: f64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(12.0);
+    let steps: usize = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(30);
+    let horizons: Vec<usize> = args
+        .get(4)
+        .map(|s| s.split(',').map(|x| x.parse().unwrap()).collect())
+        .unwrap_or_else(|| vec![20, 50, 100, 200, 500, 1000]);
+    let cycle = Cycle::standard("HWFET").unwrap();
+    for &n in &horizons {
+        let cfg = SimConfig {
+            window: Some((start, start + steps as f64 * 0.1)),
+            horizon: n as f64 * 0.1,
+            record_problems_every: 1,
+            controller: settings::preset("sqp").unwrap(),
+            ..Default::default()
+        };
+        let mut rec = SqpPlanner::new(SqpSettings::default()).unwrap();
+        let problems = simulate(&veh, &Road::steep(), &cycle, &cfg, &mut rec).unwrap().problems;
+        let only = std::env::var("PLANNERS").unwrap_or_else(|_| "qp,sqp".into());
+        for name in only.split(',') {
+            if std::env::var_os("ECOTRAJ_SQP_TRACE").is_some() {
+                eprintln!("=== solving with {name}");
+            }
+            let mut p = planner::by_name(name).unwrap();
+            let mut plan = Plan::default();
+            let mut times = Vec::new();
+            let (mut its, mut qps, mut ipm) = (0u32, 0u32, 0u32);
+            let mut statuses = std::collections::BTreeMap::new();
+            for prob in &problems {
+                let t = Instant::now();
+                p.plan(prob, &mut plan).unwrap();
+                times.push(t.elapsed().as_secs_f64() * 1e3);
+                its += plan.iterations;
+                qps += plan.qp_solves;
+                ipm += plan.qp_iterations;
+                *statuses.entry(format!("{:?}", plan.status)).or_insert(0) += 1;
+            }
+            let s = SolveStats::from_samples(&times);
+            let k = problems.len() as f64;
+            println!(
+                "N {n:>5} {name:>4}: p50 {:8.3} ms  {:6.2} us/stage | {:.2} it/plan {:.2} QPs/plan {:.1} IPM/QP | {:?}",
+                s.p50,
+                s.p50 * 1e3 / n as f64,
+                its as f64 / k,
+                qps as f64 / k,
+                ipm as f64 / qps.max(1) as f64,
+                statuses
+            );
+        }
+    }
+}
