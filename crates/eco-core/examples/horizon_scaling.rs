@@ -2,7 +2,7 @@
 //! or sedan, HWFET from START, steep road), solve them with each planner warm as in the
 //! closed loop, print the median per plan and per stage, the iterations, QPs and statuses.
 //! cargo run --release --example horizon_scaling -- [truck|sedan] [START] [STEPS] [N,N,...]
-//! PLANNERS=qp,sqp selects the planners; with ECOTRAJ_SQP_TRACE=1 the SQP logs every plan
+//! PLANNERS=qp,sqp selects the planners, REPEAT=k times each problem k times (least kept); with ECOTRAJ_SQP_TRACE=1 the SQP logs every plan
 //! and every active-set correction pass.
 use eco_core::*;
 use std::time::Instant;
@@ -32,19 +32,27 @@ fn main() {
             if std::env::var_os("ECOTRAJ_SQP_TRACE").is_some() {
                 eprintln!("=== solving with {name}");
             }
-            let mut p = planner::by_name(name).unwrap();
-            let mut plan = Plan::default();
-            let mut times = Vec::new();
+            // Each problem's time is its least over REPEAT passes of the whole sequence (a
+            // fresh planner each, so every pass is warm-started alike): on a shared machine
+            // the least time is the one without preemption.
+            let repeat: usize = std::env::var("REPEAT").ok().and_then(|s| s.parse().ok()).unwrap_or(1);
+            let mut times = vec![f64::INFINITY; problems.len()];
             let (mut its, mut qps, mut ipm) = (0u32, 0u32, 0u32);
             let mut statuses = std::collections::BTreeMap::new();
-            for prob in &problems {
-                let t = Instant::now();
-                p.plan(prob, &mut plan).unwrap();
-                times.push(t.elapsed().as_secs_f64() * 1e3);
-                its += plan.iterations;
-                qps += plan.qp_solves;
-                ipm += plan.qp_iterations;
-                *statuses.entry(format!("{:?}", plan.status)).or_insert(0) += 1;
+            for pass in 0..repeat {
+                let mut p = planner::by_name(name).unwrap();
+                let mut plan = Plan::default();
+                for (k, prob) in problems.iter().enumerate() {
+                    let t = Instant::now();
+                    p.plan(prob, &mut plan).unwrap();
+                    times[k] = times[k].min(t.elapsed().as_secs_f64() * 1e3);
+                    if pass == 0 {
+                        its += plan.iterations;
+                        qps += plan.qp_solves;
+                        ipm += plan.qp_iterations;
+                        *statuses.entry(format!("{:?}", plan.status)).or_insert(0) += 1;
+                    }
+                }
             }
             let s = SolveStats::from_samples(&times);
             let k = problems.len() as f64;

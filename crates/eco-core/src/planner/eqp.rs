@@ -25,8 +25,11 @@ use crate::sparse::Triplets;
 
 /// Static regularisation of the KKT matrix's diagonal (+ on variables, - on active rows).
 const REGULARISATION: f64 = 1e-9;
-/// Refinement steps on the exact system.
+/// Refinement steps on the exact system, at most.
 const REFINEMENT_STEPS: usize = 3;
+/// Refinement stops at this residual relative to the right-hand side (round-off: the floor
+/// is about 3e-16 of it) or when a step no longer halves the residual.
+const REFINEMENT_TOLERANCE: f64 = 1e-14;
 /// Passes of the active-set correction before giving up (to the interior-point QP), unless
 /// the caller asks for more.
 pub(crate) const ACTIVE_SET_PASSES: usize = 8;
@@ -196,15 +199,22 @@ impl EqpSolver {
         self.sol.copy_from_slice(&self.rhs);
         self.ldl.solve(&mut self.sol);
         let mut worst = self.refine_residual();
+        // An absolute 1e-13 was out of reach (the round-off floor of a right-hand side of
+        // ~1e3 is ~2e-13), so every solve took all its steps, the last ones changing nothing.
+        let floor = REFINEMENT_TOLERANCE * (1.0 + self.rhs.iter().fold(0.0f64, |m, x| m.max(x.abs())));
         for _ in 0..REFINEMENT_STEPS {
-            if worst <= 1e-13 || worst.is_nan() {
+            if worst <= floor || worst.is_nan() {
                 break;
             }
             self.ldl.solve(&mut self.residual);
             for (x, c) in self.sol.iter_mut().zip(&self.residual) {
                 *x += c;
             }
+            let before = worst;
             worst = self.refine_residual();
+            if worst > 0.5 * before {
+                break;
+            }
         }
         if !worst.is_finite() {
             return None;
