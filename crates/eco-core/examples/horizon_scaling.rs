@@ -3,7 +3,8 @@
 //! closed loop, print the median per plan and per stage, the iterations, QPs and statuses.
 //! cargo run --release --example horizon_scaling -- [truck|sedan] [START] [STEPS] [N,N,...]
 //! PLANNERS=qp,sqp selects the planners, REPEAT=k times each problem k times (least kept); with ECOTRAJ_SQP_TRACE=1 the SQP logs every plan
-//! and every active-set correction pass.
+//! and every active-set correction pass. Instructions, repeatable on a loaded machine:
+//! valgrind --tool=callgrind --toggle-collect='*solve_sequence*' target/release/examples/horizon_scaling ...
 use eco_core::*;
 use std::time::Instant;
 
@@ -40,13 +41,9 @@ fn main() {
             let (mut its, mut qps, mut ipm) = (0u32, 0u32, 0u32);
             let mut statuses = std::collections::BTreeMap::new();
             for pass in 0..repeat {
-                let mut p = planner::by_name(name).unwrap();
-                let mut plan = Plan::default();
-                for (k, prob) in problems.iter().enumerate() {
-                    let t = Instant::now();
-                    p.plan(prob, &mut plan).unwrap();
-                    times[k] = times[k].min(t.elapsed().as_secs_f64() * 1e3);
-                    if pass == 0 {
+                let plans = solve_sequence(name, &problems, &mut times);
+                if pass == 0 {
+                    for plan in plans {
                         its += plan.iterations;
                         qps += plan.qp_solves;
                         ipm += plan.qp_iterations;
@@ -67,4 +64,21 @@ fn main() {
             );
         }
     }
+}
+
+/// Solves the sequence with a fresh planner, warm from plan to plan; keeps each problem's
+/// least time in `times`. Not inlined, so that `valgrind --tool=callgrind
+/// --toggle-collect='*solve_sequence*'` counts the solves alone.
+#[inline(never)]
+fn solve_sequence(name: &str, problems: &[HorizonProblem], times: &mut [f64]) -> Vec<Plan> {
+    let mut p = planner::by_name(name).unwrap();
+    let mut plan = Plan::default();
+    let mut plans = Vec::with_capacity(problems.len());
+    for (k, prob) in problems.iter().enumerate() {
+        let t = Instant::now();
+        p.plan(prob, &mut plan).unwrap();
+        times[k] = times[k].min(t.elapsed().as_secs_f64() * 1e3);
+        plans.push(plan.clone());
+    }
+    plans
 }
