@@ -228,7 +228,7 @@ impl EqpSolver {
     /// active-set method would, one row each way per pass (the most negative multiplier
     /// leaves, the most violated inactive row joins; changing every flagged row at once
     /// oscillates), for up to `passes` passes, each one numeric refactorisation; with
-    /// `give_up_early`, stops as soon as too many rows are flagged to finish. Rows below
+    /// from pass `give_up_after` on, stops as soon as too many rows are flagged to finish. Rows below
     /// `eq_rows` are equalities, always active. Returns whether the final set is consistent
     /// (multipliers >= 0, every other row satisfied to 1e-9): then (d, y) is a KKT point of
     /// the QP, with the multipliers clamped at zero.
@@ -244,7 +244,7 @@ impl EqpSolver {
         d: &mut [f64],
         y: &mut [f64],
         passes: usize,
-        give_up_early: bool,
+        give_up_after: usize,
     ) -> Option<bool> {
         self.passes = 0;
         for pass in 0..passes {
@@ -287,7 +287,7 @@ impl EqpSolver {
             // Each pass moves one row each way (a joining row may fix a neighbour too): with
             // more than twice the passes left flagged, the set cannot be corrected in time.
             let left = passes - pass - 1;
-            if give_up_early && self.flagged.0.max(self.flagged.1) > 2 * left {
+            if pass >= give_up_after && self.flagged.0.max(self.flagged.1) > 2 * left {
                 return Some(false);
             }
             if self.trace {

@@ -305,7 +305,7 @@ impl Workspace {
             &mut self.x,
             &mut self.z,
             crate::planner::eqp::ACTIVE_SET_PASSES,
-            false,
+            usize::MAX,
         );
         found == Some(true)
     }

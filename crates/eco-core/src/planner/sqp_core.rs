@@ -88,6 +88,9 @@ pub(crate) struct SqpCore {
     /// planner's fixed 8). A whole window's QP leaves tens of rows for the Newton step to
     /// correct, one a pass; a horizon plan's, a few.
     pub passes_per_change: usize,
+    /// Interior-point iterations of the last QP: what a failed Newton-first correction would
+    /// cost, in passes, had the plan gone to a QP straight away.
+    last_qp_iterations: usize,
 }
 
 impl SqpCore {
@@ -125,6 +128,7 @@ impl SqpCore {
             z_saved: vec![0.0; nr],
             trace: false,
             passes_per_change: 0,
+            last_qp_iterations: 0,
         })
     }
 
@@ -177,7 +181,13 @@ impl SqpCore {
         if newton_first {
             m.jacobian(p, &mut self.a);
             kkt = self.kkt_residual(m);
-            kkt = self.newton_steps(m, p, st, kkt, ACTIVE_SET_PASSES, &mut iterations, &mut f);
+            // A pass (one LDL^T and solve) costs less than one interior-point iteration (about
+            // a third: Clarabel factors a larger system and refines more), so up to as many
+            // passes as the last QP took iterations cost less than that QP would; at N = 1000
+            // it takes ~40, at N = 50 ~11. Hopeless corrections still stop early.
+            let passes = ACTIVE_SET_PASSES.max(self.last_qp_iterations);
+            // Give up early only beyond the usual 8 passes: a join often fixes several rows.
+            kkt = self.newton_steps(m, p, st, kkt, passes, ACTIVE_SET_PASSES, &mut iterations, &mut f);
             if kkt <= st.kkt_tolerance {
                 status = PlanStatus::Converged;
                 need_qp = false;
@@ -214,6 +224,7 @@ impl SqpCore {
             qp_solves += 1;
             let sol = &self.solver.solution;
             qp_iterations += sol.iterations;
+            self.last_qp_iterations = sol.iterations as usize;
             let ok = matches!(sol.status, SolverStatus::Solved | SolverStatus::AlmostSolved)
                 && sol.x.iter().all(|v| v.is_finite())
                 && sol.z.iter().all(|v| v.is_finite());
@@ -309,7 +320,8 @@ impl SqpCore {
                 (ACTIVE_SET_PASSES + self.passes_per_change * changed).min(MAX_PASSES)
             };
             if st.active_set_newton && alpha == 1.0 {
-                kkt = self.newton_steps(m, p, st, kkt, passes, &mut iterations, &mut f);
+                let give_up_after = if passes > ACTIVE_SET_PASSES { 0 } else { usize::MAX };
+                kkt = self.newton_steps(m, p, st, kkt, passes, give_up_after, &mut iterations, &mut f);
             }
             if kkt <= st.kkt_tolerance {
                 status = PlanStatus::Converged;
@@ -324,7 +336,8 @@ impl SqpCore {
     /// multipliers, when they are dual feasible and the KKT residual falls to the tolerance
     /// or by a factor 10; otherwise the iterate is left as it was. Returns (KKT, objective).
     /// Newton steps while they are kept and the tolerance is not reached (each counted as an
-    /// iteration, the objective `f` updated); returns the KKT residual reached.
+    /// iteration, the objective `f` updated), each correcting the active set for up to
+    /// `passes` passes (giving up early from pass `give_up_after`); returns the KKT reached.
     #[allow(clippy::too_many_arguments)]
     fn newton_steps<M: SqpModel>(
         &mut self,
@@ -333,11 +346,12 @@ impl SqpCore {
         st: &SqpSettings,
         mut kkt: f64,
         passes: usize,
+        give_up_after: usize,
         iterations: &mut u32,
         f: &mut f64,
     ) -> f64 {
         while kkt > st.kkt_tolerance && *iterations < st.max_iterations {
-            match self.newton_step(m, p, st, kkt, passes) {
+            match self.newton_step(m, p, st, kkt, passes, give_up_after) {
                 Some((new_kkt, new_f)) => {
                     *iterations += 1;
                     kkt = new_kkt;
@@ -356,6 +370,7 @@ impl SqpCore {
         st: &SqpSettings,
         kkt: f64,
         passes: usize,
+        give_up_after: usize,
     ) -> Option<(f64, f64)> {
         let eq = self.eq_rows;
         m.hessian(p, &self.z, &mut self.p, true);
@@ -375,7 +390,7 @@ impl SqpCore {
             &mut self.step,
             &mut self.z,
             passes,
-            passes > ACTIVE_SET_PASSES,
+            give_up_after,
         );
         if consistent != Some(true) {
             if self.trace {
