@@ -88,6 +88,8 @@ pub(crate) struct EqpSolver {
     pub passes: usize,
     /// Log each correction pass to stderr (`ECOTRAJ_SQP_TRACE`, read once here).
     trace: bool,
+    /// Move every flagged row at once when too many are off (see `solve_active_set`).
+    pub bulk_moves: bool,
 }
 
 impl EqpSolver {
@@ -149,6 +151,7 @@ impl EqpSolver {
             flagged: (0, 0),
             passes: 0,
             trace: std::env::var_os("ECOTRAJ_SQP_TRACE").is_some(),
+            bulk_moves: false,
         })
     }
 
@@ -226,12 +229,14 @@ impl EqpSolver {
 
     /// Solves the QP on a guessed active set and corrects the guess as a primal-dual
     /// active-set method would, one row each way per pass (the most negative multiplier
-    /// leaves, the most violated inactive row joins; changing every flagged row at once
-    /// oscillates), for up to `passes` passes, each one numeric refactorisation; with
-    /// from pass `give_up_after` on, stops as soon as too many rows are flagged to finish. Rows below
-    /// `eq_rows` are equalities, always active. Returns whether the final set is consistent
-    /// (multipliers >= 0, every other row satisfied to 1e-9): then (d, y) is a KKT point of
-    /// the QP, with the multipliers clamped at zero.
+    /// leaves, the most violated inactive row joins), for up to `passes` passes, each one
+    /// numeric refactorisation. With `bulk_moves`, when more rows are flagged than single
+    /// moves could correct in all the passes, every flagged row moves at once, for as long as that reduces their
+    /// number (changing every flagged row each pass oscillates). From pass `give_up_after` on,
+    /// it stops as soon as too many rows are flagged to finish. Rows below `eq_rows` are
+    /// equalities, always active. Returns whether the final set is consistent (multipliers at
+    /// least zero, every other row satisfied to 1e-9): then (d, y) is a KKT point of the QP,
+    /// with the multipliers clamped at zero.
     #[allow(clippy::too_many_arguments)]
     pub fn solve_active_set(
         &mut self,
@@ -247,6 +252,7 @@ impl EqpSolver {
         give_up_after: usize,
     ) -> Option<bool> {
         self.passes = 0;
+        let mut last_bulk = usize::MAX;
         for pass in 0..passes {
             self.passes += 1;
             self.solve(p, a, active, grad, r, d, y)?;
@@ -287,6 +293,27 @@ impl EqpSolver {
             // Each pass moves one row each way (a joining row may fix a neighbour too): with
             // more than twice the passes left flagged, the set cannot be corrected in time.
             let left = passes - pass - 1;
+            let total = self.flagged.0 + self.flagged.1;
+            if self.bulk_moves && total > 2 * passes && total < last_bulk {
+                // Too many rows off to move one a pass (after a jump in the leader's
+                // acceleration the far end of a long horizon changes in hundreds of rows):
+                // move every flagged row at once, the primal-dual active-set step, as long
+                // as that leaves fewer flagged than the last such step (alone, it can cycle).
+                // At N = 1000 it halves the QP planner's fallbacks to Clarabel on the sedan;
+                // in the SQP it cost QPs at N = 50 (a join there often fixes many rows).
+                last_bulk = total;
+                if self.trace {
+                    eprintln!("    pass {pass}: bulk change of {total} rows");
+                }
+                for k in eq_rows..y.len() {
+                    if active[k] && y[k] < y_tol {
+                        active[k] = false;
+                    } else if !active[k] && self.lin_slack[k] < -1e-9 {
+                        active[k] = true;
+                    }
+                }
+                continue;
+            }
             if pass >= give_up_after && self.flagged.0.max(self.flagged.1) > 2 * left {
                 return Some(false);
             }

@@ -18,7 +18,7 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, SupportedConeT, ZeroConeT};
 
 use crate::error::{EcoError, Result};
-use crate::planner::eqp::{shift_active_set, EqpSolver};
+use crate::planner::eqp::{shift_active_set, EqpSolver, ACTIVE_SET_PASSES};
 use crate::planner::{Plan, PlanStatus, Planner};
 use crate::problem::HorizonProblem;
 use crate::sparse::{ClarabelSettings, Triplets};
@@ -140,6 +140,8 @@ struct Workspace {
     /// Rows active at the last plan (equalities always), and whether they may seed the next.
     active: Vec<bool>,
     active_seeds: bool,
+    /// Interior-point iterations of the last Clarabel solve (the correction's pass budget).
+    last_qp_iterations: usize,
     x: Vec<f64>,
     z: Vec<f64>,
     /// Work for the KKT residual.
@@ -230,7 +232,10 @@ impl QpPlanner {
         let b = vec![0.0; rows];
         let solver = DefaultSolver::new(&pm, &q, &am, &b, &cones, self.settings.clarabel.to_clarabel())
             .map_err(|e| EcoError::Solver(format!("QP set-up: {e:?}")))?;
-        let eqp = EqpSolver::new(&pm, &am);
+        let mut eqp = EqpSolver::new(&pm, &am);
+        if let Some(e) = eqp.as_mut() {
+            e.bulk_moves = true;
+        }
         Ok(Workspace {
             n,
             dt,
@@ -244,6 +249,7 @@ impl QpPlanner {
             eqp,
             active: vec![false; rows],
             active_seeds: false,
+            last_qp_iterations: 0,
             x: vec![0.0; nv],
             z: vec![0.0; rows],
             grad: vec![0.0; nv],
@@ -304,8 +310,10 @@ impl Workspace {
             &self.b,
             &mut self.x,
             &mut self.z,
-            crate::planner::eqp::ACTIVE_SET_PASSES,
-            usize::MAX,
+            // As in the SQP: up to as many passes as the last QP took iterations (a pass
+            // costs less than one), giving up early only beyond the usual 8.
+            ACTIVE_SET_PASSES.max(self.last_qp_iterations),
+            ACTIVE_SET_PASSES,
         );
         found == Some(true)
     }
@@ -382,6 +390,7 @@ impl Planner for QpPlanner {
             let sol = &work.solver.solution;
             out.qp_solves = 1;
             out.qp_iterations = sol.iterations;
+            work.last_qp_iterations = sol.iterations as usize;
             let ok = matches!(sol.status, SolverStatus::Solved | SolverStatus::AlmostSolved)
                 && sol.x.iter().all(|x| x.is_finite());
             if ok {
