@@ -534,11 +534,15 @@ impl Workspace {
         let n = lay.n;
         let (x, z) = (&mut self.core.x, &mut self.core.z);
         if warm.valid {
-            // Shifted one stage; the last stage is repeated: its acceleration starts at zero,
-            // which serves better than extrapolating it (NYCTRUCK: 1.40 against 1.56 QPs a plan).
-            for i in 1..=n {
-                x[lay.v(i)] = warm.v[(i + 1).min(n)];
+            // Shifted one stage; the last stage keeps its acceleration and brake, as the
+            // active set keeps the last stage's rows (eqp::shift_active_set). Before the active
+            // set was shifted so, repeating the last stage's speed (acceleration zero) did
+            // better; now extrapolating does: NYCTRUCK 1.47 -> 1.28 iterations a step, the
+            // same plans (paper_runs).
+            for i in 1..n {
+                x[lay.v(i)] = warm.v[i + 1];
             }
+            x[lay.v(n)] = 2.0 * warm.v[n] - warm.v[n - 1];
             for i in 0..n {
                 x[lay.b(i)] = warm.b[(i + 1).min(n - 1)];
             }
