@@ -14,6 +14,28 @@ fn closed_loop_fuel(v: &Vehicle, r: &Road, c: &Cycle, cfg: &SimConfig, name: &st
     (res.ego.fuel_ml, res.trajectory)
 }
 
+/// The closed loop's limits, checked on the optimum's record itself, and its fuel as the
+/// closed loop accounts it.
+fn assert_feasible(veh: &Vehicle, road: &Road, cfg: &SimConfig, r: &OptimumResult) {
+    let t = &r.trajectory;
+    let band = cfg.controller.band;
+    for k in 0..t.time.len() {
+        assert!(t.headway_term[k] >= band.d_min - 1e-6 && t.headway_term[k] <= band.d_max + 1e-6, "band at {k}");
+        assert!(t.a[k] >= -3.0 - 1e-6 && t.a[k] <= 2.0 + 1e-6 && t.v[k] >= -1e-9, "limits at {k}");
+        assert!(t.u[k] <= veh.u_max + 1e-6 && t.b[k] <= veh.b_max + 1e-6, "actuation at {k}");
+        let prev = if k == 0 { 0.0 } else { t.a[k - 1] };
+        assert!((t.a[k] - prev).abs() <= 0.1 + 1e-6, "jerk at step {k}");
+    }
+    let fuel: f64 =
+        t.v.iter()
+            .zip(&t.a)
+            .zip(&t.s)
+            .map(|((&v, &a), &s)| veh.fuel.floored_rate(v, veh.actuation(v, a, road.grade(s)).0) * 0.1)
+            .sum();
+    assert!((fuel - r.ego.fuel_ml).abs() < 1e-9 * fuel);
+    assert!(r.ego.fuel_ml <= r.objective_value - r.regularisation_ml + 1e-6);
+}
+
 #[test]
 fn optimum_is_feasible_and_below_every_closed_loop() {
     let cycle = Cycle::standard("HWFET").unwrap();
@@ -24,26 +46,31 @@ fn optimum_is_feasible_and_below_every_closed_loop() {
         let r = optimum(&veh, &road, &cycle, &cfg, &OptimumSettings::default()).unwrap();
         assert_eq!(r.status, OptimumStatus::Converged, "{}", r.kkt_residual);
         assert!(r.kkt_residual <= 1e-6 && r.max_violation <= 1e-6);
-        let t = &r.trajectory;
-        assert_eq!(t.time.len(), ((end - 100.0) * 10.0) as usize);
-        // The closed loop's limits, checked on the record itself.
-        let band = cfg.controller.band;
-        for k in 0..t.time.len() {
-            assert!(t.headway_term[k] >= band.d_min - 1e-6 && t.headway_term[k] <= band.d_max + 1e-6);
-            assert!(t.a[k] >= -3.0 - 1e-6 && t.a[k] <= 2.0 + 1e-6 && t.v[k] >= -1e-9);
-            assert!(t.u[k] <= veh.u_max + 1e-6 && t.b[k] <= veh.b_max + 1e-6);
-            let prev = if k == 0 { 0.0 } else { t.a[k - 1] };
-            assert!((t.a[k] - prev).abs() <= 0.1 + 1e-6, "jerk at step {k}");
+        assert_eq!(r.trajectory.time.len(), ((end - 100.0) * 10.0) as usize);
+        assert_feasible(&veh, &road, &cfg, &r);
+        for name in ["qp", "sqp"] {
+            let (f, _) = closed_loop_fuel(&veh, &road, &cycle, &cfg, name);
+            assert!(r.ego.fuel_ml <= f, "{} optimum {} above {name}'s {f}", veh.name, r.ego.fuel_ml);
         }
-        // Fuel as the closed loop accounts it.
-        let fuel: f64 =
-            t.v.iter()
-                .zip(&t.a)
-                .zip(&t.s)
-                .map(|((&v, &a), &s)| veh.fuel.floored_rate(v, veh.actuation(v, a, road.grade(s)).0) * 0.1)
-                .sum();
-        assert!((fuel - r.ego.fuel_ml).abs() < 1e-9 * fuel);
-        assert!(r.ego.fuel_ml <= r.objective_value - r.regularisation_ml + 1e-6);
+    }
+}
+
+/// Stop-and-go: 60 s of NYCC in which the leader stops for 13 s (240..253 s); the optimum
+/// creeps behind it at about 1 m/s (at the idle floor creeping costs what standing does).
+/// Braking, coasting and creeping at the idle floor made the whole-window SQP crawl (200 QPs
+/// without converging on the whole NYCC window) before the stage-block Hessian.
+#[test]
+fn optimum_converges_through_a_stop() {
+    let cycle = Cycle::standard("NYCC").unwrap();
+    let cfg = config(230.0, 290.0);
+    for (veh, road) in [(Vehicle::truck(), Road::steep()), (Vehicle::sedan(), Road::rolling())] {
+        let r = optimum(&veh, &road, &cycle, &cfg, &OptimumSettings::default()).unwrap();
+        assert_eq!(r.status, OptimumStatus::Converged, "{} KKT {}", veh.name, r.kkt_residual);
+        assert!(r.kkt_residual <= 1e-6 && r.max_violation <= 1e-6);
+        assert!(r.iterations <= 60, "{} took {} iterations", veh.name, r.iterations);
+        let slowest = r.trajectory.v.iter().fold(f64::INFINITY, |m, &v| m.min(v));
+        assert!(slowest < 1.6, "{}: the ego never slows below {slowest} m/s", veh.name);
+        assert_feasible(&veh, &road, &cfg, &r);
         for name in ["qp", "sqp"] {
             let (f, _) = closed_loop_fuel(&veh, &road, &cycle, &cfg, name);
             assert!(r.ego.fuel_ml <= f, "{} optimum {} above {name}'s {f}", veh.name, r.ego.fuel_ml);

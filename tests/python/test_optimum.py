@@ -28,6 +28,19 @@ def test_rust_optimum_matches_ipopt_and_bounds_the_closed_loops(vehicle, road, e
         assert r.gap_pct(run.summary["ego"]["l_per_100km"]) > 0
 
 
+@pytest.mark.parametrize("vehicle,road", [("truck", "steep"), ("sedan", "rolling")])
+def test_stop_and_go_optimum_matches_ipopt(vehicle, road):
+    # 60 s of NYCC in which the leader stops for 13 s (the optimum creeps behind it).
+    r = optimum(vehicle, "NYCC", road, start=230.0, end=290.0)
+    s = r.summary
+    assert s["status"] == "converged" and s["kkt_residual"] <= 1e-6 and s["max_violation"] <= 1e-6
+    assert min(r.trajectory["v"]) < 1.6
+    qp = ecotraj.simulate(vehicle, "NYCC", road, planner="qp", preset="sqp", start=230.0, end=290.0)
+    ip = solve_ipopt(r.problem, qp.trajectory)
+    assert ip["success"], ip["status"]
+    assert abs(ip["objective"] - s["objective_value"]) <= 1e-6 * abs(ip["objective"])
+
+
 def test_mpc_objective_matches_ipopt():
     r = optimum("truck", "HWFET", "steep", objective="mpc", start=100.0, end=160.0)
     ip = solve_ipopt(r.problem)

@@ -29,9 +29,14 @@ fn main() {
         }
     }
     let r = optimum(&veh, &road, &cycle, &cfg, &settings).unwrap();
-    if std::env::var("DUMP").is_ok() {
+    if let Ok(step) = std::env::var("DUMP") {
         let t = &r.trajectory;
-        for k in (0..t.time.len()).step_by(50) {
+        let (step, from, to) = match step.split(':').map(|x| x.parse().unwrap()).collect::<Vec<usize>>()[..] {
+            [s, a, b] => (s, a, b),
+            [s] => (s, 0, t.time.len()),
+            _ => (50, 0, t.time.len()),
+        };
+        for k in (from..to.min(t.time.len())).step_by(step.max(1)) {
             println!(
                 "t {:.1} s {:.1} v {:.3} a {:.3} u {:.3} b {:.3} grade {:.4} rate {:.3} gap {:.2} vl {:.3}",
                 t.time[k],

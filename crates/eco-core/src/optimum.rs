@@ -33,10 +33,9 @@ use serde::{Deserialize, Serialize};
 use crate::cycle::{Cycle, LeaderTrace};
 use crate::error::{EcoError, Result};
 use crate::metrics::{LeaderMetrics, RunMetrics};
-use crate::planner::sqp_core::{
-    add_band_hessian, band_slots, convexify, push_band_pattern, violation_inf, Band2, BandSlots, SqpCore, SqpModel,
-    StageEval,
-};
+use nalgebra::{Matrix4, SymmetricEigen};
+
+use crate::planner::sqp_core::{violation_inf, SqpCore, SqpModel, StageEval};
 use crate::planner::{PlanStatus, QpPlanner, QpSettings, SqpSettings};
 use crate::problem::{GapBand, VehicleModel, Weights};
 use crate::road::Road;
@@ -318,6 +317,7 @@ pub fn optimum_from(
     ws.initialise(&p, start);
     // A diagnostic: each iteration's step, KKT parts, active-set changes and Newton outcome.
     ws.core.trace = std::env::var_os("ECOTRAJ_SQP_TRACE").is_some();
+    ws.model.trace = ws.core.trace;
     ws.core.passes_per_change = settings.newton_passes_per_change;
     let warm_fuel = start.fuel_rate.iter().sum::<f64>() * p.dt;
     let run = ws.core.run(&mut ws.model, &p, &settings.sqp, false, true);
@@ -479,6 +479,31 @@ impl Layout {
             (self.row(i, row::U_HI), self.row(i, row::U_LO))
         }
     }
+    /// The variables of stage i's Hessian block (S_i, V_i, V_{i+1}, B_i); S_0 and V_0 are
+    /// fixed.
+    fn block_vars(self, i: usize) -> [Option<usize>; BLOCK] {
+        if i == 0 {
+            [None, None, Some(self.v(1)), Some(self.b(0))]
+        } else {
+            [Some(self.s(i)), Some(self.v(i)), Some(self.v(i + 1)), Some(self.b(i))]
+        }
+    }
+    /// The variables of kinematics row i (S_{i+1} = S_i + dt (V_i + V_{i+1}) / 2) in the order
+    /// (S_i, V_i, V_{i+1}, S_{i+1}), and their coefficients.
+    fn kin_vars(self, i: usize) -> [Option<usize>; BLOCK] {
+        if i == 0 {
+            [None, None, Some(self.v(1)), Some(self.s(1))]
+        } else {
+            [Some(self.s(i)), Some(self.v(i)), Some(self.v(i + 1)), Some(self.s(i + 1))]
+        }
+    }
+    fn b_lo_row(self, i: usize) -> usize {
+        if i == 0 {
+            self.row0(row::B_LO0)
+        } else {
+            self.row(i, row::B_LO)
+        }
+    }
     fn floor_row(self, i: usize) -> usize {
         if i == 0 {
             self.row0(row::FLOOR0)
@@ -494,6 +519,10 @@ impl Layout {
         }
     }
 }
+
+/// The (row, col) pairs, row <= col, of a stage block.
+const BLOCK_ENTRIES: [(usize, usize); 10] =
+    [(0, 0), (0, 1), (0, 2), (0, 3), (1, 1), (1, 2), (1, 3), (2, 2), (2, 3), (3, 3)];
 
 /// Per stage beyond `StageEval`: the position, d U / d S and d^2 U / d S^2.
 #[derive(Debug, Clone, Copy, Default)]
@@ -513,13 +542,23 @@ struct JacSlots {
     epi: [usize; 4],
 }
 
+/// The variables of stage i's Hessian block: S_i, V_i, V_{i+1}, B_i (stage 0: V_1, B_0 only).
+const BLOCK: usize = 4;
+/// A traction or brake at most this (m/s^2) is taken as held at its lower bound by the
+/// Hessian's rearrangements (`WindowModel::hessian`).
+const PINNED: f64 = 1e-6;
+/// ... and its bound's multiplier above this (ml per m/s^2).
+const PINNED_Z: f64 = 1e-8;
+
 struct WindowModel {
     lay: Layout,
-    band_slots: BandSlots,
-    /// P slots of (S_i, S_i) and (S_i, V_i), i >= 1 (index 0 unused).
-    s_slots: Vec<(usize, usize)>,
+    /// P slot of each (row <= col) entry of each stage's block (`block_entry` order).
+    block_slots: Vec<[usize; 10]>,
+    /// P slots of kinematics row i's outer product over (S_i, V_i, V_{i+1}, S_{i+1}).
+    kin_slots: Vec<[usize; 10]>,
+    /// Log the Hessian's convexification (with `ECOTRAJ_SQP_TRACE`).
+    trace: bool,
     jac: Vec<JacSlots>,
-    band: Band2,
     stages: Vec<StageEval>,
     stages_trial: Vec<StageEval>,
     extra: Vec<StageExtra>,
@@ -538,28 +577,32 @@ impl WindowSolver {
         let (nv, nr) = (lay.vars(), lay.rows());
         let (dt, th) = (p.dt, p.band.time_headway);
 
-        let m = 2 * n;
-        let band_var = |k: usize| {
-            if k % 2 == 0 {
-                lay.b(k / 2)
-            } else {
-                lay.v(k.div_ceil(2))
-            }
-        };
         let mut pt = Triplets::new(nv, nv);
-        let handles = push_band_pattern(&mut pt, m, band_var);
-        let mut s_handles = vec![(0usize, 0usize); n];
-        for i in 0..n {
-            if i > 0 {
-                s_handles[i] = (pt.push(lay.s(i), lay.s(i), 0.0), pt.push(lay.s(i), lay.v(i), 0.0));
+        let mut handles = vec![[usize::MAX; 10]; n];
+        for (i, h) in handles.iter_mut().enumerate() {
+            let vars = lay.block_vars(i);
+            for (e, &(r, c)) in BLOCK_ENTRIES.iter().enumerate() {
+                if let (Some(a), Some(b)) = (vars[r], vars[c]) {
+                    h[e] = pt.push(a.min(b), a.max(b), 0.0);
+                }
             }
             if lay.epi {
                 pt.push(lay.r(i), lay.r(i), 0.0);
             }
         }
+        let mut kin_handles = vec![[usize::MAX; 10]; n - 1];
+        for (i, h) in kin_handles.iter_mut().enumerate() {
+            let vars = lay.kin_vars(i);
+            for (e, &(r, c)) in BLOCK_ENTRIES.iter().enumerate() {
+                if let (Some(a), Some(b)) = (vars[r], vars[c]) {
+                    h[e] = pt.push(a.min(b), a.max(b), 0.0);
+                }
+            }
+        }
         let (pm, pslot) = pt.to_csc();
-        let band_slots = band_slots(&handles, &pslot);
-        let s_slots = s_handles.iter().map(|&(a, b)| (pslot[a], pslot[b])).collect();
+        let map = |h: &[usize; 10]| h.map(|k| if k == usize::MAX { usize::MAX } else { pslot[k] });
+        let block_slots = handles.iter().map(map).collect();
+        let kin_slots = kin_handles.iter().map(map).collect();
 
         let inv = 1.0 / dt;
         let mut at = Triplets::new(nr, nv);
@@ -657,16 +700,14 @@ impl WindowSolver {
             }
         }
         let core = SqpCore::new(pm, &p0, am, lay.eq_rows(), st)?;
-        let mut band = Band2::default();
-        band.resize(m);
         Ok(WindowSolver {
             core,
             model: WindowModel {
                 lay,
-                band_slots,
-                s_slots,
+                block_slots,
+                kin_slots,
+                trace: false,
                 jac,
-                band,
                 stages: vec![StageEval::default(); n],
                 stages_trial: vec![StageEval::default(); n],
                 extra: vec![StageExtra::default(); n],
@@ -746,6 +787,129 @@ fn objective_weights(p: &WindowProblem) -> Weights {
     match p.objective {
         OptimumObjective::Fuel => Weights { w1: 0.0, w2: p.regularisation, w3: p.dt },
         OptimumObjective::Mpc => p.weights,
+    }
+}
+
+/// First scale of the curvature along a pinned bound, and how many tenfold steps are tried.
+const AUG_START: f64 = 1e-3;
+const AUG_STEPS: usize = 8;
+/// Curvature along the kinematics rows (ml per m^2).
+const KIN_CURVATURE: f64 = 1e-3;
+
+impl WindowModel {
+    /// Stage i's block of the Lagrangian's Hessian in (S_i, V_i, V_{i+1}, B_i): stage i's
+    /// objective and rows (traction U_i, the floor's -F_i) depend on nothing else, so the
+    /// Hessian is the sum of these blocks. Exactly (`exact`) it is
+    /// fw [F_vv e_v e_v' + F_vu (e_v g' + g e_v')] + (fw F_u + zu) diag(U_SS, 2 k1, 0, 0)
+    /// + 2 w1 e_v e_v' + 2 w2 [(e_3 - e_2)(e_3 - e_2)' / dt^2 + e_4 e_4'], with g = grad U_i
+    /// = (U_S, -1/dt + 2 k1 V_i, 1/dt, 1), fw the fuel's weight net of the floor row's
+    /// multiplier and zu the traction rows' net multiplier. The fuel's bilinear term
+    /// F_vu (e_v g' + g e_v') makes every block indefinite. For the QPs it is rearranged, the
+    /// first three exactly on the active set:
+    /// - at U_i = 0 (coasting, braking) the step keeps g'd = 0, and a term a g' + g a' is then
+    ///   invisible to it (it only shifts the traction row's multiplier by a'd): the bilinear
+    ///   term is of that form and is left out;
+    /// - at B_i = 0 (traction) the same holds for its e_4 part, which is left out;
+    /// - its (V_i, V_{i+1}) part fw F_vu / dt [[-2, 1], [1, 0]] is -(V_{i+1} - V_i)^2 plus
+    ///   V_{i+1}^2 - V_i^2, which telescopes: each stage hands tau_i V_i^2 back to stage i - 1
+    ///   (whose V_{i+1} it is) and keeps a concave term along the acceleration that the
+    ///   acceleration weight outweighs (the sum is unchanged);
+    /// - the grade's terms in S_i: (S_i, S_i) is taken in absolute value and the coupling of
+    ///   S_i to V_i left out. They are tiny (about 1e-7 and 1e-5 on the steep road) but
+    ///   indefinite, and projecting a block that holds them onto the cone moved its
+    ///   near-singular (V_i, V_{i+1}) part: the SQP crawled (200 QPs on 130 s of NYCC steep).
+    fn block(&self, p: &WindowProblem, z: &[f64], i: usize, exact: bool) -> Matrix4<f64> {
+        let lay = self.lay;
+        let k1 = p.vehicle.k1;
+        let dt = p.dt;
+        let w = objective_weights(p);
+        let (w1, w2, w3) = (w.w1, w.w2, w.w3);
+        let c2 = 2.0 * w2 / (dt * dt);
+        // The floor row holds -F: its multiplier takes the fuel's curvature off (z <= dt).
+        let fw = |i: usize| if lay.epi { (w3 - z[lay.floor_row(i)]).clamp(0.0, w3) } else { w3 };
+        let tau = |i: usize| {
+            if i == 0 || i >= lay.n || (!exact && self.u_pinned(z, i)) {
+                0.0
+            } else {
+                fw(i) * self.stages[i].f_vu / dt
+            }
+        };
+        let (e, x) = (self.stages[i], self.extra[i]);
+        let (hi, lo) = lay.u_rows(i);
+        let zu = z[hi] - z[lo];
+        let mut h = Matrix4::<f64>::zeros();
+        h[(1, 1)] += tau(i);
+        h[(2, 2)] -= tau(i + 1);
+        // Acceleration and brake weights.
+        h[(1, 1)] += c2;
+        h[(2, 2)] += c2;
+        h[(1, 2)] -= c2;
+        h[(2, 1)] -= c2;
+        h[(3, 3)] += 2.0 * w2;
+        if i > 0 {
+            let fw = fw(i);
+            h[(1, 1)] += 2.0 * w1 + fw * e.f_vv;
+            if exact || !self.u_pinned(z, i) {
+                let mut g = self.grad_u(p, i);
+                if !exact {
+                    g[0] = 0.0;
+                }
+                if !exact && self.b_pinned(z, i) {
+                    g[3] = 0.0;
+                }
+                for k in 0..BLOCK {
+                    h[(1, k)] += fw * e.f_vu * g[k];
+                    h[(k, 1)] += fw * e.f_vu * g[k];
+                }
+            }
+            let cu = fw * e.f_u + zu;
+            h[(0, 0)] += if exact { cu * x.u_ss } else { (cu * x.u_ss).abs() };
+            h[(1, 1)] += cu * 2.0 * k1;
+        } else {
+            // S_0 and V_0 are fixed: stage 0's block is (V_1, B_0) alone.
+            for k in 0..BLOCK {
+                for j in 0..2 {
+                    h[(j, k)] = 0.0;
+                    h[(k, j)] = 0.0;
+                }
+            }
+        }
+        h
+    }
+
+    /// Whether stage i's traction (brake) is held at zero: at most `PINNED` with its lower
+    /// bound's multiplier above `PINNED_Z` (the active set's view: a bound that only touches
+    /// zero, multiplier 0, is free, and treating it as held made the Newton steps inexact).
+    fn u_pinned(&self, z: &[f64], i: usize) -> bool {
+        self.stages[i].u <= PINNED && z[self.lay.u_rows(i).1] > PINNED_Z
+    }
+
+    fn b_pinned(&self, z: &[f64], i: usize) -> bool {
+        self.stages[i].b <= PINNED && z[self.lay.b_lo_row(i)] > PINNED_Z
+    }
+
+    /// grad U_i over (S_i, V_i, V_{i+1}, B_i) (stage 0: V_1 and B_0 only).
+    fn grad_u(&self, p: &WindowProblem, i: usize) -> [f64; BLOCK] {
+        let dt = p.dt;
+        if i == 0 {
+            [0.0, 0.0, 1.0 / dt, 1.0]
+        } else {
+            [self.extra[i].u_s, -1.0 / dt + 2.0 * p.vehicle.k1 * self.stages[i].v, 1.0 / dt, 1.0]
+        }
+    }
+}
+
+fn outer(a: &[f64; BLOCK]) -> Matrix4<f64> {
+    let v = nalgebra::Vector4::from_column_slice(a);
+    v * v.transpose()
+}
+
+/// Adds a stage block's upper triangle into P through its slots.
+fn add_block(pm: &mut CscMatrix<f64>, slots: &[usize; 10], h: &Matrix4<f64>) {
+    for (k, &(r, c)) in BLOCK_ENTRIES.iter().enumerate() {
+        if slots[k] != usize::MAX {
+            pm.nzval[slots[k]] += h[(r, c)];
+        }
     }
 }
 
@@ -935,38 +1099,71 @@ impl SqpModel for WindowModel {
         }
     }
 
-    /// The (V, B) band as the planner's, and the grade's terms in S: (S_i, S_i) holds
-    /// (fw F_u + zu) d^2U/dS^2 and (S_i, V_i) fw F_vu dU/dS. For a Newton step the Hessian is
-    /// exact; for a QP the band is convexified, the (S, S) terms taken in absolute value and
-    /// the (S, V) coupling left out (S_i couples to nothing else, so P stays PSD).
+    /// The Lagrangian's Hessian, a sum of stage blocks ([`WindowModel::block`]).
+    ///
+    /// For a Newton step on an active set: exact (grade terms included; the active-set step
+    /// needs no convexity, only a positive definite reduced Hessian, and converges
+    /// quadratically).
+    ///
+    /// For a QP: positive semidefinite block by block, each block changed as little as the
+    /// stage needs: as it is when semidefinite; else with curvature mu a a' along the bound
+    /// the stage is pinned to (B_i = 0 in traction, U_i = 0 coasting or braking), mu the
+    /// smallest of 1e-3 * 10^k that suffices (such a term changes the QP's step only if the
+    /// row leaves the active set: a'd is the row's residual); else projected onto the cone.
+    /// Plus 1e-3 a a' along each kinematics row (always active, linear: exact), which gives
+    /// the positions some curvature. The planner's convexification of the whole (V, B)
+    /// band, used here before, had to grow with the worst stage of a stop-and-go window and
+    /// over-damped every other stage: the SQP crawled, linearly (200 QPs without converging
+    /// on NYCC, 12 on the same 130 s with these blocks).
     fn hessian(&mut self, p: &WindowProblem, z: &[f64], pm: &mut CscMatrix<f64>, newton: bool) {
         let lay = self.lay;
-        let k1 = p.vehicle.k1;
-        let zu = |i: usize| {
-            let (hi, lo) = lay.u_rows(i);
-            z[hi] - z[lo]
-        };
-        let w = objective_weights(p);
-        let (w1, w2, w3) = (w.w1, w.w2, w.w3);
-        // The floor row holds -F: its multiplier takes the fuel's curvature off (z <= dt).
-        let fw = |i: usize| if lay.epi { (w3 - z[lay.floor_row(i)]).clamp(0.0, w3) } else { w3 };
-        add_band_hessian(&mut self.band, &self.stages, p.dt, k1, w1, w2, fw, zu);
-        if !newton && !self.band.is_positive_definite() {
-            convexify(&mut self.band, &self.stages, p.dt, k1, w1, fw, lay.epi);
-        }
-        self.band.write(&self.band_slots, pm);
-        for i in 1..lay.n {
-            let (e, x) = (self.stages[i], self.extra[i]);
-            let ss = (fw(i) * e.f_u + zu(i)) * x.u_ss;
-            let sv = fw(i) * e.f_vu * x.u_s;
-            let (d, c) = self.s_slots[i];
-            if newton {
-                pm.nzval[d] = ss;
-                pm.nzval[c] = sv;
-            } else {
-                pm.nzval[d] = ss.abs();
-                pm.nzval[c] = 0.0;
+        pm.nzval.iter_mut().for_each(|x| *x = 0.0);
+        if newton {
+            for i in 0..lay.n {
+                let h = self.block(p, z, i, true);
+                add_block(pm, &self.block_slots[i], &h);
             }
+            return;
+        }
+        let (mut pinned, mut projected) = (0usize, 0usize);
+        for i in 0..lay.n {
+            let mut h = self.block(p, z, i, false);
+            if !is_psd(&h) {
+                let pin = if self.u_pinned(z, i) {
+                    Some(outer(&self.grad_u(p, i)))
+                } else if self.b_pinned(z, i) {
+                    Some(outer(&[0.0, 0.0, 0.0, 1.0]))
+                } else {
+                    None
+                };
+                let base = h;
+                let mut done = false;
+                if let Some(pin) = pin {
+                    let mut mu = AUG_START;
+                    for _ in 0..AUG_STEPS {
+                        h = base + pin * mu;
+                        if is_psd(&h) {
+                            done = true;
+                            pinned += 1;
+                            break;
+                        }
+                        mu *= 10.0;
+                    }
+                }
+                if !done {
+                    projected += 1;
+                    project_psd(&mut h);
+                }
+            }
+            add_block(pm, &self.block_slots[i], &h);
+        }
+        let half = -0.5 * p.dt;
+        for (i, slots) in self.kin_slots.iter().enumerate() {
+            let a = if i == 0 { [0.0, 0.0, half, 1.0] } else { [-1.0, half, half, 1.0] };
+            add_block(pm, slots, &(KIN_CURVATURE * outer(&a)));
+        }
+        if self.trace {
+            eprintln!("  hessian: {pinned} blocks convexified along their pinned bound, {projected} projected");
         }
     }
 
@@ -976,11 +1173,29 @@ impl SqpModel for WindowModel {
     }
 }
 
+/// Whether a symmetric block is positive semidefinite (to round-off: a Cholesky
+/// factorisation with a tiny diagonal shift succeeds).
+fn is_psd(h: &Matrix4<f64>) -> bool {
+    let scale = h.diagonal().iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    (*h + Matrix4::identity() * (1e-12 * (1.0 + scale))).cholesky().is_some()
+}
+
+/// Projects a symmetric block onto the positive semidefinite cone (negative eigenvalues set
+/// to zero); a block that is already semidefinite (a Cholesky factorisation of it with a
+/// tiny shift succeeds) is left exactly as it is.
+fn project_psd(h: &mut Matrix4<f64>) {
+    if is_psd(h) {
+        return;
+    }
+    let eig = SymmetricEigen::new(*h);
+    let mut d = eig.eigenvalues;
+    d.iter_mut().for_each(|l| *l = l.max(0.0));
+    *h = eig.eigenvectors * Matrix4::from_diagonal(&d) * eig.eigenvectors.transpose();
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    use crate::planner::sqp_core::{band_b, band_v};
 
     #[test]
     fn layout_indices_are_distinct_and_dense() {
@@ -1004,9 +1219,6 @@ mod tests {
             assert!(!seen[lay.v(lay.n)]);
             seen[lay.v(lay.n)] = true;
             assert!(seen.iter().all(|&s| s));
-            // band ordering: B_i at 2i, V_i at 2i - 1
-            assert_eq!(band_b(3), 6);
-            assert_eq!(band_v(3), 5);
         }
     }
 }
