@@ -39,9 +39,13 @@ fn assert_feasible(veh: &Vehicle, road: &Road, cfg: &SimConfig, r: &OptimumResul
 #[test]
 fn optimum_is_feasible_and_below_every_closed_loop() {
     let cycle = Cycle::standard("HWFET").unwrap();
-    // The sedan's 100..160 s is downhill at the idle floor, where the SQP stalls at KKT 4e-5
-    // (a degenerate face of the floor); its 100..220 s converges.
-    for (veh, road, end) in [(Vehicle::truck(), Road::steep(), 160.0), (Vehicle::sedan(), Road::rolling(), 220.0)] {
+    // The sedan's 100..160 s is downhill at the idle floor (where the SQP stalled at KKT 4e-5
+    // with the planner's band convexification; 4 iterations now).
+    for (veh, road, end) in [
+        (Vehicle::truck(), Road::steep(), 160.0),
+        (Vehicle::sedan(), Road::rolling(), 160.0),
+        (Vehicle::sedan(), Road::rolling(), 220.0),
+    ] {
         let cfg = config(100.0, end);
         let r = optimum(&veh, &road, &cycle, &cfg, &OptimumSettings::default()).unwrap();
         assert_eq!(r.status, OptimumStatus::Converged, "{}", r.kkt_residual);

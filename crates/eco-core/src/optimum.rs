@@ -84,7 +84,7 @@ pub struct OptimumSettings {
     /// The SQP (the planners' settings; here: up to 200 iterations, Clarabel at 1e-9).
     pub sqp: SqpSettings,
     /// Active-set passes a Newton step may take after a QP, per row that QP changed (plus
-    /// the planner's 8, at most 160). Default 3. After a whole window's QP tens of rows are
+    /// the planner's 8, at most 400). Default 3. After a whole window's QP tens of rows are
     /// off at once and the correction moves one a pass, so the planner's fixed 8 passes
     /// never sufficed: HWFET truck steep took 44 QPs; with 3 per change, 9 QPs and 2 Newton
     /// steps (BENCHMARKS.md). 0 gives the planner's fixed 8.
@@ -547,8 +547,9 @@ const BLOCK: usize = 4;
 /// A traction or brake at most this (m/s^2) is taken as held at its lower bound by the
 /// Hessian's rearrangements (`WindowModel::hessian`).
 const PINNED: f64 = 1e-6;
-/// ... and its bound's multiplier above this (ml per m/s^2).
-const PINNED_Z: f64 = 1e-8;
+/// ... and its bound's multiplier above this (ml per m/s^2; 1e-8 let weakly active bounds
+/// flip between iterations on sedan NYCTRUCK steep).
+const PINNED_Z: f64 = 1e-6;
 
 struct WindowModel {
     lay: Layout,

@@ -15,7 +15,9 @@ use crate::error::{EcoError, Result};
 use crate::planner::eqp::{EqpSolver, ACTIVE_SET_PASSES};
 
 /// Cap on a Newton step's active-set passes (each costs about one interior-point iteration).
-const MAX_PASSES: usize = 160;
+/// Only the whole-window optimum asks for more than the planner's 8 (`passes_per_change`);
+/// on sedan NYCTRUCK steep its last Newton step needed 278 passes (160 never finished).
+const MAX_PASSES: usize = 400;
 use crate::planner::sqp::SqpSettings;
 use crate::planner::PlanStatus;
 use crate::sparse::Triplets;
