@@ -801,10 +801,14 @@ impl WindowModel {
     /// Stage i's block of the Lagrangian's Hessian in (S_i, V_i, V_{i+1}, B_i): stage i's
     /// objective and rows (traction U_i, the floor's -F_i) depend on nothing else, so the
     /// Hessian is the sum of these blocks. Exactly (`exact`) it is
-    /// fw [F_vv e_v e_v' + F_vu (e_v g' + g e_v')] + (fw F_u + zu) diag(U_SS, 2 k1, 0, 0)
-    /// + 2 w1 e_v e_v' + 2 w2 [(e_3 - e_2)(e_3 - e_2)' / dt^2 + e_4 e_4'], with g = grad U_i
-    /// = (U_S, -1/dt + 2 k1 V_i, 1/dt, 1), fw the fuel's weight net of the floor row's
-    /// multiplier and zu the traction rows' net multiplier. The fuel's bilinear term
+    ///
+    /// ```text
+    ///   fw [F_vv e_v e_v' + F_vu (e_v g' + g e_v')] + (fw F_u + zu) diag(U_SS, 2 k1, 0, 0)
+    ///   + 2 w1 e_v e_v' + 2 w2 [(e_3 - e_2)(e_3 - e_2)' / dt^2 + e_4 e_4']
+    /// ```
+    ///
+    /// with g = grad U_i = (U_S, -1/dt + 2 k1 V_i, 1/dt, 1), fw the fuel's weight net of the
+    /// floor row's multiplier and zu the traction rows' net multiplier. The fuel's bilinear term
     /// F_vu (e_v g' + g e_v') makes every block indefinite. For the QPs it is rearranged, the
     /// first three exactly on the active set:
     /// - at U_i = 0 (coasting, braking) the step keeps g'd = 0, and a term a g' + g a' is then
