@@ -15,7 +15,10 @@ use crate::error::{EcoError, Result};
 use crate::planner::eqp::{EqpSolver, ACTIVE_SET_PASSES};
 
 /// Cap on a Newton step's active-set passes (each costs about one interior-point iteration).
-const MAX_PASSES: usize = 160;
+/// The whole-window optimum asks for most (`passes_per_change`): on sedan NYCTRUCK steep its
+/// last Newton step needed 278 passes (160 never finished); a planner's Newton-first
+/// correction asks for at most its last QP's interior-point iterations (~40 at N = 1000).
+const MAX_PASSES: usize = 400;
 use crate::planner::sqp::SqpSettings;
 use crate::planner::PlanStatus;
 use crate::sparse::Triplets;
