@@ -1,5 +1,6 @@
 //! The whole-window optimum at scale: wall time, iterations and fuel against the closed loops.
 //! cargo run --release --example optimum_scale -- [truck|sedan] [CYCLE] [ROAD] [START END] [fuel|mpc]
+//! DUMP=STEP[:FROM:TO] prints every STEP-th state of the result (FROM..TO: state indices); LOOPS=1 also runs the qp and sqp closed loops.
 use eco_core::*;
 
 fn main() {
