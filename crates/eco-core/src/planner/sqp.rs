@@ -385,15 +385,20 @@ impl SqpModel for HorizonModel {
         }
     }
 
-    /// The Hessian of the Lagrangian in (V, B), convexified where needed (along active-bound
-    /// directions, which leaves a Newton step on that active set unchanged), written into P.
-    fn hessian(&mut self, p: &HorizonProblem, z: &[f64], pm: &mut CscMatrix<f64>, _newton: bool) {
+    /// The Hessian of the Lagrangian in (V, B), written into P: for a QP convexified where
+    /// needed (along active-bound directions), for a Newton step exact.
+    fn hessian(&mut self, p: &HorizonProblem, z: &[f64], pm: &mut CscMatrix<f64>, newton: bool) {
         let lay = self.lay;
         let w = p.weights;
         let k1 = p.vehicle.k1;
         let zu = |i: usize| z[lay.row(i, row::U_HI)] - z[lay.row(i, row::U_LO)];
         add_band_hessian(&mut self.band, &self.stages, p.dt, k1, w.w1, w.w2, |_| w.w3, zu);
-        if !self.band.is_positive_definite() {
+        // A Newton step on an active set takes the exact Hessian: convexifying it, even only
+        // along the pinned traction rows, leaves the step but not the multipliers exact (the
+        // fuel's F_vu term moves into the U row's multiplier), so the next KKT check failed
+        // and a second step was needed (truck, N = 100: 2.07 -> 1.10 steps a plan). A step
+        // whose factorisation or KKT residual is off is refused as any other (sqp_core).
+        if !newton && !self.band.is_positive_definite() {
             convexify(&mut self.band, &self.stages, p.dt, k1, w.w1, |_| w.w3, false);
         }
         self.band.write(&self.band_slots, pm);
