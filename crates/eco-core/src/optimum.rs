@@ -315,8 +315,8 @@ pub fn optimum_from(
     let started = Instant::now();
     let mut ws = WindowSolver::new(&p, &settings.sqp)?;
     ws.initialise(&p, start);
-    // A diagnostic: each iteration's step, KKT parts, active-set changes and Newton outcome.
-    ws.core.trace = std::env::var_os("ECOTRAJ_SQP_TRACE").is_some();
+    // A diagnostic (ECOTRAJ_SQP_TRACE, read by the core): each iteration's step, KKT parts,
+    // active-set changes and Newton outcome, and the model's convexification.
     ws.model.trace = ws.core.trace;
     ws.core.passes_per_change = settings.newton_passes_per_change;
     let warm_fuel = start.fuel_rate.iter().sum::<f64>() * p.dt;

@@ -34,6 +34,16 @@ const REFINEMENT_TOLERANCE: f64 = 1e-14;
 /// the caller asks for more.
 pub(crate) const ACTIVE_SET_PASSES: usize = 8;
 
+/// Passes a correction from a shifted active set may take, given the interior-point
+/// iterations of the planner's last QP (0 before any). A pass (one LDL^T and solve) costs
+/// less than one interior-point iteration (about a third: Clarabel factors a larger system and
+/// refines more), so up to as many passes as the last QP took iterations cost less than that
+/// QP would; at N = 1000 it takes ~40, at N = 50 ~11. Callers give up early (too many rows
+/// flagged to finish) only beyond `ACTIVE_SET_PASSES`: a join often fixes several rows.
+pub(crate) fn correction_passes(last_qp_iterations: usize) -> usize {
+    ACTIVE_SET_PASSES.max(last_qp_iterations)
+}
+
 /// Moves a plan's active set one stage earlier to guess the next plan's: row k of stage
 /// 1 <= i < N - 2 takes row k of stage i + 1, and stage 0's row j takes row `stage0_from[j]`
 /// of stage 1. The last stage keeps its rows and stage N - 2 its own (so stage N - 2's
@@ -86,7 +96,7 @@ pub(crate) struct EqpSolver {
     pub flagged: (usize, usize),
     /// Passes the last `solve_active_set` took.
     pub passes: usize,
-    /// Log each correction pass to stderr (`ECOTRAJ_SQP_TRACE`, read once here).
+    /// Log each correction pass to stderr (`ECOTRAJ_SQP_TRACE`).
     trace: bool,
     /// Move every flagged row at once when too many are off (see `solve_active_set`).
     pub bulk_moves: bool,
@@ -150,7 +160,7 @@ impl EqpSolver {
             lin_slack: vec![0.0; nr],
             flagged: (0, 0),
             passes: 0,
-            trace: std::env::var_os("ECOTRAJ_SQP_TRACE").is_some(),
+            trace: crate::planner::trace_from_env(),
             bulk_moves: false,
         })
     }
@@ -231,9 +241,9 @@ impl EqpSolver {
     /// active-set method would, one row each way per pass (the most negative multiplier
     /// leaves, the most violated inactive row joins), for up to `passes` passes, each one
     /// numeric refactorisation. With `bulk_moves`, when more rows are flagged than single
-    /// moves could correct in all the passes, every flagged row moves at once, for as long as that reduces their
-    /// number (changing every flagged row each pass oscillates). From pass `give_up_after` on,
-    /// it stops as soon as too many rows are flagged to finish. Rows below `eq_rows` are
+    /// moves could correct in all the passes, every flagged row moves at once, for as long as
+    /// that reduces their number (changing every flagged row each pass oscillates). From pass
+    /// `give_up_after` on, it stops as soon as too many rows are flagged to finish. Rows below `eq_rows` are
     /// equalities, always active. Returns whether the final set is consistent (multipliers at
     /// least zero, every other row satisfied to 1e-9): then (d, y) is a KKT point of the QP,
     /// with the multipliers clamped at zero.

@@ -152,3 +152,9 @@ pub trait Planner: Send {
     /// Forget any state carried from step to step (a new run starts).
     fn reset(&mut self) {}
 }
+
+/// Whether the solvers log their iterations and active-set passes to stderr: the
+/// `ECOTRAJ_SQP_TRACE` environment variable, read when a solver is set up, never per solve.
+pub(crate) fn trace_from_env() -> bool {
+    std::env::var_os("ECOTRAJ_SQP_TRACE").is_some()
+}

@@ -18,7 +18,7 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, SupportedConeT, ZeroConeT};
 
 use crate::error::{EcoError, Result};
-use crate::planner::eqp::{shift_active_set, EqpSolver, ACTIVE_SET_PASSES};
+use crate::planner::eqp::{correction_passes, shift_active_set, EqpSolver, ACTIVE_SET_PASSES};
 use crate::planner::{Plan, PlanStatus, Planner};
 use crate::problem::HorizonProblem;
 use crate::sparse::{ClarabelSettings, Triplets};
@@ -310,9 +310,7 @@ impl Workspace {
             &self.b,
             &mut self.x,
             &mut self.z,
-            // As in the SQP: up to as many passes as the last QP took iterations (a pass
-            // costs less than one), giving up early only beyond the usual 8.
-            ACTIVE_SET_PASSES.max(self.last_qp_iterations),
+            correction_passes(self.last_qp_iterations),
             ACTIVE_SET_PASSES,
         );
         found == Some(true)

@@ -327,11 +327,9 @@ impl Planner for SqpPlanner {
             out.qp_iterations += run.qp_iterations;
             out.qp_solves += run.qp_solves;
         }
+        // (The hard workspace's active set stays unseeded: it was cleared when the band was
+        // first proved infeasible, and only a hard solve sets it again.)
         self.softened = out.status == PlanStatus::InfeasibleSoftened;
-        if !self.softened {
-            // The hard workspace's active set is stale: its next solve starts without it.
-            self.hard.as_mut().expect("workspace built above").active_seeds = false;
-        }
         Ok(())
     }
 
@@ -513,8 +511,7 @@ impl Workspace {
                 p0.nzval[s] = 1.0;
             }
         }
-        let mut core = SqpCore::new(pm, &p0, am, lay.eq_rows(), settings)?;
-        core.trace = std::env::var_os("ECOTRAJ_SQP_TRACE").is_some();
+        let core = SqpCore::new(pm, &p0, am, lay.eq_rows(), settings)?;
         let mut band = Band2::default();
         band.resize(m);
         Ok(Workspace {

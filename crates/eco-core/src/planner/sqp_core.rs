@@ -12,7 +12,7 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, SupportedConeT, ZeroConeT};
 
 use crate::error::{EcoError, Result};
-use crate::planner::eqp::{EqpSolver, ACTIVE_SET_PASSES};
+use crate::planner::eqp::{correction_passes, EqpSolver, ACTIVE_SET_PASSES};
 
 /// Cap on a Newton step's active-set passes (each costs about one interior-point iteration).
 /// The whole-window optimum asks for most (`passes_per_change`): on sedan NYCTRUCK steep its
@@ -85,14 +85,14 @@ pub(crate) struct SqpCore {
     pub active: Vec<bool>,
     step: Vec<f64>,
     z_saved: Vec<f64>,
-    /// Log every iteration to stderr (step length, KKT parts, active-set changes, merit).
+    /// Log every iteration to stderr (step length, KKT parts, active-set changes, merit);
+    /// set from `ECOTRAJ_SQP_TRACE` at set-up.
     pub trace: bool,
     /// Active-set passes of a Newton step after a QP, per row the QP changed (0: the
     /// planner's fixed 8). A whole window's QP leaves tens of rows for the Newton step to
     /// correct, one a pass; a horizon plan's, a few.
     pub passes_per_change: usize,
-    /// Interior-point iterations of the last QP: what a failed Newton-first correction would
-    /// cost, in passes, had the plan gone to a QP straight away.
+    /// Interior-point iterations of the last QP (the Newton-first correction's budget).
     last_qp_iterations: usize,
 }
 
@@ -129,7 +129,7 @@ impl SqpCore {
             active: vec![false; nr],
             step: vec![0.0; nv],
             z_saved: vec![0.0; nr],
-            trace: false,
+            trace: crate::planner::trace_from_env(),
             passes_per_change: 0,
             last_qp_iterations: 0,
         })
@@ -184,12 +184,7 @@ impl SqpCore {
         if newton_first {
             m.jacobian(p, &mut self.a);
             kkt = self.kkt_residual(m);
-            // A pass (one LDL^T and solve) costs less than one interior-point iteration (about
-            // a third: Clarabel factors a larger system and refines more), so up to as many
-            // passes as the last QP took iterations cost less than that QP would; at N = 1000
-            // it takes ~40, at N = 50 ~11. Hopeless corrections still stop early.
-            let passes = ACTIVE_SET_PASSES.max(self.last_qp_iterations);
-            // Give up early only beyond the usual 8 passes: a join often fixes several rows.
+            let passes = correction_passes(self.last_qp_iterations);
             kkt = self.newton_steps(m, p, st, kkt, passes, ACTIVE_SET_PASSES, &mut iterations, &mut f);
             if kkt <= st.kkt_tolerance {
                 status = PlanStatus::Converged;
