@@ -33,7 +33,14 @@ fn assert_feasible(veh: &Vehicle, road: &Road, cfg: &SimConfig, r: &OptimumResul
             .map(|((&v, &a), &s)| veh.fuel.floored_rate(v, veh.actuation(v, a, road.grade(s)).0) * 0.1)
             .sum();
     assert!((fuel - r.ego.fuel_ml).abs() < 1e-9 * fuel);
-    assert!(r.ego.fuel_ml <= r.objective_value - r.regularisation_ml + 1e-6);
+    assert!(
+        r.ego.fuel_ml <= r.objective_value - r.regularisation_ml + 1e-6,
+        "{} {} {} kkt {}",
+        r.ego.fuel_ml,
+        r.objective_value,
+        r.regularisation_ml,
+        r.kkt_residual
+    );
 }
 
 #[test]

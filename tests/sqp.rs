@@ -228,3 +228,40 @@ fn a_leader_pulling_away_is_planned_softened_without_proving_it_again_each_step(
     assert!(without_qp * 10 >= softened * 8, "{without_qp} of {softened} softened plans without a QP");
     eprintln!("{softened} softened plans, {without_qp} of them without a QP");
 }
+
+#[test]
+fn a_coasting_tail_at_the_end_of_a_long_horizon_is_planned_without_qps() {
+    // The truck at the start of HWFET with a 20 s horizon (N = 200): every plan ends by
+    // coasting over its last ~70 stages (no terminal cost), a tail that stays at the end of
+    // the horizon from plan to plan instead of moving one stage earlier with the rest. The
+    // warm plans start from the previous active set with that tail kept in place, finish the
+    // traction rows' k1 V^2 remainder with chord steps, and must reach the cold optimum.
+    let cycle = Cycle::standard("HWFET").unwrap();
+    let cfg = SimConfig {
+        window: Some((12.0, 14.0)),
+        horizon: 20.0,
+        record_problems_every: 1,
+        controller: settings::preset("sqp").unwrap(),
+        ..Default::default()
+    };
+    let mut recorder = SqpPlanner::new(SqpSettings::default()).unwrap();
+    let problems = simulate(&Vehicle::truck(), &Road::steep(), &cycle, &cfg, &mut recorder).unwrap().problems;
+    assert_eq!(problems[0].stages(), 200);
+    let mut warm = SqpPlanner::new(SqpSettings::default()).unwrap();
+    let (mut a, mut b) = (Plan::default(), Plan::default());
+    let mut with_qp = 0;
+    for (k, p) in problems.iter().enumerate() {
+        warm.plan(p, &mut a).unwrap();
+        SqpPlanner::new(SqpSettings::default()).unwrap().plan(p, &mut b).unwrap();
+        assert_eq!(a.status, PlanStatus::Converged, "step {k}");
+        assert!(a.kkt_residual <= 1e-6, "step {k}: KKT {:.2e}", a.kkt_residual);
+        let rel = (a.objective - b.objective).abs() / b.objective.abs();
+        assert!(rel <= 1e-6, "step {k}: warm {} cold {} ({rel:.2e})", a.objective, b.objective);
+        let dv = a.v.iter().zip(&b.v).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+        assert!(dv <= 1e-4, "step {k}: warm and cold speeds differ by {dv:.2e} m/s");
+        let coasting = a.u.iter().rev().take_while(|&&u| u <= 1e-9).count();
+        assert!(coasting >= 40, "step {k}: the plan coasts over its last {coasting} stages only");
+        with_qp += usize::from(k > 0 && a.qp_solves > 0);
+    }
+    assert_eq!(with_qp, 0, "{with_qp} of {} warm plans needed a QP", problems.len() - 1);
+}

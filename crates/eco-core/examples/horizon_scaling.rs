@@ -4,7 +4,8 @@
 //! cargo run --release --example horizon_scaling -- [truck|sedan] [START] [STEPS] [N,N,...]
 //! PLANNERS=qp,sqp selects the planners, REPEAT=k times each problem k times (least kept); with ECOTRAJ_SQP_TRACE=1 the SQP logs every plan
 //! and every active-set correction pass. Instructions, repeatable on a loaded machine:
-//! valgrind --tool=callgrind --toggle-collect='*solve_sequence*' target/release/examples/horizon_scaling ...
+//! valgrind --tool=callgrind --toggle-collect='*warm_plans*' target/release/examples/horizon_scaling ...
+//! (the warm plans alone: the first, cold one is left out)
 use eco_core::*;
 use std::time::Instant;
 
@@ -38,7 +39,7 @@ fn main() {
             // the least time is the one without preemption.
             let repeat: usize = std::env::var("REPEAT").ok().and_then(|s| s.parse().ok()).unwrap_or(1);
             let mut times = vec![f64::INFINITY; problems.len()];
-            let (mut its, mut qps, mut ipm) = (0u32, 0u32, 0u32);
+            let (mut its, mut qps, mut ipm, mut with_qp) = (0u32, 0u32, 0u32, 0u32);
             let mut statuses = std::collections::BTreeMap::new();
             for pass in 0..repeat {
                 let plans = solve_sequence(name, &problems, &mut times);
@@ -46,6 +47,7 @@ fn main() {
                     for plan in plans {
                         its += plan.iterations;
                         qps += plan.qp_solves;
+                        with_qp += u32::from(plan.qp_solves > 0);
                         ipm += plan.qp_iterations;
                         *statuses.entry(format!("{:?}", plan.status)).or_insert(0) += 1;
                     }
@@ -54,7 +56,7 @@ fn main() {
             let s = SolveStats::from_samples(&times);
             let k = problems.len() as f64;
             println!(
-                "N {n:>5} {name:>4}: p50 {:8.3} ms  {:6.2} us/stage | {:.2} it/plan {:.2} QPs/plan {:.1} IPM/QP | {:?}",
+                "N {n:>5} {name:>4}: p50 {:8.3} ms  {:6.2} us/stage | {:.2} it/plan {:.2} QPs/plan ({with_qp} plans) {:.1} IPM/QP | {:?}",
                 s.p50,
                 s.p50 * 1e3 / n as f64,
                 its as f64 / k,
@@ -67,18 +69,37 @@ fn main() {
 }
 
 /// Solves the sequence with a fresh planner, warm from plan to plan; keeps each problem's
-/// least time in `times`. Not inlined, so that `valgrind --tool=callgrind
-/// --toggle-collect='*solve_sequence*'` counts the solves alone.
-#[inline(never)]
+/// least time in `times`. The first, cold plan is solved in `cold_plan`, so that `valgrind
+/// --tool=callgrind --toggle-collect='*warm_plans*'` counts the warm plans alone.
 fn solve_sequence(name: &str, problems: &[HorizonProblem], times: &mut [f64]) -> Vec<Plan> {
     let mut p = planner::by_name(name).unwrap();
     let mut plan = Plan::default();
     let mut plans = Vec::with_capacity(problems.len());
+    cold_plan(p.as_mut(), &problems[0], &mut plan, &mut times[0]);
+    plans.push(plan.clone());
+    warm_plans(p.as_mut(), &problems[1..], &mut plan, &mut times[1..], &mut plans);
+    plans
+}
+
+#[inline(never)]
+fn cold_plan(p: &mut dyn Planner, prob: &HorizonProblem, plan: &mut Plan, time: &mut f64) {
+    let t = Instant::now();
+    p.plan(prob, plan).unwrap();
+    *time = time.min(t.elapsed().as_secs_f64() * 1e3);
+}
+
+#[inline(never)]
+fn warm_plans(
+    p: &mut dyn Planner,
+    problems: &[HorizonProblem],
+    plan: &mut Plan,
+    times: &mut [f64],
+    plans: &mut Vec<Plan>,
+) {
     for (k, prob) in problems.iter().enumerate() {
         let t = Instant::now();
-        p.plan(prob, &mut plan).unwrap();
+        p.plan(prob, plan).unwrap();
         times[k] = times[k].min(t.elapsed().as_secs_f64() * 1e3);
         plans.push(plan.clone());
     }
-    plans
 }

@@ -44,15 +44,18 @@ pub(crate) fn correction_passes(last_qp_iterations: usize) -> usize {
     ACTIVE_SET_PASSES.max(last_qp_iterations)
 }
 
-/// Moves a plan's active set one stage earlier to guess the next plan's: row k of stage
-/// 1 <= i < N - 2 takes row k of stage i + 1, and stage 0's row j takes row `stage0_from[j]`
-/// of stage 1. The last stage keeps its rows and stage N - 2 its own (so stage N - 2's
-/// pattern is repeated, not the last stage's): what happens at the end of a horizon (the
-/// tail coasts, the gap opens to its bound on the last stage) stays at the end, as it does
-/// in the next plan. Repeating the last stage instead put that end pattern on two stages;
-/// at N = 200 the correction then started with about 130 negative multipliers and 450
-/// violated rows. `row(i, k)` is the index of row k of stage i >= 1, `row0(j)` that of
-/// stage 0's row j.
+/// Moves a plan's active set one stage earlier to guess the next plan's. What happens early
+/// in a horizon is anchored in time (the leader's and the road's events come one stage
+/// closer each step); what happens at its end is anchored to the end (the tail coasts, the
+/// gap opens to its bound on the last stage) and stays where it is. So stages before
+/// `split - 1` take the rows of the stage after them, and the stages from `split - 1` on
+/// keep their own (stage `split - 1`'s pattern is repeated); stage 0's row j takes row
+/// `stage0_from[j]` of stage 1. `split` is at most N - 1: the last stage always keeps its
+/// rows, and with `split = N - 1` so does stage N - 2. Repeating the last stage instead put
+/// the end pattern on two stages; at N = 200 the correction then started with about 130
+/// negative multipliers and 450 violated rows. `row(i, k)` is the index of row k of stage
+/// i >= 1, `row0(j)` that of stage 0's row j.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn shift_active_set(
     active: &mut [bool],
     stages: usize,
@@ -60,15 +63,36 @@ pub(crate) fn shift_active_set(
     row: impl Fn(usize, usize) -> usize,
     row0: impl Fn(usize) -> usize,
     stage0_from: &[usize],
+    split: usize,
 ) {
     for (j, &from) in stage0_from.iter().enumerate() {
         active[row0(j)] = active[row(1, from)];
     }
-    for i in 1..stages.saturating_sub(2) {
+    for i in 1..split.saturating_sub(1).min(stages.saturating_sub(2)) {
         for k in 0..rows_per_stage {
             active[row(i, k)] = active[row(i + 1, k)];
         }
     }
+}
+
+/// The first stage of the last run of stages with the same active rows, among stages
+/// 1..=N-2 (the last stage has its own pattern): where the end of the horizon's pattern
+/// starts (the start of the coasting tail, say).
+pub(crate) fn end_pattern_start(
+    active: &[bool],
+    stages: usize,
+    rows_per_stage: usize,
+    row: impl Fn(usize, usize) -> usize,
+) -> usize {
+    if stages < 4 {
+        return stages.saturating_sub(1);
+    }
+    let same = |i: usize, j: usize| (0..rows_per_stage).all(|k| active[row(i, k)] == active[row(j, k)]);
+    let mut c = stages - 2;
+    while c > 1 && same(c - 1, c) {
+        c -= 1;
+    }
+    c
 }
 
 /// A reusable solver of the equality-constrained QP for one (P, A) sparsity pattern.
@@ -100,6 +124,14 @@ pub(crate) struct EqpSolver {
     trace: bool,
     /// Move every flagged row at once when too many are off (see `solve_active_set`).
     pub bulk_moves: bool,
+    /// Refinement stops once the residual is this small in the units of the NLP's KKT
+    /// measure (`kkt_error`); 0: only at round-off. The SQP asks for 1e-3 of its KKT
+    /// tolerance: at N = 200 the first solve is off by ~1e-4 (pivots of the positions, which
+    /// have no curvature, at the regularisation's scale), one refinement step brings that to
+    /// ~1e-9 and a second, which changed no plan, to round-off.
+    pub accuracy: f64,
+    /// Rows below this are equalities: feasibility only in `kkt_error`, no complementarity.
+    pub eq_rows: usize,
 }
 
 impl EqpSolver {
@@ -162,6 +194,8 @@ impl EqpSolver {
             passes: 0,
             trace: crate::planner::trace_from_env(),
             bulk_moves: false,
+            accuracy: 0.0,
+            eq_rows: 0,
         })
     }
 
@@ -209,6 +243,40 @@ impl EqpSolver {
         for row in 0..nr {
             self.rhs[nv + row] = if active[row] { r[row] } else { 0.0 };
         }
+        self.solve_factored(0.0, d, y)
+    }
+
+    /// Solves again with the factors of the last [`EqpSolver::solve`] (its matrix, its active
+    /// set) for a new right-hand side: `-stat` on the variables and `r` on the active rows.
+    /// In delta form, (d, dy) is a simplified-Newton step of the KKT conditions: the
+    /// stationarity residual `stat` and the active rows' residuals `r` at a new point, the
+    /// Hessian and Jacobian of the old one; `z_scale` is the largest multiplier the step
+    /// starts from (for the accuracy). Returns the largest residual of the exact system.
+    #[allow(clippy::too_many_arguments)]
+    pub fn resolve(
+        &mut self,
+        active: &[bool],
+        stat: &[f64],
+        r: &[f64],
+        z_scale: f64,
+        d: &mut [f64],
+        dy: &mut [f64],
+    ) -> Option<f64> {
+        let nv = self.nv;
+        for i in 0..nv {
+            self.rhs[i] = -stat[i];
+        }
+        for row in 0..self.nr {
+            self.rhs[nv + row] = if active[row] { r[row] } else { 0.0 };
+        }
+        self.solve_factored(z_scale, d, dy)
+    }
+
+    /// sol = K^-1 rhs with the current factors and iterative refinement on the exact K, until
+    /// round-off, until the residual is within `accuracy` in the KKT measure's units, or
+    /// until a step no longer halves it.
+    fn solve_factored(&mut self, z_scale: f64, d: &mut [f64], y: &mut [f64]) -> Option<f64> {
+        let nv = self.nv;
         self.sol.copy_from_slice(&self.rhs);
         self.ldl.solve(&mut self.sol);
         let mut worst = self.refine_residual();
@@ -216,7 +284,7 @@ impl EqpSolver {
         // ~1e3 is ~2e-13), so every solve took all its steps, the last ones changing nothing.
         let floor = REFINEMENT_TOLERANCE * (1.0 + self.rhs.iter().fold(0.0f64, |m, x| m.max(x.abs())));
         for _ in 0..REFINEMENT_STEPS {
-            if worst <= floor || worst.is_nan() {
+            if worst <= floor || worst.is_nan() || self.kkt_error(z_scale) <= self.accuracy {
                 break;
             }
             self.ldl.solve(&mut self.residual);
@@ -340,6 +408,22 @@ impl EqpSolver {
         Some(false)
     }
 
+    /// The residual in the units of the NLP's KKT measure: on the variables relative to the
+    /// gradient (1 + |rhs|), on a row times its multiplier (complementarity), `z_scale` the
+    /// multipliers a delta-form step starts from.
+    fn kkt_error(&self, z_scale: f64) -> f64 {
+        let nv = self.nv;
+        let g = self.rhs[..nv].iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let var = self.residual[..nv].iter().fold(0.0f64, |m, x| m.max(x.abs())) / (1.0 + g);
+        let (eq, ineq) = self.residual[nv..].split_at(self.eq_rows);
+        let eq = eq.iter().fold(0.0f64, |m, r| m.max(r.abs()));
+        let rows = ineq
+            .iter()
+            .zip(&self.sol[nv + self.eq_rows..])
+            .fold(eq, |m, (r, y)| m.max(r.abs() * (1.0 + z_scale + y.abs())));
+        var.max(rows)
+    }
+
     /// residual = rhs - K sol with the exact (unregularised) K; returns its largest entry.
     fn refine_residual(&mut self) -> f64 {
         self.residual.copy_from_slice(&self.rhs);
@@ -366,9 +450,23 @@ mod tests {
         // 5 stages of 2 rows (stage 0 has 1 row, taken from stage 1's row 1).
         let row = |i: usize, k: usize| 1 + 2 * (i - 1) + k;
         let mut active = vec![false, true, false, false, true, false, false, true, true];
-        shift_active_set(&mut active, 5, 2, row, |_| 0, &[1]);
+        shift_active_set(&mut active, 5, 2, row, |_| 0, &[1], 4);
         // stage 0 <- stage 1 row 1; stage 1 <- 2, stage 2 <- 3; stage 3 and the last keep theirs.
         assert_eq!(active, vec![false, false, true, false, false, false, false, true, true]);
+    }
+
+    #[test]
+    fn an_end_anchored_tail_keeps_its_length() {
+        // 8 stages of 1 row: stages 1..=3 free, 4..=6 coasting (row active), stage 7 its own.
+        let row = |i: usize, _k: usize| i;
+        let mut active = vec![false, false, false, false, true, true, true, false];
+        assert_eq!(end_pattern_start(&active, 8, 1, row), 4);
+        // Anchored to the end from stage 4: stages 1 and 2 move, stage 3 is repeated.
+        shift_active_set(&mut active, 8, 1, row, |_| 0, &[0], 4);
+        assert_eq!(active, vec![false, false, false, false, true, true, true, false]);
+        // Anchored in time: the coast starts a stage earlier.
+        shift_active_set(&mut active, 8, 1, row, |_| 0, &[0], 7);
+        assert_eq!(active, vec![false, false, false, true, true, true, true, false]);
     }
 
     /// min 1/2 (x0^2 + x1^2) - x0 - x1  s.t. x0 + x1 = 1 (active), x0 <= 5 (inactive):

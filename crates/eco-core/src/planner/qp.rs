@@ -298,6 +298,7 @@ impl Workspace {
             |i, k| lay.stage_row(i, k),
             |j| lay.stage_row(0, j),
             &[A_HI, A_LO],
+            lay.n - 1,
         );
         let Some(eqp) = self.eqp.as_mut() else { return false };
         // The QP in x itself: gradient q at x = 0, residual b.

@@ -36,7 +36,7 @@
 use clarabel::algebra::CscMatrix;
 
 use crate::error::{positive, EcoError, Result};
-use crate::planner::eqp::shift_active_set;
+use crate::planner::eqp::{end_pattern_start, shift_active_set};
 use crate::planner::sqp_core::{
     add_band_hessian, band_b, band_slots, band_v, convexify, push_band_pattern, Band2, BandSlots, RunOutcome, SqpCore,
     SqpModel, StageEval,
@@ -235,6 +235,9 @@ struct Workspace {
     model: HorizonModel,
     /// Whether `core.active` is the active set of the plan that seeds the next (this workspace's).
     active_seeds: bool,
+    /// Where the end-of-horizon pattern of the plan before the seeding one started
+    /// (`eqp::end_pattern_start`), to tell whether that pattern moves with the horizon's end.
+    last_end_pattern: Option<usize>,
 }
 
 /// The previous plan, layout-free, to warm-start the next: V_1..=V_N, B_0..B_{N-1} and the
@@ -511,7 +514,13 @@ impl Workspace {
                 p0.nzval[s] = 1.0;
             }
         }
-        let core = SqpCore::new(pm, &p0, am, lay.eq_rows(), settings)?;
+        let mut core = SqpCore::new(pm, &p0, am, lay.eq_rows(), settings)?;
+        // A plan is done at KKT 1e-6: its linear solves need not go to round-off (a
+        // refinement step fewer from N = 200, the same plans), and after a Newton step the
+        // nonlinear rows' remainder is left to chord steps. The whole-window optimum does
+        // neither: its fuel is checked against its objective to 1e-6 ml.
+        core.set_solve_accuracy(1e-3 * settings.kkt_tolerance);
+        core.chord_steps = true;
         let mut band = Band2::default();
         band.resize(m);
         Ok(Workspace {
@@ -527,11 +536,12 @@ impl Workspace {
                 stages_trial: vec![StageEval::default(); n],
             },
             active_seeds: false,
+            last_end_pattern: None,
         })
     }
 
     /// Initial iterate: the previous plan shifted one stage, else constant speed.
-    fn initialise(&mut self, p: &HorizonProblem, warm: &WarmStart) {
+    fn initialise(&mut self, p: &HorizonProblem, warm: &WarmStart, end: Option<usize>) {
         let lay = self.model.lay;
         let n = lay.n;
         let (x, z) = (&mut self.core.x, &mut self.core.z);
@@ -540,17 +550,23 @@ impl Workspace {
             // active set keeps the last stage's rows (eqp::shift_active_set). Before the active
             // set was shifted so, repeating the last stage's speed (acceleration zero) did
             // better; now extrapolating does: NYCTRUCK 1.47 -> 1.28 iterations a step, the
-            // same plans (paper_runs).
-            for i in 1..n {
+            // same plans (paper_runs). With an end-anchored tail from stage `end`, the stages
+            // from `end - 1` on keep their accelerations and brakes instead (the speeds move
+            // by the repeated stage's speed change).
+            let c = end.unwrap_or(n).clamp(2, n);
+            for i in 1..c {
                 x[lay.v(i)] = warm.v[i + 1];
             }
-            x[lay.v(n)] = 2.0 * warm.v[n] - warm.v[n - 1];
+            let offset = warm.v[c] - warm.v[c - 1];
+            for i in c..=n {
+                x[lay.v(i)] = warm.v[i] + offset;
+            }
             for i in 0..n {
-                x[lay.b(i)] = warm.b[(i + 1).min(n - 1)];
+                x[lay.b(i)] = warm.b[if i + 1 < c { i + 1 } else { i }];
             }
             z.iter_mut().for_each(|z| *z = 0.0);
             for i in 1..n {
-                let from = (i + 1).min(n - 1);
+                let from = if i + 1 < c { i + 1 } else { i };
                 z[lay.row(i, row::U_HI)] = warm.z_u_hi[from];
                 z[lay.row(i, row::U_LO)] = warm.z_u_lo[from];
             }
@@ -579,17 +595,22 @@ impl Workspace {
     fn solve(&mut self, p: &HorizonProblem, st: &SqpSettings, out: &mut Plan, warm: &mut WarmStart) -> Outcome {
         let lay = self.model.lay;
         let n = lay.n;
-        self.initialise(p, warm);
         // From the previous plan's active set, shifted one stage, Newton steps alone often
         // reach the tolerance: no QP at all.
         let newton_first = st.active_set_newton && warm.valid && self.active_seeds;
+        let end = if newton_first { self.end_anchored_stage() } else { None };
+        if !newton_first {
+            self.last_end_pattern = None;
+        }
+        self.initialise(p, warm, end);
         if newton_first {
-            self.shift_active();
+            self.shift_active(end);
         }
         let run = self.core.run(&mut self.model, p, st, newton_first, !lay.soft);
         if self.core.trace {
             let problem = if lay.soft { "softened" } else { "hard" };
             eprintln!("plan ({problem} band, Newton first: {newton_first}): {run:?}");
+            eprintln!("  active rows by stage: {}", self.pattern_summary());
         }
         if run.infeasible {
             return Outcome::Infeasible(run);
@@ -639,10 +660,12 @@ impl Workspace {
         Outcome::Done
     }
 
-    /// The active set of the previous plan moved one stage earlier, the last stage repeated
-    /// (as the warm start does with the variables); stage 0 takes stage 1's bound rows.
-    fn shift_active(&mut self) {
+    /// The active set of the previous plan moved one stage earlier, stage N - 2 repeated, or,
+    /// with `end`, only the stages before it moved and stage `end - 1` repeated (as the warm
+    /// start does with the variables); stage 0 takes stage 1's bound rows.
+    fn shift_active(&mut self, end: Option<usize>) {
         let lay = self.model.lay;
+        let split = end.unwrap_or(lay.n - 1);
         // Stage 0's rows are A, B, U bounds in the order of stage 1's.
         let stage0_from = [row::A_HI, row::A_LO, row::B_HI, row::B_LO, row::U_HI, row::U_LO];
         shift_active_set(
@@ -652,7 +675,53 @@ impl Workspace {
             |i, k| lay.row(i, k),
             |j| lay.row0(j),
             &stage0_from,
+            split,
         );
+    }
+}
+
+impl Workspace {
+    /// The stage from which the seeding plan's end-of-horizon pattern (the coasting tail, say)
+    /// is anchored to the horizon's end, if it is: when the stage where it starts did not
+    /// move in the plan before (in a plan's own stage numbers), it is taken to stay there;
+    /// when it moved one stage earlier, it is anchored in time like the rest (None). The
+    /// truck at 12 s on HWFET, N = 200: the plans coast over their last 72 stages, every
+    /// plan; shifted with the rest, the coast's first row had to leave again in every plan.
+    fn end_anchored_stage(&mut self) -> Option<usize> {
+        let lay = self.model.lay;
+        let start = end_pattern_start(&self.core.active, lay.n, lay.stage_rows(), |i, k| lay.row(i, k));
+        let held = self.last_end_pattern == Some(start);
+        self.last_end_pattern = Some(start);
+        (held && start > 2).then_some(start)
+    }
+
+    /// The active rows stage by stage, run-length coded (trace): "Bx126 BUx72 GBUx1" is 126
+    /// stages with B >= 0 active, 72 with B >= 0 and U >= 0, then one with the gap's upper
+    /// bound too. Letters: g/G gap lower/upper, v/V speed upper/lower, a/A acceleration,
+    /// b/B brake upper/lower, u/U traction upper/lower, l/h the gap slacks at zero.
+    fn pattern_summary(&self) -> String {
+        const LETTERS: &[u8] = b"gGvVaAbBuUlh";
+        let lay = self.model.lay;
+        let stage = |i: usize| -> String {
+            let p: String = (0..lay.stage_rows())
+                .filter(|&k| self.core.active[lay.row(i, k)])
+                .map(|k| LETTERS[k] as char)
+                .collect();
+            if p.is_empty() {
+                "-".into()
+            } else {
+                p
+            }
+        };
+        let mut runs: Vec<(String, usize)> = Vec::new();
+        for i in 1..lay.n {
+            let p = stage(i);
+            match runs.last_mut() {
+                Some((last, count)) if *last == p => *count += 1,
+                _ => runs.push((p, 1)),
+            }
+        }
+        runs.iter().map(|(p, c)| format!("{p}x{c}")).collect::<Vec<_>>().join(" ")
     }
 }
 

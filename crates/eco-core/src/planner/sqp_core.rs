@@ -85,6 +85,9 @@ pub(crate) struct SqpCore {
     pub active: Vec<bool>,
     step: Vec<f64>,
     z_saved: Vec<f64>,
+    /// Work of the simplified-Newton step: the Lagrangian's gradient, the multipliers' step.
+    stationarity: Vec<f64>,
+    dz: Vec<f64>,
     /// Log every iteration to stderr (step length, KKT parts, active-set changes, merit);
     /// set from `ECOTRAJ_SQP_TRACE` at set-up.
     pub trace: bool,
@@ -94,6 +97,11 @@ pub(crate) struct SqpCore {
     pub passes_per_change: usize,
     /// Interior-point iterations of the last QP (the Newton-first correction's budget).
     last_qp_iterations: usize,
+    /// After a Newton step, try simplified-Newton (chord) steps on its factors first (see
+    /// `chord_step`). The planner does; the whole-window optimum does not: a chord step
+    /// stops at the tolerance (KKT 2.6e-7 on the truck's 60 s window) where a Newton step
+    /// goes on to 1e-9, and the optimum's fuel is checked against its objective to 1e-6 ml.
+    pub chord_steps: bool,
 }
 
 impl SqpCore {
@@ -111,7 +119,10 @@ impl SqpCore {
         let cones: Vec<SupportedConeT<f64>> = vec![ZeroConeT(eq_rows), NonnegativeConeT(nr - eq_rows)];
         let solver = DefaultSolver::new(p0, &vec![0.0; nv], &a, &vec![1.0; nr], &cones, st.clarabel.to_clarabel())
             .map_err(|e| EcoError::Solver(format!("SQP set-up: {e:?}")))?;
-        let eqp = EqpSolver::new(&p, &a);
+        let mut eqp = EqpSolver::new(&p, &a);
+        if let Some(e) = eqp.as_mut() {
+            e.eq_rows = eq_rows;
+        }
         Ok(SqpCore {
             eq_rows,
             solver,
@@ -129,10 +140,21 @@ impl SqpCore {
             active: vec![false; nr],
             step: vec![0.0; nv],
             z_saved: vec![0.0; nr],
+            stationarity: vec![0.0; nv],
+            dz: vec![0.0; nr],
             trace: crate::planner::trace_from_env(),
             passes_per_change: 0,
             last_qp_iterations: 0,
+            chord_steps: false,
         })
+    }
+
+    /// Lets the Newton steps' linear solves stop refining at `accuracy` in the KKT measure's
+    /// units (`EqpSolver::accuracy`; default 0, to round-off).
+    pub fn set_solve_accuracy(&mut self, accuracy: f64) {
+        if let Some(e) = self.eqp.as_mut() {
+            e.accuracy = accuracy;
+        }
     }
 
     /// Constraint values at the iterate (valid after [`SqpCore::run`]).
@@ -348,8 +370,16 @@ impl SqpCore {
         iterations: &mut u32,
         f: &mut f64,
     ) -> f64 {
+        // The factors of the last full step, while they are those of the current active set.
+        let mut factored = false;
         while kkt > st.kkt_tolerance && *iterations < st.max_iterations {
-            match self.newton_step(m, p, st, kkt, passes, give_up_after) {
+            let chord = if factored && self.chord_steps { self.chord_step(m, p, st, kkt) } else { None };
+            let step = chord.or_else(|| {
+                let s = self.newton_step(m, p, st, kkt, passes, give_up_after);
+                factored = s.is_some();
+                s
+            });
+            match step {
                 Some((new_kkt, new_f)) => {
                     *iterations += 1;
                     kkt = new_kkt;
@@ -402,6 +432,61 @@ impl SqpCore {
             self.z.copy_from_slice(&self.z_saved);
             return None;
         }
+        let passes = Some(eqp.passes);
+        self.take_step(m, p, st, kkt, passes)
+    }
+
+    /// A simplified-Newton (chord) step: the KKT system of the last Newton step, factored at
+    /// the point before it, solved for the residuals at the current point. After a Newton
+    /// step the nonlinear rows (traction, k1 V^2) are left off by the square of the step;
+    /// the chord step removes most of that at the cost of a few triangular solves instead of
+    /// a new factorisation. Kept on the same terms as a Newton step.
+    fn chord_step<M: SqpModel>(&mut self, m: &mut M, p: &M::Problem, st: &SqpSettings, kkt: f64) -> Option<(f64, f64)> {
+        let eq = self.eq_rows;
+        for col in 0..self.a.n {
+            let mut r = self.grad[col];
+            for k in self.a.colptr[col]..self.a.colptr[col + 1] {
+                r += self.a.nzval[k] * self.z[self.a.rowval[k]];
+            }
+            self.stationarity[col] = r;
+        }
+        for k in 0..self.rhs.len() {
+            self.rhs[k] = self.ub[k] - self.value[k];
+        }
+        let z_scale = self.z[eq..].iter().fold(0.0f64, |m, z| m.max(z.abs()));
+        let eqp = self.eqp.as_mut()?;
+        eqp.resolve(&self.active, &self.stationarity, &self.rhs, z_scale, &mut self.step, &mut self.dz)?;
+        if !self.step.iter().chain(&self.dz).all(|x| x.is_finite()) {
+            return None;
+        }
+        self.z_saved.copy_from_slice(&self.z);
+        for k in 0..self.z.len() {
+            self.z[k] += self.dz[k];
+        }
+        // The active rows' multipliers must stay dual feasible, as in a Newton step.
+        let z_max = self.z[eq..].iter().fold(0.0f64, |m, z| m.max(z.abs()));
+        if self.z[eq..].iter().any(|&z| z < -1e-9 * (1.0 + z_max)) {
+            self.z.copy_from_slice(&self.z_saved);
+            return None;
+        }
+        for z in &mut self.z[eq..] {
+            *z = z.max(0.0);
+        }
+        self.take_step(m, p, st, kkt, None)
+    }
+
+    /// Moves to x + step with the multipliers in `z` (the old ones in `z_saved`); keeps the
+    /// move when the KKT residual falls to the tolerance or by a factor 10, else restores
+    /// the iterate. Returns (KKT, objective) if kept. `passes`: the Newton step's (None: a
+    /// chord step), for the trace.
+    fn take_step<M: SqpModel>(
+        &mut self,
+        m: &mut M,
+        p: &M::Problem,
+        st: &SqpSettings,
+        kkt: f64,
+        passes: Option<usize>,
+    ) -> Option<(f64, f64)> {
         for k in 0..self.x.len() {
             self.trial[k] = self.x[k] + self.step[k];
         }
@@ -413,10 +498,8 @@ impl SqpCore {
         let new_kkt = self.kkt_residual(m);
         if self.trace {
             let (ks, kf, kc) = self.kkt_parts(m);
-            let passes = self.eqp.as_ref().map_or(0, |e| e.passes);
-            eprintln!(
-                "  newton: {passes} passes, kkt {kkt:.2e} -> {new_kkt:.2e} (stat {ks:.2e} feas {kf:.2e} comp {kc:.2e})"
-            );
+            let what = passes.map_or("chord".to_string(), |k| format!("newton: {k} passes"));
+            eprintln!("  {what}, kkt {kkt:.2e} -> {new_kkt:.2e} (stat {ks:.2e} feas {kf:.2e} comp {kc:.2e})");
         }
         if new_kkt <= st.kkt_tolerance || new_kkt <= 0.1 * kkt {
             return Some((new_kkt, m.objective(p, st, &self.x, false)));
