@@ -116,6 +116,8 @@ pub(crate) struct EqpSolver {
     residual: Vec<f64>,
     /// Linearised slack of each row after the step: r - J d.
     lin_slack: Vec<f64>,
+    /// The rows active in the matrix last factored (the others are zero but for their -1).
+    factored_active: Vec<bool>,
     /// After the last pass: active rows with a negative multiplier, inactive rows violated.
     pub flagged: (usize, usize),
     /// Passes the last `solve_active_set` took.
@@ -190,6 +192,7 @@ impl EqpSolver {
             sol: vec![0.0; dim],
             residual: vec![0.0; dim],
             lin_slack: vec![0.0; nr],
+            factored_active: vec![false; nr],
             flagged: (0, 0),
             passes: 0,
             trace: crate::planner::trace_from_env(),
@@ -225,6 +228,7 @@ impl EqpSolver {
         for row in 0..nr {
             k[self.slot_row[row]] = if active[row] { 0.0 } else { -1.0 };
         }
+        self.factored_active.copy_from_slice(active);
         self.regularised.copy_from_slice(k);
         for &s in &self.slot_var {
             self.regularised[s] += REGULARISATION;
@@ -429,6 +433,12 @@ impl EqpSolver {
         self.residual.copy_from_slice(&self.rhs);
         let k = &self.kkt;
         for col in 0..k.n {
+            if col >= self.nv && !self.factored_active[col - self.nv] {
+                // An inactive row's column: zeros, and -1 on the diagonal. Most rows are
+                // inactive, so skipping their zeros halves the product.
+                self.residual[col] += self.sol[col];
+                continue;
+            }
             for j in k.colptr[col]..k.colptr[col + 1] {
                 let (row, v) = (k.rowval[j], k.nzval[j]);
                 self.residual[row] -= v * self.sol[col];
