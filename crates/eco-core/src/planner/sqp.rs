@@ -519,7 +519,7 @@ impl Workspace {
         // refinement step fewer from N = 200, the same plans), and after a Newton step the
         // nonlinear rows' remainder is left to chord steps. The whole-window optimum does
         // neither: its fuel is checked against its objective to 1e-6 ml.
-        core.set_solve_accuracy(1e-3 * settings.kkt_tolerance);
+        core.set_solve_accuracy(1e-2 * settings.kkt_tolerance);
         core.chord_steps = true;
         let mut band = Band2::default();
         band.resize(m);
