@@ -56,9 +56,11 @@ fn main() {
             let s = SolveStats::from_samples(&times);
             let k = problems.len() as f64;
             println!(
-                "N {n:>5} {name:>4}: p50 {:8.3} ms  {:6.2} us/stage | {:.2} it/plan {:.2} QPs/plan ({with_qp} plans) {:.1} IPM/QP | {:?}",
+                "N {n:>5} {name:>4}: p50 {:8.3} ms  {:6.2} us/stage (mean {:.3}, p95 {:.3} ms) | {:.2} it/plan {:.2} QPs/plan ({with_qp} plans) {:.1} IPM/QP | {:?}",
                 s.p50,
                 s.p50 * 1e3 / n as f64,
+                s.mean,
+                s.p95,
                 its as f64 / k,
                 qps as f64 / k,
                 ipm as f64 / qps.max(1) as f64,
