@@ -133,13 +133,14 @@ pub(crate) struct EqpSolver {
     /// regularisation's scale), one refinement step brings that to ~1e-9, and the second
     /// that went on to round-off changed no plan (the same iterations and QPs at 1e-3, 1e-2).
     pub accuracy: f64,
-    /// Rows below this are equalities: feasibility only in `kkt_error`, no complementarity.
-    pub eq_rows: usize,
+    /// Rows below this are equalities: always active, feasibility only in `kkt_error`.
+    eq_rows: usize,
 }
 
 impl EqpSolver {
-    /// Builds the pattern from P (upper triangle, every diagonal present) and A.
-    pub fn new(p: &CscMatrix<f64>, a: &CscMatrix<f64>) -> Option<Self> {
+    /// Builds the pattern from P (upper triangle, every diagonal present) and A, whose first
+    /// `eq_rows` rows are equalities (always active).
+    pub fn new(p: &CscMatrix<f64>, a: &CscMatrix<f64>, eq_rows: usize) -> Option<Self> {
         let (nv, nr) = (p.n, a.m);
         let dim = nv + nr;
         let mut t = Triplets::new(dim, dim);
@@ -199,7 +200,7 @@ impl EqpSolver {
             trace: crate::planner::trace_from_env(),
             bulk_moves: false,
             accuracy: 0.0,
-            eq_rows: 0,
+            eq_rows,
         })
     }
 
@@ -216,7 +217,7 @@ impl EqpSolver {
         d: &mut [f64],
         y: &mut [f64],
     ) -> Option<f64> {
-        let (nv, nr) = (self.nv, self.nr);
+        let nr = self.nr;
         let k = &mut self.kkt.nzval;
         for (i, &s) in self.slot_p.iter().enumerate() {
             k[s] = p.nzval[i];
@@ -242,12 +243,7 @@ impl EqpSolver {
         self.ldl.update_values(&self.all_slots, &self.regularised);
         self.ldl.refactor().ok()?;
 
-        for i in 0..nv {
-            self.rhs[i] = -grad[i];
-        }
-        for row in 0..nr {
-            self.rhs[nv + row] = if active[row] { r[row] } else { 0.0 };
-        }
+        self.set_rhs(grad, r);
         self.solve_factored(0.0, d, y)
     }
 
@@ -257,24 +253,21 @@ impl EqpSolver {
     /// stationarity residual `stat` and the active rows' residuals `r` at a new point, the
     /// Hessian and Jacobian of the old one; `z_scale` is the largest multiplier the step
     /// starts from (for the accuracy). Returns the largest residual of the exact system.
-    #[allow(clippy::too_many_arguments)]
-    pub fn resolve(
-        &mut self,
-        active: &[bool],
-        stat: &[f64],
-        r: &[f64],
-        z_scale: f64,
-        d: &mut [f64],
-        dy: &mut [f64],
-    ) -> Option<f64> {
+    pub fn resolve(&mut self, stat: &[f64], r: &[f64], z_scale: f64, d: &mut [f64], dy: &mut [f64]) -> Option<f64> {
+        self.set_rhs(stat, r);
+        self.solve_factored(z_scale, d, dy)
+    }
+
+    /// rhs = (-g, r on the factored active rows, 0 on the others).
+    #[inline]
+    fn set_rhs(&mut self, g: &[f64], r: &[f64]) {
         let nv = self.nv;
         for i in 0..nv {
-            self.rhs[i] = -stat[i];
+            self.rhs[i] = -g[i];
         }
         for row in 0..self.nr {
-            self.rhs[nv + row] = if active[row] { r[row] } else { 0.0 };
+            self.rhs[nv + row] = if self.factored_active[row] { r[row] } else { 0.0 };
         }
-        self.solve_factored(z_scale, d, dy)
     }
 
     /// sol = K^-1 rhs with the current factors and iterative refinement on the exact K, until
@@ -287,9 +280,10 @@ impl EqpSolver {
         let mut worst = self.refine_residual();
         // An absolute 1e-13 was out of reach (the round-off floor of a right-hand side of
         // ~1e3 is ~2e-13), so every solve took all its steps, the last ones changing nothing.
-        let floor = REFINEMENT_TOLERANCE * (1.0 + self.rhs.iter().fold(0.0f64, |m, x| m.max(x.abs())));
+        let g = self.rhs[..nv].iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let floor = REFINEMENT_TOLERANCE * (1.0 + self.rhs[nv..].iter().fold(g, |m, x| m.max(x.abs())));
         for _ in 0..REFINEMENT_STEPS {
-            if worst <= floor || worst.is_nan() || self.kkt_error(z_scale) <= self.accuracy {
+            if worst <= floor || worst.is_nan() || self.kkt_error(g, z_scale) <= self.accuracy {
                 break;
             }
             self.ldl.solve(&mut self.residual);
@@ -316,8 +310,8 @@ impl EqpSolver {
     /// numeric refactorisation. With `bulk_moves`, when more rows are flagged than single
     /// moves could correct in all the passes, every flagged row moves at once, for as long as
     /// that reduces their number (changing every flagged row each pass oscillates). From pass
-    /// `give_up_after` on, it stops as soon as too many rows are flagged to finish. Rows below `eq_rows` are
-    /// equalities, always active. Returns whether the final set is consistent (multipliers at
+    /// `give_up_after` on, it stops as soon as too many rows are flagged to finish. The equalities are
+    /// always active. Returns whether the final set is consistent (multipliers at
     /// least zero, every other row satisfied to 1e-9): then (d, y) is a KKT point of the QP,
     /// with the multipliers clamped at zero.
     #[allow(clippy::too_many_arguments)]
@@ -326,7 +320,6 @@ impl EqpSolver {
         p: &CscMatrix<f64>,
         a: &CscMatrix<f64>,
         active: &mut [bool],
-        eq_rows: usize,
         grad: &[f64],
         r: &[f64],
         d: &mut [f64],
@@ -334,6 +327,7 @@ impl EqpSolver {
         passes: usize,
         give_up_after: usize,
     ) -> Option<bool> {
+        let eq_rows = self.eq_rows;
         self.passes = 0;
         let mut last_bulk = usize::MAX;
         for pass in 0..passes {
@@ -414,11 +408,10 @@ impl EqpSolver {
     }
 
     /// The residual in the units of the NLP's KKT measure: on the variables relative to the
-    /// gradient (1 + |rhs|), on a row times its multiplier (complementarity), `z_scale` the
-    /// multipliers a delta-form step starts from.
-    fn kkt_error(&self, z_scale: f64) -> f64 {
+    /// gradient (`g`, the largest entry of the right-hand side's top), on a row times its
+    /// multiplier (complementarity), `z_scale` the multipliers a delta-form step starts from.
+    fn kkt_error(&self, g: f64, z_scale: f64) -> f64 {
         let nv = self.nv;
-        let g = self.rhs[..nv].iter().fold(0.0f64, |m, x| m.max(x.abs()));
         let var = self.residual[..nv].iter().fold(0.0f64, |m, x| m.max(x.abs())) / (1.0 + g);
         let (eq, ineq) = self.residual[nv..].split_at(self.eq_rows);
         let eq = eq.iter().fold(0.0f64, |m, r| m.max(r.abs()));
@@ -493,7 +486,7 @@ mod tests {
         at.push(0, 1, 1.0);
         at.push(1, 0, 1.0);
         let (a, _) = at.to_csc();
-        let mut eqp = EqpSolver::new(&p, &a).unwrap();
+        let mut eqp = EqpSolver::new(&p, &a, 0).unwrap();
         let (mut d, mut y) = (vec![0.0; 2], vec![0.0; 2]);
         let res = eqp.solve(&p, &a, &[true, false], &[-1.0, -1.0], &[1.0, 5.0], &mut d, &mut y).unwrap();
         assert!(res < 1e-12);

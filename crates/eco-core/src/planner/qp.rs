@@ -232,7 +232,7 @@ impl QpPlanner {
         let b = vec![0.0; rows];
         let solver = DefaultSolver::new(&pm, &q, &am, &b, &cones, self.settings.clarabel.to_clarabel())
             .map_err(|e| EcoError::Solver(format!("QP set-up: {e:?}")))?;
-        let mut eqp = EqpSolver::new(&pm, &am);
+        let mut eqp = EqpSolver::new(&pm, &am, lay.eq_rows());
         if let Some(e) = eqp.as_mut() {
             e.bulk_moves = true;
         }
@@ -306,7 +306,6 @@ impl Workspace {
             &self.p,
             &self.a,
             &mut self.active,
-            lay.eq_rows(),
             &self.q,
             &self.b,
             &mut self.x,

@@ -119,10 +119,7 @@ impl SqpCore {
         let cones: Vec<SupportedConeT<f64>> = vec![ZeroConeT(eq_rows), NonnegativeConeT(nr - eq_rows)];
         let solver = DefaultSolver::new(p0, &vec![0.0; nv], &a, &vec![1.0; nr], &cones, st.clarabel.to_clarabel())
             .map_err(|e| EcoError::Solver(format!("SQP set-up: {e:?}")))?;
-        let mut eqp = EqpSolver::new(&p, &a);
-        if let Some(e) = eqp.as_mut() {
-            e.eq_rows = eq_rows;
-        }
+        let eqp = EqpSolver::new(&p, &a, eq_rows);
         Ok(SqpCore {
             eq_rows,
             solver,
@@ -222,9 +219,7 @@ impl SqpCore {
             // The QP in the step d: min 1/2 d'Hd + g'd, J d <= ub - value(x).
             m.jacobian(p, &mut self.a);
             m.hessian(p, &self.z, &mut self.p, false);
-            for k in 0..self.rhs.len() {
-                self.rhs[k] = self.ub[k] - self.value[k];
-            }
+            self.set_bound_residuals();
             self.q.copy_from_slice(&self.grad);
             let updated = self
                 .solver
@@ -317,10 +312,7 @@ impl SqpCore {
                 let (ks, kf, kc) = self.kkt_parts(m);
                 let mut worst = (0usize, 0.0f64);
                 for col in 0..self.a.n {
-                    let mut r = self.grad[col];
-                    for k in self.a.colptr[col]..self.a.colptr[col + 1] {
-                        r += self.a.nzval[k] * self.z[self.a.rowval[k]];
-                    }
+                    let r = self.lagrangian_gradient(col);
                     if r.abs() > worst.1 {
                         worst = (col, r.abs());
                     }
@@ -400,11 +392,8 @@ impl SqpCore {
         passes: usize,
         give_up_after: usize,
     ) -> Option<(f64, f64)> {
-        let eq = self.eq_rows;
         m.hessian(p, &self.z, &mut self.p, true);
-        for k in 0..self.rhs.len() {
-            self.rhs[k] = self.ub[k] - self.value[k];
-        }
+        self.set_bound_residuals();
         let eqp = self.eqp.as_mut()?;
         let t0 = self.trace.then(std::time::Instant::now);
         self.z_saved.copy_from_slice(&self.z);
@@ -412,7 +401,6 @@ impl SqpCore {
             &self.p,
             &self.a,
             &mut self.active,
-            eq,
             &self.grad,
             &self.rhs,
             &mut self.step,
@@ -444,18 +432,12 @@ impl SqpCore {
     fn chord_step<M: SqpModel>(&mut self, m: &mut M, p: &M::Problem, st: &SqpSettings, kkt: f64) -> Option<(f64, f64)> {
         let eq = self.eq_rows;
         for col in 0..self.a.n {
-            let mut r = self.grad[col];
-            for k in self.a.colptr[col]..self.a.colptr[col + 1] {
-                r += self.a.nzval[k] * self.z[self.a.rowval[k]];
-            }
-            self.stationarity[col] = r;
+            self.stationarity[col] = self.lagrangian_gradient(col);
         }
-        for k in 0..self.rhs.len() {
-            self.rhs[k] = self.ub[k] - self.value[k];
-        }
+        self.set_bound_residuals();
         let z_scale = self.z[eq..].iter().fold(0.0f64, |m, z| m.max(z.abs()));
         let eqp = self.eqp.as_mut()?;
-        eqp.resolve(&self.active, &self.stationarity, &self.rhs, z_scale, &mut self.step, &mut self.dz)?;
+        eqp.resolve(&self.stationarity, &self.rhs, z_scale, &mut self.step, &mut self.dz)?;
         if !self.step.iter().chain(&self.dz).all(|x| x.is_finite()) {
             return None;
         }
@@ -511,6 +493,23 @@ impl SqpCore {
         None
     }
 
+    /// Column `col` of the Lagrangian's gradient, grad f + A^T z, at the current iterate.
+    #[inline(always)]
+    fn lagrangian_gradient(&self, col: usize) -> f64 {
+        let mut r = self.grad[col];
+        for k in self.a.colptr[col]..self.a.colptr[col + 1] {
+            r += self.a.nzval[k] * self.z[self.a.rowval[k]];
+        }
+        r
+    }
+
+    /// rhs = each row's residual to its bound, ub - value(x).
+    fn set_bound_residuals(&mut self) {
+        for k in 0..self.rhs.len() {
+            self.rhs[k] = self.ub[k] - self.value[k];
+        }
+    }
+
     /// Stage values, constraint values, gradient and Jacobian at the current iterate.
     fn evaluate_at_x<M: SqpModel>(&mut self, m: &mut M, p: &M::Problem, st: &SqpSettings) {
         m.evaluate(p, &self.x, false);
@@ -531,11 +530,7 @@ impl SqpCore {
         let mut stat = 0.0f64;
         let mut gnorm = 0.0f64;
         for col in 0..self.a.n {
-            let mut r = self.grad[col];
-            for k in self.a.colptr[col]..self.a.colptr[col + 1] {
-                r += self.a.nzval[k] * self.z[self.a.rowval[k]];
-            }
-            stat = stat.max(r.abs());
+            stat = stat.max(self.lagrangian_gradient(col).abs());
             if m.scales_stationarity(col) {
                 gnorm = gnorm.max(self.grad[col].abs());
             }
