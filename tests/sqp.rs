@@ -211,6 +211,7 @@ fn a_leader_pulling_away_is_planned_softened_without_proving_it_again_each_step(
     let mut warm = SqpPlanner::new(SqpSettings::default()).unwrap();
     let (mut a, mut b) = (Plan::default(), Plan::default());
     let (mut softened, mut without_qp, mut previous_softened) = (0, 0, false);
+    let mut one_step = 0;
     for (k, p) in problems.iter().enumerate() {
         warm.plan(p, &mut a).unwrap();
         SqpPlanner::new(SqpSettings::default()).unwrap().plan(p, &mut b).unwrap();
@@ -221,12 +222,18 @@ fn a_leader_pulling_away_is_planned_softened_without_proving_it_again_each_step(
             assert!(b.qp_solves >= 2, "step {k}: a cold softened plan proves infeasibility first");
             softened += 1;
             without_qp += usize::from(previous_softened && a.qp_solves == 0);
+            one_step += usize::from(previous_softened && a.qp_solves == 0 && a.iterations == 1);
         }
         previous_softened = a.status == PlanStatus::InfeasibleSoftened;
     }
     assert!(softened >= 50, "only {softened} softened plans");
     assert!(without_qp * 10 >= softened * 8, "{without_qp} of {softened} softened plans without a QP");
-    eprintln!("{softened} softened plans, {without_qp} of them without a QP");
+    // The plans hold v_max over their last stages. The warm start keeps the last stages'
+    // speeds with their own active rows (v <= v_max among them), so one Newton step is
+    // exact there; with the last speed taken from the stage after it, every such plan took
+    // a second (chord) step.
+    assert!(one_step * 10 >= without_qp * 9, "{one_step} of {without_qp} plans without a QP took one step");
+    eprintln!("{softened} softened plans, {without_qp} of them without a QP, {one_step} in one Newton step");
 }
 
 #[test]

@@ -546,14 +546,15 @@ impl Workspace {
         let n = lay.n;
         let (x, z) = (&mut self.core.x, &mut self.core.z);
         if warm.valid {
-            // Shifted one stage; the last stage keeps its acceleration and brake, as the
-            // active set keeps the last stage's rows (eqp::shift_active_set). Before the active
-            // set was shifted so, repeating the last stage's speed (acceleration zero) did
-            // better; now extrapolating does: NYCTRUCK 1.47 -> 1.28 iterations a step, the
-            // same plans (paper_runs). With an end-anchored tail from stage `end`, the stages
-            // from `end - 1` on keep their accelerations and brakes instead (the speeds move
-            // by the repeated stage's speed change).
-            let c = end.unwrap_or(n).clamp(2, n);
+            // Shifted one stage, the way the active set is (eqp::shift_active_set): the stages
+            // from `c - 1` on keep their own rows, so they keep their own accelerations and
+            // brakes, and their speeds move by stage c - 1's speed change. Without an
+            // end-anchored tail c = N - 1: the last two stages keep theirs. (Until session 5
+            // the last stage's speed was the old V_N, off its own rows: at N = 1000 the
+            // truck's last stage holds v_max, and that cost a chord step in every plan,
+            // 2.20 -> 1.47 iterations a plan; paper_runs' plans are the same.) With an
+            // end-anchored tail, c = `end`.
+            let c = end.unwrap_or(n - 1).clamp(2, n);
             for i in 1..c {
                 x[lay.v(i)] = warm.v[i + 1];
             }
