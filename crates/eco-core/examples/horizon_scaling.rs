@@ -40,6 +40,7 @@ fn main() {
             let repeat: usize = std::env::var("REPEAT").ok().and_then(|s| s.parse().ok()).unwrap_or(1);
             let mut times = vec![f64::INFINITY; problems.len()];
             let (mut its, mut qps, mut ipm, mut with_qp) = (0u32, 0u32, 0u32, 0u32);
+            let mut kkts = Vec::with_capacity(problems.len());
             let mut statuses = std::collections::BTreeMap::new();
             for pass in 0..repeat {
                 let plans = solve_sequence(name, &problems, &mut times);
@@ -49,14 +50,17 @@ fn main() {
                         qps += plan.qp_solves;
                         with_qp += u32::from(plan.qp_solves > 0);
                         ipm += plan.qp_iterations;
+                        kkts.push(plan.kkt_residual);
                         *statuses.entry(format!("{:?}", plan.status)).or_insert(0) += 1;
                     }
                 }
             }
             let s = SolveStats::from_samples(&times);
+            kkts.sort_by(f64::total_cmp);
+            let (kkt_p50, kkt_max) = (kkts[kkts.len() / 2], kkts[kkts.len() - 1]);
             let k = problems.len() as f64;
             println!(
-                "N {n:>5} {name:>4}: p50 {:8.3} ms  {:6.2} us/stage (mean {:.3}, p95 {:.3} ms) | {:.2} it/plan {:.2} QPs/plan ({with_qp} plans) {:.1} IPM/QP | {:?}",
+                "N {n:>5} {name:>4}: p50 {:8.3} ms  {:6.2} us/stage (mean {:.3}, p95 {:.3} ms) | {:.2} it/plan {:.2} QPs/plan ({with_qp} plans) {:.1} IPM/QP | KKT p50 {kkt_p50:.1e} max {kkt_max:.1e} | {:?}",
                 s.p50,
                 s.p50 * 1e3 / n as f64,
                 s.mean,
