@@ -1,6 +1,7 @@
 //! Time per stage against the horizon: record the SQP closed loop's problems at each N (truck
 //! or sedan, HWFET from START, steep road), solve them with each planner warm as in the
-//! closed loop, print the median per plan and per stage, the iterations, QPs and statuses.
+//! closed loop, print the median per plan and per stage, the iterations, QPs, statuses and
+//! the plans' KKT residuals (median and largest).
 //! cargo run --release --example horizon_scaling -- [truck|sedan] [START] [STEPS] [N,N,...]
 //! PLANNERS=qp,sqp selects the planners, REPEAT=k times each problem k times (least kept); with ECOTRAJ_SQP_TRACE=1 the SQP logs every plan
 //! and every active-set correction pass. Instructions, repeatable on a loaded machine:
