@@ -3,7 +3,7 @@
 //! closed loop, print the median per plan and per stage, the iterations, QPs, statuses and
 //! the plans' KKT residuals (median and largest).
 //! cargo run --release --example horizon_scaling -- [truck|sedan] [START] [STEPS] [N,N,...]
-//! PLANNERS=qp,sqp selects the planners, REPEAT=k times each problem k times (least kept); with ECOTRAJ_SQP_TRACE=1 the SQP logs every plan
+//! PLANNERS=qp,sqp selects the planners (qp-ipm, sqp-ipm: every QP on Clarabel), REPEAT=k times each problem k times (least kept); with ECOTRAJ_SQP_TRACE=1 the SQP logs every plan
 //! and every active-set correction pass. Instructions, repeatable on a loaded machine:
 //! valgrind --tool=callgrind --toggle-collect='*warm_plans*' target/release/examples/horizon_scaling ...
 //! (the warm plans alone: the first, cold one is left out)
@@ -79,13 +79,24 @@ fn main() {
 /// least time in `times`. The first, cold plan is solved in `cold_plan`, so that `valgrind
 /// --tool=callgrind --toggle-collect='*warm_plans*'` counts the warm plans alone.
 fn solve_sequence(name: &str, problems: &[HorizonProblem], times: &mut [f64]) -> Vec<Plan> {
-    let mut p = planner::by_name(name).unwrap();
+    let mut p = make_planner(name);
     let mut plan = Plan::default();
     let mut plans = Vec::with_capacity(problems.len());
     cold_plan(p.as_mut(), &problems[0], &mut plan, &mut times[0]);
     plans.push(plan.clone());
     warm_plans(p.as_mut(), &problems[1..], &mut plan, &mut times[1..], &mut plans);
     plans
+}
+
+/// `qp` and `sqp` as the closed loop runs them; `qp-ipm` and `sqp-ipm` solve every QP on
+/// Clarabel (no active-set warm start, no Newton steps), to show what Clarabel's growing
+/// iteration count costs.
+fn make_planner(name: &str) -> Box<dyn Planner> {
+    match name {
+        "qp-ipm" => Box::new(QpPlanner::new(QpSettings { active_set_warm_start: false, ..Default::default() }).unwrap()),
+        "sqp-ipm" => Box::new(SqpPlanner::new(SqpSettings { active_set_newton: false, ..Default::default() }).unwrap()),
+        _ => planner::by_name(name).unwrap(),
+    }
 }
 
 #[inline(never)]
