@@ -93,7 +93,9 @@ fn solve_sequence(name: &str, problems: &[HorizonProblem], times: &mut [f64]) ->
 /// iteration count costs.
 fn make_planner(name: &str) -> Box<dyn Planner> {
     match name {
-        "qp-ipm" => Box::new(QpPlanner::new(QpSettings { active_set_warm_start: false, ..Default::default() }).unwrap()),
+        "qp-ipm" => {
+            Box::new(QpPlanner::new(QpSettings { active_set_warm_start: false, ..Default::default() }).unwrap())
+        }
         "sqp-ipm" => Box::new(SqpPlanner::new(SqpSettings { active_set_newton: false, ..Default::default() }).unwrap()),
         _ => planner::by_name(name).unwrap(),
     }
