@@ -35,7 +35,7 @@ fn assert_feasible(veh: &Vehicle, road: &Road, cfg: &SimConfig, r: &OptimumResul
     assert!((fuel - r.ego.fuel_ml).abs() < 1e-9 * fuel);
     assert!(
         r.ego.fuel_ml <= r.objective_value - r.regularisation_ml + 1e-6,
-        "{} {} {} kkt {}",
+        "fuel {} ml, objective {} ml, regularisation {} ml, KKT {}",
         r.ego.fuel_ml,
         r.objective_value,
         r.regularisation_ml,

@@ -55,7 +55,6 @@ pub(crate) fn correction_passes(last_qp_iterations: usize) -> usize {
 /// the end pattern on two stages; at N = 200 the correction then started with about 130
 /// negative multipliers and 450 violated rows. `row(i, k)` is the index of row k of stage
 /// i >= 1, `row0(j)` that of stage 0's row j.
-#[allow(clippy::too_many_arguments)]
 pub(crate) fn shift_active_set(
     active: &mut [bool],
     stages: usize,

@@ -541,20 +541,17 @@ impl Workspace {
     }
 
     /// Initial iterate: the previous plan shifted one stage, else constant speed.
-    fn initialise(&mut self, p: &HorizonProblem, warm: &WarmStart, end: Option<usize>) {
+    fn initialise(&mut self, p: &HorizonProblem, warm: &WarmStart, split: usize) {
         let lay = self.model.lay;
         let n = lay.n;
         let (x, z) = (&mut self.core.x, &mut self.core.z);
         if warm.valid {
             // Shifted one stage, the way the active set is (eqp::shift_active_set): the stages
-            // from `c - 1` on keep their own rows, so they keep their own accelerations and
-            // brakes, and their speeds move by stage c - 1's speed change. Without an
-            // end-anchored tail c = N - 1: the last two stages keep theirs. (Until session 5
-            // the last stage's speed was the old V_N, off its own rows: at N = 1000 the
-            // truck's last stage holds v_max, and that cost a chord step in every plan,
-            // 2.20 -> 1.47 iterations a plan; paper_runs' plans are the same.) With an
-            // end-anchored tail, c = `end`.
-            let c = end.unwrap_or(n - 1).clamp(2, n);
+            // from `split - 1` on keep their own rows, so they keep their own accelerations and
+            // brakes, and their speeds move by stage split - 1's speed change. Taking the last
+            // stage's speed from the old V_N instead put it off its own rows where it holds
+            // v_max (the truck at N = 1000), and every such plan took a chord step.
+            let c = split.clamp(2, n);
             for i in 1..c {
                 x[lay.v(i)] = warm.v[i + 1];
             }
@@ -603,9 +600,11 @@ impl Workspace {
         if !newton_first {
             self.last_end_pattern = None;
         }
-        self.initialise(p, warm, end);
+        // Stages before `split - 1` move one stage earlier, the others keep their own.
+        let split = end.unwrap_or(n - 1);
+        self.initialise(p, warm, split);
         if newton_first {
-            self.shift_active(end);
+            self.shift_active(split);
         }
         let run = self.core.run(&mut self.model, p, st, newton_first, !lay.soft);
         if self.core.trace {
@@ -661,12 +660,11 @@ impl Workspace {
         Outcome::Done
     }
 
-    /// The active set of the previous plan moved one stage earlier, stage N - 2 repeated, or,
-    /// with `end`, only the stages before it moved and stage `end - 1` repeated (as the warm
-    /// start does with the variables); stage 0 takes stage 1's bound rows.
-    fn shift_active(&mut self, end: Option<usize>) {
+    /// The active set of the previous plan, the stages before `split - 1` moved one stage
+    /// earlier and stage `split - 1` repeated (as the warm start does with the variables);
+    /// stage 0 takes stage 1's bound rows.
+    fn shift_active(&mut self, split: usize) {
         let lay = self.model.lay;
-        let split = end.unwrap_or(lay.n - 1);
         // Stage 0's rows are A, B, U bounds in the order of stage 1's.
         let stage0_from = [row::A_HI, row::A_LO, row::B_HI, row::B_LO, row::U_HI, row::U_LO];
         shift_active_set(
@@ -679,9 +677,7 @@ impl Workspace {
             split,
         );
     }
-}
 
-impl Workspace {
     /// The stage from which the seeding plan's end-of-horizon pattern (the coasting tail, say)
     /// is anchored to the horizon's end, if it is: when the stage where it starts did not
     /// move in the plan before (in a plan's own stage numbers), it is taken to stay there;
