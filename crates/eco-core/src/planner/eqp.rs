@@ -44,19 +44,19 @@ pub(crate) fn correction_passes(last_qp_iterations: usize) -> usize {
     ACTIVE_SET_PASSES.max(last_qp_iterations)
 }
 
-/// Moves a plan's active set one stage earlier to guess the next plan's. What happens early
-/// in a horizon is anchored in time (the leader's and the road's events come one stage
-/// closer each step); what happens at its end is anchored to the end (the tail coasts, the
-/// gap opens to its bound on the last stage) and stays where it is. So stages before
-/// `split - 1` take the rows of the stage after them, and the stages from `split - 1` on
-/// keep their own (stage `split - 1`'s pattern is repeated); stage 0's row j takes row
-/// `stage0_from[j]` of stage 1. `split` is at most N - 1: the last stage always keeps its
-/// rows, and with `split = N - 1` so does stage N - 2. Repeating the last stage instead put
-/// the end pattern on two stages; at N = 200 the correction then started with about 130
-/// negative multipliers and 450 violated rows. `row(i, k)` is the index of row k of stage
-/// i >= 1, `row0(j)` that of stage 0's row j.
-pub(crate) fn shift_active_set(
-    active: &mut [bool],
+/// Moves a plan's active set (or any value a row has: its multipliers) one stage earlier to
+/// guess the next plan's. What happens early in a horizon is anchored in time (the leader's
+/// and the road's events come one stage closer each step); what happens at its end is
+/// anchored to the end (the tail coasts, the gap opens to its bound on the last stage) and
+/// stays where it is. So stages before `split - 1` take the rows of the stage after them,
+/// and the stages from `split - 1` on keep their own (stage `split - 1`'s pattern is
+/// repeated); stage 0's row j takes row `stage0_from[j]` of stage 1. `split` is at most
+/// N - 1: the last stage always keeps its rows, and with `split = N - 1` so does stage
+/// N - 2. Repeating the last stage instead put the end pattern on two stages; at N = 200 the
+/// correction then started with about 130 negative multipliers and 450 violated rows.
+/// `row(i, k)` is the index of row k of stage i >= 1, `row0(j)` that of stage 0's row j.
+pub(crate) fn shift_active_set<T: Copy>(
+    rows: &mut [T],
     stages: usize,
     rows_per_stage: usize,
     row: impl Fn(usize, usize) -> usize,
@@ -65,11 +65,11 @@ pub(crate) fn shift_active_set(
     split: usize,
 ) {
     for (j, &from) in stage0_from.iter().enumerate() {
-        active[row0(j)] = active[row(1, from)];
+        rows[row0(j)] = rows[row(1, from)];
     }
     for i in 1..split.saturating_sub(1).min(stages.saturating_sub(2)) {
         for k in 0..rows_per_stage {
-            active[row(i, k)] = active[row(i + 1, k)];
+            rows[row(i, k)] = rows[row(i + 1, k)];
         }
     }
 }
@@ -111,6 +111,10 @@ pub(crate) struct EqpSolver {
     /// The regularised values handed to the factorisation.
     regularised: Vec<f64>,
     rhs: Vec<f64>,
+    /// The stationarity residual the variables' right-hand side is made of.
+    stat: Vec<f64>,
+    /// The multipliers a solve starts from (its solution is the change from them).
+    base: Vec<f64>,
     sol: Vec<f64>,
     residual: Vec<f64>,
     /// Linearised slack of each row after the step: r - J d.
@@ -190,6 +194,8 @@ impl EqpSolver {
             all_slots: (0..nnz).collect(),
             regularised: vec![0.0; nnz],
             rhs: vec![0.0; dim],
+            stat: vec![0.0; nv],
+            base: vec![0.0; nr],
             sol: vec![0.0; dim],
             residual: vec![0.0; dim],
             lin_slack: vec![0.0; nr],
@@ -205,6 +211,11 @@ impl EqpSolver {
 
     /// Solves the QP on the rows marked `active` (equalities included): the step `d` and the
     /// multipliers `y` (zero on the other rows). `r[j]` is row j's residual to its bound.
+    /// The multipliers are solved for as a change from those `y` holds on entry (on the
+    /// active rows; zeros are the plain solve): the regularisation perturbs a solve by its
+    /// size times the solution's, and from a warm start the change is far smaller than the
+    /// multipliers (a softened tail's kinematic rows carry the accumulated penalties, 5e5 at
+    /// N = 1000, and solved for whole they left the first solve 0.19 off).
     /// Returns the largest residual of the exact system, or None if the factorisation failed.
     pub fn solve(
         &mut self,
@@ -242,8 +253,24 @@ impl EqpSolver {
         self.ldl.update_values(&self.all_slots, &self.regularised);
         self.ldl.refactor().ok()?;
 
-        self.set_rhs(grad, r);
-        self.solve_factored(0.0, d, y)
+        // rhs = (-(g + J_W^T y0), r_W, 0): the system for (d, y - y0).
+        for row in 0..nr {
+            self.base[row] = if active[row] { y[row] } else { 0.0 };
+        }
+        let g = grad.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        for col in 0..a.n {
+            let mut s = grad[col];
+            for j in a.colptr[col]..a.colptr[col + 1] {
+                s += a.nzval[j] * self.base[a.rowval[j]];
+            }
+            self.stat[col] = s;
+        }
+        self.set_rhs_from_stat(r);
+        let worst = self.solve_factored(g, 0.0, d, y)?;
+        for (y, b) in y.iter_mut().zip(&self.base) {
+            *y += b;
+        }
+        Some(worst)
     }
 
     /// Solves again with the factors of the last [`EqpSolver::solve`] (its matrix, its active
@@ -253,16 +280,19 @@ impl EqpSolver {
     /// Hessian and Jacobian of the old one; `z_scale` is the largest multiplier the step
     /// starts from (for the accuracy). Returns the largest residual of the exact system.
     pub fn resolve(&mut self, stat: &[f64], r: &[f64], z_scale: f64, d: &mut [f64], dy: &mut [f64]) -> Option<f64> {
-        self.set_rhs(stat, r);
-        self.solve_factored(z_scale, d, dy)
+        self.stat.copy_from_slice(stat);
+        self.base.iter_mut().for_each(|b| *b = 0.0);
+        self.set_rhs_from_stat(r);
+        let g = stat.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        self.solve_factored(g, z_scale, d, dy)
     }
 
-    /// rhs = (-g, r on the factored active rows, 0 on the others).
+    /// rhs = (-stat, r on the factored active rows, 0 on the others).
     #[inline]
-    fn set_rhs(&mut self, g: &[f64], r: &[f64]) {
+    fn set_rhs_from_stat(&mut self, r: &[f64]) {
         let nv = self.nv;
         for i in 0..nv {
-            self.rhs[i] = -g[i];
+            self.rhs[i] = -self.stat[i];
         }
         for row in 0..self.nr {
             self.rhs[nv + row] = if self.factored_active[row] { r[row] } else { 0.0 };
@@ -272,14 +302,14 @@ impl EqpSolver {
     /// sol = K^-1 rhs with the current factors and iterative refinement on the exact K, until
     /// round-off, until the residual is within `accuracy` in the KKT measure's units, or
     /// until a step no longer halves it.
-    fn solve_factored(&mut self, z_scale: f64, d: &mut [f64], y: &mut [f64]) -> Option<f64> {
+    /// `g` is the largest entry of the gradient the system is for (the scale of stationarity).
+    fn solve_factored(&mut self, g: f64, z_scale: f64, d: &mut [f64], y: &mut [f64]) -> Option<f64> {
         let nv = self.nv;
         self.sol.copy_from_slice(&self.rhs);
         self.ldl.solve(&mut self.sol);
         let mut worst = self.refine_residual();
         // An absolute 1e-13 was out of reach (the round-off floor of a right-hand side of
         // ~1e3 is ~2e-13), so every solve took all its steps, the last ones changing nothing.
-        let g = self.rhs[..nv].iter().fold(0.0f64, |m, x| m.max(x.abs()));
         let floor = REFINEMENT_TOLERANCE * (1.0 + self.rhs[nv..].iter().fold(g, |m, x| m.max(x.abs())));
         for _ in 0..REFINEMENT_STEPS {
             if worst <= floor || worst.is_nan() || self.kkt_error(g, z_scale) <= self.accuracy {
@@ -310,7 +340,8 @@ impl EqpSolver {
     /// moves could correct in all the passes, every flagged row moves at once, for as long as
     /// that reduces their number (changing every flagged row each pass oscillates). From pass
     /// `give_up_after` on, it stops as soon as too many rows are flagged to finish. The equalities are
-    /// always active. Returns whether the final set is consistent (multipliers at
+    /// always active. `y` holds on entry the multipliers to start from (see
+    /// [`EqpSolver::solve`]). Returns whether the final set is consistent (multipliers at
     /// least zero, every other row satisfied to 1e-9): then (d, y) is a KKT point of the QP,
     /// with the multipliers clamped at zero.
     #[allow(clippy::too_many_arguments)]
@@ -407,8 +438,9 @@ impl EqpSolver {
     }
 
     /// The residual in the units of the NLP's KKT measure: on the variables relative to the
-    /// gradient (`g`, the largest entry of the right-hand side's top), on a row times its
-    /// multiplier (complementarity), `z_scale` the multipliers a delta-form step starts from.
+    /// gradient (`g`, its largest entry), on a row times its multiplier (complementarity:
+    /// the solution's change plus the base it starts from), `z_scale` the multipliers a
+    /// delta-form step's caller starts from.
     fn kkt_error(&self, g: f64, z_scale: f64) -> f64 {
         let nv = self.nv;
         let var = self.residual[..nv].iter().fold(0.0f64, |m, x| m.max(x.abs())) / (1.0 + g);
@@ -417,7 +449,8 @@ impl EqpSolver {
         let rows = ineq
             .iter()
             .zip(&self.sol[nv + self.eq_rows..])
-            .fold(eq, |m, (r, y)| m.max(r.abs() * (1.0 + z_scale + y.abs())));
+            .zip(&self.base[self.eq_rows..])
+            .fold(eq, |m, ((r, y), b)| m.max(r.abs() * (1.0 + z_scale + (y + b).abs())));
         var.max(rows)
     }
 
@@ -487,6 +520,13 @@ mod tests {
         let (a, _) = at.to_csc();
         let mut eqp = EqpSolver::new(&p, &a, 0).unwrap();
         let (mut d, mut y) = (vec![0.0; 2], vec![0.0; 2]);
+        let res = eqp.solve(&p, &a, &[true, false], &[-1.0, -1.0], &[1.0, 5.0], &mut d, &mut y).unwrap();
+        assert!(res < 1e-12);
+        assert!((d[0] - 0.5).abs() < 1e-9 && (d[1] - 0.5).abs() < 1e-9, "{d:?}");
+        assert!((y[0] - 0.5).abs() < 1e-9 && y[1] == 0.0, "{y:?}");
+        // From other multipliers (a warm start's): the same solution; an inactive row's
+        // start is dropped.
+        let mut y = vec![123.0, 7.0];
         let res = eqp.solve(&p, &a, &[true, false], &[-1.0, -1.0], &[1.0, 5.0], &mut d, &mut y).unwrap();
         assert!(res < 1e-12);
         assert!((d[0] - 0.5).abs() < 1e-9 && (d[1] - 0.5).abs() < 1e-9, "{d:?}");

@@ -301,7 +301,10 @@ impl Workspace {
             lay.n - 1,
         );
         let Some(eqp) = self.eqp.as_mut() else { return false };
-        // The QP in x itself: gradient q at x = 0, residual b.
+        // The QP in x itself: gradient q at x = 0, residual b; its multipliers solved for
+        // whole (the previous plan's, unshifted, made a worse start: a 100x larger median KKT
+        // on the sedan at N = 1000).
+        self.z.iter_mut().for_each(|z| *z = 0.0);
         let found = eqp.solve_active_set(
             &self.p,
             &self.a,

@@ -541,7 +541,9 @@ impl Workspace {
     }
 
     /// Initial iterate: the previous plan shifted one stage, else constant speed.
-    fn initialise(&mut self, p: &HorizonProblem, warm: &WarmStart, split: usize) {
+    /// With `multipliers_shifted`, `core.z` already holds the previous plan's multipliers
+    /// shifted (`shift_active`) and is kept.
+    fn initialise(&mut self, p: &HorizonProblem, warm: &WarmStart, split: usize, multipliers_shifted: bool) {
         let lay = self.model.lay;
         let n = lay.n;
         let (x, z) = (&mut self.core.x, &mut self.core.z);
@@ -562,11 +564,13 @@ impl Workspace {
             for i in 0..n {
                 x[lay.b(i)] = warm.b[if i + 1 < c { i + 1 } else { i }];
             }
-            z.iter_mut().for_each(|z| *z = 0.0);
-            for i in 1..n {
-                let from = if i + 1 < c { i + 1 } else { i };
-                z[lay.row(i, row::U_HI)] = warm.z_u_hi[from];
-                z[lay.row(i, row::U_LO)] = warm.z_u_lo[from];
+            if !multipliers_shifted {
+                z.iter_mut().for_each(|z| *z = 0.0);
+                for i in 1..n {
+                    let from = if i + 1 < c { i + 1 } else { i };
+                    z[lay.row(i, row::U_HI)] = warm.z_u_hi[from];
+                    z[lay.row(i, row::U_LO)] = warm.z_u_lo[from];
+                }
             }
         } else {
             let v = p.v0.min(p.vehicle.v_max);
@@ -602,10 +606,10 @@ impl Workspace {
         }
         // Stages before `split - 1` move one stage earlier, the others keep their own.
         let split = end.unwrap_or(n - 1);
-        self.initialise(p, warm, split);
         if newton_first {
             self.shift_active(split);
         }
+        self.initialise(p, warm, split, newton_first);
         let run = self.core.run(&mut self.model, p, st, newton_first, !lay.soft);
         if self.core.trace {
             let problem = if lay.soft { "softened" } else { "hard" };
@@ -662,20 +666,18 @@ impl Workspace {
 
     /// The active set of the previous plan, the stages before `split - 1` moved one stage
     /// earlier and stage `split - 1` repeated (as the warm start does with the variables);
-    /// stage 0 takes stage 1's bound rows.
+    /// stage 0 takes stage 1's bound rows. Its multipliers move with it (the kinematic rows'
+    /// set from the positions' stationarity), for the first Newton step to solve for their
+    /// change: solved for whole, the softened tail's (5e5 at N = 1000) left its first solve
+    /// 0.19 off, and from the shifted ones 4e-4.
     fn shift_active(&mut self, split: usize) {
         let lay = self.model.lay;
         // Stage 0's rows are A, B, U bounds in the order of stage 1's.
         let stage0_from = [row::A_HI, row::A_LO, row::B_HI, row::B_LO, row::U_HI, row::U_LO];
-        shift_active_set(
-            &mut self.core.active,
-            lay.n,
-            lay.stage_rows(),
-            |i, k| lay.row(i, k),
-            |j| lay.row0(j),
-            &stage0_from,
-            split,
-        );
+        let (rows, row_of, row0) = (lay.stage_rows(), |i, k| lay.row(i, k), |j| lay.row0(j));
+        shift_active_set(&mut self.core.active, lay.n, rows, row_of, row0, &stage0_from, split);
+        shift_active_set(&mut self.core.z, lay.n, rows, row_of, row0, &stage0_from, split);
+        position_multipliers(lay, &mut self.core.z);
     }
 
     /// The stage from which the seeding plan's end-of-horizon pattern (the coasting tail, say)
@@ -719,6 +721,17 @@ impl Workspace {
             }
         }
         runs.iter().map(|(p, c)| format!("{p}x{c}")).collect::<Vec<_>>().join(" ")
+    }
+}
+
+/// The kinematic rows' multipliers that leave the positions stationary given the gap rows':
+/// a position has no cost, so the multiplier of the row into stage i is the sum of the gap
+/// rows' from stage i on (upper minus lower).
+fn position_multipliers(lay: Layout, z: &mut [f64]) {
+    let mut y = 0.0;
+    for i in (1..lay.n).rev() {
+        y += z[lay.row(i, row::GAP_HI)] - z[lay.row(i, row::GAP_LO)];
+        z[i - 1] = y;
     }
 }
 
@@ -863,5 +876,48 @@ fn constraint_values(lay: Layout, p: &HorizonProblem, x: &[f64], e: &[StageEval]
             val[r(row::SL_LO)] = -sl;
             val[r(row::SU_LO)] = -su;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::*;
+
+    #[test]
+    fn the_kinematic_multipliers_follow_from_the_gap_rows() {
+        // The warm start sets the kinematic rows' multipliers from the positions'
+        // stationarity; at every converged plan they must agree with the solved ones. A
+        // leader pulling away (26 -> 40 m/s, the ego's limit is 27): hard plans first, then
+        // softened ones whose kinematic multipliers carry the accumulated penalties.
+        let cycle = Cycle::new("pulling away", vec![0.0, 10.0, 17.0, 30.0], vec![26.0, 26.0, 40.0, 40.0]).unwrap();
+        let cfg = SimConfig {
+            window: Some((0.0, 30.0)),
+            record_problems_every: 1,
+            controller: settings::preset("sqp").unwrap(),
+            ..Default::default()
+        };
+        let mut recorder = SqpPlanner::new(SqpSettings::default()).unwrap();
+        let problems = simulate(&Vehicle::truck(), &Road::flat(), &cycle, &cfg, &mut recorder).unwrap().problems;
+        let mut planner = SqpPlanner::new(SqpSettings::default()).unwrap();
+        let mut out = Plan::default();
+        let mut checked = [0, 0];
+        for (k, p) in problems.iter().enumerate() {
+            planner.plan(p, &mut out).unwrap();
+            let soft = out.status == PlanStatus::InfeasibleSoftened;
+            assert!(soft || out.status == PlanStatus::Converged, "step {k}: {:?}", out.status);
+            let w = if soft { planner.soft.as_ref() } else { planner.hard.as_ref() }.unwrap();
+            let (lay, z) = (w.model.lay, &w.core.z);
+            let mut from_gaps = z.clone();
+            from_gaps[..lay.eq_rows()].iter_mut().for_each(|y| *y = 0.0);
+            position_multipliers(lay, &mut from_gaps);
+            let scale = 1.0 + z.iter().fold(0.0f64, |m, y| m.max(y.abs()));
+            for r in 0..lay.eq_rows() {
+                let diff = (from_gaps[r] - z[r]).abs();
+                assert!(diff <= 1e-6 * scale, "step {k}, row {r}: {} from the gaps, {} solved", from_gaps[r], z[r]);
+            }
+            checked[usize::from(soft)] += 1;
+        }
+        assert!(checked[0] > 0 && checked[1] > 0, "hard and softened plans checked: {checked:?}");
     }
 }
