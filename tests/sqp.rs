@@ -272,3 +272,52 @@ fn a_coasting_tail_at_the_end_of_a_long_horizon_is_planned_without_qps() {
     }
     assert_eq!(with_qp, 0, "{with_qp} of {} warm plans needed a QP", problems.len() - 1);
 }
+
+/// Counts the plans a closed loop asks for.
+struct Counting(SqpPlanner, usize);
+
+impl Planner for Counting {
+    fn name(&self) -> &str {
+        self.0.name()
+    }
+    fn plan(&mut self, problem: &HorizonProblem, out: &mut Plan) -> eco_core::Result<()> {
+        self.1 += 1;
+        self.0.plan(problem, out)
+    }
+    fn reset(&mut self) {
+        self.0.reset()
+    }
+}
+
+#[test]
+fn a_plan_cutting_d_min_far_ahead_without_braking_is_not_planned_again() {
+    // The truck on HWFET from 12 s with a 100 s horizon: the leader's constant-acceleration
+    // forecast runs away, and the softened plans cut d_min by metres some 20-40 s ahead while
+    // braking at 0.7 m/s^2 at most. The comfort floor (-3 m/s^2) is not what breaks d_min, so
+    // an emergency re-plan with the physical brake limit would return the same plan: the
+    // closed loop must not ask for it (it did every step, and the planner then started the
+    // next step warm from the emergency problem instead of the one executed).
+    let cycle = Cycle::standard("HWFET").unwrap();
+    let cfg = SimConfig {
+        window: Some((12.0, 13.0)),
+        horizon: 100.0,
+        record_problems_every: 1,
+        controller: settings::preset("sqp").unwrap(),
+        ..Default::default()
+    };
+    let mut planner = Counting(SqpPlanner::new(SqpSettings::default()).unwrap(), 0);
+    let r = simulate(&Vehicle::truck(), &Road::steep(), &cycle, &cfg, &mut planner).unwrap();
+    let steps = r.trajectory.time.len();
+    // The premise: the plans do cut d_min, off the floor.
+    let mut fresh = SqpPlanner::new(SqpSettings::default()).unwrap();
+    let mut out = Plan::default();
+    let mut cutting = 0;
+    for p in &r.problems {
+        fresh.plan(p, &mut out).unwrap();
+        assert!(out.a.iter().all(|&a| a > p.a_min + 1.0), "a plan brakes near the floor");
+        cutting += usize::from(out.gap_violation > 1e-3);
+    }
+    assert!(cutting * 2 > steps, "only {cutting} of {steps} plans cut d_min");
+    assert_eq!(planner.1, steps, "{} plans for {steps} steps", planner.1);
+    assert_eq!(r.ego.emergency_steps, 0);
+}

@@ -1,7 +1,7 @@
 //! Time per stage against the horizon: record the SQP closed loop's problems at each N (truck
-//! or sedan, HWFET from START, steep road), solve them with each planner warm as in the
-//! closed loop, print the median per plan and per stage, the iterations, QPs, statuses and
-//! the plans' KKT residuals (median and largest).
+//! or sedan, HWFET from START, steep road; its step time is printed too), solve them with
+//! each planner warm as in the closed loop, print the median per plan and per stage, the
+//! iterations, QPs, statuses and the plans' KKT residuals (median and largest).
 //! cargo run --release --example horizon_scaling -- [truck|sedan] [START] [STEPS] [N,N,...]
 //! PLANNERS=qp,sqp selects the planners (qp-ipm, sqp-ipm: every QP on Clarabel), REPEAT=k times each problem k times (least kept); with ECOTRAJ_SQP_TRACE=1 the SQP logs every plan
 //! and every active-set correction pass. Instructions, repeatable on a loaded machine:
@@ -29,7 +29,13 @@ fn main() {
             ..Default::default()
         };
         let mut rec = SqpPlanner::new(SqpSettings::default()).unwrap();
-        let problems = simulate(&veh, &Road::steep(), &cycle, &cfg, &mut rec).unwrap().problems;
+        let run = simulate(&veh, &Road::steep(), &cycle, &cfg, &mut rec).unwrap();
+        // The recording run is the SQP's own closed loop: its step times (the plan, and any
+        // emergency re-plan) next to the planners' times on its problems below.
+        let mut steps = run.trajectory.solve_ms.clone();
+        steps.sort_by(f64::total_cmp);
+        println!("N {n:>5} closed loop (sqp, recording): step p50 {:.3} ms", steps[steps.len() / 2]);
+        let problems = run.problems;
         let only = std::env::var("PLANNERS").unwrap_or_else(|_| "qp,sqp".into());
         for name in only.split(',') {
             if std::env::var_os("ECOTRAJ_SQP_TRACE").is_some() {

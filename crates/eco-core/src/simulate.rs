@@ -30,7 +30,10 @@ pub struct SimConfig {
     pub slope_prediction: bool,
     /// A braking leader is predicted to stop rather than reverse. Default true (the paper: false).
     pub leader_stops: bool,
-    /// Brake beyond the comfort limits when the gap's lower side needs it. Default true.
+    /// Brake beyond the comfort limits when the gap's lower side needs it. Default true. A plan
+    /// that breaks d_min while braking at the comfort floor is planned again with the
+    /// physical brake limit, and that plan's first acceleration is taken if it brakes harder
+    /// than the jerk limit allows.
     pub emergency_braking: bool,
     pub controller: ControllerSettings,
     /// Keep every k-th step's horizon problem in the result (0: none). Default 0. Used to
@@ -262,7 +265,7 @@ pub fn simulate_observed(
         let mut a_cmd;
         if status.is_usable() && plan.a[0].is_finite() {
             a_cmd = plan.a[0];
-            if config.emergency_braking && plan.gap_violation > tol {
+            if config.emergency_braking && plan.gap_violation > tol && holds_the_floor(&plan, problem.a_min) {
                 // The comfort limits cannot keep d_min: plan again with the physical brake limit.
                 let r_now = model.resistance(v, theta).max(0.0);
                 problem.a_min = -(model.b_max + r_now);
@@ -359,4 +362,13 @@ pub fn simulate_observed(
         trajectory: traj,
         problems: recorded,
     })
+}
+
+/// Whether a plan brakes at the comfort floor `a_min` on some stage. Only then can the floor
+/// be what breaks d_min: a plan off the floor everywhere is a KKT point of the problem with
+/// the floor lowered too, so planning again returns it unchanged. At N = 1000 a softened plan
+/// can cut d_min tens of seconds ahead without braking (the leader's forecast runs away),
+/// and the re-plan, every step, also left the planner warm from the emergency problem.
+fn holds_the_floor(plan: &Plan, a_min: f64) -> bool {
+    plan.a.iter().any(|&a| a <= a_min + 1e-4)
 }
