@@ -32,8 +32,8 @@ pub struct SimConfig {
     pub leader_stops: bool,
     /// Brake beyond the comfort limits when the gap's lower side needs it. Default true. A plan
     /// that breaks d_min while braking at the comfort floor is planned again with the
-    /// physical brake limit, and that plan's first acceleration is taken if it brakes harder
-    /// than the jerk limit allows.
+    /// physical brake limit, and that plan's first acceleration is taken (without the jerk
+    /// limit) when it brakes harder than the comfort plan's by more than one jerk step.
     pub emergency_braking: bool,
     pub controller: ControllerSettings,
     /// Keep every k-th step's horizon problem in the result (0: none). Default 0. Used to
