@@ -111,8 +111,6 @@ pub(crate) struct EqpSolver {
     /// The regularised values handed to the factorisation.
     regularised: Vec<f64>,
     rhs: Vec<f64>,
-    /// The stationarity residual the variables' right-hand side is made of.
-    stat: Vec<f64>,
     /// The multipliers a solve starts from (its solution is the change from them).
     base: Vec<f64>,
     sol: Vec<f64>,
@@ -194,7 +192,6 @@ impl EqpSolver {
             all_slots: (0..nnz).collect(),
             regularised: vec![0.0; nnz],
             rhs: vec![0.0; dim],
-            stat: vec![0.0; nv],
             base: vec![0.0; nr],
             sol: vec![0.0; dim],
             residual: vec![0.0; dim],
@@ -263,9 +260,9 @@ impl EqpSolver {
             for j in a.colptr[col]..a.colptr[col + 1] {
                 s += a.nzval[j] * self.base[a.rowval[j]];
             }
-            self.stat[col] = s;
+            self.rhs[col] = -s;
         }
-        self.set_rhs_from_stat(r);
+        self.set_row_rhs(r);
         let worst = self.solve_factored(g, 0.0, d, y)?;
         for (y, b) in y.iter_mut().zip(&self.base) {
             *y += b;
@@ -280,20 +277,19 @@ impl EqpSolver {
     /// Hessian and Jacobian of the old one; `z_scale` is the largest multiplier the step
     /// starts from (for the accuracy). Returns the largest residual of the exact system.
     pub fn resolve(&mut self, stat: &[f64], r: &[f64], z_scale: f64, d: &mut [f64], dy: &mut [f64]) -> Option<f64> {
-        self.stat.copy_from_slice(stat);
+        for (x, s) in self.rhs.iter_mut().zip(stat) {
+            *x = -s;
+        }
         self.base.iter_mut().for_each(|b| *b = 0.0);
-        self.set_rhs_from_stat(r);
+        self.set_row_rhs(r);
         let g = stat.iter().fold(0.0f64, |m, x| m.max(x.abs()));
         self.solve_factored(g, z_scale, d, dy)
     }
 
-    /// rhs = (-stat, r on the factored active rows, 0 on the others).
+    /// The rows' part of the right-hand side: r on the factored active rows, 0 on the others.
     #[inline]
-    fn set_rhs_from_stat(&mut self, r: &[f64]) {
+    fn set_row_rhs(&mut self, r: &[f64]) {
         let nv = self.nv;
-        for i in 0..nv {
-            self.rhs[i] = -self.stat[i];
-        }
         for row in 0..self.nr {
             self.rhs[nv + row] = if self.factored_active[row] { r[row] } else { 0.0 };
         }
