@@ -94,6 +94,22 @@ pub(crate) fn end_pattern_start(
     c
 }
 
+/// Whether the end-of-horizon pattern keeps its stage in the next plan (in a plan's own
+/// stage numbers) rather than moving one stage earlier with time, given where it started in
+/// the last three seeding plans (`older`, `last`, `now`; None before there were any). It is
+/// taken to move as it did two plans before: a pattern that stays put, or moves with time,
+/// repeats its move either way, but one that moves half a stage a plan alternates (the
+/// truck's coasting tail at N = 1000 on HWFET from 100 s: it starts at 769, 769, 768, 767,
+/// 767, 766, ...), and its last move is then the wrong guess in every plan. With only two
+/// starts known, the last move is the guess.
+pub(crate) fn end_pattern_held(older: Option<usize>, last: Option<usize>, now: usize) -> bool {
+    match (older, last) {
+        (Some(older), Some(last)) => older == last,
+        (None, last) => last == Some(now),
+        (Some(_), None) => false,
+    }
+}
+
 /// A reusable solver of the equality-constrained QP for one (P, A) sparsity pattern.
 pub(crate) struct EqpSolver {
     nv: usize,
@@ -499,6 +515,28 @@ mod tests {
         // Anchored in time: the coast starts a stage earlier.
         shift_active_set(&mut active, 8, 1, row, |_| 0, &[0], 7);
         assert_eq!(active, vec![false, false, false, true, true, true, true, false]);
+    }
+
+    #[test]
+    fn the_end_pattern_moves_as_it_did_two_plans_before() {
+        // Where the pattern starts plan after plan, and whether each next plan keeps it there.
+        let predicted = |starts: &[usize]| -> Vec<bool> {
+            (1..starts.len() - 1)
+                .map(|k| {
+                    let older = (k >= 2).then(|| starts[k - 2]);
+                    end_pattern_held(older, Some(starts[k - 1]), starts[k])
+                })
+                .collect()
+        };
+        let actual = |starts: &[usize]| -> Vec<bool> { starts.windows(2).skip(1).map(|w| w[1] == w[0]).collect() };
+        // Half a stage a plan: from the third plan on, every guess is right (the last move
+        // alone, the rule before, was wrong in every one of them).
+        let half = [769, 769, 768, 768, 767, 767, 766, 766];
+        assert_eq!(predicted(&half)[1..], actual(&half)[1..]);
+        // Anchored to the end, or in time: right from the second plan.
+        for steady in [[300; 6], [305, 304, 303, 302, 301, 300]] {
+            assert_eq!(predicted(&steady), actual(&steady));
+        }
     }
 
     /// min 1/2 (x0^2 + x1^2) - x0 - x1  s.t. x0 + x1 = 1 (active), x0 <= 5 (inactive):

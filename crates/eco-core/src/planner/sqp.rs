@@ -36,7 +36,7 @@
 use clarabel::algebra::CscMatrix;
 
 use crate::error::{positive, EcoError, Result};
-use crate::planner::eqp::{end_pattern_start, shift_active_set};
+use crate::planner::eqp::{end_pattern_held, end_pattern_start, shift_active_set};
 use crate::planner::sqp_core::{
     add_band_hessian, band_b, band_slots, band_v, convexify, push_band_pattern, Band2, BandSlots, RunOutcome, SqpCore,
     SqpModel, StageEval,
@@ -238,6 +238,8 @@ struct Workspace {
     /// Where the end-of-horizon pattern of the plan before the seeding one started
     /// (`eqp::end_pattern_start`), to tell whether that pattern moves with the horizon's end.
     last_end_pattern: Option<usize>,
+    /// The same for the plan before that one.
+    older_end_pattern: Option<usize>,
 }
 
 /// The previous plan, layout-free, to warm-start the next: V_1..=V_N, B_0..B_{N-1} and the
@@ -537,6 +539,7 @@ impl Workspace {
             },
             active_seeds: false,
             last_end_pattern: None,
+            older_end_pattern: None,
         })
     }
 
@@ -603,6 +606,7 @@ impl Workspace {
         let end = if newton_first { self.end_anchored_stage() } else { None };
         if !newton_first {
             self.last_end_pattern = None;
+            self.older_end_pattern = None;
         }
         // Stages before `split - 1` move one stage earlier, the others keep their own.
         let split = end.unwrap_or(n - 1);
@@ -681,15 +685,15 @@ impl Workspace {
     }
 
     /// The stage from which the seeding plan's end-of-horizon pattern (the coasting tail, say)
-    /// is anchored to the horizon's end, if it is: when the stage where it starts did not
-    /// move in the plan before (in a plan's own stage numbers), it is taken to stay there;
-    /// when it moved one stage earlier, it is anchored in time like the rest (None). The
-    /// truck at 12 s on HWFET, N = 200: the plans coast over their last 72 stages, every
-    /// plan; shifted with the rest, the coast's first row had to leave again in every plan.
+    /// is anchored to the horizon's end, if it is (`eqp::end_pattern_held`); otherwise it is
+    /// anchored in time like the rest (None). The truck at 12 s on HWFET, N = 200: the plans
+    /// coast over their last 72 stages, every plan; shifted with the rest, the coast's first
+    /// row had to leave again in every plan.
     fn end_anchored_stage(&mut self) -> Option<usize> {
         let lay = self.model.lay;
         let start = end_pattern_start(&self.core.active, lay.n, lay.stage_rows(), |i, k| lay.row(i, k));
-        let held = self.last_end_pattern == Some(start);
+        let held = end_pattern_held(self.older_end_pattern, self.last_end_pattern, start);
+        self.older_end_pattern = self.last_end_pattern;
         self.last_end_pattern = Some(start);
         (held && start > 2).then_some(start)
     }
