@@ -144,11 +144,11 @@ pub(crate) struct EqpSolver {
     /// Move every flagged row at once when too many are off (see `solve_active_set`).
     pub bulk_moves: bool,
     /// Refinement stops once the residual is this small in the units of the NLP's KKT
-    /// measure (`kkt_error`); 0: only at round-off. The SQP planner asks for 1e-2 of its KKT
+    /// measure (`kkt_error`); 0: only at round-off. The SQP planner asks for 1e-1 of its KKT
     /// tolerance, whose check on the NLP after every step is what decides: at N = 200 the
-    /// first solve is off by ~1e-4 (pivots of the positions, which have no curvature, at the
-    /// regularisation's scale), one refinement step brings that to ~1e-9, and the second
-    /// that went on to round-off changed no plan (the same iterations and QPs at 1e-3, 1e-2).
+    /// first solve is off by ~1e-4 (pivots of active rows at the regularisation's scale,
+    /// 1e9-1e11), one refinement step brings that to ~1e-9, and the second that went on to
+    /// round-off changed no plan (the same iterations and QPs at 1e-3, 1e-2 and 1e-1).
     pub accuracy: f64,
     /// Rows below this are equalities: always active, feasibility only in `kkt_error`.
     eq_rows: usize,

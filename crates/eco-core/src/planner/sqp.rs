@@ -519,9 +519,13 @@ impl Workspace {
         let mut core = SqpCore::new(pm, &p0, am, lay.eq_rows(), settings)?;
         // A plan is done at KKT 1e-6: its linear solves need not go to round-off (a
         // refinement step fewer from N = 200, the same plans), and after a Newton step the
-        // nonlinear rows' remainder is left to chord steps. The whole-window optimum does
-        // neither: its fuel is checked against its objective to 1e-6 ml.
-        core.set_solve_accuracy(1e-2 * settings.kkt_tolerance);
+        // nonlinear rows' remainder is left to chord steps. At 1e-1 of the tolerance rather
+        // than 1e-2, the truck's hard plans at N = 1000 (first solve 1.4e-8 to 2.6e-8 off)
+        // skip their refinement step: 386 -> 229 steps for 401 factorisations on HWFET from
+        // 100 s, the plan's median 1.88 -> 1.70 ms, and the same iterations and QPs at every
+        // N from 20 to 1000. The whole-window optimum does neither: its fuel is checked
+        // against its objective to 1e-6 ml.
+        core.set_solve_accuracy(1e-1 * settings.kkt_tolerance);
         core.chord_steps = true;
         let mut band = Band2::default();
         band.resize(m);
