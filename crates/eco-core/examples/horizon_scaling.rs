@@ -32,9 +32,8 @@ fn main() {
         let run = simulate(&veh, &Road::steep(), &cycle, &cfg, &mut rec).unwrap();
         // The recording run is the SQP's own closed loop: its step times (the plan, and any
         // emergency re-plan) next to the planners' times on its problems below.
-        let mut steps = run.trajectory.solve_ms.clone();
-        steps.sort_by(f64::total_cmp);
-        println!("N {n:>5} closed loop (sqp, recording): step p50 {:.3} ms", steps[steps.len() / 2]);
+        let steps = SolveStats::from_samples(&run.trajectory.solve_ms);
+        println!("N {n:>5} closed loop (sqp, recording): step p50 {:.3} ms", steps.p50);
         let problems = run.problems;
         let only = std::env::var("PLANNERS").unwrap_or_else(|_| "qp,sqp".into());
         for name in only.split(',') {
@@ -63,8 +62,8 @@ fn main() {
                 }
             }
             let s = SolveStats::from_samples(&times);
-            kkts.sort_by(f64::total_cmp);
-            let (kkt_p50, kkt_max) = (kkts[kkts.len() / 2], kkts[kkts.len() - 1]);
+            let kkt = SolveStats::from_samples(&kkts);
+            let (kkt_p50, kkt_max) = (kkt.p50, kkt.max);
             let k = problems.len() as f64;
             println!(
                 "N {n:>5} {name:>4}: p50 {:8.3} ms  {:6.2} us/stage (mean {:.3}, p95 {:.3} ms) | {:.2} it/plan {:.2} QPs/plan ({with_qp} plans) {:.1} IPM/QP | KKT p50 {kkt_p50:.1e} max {kkt_max:.1e} | {:?}",

@@ -103,10 +103,9 @@ pub(crate) fn end_pattern_start(
 /// 767, 766, ...), and its last move is then the wrong guess in every plan. With only two
 /// starts known, the last move is the guess.
 pub(crate) fn end_pattern_held(older: Option<usize>, last: Option<usize>, now: usize) -> bool {
-    match (older, last) {
-        (Some(older), Some(last)) => older == last,
-        (None, last) => last == Some(now),
-        (Some(_), None) => false,
+    match older {
+        Some(older) => last == Some(older),
+        None => last == Some(now),
     }
 }
 
