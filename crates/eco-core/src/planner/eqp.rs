@@ -16,11 +16,15 @@
 //!
 //! The matrix is quasidefinite only with a small static regularisation (H is singular along the
 //! positions, active rows may be dependent), so the regularised factors are used as the
-//! preconditioner of a few steps of iterative refinement on the exact system.
+//! preconditioner of a few steps of iterative refinement on the exact system. A caller that
+//! knows each variable's and row's stage (the SQP planner) has it factored stage by stage
+//! instead (`stage_kkt`): exactly, without the regularisation or the refinement, the sparse
+//! LDL^T staying the fallback.
 
 use clarabel::algebra::CscMatrix;
 use clarabel::qdldl::{QDLDLFactorisation, QDLDLSettingsBuilder};
 
+use crate::planner::stage_kkt::StageKkt;
 use crate::sparse::Triplets;
 
 /// Static regularisation of the KKT matrix's diagonal (+ on variables, - on active rows).
@@ -151,6 +155,11 @@ pub(crate) struct EqpSolver {
     pub accuracy: f64,
     /// Rows below this are equalities: always active, feasibility only in `kkt_error`.
     eq_rows: usize,
+    /// The stage-by-stage factorisation, when the caller gave the stages (see
+    /// [`EqpSolver::use_stages`]); the sparse LDL^T is the fallback.
+    stages: Option<StageKkt>,
+    /// Whether the factors of the last `solve` are the stages'.
+    by_stage: bool,
 }
 
 impl EqpSolver {
@@ -218,7 +227,21 @@ impl EqpSolver {
             bulk_moves: false,
             accuracy: 0.0,
             eq_rows,
+            stages: None,
+            by_stage: false,
         })
+    }
+
+    /// Factors stage by stage from now on (`stage_kkt`), given each variable's and each
+    /// row's stage: exact, where the sparse LDL^T needs a regularisation and refinement (it
+    /// stays the fallback). False (and nothing changes) if the pattern couples stages that
+    /// are not neighbours.
+    pub fn use_stages(&mut self, var_stage: &[usize], row_stage: &[usize]) -> bool {
+        if var_stage.len() != self.nv || row_stage.len() != self.nr {
+            return false;
+        }
+        self.stages = StageKkt::new(&self.kkt, var_stage, row_stage);
+        self.stages.is_some()
     }
 
     /// Solves the QP on the rows marked `active` (equalities included): the step `d` and the
@@ -253,17 +276,23 @@ impl EqpSolver {
             k[self.slot_row[row]] = if active[row] { 0.0 } else { -1.0 };
         }
         self.factored_active.copy_from_slice(active);
-        self.regularised.copy_from_slice(k);
-        for &s in &self.slot_var {
-            self.regularised[s] += REGULARISATION;
-        }
-        for row in 0..nr {
-            if active[row] {
-                self.regularised[self.slot_row[row]] -= REGULARISATION;
+        self.by_stage = match self.stages.as_mut() {
+            Some(st) => st.factor(&self.kkt, active, REGULARISATION),
+            None => false,
+        };
+        if !self.by_stage {
+            self.regularised.copy_from_slice(&self.kkt.nzval);
+            for &s in &self.slot_var {
+                self.regularised[s] += REGULARISATION;
             }
+            for row in 0..nr {
+                if active[row] {
+                    self.regularised[self.slot_row[row]] -= REGULARISATION;
+                }
+            }
+            self.ldl.update_values(&self.all_slots, &self.regularised);
+            self.ldl.refactor().ok()?;
         }
-        self.ldl.update_values(&self.all_slots, &self.regularised);
-        self.ldl.refactor().ok()?;
 
         // rhs = (-(g + J_W^T y0), r_W, 0): the system for (d, y - y0).
         for row in 0..nr {
@@ -317,7 +346,16 @@ impl EqpSolver {
     fn solve_factored(&mut self, g: f64, z_scale: f64, d: &mut [f64], y: &mut [f64]) -> Option<f64> {
         let nv = self.nv;
         self.sol.copy_from_slice(&self.rhs);
-        self.ldl.solve(&mut self.sol);
+        self.apply_inverse_to_sol();
+        if self.by_stage && self.stages.as_ref().is_some_and(|st| st.regularised == 0) {
+            // Exact factors (pivoted LU, no regularisation): nothing to refine.
+            if !self.sol.iter().all(|x| x.is_finite()) {
+                return None;
+            }
+            d.copy_from_slice(&self.sol[..nv]);
+            y.copy_from_slice(&self.sol[nv..]);
+            return Some(0.0);
+        }
         let mut worst = self.refine_residual();
         // An absolute 1e-13 was out of reach (the round-off floor of a right-hand side of
         // ~1e3 is ~2e-13), so every solve took all its steps, the last ones changing nothing.
@@ -326,7 +364,7 @@ impl EqpSolver {
             if worst <= floor || worst.is_nan() || self.kkt_error(g, z_scale) <= self.accuracy {
                 break;
             }
-            self.ldl.solve(&mut self.residual);
+            self.apply_inverse_to_residual();
             for (x, c) in self.sol.iter_mut().zip(&self.residual) {
                 *x += c;
             }
@@ -342,6 +380,22 @@ impl EqpSolver {
         d.copy_from_slice(&self.sol[..nv]);
         y.copy_from_slice(&self.sol[nv..]);
         Some(worst)
+    }
+
+    /// sol = K^-1 sol with the last factors.
+    fn apply_inverse_to_sol(&mut self) {
+        match self.stages.as_mut().filter(|_| self.by_stage) {
+            Some(st) => st.solve(&mut self.sol),
+            None => self.ldl.solve(&mut self.sol),
+        }
+    }
+
+    /// residual = K^-1 residual with the last factors.
+    fn apply_inverse_to_residual(&mut self) {
+        match self.stages.as_mut().filter(|_| self.by_stage) {
+            Some(st) => st.solve(&mut self.residual),
+            None => self.ldl.solve(&mut self.residual),
+        }
     }
 
     /// Solves the QP on a guessed active set and corrects the guess as a primal-dual
@@ -564,5 +618,12 @@ mod tests {
         assert!(res < 1e-12);
         assert!((d[0] - 0.5).abs() < 1e-9 && (d[1] - 0.5).abs() < 1e-9, "{d:?}");
         assert!((y[0] - 0.5).abs() < 1e-9 && y[1] == 0.0, "{y:?}");
+        // Factored by stage (one stage here): the same solution, exactly.
+        assert!(eqp.use_stages(&[0, 0], &[0, 0]));
+        let mut y = vec![123.0, 7.0];
+        eqp.solve(&p, &a, &[true, false], &[-1.0, -1.0], &[1.0, 5.0], &mut d, &mut y).unwrap();
+        assert!(eqp.by_stage);
+        assert!((d[0] - 0.5).abs() < 1e-12 && (d[1] - 0.5).abs() < 1e-12, "{d:?}");
+        assert!((y[0] - 0.5).abs() < 1e-12 && y[1] == 0.0, "{y:?}");
     }
 }

@@ -9,6 +9,7 @@ mod eqp;
 pub mod qp;
 pub mod sqp;
 pub(crate) mod sqp_core;
+mod stage_kkt;
 
 pub use qp::{QpPlanner, QpSettings};
 pub use sqp::{SqpPlanner, SqpSettings};

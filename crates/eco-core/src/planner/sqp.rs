@@ -214,6 +214,28 @@ impl Layout {
     fn row(self, i: usize, k: usize) -> usize {
         self.eq_rows() + row::STAGE0 + self.stage_rows() * (i - 1) + k
     }
+    /// The stage of each variable and of each row, for the stage-by-stage factorisation
+    /// (`stage_kkt`): stage i's variables and rows in block i, V_n with the last stage, and
+    /// the kinematic row from stage i to i + 1 in block i + 1, with the position it defines.
+    fn stages(self) -> (Vec<usize>, Vec<usize>) {
+        let mut var = vec![0; self.vars()];
+        for i in 1..self.n {
+            for k in 0..self.width() {
+                var[self.base(i) + k] = i;
+            }
+        }
+        var[self.v(self.n)] = self.n - 1;
+        let mut row = vec![0; self.rows()];
+        for (i, r) in row.iter_mut().enumerate().take(self.eq_rows()) {
+            *r = i + 1;
+        }
+        for i in 1..self.n {
+            for k in 0..self.stage_rows() {
+                row[self.row(i, k)] = i;
+            }
+        }
+        (var, row)
+    }
 }
 
 /// The horizon problem as the SQP loop sees it: layout, stage evaluations, Hessian band.
@@ -526,6 +548,11 @@ impl Workspace {
         // N from 20 to 1000. The whole-window optimum does neither: its fuel is checked
         // against its objective to 1e-6 ml.
         core.set_solve_accuracy(1e-1 * settings.kkt_tolerance);
+        // The Newton steps' KKT systems factored stage by stage (`stage_kkt`): exact, where
+        // the regularised sparse LDL^T needed 1-2 refinement steps a solve at N = 1000.
+        let (var_stage, row_stage) = lay.stages();
+        let staged = core.use_stages(&var_stage, &row_stage);
+        debug_assert!(staged, "the horizon's KKT pattern couples only neighbouring stages");
         core.chord_steps = true;
         let mut band = Band2::default();
         band.resize(m);

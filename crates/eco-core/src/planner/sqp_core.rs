@@ -154,6 +154,12 @@ impl SqpCore {
         }
     }
 
+    /// Lets the Newton steps factor their KKT systems stage by stage
+    /// (`EqpSolver::use_stages`), given each variable's and each row's stage.
+    pub fn use_stages(&mut self, var_stage: &[usize], row_stage: &[usize]) -> bool {
+        self.eqp.as_mut().is_some_and(|e| e.use_stages(var_stage, row_stage))
+    }
+
     /// Constraint values at the iterate (valid after [`SqpCore::run`]).
     pub fn values(&self) -> &[f64] {
         &self.value
