@@ -160,6 +160,8 @@ pub(crate) struct EqpSolver {
     stages: Option<StageKkt>,
     /// Whether the factors of the last `solve` are the stages'.
     by_stage: bool,
+    /// Whether this `solve` has the P and A of the last one (a correction pass).
+    same_values: bool,
 }
 
 impl EqpSolver {
@@ -229,6 +231,7 @@ impl EqpSolver {
             eq_rows,
             stages: None,
             by_stage: false,
+            same_values: false,
         })
     }
 
@@ -275,9 +278,14 @@ impl EqpSolver {
         for row in 0..nr {
             k[self.slot_row[row]] = if active[row] { 0.0 } else { -1.0 };
         }
+        // A correction pass keeps K's values: only the fronts its moved rows reach are redone.
+        let from = match self.stages.as_ref() {
+            Some(st) if self.same_values && self.by_stage => Some(st.first_front_changed(&self.factored_active, active)),
+            _ => None,
+        };
         self.factored_active.copy_from_slice(active);
         self.by_stage = match self.stages.as_mut() {
-            Some(st) => st.factor(&self.kkt, active, REGULARISATION),
+            Some(st) => st.factor(&self.kkt, active, REGULARISATION, from),
             None => false,
         };
         if !self.by_stage {
@@ -427,7 +435,10 @@ impl EqpSolver {
         let mut last_bulk = usize::MAX;
         for pass in 0..passes {
             self.passes += 1;
-            self.solve(p, a, active, grad, r, d, y)?;
+            self.same_values = pass > 0;
+            let solved = self.solve(p, a, active, grad, r, d, y);
+            self.same_values = false;
+            solved?;
             if !d.iter().all(|x| x.is_finite()) {
                 return Some(false);
             }

@@ -71,6 +71,8 @@ struct Front {
     index: usize,
     matrix: usize,
     y: usize,
+    /// Whether it had to be regularised (dependent active rows).
+    regularised: bool,
 }
 
 /// The stage structure of one KKT pattern and the factors of its last factorisation.
@@ -120,10 +122,12 @@ pub(crate) struct StageKkt {
     x: Vec<f64>,
     /// Each pinned variable's right-hand side after the pinned columns moved.
     x_rows: Vec<f64>,
-    /// Pivots delayed to a later front in the last factorisation.
-    pub delayed: usize,
     /// Fronts the last factorisation had to regularise.
     pub regularised: usize,
+    /// The stage of each KKT index.
+    stage_of: Vec<usize>,
+    /// Whether the fronts hold a complete factorisation (a later one may reuse them).
+    complete: bool,
 }
 
 impl StageKkt {
@@ -218,23 +222,41 @@ impl StageKkt {
             y: vec![0.0; dim],
             x: vec![0.0; dim],
             x_rows: Vec::new(),
-            delayed: 0,
             regularised: 0,
+            stage_of,
+            complete: false,
         })
     }
 
     /// Factors K (its values in `kkt`, the rows marked `active`; an inactive row's column
     /// holds only its -1). What is still singular at stage 0 (dependent active rows) gets
     /// `regularisation` on its diagonal. False if even then a pivot is zero.
-    pub fn factor(&mut self, kkt: &CscMatrix<f64>, active: &[bool], regularisation: f64) -> bool {
+    /// With `from`, K's values are those of the last factorisation and its active rows
+    /// changed only in stages before `from` (see [`StageKkt::first_front_changed`]): the
+    /// fronts after it are kept, as they depend only on the stages from theirs on. A
+    /// correction pass of the active set that moves a row at stage k then refactors k + 1
+    /// stages, not the horizon.
+    pub fn factor(&mut self, kkt: &CscMatrix<f64>, active: &[bool], regularisation: f64, from: Option<usize>) -> bool {
         self.set_live(kkt, active);
-        self.regularised = 0;
-        self.rows.clear();
-        self.cols.clear();
-        self.matrix.clear();
-        self.delayed = 0;
+        let start = match from {
+            Some(f) if self.complete && f + 1 < self.stages => f,
+            _ => self.stages - 1,
+        };
+        self.complete = false;
         let (mut y, mut last) = (0, None::<Front>);
-        for s in (0..self.stages).rev() {
+        if start + 1 < self.stages {
+            // The fronts are stored from the last stage back: cut after front start + 1's.
+            let f = self.fronts[start];
+            self.rows.truncate(f.index);
+            self.cols.truncate(f.index);
+            self.matrix.truncate(f.matrix);
+            (y, last) = (f.y, Some(self.fronts[start + 1]));
+        } else {
+            self.rows.clear();
+            self.cols.clear();
+            self.matrix.clear();
+        }
+        for s in (0..=start).rev() {
             let index = self.rows.len();
             let members = self.member_start[s]..self.member_start[s + 1];
             // The front's order: the stage's own unknowns but its ports, then what the stage
@@ -294,8 +316,8 @@ impl StageKkt {
             let floor = PIVOT_FLOOR * a[..size * size].iter().fold(0.0f64, |m, x| m.max(x.abs()));
             let (rows, cols) = (&mut self.rows[index..], &mut self.cols[index..]);
             let mut pivots = partial_lu(a, size, 0, eliminable, rows, cols, floor);
+            let mut regularised = false;
             if pivots < eliminable {
-                self.delayed += eliminable - pivots;
                 if s == 0 || size - pivots > ports + MAX_DELAYED {
                     // Dependent active rows (nothing is left to delay to, or the delays pile
                     // up): regularise what is left, as the sparse LDL^T would the whole
@@ -307,19 +329,30 @@ impl StageKkt {
                             }
                         }
                     }
-                    self.regularised += 1;
+                    regularised = true;
                     pivots = partial_lu(a, size, pivots, eliminable, rows, cols, 0.0);
                     if pivots < eliminable {
                         return false;
                     }
                 }
             }
-            let front = Front { size, pivots, index, matrix, y };
+            let front = Front { size, pivots, index, matrix, y, regularised };
             y += pivots;
             self.fronts[s] = front;
             last = Some(front);
         }
+        self.regularised = self.fronts.iter().filter(|f| f.regularised).count();
+        self.complete = true;
         true
+    }
+
+    /// The first front (from the last stage back) a factorisation must redo when the active
+    /// rows change from `old` to `new` and K's values do not: a row's change reaches its
+    /// stage's front and, through the ports, the next stage's.
+    pub fn first_front_changed(&self, old: &[bool], new: &[bool]) -> usize {
+        let changed = old.iter().zip(new).enumerate().filter(|(_, (a, b))| a != b);
+        let last = changed.map(|(r, _)| self.stage_of[self.nv + r]).max().unwrap_or(0);
+        (last + 1).min(self.stages - 1)
     }
 
     /// b = K^-1 b with the last factors (full KKT indexing; an inactive row's unknown is
@@ -504,20 +537,28 @@ mod tests {
 
     /// A horizon-like KKT system: per stage a position s_i, a speed v_i (curvature 1 + i/10),
     /// the kinematic row s_i - s_{i-1} - (v_{i-1} + v_i)/2 = .. (in stage i's block), and one
-    /// inequality row per stage on v_i - v_{i+1} (active on even stages). With `pinned`,
+    /// inequality row per stage on v_i - v_{i+1} (active on even stages, but stage `flip`
+    /// the other way round). With `pinned`,
     /// active rows of their own also hold s_4, v_4 and v_3: with the stages before fixed,
     /// the fronts of stages 4 and 3 are over-determined (only s_2 and v_2 can meet the
     /// kinematic rows), so pivots must be delayed to stage 2's front.
     /// Returns K, its dense copy, the stages of its variables and rows, and the active rows.
     #[allow(clippy::type_complexity)]
-    fn horizon_kkt(n: usize, pinned: bool) -> (CscMatrix<f64>, Vec<Vec<f64>>, Vec<usize>, Vec<usize>, Vec<bool>) {
+    fn horizon_kkt(
+        n: usize,
+        pinned: bool,
+        flip: Option<usize>,
+    ) -> (CscMatrix<f64>, Vec<Vec<f64>>, Vec<usize>, Vec<usize>, Vec<bool>) {
         let extra = if pinned { 3 } else { 0 };
         let (nv, nr) = (2 * n, 2 * n - 1 + extra);
         let s = |i: usize| 2 * i;
         let v = |i: usize| 2 * i + 1;
         let kin = |i: usize| nv + i - 1; // i in 1..n
         let ineq = |i: usize| nv + n - 1 + i; // i in 0..n
-        let active: Vec<bool> = (0..nr).map(|r| r < n - 1 || r >= 2 * n - 1 || (r - (n - 1)) % 2 == 0).collect();
+        let mut active: Vec<bool> = (0..nr).map(|r| r < n - 1 || r >= 2 * n - 1 || (r - (n - 1)) % 2 == 0).collect();
+        if let Some(i) = flip {
+            active[ineq(i) - nv] ^= true;
+        }
         let mut t = Triplets::new(nv + nr, nv + nr);
         let mut dense = vec![vec![0.0; nv + nr]; nv + nr];
         let mut push = |r: usize, c: usize, x: f64| {
@@ -570,9 +611,9 @@ mod tests {
     #[test]
     fn matches_a_dense_solve_of_a_horizon_kkt() {
         for pinned in [false, true] {
-            let (k, dense, var_stage, row_stage, active) = horizon_kkt(7, pinned);
+            let (k, dense, var_stage, row_stage, active) = horizon_kkt(7, pinned, None);
             let mut st = StageKkt::new(&k, &var_stage, &row_stage).expect("block tridiagonal");
-            assert!(st.factor(&k, &active, 0.0));
+            assert!(st.factor(&k, &active, 0.0, None));
             assert_eq!(st.regularised, 0);
             let rhs: Vec<f64> = (0..k.n).map(|g| ((g * 7 % 5) as f64 - 2.0) * 0.7).collect();
             let mut x = rhs.clone();
@@ -581,6 +622,19 @@ mod tests {
                 let kx: f64 = row.iter().zip(&x).map(|(a, b)| a * b).sum();
                 assert!((kx - rhs[r]).abs() < 1e-12, "pinned {pinned}, row {r}: {kx} against {}", rhs[r]);
             }
+            // A row moved at stage 2 (K's other values kept): fronts 3.. are kept and only
+            // 3, 2, 1, 0 redone; the solution is that of the new system.
+            let (k2, dense2, _, _, active2) = horizon_kkt(7, pinned, Some(2));
+            let from = st.first_front_changed(&active, &active2);
+            assert_eq!(from, 3);
+            assert!(st.factor(&k2, &active2, 0.0, Some(from)));
+            let mut x2 = rhs.clone();
+            st.solve(&mut x2);
+            for (r, row) in dense2.iter().enumerate() {
+                let kx: f64 = row.iter().zip(&x2).map(|(a, b)| a * b).sum();
+                assert!((kx - rhs[r]).abs() < 1e-12, "partly refactored, pinned {pinned}, row {r}: {kx} against {}", rhs[r]);
+            }
+            assert!(x2 != x, "the moved row changed the solution");
             // Non-neighbouring stages coupled: refused.
             let mut far = row_stage.clone();
             far[0] = 6;
@@ -598,13 +652,13 @@ mod tests {
         t.push(1, 1, 0.0);
         let (mut k, _) = t.to_csc();
         let mut st = StageKkt::new(&k, &[0], &[0]).unwrap();
-        assert!(st.factor(&k, &[true], 0.0));
+        assert!(st.factor(&k, &[true], 0.0, None));
         let mut x = vec![2.0, 3.0];
         st.solve(&mut x);
         assert_eq!(x, vec![3.0, 2.0]);
         k.nzval[1] = 0.0;
-        assert!(!st.factor(&k, &[true], 0.0));
+        assert!(!st.factor(&k, &[true], 0.0, None));
         // Regularised, it factors.
-        assert!(st.factor(&k, &[true], 1e-9) && st.regularised == 1);
+        assert!(st.factor(&k, &[true], 1e-9, None) && st.regularised == 1);
     }
 }
