@@ -162,6 +162,9 @@ pub(crate) struct EqpSolver {
     by_stage: bool,
     /// Whether this `solve` has the P and A of the last one (a correction pass).
     same_values: bool,
+    /// A's entries of each row (indices into its values): `row_entries[row_start[r]..]`.
+    row_entries: Vec<usize>,
+    row_start: Vec<usize>,
 }
 
 impl EqpSolver {
@@ -202,6 +205,19 @@ impl EqpSolver {
         for &s in &slot_row {
             kkt.nzval[s] = -1.0;
         }
+        let mut row_start = vec![0usize; nr + 1];
+        for &r in &a.rowval {
+            row_start[r + 1] += 1;
+        }
+        for r in 0..nr {
+            row_start[r + 1] += row_start[r];
+        }
+        let mut row_entries = vec![0usize; a.nzval.len()];
+        let mut next = row_start.clone();
+        for (j, &r) in a.rowval.iter().enumerate() {
+            row_entries[next[r]] = j;
+            next[r] += 1;
+        }
         let signs: Vec<i8> = (0..dim).map(|k| if k < nv { 1 } else { -1 }).collect();
         let settings = QDLDLSettingsBuilder::default().Dsigns(signs).build().ok()?;
         let ldl = QDLDLFactorisation::new(&kkt, Some(settings)).ok()?;
@@ -232,6 +248,8 @@ impl EqpSolver {
             stages: None,
             by_stage: false,
             same_values: false,
+            row_entries,
+            row_start,
         })
     }
 
@@ -267,16 +285,26 @@ impl EqpSolver {
     ) -> Option<f64> {
         let nr = self.nr;
         let k = &mut self.kkt.nzval;
-        for (i, &s) in self.slot_p.iter().enumerate() {
-            k[s] = p.nzval[i];
-        }
-        for col in 0..a.n {
-            for j in a.colptr[col]..a.colptr[col + 1] {
-                k[self.slot_a[j]] = if active[a.rowval[j]] { a.nzval[j] } else { 0.0 };
+        if self.same_values {
+            // A correction pass: K differs from the last one only in the rows that moved.
+            for row in (0..nr).filter(|&r| active[r] != self.factored_active[r]) {
+                for &j in &self.row_entries[self.row_start[row]..self.row_start[row + 1]] {
+                    k[self.slot_a[j]] = if active[row] { a.nzval[j] } else { 0.0 };
+                }
+                k[self.slot_row[row]] = if active[row] { 0.0 } else { -1.0 };
             }
-        }
-        for row in 0..nr {
-            k[self.slot_row[row]] = if active[row] { 0.0 } else { -1.0 };
+        } else {
+            for (i, &s) in self.slot_p.iter().enumerate() {
+                k[s] = p.nzval[i];
+            }
+            for col in 0..a.n {
+                for j in a.colptr[col]..a.colptr[col + 1] {
+                    k[self.slot_a[j]] = if active[a.rowval[j]] { a.nzval[j] } else { 0.0 };
+                }
+            }
+            for row in 0..nr {
+                k[self.slot_row[row]] = if active[row] { 0.0 } else { -1.0 };
+            }
         }
         // A correction pass keeps K's values: only the fronts its moved rows reach are redone.
         let from = match self.stages.as_ref() {
