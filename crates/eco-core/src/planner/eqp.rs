@@ -308,7 +308,9 @@ impl EqpSolver {
         }
         // A correction pass keeps K's values: only the fronts its moved rows reach are redone.
         let from = match self.stages.as_ref() {
-            Some(st) if self.same_values && self.by_stage => Some(st.first_front_changed(&self.factored_active, active)),
+            Some(st) if self.same_values && self.by_stage => {
+                Some(st.first_front_changed(&self.factored_active, active))
+            }
             _ => None,
         };
         self.factored_active.copy_from_slice(active);

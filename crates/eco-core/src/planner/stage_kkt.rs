@@ -59,6 +59,14 @@ impl<T> std::ops::Index<usize> for Ragged<T> {
     }
 }
 
+/// An entry of K's upper triangle: its slot in K's values and its two KKT indices (u32: the
+/// lists are read in every factorisation, and at N = 1000 their size is what costs).
+type Entry = (u32, u32, u32);
+
+fn entry((slot, i, j): (usize, usize, usize)) -> Entry {
+    (slot as u32, i as u32, j as u32)
+}
+
 /// One stage's front after its elimination: where its parts are stored.
 #[derive(Debug, Clone, Copy, Default)]
 struct Front {
@@ -83,15 +91,15 @@ pub(crate) struct StageKkt {
     member_start: Vec<usize>,
     nv: usize,
     /// Entries between stage s and s + 1: (slot, index in s, index in s + 1).
-    coupling: Ragged<(usize, usize, usize)>,
+    coupling: Ragged<Entry>,
     /// The entries a stage's front assembles (within the stage, and with the next one):
     /// those between variables, and those of each row (`row_entries[a..b]` for its
     /// (row, a, b)), so that inactive rows cost nothing.
-    front_vars: Ragged<(usize, usize, usize)>,
-    front_rows: Ragged<(usize, usize, usize)>,
-    row_entries: Vec<(usize, usize, usize)>,
+    front_vars: Ragged<Entry>,
+    front_rows: Ragged<(u32, u32, u32)>,
+    row_entries: Vec<Entry>,
     /// Off-diagonal entries of each KKT index's row and column: (slot, other index).
-    adjacent: Ragged<(usize, usize)>,
+    adjacent: Ragged<(u32, u32)>,
     /// Slot of each index's diagonal entry (NONE if it has none).
     diagonal: Vec<usize>,
     /// Per factorisation: whether a KKT index is in a front (variables and active rows, but
@@ -115,8 +123,8 @@ pub(crate) struct StageKkt {
     cols: Vec<usize>,
     matrix: Vec<f64>,
     /// Work: position of a KKT index in the front being built, as a row and as a column.
-    row_pos: Vec<usize>,
-    col_pos: Vec<usize>,
+    row_pos: Vec<u32>,
+    col_pos: Vec<u32>,
     /// Work for a solve: the intermediate vectors, the solution.
     y: Vec<f64>,
     x: Vec<f64>,
@@ -137,7 +145,7 @@ impl StageKkt {
     pub fn new(kkt: &CscMatrix<f64>, var_stage: &[usize], row_stage: &[usize]) -> Option<Self> {
         let nv = var_stage.len();
         let dim = nv + row_stage.len();
-        if kkt.n != dim {
+        if kkt.n != dim || kkt.nzval.len() >= u32::MAX as usize {
             return None;
         }
         let stage_of: Vec<usize> = var_stage.iter().chain(row_stage).copied().collect();
@@ -196,15 +204,22 @@ impl StageKkt {
             }
         }
         Some(StageKkt {
-            front_vars: Ragged::from(front_vars),
-            front_rows: Ragged::from(front_rows),
-            row_entries,
+            front_vars: Ragged::from(front_vars.into_iter().map(|l| l.into_iter().map(entry).collect()).collect()),
+            front_rows: Ragged::from(
+                front_rows
+                    .into_iter()
+                    .map(|l| l.into_iter().map(|(g, a, b)| (g as u32, a as u32, b as u32)).collect())
+                    .collect(),
+            ),
+            row_entries: row_entries.into_iter().map(entry).collect(),
             stages,
             members,
             member_start,
             nv,
-            coupling: Ragged::from(coupling),
-            adjacent: Ragged::from(adjacent),
+            coupling: Ragged::from(coupling.iter().map(|l| l.iter().copied().map(entry).collect()).collect()),
+            adjacent: Ragged::from(
+                adjacent.into_iter().map(|l| l.into_iter().map(|(a, b)| (a as u32, b as u32)).collect()).collect(),
+            ),
             diagonal,
             live: vec![false; dim],
             present: vec![false; dim],
@@ -217,8 +232,8 @@ impl StageKkt {
             rows: Vec::with_capacity(2 * dim),
             cols: Vec::with_capacity(2 * dim),
             matrix: Vec::new(),
-            row_pos: vec![NONE; dim],
-            col_pos: vec![NONE; dim],
+            row_pos: vec![u32::MAX; dim],
+            col_pos: vec![u32::MAX; dim],
             y: vec![0.0; dim],
             x: vec![0.0; dim],
             x_rows: Vec::new(),
@@ -281,23 +296,27 @@ impl StageKkt {
             let ports = self.members[members].iter().filter(|&&g| self.live[g] && self.port[g]).count();
             let eliminable = size - ports;
             for k in 0..size {
-                self.row_pos[self.rows[index + k]] = k;
-                self.col_pos[self.cols[index + k]] = k;
+                self.row_pos[self.rows[index + k]] = k as u32;
+                self.col_pos[self.cols[index + k]] = k as u32;
             }
             let matrix = self.matrix.len();
             self.matrix.resize(matrix + size * size, 0.0);
             let a = &mut self.matrix[matrix..];
             // Entries between variables, then those of each active row (most rows are not).
             let by_row = &self.front_rows[s];
-            let rows = by_row.iter().filter(|&&(g, ..)| self.live[g]).flat_map(|&(_, a, b)| &self.row_entries[a..b]);
+            let rows = by_row
+                .iter()
+                .filter(|&&(g, ..)| self.live[g as usize])
+                .flat_map(|&(_, a, b)| &self.row_entries[a as usize..b as usize]);
             for &(slot, i, j) in self.front_vars[s].iter().chain(rows) {
+                let (slot, i, j) = (slot as usize, i as usize, j as usize);
                 if !self.live[i] || !self.live[j] {
                     continue;
                 }
                 let v = kkt.nzval[slot];
-                a[self.row_pos[i] * size + self.col_pos[j]] += v;
+                a[self.row_pos[i] as usize * size + self.col_pos[j] as usize] += v;
                 if i != j {
-                    a[self.row_pos[j] * size + self.col_pos[i]] += v;
+                    a[self.row_pos[j] as usize * size + self.col_pos[i] as usize] += v;
                 }
             }
             if let Some(f) = last {
@@ -306,9 +325,9 @@ impl StageKkt {
                 let (before, now) = self.matrix.split_at_mut(matrix);
                 let schur = &before[f.matrix..f.matrix + n * n];
                 for r in p..n {
-                    let ar = self.row_pos[self.rows[f.index + r]];
+                    let ar = self.row_pos[self.rows[f.index + r]] as usize;
                     for c in p..n {
-                        now[ar * size + self.col_pos[self.cols[f.index + c]]] += schur[r * n + c];
+                        now[ar * size + self.col_pos[self.cols[f.index + c]] as usize] += schur[r * n + c];
                     }
                 }
             }
@@ -443,7 +462,7 @@ impl StageKkt {
             if !self.present[r] || self.adjacent[r].len() != 1 {
                 continue;
             }
-            let (slot, v) = self.adjacent[r][0];
+            let (slot, v) = (self.adjacent[r][0].0 as usize, self.adjacent[r][0].1 as usize);
             let c = kkt.nzval[slot];
             if v >= nv || self.is_pinned[v] || c == 0.0 {
                 continue;
@@ -454,6 +473,7 @@ impl StageKkt {
             let kvv = if self.diagonal[v] == NONE { 0.0 } else { kkt.nzval[self.diagonal[v]] };
             self.pinned.push((v, r, c, kvv));
             for &(slot, other) in &self.adjacent[v] {
+                let (slot, other) = (slot as usize, other as usize);
                 if other != r && self.present[other] {
                     self.pinned_adjacent.push((other, kkt.nzval[slot]));
                 }
@@ -463,6 +483,7 @@ impl StageKkt {
         self.port.iter_mut().for_each(|p| *p = false);
         for s in 0..self.stages.saturating_sub(1) {
             for &(_, i, j) in &self.coupling[s] {
+                let (i, j) = (i as usize, j as usize);
                 if self.live[i] && self.live[j] {
                     self.port[j] = true;
                 }
@@ -632,7 +653,11 @@ mod tests {
             st.solve(&mut x2);
             for (r, row) in dense2.iter().enumerate() {
                 let kx: f64 = row.iter().zip(&x2).map(|(a, b)| a * b).sum();
-                assert!((kx - rhs[r]).abs() < 1e-12, "partly refactored, pinned {pinned}, row {r}: {kx} against {}", rhs[r]);
+                assert!(
+                    (kx - rhs[r]).abs() < 1e-12,
+                    "partly refactored, pinned {pinned}, row {r}: {kx} against {}",
+                    rhs[r]
+                );
             }
             assert!(x2 != x, "the moved row changed the solution");
             // Non-neighbouring stages coupled: refused.
