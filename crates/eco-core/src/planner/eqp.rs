@@ -120,11 +120,11 @@ pub(crate) struct EqpSolver {
     /// The KKT matrix's upper triangle: pattern fixed, values rewritten per solve.
     kkt: CscMatrix<f64>,
     /// K slot of each nonzero of P, of A (its transpose block), and of each row's diagonal.
-    slot_p: Vec<usize>,
-    slot_a: Vec<usize>,
-    slot_row: Vec<usize>,
+    slot_p: Vec<u32>,
+    slot_a: Vec<u32>,
+    slot_row: Vec<u32>,
     /// K slot of each variable's diagonal.
-    slot_var: Vec<usize>,
+    slot_var: Vec<u32>,
     ldl: QDLDLFactorisation<f64>,
     all_slots: Vec<usize>,
     /// The regularised values handed to the factorisation.
@@ -194,16 +194,16 @@ impl EqpSolver {
         let h_row: Vec<usize> = (0..nr).map(|r| t.push(nv + r, nv + r, 0.0)).collect();
         let h_var: Vec<usize> = h_var.into_iter().collect::<Option<Vec<_>>>()?;
         let (mut kkt, slot) = t.to_csc();
-        let slot_p: Vec<usize> = h_p.iter().map(|&h| slot[h]).collect();
-        let slot_a: Vec<usize> = h_a.iter().map(|&h| slot[h]).collect();
-        let slot_row: Vec<usize> = h_row.iter().map(|&h| slot[h]).collect();
-        let slot_var: Vec<usize> = h_var.iter().map(|&h| slot[h]).collect();
+        let slot_p: Vec<u32> = h_p.iter().map(|&h| slot[h] as u32).collect();
+        let slot_a: Vec<u32> = h_a.iter().map(|&h| slot[h] as u32).collect();
+        let slot_row: Vec<u32> = h_row.iter().map(|&h| slot[h] as u32).collect();
+        let slot_var: Vec<u32> = h_var.iter().map(|&h| slot[h] as u32).collect();
         // A well-posed placeholder for the symbolic factorisation.
         for &s in &slot_var {
-            kkt.nzval[s] = 1.0;
+            kkt.nzval[s as usize] = 1.0;
         }
         for &s in &slot_row {
-            kkt.nzval[s] = -1.0;
+            kkt.nzval[s as usize] = -1.0;
         }
         let mut row_start = vec![0usize; nr + 1];
         for &r in &a.rowval {
@@ -289,21 +289,21 @@ impl EqpSolver {
             // A correction pass: K differs from the last one only in the rows that moved.
             for row in (0..nr).filter(|&r| active[r] != self.factored_active[r]) {
                 for &j in &self.row_entries[self.row_start[row]..self.row_start[row + 1]] {
-                    k[self.slot_a[j]] = if active[row] { a.nzval[j] } else { 0.0 };
+                    k[self.slot_a[j] as usize] = if active[row] { a.nzval[j] } else { 0.0 };
                 }
-                k[self.slot_row[row]] = if active[row] { 0.0 } else { -1.0 };
+                k[self.slot_row[row] as usize] = if active[row] { 0.0 } else { -1.0 };
             }
         } else {
             for (i, &s) in self.slot_p.iter().enumerate() {
-                k[s] = p.nzval[i];
+                k[s as usize] = p.nzval[i];
             }
             for col in 0..a.n {
                 for j in a.colptr[col]..a.colptr[col + 1] {
-                    k[self.slot_a[j]] = if active[a.rowval[j]] { a.nzval[j] } else { 0.0 };
+                    k[self.slot_a[j] as usize] = if active[a.rowval[j]] { a.nzval[j] } else { 0.0 };
                 }
             }
             for row in 0..nr {
-                k[self.slot_row[row]] = if active[row] { 0.0 } else { -1.0 };
+                k[self.slot_row[row] as usize] = if active[row] { 0.0 } else { -1.0 };
             }
         }
         // A correction pass keeps K's values: only the fronts its moved rows reach are redone.
@@ -321,11 +321,11 @@ impl EqpSolver {
         if !self.by_stage {
             self.regularised.copy_from_slice(&self.kkt.nzval);
             for &s in &self.slot_var {
-                self.regularised[s] += REGULARISATION;
+                self.regularised[s as usize] += REGULARISATION;
             }
             for row in 0..nr {
                 if active[row] {
-                    self.regularised[self.slot_row[row]] -= REGULARISATION;
+                    self.regularised[self.slot_row[row] as usize] -= REGULARISATION;
                 }
             }
             self.ldl.update_values(&self.all_slots, &self.regularised);

@@ -336,23 +336,21 @@ impl StageKkt {
             let (rows, cols) = (&mut self.rows[index..], &mut self.cols[index..]);
             let mut pivots = partial_lu(a, size, 0, eliminable, rows, cols, floor);
             let mut regularised = false;
-            if pivots < eliminable {
-                if s == 0 || size - pivots > ports + MAX_DELAYED {
-                    // Dependent active rows (nothing is left to delay to, or the delays pile
-                    // up): regularise what is left, as the sparse LDL^T would the whole
-                    // matrix; the caller's refinement on the exact K does the rest.
-                    for i in pivots..eliminable {
-                        for j in pivots..eliminable {
-                            if rows[i] == cols[j] {
-                                a[i * size + j] += if rows[i] < self.nv { regularisation } else { -regularisation };
-                            }
+            // Pivots left with nothing to delay them to (stage 0), or delays piling up:
+            // dependent active rows. Regularise what is left, as the sparse LDL^T would the
+            // whole matrix; the caller's refinement on the exact K does the rest.
+            if pivots < eliminable && (s == 0 || size - pivots > ports + MAX_DELAYED) {
+                for i in pivots..eliminable {
+                    for j in pivots..eliminable {
+                        if rows[i] == cols[j] {
+                            a[i * size + j] += if rows[i] < self.nv { regularisation } else { -regularisation };
                         }
                     }
-                    regularised = true;
-                    pivots = partial_lu(a, size, pivots, eliminable, rows, cols, 0.0);
-                    if pivots < eliminable {
-                        return false;
-                    }
+                }
+                regularised = true;
+                pivots = partial_lu(a, size, pivots, eliminable, rows, cols, 0.0);
+                if pivots < eliminable {
+                    return false;
                 }
             }
             let front = Front { size, pivots, index, matrix, y, regularised };
