@@ -110,6 +110,27 @@ impl Layout {
     fn rows(&self) -> usize {
         self.eq_rows() + self.ineq_rows()
     }
+    /// The stage of each variable and of each row, for the stage-by-stage factorisation
+    /// (`stage_kkt`): stage i's variables and rows in block i, and the two kinematic rows
+    /// from stage i to i + 1 in block i + 1, with the position and speed they define.
+    fn stages(&self) -> (Vec<usize>, Vec<usize>) {
+        let mut var = vec![0; self.vars()];
+        for i in 1..self.n {
+            for k in 0..5 {
+                var[Self::base(i) + k] = i;
+            }
+        }
+        let mut row = vec![0; self.rows()];
+        for (r, stage) in row.iter_mut().enumerate().take(self.eq_rows()) {
+            *stage = r / 2 + 1;
+        }
+        for i in 1..self.n {
+            for k in 0..8 {
+                row[self.stage_row(i, k)] = i;
+            }
+        }
+        (var, row)
+    }
     /// Row k (0..8) of stage i >= 1; rows 0, 1 of stage 0 are A_0's upper and lower bounds.
     fn stage_row(&self, i: usize, k: usize) -> usize {
         if i == 0 {
@@ -235,6 +256,10 @@ impl QpPlanner {
         let mut eqp = EqpSolver::new(&pm, &am, lay.eq_rows());
         if let Some(e) = eqp.as_mut() {
             e.bulk_moves = true;
+            // Factored stage by stage (`stage_kkt`): exact, no refinement.
+            let (var_stage, row_stage) = lay.stages();
+            let staged = e.use_stages(&var_stage, &row_stage);
+            debug_assert!(staged, "the QP's KKT pattern couples only neighbouring stages");
         }
         Ok(Workspace {
             n,
