@@ -272,7 +272,8 @@ impl EqpSolver {
     /// size times the solution's, and from a warm start the change is far smaller than the
     /// multipliers (a softened tail's kinematic rows carry the accumulated penalties, 5e5 at
     /// N = 1000, and solved for whole they left the first solve 0.19 off).
-    /// Returns the largest residual of the exact system, or None if the factorisation failed.
+    /// Returns the largest residual of the exact system (0, not computed, when the factors are
+    /// exact: by stage and unregularised), or None if the factorisation failed.
     pub fn solve(
         &mut self,
         p: &CscMatrix<f64>,
@@ -357,7 +358,8 @@ impl EqpSolver {
     /// In delta form, (d, dy) is a simplified-Newton step of the KKT conditions: the
     /// stationarity residual `stat` and the active rows' residuals `r` at a new point, the
     /// Hessian and Jacobian of the old one; `z_scale` is the largest multiplier the step
-    /// starts from (for the accuracy). Returns the largest residual of the exact system.
+    /// starts from (for the accuracy). Returns the largest residual of the exact system (0
+    /// for exact factors, as [`EqpSolver::solve`]).
     pub fn resolve(&mut self, stat: &[f64], r: &[f64], z_scale: f64, d: &mut [f64], dy: &mut [f64]) -> Option<f64> {
         for (x, s) in self.rhs.iter_mut().zip(stat) {
             *x = -s;
@@ -377,7 +379,8 @@ impl EqpSolver {
         }
     }
 
-    /// sol = K^-1 rhs with the current factors and iterative refinement on the exact K, until
+    /// sol = K^-1 rhs with the current factors. Exact factors (by stage, unregularised) need
+    /// nothing more; the regularised ones get iterative refinement on the exact K, until
     /// round-off, until the residual is within `accuracy` in the KKT measure's units, or
     /// until a step no longer halves it.
     /// `g` is the largest entry of the gradient the system is for (the scale of stationarity).

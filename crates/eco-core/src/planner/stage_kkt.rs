@@ -1,27 +1,30 @@
-//! The equality QP's KKT system solved stage by stage: a frontal LU along the horizon (the
-//! Riccati recursion's elimination order), each stage's small dense front factored with
-//! complete pivoting, so that it needs no regularisation.
+//! The equality QP's KKT system solved stage by stage: a frontal LU along the horizon, in
+//! the Riccati recursion's elimination order. Each stage's small dense front is factored
+//! with row pivoting, so the factors need no regularisation.
 //!
-//! A horizon's KKT matrix couples each stage only with its neighbours. Each variable and
-//! each row belongs to a stage (a kinematic row to the stage of the position it defines).
-//! From the last stage back, a stage's front holds its live unknowns (variables and active
-//! rows; an inactive row's multiplier is zero) and what the stage after it left over, and
-//! all of it is eliminated but the "ports", the unknowns that reach back to the stage
-//! before (its speed and its kinematic row). What is left (the Schur complement on the
-//! ports) goes into the front of the stage before, like the cost-to-go of a Riccati
-//! recursion.
-//!
-//! An unknown whose pivot is zero within its front is delayed to the next front, the way a
-//! multifrontal solver delays pivots: the gap held on a stage whose speed is at its bound
-//! pins the position twice, and only the stages before can meet that (a Riccati recursion
-//! propagates it as a state constraint). At stage 0 nothing is left to delay to; a front
-//! still singular there means dependent active rows, and the caller's regularised LDL^T is
-//! used instead.
+//! A horizon's KKT matrix couples each stage only with its neighbours. Each variable and each
+//! row belongs to a stage (a kinematic row to the stage of the position it defines).
+//! - From the last stage back, a stage's front holds its live unknowns (variables and active
+//!   rows; an inactive row's multiplier is zero) and what the stage after it left over.
+//! - All of it is eliminated but the "ports", the unknowns that reach back to the stage
+//!   before (its speed and its kinematic row). The Schur complement on the ports goes into
+//!   the front of the stage before, like the cost-to-go of a Riccati recursion.
+//! - An unknown whose pivot is zero within its front is delayed to the next front, the way a
+//!   multifrontal solver delays pivots. For example, the gap held on a stage whose speed is
+//!   at its bound pins the position twice, and only the stages before can meet that (a
+//!   Riccati recursion carries it as a state constraint).
+//! - A variable pinned by an active simple bound (a brake off, a slack at zero) is solved
+//!   outside the fronts, with its row. That halves the fronts.
+//! - At stage 0 nothing is left to delay to. A front still singular there means dependent
+//!   active rows: what is left gets the sparse LDL^T's regularisation, and the caller refines
+//!   on the exact K. If even that fails, the caller uses its regularised LDL^T.
+//! - A correction pass of the active set changes a few rows and keeps K's other values, so
+//!   the fronts after the last changed stage are kept.
 //!
 //! The regularised sparse LDL^T alone pivots active rows on -1e-9 and carries pivots of
-//! 1e9-1e11 through the whole horizon; at N = 1000 its first solve was ~3e-4 off and each
-//! needed 1-2 refinement steps. A front's pivots are its own entries, so round-off stays at
-//! the scale of the stage.
+//! 1e9-1e11 through the whole horizon. At N = 1000 its first solve was ~3e-4 off, and each
+//! solve needed 1-2 refinement steps. A front's pivots are its own entries, so round-off
+//! stays at the scale of the stage.
 
 use clarabel::algebra::CscMatrix;
 
@@ -129,7 +132,7 @@ pub(crate) struct StageKkt {
     y: Vec<f64>,
     x: Vec<f64>,
     /// Each pinned variable's right-hand side after the pinned columns moved.
-    x_rows: Vec<f64>,
+    pinned_rhs: Vec<f64>,
     /// Fronts the last factorisation had to regularise.
     pub regularised: usize,
     /// The stage of each KKT index.
@@ -236,7 +239,7 @@ impl StageKkt {
             col_pos: vec![u32::MAX; dim],
             y: vec![0.0; dim],
             x: vec![0.0; dim],
-            x_rows: Vec::new(),
+            pinned_rhs: Vec::new(),
             regularised: 0,
             stage_of,
             complete: false,
@@ -384,9 +387,9 @@ impl StageKkt {
                 b[other] -= value * xv;
             }
         }
-        self.x_rows.clear();
+        self.pinned_rhs.clear();
         for &(v, ..) in &self.pinned {
-            self.x_rows.push(b[v]);
+            self.pinned_rhs.push(b[v]);
         }
         // Forward, from the last stage: y = L^-1 b on a front's pivot rows, and its other
         // rows' right-hand side updated for the front before.
@@ -428,7 +431,7 @@ impl StageKkt {
         }
         // A pinned row's multiplier from its variable's stationarity.
         for (k, &(v, r, c, kvv)) in self.pinned.iter().enumerate() {
-            let mut acc = self.x_rows[k] - kvv * self.x[v];
+            let mut acc = self.pinned_rhs[k] - kvv * self.x[v];
             for &(other, value) in &self.pinned_adjacent[self.pinned_start[k]..self.pinned_start[k + 1]] {
                 if !(other < self.nv && self.is_pinned[other]) {
                     acc -= value * self.x[other];
