@@ -1,5 +1,6 @@
 //! Sparse assembly for Clarabel: triplets with a fixed pattern, turned into CSC once, with
-//! the value slot of every pushed entry remembered so that later updates write in place.
+//! the value slot of every pushed entry remembered so that later updates write in place; and
+//! lists of lists kept in one allocation (`Ragged`).
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSettingsBuilder};
@@ -95,6 +96,34 @@ impl ClarabelSettings {
             return Err(crate::EcoError::param("max_iter", "must be at least 1"));
         }
         Ok(())
+    }
+}
+
+/// Lists of lists in one allocation, list i at `r[i]` (read in every factorisation: at
+/// N = 1000 scattered small vectors cost cache misses).
+pub(crate) struct Ragged<T> {
+    start: Vec<usize>,
+    items: Vec<T>,
+}
+
+impl<T: Clone> Ragged<T> {
+    pub fn from(lists: Vec<Vec<T>>) -> Self {
+        let mut start = Vec::with_capacity(lists.len() + 1);
+        start.push(0);
+        let mut items = Vec::with_capacity(lists.iter().map(Vec::len).sum());
+        for l in lists {
+            items.extend(l);
+            start.push(items.len());
+        }
+        Ragged { start, items }
+    }
+}
+
+impl<T> std::ops::Index<usize> for Ragged<T> {
+    type Output = [T];
+    #[inline]
+    fn index(&self, i: usize) -> &[T] {
+        &self.items[self.start[i]..self.start[i + 1]]
     }
 }
 

@@ -25,7 +25,7 @@ use clarabel::algebra::CscMatrix;
 use clarabel::qdldl::{QDLDLFactorisation, QDLDLSettingsBuilder};
 
 use crate::planner::stage_kkt::StageKkt;
-use crate::sparse::Triplets;
+use crate::sparse::{Ragged, Triplets};
 
 /// Static regularisation of the KKT matrix's diagonal (+ on variables, - on active rows).
 const REGULARISATION: f64 = 1e-9;
@@ -160,11 +160,8 @@ pub(crate) struct EqpSolver {
     stages: Option<StageKkt>,
     /// Whether the factors of the last `solve` are the stages'.
     by_stage: bool,
-    /// Whether this `solve` has the P and A of the last one (a correction pass).
-    same_values: bool,
-    /// A's entries of each row (indices into its values): `row_entries[row_start[r]..]`.
-    row_entries: Vec<usize>,
-    row_start: Vec<usize>,
+    /// A's entries of each row (indices into its values).
+    a_rows: Ragged<usize>,
 }
 
 impl EqpSolver {
@@ -205,18 +202,9 @@ impl EqpSolver {
         for &s in &slot_row {
             kkt.nzval[s as usize] = -1.0;
         }
-        let mut row_start = vec![0usize; nr + 1];
-        for &r in &a.rowval {
-            row_start[r + 1] += 1;
-        }
-        for r in 0..nr {
-            row_start[r + 1] += row_start[r];
-        }
-        let mut row_entries = vec![0usize; a.nzval.len()];
-        let mut next = row_start.clone();
+        let mut a_rows = vec![Vec::new(); nr];
         for (j, &r) in a.rowval.iter().enumerate() {
-            row_entries[next[r]] = j;
-            next[r] += 1;
+            a_rows[r].push(j);
         }
         let signs: Vec<i8> = (0..dim).map(|k| if k < nv { 1 } else { -1 }).collect();
         let settings = QDLDLSettingsBuilder::default().Dsigns(signs).build().ok()?;
@@ -247,9 +235,7 @@ impl EqpSolver {
             eq_rows,
             stages: None,
             by_stage: false,
-            same_values: false,
-            row_entries,
-            row_start,
+            a_rows: Ragged::from(a_rows),
         })
     }
 
@@ -272,8 +258,12 @@ impl EqpSolver {
     /// size times the solution's, and from a warm start the change is far smaller than the
     /// multipliers (a softened tail's kinematic rows carry the accumulated penalties, 5e5 at
     /// N = 1000, and solved for whole they left the first solve 0.19 off).
+    /// With `same_values`, P and A are those of the last call (a correction pass of
+    /// `solve_active_set`): only the rows that moved are rewritten into K, and only the
+    /// stages they reach are refactored.
     /// Returns the largest residual of the exact system (0, not computed, when the factors are
     /// exact: by stage and unregularised), or None if the factorisation failed.
+    #[allow(clippy::too_many_arguments)]
     pub fn solve(
         &mut self,
         p: &CscMatrix<f64>,
@@ -283,13 +273,14 @@ impl EqpSolver {
         r: &[f64],
         d: &mut [f64],
         y: &mut [f64],
+        same_values: bool,
     ) -> Option<f64> {
         let nr = self.nr;
         let k = &mut self.kkt.nzval;
-        if self.same_values {
+        if same_values {
             // A correction pass: K differs from the last one only in the rows that moved.
             for row in (0..nr).filter(|&r| active[r] != self.factored_active[r]) {
-                for &j in &self.row_entries[self.row_start[row]..self.row_start[row + 1]] {
+                for &j in &self.a_rows[row] {
                     k[self.slot_a[j] as usize] = if active[row] { a.nzval[j] } else { 0.0 };
                 }
                 k[self.slot_row[row] as usize] = if active[row] { 0.0 } else { -1.0 };
@@ -309,9 +300,7 @@ impl EqpSolver {
         }
         // A correction pass keeps K's values: only the fronts its moved rows reach are redone.
         let from = match self.stages.as_ref() {
-            Some(st) if self.same_values && self.by_stage => {
-                Some(st.first_front_changed(&self.factored_active, active))
-            }
+            Some(st) if same_values && self.by_stage => Some(st.first_front_changed(&self.factored_active, active)),
             _ => None,
         };
         self.factored_active.copy_from_slice(active);
@@ -468,10 +457,7 @@ impl EqpSolver {
         let mut last_bulk = usize::MAX;
         for pass in 0..passes {
             self.passes += 1;
-            self.same_values = pass > 0;
-            let solved = self.solve(p, a, active, grad, r, d, y);
-            self.same_values = false;
-            solved?;
+            self.solve(p, a, active, grad, r, d, y, pass > 0)?;
             if !d.iter().all(|x| x.is_finite()) {
                 return Some(false);
             }
@@ -651,21 +637,21 @@ mod tests {
         let (a, _) = at.to_csc();
         let mut eqp = EqpSolver::new(&p, &a, 0).unwrap();
         let (mut d, mut y) = (vec![0.0; 2], vec![0.0; 2]);
-        let res = eqp.solve(&p, &a, &[true, false], &[-1.0, -1.0], &[1.0, 5.0], &mut d, &mut y).unwrap();
+        let res = eqp.solve(&p, &a, &[true, false], &[-1.0, -1.0], &[1.0, 5.0], &mut d, &mut y, false).unwrap();
         assert!(res < 1e-12);
         assert!((d[0] - 0.5).abs() < 1e-9 && (d[1] - 0.5).abs() < 1e-9, "{d:?}");
         assert!((y[0] - 0.5).abs() < 1e-9 && y[1] == 0.0, "{y:?}");
         // From other multipliers (a warm start's): the same solution; an inactive row's
         // start is dropped.
         let mut y = vec![123.0, 7.0];
-        let res = eqp.solve(&p, &a, &[true, false], &[-1.0, -1.0], &[1.0, 5.0], &mut d, &mut y).unwrap();
+        let res = eqp.solve(&p, &a, &[true, false], &[-1.0, -1.0], &[1.0, 5.0], &mut d, &mut y, false).unwrap();
         assert!(res < 1e-12);
         assert!((d[0] - 0.5).abs() < 1e-9 && (d[1] - 0.5).abs() < 1e-9, "{d:?}");
         assert!((y[0] - 0.5).abs() < 1e-9 && y[1] == 0.0, "{y:?}");
         // Factored by stage (one stage here): the same solution, exactly.
         assert!(eqp.use_stages(&[0, 0], &[0, 0]));
         let mut y = vec![123.0, 7.0];
-        eqp.solve(&p, &a, &[true, false], &[-1.0, -1.0], &[1.0, 5.0], &mut d, &mut y).unwrap();
+        eqp.solve(&p, &a, &[true, false], &[-1.0, -1.0], &[1.0, 5.0], &mut d, &mut y, false).unwrap();
         assert!(eqp.by_stage);
         assert!((d[0] - 0.5).abs() < 1e-12 && (d[1] - 0.5).abs() < 1e-12, "{d:?}");
         assert!((y[0] - 0.5).abs() < 1e-12 && y[1] == 0.0, "{y:?}");

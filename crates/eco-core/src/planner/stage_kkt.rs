@@ -28,39 +28,13 @@
 
 use clarabel::algebra::CscMatrix;
 
+use crate::sparse::Ragged;
+
 /// A pivot is taken as zero below this, relative to the largest entry of its front.
 const PIVOT_FLOOR: f64 = 1e-9;
 /// Unknowns a front may pass on beyond its ports before the factorisation gives up.
 const MAX_DELAYED: usize = 8;
 const NONE: usize = usize::MAX;
-
-/// Lists of lists in one allocation (the per-index and per-stage lists are read in every
-/// factorisation: scattered small vectors cost cache misses at N = 1000).
-struct Ragged<T> {
-    start: Vec<usize>,
-    items: Vec<T>,
-}
-
-impl<T: Clone> Ragged<T> {
-    fn from(lists: Vec<Vec<T>>) -> Self {
-        let mut start = Vec::with_capacity(lists.len() + 1);
-        start.push(0);
-        let mut items = Vec::with_capacity(lists.iter().map(Vec::len).sum());
-        for l in lists {
-            items.extend(l);
-            start.push(items.len());
-        }
-        Ragged { start, items }
-    }
-}
-
-impl<T> std::ops::Index<usize> for Ragged<T> {
-    type Output = [T];
-    #[inline]
-    fn index(&self, i: usize) -> &[T] {
-        &self.items[self.start[i]..self.start[i + 1]]
-    }
-}
 
 /// An entry of K's upper triangle: its slot in K's values and its two KKT indices (u32: the
 /// lists are read in every factorisation, and at N = 1000 their size is what costs).
