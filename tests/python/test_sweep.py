@@ -115,10 +115,12 @@ def test_small_grid_end_to_end(tmp_path):
     assert "0 of 1 runs completed, 1 not run yet" in (out / "table1.md").read_text()
 
 
-# A grid of 4 qp runs of 80 s each (about a second each): long enough to kill part way.
+# A grid of 4 qp runs of 400 s at a 20 s horizon (about 0.5 s each on a 2-core machine in
+# 2026): long enough to kill part way, which the tests need (runs of 80 s at 5 s took 26 ms
+# and finished before the signal). No bounds: they are not what is tested here.
 RESUME = ["--vehicles", "truck", "--cycles", "HWFET", "--roads", "flat,steep", "--planners", "qp",
-          "--horizons", "5", "--slope-prediction", "on,off", "--start", "100", "--end", "180", "--no-progress",
-          "--fig3", "none"]
+          "--horizons", "20", "--slope-prediction", "on,off", "--start", "100", "--end", "500", "--no-progress",
+          "--fig3", "none", "--no-bound"]
 
 
 def _spawn(args: list[str]) -> subprocess.Popen:
@@ -205,6 +207,24 @@ def test_ctrl_c_stops_and_resumes(tmp_path):
     assert "runs completed" in (out / "table1.md").read_text()  # and the tables of what is done
     assert main(["table", *RESUME, "--jobs", "2", "--out", str(out)]) == 0
     _check_complete(out, first, 4)
+
+
+def test_ctrl_c_while_drawing_figures_still_writes_the_tables(tmp_path, monkeypatch, capsys):
+    # Ctrl-C after the last run, while the figures are drawn: exit 130 with the tables written.
+    from ecotraj import tables
+
+    def interrupted(*_args, **_kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(tables, "plot_saving_vs_solve_time", interrupted)
+    out = tmp_path / "fig"
+    small = [a for a in SMALL]
+    small[small.index("qp,sqp")] = "qp"
+    assert main(["table", *small, "--out", str(out), "--fig3", "none"]) == 130
+    err = capsys.readouterr().err
+    assert "tables of them written" in err and "interrupted" in err
+    assert "2 of 2 runs completed" in (out / "table1.md").read_text()
+    assert not (out / "saving_vs_solve_time.png").exists()
 
 
 def test_torn_last_line_is_dropped_and_redone(tmp_path):

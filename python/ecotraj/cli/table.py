@@ -131,30 +131,28 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     from ecotraj import tables
 
-    if not args.report_only:
-        try:
+    try:
+        if not args.report_only:
             report = sweep.run_sweep(specs, args.out, jobs=args.jobs, executor=args.executor,
                                      scheduler=args.scheduler, retry_failed=args.retry_failed,
                                      progress=args.progress, keep_trajectories=[s.key for s in fig_specs])
-        except KeyboardInterrupt:
-            # The tables of what is done so far (no figures: they may need runs); then exit 130.
-            tables.write_reports(specs, args.out, fig3=[], figures=False)
-            print(f"ecotraj: stopped; the finished runs are in {args.out} (tables of them written); "
-                  "the same command resumes", file=sys.stderr)
-            raise
-        print(f"{report.total} runs in the grid: {report.skipped} already done, {report.ran} run now "
-              f"({report.failed} failed) in {report.wall_s:.1f} s on {report.executor}", file=sys.stderr)
-        if args.bound:
-            try:
+            print(f"{report.total} runs in the grid: {report.skipped} already done, {report.ran} run now "
+                  f"({report.failed} failed) in {report.wall_s:.1f} s on {report.executor}", file=sys.stderr)
+            if args.bound:
                 b = sweep.run_bounds(specs, args.out, retry_failed=args.retry_failed)
-            except KeyboardInterrupt:
-                tables.write_reports(specs, args.out, fig3=[], figures=False)
-                print(f"ecotraj: stopped; the finished runs and bounds are in {args.out}; the same command resumes",
+                print(f"{b.total} bounds (one per scenario): {b.skipped} already done, {b.ran} computed now "
+                      f"({b.failed} failed or not converged: their runs have no gap) in {b.wall_s:.1f} s",
                       file=sys.stderr)
-                raise
-            print(f"{b.total} bounds (one per scenario): {b.skipped} already done, {b.ran} computed now "
-                  f"({b.failed} failed or not converged: their runs have no gap) in {b.wall_s:.1f} s", file=sys.stderr)
-    written = tables.write_reports(specs, args.out, fig3=fig_specs, bound=args.bound)
+        written = tables.write_reports(specs, args.out, fig3=fig_specs, bound=args.bound)
+    except KeyboardInterrupt:
+        # Wherever Ctrl-C lands (a run, a bound, the figures), the tables of what is done are
+        # written (no figures: they are slow and may need runs); then exit 130.
+        if not os.path.isdir(args.out):  # stopped before the sweep made its folder
+            raise
+        tables.write_reports(specs, args.out, fig3=[], figures=False, bound=args.bound)
+        print(f"ecotraj: stopped; the finished runs{' and bounds' if args.bound else ''} are in {args.out} "
+              "(tables of them written); the same command resumes", file=sys.stderr)
+        raise
     sys.stdout.write(written.table1_md)
     sys.stdout.write("\n")
     sys.stdout.write(written.table2_md)
