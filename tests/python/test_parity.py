@@ -25,6 +25,7 @@ FIXTURES = Path(__file__).resolve().parents[1] / "fixtures"
 PROBLEMS = FIXTURES / "horizon_problems.json"
 SOLUTIONS = FIXTURES / "nlp_horizon_solutions.json"
 REGENERATE = "python -m ecotraj.nlp --record tests/fixtures/nlp_horizon_solutions.json"
+SOFTENED = FIXTURES / "softened_long_horizon.json"
 
 #: Parity tolerances of issue 4: objective (relative) and decision variables (max abs).
 OBJ_RTOL = 1e-6
@@ -135,6 +136,29 @@ def test_live_ipopt_matches_the_recording_and_the_sqp(recorded):
         r = _core.solve_horizon("sqp", p)
         c = compare_plans(p, r, live, penalties)
         assert c["obj_rel"] <= OBJ_RTOL and c["var_abs"] <= VAR_ATOL, _describe(k, problems[k], p, r, c)
+
+
+def test_sqp_matches_ipopt_on_softened_long_horizons():
+    """Long horizons (N = 200, 500) where the leader, extrapolated at its acceleration, pulls
+    away far beyond v_max: the softened band ends hundreds of metres over d_max. Clarabel
+    needs 100-300 iterations on these QPs; at its old limit of 100 the SQP failed on all three."""
+    pytest.importorskip("casadi")
+    from ecotraj.nlp import reference_planner
+
+    ipopt = reference_planner()
+    entries = json.loads(SOFTENED.read_text())["problems"]
+    assert len(entries) == 3
+    for entry in entries:
+        p = protocol_problem(entry["problem"])
+        live = ipopt.plan(p)
+        assert live["status"] == "infeasible_softened" and live["gap_excess"] > 100, _label(entry, p["stages"])
+        r = _core.solve_horizon("sqp", p)
+        c = compare_plans(p, r, live, (1e4, 1e3))
+        # The truck's NYCC problem is degenerate (over its first stages the traction limit
+        # u_max - R meets a_max to 1e-6 m/s^2): its KKT residual stalls at 7e-2 in the
+        # unscaled complementarity with multipliers near 7e4, at IPOPT's optimum.
+        assert r["status"] in ("infeasible_softened", "max_iterations"), _describe(0, entry, p, r, c)
+        assert c["obj_rel"] <= OBJ_RTOL and c["var_abs"] <= VAR_ATOL, _describe(0, entry, p, r, c)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -10,6 +10,11 @@
 //! road: the hardest leader braking), 4 where the gap term is nearest d_min.
 //!
 //!     cargo run --release -p eco-core --example record_fixtures [-- OUT.json]
+//!
+//! With `--softened [OUT.json]` it records `tests/fixtures/softened_long_horizon.json`
+//! instead: the problems of SQP closed loops at long horizons on which the SQP failed when
+//! Clarabel stopped at 100 iterations a QP (the leader, extrapolated at its acceleration,
+//! pulls away far beyond v_max and the softened band is hundreds of metres over d_max).
 
 use std::collections::BTreeSet;
 
@@ -124,8 +129,57 @@ fn record(vehicle: &Vehicle, road: &Road, cycle: &str, window: (f64, f64), horiz
         .collect()
 }
 
+/// (vehicle, cycle, horizon s, cycle time s): the first plan of each steep-road SQP closed
+/// loop (the cycle's paper window) that failed with Clarabel's old 100-iteration limit.
+const SOFTENED: [(&str, &str, f64, f64); 3] =
+    [("truck", "NYCC", 20.0, 196.1), ("sedan", "NYCC", 50.0, 146.1), ("truck", "MANHATTAN", 50.0, 244.1)];
+
+/// The SQP closed loop's problem at `time`: the loop runs from the window's start to it.
+fn record_softened(vehicle: &str, cycle: &str, horizon: f64, time: f64) -> Fixture {
+    let cyc = Cycle::standard(cycle).unwrap();
+    let start = Cycle::paper_window(cycle).unwrap().0;
+    let cfg = SimConfig {
+        controller: settings::preset("sqp").unwrap(),
+        horizon,
+        window: Some((start, time + 0.05)),
+        ..Default::default()
+    };
+    let steps = ((time - start) / cfg.dt).round() as usize;
+    let cfg = SimConfig { record_problems_every: steps, ..cfg };
+    let mut planner = planner::by_name("sqp").unwrap();
+    let r = simulate(&Vehicle::preset(vehicle).unwrap(), &Road::steep(), &cyc, &cfg, planner.as_mut()).unwrap();
+    assert!((r.trajectory.time[steps] - time).abs() < 1e-6, "step {steps} is at {}", r.trajectory.time[steps]);
+    Fixture {
+        vehicle: vehicle.to_string(),
+        road: "steep".to_string(),
+        cycle: cycle.to_string(),
+        step: steps,
+        time_s: time,
+        kind: "softened",
+        problem: r.problems.last().unwrap().clone(),
+    }
+}
+
 fn main() {
-    let out = std::env::args().nth(1).unwrap_or_else(|| {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    if args.first().map(String::as_str) == Some("--softened") {
+        let out = args.get(1).cloned().unwrap_or_else(|| {
+            concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/fixtures/softened_long_horizon.json").to_string()
+        });
+        let file = FixtureFile {
+            about: "Softened long-horizon problems recorded from SQP closed loops on the steep road \
+                    (see crates/eco-core/examples/record_fixtures.rs)",
+            generator: "cargo run --release -p eco-core --example record_fixtures -- --softened",
+            settings_preset: "sqp",
+            driving_planner: "sqp",
+            problems: SOFTENED.iter().map(|&(v, c, h, t)| record_softened(v, c, h, t)).collect(),
+        };
+        let json = serde_json::to_string(&file).unwrap();
+        std::fs::write(&out, &json).unwrap_or_else(|e| panic!("{out}: {e}"));
+        eprintln!("{} problems, {} bytes -> {out}", file.problems.len(), json.len());
+        return;
+    }
+    let out = args.first().cloned().unwrap_or_else(|| {
         concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/fixtures/horizon_problems.json").to_string()
     });
     let mut problems = Vec::new();

@@ -58,7 +58,10 @@ impl Triplets {
 pub struct ClarabelSettings {
     /// Feasibility and duality-gap tolerance (absolute and relative). Default 1e-8.
     pub tolerance: f64,
-    /// Interior-point iteration limit. Default 100.
+    /// Interior-point iteration limit. Default 300. The softened problems of long horizons
+    /// (a leader extrapolated far beyond v_max, hundreds of metres over d_max at penalties of
+    /// 1e3 a metre) need 100-300 iterations; at 100 they failed, and so did their plans (130
+    /// of the SQP's on the 12 standard runs at H = 50 s on the steep road, none at 300).
     pub max_iter: u32,
     /// Iterative refinement of each KKT solve. Default true.
     pub iterative_refinement: bool,
@@ -68,7 +71,7 @@ pub struct ClarabelSettings {
 
 impl Default for ClarabelSettings {
     fn default() -> Self {
-        ClarabelSettings { tolerance: 1e-8, max_iter: 100, iterative_refinement: true, equilibrate: true }
+        ClarabelSettings { tolerance: 1e-8, max_iter: 300, iterative_refinement: true, equilibrate: true }
     }
 }
 
