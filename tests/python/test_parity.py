@@ -154,10 +154,10 @@ def test_sqp_matches_ipopt_on_softened_long_horizons():
         assert live["status"] == "infeasible_softened" and live["gap_excess"] > 100, _label(entry, p["stages"])
         r = _core.solve_horizon("sqp", p)
         c = compare_plans(p, r, live, (1e4, 1e3))
-        # The truck's NYCC problem is degenerate (over its first stages the traction limit
-        # u_max - R meets a_max to 1e-6 m/s^2): its KKT residual stalls at 7e-2 in the
-        # unscaled complementarity with multipliers near 7e4, at IPOPT's optimum.
-        assert r["status"] in ("infeasible_softened", "max_iterations"), _describe(0, entry, p, r, c)
+        # The truck's NYCC problem is degenerate too: at stage 8 the traction limit u_max - R
+        # meets a_max to 1e-6 m/s^2, and until working sets lost their dependent rows its
+        # KKT residual stalled at 7e-2 (max_iterations) at IPOPT's optimum.
+        assert r["status"] == "infeasible_softened", _describe(0, entry, p, r, c)
         assert c["obj_rel"] <= OBJ_RTOL and c["var_abs"] <= VAR_ATOL, _describe(0, entry, p, r, c)
 
 

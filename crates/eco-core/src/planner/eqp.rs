@@ -29,6 +29,11 @@ use crate::sparse::{Ragged, Triplets};
 
 /// Static regularisation of the KKT matrix's diagonal (+ on variables, - on active rows).
 const REGULARISATION: f64 = 1e-9;
+/// An active row further than this from its bound after a solve marks a dependent working
+/// set (see `EqpSolver::drop_a_dependent_row`); exact solves leave round-off, ~1e-15.
+const DEPENDENT_ROW_OFF: f64 = 1e-9;
+/// Dependent rows tried one by one; more mean a set too far off to repair here.
+const MAX_DEPENDENT_ROWS: usize = 4;
 /// Refinement steps on the exact system, at most.
 const REFINEMENT_STEPS: usize = 3;
 /// Refinement stops at this residual relative to the right-hand side (round-off: the floor
@@ -140,6 +145,8 @@ pub(crate) struct EqpSolver {
     factored_active: Vec<bool>,
     /// After the last pass: active rows with a negative multiplier, inactive rows violated.
     pub flagged: (usize, usize),
+    /// Of the last solve's active rows, those off their bound (a dependent set).
+    active_off: usize,
     /// Passes the last `solve_active_set` took.
     pub passes: usize,
     /// Log each correction pass to stderr (`ECOTRAJ_SQP_TRACE`).
@@ -228,6 +235,7 @@ impl EqpSolver {
             lin_slack: vec![0.0; nr],
             factored_active: vec![false; nr],
             flagged: (0, 0),
+            active_off: 0,
             passes: 0,
             trace: crate::planner::trace_from_env(),
             bulk_moves: false,
@@ -461,32 +469,9 @@ impl EqpSolver {
             if !d.iter().all(|x| x.is_finite()) {
                 return Some(false);
             }
-            let y_max = y[eq_rows..].iter().fold(0.0f64, |m, z| m.max(z.abs()));
-            self.lin_slack.copy_from_slice(r);
-            for col in 0..a.n {
-                for k in a.colptr[col]..a.colptr[col + 1] {
-                    self.lin_slack[a.rowval[k]] -= a.nzval[k] * d[col];
-                }
-            }
-            let y_tol = -1e-9 * (1.0 + y_max);
-            let (mut leave, mut y_min) = (None, y_tol);
-            let (mut join, mut s_min) = (None, -1e-9);
-            self.flagged = (0, 0);
-            for k in eq_rows..y.len() {
-                if active[k] && y[k] < y_tol {
-                    self.flagged.0 += 1;
-                    if y[k] < y_min {
-                        (leave, y_min) = (Some(k), y[k]);
-                    }
-                }
-                if !active[k] && self.lin_slack[k] < -1e-9 {
-                    self.flagged.1 += 1;
-                    if self.lin_slack[k] < s_min {
-                        (join, s_min) = (Some(k), self.lin_slack[k]);
-                    }
-                }
-            }
+            let (leave, join, y_tol) = self.flag_rows(a, active, r, d, y);
             if self.flagged == (0, 0) {
+                self.drop_a_dependent_row(p, a, active, grad, r, d, y);
                 for z in &mut y[eq_rows..] {
                     *z = z.max(0.0);
                 }
@@ -530,6 +515,97 @@ impl EqpSolver {
             }
         }
         Some(false)
+    }
+
+    /// The linearised slack of every row at d (`lin_slack`), the rows off (`flagged`: active
+    /// with a negative multiplier, inactive and violated; `active_off`: active and off their
+    /// bound) and of the flagged the worst each way (leaving, joining); returns them with the
+    /// multipliers' tolerance.
+    fn flag_rows(
+        &mut self,
+        a: &CscMatrix<f64>,
+        active: &[bool],
+        r: &[f64],
+        d: &[f64],
+        y: &[f64],
+    ) -> (Option<usize>, Option<usize>, f64) {
+        let eq_rows = self.eq_rows;
+        let y_max = y[eq_rows..].iter().fold(0.0f64, |m, z| m.max(z.abs()));
+        self.lin_slack.copy_from_slice(r);
+        for col in 0..a.n {
+            for k in a.colptr[col]..a.colptr[col + 1] {
+                self.lin_slack[a.rowval[k]] -= a.nzval[k] * d[col];
+            }
+        }
+        let y_tol = -1e-9 * (1.0 + y_max);
+        let (mut leave, mut y_min) = (None, y_tol);
+        let (mut join, mut s_min) = (None, -1e-9);
+        self.flagged = (0, 0);
+        self.active_off = 0;
+        for k in eq_rows..y.len() {
+            if active[k] && y[k] < y_tol {
+                self.flagged.0 += 1;
+                if y[k] < y_min {
+                    (leave, y_min) = (Some(k), y[k]);
+                }
+            }
+            if active[k] && self.lin_slack[k].abs() > DEPENDENT_ROW_OFF {
+                self.active_off += 1;
+            }
+            if !active[k] && self.lin_slack[k] < -1e-9 {
+                self.flagged.1 += 1;
+                if self.lin_slack[k] < s_min {
+                    (join, s_min) = (Some(k), self.lin_slack[k]);
+                }
+            }
+        }
+        (leave, join, y_tol)
+    }
+
+    /// A consistent set whose active rows the solve left off their bounds is linearly
+    /// dependent, and its rows disagree: at a stage where the traction limit u_max - R(V, S)
+    /// meets a_max, both rows and B >= 0 fix the same acceleration, 1e-6 apart. The
+    /// regularised factors then give a least-squares compromise, each of those rows 1e-6 off,
+    /// which is no KKT point (with multipliers of 1e4-1e5 a softened plan's complementarity
+    /// stays at 1e-2-1e-1). A working set must be independent: drop one of those rows at a
+    /// time and keep the first drop that leaves a consistent set with every active row met.
+    /// If none does, the set and its factors are left as they were.
+    #[allow(clippy::too_many_arguments)]
+    fn drop_a_dependent_row(
+        &mut self,
+        p: &CscMatrix<f64>,
+        a: &CscMatrix<f64>,
+        active: &mut [bool],
+        grad: &[f64],
+        r: &[f64],
+        d: &mut [f64],
+        y: &mut [f64],
+    ) {
+        if self.active_off == 0 || self.active_off > MAX_DEPENDENT_ROWS {
+            return;
+        }
+        let eq_rows = self.eq_rows;
+        let rows: Vec<usize> =
+            (eq_rows..active.len()).filter(|&k| active[k] && self.lin_slack[k].abs() > DEPENDENT_ROW_OFF).collect();
+        for &k in &rows {
+            active[k] = false;
+            self.passes += 1;
+            if self.solve(p, a, active, grad, r, d, y, true).is_some() && d.iter().all(|x| x.is_finite()) {
+                self.flag_rows(a, active, r, d, y);
+                if self.flagged == (0, 0) && self.active_off == 0 {
+                    if self.trace {
+                        eprintln!("    dependent rows {rows:?}: dropped {k}");
+                    }
+                    return;
+                }
+            }
+            active[k] = true;
+        }
+        // No single drop: back to the compromise (its factors too, for a chord step).
+        self.passes += 1;
+        if self.solve(p, a, active, grad, r, d, y, true).is_some() {
+            self.flag_rows(a, active, r, d, y);
+        }
     }
 
     /// The residual in the units of the NLP's KKT measure: on the variables relative to the
@@ -655,5 +731,33 @@ mod tests {
         assert!(eqp.by_stage);
         assert!((d[0] - 0.5).abs() < 1e-12 && (d[1] - 0.5).abs() < 1e-12, "{d:?}");
         assert!((y[0] - 0.5).abs() < 1e-12 && y[1] == 0.0, "{y:?}");
+    }
+
+    /// A dependent working set whose rows disagree by 1e-6, as where the traction limit meets
+    /// a_max: max 1e5 a - a^2 / 2 - b^2 s.t. a <= 2, a + b <= 2 + 1e-6, -b <= 0, all three
+    /// guessed active. Three rows on two unknowns have no exact solution: the regularised
+    /// solve leaves them off their bounds, with multipliers all positive. The working set
+    /// must lose a row that the others keep satisfied: a + b <= 2 + 1e-6 (a <= 2 would leave
+    /// a = 2 + 1e-6), giving a = 2, b = 0 exactly.
+    #[test]
+    fn a_dependent_working_set_loses_a_row() {
+        let mut pt = Triplets::new(2, 2);
+        pt.push(0, 0, 1.0);
+        pt.push(1, 1, 2.0);
+        let (p, _) = pt.to_csc();
+        let mut at = Triplets::new(3, 2);
+        at.push(0, 0, 1.0);
+        at.push(1, 0, 1.0);
+        at.push(1, 1, 1.0);
+        at.push(2, 1, -1.0);
+        let (a, _) = at.to_csc();
+        let (grad, r) = ([-1e5, 0.0], [2.0, 2.0 + 1e-6, 0.0]);
+        let mut eqp = EqpSolver::new(&p, &a, 0).unwrap();
+        let mut active = vec![true; 3];
+        let (mut d, mut y) = (vec![0.0; 2], vec![0.0; 3]);
+        assert_eq!(eqp.solve_active_set(&p, &a, &mut active, &grad, &r, &mut d, &mut y, 8, 8), Some(true));
+        assert_eq!(active, [true, false, true]);
+        assert!((d[0] - 2.0).abs() < 1e-12 && d[1].abs() < 1e-12, "{d:?}");
+        assert!((y[0] - (1e5 - 2.0)).abs() < 1e-6 && y[1] == 0.0 && y[2].abs() < 1e-6, "{y:?}");
     }
 }
