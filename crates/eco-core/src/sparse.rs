@@ -60,8 +60,8 @@ pub struct ClarabelSettings {
     pub tolerance: f64,
     /// Interior-point iteration limit. Default 300. The softened problems of long horizons
     /// (a leader extrapolated far beyond v_max, hundreds of metres over d_max at penalties of
-    /// 1e3 a metre) need 100-300 iterations; at 100 they failed, and so did their plans (130
-    /// of the SQP's on the 12 standard runs at H = 50 s on the steep road, none at 300).
+    /// 1e3 a metre) need 100-300 iterations; at 100 they failed, and so did their plans: 235
+    /// of the SQP's in the 36 standard runs at H = 50 s (flat, rolling, steep), none at 300.
     pub max_iter: u32,
     /// Iterative refinement of each KKT solve. Default true.
     pub iterative_refinement: bool,

@@ -446,7 +446,8 @@ impl EqpSolver {
     /// always active. `y` holds on entry the multipliers to start from (see
     /// [`EqpSolver::solve`]). Returns whether the final set is consistent (multipliers at
     /// least zero, every other row satisfied to 1e-9): then (d, y) is a KKT point of the QP,
-    /// with the multipliers clamped at zero.
+    /// with the multipliers clamped at zero. A consistent set that is linearly dependent
+    /// first loses a row if it can (`drop_a_dependent_row`).
     #[allow(clippy::too_many_arguments)]
     pub fn solve_active_set(
         &mut self,
@@ -698,19 +699,21 @@ mod tests {
         }
     }
 
+    /// A CSC matrix of `m` rows and `n` columns from (row, column, value) entries.
+    fn csc(m: usize, n: usize, entries: &[(usize, usize, f64)]) -> CscMatrix<f64> {
+        let mut t = Triplets::new(m, n);
+        for &(r, c, v) in entries {
+            t.push(r, c, v);
+        }
+        t.to_csc().0
+    }
+
     /// min 1/2 (x0^2 + x1^2) - x0 - x1  s.t. x0 + x1 = 1 (active), x0 <= 5 (inactive):
     /// x = (0.5, 0.5), y = 0.5 on the active row.
     #[test]
     fn solves_a_small_equality_qp() {
-        let mut pt = Triplets::new(2, 2);
-        pt.push(0, 0, 1.0);
-        pt.push(1, 1, 1.0);
-        let (p, _) = pt.to_csc();
-        let mut at = Triplets::new(2, 2);
-        at.push(0, 0, 1.0);
-        at.push(0, 1, 1.0);
-        at.push(1, 0, 1.0);
-        let (a, _) = at.to_csc();
+        let p = csc(2, 2, &[(0, 0, 1.0), (1, 1, 1.0)]);
+        let a = csc(2, 2, &[(0, 0, 1.0), (0, 1, 1.0), (1, 0, 1.0)]);
         let mut eqp = EqpSolver::new(&p, &a, 0).unwrap();
         let (mut d, mut y) = (vec![0.0; 2], vec![0.0; 2]);
         let res = eqp.solve(&p, &a, &[true, false], &[-1.0, -1.0], &[1.0, 5.0], &mut d, &mut y, false).unwrap();
@@ -741,16 +744,8 @@ mod tests {
     /// a = 2 + 1e-6), giving a = 2, b = 0 exactly.
     #[test]
     fn a_dependent_working_set_loses_a_row() {
-        let mut pt = Triplets::new(2, 2);
-        pt.push(0, 0, 1.0);
-        pt.push(1, 1, 2.0);
-        let (p, _) = pt.to_csc();
-        let mut at = Triplets::new(3, 2);
-        at.push(0, 0, 1.0);
-        at.push(1, 0, 1.0);
-        at.push(1, 1, 1.0);
-        at.push(2, 1, -1.0);
-        let (a, _) = at.to_csc();
+        let p = csc(2, 2, &[(0, 0, 1.0), (1, 1, 2.0)]);
+        let a = csc(3, 2, &[(0, 0, 1.0), (1, 0, 1.0), (1, 1, 1.0), (2, 1, -1.0)]);
         let (grad, r) = ([-1e5, 0.0], [2.0, 2.0 + 1e-6, 0.0]);
         let mut eqp = EqpSolver::new(&p, &a, 0).unwrap();
         let mut active = vec![true; 3];
