@@ -25,6 +25,8 @@ from ecotraj.journal import Journal, run_key
 # One cycle window of 40 s, two roads, qp and sqp: 4 runs of a few seconds.
 SMALL = ["--vehicles", "truck", "--cycles", "HWFET", "--roads", "flat,steep", "--planners", "qp,sqp",
          "--horizons", "5", "--slope-prediction", "on", "--start", "100", "--end", "140", "--no-progress"]
+# The same grid with the QP planner alone (2 runs).
+SMALL_QP = ["qp" if a == "qp,sqp" else a for a in SMALL]
 
 
 def _csv(path: Path) -> list[dict]:
@@ -104,12 +106,10 @@ def test_small_grid_end_to_end(tmp_path):
     assert _csv(out / "table1.csv") == list(t1.values())
 
     # --report-only runs nothing: the tables of a sub-grid (qp only), and of a grid not run.
-    qp_only = list(SMALL)
-    qp_only[qp_only.index("qp,sqp")] = "qp"
-    assert main(["table", *qp_only, "--out", str(out), "--report-only", "--fig3", "none"]) == 0
+    assert main(["table", *SMALL_QP, "--out", str(out), "--report-only", "--fig3", "none"]) == 0
     assert [x["agent"] for x in _csv(out / "table1.csv")] == ["Truck-L", "Truck-QP-5"]
     assert _journal_lines(out) == before
-    other = list(qp_only)
+    other = list(SMALL_QP)
     other[other.index("flat,steep")] = "rolling"
     assert main(["table", *other, "--out", str(out), "--report-only", "--fig3", "none"]) == 0
     assert "0 of 1 runs completed, 1 not run yet" in (out / "table1.md").read_text()
@@ -218,9 +218,7 @@ def test_ctrl_c_while_drawing_figures_still_writes_the_tables(tmp_path, monkeypa
 
     monkeypatch.setattr(tables, "plot_saving_vs_solve_time", interrupted)
     out = tmp_path / "fig"
-    small = [a for a in SMALL]
-    small[small.index("qp,sqp")] = "qp"
-    assert main(["table", *small, "--out", str(out), "--fig3", "none"]) == 130
+    assert main(["table", *SMALL_QP, "--out", str(out), "--fig3", "none"]) == 130
     err = capsys.readouterr().err
     assert "tables of them written" in err and "interrupted" in err
     assert "2 of 2 runs completed" in (out / "table1.md").read_text()
@@ -229,15 +227,13 @@ def test_ctrl_c_while_drawing_figures_still_writes_the_tables(tmp_path, monkeypa
 
 def test_torn_last_line_is_dropped_and_redone(tmp_path):
     out = tmp_path / "torn"
-    small = [a for a in SMALL]
-    small[small.index("qp,sqp")] = "qp"
-    assert main(["table", *small, "--out", str(out), "--fig3", "none"]) == 0
+    assert main(["table", *SMALL_QP, "--out", str(out), "--fig3", "none"]) == 0
     lines = _journal_lines(out)
     assert len(lines) == 2
     # As if killed in the middle of writing the second record.
     (out / "runs.jsonl").write_text(lines[0] + "\n" + lines[1][: len(lines[1]) // 2])
     assert len(Journal(str(out)).records()) == 1
-    assert main(["table", *small, "--out", str(out), "--fig3", "none"]) == 0
+    assert main(["table", *SMALL_QP, "--out", str(out), "--fig3", "none"]) == 0
     again = _journal_lines(out)
     assert len(again) == 2 and again[0] == lines[0]
     assert json.loads(again[1])["key"] == json.loads(lines[1])["key"]

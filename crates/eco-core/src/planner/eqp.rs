@@ -384,7 +384,7 @@ impl EqpSolver {
     fn solve_factored(&mut self, g: f64, z_scale: f64, d: &mut [f64], y: &mut [f64]) -> Option<f64> {
         let nv = self.nv;
         self.sol.copy_from_slice(&self.rhs);
-        self.apply_inverse_to_sol();
+        apply_inverse(&mut self.stages, &mut self.ldl, self.by_stage, &mut self.sol);
         if self.by_stage && self.stages.as_ref().is_some_and(|st| st.regularised == 0) {
             // Exact factors (pivoted LU, no regularisation): nothing to refine.
             if !self.sol.iter().all(|x| x.is_finite()) {
@@ -402,7 +402,7 @@ impl EqpSolver {
             if worst <= floor || worst.is_nan() || self.kkt_error(g, z_scale) <= self.accuracy {
                 break;
             }
-            self.apply_inverse_to_residual();
+            apply_inverse(&mut self.stages, &mut self.ldl, self.by_stage, &mut self.residual);
             for (x, c) in self.sol.iter_mut().zip(&self.residual) {
                 *x += c;
             }
@@ -418,22 +418,6 @@ impl EqpSolver {
         d.copy_from_slice(&self.sol[..nv]);
         y.copy_from_slice(&self.sol[nv..]);
         Some(worst)
-    }
-
-    /// sol = K^-1 sol with the last factors.
-    fn apply_inverse_to_sol(&mut self) {
-        match self.stages.as_mut().filter(|_| self.by_stage) {
-            Some(st) => st.solve(&mut self.sol),
-            None => self.ldl.solve(&mut self.sol),
-        }
-    }
-
-    /// residual = K^-1 residual with the last factors.
-    fn apply_inverse_to_residual(&mut self) {
-        match self.stages.as_mut().filter(|_| self.by_stage) {
-            Some(st) => st.solve(&mut self.residual),
-            None => self.ldl.solve(&mut self.residual),
-        }
     }
 
     /// Solves the QP on a guessed active set and corrects the guess as a primal-dual
@@ -550,7 +534,7 @@ impl EqpSolver {
                     (leave, y_min) = (Some(k), y[k]);
                 }
             }
-            if active[k] && self.lin_slack[k].abs() > DEPENDENT_ROW_OFF {
+            if active[k] && off_bound(self.lin_slack[k]) {
                 self.active_off += 1;
             }
             if !active[k] && self.lin_slack[k] < -1e-9 {
@@ -586,8 +570,7 @@ impl EqpSolver {
             return;
         }
         let eq_rows = self.eq_rows;
-        let rows: Vec<usize> =
-            (eq_rows..active.len()).filter(|&k| active[k] && self.lin_slack[k].abs() > DEPENDENT_ROW_OFF).collect();
+        let rows: Vec<usize> = (eq_rows..active.len()).filter(|&k| active[k] && off_bound(self.lin_slack[k])).collect();
         for &k in &rows {
             active[k] = false;
             self.passes += 1;
@@ -647,6 +630,19 @@ impl EqpSolver {
         }
         self.residual.iter().fold(0.0f64, |m, x| m.max(x.abs()))
     }
+}
+
+/// x = K^-1 x with the last factors: the stages' when they were used, else the sparse LDL^T.
+fn apply_inverse(stages: &mut Option<StageKkt>, ldl: &mut QDLDLFactorisation<f64>, by_stage: bool, x: &mut [f64]) {
+    match stages.as_mut().filter(|_| by_stage) {
+        Some(st) => st.solve(x),
+        None => ldl.solve(x),
+    }
+}
+
+/// Whether an active row with this linearised slack is off its bound (a dependent set).
+fn off_bound(lin_slack: f64) -> bool {
+    lin_slack.abs() > DEPENDENT_ROW_OFF
 }
 
 #[cfg(test)]
