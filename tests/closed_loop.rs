@@ -293,11 +293,15 @@ fn leader_emergency_braking_without_emergency_mode_reports_the_violation() {
         assert_eq!(m.planner_failures, 0);
         // Comfort limits kept, but for the step that ends in the stop (v + a dt = 0: the
         // acceleration jumps to -v/dt, then 0) and the collision's aftermath.
+        // A release of braking may be faster where the comfort jerk would not end it before
+        // standstill (`safety::release_jerk`).
         let t = &r.trajectory;
         assert!(t.a.iter().all(|&a| a >= -3.0 - 1e-9));
         for k in 1..t.a.len() - 1 {
             if t.v[k] > 0.0 && t.v[k + 1] > 0.0 {
-                assert!((t.a[k] - t.a[k - 1]).abs() <= 0.1 + 1e-9, "jerk at {k}: {} -> {}", t.a[k - 1], t.a[k]);
+                let release = eco_core::safety::release_jerk(1.0, t.a[k - 1], t.v[k - 1], 0.1) * 0.1;
+                let step = t.a[k] - t.a[k - 1];
+                assert!(step >= -0.1 - 1e-9 && step <= release + 1e-9, "jerk at {k}: {} -> {}", t.a[k - 1], t.a[k]);
             }
         }
     }
@@ -319,12 +323,18 @@ fn leader_stops_and_stands() {
             assert!(m.min_gap_m >= 10.0 - TOL_GAP, "{tag}: min gap {}", m.min_gap_m);
             let t = &r.trajectory;
             // Comes to a stand behind the leader, never rolling back on the hill. The QP closes
-            // the last metres to d_min with an exponentially decaying creep; the SQP, paying
+            // in to where the terminal condition lets it stop, d_min plus the margin that keeps
+            // the band during a stop at 3 m/s^2, 3 * 1.5^2 / 2 m (`safety`); the SQP, paying
             // for fuel, may stop anywhere in the band (it stops 15 m short on the truck uphill).
             let last = t.v.len() - 1;
             assert!(t.v[last] < 1e-3, "{tag}: still moving at {} m/s", t.v[last]);
             if planner == "qp" {
-                assert!(t.headway_term[last] < 10.5, "{tag}: stopped {} m short", t.headway_term[last] - 10.0);
+                let stop_at = 10.0 + 0.5 * 3.0 * 1.5 * 1.5;
+                assert!(
+                    t.headway_term[last] < stop_at + 0.5,
+                    "{tag}: stopped {} m short",
+                    t.headway_term[last] - stop_at
+                );
             }
             assert!(t.s.windows(2).all(|w| w[1] >= w[0] - 1e-12), "{tag}: rolled back");
         }
@@ -433,13 +443,16 @@ fn qp_active_set_warm_start_reaches_clarabels_optimum() {
     let mut recorder = QpPlanner::new(QpSettings::default()).unwrap();
     let problems = simulate(&Vehicle::truck(), &Road::steep(), &cycle, &cfg, &mut recorder).unwrap().problems;
     let mut warm = QpPlanner::new(QpSettings::default()).unwrap();
-    let mut cold = QpPlanner::new(QpSettings { active_set_warm_start: false, ..Default::default() }).unwrap();
+    // Clarabel to 1e-11 with refinement: at its planner setting (1e-8) the jerk rows' plans
+    // stop at KKT ~2e-6, where the active set's are exact.
+    let clarabel = ClarabelSettings { tolerance: 1e-11, ..ClarabelSettings::default() };
+    let mut cold = QpPlanner::new(QpSettings { active_set_warm_start: false, clarabel, ..Default::default() }).unwrap();
     let (mut a, mut b) = (Plan::default(), Plan::default());
     let (mut without_qp, mut worst_rel, mut worst_dv) = (0, 0.0f64, 0.0f64);
     for (k, p) in problems.iter().enumerate() {
         warm.plan(p, &mut a).unwrap();
         cold.plan(p, &mut b).unwrap();
-        assert_eq!(b.qp_solves, 1, "step {k}");
+        assert!(b.qp_solves >= 1, "step {k}");
         assert_eq!(a.status, b.status, "step {k}");
         without_qp += usize::from(a.qp_solves == 0);
         let rel = (a.objective - b.objective).abs() / b.objective.abs().max(1.0);

@@ -149,7 +149,9 @@ fn each_leader_run_matches_the_authors_code() {
         worst = (worst.0.max(dt), worst.1.max(dd), worst.2.max(df));
         // Derived figures are consistent with the three measured ones.
         assert!((run.m.l_per_100km - 100.0 * run.m.fuel_ml / run.m.distance_m).abs() < 1e-12);
-        assert!((run.m.mean_speed_m_s - run.m.distance_m / run.m.travel_time_s).abs() < 1e-12);
+        // The mean speed takes the distance over the span it was covered in, steps * dt (the
+        // travel time is the paper's (steps - 1) * dt).
+        assert!((run.m.mean_speed_m_s - run.m.distance_m / (run.steps as f64 * DT)).abs() < 1e-12);
         assert!((run.m.fuel_rate_ml_s - run.m.fuel_ml / (run.steps as f64 * DT)).abs() < 1e-12);
     }
     eprintln!(

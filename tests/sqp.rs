@@ -243,12 +243,14 @@ fn a_coasting_tail_at_the_end_of_a_long_horizon_is_planned_without_qps() {
     // the horizon from plan to plan instead of moving one stage earlier with the rest. The
     // warm plans start from the previous active set with that tail kept in place, finish the
     // traction rows' k1 V^2 remainder with chord steps, and must reach the cold optimum.
+    // (The paper's problem: the terminal stopping condition of the default preset shapes the
+    // tail instead.)
     let cycle = Cycle::standard("HWFET").unwrap();
     let cfg = SimConfig {
         window: Some((12.0, 14.0)),
         horizon: 20.0,
         record_problems_every: 1,
-        controller: settings::preset("sqp").unwrap(),
+        controller: settings::preset("paper-nlp").unwrap(),
         ..Default::default()
     };
     let mut recorder = SqpPlanner::new(SqpSettings::default()).unwrap();

@@ -319,6 +319,13 @@ def bench(vehicle: Any = "truck", cycle: Any = "HWFET", road: Any = "steep", *,
     for h in hs:
         problems = record_problems(vehicle, c, road, horizon=h, steps=int(steps), start=start, **settings)
         stages = int(problems[0]["stages"])
+        safety_terms = problems[0].get("jerk_max") is not None or problems[0].get("leader_decel") is not None
+        if safety_terms and "nlp-fatrop" in names:
+            if planners != DEFAULT_PLANNERS:
+                raise InvalidParameterError(
+                    "planner `nlp-fatrop` solves the paper's problems only (no jerk rows, no terminal "
+                    "condition): bench it with --preset paper-nlp")
+            names = [n for n in names if n != "nlp-fatrop"]
         for name in names:
             if progress is not None:
                 progress(name, 0, len(problems))

@@ -10,6 +10,8 @@ The planner solves exactly the horizon problem every ecotraj planner solves::
               d_min <= SL_i - (S_i + t_h V_i) + sl_i - su_i <= d_max          (i = 1..N-1)
               0 <= V <= v_max, a_min <= A <= a_max, 0 <= U <= u_max, 0 <= B <= b_max,
               sl, su >= 0
+              |A_0 - a_prev| <= j dt, |A_i - A_{i-1}| <= j dt     (with a jerk limit j)
+              S_{N-1} + D(V_{N-1}, A_{N-1}) - sl_{N-1} <= bound   (with the terminal condition)
 
 with F(v, u) = o0 + o1 v + ... + o4 v^4 + (c0 + c1 v + c2 v^2) u. One two-sided row per stage
 carries both slacks: at the optimum it is the same exact L1 softening as the QP's two rows
@@ -22,6 +24,11 @@ so a closed loop never rebuilds it. Positions are solved relative to s0 (well sc
 the odometer says) and the slacks are scaled inside the NLP (the lower by 1/100, the upper by
 1/10) so that no objective gradient exceeds 100 (IPOPT's gradient-based scaling then leaves
 the problem alone).
+
+The jerk rows and the terminal safe-stopping condition are the Rust planners' (eco-core's
+``safety`` module documents D, the stopping distance, and the bound): the problem dict's
+``jerk_max`` and ``leader_decel`` (None: the paper's problem without them). With a jerk limit
+the acceleration bounds widen to what the limit allows from a_prev, as in the Rust planners.
 
 The gap penalties are the Rust planners' (QP and SQP): 1e4 per metre below d_min (safety)
 and 1e3 per metre above d_max (consistency; 1e2 let the fuel term buy lag beyond d_max).
@@ -93,11 +100,14 @@ _SCALAR_KEYS = (
     "a_min", "a_max", "k1", "k2", "k3", "v_max", "u_max", "b_max", "idle_rate",
 )
 _ARRAY_KEYS = ("leader_s", "leader_v", "grade")
+#: Optional keys: a number, or None / absent for the paper's problem.
+_OPTIONAL_KEYS = ("jerk_max", "leader_decel")
 
 # Parameter vector layout: scalars first, then leader_s - s0, leader_v, grade (N each).
 _P_SCALARS = (
     "dt", "time_headway", "w1", "w2", "w3", "k1", "k2", "k3",
     "o0", "o1", "o2", "o3", "o4", "c0", "c1", "c2", "penalty_below", "penalty_above",
+    "stop_decel", "stop_jerk", "terminal_bound",
 )
 _NPS = len(_P_SCALARS)
 
@@ -158,6 +168,16 @@ def validate_problem(problem: Mapping[str, Any]) -> dict:
         if len(c) != m or not all(math.isfinite(x) for x in c):
             raise ValueError(f"problem['{k}'] must be {m} finite numbers, got {problem[k]!r}")
         out[k] = c
+    for k in _OPTIONAL_KEYS:
+        x = problem.get(k)
+        if x is not None:
+            try:
+                x = float(x)
+            except (TypeError, ValueError):
+                raise ValueError(f"problem['{k}'] must be a number or None, got {problem[k]!r}") from None
+            if not (math.isfinite(x) and x > 0):
+                raise ValueError(f"problem['{k}'] must be a positive number or None, got {x}")
+        out[k] = x
     checks = [
         (out["dt"] > 0, "dt must be positive"),
         (out["v0"] >= 0, "v0 must be >= 0"),
@@ -366,10 +386,13 @@ def evaluate_trajectory(
 
 
 class _Layout:
-    """Column of each stage variable and row of each constraint, for N stages."""
+    """Column of each stage variable and row of each constraint, for N stages (with the jerk
+    rows, one a stage after its gap row, and the terminal row last, where the problem has them)."""
 
-    def __init__(self, n: int) -> None:
+    def __init__(self, n: int, jerk: bool = False, terminal: bool = False) -> None:
         self.n = n
+        self.jerk = jerk
+        self.terminal = terminal
 
     def off(self, i: int) -> int:
         return 0 if i == 0 else 5 + 7 * (i - 1)
@@ -380,13 +403,14 @@ class _Layout:
 
     @property
     def ng(self) -> int:
-        return 4 * self.n - 3
+        return 4 * self.n - 3 + (self.n - 1) * self.jerk + self.terminal
 
     def index_arrays(self) -> dict[str, np.ndarray]:
         offs = np.array([self.off(i) for i in range(self.n)])
         later = offs[1:]
         rows_gap = []
         rows_dyn = []
+        rows_jerk = []
         r = 0
         for i in range(self.n):
             if i < self.n - 1:
@@ -396,19 +420,43 @@ class _Layout:
             if i > 0:
                 rows_gap.append(r)
                 r += 1
+                if self.jerk:
+                    rows_jerk.append(r)
+                    r += 1
+        rows_term = [r] if self.terminal else []
+        r += self.terminal
         assert r == self.ng
         return {
             "S": offs, "V": offs + 1, "A": offs + 2, "U": offs + 3, "B": offs + 4,
             "SL": later + 5, "SU": later + 6,
             "row_dyn": np.array(rows_dyn), "row_gap": np.array(rows_gap),
+            "row_jerk": np.array(rows_jerk, dtype=int), "row_term": np.array(rows_term, dtype=int),
         }
 
 
-def _build_nlp(n: int):
-    """The symbolic NLP for N stages: (dict for nlpsol, layout)."""
+def _stopping_distance(ca, v, a, decel, jerk):
+    """D(V, A) of eco-core's ``safety`` module in CasADi: the stop braking to -decel at the
+    jerk limit (None: at once), piecewise as there (the ramp's root regularised by 1e-12 so that
+    its derivatives stay finite at V = A = 0)."""
+    b = decel
+    if jerk is None:
+        return v * v / (2 * b)
+    j = jerk
+    t1 = (a + b) / j
+    v1 = v + (a * a - b * b) / (2 * j)
+    through = v * t1 + a * t1 ** 2 / 2 - j * t1 ** 3 / 6 + v1 * v1 / (2 * b)
+    w = ca.sqrt(ca.fmax(a * a + 2 * j * v, 0) + 1e-12)
+    t = ca.fmax((a + w) / j, 0)
+    within = v * t + a * t ** 2 / 2 - j * t ** 3 / 6
+    return ca.if_else(v1 >= 0, through, within)
+
+
+def _build_nlp(n: int, jerk: bool = False, terminal: bool = False):
+    """The symbolic NLP for N stages (with jerk rows, with the terminal row): (dict for nlpsol,
+    layout, KKT function)."""
     import casadi as ca
 
-    lay = _Layout(n)
+    lay = _Layout(n, jerk, terminal)
     x = ca.SX.sym("x", lay.nx)
     p = ca.SX.sym("p", _NPS + 3 * n)
     P = {k: p[j] for j, k in enumerate(_P_SCALARS)}
@@ -437,6 +485,12 @@ def _build_nlp(n: int):
             SLs, SUs = x[o + 5], x[o + 6]
             obj += P["penalty_below"] / _SL_SCALE * SLs + P["penalty_above"] / _SU_SCALE * SUs
             g.append(sl_rel[i] - (S + th * V) + SLs / _SL_SCALE - SUs / _SU_SCALE)
+            if jerk:
+                g.append(A - x[lay.off(i - 1) + 2])
+    if terminal:
+        o = lay.off(n - 1)
+        stop = _stopping_distance(ca, x[o + 1], x[o + 2], P["stop_decel"], P["stop_jerk"] if jerk else None)
+        g.append(x[o] + stop - x[o + 5] / _SL_SCALE)
     gv = ca.vertcat(*g)
     nlp = {"x": x, "p": p, "f": obj, "g": gv}
     # Stationarity of the Lagrangian in CasADi's sign convention (grad f + J^T lam_g + lam_x).
@@ -589,7 +643,7 @@ class NlpPlanner:
             if solver == "fatrop" and config != "fatrop":
                 name = f"nlp-fatrop-{config}"
         self.name = name
-        self._solvers: dict[int, _Built] = {}
+        self._solvers: dict[tuple, _Built] = {}
         self._prev: dict | None = None
         #: Seconds spent inside the last solver call (excludes packing and unpacking).
         self.last_solve_seconds = math.nan
@@ -605,7 +659,7 @@ class NlpPlanner:
         """Forget the warm start (a new closed-loop run begins)."""
         self._prev = None
 
-    def build(self, stages: int):
+    def build(self, stages: int, jerk: bool = False, terminal: bool = False):
         """Builds (once) and returns the solvers for ``stages`` stages.
 
         ``tuned`` keeps two IPOPT instances on the same NLP: one with the warm-start options
@@ -613,10 +667,13 @@ class NlpPlanner:
         defaults (first step after ``reset()``, and a retry if a warm solve does not converge:
         a small initial barrier is a poor start far from the solution).
         """
-        if stages not in self._solvers:
+        key = (stages, jerk, terminal)
+        if key not in self._solvers:
             import casadi as ca
 
-            nlp, lay, kkt = _build_nlp(stages)
+            if self.solver == "fatrop" and (jerk or terminal):
+                raise ValueError("fatrop solves the paper's problem only (no jerk rows, no terminal condition)")
+            nlp, lay, kkt = _build_nlp(stages, jerk, terminal)
             warm = None
             if self.solver == "fatrop":
                 opts = _fatrop_options(lay, self.tol, self.max_iter, self.print_level, self.solver_options)
@@ -631,8 +688,8 @@ class NlpPlanner:
                     opts = _ipopt_options("tuned", self.tol, self.max_iter, self.linear_solver,
                                           self.print_level, self.solver_options)
                     warm = ca.nlpsol(f"ecotraj_nlp_{stages}_warm", "ipopt", nlp, opts)
-            self._solvers[stages] = _Built(cold, warm, lay, lay.index_arrays(), kkt)
-        return self._solvers[stages]
+            self._solvers[key] = _Built(cold, warm, lay, lay.index_arrays(), kkt)
+        return self._solvers[key]
 
     def plan(self, problem: Mapping[str, Any]) -> dict:
         """Solves one horizon problem (a dict as described in the module doc).
@@ -648,7 +705,7 @@ class NlpPlanner:
         """
         p = validate_problem(problem)
         n = p["stages"]
-        built = self.build(n)
+        built = self.build(n, p["jerk_max"] is not None, p["leader_decel"] is not None)
         lay, idx = built.lay, built.idx
         s0 = p["s0"]
         par = self._parameters(p)
@@ -697,7 +754,7 @@ class NlpPlanner:
             if slack > self.violation_tolerance:
                 status = "infeasible_softened"
         if status != "failed":
-            self._prev = {"n": n, "x": xs.copy(), "s": traj["s"].copy(), "lam_x": lam_x.copy(),
+            self._prev = {"lay": (lay.n, lay.jerk, lay.terminal), "x": xs.copy(), "s": traj["s"].copy(), "lam_x": lam_x.copy(),
                           "lam_g": lam_g.copy()}
         return {
             **traj,
@@ -708,6 +765,7 @@ class NlpPlanner:
             "penalty": measures["penalty"],
             "gap_violation": measures["gap_violation"],
             "gap_excess": measures["gap_excess"],
+            "terminal_violation": measures["terminal_violation"],
             "solver_status": solver_status,
             "solve_seconds": self.last_solve_seconds,
         }
@@ -737,6 +795,8 @@ class NlpPlanner:
             "k1": p["k1"], "k2": p["k2"], "k3": p["k3"],
             "o0": o[0], "o1": o[1], "o2": o[2], "o3": o[3], "o4": o[4], "c0": c[0], "c1": c[1], "c2": c[2],
             "penalty_below": self.penalty_below, "penalty_above": self.penalty_above,
+            "stop_decel": -p["a_min"], "stop_jerk": p["jerk_max"] or 0.0,
+            "terminal_bound": _terminal_bound(p) - p["s0"] if p["leader_decel"] is not None else 0.0,
         }
         head = np.array([vals[k] for k in _P_SCALARS])
         return np.concatenate([head, p["leader_s"] - p["s0"], p["leader_v"], p["grade"]])
@@ -746,7 +806,11 @@ class NlpPlanner:
         lbx = np.zeros(lay.nx)
         ubx = np.full(lay.nx, inf)
         lbx[idx["V"]], ubx[idx["V"]] = 0.0, p["v_max"]
-        lbx[idx["A"]], ubx[idx["A"]] = p["a_min"], p["a_max"]
+        lbx[idx["A"]], ubx[idx["A"]] = _accel_bounds(p, lay.n)
+        if p["jerk_max"] is not None:
+            step = p["jerk_max"] * p["dt"]
+            lbx[idx["A"][0]] = max(lbx[idx["A"][0]], p["a_prev"] - step)
+            ubx[idx["A"][0]] = min(ubx[idx["A"][0]], p["a_prev"] + step)
         lbx[idx["U"]], ubx[idx["U"]] = 0.0, p["u_max"]
         lbx[idx["B"]], ubx[idx["B"]] = 0.0, p["b_max"]
         lbx[idx["S"]], ubx[idx["S"]] = -inf, inf
@@ -757,6 +821,11 @@ class NlpPlanner:
         ubg = np.zeros(lay.ng)
         lbg[idx["row_gap"]] = p["d_min"]
         ubg[idx["row_gap"]] = p["d_max"]
+        if lay.jerk:
+            step = p["jerk_max"] * p["dt"]
+            lbg[idx["row_jerk"]], ubg[idx["row_jerk"]] = -step, step
+        if lay.terminal:
+            lbg[idx["row_term"]], ubg[idx["row_term"]] = -inf, _terminal_bound(p) - p["s0"]
         return lbx, ubx, lbg, ubg
 
     def _cold_guess(self, p: dict, lay: _Layout, idx: dict) -> np.ndarray:
@@ -777,7 +846,7 @@ class NlpPlanner:
 
     def _guess(self, p: dict, lay: _Layout, idx: dict) -> dict:
         prev = self._prev
-        if not self.warm_start or prev is None or prev["n"] != lay.n:
+        if not self.warm_start or prev is None or prev["lay"] != (lay.n, lay.jerk, lay.terminal):
             return {"x": self._cold_guess(p, lay, idx)}
         n = lay.n
         # Shift every stage one to the left, the last one repeated.
@@ -797,10 +866,13 @@ class NlpPlanner:
         lam_x[0] = lam_x[1] = 0.0
         # Constraint multipliers, stage by stage, in the same row order.
         lam_g = np.empty(lay.ng)
-        rd, rg = idx["row_dyn"], idx["row_gap"]
+        rd, rg, rj, rt = idx["row_dyn"], idx["row_gap"], idx["row_jerk"], idx["row_term"]
         lam_g[rd] = prev["lam_g"][rd[src]]
         lam_g[rg] = prev["lam_g"][rg[srcl]]
-        kin = np.setdiff1d(np.arange(lay.ng), np.concatenate([rd, rg]))  # 2 rows per stage < N-1
+        if lay.jerk:
+            lam_g[rj] = prev["lam_g"][rj[srcl]]
+        lam_g[rt] = prev["lam_g"][rt]
+        kin = np.setdiff1d(np.arange(lay.ng), np.concatenate([rd, rg, rj, rt]))  # 2 rows per stage < N-1
         kin = kin.reshape(n - 1, 2)
         srck = np.minimum(np.arange(n - 1) + 1, n - 2)
         lam_g[kin.reshape(-1)] = prev["lam_g"][kin[srck].reshape(-1)]
@@ -841,12 +913,40 @@ class NlpPlanner:
         term = p["leader_s"][1:] - (s[1:] + p["time_headway"] * v[1:])
         below = np.maximum(p["d_min"] - term, 0.0)
         above = np.maximum(term - p["d_max"], 0.0)
+        terminal = 0.0
+        if p["leader_decel"] is not None:
+            import casadi as ca
+
+            stop = float(_stopping_distance(ca, v[-1], a[-1], -p["a_min"], p["jerk_max"]))
+            terminal = max(s[-1] + stop - _terminal_bound(p), 0.0)
         return {
             "objective": objective,
             "penalty": float(self.penalty_below * below.sum() + self.penalty_above * above.sum()),
             "gap_violation": float(below.max(initial=0.0)),
             "gap_excess": float(above.max(initial=0.0)),
+            "terminal_violation": terminal,
         }
+
+
+def _accel_bounds(p: dict, n: int):
+    """The acceleration bounds of each stage: a_min, a_max, widened with a jerk limit to what it
+    allows from a_prev (eco-core's ``HorizonProblem::accel_bounds``)."""
+    lo = np.full(n, p["a_min"])
+    hi = np.full(n, p["a_max"])
+    if p["jerk_max"] is not None:
+        reach = (np.arange(n) + 1) * p["jerk_max"] * p["dt"]
+        lo = np.minimum(lo, p["a_prev"] + reach)
+        hi = np.maximum(hi, p["a_prev"] - reach)
+    return lo, hi
+
+
+def _terminal_bound(p: dict) -> float:
+    """The terminal condition's bound on S_{N-1} + D (absolute position): the leader's stop from
+    its last predicted state at ``leader_decel``, less d_min and b t_h^2 / 2 (eco-core's
+    ``HorizonProblem::terminal_bound``)."""
+    sl, vl = p["leader_s"][-1], max(p["leader_v"][-1], 0.0)
+    stop = sl + vl * vl / (2 * p["leader_decel"])
+    return stop - p["d_min"] + 0.5 * p["a_min"] * p["time_headway"] ** 2
 
 
 # ---------------------------------------------------------------------------------------------
@@ -887,6 +987,8 @@ def protocol_problem(problem: Mapping[str, Any]) -> dict:
         "leader_s": np.asarray(problem["leader_s"], dtype=float),
         "leader_v": np.asarray(problem["leader_v"], dtype=float),
         "grade": np.asarray(problem["grade"], dtype=float),
+        "jerk_max": problem.get("jerk_max"),
+        "leader_decel": (problem.get("terminal") or {}).get("leader_decel"),
     }
 
 

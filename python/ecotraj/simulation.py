@@ -107,7 +107,10 @@ class PlannerProtocol(Protocol):
     """What a Python planner provides. ``plan`` gets the horizon problem as a dict: ints
     ``stages`` (N); floats ``dt, s0, v0, a_prev, w1, w2, w3, d_min, d_max, time_headway, a_min,
     a_max, k1, k2, k3, v_max, u_max, b_max, idle_rate``; lists ``fuel_o`` (5) and ``fuel_c``
-    (3); float64 arrays of length N ``leader_s, leader_v, grade``. It returns a dict with
+    (3); float64 arrays of length N ``leader_s, leader_v, grade``; and the safety terms,
+    each a float or None (the paper's problem): ``jerk_max`` (m/s^3, the plan's jerk limit)
+    and ``leader_decel`` (m/s^2, the terminal safe-stopping condition's assumed leader
+    deceleration). It returns a dict with
     arrays of length N ``s, v, a, u, b`` (``s[0] = s0``, ``v[0] = v0``), ``status`` (one of
     ``converged``, ``max_iterations``, ``infeasible_softened``, ``failed``) and optionally
     ``iterations`` (int) and ``kkt_residual`` (float). Optional: ``reset()``, called at the
@@ -312,6 +315,7 @@ def simulate(
     d_max: Optional[float] = None,
     preset: Optional[str] = None,
     time_headway: Optional[float] = None,
+    leader_decel: Optional[float] = None,
     dt: float = 0.1,
     d_init: float = 50.0,
     leader_stops: bool = True,
@@ -332,8 +336,12 @@ def simulate(
       over the whole horizon (False, the paper's "F" agents);
     - ``start``, ``end`` (s of cycle time): default the paper's window for a bundled cycle and
       the whole cycle otherwise;
-    - ``preset``: ``qp``, ``sqp``, ``nlp`` or ``paper-sqp`` (default: the planner's own, else
-      ``sqp``); ``w1``, ``w2``, ``w3``, ``d_min``, ``d_max`` (m), ``time_headway`` (s) override it;
+    - ``preset``: one of ``preset_names()``: the default presets ``qp``, ``sqp``, ``nlp`` (plans
+      with the jerk limit and the terminal safe-stopping condition) or the paper's problems
+      ``paper-qp``, ``paper-nlp``, ``paper-sqp`` (default: the planner's own, else ``sqp``);
+      ``w1``, ``w2``, ``w3``, ``d_min``, ``d_max`` (m), ``time_headway`` (s) override it, and
+      ``leader_decel`` (m/s^2) sets the deceleration the terminal condition assumes the leader
+      brakes at (default 3; it turns the condition on for a paper preset);
     - ``d_init`` (m): initial distance to the leader, the ego at the leader's speed;
     - ``record_problems_every``: keep every k-th horizon problem in ``result.problems``;
     - ``progress(step, steps)``: called every few hundred steps;
@@ -355,7 +363,7 @@ def simulate(
     for name, x in (("horizon", horizon), ("dt", dt), ("d_init", d_init)):
         _check_number(name, x)
     for name, x in (("start", start), ("end", end), ("w1", w1), ("w2", w2), ("w3", w3), ("d_min", d_min),
-                    ("d_max", d_max), ("time_headway", time_headway)):
+                    ("d_max", d_max), ("time_headway", time_headway), ("leader_decel", leader_decel)):
         if x is not None:
             _check_number(name, x)
     if isinstance(record_problems_every, bool) or not isinstance(record_problems_every, (int, np.integer)) or record_problems_every < 0:
@@ -377,6 +385,7 @@ def simulate(
         d_min=_opt_float(d_min),
         d_max=_opt_float(d_max),
         time_headway=_opt_float(time_headway),
+        leader_decel=_opt_float(leader_decel),
         d_init=float(d_init),
         leader_stops=bool(leader_stops),
         emergency_braking=bool(emergency_braking),

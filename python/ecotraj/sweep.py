@@ -43,7 +43,6 @@ from ecotraj.journal import RUNS_CSV, Journal, JournalLockedError, run_key, writ
 
 __all__ = [
     "PAPER_GRID",
-    "PLANNER_PRESETS",
     "SETTING_KEYS",
     "RunSpec",
     "SweepReport",
@@ -62,8 +61,11 @@ __all__ = [
     "run_bounds",
 ]
 
-#: The settings preset of each planner in the paper's grid (the weights file overrides them).
-PLANNER_PRESETS = {"qp": "qp", "sqp": "sqp", "nlp": "sqp"}
+#: The preset families of a grid: ``paper`` (the paper's problems, which reproduce Table I:
+#: ``paper-qp`` for the QP, ``paper-nlp`` for the SQP and the NLP) and ``default`` (the presets
+#: a user drives with, ``qp``, ``sqp``, ``nlp``: plans with the jerk limit and the terminal
+#: safe-stopping condition). The rule is eco-core's (``_core.default_preset``).
+PRESET_FAMILIES = ("paper", "default")
 
 #: What a weights file (or ``settings``) may set, per planner or for all.
 SETTING_KEYS = ("preset", "w1", "w2", "w3", "d_min", "d_max", "d_init", "time_headway")
@@ -234,12 +236,15 @@ def load_weights(path: str) -> dict[str, dict]:
     return out
 
 
-def resolve_settings(planner: str, weights: Optional[Mapping[str, Mapping[str, Any]]] = None) -> dict:
-    """The explicit settings of a planner: its preset's values (``PLANNER_PRESETS``; ``sqp``
-    for a planner not listed), then the weights' common keys, then its own."""
+def resolve_settings(planner: str, weights: Optional[Mapping[str, Mapping[str, Any]]] = None,
+                     presets: str = "paper") -> dict:
+    """The explicit settings of a planner: its preset's values (the family ``presets``'s preset
+    of the planner, see ``PRESET_FAMILIES``), then the weights' common keys, then its own."""
+    if presets not in PRESET_FAMILIES:
+        raise InvalidParameterError(f"invalid parameter `presets`: {presets!r} (known: {', '.join(PRESET_FAMILIES)})")
     weights = weights or {}
     over = {**dict(weights.get("*", {})), **dict(weights.get(planner, {}))}
-    preset = str(over.pop("preset", PLANNER_PRESETS.get(planner, "sqp")))
+    preset = str(over.pop("preset", _core.default_preset(planner, presets == "paper")))
     base = dict(_core.preset_settings(preset))
     out = {
         "preset": preset,
@@ -287,17 +292,19 @@ def make_grid(
     start: Optional[float] = None,
     end: Optional[float] = None,
     dt: float = 0.1,
+    presets: str = "paper",
 ) -> list[RunSpec]:
     """The runs of a grid, in a stable order (vehicle, planner, horizon, slope prediction,
     cycle, road). Names are checked here (an unknown one raises); a window that does not fit
     a cycle is not: that run fails and is recorded as failed. ``start``/``end`` default to
-    each cycle's own window (the paper's for a bundled cycle)."""
+    each cycle's own window (the paper's for a bundled cycle). ``presets``: the preset family
+    (``PRESET_FAMILIES``; the weights file may still name a preset per planner)."""
     for name, seq in (("vehicles", vehicles), ("cycles", cycles), ("roads", roads), ("planners", planners),
                       ("horizons", horizons), ("slope_predictions", slope_predictions)):
         if not seq:
             raise InvalidParameterError(f"invalid parameter `{name}`: empty")
     cyc = _check_names(vehicles, cycles, roads, planners)
-    settings = {p: resolve_settings(p, weights) for p in planners}
+    settings = {p: resolve_settings(p, weights, presets) for p in planners}
     specs = []
     for v in vehicles:
         for p in planners:

@@ -85,9 +85,12 @@ def test_table_names_the_timing():
     assert "horizon 2 s (20 stages)" in r.stdout and "load average" in r.stdout
 
 
-def test_rust_and_nlp_planners_reach_the_same_objective():
-    names = ["qp", "sqp"] + _nlp_planners()
-    result = bench("truck", "HWFET", "steep", planners=names, horizons=[5.0], steps=STEPS, start=100.0)
+@pytest.mark.parametrize("preset", ["paper-nlp", "sqp"])
+def test_rust_and_nlp_planners_reach_the_same_objective(preset):
+    # The paper's problems, and the default preset's with the jerk rows and the terminal
+    # condition (which fatrop does not take).
+    names = ["qp", "sqp"] + [p for p in _nlp_planners() if preset.startswith("paper") or p != "nlp-fatrop"]
+    result = bench("truck", "HWFET", "steep", planners=names, horizons=[5.0], steps=STEPS, start=100.0, preset=preset)
     rows = {x["planner"]: x for x in result.rows()}
     for name in names[2:]:
         x = rows[name]

@@ -18,6 +18,7 @@ import pytest
 
 from conftest import run_cli
 
+import ecotraj
 from ecotraj import sweep
 from ecotraj.cli import main
 from ecotraj.journal import Journal, run_key
@@ -59,7 +60,9 @@ def test_small_grid_end_to_end(tmp_path):
                 "wall_s", "key", "agent"):
         assert col in row, col
     by_planner = {p: [x for x in runs if x["planner"] == p] for p in ("qp", "sqp")}
-    assert {x["preset"] for x in by_planner["qp"]} == {"qp"} and {x["preset"] for x in by_planner["sqp"]} == {"sqp"}
+    # The paper's problems by default: the SQP solves the NLP's.
+    assert {x["preset"] for x in by_planner["qp"]} == {"paper-qp"}
+    assert {x["preset"] for x in by_planner["sqp"]} == {"paper-nlp"}
 
     t1 = {x["agent"]: x for x in _csv(out / "table1.csv")}
     assert list(t1) == ["Truck-L", "Truck-QP-5", "Truck-SQP-5"]
@@ -292,10 +295,14 @@ def test_defaults_are_the_papers_grid_and_names():
     assert len(specs) == 432 and len({s.key for s in specs}) == 432
     by = {(s.planner, s.vehicle, s.cycle, s.road, s.horizon_s, s.slope_prediction): s for s in specs}
     qp = by[("qp", "truck", "HWFET", "steep", 5.0, True)]
-    assert (qp.preset, qp.w1, qp.w2, qp.d_min, qp.d_max, qp.d_init) == ("qp", 0.1, 2.0, 10.0, 110.0, 50.0)
+    assert (qp.preset, qp.w1, qp.w2, qp.d_min, qp.d_max, qp.d_init) == ("paper-qp", 0.1, 2.0, 10.0, 110.0, 50.0)
     assert (qp.start_s, qp.end_s) == (12.0, 750.0)
     nlp = by[("nlp", "sedan", "NYCC", "flat", 10.0, False)]
-    assert (nlp.preset, nlp.w2, nlp.w3) == ("sqp", 5.0, 10.0)
+    assert (nlp.preset, nlp.w2, nlp.w3) == ("paper-nlp", 5.0, 10.0)
+    safe = {s.planner: s.preset for s in sweep.make_grid(presets="default")}
+    assert safe == {"qp": "qp", "sqp": "sqp", "nlp": "nlp"}
+    with pytest.raises(ecotraj.InvalidParameterError):
+        sweep.make_grid(presets="fast")
     assert nlp.agent == "Sedan-NLP-10F" and qp.agent == "Truck-QP-5" and sweep.leader_name("truck") == "Truck-L"
     # The key covers every input.
     base = qp.inputs()

@@ -15,7 +15,7 @@ fn main() {
         let r = Road::preset(road).unwrap();
         let c = Cycle::standard(cycle).unwrap();
         for planner in ["sqp", "qp"] {
-            let preset = if planner == "qp" { "qp" } else { "sqp" };
+            let preset = settings::default_preset(planner, true);
             let cfg = SimConfig {
                 window: Cycle::paper_window(cycle),
                 controller: settings::preset(preset).unwrap(),

@@ -15,6 +15,7 @@ pub mod optimum;
 pub mod planner;
 pub mod problem;
 pub mod road;
+pub mod safety;
 pub mod settings;
 pub mod simulate;
 pub mod sparse;

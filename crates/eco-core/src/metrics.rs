@@ -4,8 +4,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::cycle::LeaderTrace;
 use crate::planner::PlanStatus;
-use crate::problem::GapBand;
 use crate::road::Road;
+use crate::settings::ControllerSettings;
 use crate::simulate::Trajectory;
 use crate::vehicle::Vehicle;
 
@@ -77,6 +77,26 @@ pub struct RunMetrics {
     pub iteration_limit_plans: usize,
     /// Steps braked beyond the comfort limits.
     pub emergency_steps: usize,
+    /// Runs of consecutive emergency steps (each entry into the mode).
+    #[serde(default)]
+    pub emergency_episodes: usize,
+    /// Hardest executed deceleration (m/s^2, >= 0).
+    #[serde(default)]
+    pub max_decel_m_s2: f64,
+    /// Smallest time to collision, gap / (v - v_leader) over the steps that close in (s);
+    /// infinite (null in JSON) when the ego never closes in.
+    #[serde(default)]
+    pub min_ttc_s: f64,
+    /// Executed steps outside emergency braking whose jerk exceeds the comfort limit.
+    #[serde(default)]
+    pub comfort_jerk_violations: usize,
+    /// Contacts with the leader: runs of consecutive steps with gap SL - S <= 0.
+    #[serde(default)]
+    pub collisions: usize,
+    /// Steps whose planned acceleration lay beyond the vehicle's physical limits (or was not
+    /// finite) and was clamped to them.
+    #[serde(default)]
+    pub clamped_actions: usize,
     pub solve_ms: SolveStats,
     pub iterations_mean: f64,
     /// Interior-point QPs per step (SQP: the rest of its iterations are Newton steps).
@@ -87,9 +107,10 @@ pub struct RunMetrics {
 }
 
 impl RunMetrics {
-    /// From the trajectory of steps of `dt`, the position after the last step, the band and
-    /// the leader's consumption.
-    pub fn compute(t: &Trajectory, dt: f64, s_end: f64, band: &GapBand, leader_l_per_100km: f64) -> Self {
+    /// From the trajectory of steps of `dt`, the position after the last step, the settings
+    /// it ran with and the leader's consumption.
+    pub fn compute(t: &Trajectory, dt: f64, s_end: f64, ctl: &ControllerSettings, leader_l_per_100km: f64) -> Self {
+        let band = &ctl.band;
         let steps = t.time.len();
         let travel_time = (steps.saturating_sub(1)) as f64 * dt;
         let distance = s_end - t.s[0];
@@ -109,9 +130,26 @@ impl RunMetrics {
             worst = worst.max(below).max(above);
         }
         let mut max_jerk = 0.0f64;
+        let mut comfort_jerk_violations = 0;
         for k in 1..steps {
-            max_jerk = max_jerk.max(((t.a[k] - t.a[k - 1]) / dt).abs());
+            let jerk = ((t.a[k] - t.a[k - 1]) / dt).abs();
+            max_jerk = max_jerk.max(jerk);
+            if !t.emergency[k] && jerk > ctl.jerk_max * (1.0 + 1e-9) + 1e-9 {
+                comfort_jerk_violations += 1;
+            }
         }
+        let runs = |flags: &mut dyn Iterator<Item = bool>| {
+            let (mut count, mut before) = (0, false);
+            for f in flags {
+                count += usize::from(f && !before);
+                before = f;
+            }
+            count
+        };
+        let min_ttc = (0..steps)
+            .filter(|&k| t.v[k] > t.leader_v[k])
+            .map(|k| t.gap[k].max(0.0) / (t.v[k] - t.leader_v[k]))
+            .fold(f64::INFINITY, f64::min);
         let rms = (t.a.iter().map(|a| a * a).sum::<f64>() / steps.max(1) as f64).sqrt();
         let count = |st: PlanStatus| t.status.iter().filter(|&&x| x == st).count();
         let kkt = t
@@ -127,7 +165,7 @@ impl RunMetrics {
             fuel_ml: fuel,
             fuel_rate_ml_s: fuel / (steps as f64 * dt),
             l_per_100km: l100,
-            mean_speed_m_s: distance / travel_time,
+            mean_speed_m_s: distance / (steps as f64 * dt),
             improvement_pct: 100.0 * (leader_l_per_100km - l100) / leader_l_per_100km,
             min_gap_m: t.gap.iter().copied().fold(f64::INFINITY, f64::min),
             acc_violations: viol,
@@ -139,6 +177,12 @@ impl RunMetrics {
             softened_plans: count(PlanStatus::InfeasibleSoftened),
             iteration_limit_plans: count(PlanStatus::MaxIterations),
             emergency_steps: t.emergency.iter().filter(|&&e| e).count(),
+            emergency_episodes: runs(&mut t.emergency.iter().copied()),
+            max_decel_m_s2: t.a.iter().fold(0.0f64, |m, &a| m.max(-a)),
+            min_ttc_s: min_ttc,
+            comfort_jerk_violations,
+            collisions: runs(&mut t.gap.iter().map(|&g| g <= 0.0)),
+            clamped_actions: t.clamped.iter().filter(|&&c| c).count(),
             solve_ms: SolveStats::from_samples(&t.solve_ms),
             iterations_mean: t.iterations.iter().map(|&i| i as f64).sum::<f64>() / steps.max(1) as f64,
             qp_solves_mean: t.qp_solves.iter().map(|&i| i as f64).sum::<f64>() / steps.max(1) as f64,
@@ -179,7 +223,7 @@ impl LeaderMetrics {
             fuel_ml: fuel,
             fuel_rate_ml_s: fuel / (steps as f64 * dt),
             l_per_100km: 100.0 * fuel / distance,
-            mean_speed_m_s: distance / travel_time,
+            mean_speed_m_s: distance / (steps as f64 * dt),
         }
     }
 }

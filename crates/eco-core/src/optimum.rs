@@ -193,7 +193,7 @@ impl WindowProblem {
         let ctl = config.controller;
         let model = VehicleModel::from(vehicle);
         let s0 = leader.s[i0] - config.d_init;
-        let v0 = leader.v[i0];
+        let v0 = leader.v[i0].min(vehicle.v_max);
         let term = leader.s[i0] - s0 - ctl.band.time_headway * v0;
         if term < ctl.band.d_min - 1e-9 || term > ctl.band.d_max + 1e-9 {
             return Err(EcoError::param(
@@ -339,7 +339,7 @@ pub fn optimum_from(
     let x = &ws.core.x;
     let s_end = x[lay.s(k - 1)] + 0.5 * p.dt * (x[lay.v(k - 1)] + x[lay.v(k)]);
     let leader_metrics = LeaderMetrics::compute(vehicle, road, &leader, i0, k);
-    let ego = RunMetrics::compute(&traj, p.dt, s_end, &p.band, leader_metrics.l_per_100km);
+    let ego = RunMetrics::compute(&traj, p.dt, s_end, &config.controller, leader_metrics.l_per_100km);
     Ok(OptimumResult {
         status,
         objective: settings.objective,
@@ -778,6 +778,7 @@ impl WindowSolver {
             t.qp_solves.push(0);
             t.kkt_residual.push(f64::NAN);
             t.emergency.push(false);
+            t.clamped.push(false);
         }
         t
     }

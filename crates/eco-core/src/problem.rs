@@ -2,12 +2,15 @@
 //!
 //! minimise  sum_i w1 (V_i - VL_i)^2 + w2 A_i^2 + w2 B_i^2 + w3 F(V_i, U_i)
 //! s.t.      kinematics, A_i = U_i - B_i - R(V_i, G_i), S_0 = s0, V_0 = v0,
-//!           d_min <= SL_i - (S_i + t_h V_i) <= d_max, and bounds.
+//!           d_min <= SL_i - (S_i + t_h V_i) <= d_max, and bounds;
+//! optionally the jerk rows |A_0 - a_prev| <= j dt, |A_{i+1} - A_i| <= j dt and the
+//! terminal safe-stopping condition of [`crate::safety`].
 
 use serde::{Deserialize, Serialize};
 
 use crate::error::{finite, non_negative, positive, EcoError, Result};
 use crate::fuel::FuelModel;
+use crate::safety::{release_jerk, stopping_distance, StoppingDistance, TerminalStop};
 use crate::vehicle::Vehicle;
 
 /// Objective weights.
@@ -110,6 +113,13 @@ pub struct HorizonProblem {
     pub a_min: f64,
     pub a_max: f64,
     pub vehicle: VehicleModel,
+    /// Jerk limit of the plan (m/s^3): |A_0 - a_prev| <= j dt and |A_{i+1} - A_i| <= j dt.
+    /// None: no jerk rows (the paper's problem).
+    #[serde(default)]
+    pub jerk_max: Option<f64>,
+    /// The terminal safe-stopping condition at the last stage. None: none (the paper's).
+    #[serde(default)]
+    pub terminal: Option<TerminalStop>,
 }
 
 impl HorizonProblem {
@@ -146,7 +156,62 @@ impl HorizonProblem {
         if self.a_min >= self.a_max || !self.a_min.is_finite() || !self.a_max.is_finite() {
             return Err(EcoError::param("a_min", format!("must be below a_max ({} vs {})", self.a_min, self.a_max)));
         }
+        if let Some(j) = self.jerk_max {
+            positive("jerk_max", j)?;
+        }
+        if let Some(t) = &self.terminal {
+            t.validate()?;
+            if self.a_min >= 0.0 {
+                return Err(EcoError::param("a_min", "the terminal stop brakes at a_min: it must be negative"));
+            }
+        }
         Ok(())
+    }
+
+    /// The apparent-acceleration bounds of stage i. With a plan jerk limit they widen to what
+    /// the limit allows from a_prev, so that a plan started outside the comfort range (after
+    /// emergency braking) ramps back into it at the jerk limit instead of being infeasible.
+    #[inline]
+    pub fn accel_bounds(&self, i: usize) -> (f64, f64) {
+        match self.jerk_steps() {
+            None => (self.a_min, self.a_max),
+            Some((down, up)) => {
+                let k = (i + 1) as f64;
+                (self.a_min.min(self.a_prev + k * up), self.a_max.max(self.a_prev - k * down))
+            }
+        }
+    }
+
+    /// The plan's largest change of acceleration in a step, (down, up), if it has a jerk
+    /// limit: j dt, but a release of braking that the comfort limit could not finish before
+    /// standstill may go faster (`safety::release_jerk`).
+    #[inline]
+    pub fn jerk_steps(&self) -> Option<(f64, f64)> {
+        self.jerk_max.map(|j| (j * self.dt, release_jerk(j, self.a_prev, self.v0, self.dt) * self.dt))
+    }
+
+    /// The terminal condition's bound on S_{N-1} + D(V_{N-1}, A_{N-1}): the leader's stop
+    /// from its predicted last state, less d_min and the margin that keeps the band's lower
+    /// side during the ego's stop, b t_h^2 / 2 (`safety`).
+    pub fn terminal_bound(&self) -> Option<f64> {
+        let n = self.stages();
+        let margin = self.band.d_min - 0.5 * self.a_min * self.band.time_headway.powi(2);
+        self.terminal.map(|t| t.leader_stop(self.leader_s[n - 1], self.leader_v[n - 1]) - margin)
+    }
+
+    /// The ego's stopping distance from (v, a) with the plan's braking: to a_min at the plan's
+    /// jerk limit, then a_min held.
+    #[inline]
+    pub fn stopping_distance(&self, v: f64, a: f64) -> StoppingDistance {
+        stopping_distance(v, a, -self.a_min, self.jerk_max)
+    }
+
+    /// How far a trajectory's last stage lies beyond the terminal condition (m, >= 0).
+    pub fn terminal_shortfall(&self, s: f64, v: f64, a: f64) -> f64 {
+        match self.terminal_bound() {
+            Some(bound) => (s + self.stopping_distance(v, a).d - bound).max(0.0),
+            None => 0.0,
+        }
     }
 
     /// The headway term SL_i - (S_i + t_h V_i) of a trajectory at stage i.

@@ -1,11 +1,36 @@
 //! Controller settings shared by every planner, and the named presets of DESIGN.md.
+//!
+//! Two kinds of presets. The default presets `qp`, `sqp` and `nlp` are the ones a user
+//! drives with: their plans carry the jerk limit (what is planned is what is executed) and
+//! the terminal safe-stopping condition (`safety`). The paper presets `paper-qp`,
+//! `paper-nlp` and `paper-sqp` are the paper's problems exactly, without either; the
+//! reproduction of its Table I uses them.
 
 use serde::{Deserialize, Serialize};
 
 use crate::error::{positive, EcoError, Result};
 use crate::problem::{GapBand, Weights};
+use crate::safety::TerminalStop;
 
-/// What the closed loop asks of every planner: weights, gap band, comfort limits.
+/// Emergency braking: a mode of the closed loop with hysteresis and a jerk limit of its own.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct EmergencySettings {
+    /// Jerk limit on the executed acceleration while braking in an emergency (m/s^3).
+    /// Default 10. None: no limit.
+    pub jerk_max: Option<f64>,
+    /// The mode is left only after this many consecutive steps whose comfort plan keeps
+    /// d_min. Default 10 (1 s at dt = 0.1 s).
+    pub release_steps: usize,
+}
+
+impl Default for EmergencySettings {
+    fn default() -> Self {
+        EmergencySettings { jerk_max: Some(10.0), release_steps: 10 }
+    }
+}
+
+/// What the closed loop asks of every planner: weights, gap band, comfort limits, and the
+/// safety terms of the plan.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ControllerSettings {
     pub weights: Weights,
@@ -16,24 +41,58 @@ pub struct ControllerSettings {
     pub a_max: f64,
     /// Jerk limit on the executed acceleration (m/s^3). Default 1.
     pub jerk_max: f64,
+    /// The plan itself keeps `jerk_max` (jerk rows from a_prev on). Default presets: true;
+    /// paper presets: false.
+    #[serde(default)]
+    pub plan_jerk: bool,
+    /// The terminal safe-stopping condition. Default presets: the default `TerminalStop`;
+    /// paper presets: none.
+    #[serde(default)]
+    pub terminal: Option<TerminalStop>,
+    #[serde(default)]
+    pub emergency: EmergencySettings,
 }
 
-/// A named preset: `qp`, `sqp`, `nlp` (the NLP's settings) or `paper-sqp`.
+/// The preset names, default presets first.
+pub const PRESET_NAMES: &[&str] = &["qp", "sqp", "nlp", "paper-qp", "paper-nlp", "paper-sqp"];
+
+/// A named preset (see the module docs).
 pub fn preset(name: &str) -> Result<ControllerSettings> {
     let band = |d_max| GapBand { d_min: 10.0, d_max, time_headway: 1.5 };
-    let (w, b) = match name {
-        "qp" => (Weights { w1: 0.1, w2: 2.0, w3: 0.0 }, band(110.0)),
-        "sqp" | "nlp" => (Weights { w1: 0.1, w2: 5.0, w3: 10.0 }, band(110.0)),
-        "paper-sqp" => (Weights { w1: 0.1, w2: 5.0, w3: 2.0 }, band(210.0)),
-        _ => {
-            return Err(EcoError::UnknownName {
-                kind: "preset",
-                name: name.into(),
-                known: "qp, sqp, nlp, paper-sqp".into(),
-            })
-        }
+    let qp = Weights { w1: 0.1, w2: 2.0, w3: 0.0 };
+    let nlp = Weights { w1: 0.1, w2: 5.0, w3: 10.0 };
+    let (weights, band, safe) = match name {
+        "qp" => (qp, band(110.0), true),
+        "sqp" | "nlp" => (nlp, band(110.0), true),
+        "paper-qp" => (qp, band(110.0), false),
+        "paper-nlp" => (nlp, band(110.0), false),
+        "paper-sqp" => (Weights { w1: 0.1, w2: 5.0, w3: 2.0 }, band(210.0), false),
+        _ => return Err(EcoError::UnknownName { kind: "preset", name: name.into(), known: PRESET_NAMES.join(", ") }),
     };
-    Ok(ControllerSettings { weights: w, band: b, a_min: -3.0, a_max: 2.0, jerk_max: 1.0 })
+    Ok(ControllerSettings {
+        weights,
+        band,
+        a_min: -3.0,
+        a_max: 2.0,
+        jerk_max: 1.0,
+        plan_jerk: safe,
+        terminal: safe.then(TerminalStop::default),
+        emergency: EmergencySettings::default(),
+    })
+}
+
+/// The preset a planner runs with unless told otherwise: its own name where a preset has
+/// it (`qp`, `sqp`, `nlp`), else `sqp`. With `paper`, the paper preset of the same problem:
+/// `paper-qp` for the QP and `paper-nlp` for the SQP and the NLP, which solve the NLP's
+/// problem (the paper's SQP agent's own settings are `paper-sqp`).
+pub fn default_preset(planner: &str, paper: bool) -> &'static str {
+    match (planner, paper) {
+        ("qp", false) => "qp",
+        ("nlp", false) => "nlp",
+        (_, false) => "sqp",
+        ("qp", true) => "paper-qp",
+        (_, true) => "paper-nlp",
+    }
 }
 
 impl Default for ControllerSettings {
@@ -48,12 +107,45 @@ impl ControllerSettings {
             crate::error::non_negative(name, w)?;
         }
         self.band.validate()?;
-        if !(self.a_min < 0.0 && self.a_max > 0.0) {
+        if !(self.a_min < 0.0 && self.a_max > 0.0 && self.a_min.is_finite() && self.a_max.is_finite()) {
             return Err(EcoError::param(
                 "a_min",
                 format!("need a_min < 0 < a_max, got {} and {}", self.a_min, self.a_max),
             ));
         }
-        positive("jerk_max", self.jerk_max)
+        positive("jerk_max", self.jerk_max)?;
+        if let Some(t) = &self.terminal {
+            t.validate()?;
+        }
+        if let Some(j) = self.emergency.jerk_max {
+            positive("emergency_jerk_max", j)?;
+        }
+        Ok(())
+    }
+
+    /// The plan's jerk limit, if the plan carries one.
+    pub fn plan_jerk_max(&self) -> Option<f64> {
+        self.plan_jerk.then_some(self.jerk_max)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paper_presets_are_the_default_problems_without_the_safety_terms() {
+        for (safe, paper) in [("qp", "paper-qp"), ("sqp", "paper-nlp"), ("nlp", "paper-nlp")] {
+            let (s, p) = (preset(safe).unwrap(), preset(paper).unwrap());
+            assert_eq!((s.weights, s.band), (p.weights, p.band), "{safe} vs {paper}");
+            assert!(s.plan_jerk && s.terminal.is_some(), "{safe}");
+            assert!(!p.plan_jerk && p.terminal.is_none(), "{paper}");
+        }
+        let ps = preset("paper-sqp").unwrap();
+        assert_eq!((ps.weights.w3, ps.band.d_max), (2.0, 210.0));
+        for name in PRESET_NAMES {
+            preset(name).unwrap().validate().unwrap();
+        }
+        assert!(matches!(preset("fast"), Err(EcoError::UnknownName { .. })));
     }
 }

@@ -12,6 +12,7 @@ use crate::metrics::{LeaderMetrics, RunMetrics};
 use crate::planner::{Plan, PlanStatus, Planner};
 use crate::problem::{HorizonProblem, VehicleModel};
 use crate::road::Road;
+use crate::safety::release_jerk;
 use crate::settings::ControllerSettings;
 use crate::vehicle::Vehicle;
 
@@ -24,20 +25,27 @@ pub struct SimConfig {
     pub horizon: f64,
     /// Simulated window ts..te (s of cycle time). None: the whole cycle.
     pub window: Option<(f64, f64)>,
-    /// Initial distance to the leader (m), the ego at the leader's speed. Default 50.
+    /// Initial distance to the leader (m), the ego at the leader's speed (at most its v_max).
+    /// Default 50.
     pub d_init: f64,
     /// Grade along the planned positions (true) or the current grade for every stage. Default true.
     pub slope_prediction: bool,
     /// A braking leader is predicted to stop rather than reverse. Default true (the paper: false).
     pub leader_stops: bool,
-    /// Brake beyond the comfort limits when the gap's lower side needs it. Default true. A plan
-    /// that breaks d_min while braking at the comfort floor is planned again with the
-    /// physical brake limit, and that plan's first acceleration is taken (without the jerk
-    /// limit) when it brakes harder than the comfort plan's by more than one jerk step.
+    /// Brake beyond the comfort limits when the gap's lower side needs it. Default true.
+    /// Emergency braking is a mode (`ControllerSettings::emergency`). It is entered when the
+    /// comfort plan's distance to the predicted leader falls below d_min while it brakes at a
+    /// comfort limit (the floor a_min, or the
+    /// jerk limit in a plan that has one), and the plan made again with the physical brake
+    /// limit (a_min = -(b_max + R), the emergency jerk limit) brakes harder than the comfort
+    /// plan by more than one jerk step. In the mode every step executes the emergency plan
+    /// under the emergency jerk limit; it is left after `release_steps` consecutive steps
+    /// whose comfort plan keeps d_min.
     pub emergency_braking: bool,
     pub controller: ControllerSettings,
-    /// Keep every k-th step's horizon problem in the result (0: none). Default 0. Used to
-    /// record fixtures and benchmark inputs from real closed loops.
+    /// Keep every k-th step's horizon problems in the result (0: none), the emergency
+    /// re-plan's after the comfort plan's where there is one. Default 0. Used to record
+    /// fixtures and benchmark inputs from real closed loops.
     pub record_problems_every: usize,
 }
 
@@ -118,6 +126,10 @@ pub struct Trajectory {
     pub kkt_residual: Vec<f64>,
     /// The step braked beyond the comfort limits to keep the lower side of the gap band.
     pub emergency: Vec<bool>,
+    /// The planned acceleration lay beyond what the vehicle can do (traction, brake, or not
+    /// finite) and was clamped to its physical limits.
+    #[serde(default)]
+    pub clamped: Vec<bool>,
 }
 
 impl Trajectory {
@@ -144,6 +156,7 @@ impl Trajectory {
             qp_solves: Vec::with_capacity(steps),
             kkt_residual: f(),
             emergency: Vec::with_capacity(steps),
+            clamped: Vec::with_capacity(steps),
         }
     }
 }
@@ -210,6 +223,8 @@ pub fn simulate_observed(
         a_min: ctl.a_min,
         a_max: ctl.a_max,
         vehicle: model,
+        jerk_max: ctl.plan_jerk_max(),
+        terminal: ctl.terminal,
     };
     let mut plan = Plan::with_stages(n);
     let mut emergency_plan = Plan::with_stages(n);
@@ -220,11 +235,15 @@ pub fn simulate_observed(
     let mut recorded = Vec::new();
 
     let mut s = leader.s[i0] - config.d_init;
-    let mut v = leader.v[i0];
+    // At the leader's speed, or the ego's top speed behind a faster leader.
+    let mut v = leader.v[i0].min(model.v_max);
     let mut a_prev = 0.0;
     let mut h = road.elevation(s);
     let jerk_step = ctl.jerk_max * dt;
     let tol = 1e-6;
+    // The emergency mode and the comfort plans in a row that kept d_min while in it.
+    let mut in_emergency = false;
+    let mut release_count = 0usize;
 
     for k in 0..steps {
         let j = i0 + k;
@@ -249,7 +268,8 @@ pub fn simulate_observed(
             }
         }
 
-        if config.record_problems_every > 0 && k % config.record_problems_every == 0 {
+        let record = config.record_problems_every > 0 && k % config.record_problems_every == 0;
+        if record {
             recorded.push(problem.clone());
         }
         let started = Instant::now();
@@ -265,14 +285,27 @@ pub fn simulate_observed(
         let mut a_cmd;
         if status.is_usable() && plan.a[0].is_finite() {
             a_cmd = plan.a[0];
-            if config.emergency_braking && plan.gap_violation > tol && holds_the_floor(&plan, problem.a_min) {
-                // The comfort limits cannot keep d_min: plan again with the physical brake limit.
+            let keeps_d_min = keeps_the_distance(&plan, &problem, tol);
+            if in_emergency {
+                release_count = if keeps_d_min { release_count + 1 } else { 0 };
+                in_emergency = release_count < ctl.emergency.release_steps;
+            }
+            let entering = !in_emergency && !keeps_d_min && brakes_at_a_comfort_limit(&plan, &problem);
+            if config.emergency_braking && (in_emergency || entering) {
+                // Plan again with the physical brake limit and the emergency jerk limit.
                 let r_now = model.resistance(v, theta).max(0.0);
                 problem.a_min = -(model.b_max + r_now);
+                if problem.jerk_max.is_some() {
+                    problem.jerk_max = ctl.emergency.jerk_max;
+                }
+                if record {
+                    recorded.push(problem.clone());
+                }
                 let again = Instant::now();
                 planner.plan(&problem, &mut emergency_plan)?;
                 solve_ms += again.elapsed().as_secs_f64() * 1e3;
-                if emergency_plan.status.is_usable() && emergency_plan.a[0] < a_cmd - jerk_step {
+                let usable = emergency_plan.status.is_usable() && emergency_plan.a[0].is_finite();
+                if usable && (in_emergency || emergency_plan.a[0] < a_cmd - jerk_step) {
                     a_cmd = emergency_plan.a[0];
                     emergency = true;
                     iterations += emergency_plan.iterations;
@@ -281,8 +314,14 @@ pub fn simulate_observed(
                     status = emergency_plan.status;
                 }
                 problem.a_min = ctl.a_min;
+                problem.jerk_max = ctl.plan_jerk_max();
+            }
+            if emergency && !in_emergency {
+                in_emergency = true;
+                release_count = 0;
             }
             if !emergency {
+                in_emergency = false;
                 last_good.clone_from(&plan);
                 last_age = Some(0);
             }
@@ -301,13 +340,25 @@ pub fn simulate_observed(
             };
         }
 
-        // Execution: jerk and comfort limits (not in an emergency), then physics.
-        let mut a = a_cmd;
-        if !emergency {
-            a = a.clamp(a_prev - jerk_step, a_prev + jerk_step).clamp(ctl.a_min, ctl.a_max);
-        }
+        // Execution: the jerk limit (the emergency one in an emergency) and the comfort range
+        // (not in an emergency; widened to what the jerk limit allows from a_prev, so leaving
+        // an emergency ramps back), then the vehicle's physical limits.
         let r = model.resistance(v, theta);
-        a = a.min(model.u_max - r).max(-model.b_max - r);
+        let (phys_lo, phys_hi) = (-model.b_max - r, model.u_max - r);
+        let clamped = !(a_cmd.is_finite() && a_cmd >= phys_lo - tol && a_cmd <= phys_hi + tol);
+        let mut a = if a_cmd.is_finite() { a_cmd } else { phys_lo };
+        if emergency {
+            if let Some(j) = ctl.emergency.jerk_max {
+                a = a.clamp(a_prev - j * dt, a_prev + j * dt);
+            }
+        } else {
+            // A plan with the jerk limit may release braking faster where the comfort limit
+            // would not finish before standstill (`release_jerk`); execution follows it.
+            let release = if ctl.plan_jerk { release_jerk(ctl.jerk_max, a_prev, v, dt) * dt } else { jerk_step };
+            a = a.clamp(a_prev - jerk_step, a_prev + release);
+            a = a.clamp(ctl.a_min.min(a_prev + release), ctl.a_max.max(a_prev - jerk_step));
+        }
+        a = a.min(phys_hi).max(phys_lo);
         if v + a * dt < 0.0 {
             a = -v / dt;
         }
@@ -336,6 +387,7 @@ pub fn simulate_observed(
         traj.qp_solves.push(qp_solves);
         traj.kkt_residual.push(kkt);
         traj.emergency.push(emergency);
+        traj.clamped.push(clamped);
 
         // Integrate; the elevation follows by the trapezoid rule on tan(theta).
         let s_next = s + v * dt + 0.5 * a * dt * dt;
@@ -349,7 +401,7 @@ pub fn simulate_observed(
     }
 
     let leader_metrics = LeaderMetrics::compute(vehicle, road, &leader, i0, steps);
-    let ego = RunMetrics::compute(&traj, dt, s, &ctl.band, leader_metrics.l_per_100km);
+    let ego = RunMetrics::compute(&traj, dt, s, &ctl, leader_metrics.l_per_100km);
     Ok(SimResult {
         vehicle: vehicle.name.clone(),
         cycle: cycle.name.clone(),
@@ -364,11 +416,29 @@ pub fn simulate_observed(
     })
 }
 
-/// Whether a plan brakes at the comfort floor `a_min` on some stage. Only then can the floor
-/// be what breaks d_min: a plan off the floor everywhere is a KKT point of the problem with
-/// the floor lowered too, so planning again returns it unchanged. At N = 1000 a softened plan
-/// can cut d_min tens of seconds ahead without braking (the leader's forecast runs away),
-/// and the re-plan, every step, also left the planner warm from the emergency problem.
-fn holds_the_floor(plan: &Plan, a_min: f64) -> bool {
-    plan.a.iter().any(|&a| a <= a_min + 1e-4)
+/// Whether a plan keeps the distance to the predicted leader, SL_i - S_i, at least d_min on
+/// every stage. This decides emergency braking: the band's lower side, SL - (S + t_h V) >=
+/// d_min, is the ACC's target and may be softened under comfort braking (a cut-in closer
+/// than the time headway), the distance d_min is the margin that must hold.
+fn keeps_the_distance(plan: &Plan, p: &HorizonProblem, tol: f64) -> bool {
+    (1..plan.s.len()).all(|i| p.leader_s[i] - plan.s[i] >= p.band.d_min - tol)
+}
+
+/// Whether a plan brakes at a comfort limit on some stage: the floor a_min, or (in a plan
+/// with a jerk limit) a braking stage whose deceleration grows at the limit. Only then can
+/// the comfort limits be what breaks d_min: a plan off them everywhere is a KKT point of the
+/// problem with them lowered too, so planning again returns it unchanged. At N = 1000 a
+/// softened plan can cut d_min tens of seconds ahead without braking (the leader's forecast
+/// runs away), and the re-plan, every step, also left the planner warm from the emergency
+/// problem.
+fn brakes_at_a_comfort_limit(plan: &Plan, p: &HorizonProblem) -> bool {
+    let eps = 1e-4;
+    let at_floor = plan.a.iter().enumerate().any(|(i, &a)| a <= p.accel_bounds(i).0 + eps);
+    let at_jerk = p.jerk_steps().is_some_and(|(step, _)| {
+        (0..plan.a.len()).any(|i| {
+            let before = if i == 0 { p.a_prev } else { plan.a[i - 1] };
+            plan.a[i] < 0.0 && plan.a[i] <= before - step + eps
+        })
+    });
+    at_floor || at_jerk
 }

@@ -4,6 +4,7 @@
 
 use eco_core::planner::{Plan, PlanStatus, Planner};
 use eco_core::problem::{GapBand, HorizonProblem, VehicleModel, Weights};
+use eco_core::safety::TerminalStop;
 use eco_core::{EcoError as CoreError, FuelModel};
 use numpy::{PyArray1, PyReadonlyArray1};
 use pyo3::prelude::*;
@@ -40,6 +41,8 @@ pub fn problem_to_dict<'py>(py: Python<'py>, p: &HorizonProblem) -> PyResult<Bou
     d.set_item("leader_s", PyArray1::from_slice(py, &p.leader_s))?;
     d.set_item("leader_v", PyArray1::from_slice(py, &p.leader_v))?;
     d.set_item("grade", PyArray1::from_slice(py, &p.grade))?;
+    d.set_item("jerk_max", p.jerk_max)?;
+    d.set_item("leader_decel", p.terminal.map(|t| t.leader_decel))?;
     Ok(d)
 }
 
@@ -69,6 +72,14 @@ pub fn problem_from_dict(d: &Bound<'_, PyAny>) -> PyResult<HorizonProblem> {
         let v = get(d, k)?.ok_or_else(|| invalid(k, "missing from the problem dict"))?;
         float_seq(k, &v).ok_or_else(|| invalid(k, "must be a 1-D sequence of numbers"))
     };
+    // Optional: absent or None is the paper's problem (no jerk rows, no terminal condition).
+    let optional = |k: &str| -> PyResult<Option<f64>> {
+        match get(d, k)? {
+            None => Ok(None),
+            Some(v) if v.is_none() => Ok(None),
+            Some(v) => v.extract::<f64>().map(Some).map_err(|_| invalid(k, "must be a number or None")),
+        }
+    };
     let o: [f64; 5] = arr("fuel_o")?.try_into().map_err(|_| invalid("fuel_o", "needs 5 coefficients"))?;
     let c: [f64; 3] = arr("fuel_c")?.try_into().map_err(|_| invalid("fuel_c", "needs 3 coefficients"))?;
     let p = HorizonProblem {
@@ -92,6 +103,8 @@ pub fn problem_from_dict(d: &Bound<'_, PyAny>) -> PyResult<HorizonProblem> {
             b_max: f("b_max")?,
             fuel: FuelModel { o, c, idle_rate: f("idle_rate")? },
         },
+        jerk_max: optional("jerk_max")?,
+        terminal: optional("leader_decel")?.map(|leader_decel| TerminalStop { leader_decel }),
     };
     p.validate().map_err(to_py)?;
     Ok(p)
@@ -113,6 +126,7 @@ pub fn plan_to_dict<'py>(py: Python<'py>, p: &Plan) -> PyResult<Bound<'py, PyDic
     d.set_item("kkt_residual", p.kkt_residual)?;
     d.set_item("gap_violation", p.gap_violation)?;
     d.set_item("gap_excess", p.gap_excess)?;
+    d.set_item("terminal_violation", p.terminal_violation)?;
     Ok(d)
 }
 

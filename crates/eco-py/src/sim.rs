@@ -47,21 +47,11 @@ pub fn guard<T>(f: impl FnOnce() -> eco_core::Result<T>) -> Result<T, Failure> {
     }
 }
 
-/// The default settings preset of a planner: its own name where there is one, else the
-/// NLP's settings (`sqp`).
-fn default_preset(planner: &str) -> &'static str {
-    match planner {
-        "qp" => "qp",
-        "paper-sqp" => "paper-sqp",
-        _ => "sqp",
-    }
-}
-
 /// Runs one closed loop. See `ecotraj.simulate` for the friendly front end.
 #[pyfunction]
 #[pyo3(signature = (vehicle, cycle, road, planner, *, horizon=5.0, dt=0.1, slope_prediction=true,
                     start=None, end=None, preset=None, w1=None, w2=None, w3=None, d_min=None,
-                    d_max=None, time_headway=None, d_init=50.0, leader_stops=true,
+                    d_max=None, time_headway=None, leader_decel=None, d_init=50.0, leader_stops=true,
                     emergency_braking=true, record_problems_every=0, progress=None))]
 pub fn simulate<'py>(
     py: Python<'py>,
@@ -81,6 +71,7 @@ pub fn simulate<'py>(
     d_min: Option<f64>,
     d_max: Option<f64>,
     time_headway: Option<f64>,
+    leader_decel: Option<f64>,
     d_init: f64,
     leader_stops: bool,
     emergency_braking: bool,
@@ -89,7 +80,7 @@ pub fn simulate<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let mut planner = AnyPlanner::from_py(planner)?;
     let planner_name = planner.name();
-    let preset_name = preset.unwrap_or_else(|| default_preset(&planner_name).to_string());
+    let preset_name = preset.unwrap_or_else(|| eco_core::settings::default_preset(&planner_name, false).to_string());
     let mut controller = self::preset(&preset_name).map_err(to_py)?;
     if let Some(x) = w1 {
         controller.weights.w1 = x;
@@ -108,6 +99,9 @@ pub fn simulate<'py>(
     }
     if let Some(x) = time_headway {
         controller.band.time_headway = x;
+    }
+    if let Some(x) = leader_decel {
+        controller.terminal = Some(eco_core::safety::TerminalStop { leader_decel: x });
     }
     let (ws, we) = default_window(&cycle);
     let window = (start.unwrap_or(ws), end.unwrap_or(we));
@@ -224,6 +218,10 @@ fn result_to_dict<'py>(py: Python<'py>, r: &SimResult, preset_name: &str) -> PyR
     settings.set_item("a_min", ctl.a_min)?;
     settings.set_item("a_max", ctl.a_max)?;
     settings.set_item("jerk_max", ctl.jerk_max)?;
+    settings.set_item("plan_jerk", ctl.plan_jerk)?;
+    settings.set_item("leader_decel", ctl.terminal.map(|t| t.leader_decel))?;
+    settings.set_item("emergency_jerk_max", ctl.emergency.jerk_max)?;
+    settings.set_item("emergency_release_steps", ctl.emergency.release_steps)?;
     settings.set_item("d_init", cfg.d_init)?;
     settings.set_item("leader_stops", cfg.leader_stops)?;
     settings.set_item("emergency_braking", cfg.emergency_braking)?;
@@ -251,6 +249,7 @@ fn result_to_dict<'py>(py: Python<'py>, r: &SimResult, preset_name: &str) -> PyR
     traj.set_item("qp_solves", PyArray1::from_vec(py, t.qp_solves.iter().map(|&i| i as i64).collect()))?;
     f("kkt_residual", &t.kkt_residual)?;
     traj.set_item("emergency", PyArray1::from_slice(py, &t.emergency))?;
+    traj.set_item("clamped", PyArray1::from_slice(py, &t.clamped))?;
 
     let problems = PyList::empty(py);
     for p in &r.problems {
@@ -263,7 +262,7 @@ fn result_to_dict<'py>(py: Python<'py>, r: &SimResult, preset_name: &str) -> PyR
     Ok(out)
 }
 
-/// The settings of a named preset (`qp`, `sqp`, `nlp`, `paper-sqp`) as a dict.
+/// The settings of a named preset (`eco_core::settings::PRESET_NAMES`) as a dict.
 #[pyfunction]
 pub fn preset_settings<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyDict>> {
     let s = preset(name).map_err(to_py)?;
@@ -277,5 +276,23 @@ pub fn preset_settings<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, 
     d.set_item("a_min", s.a_min)?;
     d.set_item("a_max", s.a_max)?;
     d.set_item("jerk_max", s.jerk_max)?;
+    d.set_item("plan_jerk", s.plan_jerk)?;
+    d.set_item("leader_decel", s.terminal.map(|t| t.leader_decel))?;
+    d.set_item("emergency_jerk_max", s.emergency.jerk_max)?;
+    d.set_item("emergency_release_steps", s.emergency.release_steps)?;
     Ok(d)
+}
+
+/// The preset a planner runs with unless told otherwise; with `paper`, the paper preset of
+/// the same problem (`eco_core::settings::default_preset`).
+#[pyfunction]
+#[pyo3(signature = (planner, paper=false))]
+pub fn default_preset(planner: &str, paper: bool) -> &'static str {
+    eco_core::settings::default_preset(planner, paper)
+}
+
+/// The preset names, default presets first.
+#[pyfunction]
+pub fn preset_names() -> Vec<&'static str> {
+    eco_core::settings::PRESET_NAMES.to_vec()
 }

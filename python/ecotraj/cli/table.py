@@ -76,6 +76,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--slope-prediction", dest="slope_predictions", type=_list("slope-prediction values", _on_off),
                    default=list(PAPER_GRID["slope_predictions"]), metavar="on,off",
                    help="slope prediction on and/or off ('off' are the paper's F agents) (default: on,off)")
+    g.add_argument("--presets", choices=("paper", "default"), default="paper",
+                   help="settings presets: 'paper' (the paper's problems, Table I: paper-qp, paper-nlp) or "
+                   "'default' (qp, sqp, nlp: plans with the jerk limit and the terminal safe-stopping "
+                   "condition) (default: paper)")
     g.add_argument("--weights-file", metavar="W.toml", help=WEIGHTS_HELP)
     g.add_argument("--start", type=float, metavar="S", help="window start for every cycle, s of cycle time (default: each cycle's)")
     g.add_argument("--end", type=float, metavar="S", help="window end for every cycle (default: each cycle's)")
@@ -124,7 +128,8 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidParameterError(f"invalid --jobs {args.jobs}: must be >= 1")
     weights = sweep.load_weights(args.weights_file) if args.weights_file else None
     specs = sweep.make_grid(args.vehicles, args.cycles, args.roads, args.planners, args.horizons,
-                            args.slope_predictions, weights=weights, start=args.start, end=args.end, dt=args.dt)
+                            args.slope_predictions, weights=weights, start=args.start, end=args.end, dt=args.dt,
+                            presets=args.presets)
     scenarios = _fig3_scenarios(args)
     fig_specs = [s for s in specs if (s.vehicle, s.cycle, s.road) in set(scenarios)
                  and s.horizon_s == specs[0].horizon_s and s.slope_prediction == args.slope_predictions[0]]

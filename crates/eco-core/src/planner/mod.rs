@@ -93,6 +93,10 @@ pub struct Plan {
     pub gap_violation: f64,
     /// Worst excess above d_max over the horizon (m).
     pub gap_excess: f64,
+    /// How far the last stage lies beyond the terminal safe-stopping condition (m; 0 where
+    /// the problem has none).
+    #[serde(default)]
+    pub terminal_violation: f64,
 }
 
 impl Plan {
@@ -139,6 +143,13 @@ impl Plan {
         }
         self.gap_violation = below;
         self.gap_excess = above;
+        let last = p.stages() - 1;
+        self.terminal_violation = p.terminal_shortfall(self.s[last], self.v[last], self.a[last]);
+    }
+
+    /// Whether the plan keeps every softened row (band and terminal condition) within `tol`.
+    pub fn keeps_the_band(&self, tol: f64) -> bool {
+        self.gap_violation <= tol && self.gap_excess <= tol && self.terminal_violation <= tol
     }
 }
 

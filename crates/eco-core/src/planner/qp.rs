@@ -8,6 +8,12 @@
 //! the current state); stage i >= 1 holds S_i, V_i, A_i and the slacks sl_i (below d_min),
 //! su_i (above d_max). The pattern and P are fixed per horizon; each step only q and b change.
 //!
+//! With the problem's jerk limit each stage gets two jerk rows. The terminal safe-stopping
+//! condition (`safety`) is convex but not linear: the QP takes its tangent at the previous
+//! plan's end (a lower bound of the stopping distance), and where the plan's true stop still
+//! breaks the condition it is linearised again at the plan and re-solved, a few times at
+//! most. The row shares the last stage's slack sl with the band's lower side.
+//!
 //! Active-set warm start ([`QpSettings::active_set_warm_start`]): the previous plan's active
 //! set, shifted one stage, is solved as an equality-constrained QP (one sparse LDL^T,
 //! `planner/eqp.rs`) and corrected row by row. When the result is consistent (every
@@ -66,10 +72,14 @@ impl QpSettings {
     }
 }
 
-/// Column of each variable.
-#[derive(Debug, Clone, Copy)]
+/// Column of each variable and index of each row.
+#[derive(Debug, Clone, Copy, PartialEq)]
 struct Layout {
     n: usize,
+    /// With the jerk rows (2 a stage).
+    jerk: bool,
+    /// With the terminal row (the last row of all).
+    terminal: bool,
 }
 
 impl Layout {
@@ -103,12 +113,23 @@ impl Layout {
     fn eq_rows(&self) -> usize {
         2 * (self.n - 1)
     }
-    /// Inequality rows: 2 for A_0, 8 per later stage.
+    /// Stage 0's rows: A_0's bounds (and its jerk rows).
+    fn stage0_rows(&self) -> usize {
+        2 + 2 * usize::from(self.jerk)
+    }
+    /// A later stage's rows: 8 (and its 2 jerk rows).
+    fn stage_rows(&self) -> usize {
+        8 + 2 * usize::from(self.jerk)
+    }
     fn ineq_rows(&self) -> usize {
-        2 + 8 * (self.n - 1)
+        self.stage0_rows() + self.stage_rows() * (self.n - 1) + usize::from(self.terminal)
     }
     fn rows(&self) -> usize {
         self.eq_rows() + self.ineq_rows()
+    }
+    fn terminal_row(&self) -> usize {
+        debug_assert!(self.terminal);
+        self.rows() - 1
     }
     /// The stage of each variable and of each row, for the stage-by-stage factorisation
     /// (`stage_kkt`): stage i's variables and rows in block i, and the two kinematic rows
@@ -125,29 +146,36 @@ impl Layout {
             *stage = r / 2 + 1;
         }
         for i in 1..self.n {
-            for k in 0..8 {
+            for k in 0..self.stage_rows() {
                 row[self.stage_row(i, k)] = i;
             }
         }
+        if self.terminal {
+            row[self.terminal_row()] = self.n - 1;
+        }
         (var, row)
     }
-    /// Row k (0..8) of stage i >= 1; rows 0, 1 of stage 0 are A_0's upper and lower bounds.
+    /// Row k of stage i >= 1 (0..stage_rows()); of stage 0, k = 0, 1 are A_0's upper and
+    /// lower bounds and 2, 3 its jerk rows.
     fn stage_row(&self, i: usize, k: usize) -> usize {
         if i == 0 {
             self.eq_rows() + k
         } else {
-            self.eq_rows() + 2 + 8 * (i - 1) + k
+            self.eq_rows() + self.stage0_rows() + self.stage_rows() * (i - 1) + k
         }
     }
 }
 
-/// Stage-row indices (within a stage i >= 1) of A's upper and lower bounds.
+/// Stage-row indices (within a stage i >= 1) of A's upper and lower bounds, and of the jerk
+/// rows A_i - A_{i-1} <= j dt and A_{i-1} - A_i <= j dt.
 const A_HI: usize = 4;
 const A_LO: usize = 5;
+const JERK_HI: usize = 8;
+const JERK_LO: usize = 9;
 
 /// The solver of one horizon length, kept across steps.
 struct Workspace {
-    n: usize,
+    lay: Layout,
     dt: f64,
     time_headway: f64,
     weights: (f64, f64),
@@ -168,7 +196,14 @@ struct Workspace {
     /// Work for the KKT residual.
     grad: Vec<f64>,
     slack: Vec<f64>,
+    /// A slots of the terminal row's V_{N-1} and A_{N-1} coefficients.
+    terminal_slots: (usize, usize),
+    /// Where the last plan ended (V_{N-1}, A_{N-1}), the next terminal linearisation's point.
+    last_end: Option<(f64, f64)>,
 }
+
+/// Linearisations of the terminal condition a plan may take (the first and re-solves).
+const TERMINAL_LINEARISATIONS: usize = 4;
 
 /// The QP planner on Clarabel.
 pub struct QpPlanner {
@@ -182,9 +217,8 @@ impl QpPlanner {
         Ok(QpPlanner { settings, work: None })
     }
 
-    fn build(&self, p: &HorizonProblem) -> Result<Workspace> {
-        let n = p.stages();
-        let lay = Layout { n };
+    fn build(&self, p: &HorizonProblem, lay: Layout) -> Result<Workspace> {
+        let n = lay.n;
         let nv = lay.vars();
         let (dt, th) = (p.dt, p.band.time_headway);
         let (w1, w2) = (p.weights.w1, p.weights.w2);
@@ -221,11 +255,13 @@ impl QpPlanner {
             at.push(r, Layout::a(i), -dt);
             r += 1;
         }
-        // A_0 bounds
-        at.push(r, Layout::A0, 1.0);
-        r += 1;
-        at.push(r, Layout::A0, -1.0);
-        r += 1;
+        // A_0 bounds (and jerk rows from a_prev: the same columns, their own bounds)
+        for _ in 0..lay.stage0_rows() / 2 {
+            at.push(r, Layout::A0, 1.0);
+            r += 1;
+            at.push(r, Layout::A0, -1.0);
+            r += 1;
+        }
         for i in 1..n {
             // lower gap: S + th V - sl <= SL - d_min
             at.push(r, Layout::s(i), 1.0);
@@ -245,9 +281,27 @@ impl QpPlanner {
             r += 1;
             at.push(r, Layout::su(i), -1.0);
             r += 1;
+            if lay.jerk {
+                at.push(r, Layout::a(i), 1.0);
+                at.push(r, Layout::a(i - 1), -1.0);
+                r += 1;
+                at.push(r, Layout::a(i), -1.0);
+                at.push(r, Layout::a(i - 1), 1.0);
+                r += 1;
+            }
+        }
+        // terminal: S + D_V V + D_A A - sl <= bound (coefficients set per plan)
+        let mut terminal_handles = (0, 0);
+        if lay.terminal {
+            let last = n - 1;
+            at.push(r, Layout::s(last), 1.0);
+            terminal_handles = (at.push(r, Layout::v(last), 0.0), at.push(r, Layout::a(last), 0.0));
+            at.push(r, Layout::sl(last), -1.0);
+            r += 1;
         }
         debug_assert_eq!(r, rows);
-        let (am, _) = at.to_csc();
+        let (am, aslot) = at.to_csc();
+        let terminal_slots = (aslot[terminal_handles.0], aslot[terminal_handles.1]);
         let cones: Vec<SupportedConeT<f64>> = vec![ZeroConeT(lay.eq_rows()), NonnegativeConeT(lay.ineq_rows())];
         let q = vec![0.0; nv];
         let b = vec![0.0; rows];
@@ -262,7 +316,7 @@ impl QpPlanner {
             debug_assert!(staged, "the QP's KKT pattern couples only neighbouring stages");
         }
         Ok(Workspace {
-            n,
+            lay,
             dt,
             time_headway: th,
             weights: (w1, w2),
@@ -279,36 +333,61 @@ impl QpPlanner {
             z: vec![0.0; rows],
             grad: vec![0.0; nv],
             slack: vec![0.0; rows],
+            terminal_slots,
+            last_end: None,
         })
     }
 
-    fn fill_data(&self, p: &HorizonProblem, q: &mut [f64], b: &mut [f64]) {
-        let n = p.stages();
-        let lay = Layout { n };
+    fn fill_data(&self, p: &HorizonProblem, lay: Layout, q: &mut [f64], b: &mut [f64]) {
+        let n = lay.n;
         let (dt, w1) = (p.dt, p.weights.w1);
+        let st = &self.settings;
         for i in 1..n {
             q[Layout::v(i)] = -2.0 * w1 * p.leader_v[i];
-            q[Layout::sl(i)] = self.settings.penalty_below;
-            q[Layout::su(i)] = self.settings.penalty_above;
+            q[Layout::sl(i)] = st.penalty_below;
+            q[Layout::su(i)] = st.penalty_above;
         }
+
         b.iter_mut().for_each(|x| *x = 0.0);
         b[0] = p.s0 + dt * p.v0;
         b[1] = p.v0;
         let mut r = lay.eq_rows();
-        b[r] = p.a_max;
-        b[r + 1] = -p.a_min;
-        r += 2;
+        let (lo, hi) = p.accel_bounds(0);
+        b[r] = hi;
+        b[r + 1] = -lo;
+        if let Some((down, up)) = p.jerk_steps() {
+            b[r + 2] = p.a_prev + up;
+            b[r + 3] = down - p.a_prev;
+        }
+        r += lay.stage0_rows();
         for i in 1..n {
+            let (lo, hi) = p.accel_bounds(i);
             b[r] = p.leader_s[i] - p.band.d_min;
             b[r + 1] = p.band.d_max - p.leader_s[i];
             b[r + 2] = p.vehicle.v_max;
             b[r + 3] = 0.0;
-            b[r + 4] = p.a_max;
-            b[r + 5] = -p.a_min;
+            b[r + 4] = hi;
+            b[r + 5] = -lo;
             b[r + 6] = 0.0;
             b[r + 7] = 0.0;
-            r += 8;
+            if let Some((down, up)) = p.jerk_steps() {
+                b[r + JERK_HI] = up;
+                b[r + JERK_LO] = down;
+            }
+            r += lay.stage_rows();
         }
+    }
+}
+
+impl Workspace {
+    /// Linearises the terminal condition at (v, a): its row's coefficients and bound.
+    fn linearise_terminal(&mut self, p: &HorizonProblem, v: f64, a: f64) {
+        let Some(bound) = p.terminal_bound() else { return };
+        let d = p.stopping_distance(v, a);
+        let (sv, sa) = self.terminal_slots;
+        self.a.nzval[sv] = d.d_v;
+        self.a.nzval[sa] = d.d_a;
+        self.b[self.lay.terminal_row()] = bound - d.d + d.d_v * v + d.d_a * a;
     }
 }
 
@@ -316,13 +395,14 @@ impl Workspace {
     /// The previous active set shifted one stage (the last stage repeated), solved and
     /// corrected by the active-set method; true if that reached the QP's optimum.
     fn try_active_set(&mut self, lay: Layout) -> bool {
+        let stage0_from: &[usize] = if lay.jerk { &[A_HI, A_LO, JERK_HI, JERK_LO] } else { &[A_HI, A_LO] };
         shift_active_set(
             &mut self.active,
             lay.n,
-            8,
+            lay.stage_rows(),
             |i, k| lay.stage_row(i, k),
             |j| lay.stage_row(0, j),
-            &[A_HI, A_LO],
+            stage0_from,
             lay.n - 1,
         );
         let Some(eqp) = self.eqp.as_mut() else { return false };
@@ -378,58 +458,63 @@ impl Workspace {
     }
 }
 
-impl Planner for QpPlanner {
-    fn name(&self) -> &str {
-        "qp"
-    }
-
-    fn plan(&mut self, p: &HorizonProblem, out: &mut Plan) -> Result<()> {
-        p.validate()?;
-        let n = p.stages();
-        let stale = match &self.work {
-            Some(w) => {
-                w.n != n
-                    || w.dt != p.dt
-                    || w.time_headway != p.band.time_headway
-                    || w.weights != (p.weights.w1, p.weights.w2)
-            }
-            None => true,
-        };
-        if stale {
-            self.work = Some(self.build(p)?);
-        }
-        let mut work = self.work.take().expect("workspace built above");
-        self.fill_data(p, &mut work.q, &mut work.b);
-        let updated = work.solver.update_q(&work.q).and_then(|_| work.solver.update_b(&work.b));
-        if let Err(e) = updated {
-            self.work = Some(work);
-            return Err(EcoError::Solver(format!("QP data update: {e}")));
-        }
-        let lay = Layout { n };
-        let warm = self.settings.active_set_warm_start && work.active_seeds && work.try_active_set(lay);
-        let ok = if warm {
-            out.qp_solves = 0;
-            out.qp_iterations = 0;
-            true
-        } else {
-            work.solver.solve();
-            let sol = &work.solver.solution;
-            out.qp_solves = 1;
-            out.qp_iterations = sol.iterations;
-            work.last_qp_iterations = sol.iterations as usize;
-            let ok = matches!(sol.status, SolverStatus::Solved | SolverStatus::AlmostSolved)
-                && sol.x.iter().all(|x| x.is_finite());
-            if ok {
-                work.x.copy_from_slice(&sol.x);
-                work.z.copy_from_slice(&sol.z);
-                for k in 0..lay.rows() {
-                    work.active[k] = k < lay.eq_rows() || sol.z[k] > sol.s[k];
-                }
-            }
-            ok
-        };
+impl QpPlanner {
+    /// Solves the QP whose data `work` holds, re-linearising the terminal condition where
+    /// the plan's true stop breaks it, and writes the plan.
+    fn solve(&self, work: &mut Workspace, p: &HorizonProblem, out: &mut Plan) -> Result<()> {
+        let lay = work.lay;
+        let n = lay.n;
+        let tol = self.settings.violation_tolerance;
+        let last = n - 1;
+        // The previous plan's end moved one stage on, else the current state.
+        let mut at = work.last_end.unwrap_or((p.v0, p.a_prev));
         out.resize(n);
-        out.iterations = 1;
+        out.iterations = 0;
+        out.qp_solves = 0;
+        out.qp_iterations = 0;
+        let mut ok = false;
+        for pass in 0..if lay.terminal { TERMINAL_LINEARISATIONS } else { 1 } {
+            work.linearise_terminal(p, at.0, at.1);
+            let updated = work.solver.update_q(&work.q).and_then(|_| work.solver.update_b(&work.b));
+            let updated =
+                if lay.terminal { updated.and_then(|_| work.solver.update_A(&work.a.nzval)) } else { updated };
+            if let Err(e) = updated {
+                return Err(EcoError::Solver(format!("QP data update: {e}")));
+            }
+            // The shifted active set seeds the first solve only: a re-solve's set is the last one's.
+            let warm =
+                pass == 0 && self.settings.active_set_warm_start && work.active_seeds && work.try_active_set(lay);
+            out.iterations += 1;
+            ok = warm || {
+                work.solver.solve();
+                let sol = &work.solver.solution;
+                out.qp_solves += 1;
+                out.qp_iterations += sol.iterations;
+                work.last_qp_iterations = sol.iterations as usize;
+                let ok = matches!(sol.status, SolverStatus::Solved | SolverStatus::AlmostSolved)
+                    && sol.x.iter().all(|x| x.is_finite());
+                if ok {
+                    work.x.copy_from_slice(&sol.x);
+                    work.z.copy_from_slice(&sol.z);
+                    for k in 0..lay.rows() {
+                        work.active[k] = k < lay.eq_rows() || sol.z[k] > sol.s[k];
+                    }
+                }
+                ok
+            };
+            if !ok || !lay.terminal {
+                break;
+            }
+            // The tangent understates the stop (it is convex): re-linearise at the plan while
+            // its true stop lies beyond what the linearised row allowed.
+            let x = &work.x;
+            let (s, v, a) = (x[Layout::s(last)], x[Layout::v(last)], x[Layout::a(last)]);
+            let bound = p.terminal_bound().expect("the layout has the terminal row");
+            at = (v, a);
+            if s + p.stopping_distance(v, a).d - x[Layout::sl(last)] <= bound + 1e-3 * tol {
+                break;
+            }
+        }
         work.active_seeds = ok;
         if ok {
             out.kkt_residual = work.kkt_residual(lay);
@@ -443,24 +528,48 @@ impl Planner for QpPlanner {
                 out.a[i] = x[Layout::a(i)];
             }
             out.complete(p);
-            out.status = if out.gap_violation > self.settings.violation_tolerance
-                || out.gap_excess > self.settings.violation_tolerance
-            {
-                PlanStatus::InfeasibleSoftened
-            } else {
-                PlanStatus::Converged
-            };
+            out.status = if out.keeps_the_band(tol) { PlanStatus::Converged } else { PlanStatus::InfeasibleSoftened };
+            work.last_end = Some((out.v[last] + out.a[last] * p.dt, out.a[last]));
         } else {
             out.kkt_residual = f64::NAN;
             out.status = PlanStatus::Failed;
+            work.last_end = None;
         }
-        self.work = Some(work);
         Ok(())
+    }
+}
+
+impl Planner for QpPlanner {
+    fn name(&self) -> &str {
+        "qp"
+    }
+
+    fn plan(&mut self, p: &HorizonProblem, out: &mut Plan) -> Result<()> {
+        p.validate()?;
+        let lay = Layout { n: p.stages(), jerk: p.jerk_max.is_some(), terminal: p.terminal.is_some() };
+        let stale = match &self.work {
+            Some(w) => {
+                w.lay != lay
+                    || w.dt != p.dt
+                    || w.time_headway != p.band.time_headway
+                    || w.weights != (p.weights.w1, p.weights.w2)
+            }
+            None => true,
+        };
+        if stale {
+            self.work = Some(self.build(p, lay)?);
+        }
+        let mut work = self.work.take().expect("workspace built above");
+        self.fill_data(p, lay, &mut work.q, &mut work.b);
+        let solved = self.solve(&mut work, p, out);
+        self.work = Some(work);
+        solved
     }
 
     fn reset(&mut self) {
         if let Some(w) = self.work.as_mut() {
             w.active_seeds = false;
+            w.last_end = None;
         }
     }
 }

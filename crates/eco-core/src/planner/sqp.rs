@@ -19,6 +19,12 @@
 //! active (B_i >= 0 in traction, U_i >= 0 in braking), which leaves the QP's solution on that
 //! active set unchanged; a banded LDL^T checks that the result is positive definite.
 //!
+//! The jerk rows (with the problem's jerk limit) are linear in the speeds: A_i - A_{i-1} =
+//! (V_{i+1} - 2 V_i + V_{i-1}) / dt. The terminal safe-stopping condition (`safety`) is one
+//! nonlinear row at the last stage, S_{N-1} + D(V_{N-1}, A_{N-1}) <= bound, whose Jacobian and
+//! Hessian come from D's analytic derivatives; softened, it shares the last stage's slack
+//! with the band's lower side.
+//!
 //! Globalisation: an L1 merit line search. Stopping: the KKT residual of the NLP at the new
 //! iterate with the QP's multipliers (see [`SqpSettings::kkt_tolerance`]).
 //!
@@ -119,7 +125,8 @@ impl SqpSettings {
     }
 }
 
-/// Rows of stage 0 and of a later stage (each row reads value(x) <= ub).
+/// Rows of stage 0 and of a later stage (each row reads value(x) <= ub). The jerk rows and
+/// the slacks' rows come after these when the layout has them (`Layout`).
 mod row {
     pub const A_HI0: usize = 0;
     pub const A_LO0: usize = 1;
@@ -127,7 +134,8 @@ mod row {
     pub const B_LO0: usize = 3;
     pub const U_HI0: usize = 4;
     pub const U_LO0: usize = 5;
-    pub const STAGE0: usize = 6;
+    pub const J_HI0: usize = 6;
+    pub const J_LO0: usize = 7;
 
     pub const GAP_LO: usize = 0;
     pub const GAP_HI: usize = 1;
@@ -139,17 +147,20 @@ mod row {
     pub const B_LO: usize = 7;
     pub const U_HI: usize = 8;
     pub const U_LO: usize = 9;
-    pub const SL_LO: usize = 10;
-    pub const SU_LO: usize = 11;
-    pub const STAGE: usize = 12;
+    pub const JERK_HI: usize = 10;
+    pub const JERK_LO: usize = 11;
 }
 
 /// Where each variable and row lives.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 struct Layout {
     n: usize,
     /// With gap slacks (the softened problem) or without (the hard one).
     soft: bool,
+    /// With the jerk rows (2 a stage).
+    jerk: bool,
+    /// With the terminal row (the last row of all).
+    terminal: bool,
 }
 
 impl Layout {
@@ -162,11 +173,17 @@ impl Layout {
         }
     }
     fn stage_rows(self) -> usize {
-        if self.soft {
-            row::STAGE
-        } else {
-            row::STAGE - 2
-        }
+        10 + 2 * usize::from(self.jerk) + 2 * usize::from(self.soft)
+    }
+    fn stage0_rows(self) -> usize {
+        6 + 2 * usize::from(self.jerk)
+    }
+    /// Stage rows of the slacks' bounds sl >= 0 and su >= 0 (soft layouts).
+    fn sl_lo(self) -> usize {
+        10 + 2 * usize::from(self.jerk)
+    }
+    fn su_lo(self) -> usize {
+        self.sl_lo() + 1
     }
     fn vars(self) -> usize {
         self.width() * (self.n - 1) + 2
@@ -206,13 +223,17 @@ impl Layout {
         self.n - 1
     }
     fn rows(self) -> usize {
-        self.eq_rows() + row::STAGE0 + self.stage_rows() * (self.n - 1)
+        self.eq_rows() + self.stage0_rows() + self.stage_rows() * (self.n - 1) + usize::from(self.terminal)
     }
     fn row0(self, k: usize) -> usize {
         self.eq_rows() + k
     }
     fn row(self, i: usize, k: usize) -> usize {
-        self.eq_rows() + row::STAGE0 + self.stage_rows() * (i - 1) + k
+        self.eq_rows() + self.stage0_rows() + self.stage_rows() * (i - 1) + k
+    }
+    fn terminal_row(self) -> usize {
+        debug_assert!(self.terminal);
+        self.rows() - 1
     }
     /// The stage of each variable and of each row, for the stage-by-stage factorisation
     /// (`stage_kkt`): stage i's variables and rows in block i, V_n with the last stage, and
@@ -234,7 +255,15 @@ impl Layout {
                 row[self.row(i, k)] = i;
             }
         }
+        if self.terminal {
+            row[self.terminal_row()] = self.n - 1;
+        }
         (var, row)
+    }
+
+    /// The layout of a problem's softened or hard form.
+    fn of(p: &HorizonProblem, soft: bool) -> Self {
+        Layout { n: p.stages(), soft, jerk: p.jerk_max.is_some(), terminal: p.terminal.is_some() }
     }
 }
 
@@ -244,6 +273,8 @@ struct HorizonModel {
     band_slots: BandSlots,
     /// A slots of d U_i / d V_i in the rows U_HI and U_LO, i in 1..n.
     u_dv_slots: Vec<(usize, usize)>,
+    /// A slots of the terminal row's V_{N-1} and V_N entries.
+    terminal_slots: (usize, usize),
     band: Band2,
     stages: Vec<StageEval>,
     stages_trial: Vec<StageEval>,
@@ -309,7 +340,7 @@ impl Planner for SqpPlanner {
         p.validate()?;
         let n = p.stages();
         let stale = match &self.hard {
-            Some(w) => w.model.lay.n != n || w.dt != p.dt || w.time_headway != p.band.time_headway,
+            Some(w) => w.model.lay != Layout::of(p, false) || w.dt != p.dt || w.time_headway != p.band.time_headway,
             None => true,
         };
         if stale {
@@ -399,7 +430,8 @@ impl SqpModel for HorizonModel {
         gradient(self.lay, p, st, &self.stages, g);
     }
 
-    /// The U rows' d U_i / d V_i = -1/dt + 2 k1 V_i at the current iterate.
+    /// The U rows' d U_i / d V_i = -1/dt + 2 k1 V_i at the current iterate, and the terminal
+    /// row's d/dV_{N-1} = D_V - D_A / dt and d/dV_N = D_A / dt.
     fn jacobian(&self, p: &HorizonProblem, a: &mut CscMatrix<f64>) {
         let inv = 1.0 / p.dt;
         for i in 1..self.lay.n {
@@ -407,6 +439,13 @@ impl SqpModel for HorizonModel {
             let (hi, lo) = self.u_dv_slots[i - 1];
             a.nzval[hi] = d;
             a.nzval[lo] = -d;
+        }
+        if self.lay.terminal {
+            let e = self.stages[self.lay.n - 1];
+            let d = p.stopping_distance(e.v, e.a);
+            let (sv, sn) = self.terminal_slots;
+            a.nzval[sv] = d.d_v - d.d_a * inv;
+            a.nzval[sn] = d.d_a * inv;
         }
     }
 
@@ -418,6 +457,18 @@ impl SqpModel for HorizonModel {
         let k1 = p.vehicle.k1;
         let zu = |i: usize| z[lay.row(i, row::U_HI)] - z[lay.row(i, row::U_LO)];
         add_band_hessian(&mut self.band, &self.stages, p.dt, k1, w.w1, w.w2, |_| w.w3, zu);
+        if lay.terminal {
+            // z_T times D's Hessian in (V_{N-1}, V_N), A_{N-1} = (V_N - V_{N-1}) / dt.
+            let n = lay.n;
+            let zt = z[lay.terminal_row()];
+            let e = self.stages[n - 1];
+            let d = p.stopping_distance(e.v, e.a);
+            let inv = 1.0 / p.dt;
+            let (vi, vn) = (band_v(n - 1), band_v(n));
+            self.band.add(vi, vi, zt * (d.d_vv - 2.0 * d.d_va * inv + d.d_aa * inv * inv));
+            self.band.add(vi, vn, zt * (d.d_va * inv - d.d_aa * inv * inv));
+            self.band.add(vn, vn, zt * d.d_aa * inv * inv);
+        }
         // A Newton step on an active set takes the exact Hessian: convexifying it, even only
         // along the pinned traction rows, leaves the step but not the multipliers exact (the
         // fuel's F_vu term moves into the U row's multiplier), so the next KKT check failed
@@ -449,7 +500,7 @@ impl SqpModel for HorizonModel {
 impl Workspace {
     fn new(p: &HorizonProblem, settings: &SqpSettings, soft: bool) -> Result<Self> {
         let n = p.stages();
-        let lay = Layout { n, soft };
+        let lay = Layout::of(p, soft);
         let nv = lay.vars();
         let nr = lay.rows();
         let (dt, th) = (p.dt, p.band.time_headway);
@@ -496,6 +547,10 @@ impl Workspace {
         at.push(lay.row0(row::U_HI0), lay.b(0), 1.0);
         at.push(lay.row0(row::U_LO0), lay.v(1), -inv);
         at.push(lay.row0(row::U_LO0), lay.b(0), -1.0);
+        if lay.jerk {
+            at.push(lay.row0(row::J_HI0), lay.v(1), inv);
+            at.push(lay.row0(row::J_LO0), lay.v(1), -inv);
+        }
         let mut u_handles = Vec::with_capacity(n - 1);
         for i in 1..n {
             let row = |k| lay.row(i, k);
@@ -523,14 +578,34 @@ impl Workspace {
             at.push(row(row::U_LO), lay.v(i + 1), -inv);
             at.push(row(row::U_LO), lay.b(i), -1.0);
             let lo = at.push(row(row::U_LO), lay.v(i), inv);
+            if lay.jerk {
+                // A_i - A_{i-1} = (V_{i+1} - 2 V_i + V_{i-1}) / dt, V_0 fixed.
+                for (k, sign) in [(row::JERK_HI, 1.0), (row::JERK_LO, -1.0)] {
+                    at.push(row(k), lay.v(i + 1), sign * inv);
+                    at.push(row(k), lay.v(i), -2.0 * sign * inv);
+                    if i > 1 {
+                        at.push(row(k), lay.v(i - 1), sign * inv);
+                    }
+                }
+            }
             if soft {
-                at.push(row(row::SL_LO), lay.sl(i), -1.0);
-                at.push(row(row::SU_LO), lay.su(i), -1.0);
+                at.push(row(lay.sl_lo()), lay.sl(i), -1.0);
+                at.push(row(lay.su_lo()), lay.su(i), -1.0);
             }
             u_handles.push((hi, lo));
         }
+        let mut terminal_handles = (0, 0);
+        if lay.terminal {
+            let (r, last) = (lay.terminal_row(), n - 1);
+            at.push(r, lay.s(last), 1.0);
+            terminal_handles = (at.push(r, lay.v(last), 0.0), at.push(r, lay.v(n), 0.0));
+            if soft {
+                at.push(r, lay.sl(last), -1.0);
+            }
+        }
         let (am, aslot) = at.to_csc();
         let u_dv_slots = u_handles.iter().map(|&(h, l)| (aslot[h], aslot[l])).collect();
+        let terminal_slots = (aslot[terminal_handles.0], aslot[terminal_handles.1]);
 
         let mut p0 = pm.clone();
         for k in 0..m {
@@ -564,6 +639,7 @@ impl Workspace {
                 lay,
                 band_slots,
                 u_dv_slots,
+                terminal_slots,
                 band,
                 stages: vec![StageEval::default(); n],
                 stages_trial: vec![StageEval::default(); n],
@@ -675,9 +751,7 @@ impl Workspace {
         if !out.a.iter().chain(&out.v).chain(&out.s).all(|x| x.is_finite()) {
             status = PlanStatus::Failed;
         }
-        if status == PlanStatus::Converged
-            && (out.gap_violation > st.violation_tolerance || out.gap_excess > st.violation_tolerance)
-        {
+        if status == PlanStatus::Converged && !out.keeps_the_band(st.violation_tolerance) {
             status = PlanStatus::InfeasibleSoftened;
         }
         out.status = status;
@@ -707,11 +781,12 @@ impl Workspace {
     /// 0.19 off, and from the shifted ones 4e-4.
     fn shift_active(&mut self, split: usize) {
         let lay = self.model.lay;
-        // Stage 0's rows are A, B, U bounds in the order of stage 1's.
-        let stage0_from = [row::A_HI, row::A_LO, row::B_HI, row::B_LO, row::U_HI, row::U_LO];
+        // Stage 0's rows are A, B, U bounds (and the jerk rows) in the order of stage 1's.
+        let from = [row::A_HI, row::A_LO, row::B_HI, row::B_LO, row::U_HI, row::U_LO, row::JERK_HI, row::JERK_LO];
+        let stage0_from = &from[..lay.stage0_rows()];
         let (rows, row_of, row0) = (lay.stage_rows(), |i, k| lay.row(i, k), |j| lay.row0(j));
-        shift_active_set(&mut self.core.active, lay.n, rows, row_of, row0, &stage0_from, split);
-        shift_active_set(&mut self.core.z, lay.n, rows, row_of, row0, &stage0_from, split);
+        shift_active_set(&mut self.core.active, lay.n, rows, row_of, row0, stage0_from, split);
+        shift_active_set(&mut self.core.z, lay.n, rows, row_of, row0, stage0_from, split);
         position_multipliers(lay, &mut self.core.z);
     }
 
@@ -732,14 +807,16 @@ impl Workspace {
     /// The active rows stage by stage, run-length coded (trace): "Bx126 BUx72 GBUx1" is 126
     /// stages with B >= 0 active, 72 with B >= 0 and U >= 0, then one with the gap's upper
     /// bound too. Letters: g/G gap lower/upper, v/V speed upper/lower, a/A acceleration,
-    /// b/B brake upper/lower, u/U traction upper/lower, l/h the gap slacks at zero.
+    /// b/B brake upper/lower, u/U traction upper/lower, j/J jerk upper/lower, l/h the gap
+    /// slacks at zero.
     fn pattern_summary(&self) -> String {
-        const LETTERS: &[u8] = b"gGvVaAbBuUlh";
         let lay = self.model.lay;
+        let letters = [if lay.jerk { "gGvVaAbBuUjJ" } else { "gGvVaAbBuU" }, if lay.soft { "lh" } else { "" }].concat();
+        let letters = letters.as_bytes();
         let stage = |i: usize| -> String {
             let p: String = (0..lay.stage_rows())
                 .filter(|&k| self.core.active[lay.row(i, k)])
-                .map(|k| LETTERS[k] as char)
+                .map(|k| letters[k] as char)
                 .collect();
             if p.is_empty() {
                 "-".into()
@@ -763,7 +840,8 @@ impl Workspace {
 /// a position has no cost, so the multiplier of the row into stage i is the sum of the gap
 /// rows' from stage i on (upper minus lower).
 fn position_multipliers(lay: Layout, z: &mut [f64]) {
-    let mut y = 0.0;
+    // The terminal row reads S_{N-1} as the gap's lower side does.
+    let mut y = if lay.terminal { -z[lay.terminal_row()] } else { 0.0 };
     for i in (1..lay.n).rev() {
         y += z[lay.row(i, row::GAP_HI)] - z[lay.row(i, row::GAP_LO)];
         z[i - 1] = y;
@@ -774,7 +852,8 @@ fn is_slack(lay: Layout, col: usize) -> bool {
     lay.soft && col >= 1 && col < lay.v(lay.n) && (col - 1) % 5 >= 3
 }
 
-/// Slacks at their least values given S and V: the gap rows hold with equality or slack.
+/// Slacks at their least values given S and V: the gap rows (and the terminal row, which
+/// shares the last stage's sl) hold with equality or slack.
 fn clean_slacks(lay: Layout, p: &HorizonProblem, x: &mut [f64]) {
     if !lay.soft {
         return;
@@ -783,6 +862,12 @@ fn clean_slacks(lay: Layout, p: &HorizonProblem, x: &mut [f64]) {
         let term = p.gap_term(i, x[lay.s(i)], x[lay.v(i)]);
         x[lay.sl(i)] = p.band.below(term);
         x[lay.su(i)] = p.band.above(term);
+    }
+    if lay.terminal {
+        let last = lay.n - 1;
+        let a = (x[lay.v(lay.n)] - x[lay.v(last)]) / p.dt;
+        let short = p.terminal_shortfall(x[lay.s(last)], x[lay.v(last)], a);
+        x[lay.sl(last)] = x[lay.sl(last)].max(short);
     }
 }
 
@@ -793,10 +878,17 @@ fn clean_slack_multipliers(lay: Layout, st: &SqpSettings, z: &mut [f64]) {
     }
     for i in 1..lay.n {
         let (glo, ghi) = (lay.row(i, row::GAP_LO), lay.row(i, row::GAP_HI));
-        z[glo] = z[glo].clamp(0.0, st.penalty_below);
+        let below = st.penalty_below;
+        z[glo] = z[glo].clamp(0.0, below);
         z[ghi] = z[ghi].clamp(0.0, st.penalty_above);
-        z[lay.row(i, row::SL_LO)] = st.penalty_below - z[glo];
-        z[lay.row(i, row::SU_LO)] = st.penalty_above - z[ghi];
+        let mut shared = z[glo];
+        if lay.terminal && i == lay.n - 1 {
+            let t = lay.terminal_row();
+            z[t] = z[t].clamp(0.0, below - z[glo]);
+            shared += z[t];
+        }
+        z[lay.row(i, lay.sl_lo())] = below - shared;
+        z[lay.row(i, lay.su_lo())] = st.penalty_above - z[ghi];
     }
 }
 
@@ -853,27 +945,40 @@ fn fill_bounds(lay: Layout, p: &HorizonProblem, ub: &mut [f64]) {
     for r in 0..lay.eq_rows() {
         ub[r] = 0.0;
     }
-    ub[lay.row0(row::A_HI0)] = p.a_max;
-    ub[lay.row0(row::A_LO0)] = -p.a_min;
+    let (lo, hi) = p.accel_bounds(0);
+    ub[lay.row0(row::A_HI0)] = hi;
+    ub[lay.row0(row::A_LO0)] = -lo;
+    if let Some((down, up)) = p.jerk_steps() {
+        ub[lay.row0(row::J_HI0)] = p.a_prev + up;
+        ub[lay.row0(row::J_LO0)] = down - p.a_prev;
+    }
+    if let Some(bound) = p.terminal_bound() {
+        ub[lay.terminal_row()] = bound;
+    }
     ub[lay.row0(row::B_HI0)] = vm.b_max;
     ub[lay.row0(row::B_LO0)] = 0.0;
     ub[lay.row0(row::U_HI0)] = vm.u_max;
     ub[lay.row0(row::U_LO0)] = 0.0;
     for i in 1..lay.n {
         let r = |k| lay.row(i, k);
+        let (lo, hi) = p.accel_bounds(i);
         ub[r(row::GAP_LO)] = p.leader_s[i] - p.band.d_min;
         ub[r(row::GAP_HI)] = p.band.d_max - p.leader_s[i];
         ub[r(row::V_HI)] = vm.v_max;
         ub[r(row::V_LO)] = 0.0;
-        ub[r(row::A_HI)] = p.a_max;
-        ub[r(row::A_LO)] = -p.a_min;
+        ub[r(row::A_HI)] = hi;
+        ub[r(row::A_LO)] = -lo;
         ub[r(row::B_HI)] = vm.b_max;
         ub[r(row::B_LO)] = 0.0;
         ub[r(row::U_HI)] = vm.u_max;
         ub[r(row::U_LO)] = 0.0;
+        if let Some((down, up)) = p.jerk_steps() {
+            ub[r(row::JERK_HI)] = up;
+            ub[r(row::JERK_LO)] = down;
+        }
         if lay.soft {
-            ub[r(row::SL_LO)] = 0.0;
-            ub[r(row::SU_LO)] = 0.0;
+            ub[r(lay.sl_lo())] = 0.0;
+            ub[r(lay.su_lo())] = 0.0;
         }
     }
 }
@@ -892,6 +997,10 @@ fn constraint_values(lay: Layout, p: &HorizonProblem, x: &[f64], e: &[StageEval]
     val[lay.row0(row::B_LO0)] = -s0.b;
     val[lay.row0(row::U_HI0)] = s0.u;
     val[lay.row0(row::U_LO0)] = -s0.u;
+    if lay.jerk {
+        val[lay.row0(row::J_HI0)] = s0.a;
+        val[lay.row0(row::J_LO0)] = -s0.a;
+    }
     for i in 1..n {
         let s = e[i];
         let r = |k| lay.row(i, k);
@@ -907,10 +1016,20 @@ fn constraint_values(lay: Layout, p: &HorizonProblem, x: &[f64], e: &[StageEval]
         val[r(row::B_LO)] = -s.b;
         val[r(row::U_HI)] = s.u;
         val[r(row::U_LO)] = -s.u;
-        if lay.soft {
-            val[r(row::SL_LO)] = -sl;
-            val[r(row::SU_LO)] = -su;
+        if lay.jerk {
+            val[r(row::JERK_HI)] = s.a - e[i - 1].a;
+            val[r(row::JERK_LO)] = e[i - 1].a - s.a;
         }
+        if lay.soft {
+            val[r(lay.sl_lo())] = -sl;
+            val[r(lay.su_lo())] = -su;
+        }
+    }
+    if lay.terminal {
+        let last = n - 1;
+        let e = e[last];
+        let sl = if lay.soft { x[lay.sl(last)] } else { 0.0 };
+        val[lay.terminal_row()] = x[lay.s(last)] + p.stopping_distance(e.v, e.a).d - sl;
     }
 }
 
