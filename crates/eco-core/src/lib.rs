@@ -4,7 +4,8 @@
 //! - [`vehicle`], [`fuel`], [`road`], [`cycle`]: the model and its inputs;
 //! - [`problem`]: the horizon problem; [`planner`]: the planners behind one trait;
 //! - [`simulate`]: the closed loop; [`metrics`]: what a run is judged by;
-//! - [`optimum`]: the clairvoyant whole-window optimum, the bound on any controller's fuel.
+//! - [`optimum`]: the clairvoyant whole-window optimum, the bound on any controller's fuel;
+//! - [`score`]: scoring a driven trace with energy models the planner did not optimise.
 
 pub mod cycle;
 pub mod error;
@@ -15,6 +16,7 @@ pub mod optimum;
 pub mod planner;
 pub mod problem;
 pub mod road;
+pub mod score;
 pub mod settings;
 pub mod simulate;
 pub mod sparse;
