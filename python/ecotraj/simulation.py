@@ -260,6 +260,15 @@ class SimulationResult:
             for row in zip(*data):
                 w.writerow([_csv_cell(x) for x in row])
 
+    def score(self, scorer: str, **options: Any) -> dict:
+        """The run under an energy model the planner did not optimise (``polynomial``,
+        ``engine-map``, ``fastsim``, ``fastsim-shipped``, ``sumo-emissions``): ``fuel_ml``,
+        ``l_per_100km``, ``leader_fuel_ml``, ``leader_l_per_100km``, ``saving_vs_leader_pct``,
+        ``flagged_steps`` and the scorer's details; see :mod:`ecotraj.scoring`."""
+        from ecotraj.scoring import score_result  # noqa: PLC0415 (only when asked for)
+
+        return score_result(self, scorer, **options)
+
     def __repr__(self) -> str:
         e = self.summary["ego"]
         return (

@@ -10,6 +10,7 @@ mod fit;
 mod objects;
 mod optimum;
 mod planner;
+mod score;
 mod sim;
 
 #[pymodule]
@@ -25,6 +26,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(planner::solve_horizon, m)?)?;
     fit::register(m)?;
     bench::register(m)?;
+    score::register(m)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }
