@@ -15,8 +15,8 @@ help: ## Show this help
 
 # maturin builds in its own target folder: sharing target/ with cargo test (other features,
 # another PYO3 environment) made every install rebuild from scratch.
-install: ## Build the Rust extension (release) and install ecotraj with its deps (editable, with pytest and Dask)
-	CARGO_TARGET_DIR=target/maturin $(PIP) install $(BUILD_ISOLATION) -e '.[dev,dask]'
+install: ## Build the Rust extension (release) and install ecotraj with its deps (editable, with pytest, Dask, FASTSim and SUMO)
+	CARGO_TARGET_DIR=target/maturin $(PIP) install $(BUILD_ISOLATION) -e '.[dev,dask,fastsim,sumo]'
 
 # The demo compares the three planners on the first 300 s of HWFET's paper window (12..750 s):
 # the NLP (IPOPT, about 10 ms a step) over the whole window would take the demo past two minutes

@@ -127,9 +127,16 @@ class RunSpec:
     d_max: float
     d_init: float
     time_headway: float
+    #: Scorers to score the run with (``ecotraj.scoring``); part of the key only when set.
+    scorers: tuple = ()
 
     def inputs(self) -> dict:
-        return dataclasses.asdict(self)
+        d = dataclasses.asdict(self)
+        if not d["scorers"]:
+            del d["scorers"]
+        else:
+            d["scorers"] = list(d["scorers"])
+        return d
 
     @property
     def key(self) -> str:
@@ -172,7 +179,9 @@ class RunSpec:
 
     @classmethod
     def from_inputs(cls, inputs: Mapping[str, Any]) -> "RunSpec":
-        return cls(**{f.name: inputs[f.name] for f in dataclasses.fields(cls)})
+        fields = {f.name: inputs[f.name] for f in dataclasses.fields(cls) if f.name in inputs}
+        fields["scorers"] = tuple(fields.get("scorers", ()))
+        return cls(**fields)
 
     def __str__(self) -> str:
         return f"{self.agent} {self.cycle} {self.road} {self.start_s:g}..{self.end_s:g} s"
@@ -287,11 +296,13 @@ def make_grid(
     start: Optional[float] = None,
     end: Optional[float] = None,
     dt: float = 0.1,
+    scorers: Sequence[str] = (),
 ) -> list[RunSpec]:
     """The runs of a grid, in a stable order (vehicle, planner, horizon, slope prediction,
     cycle, road). Names are checked here (an unknown one raises); a window that does not fit
     a cycle is not: that run fails and is recorded as failed. ``start``/``end`` default to
-    each cycle's own window (the paper's for a bundled cycle)."""
+    each cycle's own window (the paper's for a bundled cycle). ``scorers``: score every run
+    with these energy models too (``ecotraj.scoring``), recorded under ``scores``."""
     for name, seq in (("vehicles", vehicles), ("cycles", cycles), ("roads", roads), ("planners", planners),
                       ("horizons", horizons), ("slope_predictions", slope_predictions)):
         if not seq:
@@ -310,7 +321,7 @@ def make_grid(
                         for r in roads:
                             specs.append(RunSpec(vehicle=str(v), cycle=str(c), road=str(r), planner=str(p),
                                                  horizon_s=float(h), slope_prediction=bool(sp), start_s=ts, end_s=te,
-                                                 dt_s=float(dt), **settings[p]))
+                                                 dt_s=float(dt), scorers=tuple(scorers), **settings[p]))
     return specs
 
 
@@ -351,6 +362,8 @@ def run_one(spec: RunSpec, keep_trajectory: bool = False, cancel: Optional[threa
                    traceback="".join(traceback.format_exception(type(e), e, e.__traceback__)[-3:]), summary=None)
     else:
         rec.update(status="ok", error=None, summary=result.summary)
+        if spec.scorers:
+            rec["scores"] = _scores(result, spec.scorers)
         if keep_trajectory:
             traj = dict(result.trajectory)
     rec.update(
@@ -362,6 +375,19 @@ def run_one(spec: RunSpec, keep_trajectory: bool = False, cancel: Optional[threa
         ecotraj_version=ecotraj.__version__,
     )
     return rec, traj
+
+
+def _scores(result: Any, scorers: Sequence[str]) -> dict:
+    """Each scorer's figures of a run; a scorer that cannot score it records its error."""
+    import ecotraj
+
+    out: dict[str, Any] = {}
+    for name in scorers:
+        try:
+            out[name] = result.score(name)
+        except ecotraj.EcoError as e:
+            out[name] = {"error": f"{type(e).__name__}: {' '.join(str(e).split())}"}
+    return out
 
 
 def _run_one_in_process(spec: RunSpec, keep_trajectory: bool):

@@ -15,7 +15,7 @@ from typing import Optional, Sequence
 from ecotraj.cli._common import Parser, fail
 
 #: Subcommand modules, in the order ``ecotraj --help`` lists them.
-SUBCOMMANDS = ("simulate", "optimum", "table", "fit", "compare", "bench")
+SUBCOMMANDS = ("simulate", "score", "optimum", "table", "fit", "compare", "bench")
 
 
 def build_parser() -> Parser:

@@ -19,6 +19,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--planner", default="qp", metavar="NAME", help="planner: qp, sqp, nlp, ... (default: qp)")
     p.add_argument("--fuel-model", dest="fuel_model", metavar="MODEL.json",
                    help="the vehicle's fuel model from a file written by `ecotraj fit --out` (default: the vehicle's own)")
+    p.add_argument("--score", metavar="S,..",
+                   help="also score the run with these energy models (polynomial, engine-map, fastsim, fastsim-shipped, "
+                   "sumo-emissions); JSON: a `scores` object keyed by scorer")
     out = p.add_argument_group("output")
     out.add_argument("--json", action="store_true", help="print exactly one JSON object (the summary) on stdout")
     out.add_argument("--csv", metavar="TRAJ.csv", help="write the per-step trajectory to a CSV file")
@@ -34,6 +37,11 @@ def run(args: argparse.Namespace) -> int:
     import ecotraj
     from ecotraj.cli.report import format_summary
 
+    scorers = []
+    if args.score:
+        from ecotraj.scoring import parse_scorers
+
+        scorers = parse_scorers(args.score)
     progress, close = progress_bar(args.progress, "simulate")
     try:
         result = ecotraj.simulate(
@@ -51,6 +59,8 @@ def run(args: argparse.Namespace) -> int:
         result.summary["optimum_fuel_ml"] = bound.summary["fuel_ml"]
         result.summary["optimum_status"] = bound.summary["status"]
         result.summary["gap_to_optimum_pct"] = bound.gap_pct(result.summary["ego"]["l_per_100km"])
+    if scorers:
+        result.summary["scores"] = {name: result.score(name) for name in scorers}
     if args.csv:
         result.to_csv(args.csv)
     if args.plot:
@@ -65,6 +75,9 @@ def run(args: argparse.Namespace) -> int:
             s = result.summary
             sys.stdout.write(f"optimum                {s['optimum_l_per_100km']:.4f} L/100km ({s['optimum_status']}); "
                              f"this run {s['gap_to_optimum_pct']:.2f} % above it\n")
+        for name, sc in result.summary.get("scores", {}).items():
+            sys.stdout.write(f"{name:<22} {sc['l_per_100km']:.4f} L/100km, leader {sc['leader_l_per_100km']:.4f}: "
+                             f"{sc['saving_vs_leader_pct']:+.2f} % vs leader ({sc['flagged_steps']} steps flagged)\n")
         for what, path in (("trajectory", args.csv), ("figure", args.plot)):
             if path:
                 sys.stdout.write(f"{what} written to {path}\n")

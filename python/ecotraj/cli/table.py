@@ -80,6 +80,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--start", type=float, metavar="S", help="window start for every cycle, s of cycle time (default: each cycle's)")
     g.add_argument("--end", type=float, metavar="S", help="window end for every cycle (default: each cycle's)")
     g.add_argument("--dt", type=float, default=0.1, metavar="S", help="step (s) (default: 0.1)")
+    g.add_argument("--score", metavar="S,..",
+                   help="also score every run with these energy models (polynomial, engine-map, fastsim, "
+                   "fastsim-shipped, sumo-emissions) and write their savings in table1_scores.md/.csv")
     r = p.add_argument_group("running")
     r.add_argument("--out", required=True, metavar="DIR", help="output folder (also the resume point)")
     r.add_argument("--jobs", type=int, default=os.cpu_count() or 1, metavar="N",
@@ -123,8 +126,14 @@ def run(args: argparse.Namespace) -> int:
     if args.jobs < 1:
         raise InvalidParameterError(f"invalid --jobs {args.jobs}: must be >= 1")
     weights = sweep.load_weights(args.weights_file) if args.weights_file else None
+    scorers = []
+    if args.score:
+        from ecotraj.scoring import parse_scorers
+
+        scorers = parse_scorers(args.score)
     specs = sweep.make_grid(args.vehicles, args.cycles, args.roads, args.planners, args.horizons,
-                            args.slope_predictions, weights=weights, start=args.start, end=args.end, dt=args.dt)
+                            args.slope_predictions, weights=weights, start=args.start, end=args.end, dt=args.dt,
+                            scorers=scorers)
     scenarios = _fig3_scenarios(args)
     fig_specs = [s for s in specs if (s.vehicle, s.cycle, s.road) in set(scenarios)
                  and s.horizon_s == specs[0].horizon_s and s.slope_prediction == args.slope_predictions[0]]
@@ -155,6 +164,9 @@ def run(args: argparse.Namespace) -> int:
         raise
     sys.stdout.write(written.table1_md)
     sys.stdout.write("\n")
+    if scorers:
+        sys.stdout.write(_write_score_tables(specs, args.out, scorers))
+        sys.stdout.write("\n")
     sys.stdout.write(written.table2_md)
     sys.stdout.write(f"\nwritten to {args.out}: {', '.join(written.files)} ({time.perf_counter() - t0:.1f} s)\n")
     if written.missing:
@@ -164,6 +176,21 @@ def run(args: argparse.Namespace) -> int:
               "--retry-failed runs them again", file=sys.stderr)
         return 1
     return 0
+
+
+def _write_score_tables(specs, out: str, scorers) -> str:
+    """table1_scores.md/.csv: each agent's savings under every scorer, over all runs and per
+    cycle kind; returns the markdown."""
+    from ecotraj.journal import atomic_write_text
+    from ecotraj.scoring import tables as st
+    from ecotraj.sweep import records_for
+
+    records = records_for(specs, out)
+    rows = st.score_rows(specs, records, scorers) + st.score_rows(specs, records, scorers, by_kind=True)
+    md = st.markdown(rows, scorers, "Savings under each scorer (from sums over the runs)")
+    atomic_write_text(os.path.join(out, "table1_scores.md"), md)
+    atomic_write_text(os.path.join(out, "table1_scores.csv"), st.csv_text(rows, scorers))
+    return md
 
 
 if __name__ == "__main__":  # pragma: no cover

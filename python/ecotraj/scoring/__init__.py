@@ -95,7 +95,7 @@ def score_trace(scorer: str, vehicle: Any, trace: Mapping[str, Any], **options: 
         dt = np.diff(time, append=time[-1] + (time[-1] - time[-2]))
         distance = float(np.sum(v * dt + 0.5 * a * dt * dt))
     out["distance_m"] = float(distance)
-    out["l_per_100km"] = 100.0 * out["fuel_ml"] / out["distance_m"]
+    out["l_per_100km"] = 100.0 * out["fuel_ml"] / out["distance_m"] if out["distance_m"] > 0 else math.nan
     return out
 
 

@@ -1,0 +1,50 @@
+"""``ecotraj score``: score a saved trajectory (``ecotraj simulate --csv``) with energy models
+the planner did not optimise."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "score",
+        help="score a saved trajectory with energy models (engine map, FASTSim, SUMO)",
+        description="Score a trajectory CSV written by `ecotraj simulate --csv` (columns time_s, v_m_s, a_m_s2, "
+        "grade_rad; the leader from leader_s_m and leader_v_m_s when there) with each scorer.",
+    )
+    p.add_argument("trajectory", metavar="TRAJ.csv", help="trajectory CSV (ecotraj simulate --csv)")
+    p.add_argument("--vehicle", default="truck", metavar="{sedan,truck}|PATH.json",
+                   help="the vehicle that drove it (default: truck)")
+    p.add_argument("--road", default="flat", metavar="{flat,rolling,steep}|PATH.csv",
+                   help="the road it was driven on, for the leader's grade (checked against the grade column) "
+                   "(default: flat)")
+    p.add_argument("--scorer", default="engine-map", metavar="S,..",
+                   help="scorers: polynomial, engine-map, fastsim, fastsim-shipped, sumo-emissions (default: engine-map)")
+    p.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ecotraj import scoring
+    from ecotraj.simulation import _json_safe, load_vehicle
+
+    scorers = scoring.parse_scorers(args.scorer)
+    vehicle = load_vehicle(args.vehicle)
+    traj = scoring.read_trajectory_csv(args.trajectory)
+    scoring.check_road(traj, args.road, args.trajectory)
+    ego = {k: traj[k] for k in ("time", "v", "a", "grade")}
+    leader = scoring.leader_of_csv(traj, args.road)
+    scores = {name: scoring.score_run(name, vehicle, ego, leader) for name in scorers}
+    if args.json:
+        out = {"trajectory": args.trajectory, "vehicle": vehicle.name, "road": args.road, "scores": scores}
+        sys.stdout.write(json.dumps(_json_safe(out), allow_nan=False) + "\n")
+        return 0
+    for name, sc in scores.items():
+        line = f"{name:<16} {sc['fuel_ml']:.2f} ml, {sc['l_per_100km']:.4f} L/100km"
+        if "leader_l_per_100km" in sc:
+            line += f"; leader {sc['leader_l_per_100km']:.4f} L/100km, {sc['saving_vs_leader_pct']:+.2f} % vs leader"
+        sys.stdout.write(line + f" ({sc['flagged_steps']} steps flagged)\n")
+    return 0
