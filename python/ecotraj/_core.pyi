@@ -177,6 +177,22 @@ def preset_settings(name: str) -> dict[str, float]: ...
 def planner_names() -> list[str]: ...
 def solve_horizon(planner: str, problem: Mapping[str, Any]) -> dict[str, Any]: ...
 
+# Scoring (crates/eco-py/src/score.rs; the friendly front end is ecotraj.scoring).
+def score_trace(
+    vehicle: Vehicle,
+    scorer_name: str,
+    time: Sequence[float],
+    v: Sequence[float],
+    a: Sequence[float],
+    grade: Sequence[float],
+    *,
+    distance_m: float | None = None,
+    upshift_rad_s: float | None = None,
+    cut_off: bool = True,
+) -> dict[str, Any]: ...
+def leader_trace(cycle: Cycle, road: Road, dt: float, start: float, end: float) -> dict[str, Any]: ...
+def rust_scorer_names() -> list[str]: ...
+
 # The benchmark binding (crates/eco-py/src/bench.rs; the friendly front end is ecotraj.bench).
 def solve_sequence(planner: str, problems: Sequence[Mapping[str, Any]], *, repeat: int = 1) -> dict[str, Any]:
     """Solves the problems in order with one Rust planner (warm as in the closed loop), each
