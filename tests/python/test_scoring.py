@@ -145,3 +145,29 @@ def test_table_score_columns(tmp_path):
     assert float(qp["polynomial vs leader (%)"]) == pytest.approx(float(t1["Truck-QP-5"]["improvement_pct"]), abs=0.01)
     assert sqp["engine-map vs QP (%)"] != "" and qp["engine-map vs QP (%)"] == ""
     assert ("Truck-SQP-5", "stop-and-go") in rows
+
+
+def test_fastsim_without_its_power_ramp_keeps_the_trace_and_the_grade(monkeypatch):
+    """On the leader's NYCC trace over the steep road the shipped Fusion, with its engine power
+    ramp, misses the trace and FASTSim 3.1.0 then holds the grade; the adapter's setting (full
+    power at once) misses nothing and keeps the grade."""
+    fastsim = pytest.importorskip("fastsim")
+    from ecotraj.scoring import fastsim as adapter
+
+    cycle, road = ecotraj.Cycle.standard("NYCC"), ecotraj.Road.preset("steep")
+    trace = ecotraj._core.leader_trace(cycle, road, 0.1, *cycle.default_window)
+    ours = scoring.score_trace("fastsim-shipped", "sedan", trace)
+    assert ours["trace_misses"] == 0 and ours["grade_frozen_from_step"] is None
+
+    plain = adapter.fastsim_vehicle
+
+    def with_the_ramp(vehicle, body="project"):
+        d, name = plain(vehicle, body)
+        shipped = fastsim.Vehicle.from_resource(adapter.VEHICLES[vehicle.name]).to_pydict()
+        d["pt_type"]["Conv"]["fc"]["pwr_out_max_init_watts"] = shipped["pt_type"]["Conv"]["fc"]["pwr_out_max_init_watts"]
+        return d, name
+
+    monkeypatch.setattr(adapter, "fastsim_vehicle", with_the_ramp)
+    ramped = scoring.score_trace("fastsim-shipped", "sedan", trace)
+    assert ramped["trace_misses"] > 0 and ramped["grade_frozen_from_step"] is not None
+    assert ramped["flagged_steps"] >= len(trace["time"]) - ramped["grade_frozen_from_step"]
