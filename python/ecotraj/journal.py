@@ -304,6 +304,10 @@ def flatten_record(rec: Mapping[str, Any]) -> dict:
         _flatten("settings_", summary["settings"], row)
     if isinstance(rec.get("bound"), Mapping):
         _flatten("bound_", rec["bound"], row)
+    for name, score in (rec.get("scores") or {}).items():  # score_<scorer>_<figure>
+        for k in ("fuel_ml", "l_per_100km", "leader_l_per_100km", "saving_vs_leader_pct", "flagged_steps", "error"):
+            if k in score:
+                row[f"score_{name}_{k}"] = score[k]
     for k in TAIL_COLUMNS:
         row[k] = rec.get(k)
     return row

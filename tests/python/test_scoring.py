@@ -145,8 +145,12 @@ def test_table_score_columns(tmp_path):
     assert float(qp["polynomial vs leader (%)"]) == pytest.approx(float(t1["Truck-QP-5"]["improvement_pct"]), abs=0.01)
     assert sqp["engine-map vs QP (%)"] != "" and qp["engine-map vs QP (%)"] == ""
     assert ("Truck-SQP-5", "stop-and-go") in rows
+    runs = list(csv.DictReader((tmp_path / "runs.csv").open()))
+    assert all(float(r["score_polynomial_fuel_ml"]) == pytest.approx(float(r["ego_fuel_ml"]), rel=1e-12) for r in runs)
+    assert all(float(r["score_engine-map_saving_vs_leader_pct"]) < 100 for r in runs)
 
 
+@pytest.mark.filterwarnings("ignore::DeprecationWarning")
 def test_fastsim_without_its_power_ramp_keeps_the_trace_and_the_grade(monkeypatch):
     """On the leader's NYCC trace over the steep road the shipped Fusion, with its engine power
     ramp, misses the trace and FASTSim 3.1.0 then holds the grade; the adapter's setting (full
