@@ -62,6 +62,13 @@ pub fn leader_trace<'py>(
     to_py_value(py, serde_json::to_value(&trace))
 }
 
+/// Checks a trace's columns (the errors of `Trace::new`) without scoring it: the Python
+/// scorers' traces go through the same checks as the Rust ones'.
+#[pyfunction]
+pub fn check_trace(time: Vec<f64>, v: Vec<f64>, a: Vec<f64>, grade: Vec<f64>) -> PyResult<()> {
+    Trace::new(time, v, a, grade).map(|_| ()).map_err(to_py)
+}
+
 /// The names of the scorers computed in Rust.
 #[pyfunction]
 pub fn rust_scorer_names() -> Vec<&'static str> {
@@ -72,5 +79,6 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(score_trace, m)?)?;
     m.add_function(wrap_pyfunction!(leader_trace, m)?)?;
     m.add_function(wrap_pyfunction!(rust_scorer_names, m)?)?;
+    m.add_function(wrap_pyfunction!(check_trace, m)?)?;
     Ok(())
 }

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import csv
 import math
-import os
 from typing import Any, Mapping, Optional, Sequence, Union
 
 import numpy as np
@@ -81,7 +80,7 @@ def score_trace(scorer: str, vehicle: Any, trace: Mapping[str, Any], **options: 
         out["rate_ml_s"] = np.asarray(out["rate_ml_s"], dtype=float)
         out["gear"] = np.asarray(out["gear"], dtype=np.int64)
         return out
-    _core.score_trace(veh, "polynomial", time.tolist(), v.tolist(), a.tolist(), grade.tolist())  # checks the trace
+    _core.check_trace(time.tolist(), v.tolist(), a.tolist(), grade.tolist())
     if name in ("fastsim", "fastsim-shipped"):
         from ecotraj.scoring import fastsim
 
@@ -117,11 +116,15 @@ def score_run(scorer: str, vehicle: Any, ego: Mapping[str, Any], leader: Optiona
     out["flagged_steps"] = e["flagged_steps"]
     if leader is not None:
         out["leader_flagged_steps"] = lead["flagged_steps"]
-    for extra in ("modes", "trace_misses", "emission_class", "fastsim_vehicle", "grade_frozen_from_step"):
-        if extra in e:
-            out[extra] = e[extra]
-            if leader is not None and extra in lead and extra in ("modes", "trace_misses", "grade_frozen_from_step"):
-                out[f"leader_{extra}"] = lead[extra]
+    # The scorer's details: per trace (ego, and the leader's as leader_*) and its model.
+    for k in ("modes", "trace_misses", "grade_frozen_from_step"):
+        if k in e:
+            out[k] = e[k]
+            if leader is not None:
+                out[f"leader_{k}"] = lead[k]
+    for k in ("emission_class", "fastsim_vehicle"):
+        if k in e:
+            out[k] = e[k]
     if options:
         out["options"] = dict(options)
     return out

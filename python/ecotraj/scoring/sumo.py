@@ -52,18 +52,19 @@ def tool() -> tuple[str, dict]:
 
 
 def score_trace(vehicle: Any, time: np.ndarray, v: np.ndarray, a: np.ndarray, grade: np.ndarray,
-                emission_class: Optional[str] = None) -> dict:
-    """Runs the tool on the trace; the fuel per step (ml/s) and in total."""
-    key = vehicle.name.lower()
-    if emission_class is None:
-        if key not in CLASSES:
-            raise InvalidParameterError(
-                f"invalid parameter `emission_class`: vehicle `{vehicle.name}` has no default HBEFA4 class "
-                "(known: sedan, truck); pass one, e.g. HBEFA4/PC_petrol_Euro-6ab"
-            )
-        emission_class, density = CLASSES[key]
-    else:
-        density = 0.85 if "diesel" in emission_class.lower() or "_D_" in emission_class else 0.745
+                emission_class: Optional[str] = None, density_g_per_ml: Optional[float] = None) -> dict:
+    """Runs the tool on the trace; the fuel per step (ml/s) and in total. ``emission_class``
+    and ``density_g_per_ml`` (of its fuel) default to the preset's (:data:`CLASSES`)."""
+    default_class, default_density = CLASSES.get(vehicle.name.lower(), (None, None))
+    emission_class = emission_class or default_class
+    density = density_g_per_ml or default_density
+    if emission_class is None or density is None:
+        raise InvalidParameterError(
+            f"invalid parameter `emission_class`: vehicle `{vehicle.name}` has no default HBEFA4 class "
+            "(known: sedan, truck); pass emission_class (e.g. HBEFA4/PC_petrol_Euro-6ab) and density_g_per_ml"
+        )
+    if not (isinstance(density, (int, float)) and math.isfinite(density) and density > 0):
+        raise InvalidParameterError(f"invalid parameter `density_g_per_ml`: must be a number > 0, got {density!r}")
     exe, env = tool()
     with tempfile.TemporaryDirectory(prefix="ecotraj-sumo-") as tmp:
         timeline = os.path.join(tmp, "timeline.csv")
