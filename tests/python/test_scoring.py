@@ -41,6 +41,7 @@ def test_engine_map_idles_and_cuts_the_fuel():
     truck = ecotraj.Vehicle.preset("truck")
     still = scoring.score_trace("engine-map", truck, _trace(0.0, [0.0] * 20))
     assert np.all(still["rate_ml_s"] == 0.058) and still["modes"]["idle"] == 20
+    assert still["distance_m"] == 0.0 and np.isnan(still["l_per_100km"])
     cut = scoring.score_trace("engine-map", truck, _trace(20.0, [-1.0] * 10))
     assert cut["fuel_ml"] == 0.0 and cut["modes"]["overrun"] == 10
     no_cut = scoring.score_trace("engine-map", truck, _trace(20.0, [-1.0] * 10), cut_off=False)

@@ -77,6 +77,8 @@ def score_trace(scorer: str, vehicle: Any, trace: Mapping[str, Any], **options: 
             raise InvalidParameterError(f"invalid parameter `{sorted(unknown)[0]}`: not an option of scorer `{name}`")
         out = _core.score_trace(veh, name, time.tolist(), v.tolist(), a.tolist(), grade.tolist(),
                                 distance_m=None if distance is None else float(distance), **options)
+        if out["l_per_100km"] is None:  # no distance (a vehicle standing): no L/100km
+            out["l_per_100km"] = math.nan
         out["rate_ml_s"] = np.asarray(out["rate_ml_s"], dtype=float)
         out["gear"] = np.asarray(out["gear"], dtype=np.int64)
         return out
