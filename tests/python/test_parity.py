@@ -196,3 +196,49 @@ def test_nlp_runs_in_the_rust_loop_timed_by_rust(closed_loops):
     assert 0 < e["solve_ms"]["p50"] <= e["solve_ms"]["p95"] <= e["solve_ms"]["max"]
     assert e["iterations_mean"] >= 1
     assert np.all(r.trajectory["kkt_residual"] <= 1e-6)
+
+
+# ---------------------------------------------------------------------------------------------
+# The default presets' problems: jerk rows and the terminal safe-stopping condition
+# ---------------------------------------------------------------------------------------------
+
+
+def _leader(v0: float, segments: list[tuple[float, float]], dt: float = 0.1) -> ecotraj.Cycle:
+    """A leader of constant-acceleration segments (duration s, acceleration m/s^2)."""
+    t, v = [0.0], [v0]
+    for duration, a in segments:
+        for _ in range(int(round(duration / dt))):
+            v.append(max(v[-1] + a * dt, 0.0))
+            t.append(t[-1] + dt)
+    return ecotraj.Cycle(np.array(t), np.array(v), name="above-vmax-then-stop")
+
+
+@pytest.mark.parametrize("vehicle,horizon", [("truck", 5.0), ("sedan", 10.0)])
+def test_sqp_matches_ipopt_with_jerk_rows_and_the_terminal_condition(vehicle, horizon):
+    """A leader above v_max that then slows to a stop at 1.5 m/s^2: while the ego closes in,
+    its plans end where the terminal condition lets them stop. The SQP and IPOPT solve the
+    same problem: the objective within 1e-6 (relative, with an absolute floor of 1e-6: the
+    sedan's objective can cross zero), every variable within 1e-4."""
+    pytest.importorskip("casadi")
+    import casadi as ca
+
+    from ecotraj.nlp import _stopping_distance, _terminal_bound, reference_planner, validate_problem
+
+    cycle = _leader(25.0, [(8.0, 1.0), (60.0, 0.0), (22.0, -1.5), (10.0, 0.0)])
+    run = ecotraj.simulate(vehicle, cycle, "flat", "sqp", horizon=horizon, start=80.0, end=100.0,
+                           d_init=60.0, record_problems_every=10)
+    ipopt = reference_planner()
+    binding = 0
+    for k, p in enumerate(run.problems):
+        assert p["jerk_max"] == 1.0 and p["leader_decel"] == 3.0
+        live = ipopt.plan(p)
+        r = _core.solve_horizon("sqp", p)
+        assert r["status"] == live["status"] != "failed", (k, r["status"], live["status"])
+        gap = abs(r["objective"] - live["objective"])
+        assert gap <= 1e-6 * max(1.0, abs(live["objective"])), (k, r["objective"], live["objective"])
+        for key in VARIABLES:
+            assert np.max(np.abs(np.asarray(r[key]) - live[key])) <= VAR_ATOL, (k, key)
+        stop = float(_stopping_distance(ca, live["v"][-1], live["a"][-1], -p["a_min"], p["jerk_max"]))
+        binding += abs(live["s"][-1] + stop - _terminal_bound(validate_problem(p))) < 1e-4
+    assert binding >= 3, f"the terminal condition binds on only {binding} of {len(run.problems)} problems"
+
