@@ -392,19 +392,23 @@ impl Workspace {
 }
 
 impl Workspace {
-    /// The previous active set shifted one stage (the last stage repeated), solved and
-    /// corrected by the active-set method; true if that reached the QP's optimum.
-    fn try_active_set(&mut self, lay: Layout) -> bool {
+    /// The previous active set shifted one stage (the last stage repeated), or with `shift`
+    /// false the last solve's as it is (a re-solve after the terminal row was linearised
+    /// again), solved and corrected by the active-set method; true if that reached the QP's
+    /// optimum.
+    fn try_active_set(&mut self, lay: Layout, shift: bool) -> bool {
         let stage0_from: &[usize] = if lay.jerk { &[A_HI, A_LO, JERK_HI, JERK_LO] } else { &[A_HI, A_LO] };
-        shift_active_set(
-            &mut self.active,
-            lay.n,
-            lay.stage_rows(),
-            |i, k| lay.stage_row(i, k),
-            |j| lay.stage_row(0, j),
-            stage0_from,
-            lay.n - 1,
-        );
+        if shift {
+            shift_active_set(
+                &mut self.active,
+                lay.n,
+                lay.stage_rows(),
+                |i, k| lay.stage_row(i, k),
+                |j| lay.stage_row(0, j),
+                stage0_from,
+                lay.n - 1,
+            );
+        }
         let Some(eqp) = self.eqp.as_mut() else { return false };
         // The QP in x itself: gradient q at x = 0, residual b; its multipliers solved for
         // whole (the previous plan's, unshifted, made a worse start: a 100x larger median KKT
@@ -481,9 +485,9 @@ impl QpPlanner {
             if let Err(e) = updated {
                 return Err(EcoError::Solver(format!("QP data update: {e}")));
             }
-            // The shifted active set seeds the first solve only: a re-solve's set is the last one's.
-            let warm =
-                pass == 0 && self.settings.active_set_warm_start && work.active_seeds && work.try_active_set(lay);
+            // The shifted active set seeds the first solve; a re-solve starts from the last one's.
+            let seeded = if pass == 0 { work.active_seeds } else { ok };
+            let warm = self.settings.active_set_warm_start && seeded && work.try_active_set(lay, pass == 0);
             out.iterations += 1;
             ok = warm || {
                 work.solver.solve();
