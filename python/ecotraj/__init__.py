@@ -26,6 +26,7 @@ from ecotraj._core import (
     preset_settings,
     solve_horizon,
 )
+from ecotraj.extras import MissingExtraError
 from ecotraj.fit import FitResult, fit_fuel_model, load_fuel_model
 from ecotraj.simulation import (
     SimulationResult,
@@ -42,6 +43,7 @@ __all__ = [
     "FitResult",
     "InternalError",
     "InvalidParameterError",
+    "MissingExtraError",
     "PlannerError",
     "Road",
     "SimulationResult",

@@ -223,3 +223,4 @@ def fit_fuel_model(
 
 def load_fuel_model(path: str) -> dict[str, Any]:
     """``{"o": [5 floats], "c": [3 floats], "idle_rate": float}`` from a model file."""
+def truck_drivetrain_toml() -> str: ...

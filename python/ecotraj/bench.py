@@ -129,6 +129,9 @@ def solve_nlp(config: str, problems: Sequence[Mapping[str, Any]], *, name: Optio
               progress: Optional[Callable[[int, int], Any]] = None) -> dict:
     """An NLP planner (``NlpPlanner(config)``) over the sequence, timed around ``plan()``; the
     solver builds before the first timed solve (outside the timing)."""
+    from ecotraj.extras import require
+
+    require("nlp", f"planner `{name or config}`")
     try:
         from ecotraj.nlp import NlpPlanner, fatrop_available  # noqa: PLC0415 (CasADi only when asked for)
     except ModuleNotFoundError as e:

@@ -170,7 +170,7 @@ def fit_fuel_model(
     max_torque: Optional[PathLike] = None,
     drivetrain: Optional[PathLike] = None,
     *,
-    constrained: bool = False,
+    constrained: bool = True,
     sampling: str = "physical",
     low_speed: str = "drop",
     speed_range: Optional[Sequence[float]] = None,
@@ -183,14 +183,15 @@ def fit_fuel_model(
 
     - ``map``: BSFC map CSV (``speed_rad_s,torque_nm,bsfc_g_per_kwh``) and ``max_torque``: its
       full-load curve CSV (``speed_rad_s,max_torque_nm``); both or neither: neither is the
-      shipped truck engine (``engines/``);
-    - ``drivetrain``: a TOML file (see ``engines/truck_drivetrain.toml``); default the truck's;
+      shipped truck engine;
+    - ``drivetrain``: a TOML file (``ecotraj._core.truck_drivetrain_toml()`` is the truck's,
+      a template); default the truck's;
     - ``constrained``: every coefficient >= 0 and every fitted rate >= the idle rate (the
-      paper's fit); default False (plain least squares, as ``ecotraj fit`` without
-      ``--constrained``);
+      paper's fit); default True (False: plain least squares, whose negative coefficients the
+      planners would then optimise, as ``ecotraj fit --unconstrained``);
     - ``sampling``: ``physical`` (default: only operating points the engine can reach) or
       ``paper-code`` (as the authors' code; reproduces the published fit quality, see
-      engines/README.md);
+      crates/eco-core/data/engines/README.md in the source);
     - ``low_speed``: ``drop`` (default) or ``slip-clutch``, below the lowest gear's idle speed;
     - ``speed_range`` (m/s), ``speed_points``, ``accel_range`` (apparent acceleration, m/s^2),
       ``accel_points``: the sampling grid, default the paper's 0..30 x 300 and 0..2 x 20;
@@ -274,8 +275,14 @@ def _sample_grid(result: FitResult) -> Tuple[np.ndarray, np.ndarray, np.ndarray,
 def plot_fit(result: FitResult, path: Optional[PathLike] = None, title: Optional[str] = None):
     """Draws the paper's Fig. 2: (a) the fitted F(v, u) over the sampled (v, u) with contour
     labels and the general region, (b) the gear chosen for each sample. Writes a PNG when
-    ``path`` is given; returns the matplotlib figure."""
-    import matplotlib
+    ``path`` is given; returns the matplotlib figure.
+
+    Raises:
+        MissingExtraError: matplotlib (the extra ``plot``) is not installed.
+    """
+    from ecotraj.extras import require
+
+    matplotlib = require("plot", "the fit's figure")
 
     if path is not None:
         matplotlib.use("Agg", force=False)

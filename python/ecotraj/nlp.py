@@ -602,6 +602,9 @@ class NlpPlanner:
         violation_tolerance: float = 1e-6,
         name: str | None = None,
     ) -> None:
+        from ecotraj.extras import require
+
+        require("nlp", "planner `nlp`")
         if config not in CONFIGS:
             raise ValueError(f"config must be one of {', '.join(CONFIGS)}, got {config!r}")
         if solver is None:

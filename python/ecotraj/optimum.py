@@ -101,8 +101,14 @@ def solve_ipopt(problem: Mapping[str, Any], start: Optional[Mapping[str, np.ndar
 
     ``start``: a closed-loop record on the window (``v``, ``a``, ``b`` per step) as the initial
     guess (default: the leader's speeds). Returns ``objective``, ``v`` (K + 1), ``s`` (K),
-    ``a``, ``b``, ``status``, ``iterations``, ``solve_s``."""
-    import casadi as ca
+    ``a``, ``b``, ``status``, ``iterations``, ``solve_s``.
+
+    Raises:
+        MissingExtraError: CasADi (the extra ``nlp``) is not installed.
+    """
+    from ecotraj.extras import require
+
+    ca = require("nlp", "the IPOPT optimum")
 
     p = problem
     K = len(p["leader_s"])

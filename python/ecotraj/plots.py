@@ -12,8 +12,12 @@ import os
 from typing import Any, Optional, Sequence, Union
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
+
+from ecotraj.extras import require
+
+require("plot", "plotting")
+from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402 (after the extra's check)
+from matplotlib.figure import Figure  # noqa: E402
 
 __all__ = ["plot_run", "plot_runs"]
 

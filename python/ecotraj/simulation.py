@@ -189,6 +189,9 @@ def load_vehicle(vehicle: Union[str, PathLike, Vehicle, Mapping[str, Any]]) -> V
 
 def _nlp_planner() -> Any:
     """The CasADi/IPOPT reference planner, imported only when asked for."""
+    from ecotraj.extras import require
+
+    require("nlp", "planner `nlp`")
     try:
         from ecotraj.nlp import NlpPlanner  # noqa: PLC0415 (lazy on purpose)
     except ModuleNotFoundError as e:

@@ -704,10 +704,10 @@ def _run_processes(pending, jobs, keep, record) -> None:
 
 
 def _run_dask(pending, scheduler, keep, record, timeout: float) -> None:
-    try:
-        from distributed import Client, as_completed
-    except ModuleNotFoundError:
-        raise EcoError("--scheduler needs Dask: pip install 'ecotraj[dask]'") from None
+    from ecotraj.extras import require
+
+    require("dask", "a Dask scheduler (--scheduler)")
+    from distributed import Client, as_completed
     import uuid
 
     try:

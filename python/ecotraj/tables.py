@@ -391,6 +391,9 @@ def _csv(rows: Sequence[Any], columns) -> str:
 def plot_saving_vs_solve_time(rows: Sequence[AgentRow], path: str) -> None:
     """Fuel saving vs the leader (%) against the mean solve time per step (ms, log scale),
     one point per agent, marker by vehicle, colour by planner."""
+    from ecotraj.extras import require
+
+    require("plot", "the table's figures")
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 

@@ -16,7 +16,7 @@ from ecotraj.fit import FitResult, fit_fuel_model, load_fuel_model, plot_fit, wi
 from conftest import SHORT, run_cli
 
 ROOT = Path(__file__).resolve().parents[2]
-ENGINES = ROOT / "engines"
+ENGINES = ROOT / "crates" / "eco-core" / "data" / "engines"
 MAP = ENGINES / "truck_bsfc_map.csv"
 CURVE = ENGINES / "truck_max_torque.csv"
 DRIVETRAIN = ENGINES / "truck_drivetrain.toml"
@@ -51,7 +51,23 @@ def test_json_is_one_object_with_the_documented_keys():
     assert all(isinstance(x, float) for x in d["o"] + d["c"])
     assert d["samples"] == 5620 and d["dropped"] == 380
     assert 0 < d["mean_abs_error_general_ml_s"] < d["mean_abs_error_ml_s"] < d["max_abs_error_ml_s"]
-    assert d["constrained"] is False and d["sampling"] == "physical"
+    assert d["constrained"] is True and d["sampling"] == "physical"  # the published kind of fit
+    assert min(d["o"] + d["c"]) >= 0
+
+
+def test_unconstrained_fit_is_plain_least_squares_with_negative_coefficients():
+    d = json.loads(run_cli("fit", "--json", "--unconstrained").stdout)
+    assert d["constrained"] is False and min(d["o"] + d["c"]) < 0
+
+
+def test_show_drivetrain_prints_a_template_that_fits_the_truck(tmp_path):
+    p = run_cli("fit", "--show-drivetrain")
+    assert p.returncode == 0, p.stderr
+    assert p.stdout == DRIVETRAIN.read_text(encoding="utf-8")
+    (tmp_path / "d.toml").write_text(p.stdout, encoding="utf-8")
+    a = json.loads(run_cli("fit", "--json", "--drivetrain", str(tmp_path / "d.toml")).stdout)
+    b = json.loads(run_cli("fit", "--json").stdout)
+    assert a["o"] + a["c"] == pytest.approx(b["o"] + b["c"], rel=1e-9, abs=1e-9)  # TOML rounds the road load
 
 
 def test_defaults_are_the_shipped_truck():
@@ -125,7 +141,7 @@ def test_bad_curves_and_drivetrains_exit_2_with_one_line(write):
 
 def test_paper_code_sampling_reaches_the_published_quality():
     """The paper's sampling as its authors' code computed it (no engine limits; see
-    engines/README.md, "Reproducing the paper's fit"): the published mean absolute error
+    crates/eco-core/data/engines/README.md, "Reproducing the paper's fit"): the published mean absolute error
     (0.1047 ml/s over all samples, 0.0596 in the general region) is reached."""
     r = fit_fuel_model(constrained=True, sampling="paper-code")
     assert (r.samples, r.dropped) == (6000, 0)
@@ -146,11 +162,11 @@ def test_paper_code_sampling_reaches_the_published_quality():
 def test_physical_sampling_measures_what_the_engine_can_do():
     """With the engine's limits (the default) the published quality is not reached, and no
     coefficients could reach it (the high-power samples are convex in u): these are the
-    measured figures, regression guards (see engines/README.md)."""
+    measured figures, regression guards (see crates/eco-core/data/engines/README.md)."""
     r = fit_fuel_model(constrained=True)
     assert (r.samples, r.dropped) == (5620, 380)
     assert r.mean_abs_error_ml_s <= 0.418 and r.mean_abs_error_general_ml_s <= 0.236
-    u = fit_fuel_model()
+    u = fit_fuel_model(constrained=False)
     assert u.mean_abs_error_ml_s == pytest.approx(0.3704, abs=1e-3)
     assert u.mean_abs_error_general_ml_s == pytest.approx(0.1549, abs=1e-3)
     assert u.rms_error_ml_s <= r.rms_error_ml_s

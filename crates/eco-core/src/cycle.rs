@@ -23,12 +23,12 @@ pub const STANDARD_CYCLES: [(&str, f64, f64); 6] = [
 ];
 
 const BUNDLED: [(&str, &str); 6] = [
-    ("HWFET", include_str!("../../../cycles/HWFET.csv")),
-    ("INDIA_HWY", include_str!("../../../cycles/INDIA_HWY.csv")),
-    ("INDIA_URBAN", include_str!("../../../cycles/INDIA_URBAN.csv")),
-    ("MANHATTAN", include_str!("../../../cycles/MANHATTAN.csv")),
-    ("NYCC", include_str!("../../../cycles/NYCC.csv")),
-    ("NYCTRUCK", include_str!("../../../cycles/NYCTRUCK.csv")),
+    ("HWFET", include_str!("../data/cycles/HWFET.csv")),
+    ("INDIA_HWY", include_str!("../data/cycles/INDIA_HWY.csv")),
+    ("INDIA_URBAN", include_str!("../data/cycles/INDIA_URBAN.csv")),
+    ("MANHATTAN", include_str!("../data/cycles/MANHATTAN.csv")),
+    ("NYCC", include_str!("../data/cycles/NYCC.csv")),
+    ("NYCTRUCK", include_str!("../data/cycles/NYCTRUCK.csv")),
 ];
 
 /// A driving cycle: speed (m/s) at strictly increasing times (s).
@@ -71,7 +71,7 @@ impl Cycle {
             name: name.into(),
             known: BUNDLED.iter().map(|(k, _)| *k).collect::<Vec<_>>().join(", "),
         })?;
-        Self::parse(key, text, Path::new(&format!("cycles/{key}.csv")), MPH_AUTHORS)
+        Self::parse(key, text, Path::new(&format!("data/cycles/{key}.csv")), MPH_AUTHORS)
     }
 
     /// The paper's window ts..te (s) of a standard cycle, if `name` is one.

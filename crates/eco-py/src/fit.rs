@@ -109,7 +109,14 @@ pub fn load_fuel_model<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'p
     Ok(d)
 }
 
+/// The truck's drivetrain TOML shipped with ecotraj: a template for `fit_fuel_model(drivetrain=...)`.
+#[pyfunction]
+pub fn truck_drivetrain_toml() -> &'static str {
+    eco_core::fit::drivetrain::TRUCK_TOML
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(truck_drivetrain_toml, m)?)?;
     m.add_function(wrap_pyfunction!(fit_fuel_model, m)?)?;
     m.add_function(wrap_pyfunction!(load_fuel_model, m)?)?;
     Ok(())

@@ -2,8 +2,8 @@
 least squares); print the coefficients and the error statistics, or one JSON object with
 ``--json``; optionally write MODEL.json (``--out``) and the paper's Fig. 2 (``--plot``).
 
-Without ``--map`` the shipped truck engine (``engines/truck_*.csv``) is fitted; without
-``--drivetrain`` the truck's drivetrain and road load are used (a map of another engine
+Without ``--map`` the shipped truck engine is fitted; without ``--drivetrain`` the truck's
+drivetrain and road load are used (``--show-drivetrain`` prints its TOML, a template) (a map of another engine
 almost always needs its own drivetrain: the output says which one was used).
 """
 
@@ -27,10 +27,15 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="full-load curve, columns speed_rad_s,max_torque_nm (required with --map)")
     i.add_argument("--drivetrain", metavar="D.toml",
                    help="gear ratios, final drive, efficiency, wheel radius, engine speed limits, fuel density, "
-                   "idle rate, mass and road load (see engines/truck_drivetrain.toml) (default: the truck's)")
+                   "idle rate, mass and road load (--show-drivetrain prints the truck's, a template) (default: the truck's)")
+    i.add_argument("--show-drivetrain", dest="show_drivetrain", action="store_true",
+                   help="print the truck's drivetrain TOML (every key, units in the names) and exit")
     f = p.add_argument_group("fit")
-    f.add_argument("--constrained", action="store_true",
-                   help="every coefficient >= 0 and every fitted rate >= the idle rate (the paper's fit)")
+    kind = f.add_mutually_exclusive_group()
+    kind.add_argument("--constrained", dest="constrained", action="store_true", default=True,
+                      help="every coefficient >= 0 and every fitted rate >= the idle rate (the paper's fit; default)")
+    kind.add_argument("--unconstrained", dest="constrained", action="store_false",
+                      help="plain least squares (coefficients may be negative, which the planners would then optimise)")
     f.add_argument("--sampling", choices=("physical", "paper-code"), default="physical",
                    help="physical: only operating points the engine can reach (default); paper-code: the samples "
                    "as the authors' code computed them (no engine limits), which reproduces the published fit quality")
@@ -78,6 +83,11 @@ def run(args: argparse.Namespace) -> int:
     from ecotraj import InvalidParameterError
     from ecotraj.fit import fit_fuel_model, summary_json
 
+    if args.show_drivetrain:
+        from ecotraj._core import truck_drivetrain_toml
+
+        sys.stdout.write(truck_drivetrain_toml())
+        return 0
     if args.map and not args.max_torque:
         raise InvalidParameterError("--map needs its full-load curve: give --max-torque CURVE.csv")
     if args.max_torque and not args.map:

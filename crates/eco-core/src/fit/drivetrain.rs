@@ -2,7 +2,7 @@
 //! limits, fuel density, idle fuel rate, vehicle mass and the flat-road resistance
 //! u = a + k1 v^2 + k2.
 //!
-//! TOML file (every key required; units in the key names; see `engines/truck_drivetrain.toml`):
+//! TOML file (every key required; units in the key names; see `data/engines/truck_drivetrain.toml`):
 //! ```toml
 //! gear_ratios = [7.59, 5.06, 3.38, 2.25, 1.5, 1.0, 0.75]
 //! final_drive = 3.1
@@ -59,6 +59,10 @@ pub struct Drivetrain {
     #[serde(rename = "k2_m_s2")]
     pub k2: f64,
 }
+
+/// The truck's drivetrain as the TOML file shipped in eco-core (`data/engines/`, with comments
+/// that name each key's meaning): a template for another vehicle's.
+pub const TRUCK_TOML: &str = include_str!("../../data/engines/truck_drivetrain.toml");
 
 impl Drivetrain {
     /// The paper's 7-speed diesel truck (data/README.md), mass and road load from
@@ -176,8 +180,7 @@ mod tests {
 
     #[test]
     fn the_shipped_toml_is_the_truck_preset() {
-        let text = include_str!("../../../../engines/truck_drivetrain.toml");
-        let d = Drivetrain::from_toml_str(text, Path::new("truck_drivetrain.toml")).unwrap();
+        let d = Drivetrain::from_toml_str(TRUCK_TOML, Path::new("truck_drivetrain.toml")).unwrap();
         let t = Drivetrain::truck();
         assert_eq!(d.gear_ratios, t.gear_ratios);
         assert!((d.k1 - t.k1).abs() < 1e-12 && (d.k2 - t.k2).abs() < 1e-12, "{} {} vs {} {}", d.k1, d.k2, t.k1, t.k2);

@@ -1,7 +1,7 @@
 //! An engine's brake-specific fuel consumption (BSFC) map on a regular engine-speed x torque
 //! grid, with its full-load torque curve, and bilinear interpolation.
 //!
-//! File formats (CSV with a header row, SI units; see `engines/README.md`):
+//! File formats (CSV with a header row, SI units; see `data/engines/README.md`):
 //! - map, long format: `speed_rad_s,torque_nm,bsfc_g_per_kwh`, one row per grid point, the
 //!   grid listed in order with one axis varying fastest (either one), both ascending;
 //! - full-load curve: `speed_rad_s,max_torque_nm`, speeds strictly increasing.
@@ -89,13 +89,13 @@ impl EngineMap {
         Ok(EngineMap { speeds, torques, bsfc, full_load_speed: fs, full_load_torque: ft })
     }
 
-    /// The truck engine shipped with ecotraj (`engines/truck_*.csv`, embedded at build time).
+    /// The truck engine shipped with ecotraj (`data/engines/truck_*.csv`, embedded at build time).
     pub fn truck() -> Self {
         Self::from_csv_str(
-            include_str!("../../../../engines/truck_bsfc_map.csv"),
-            Path::new("engines/truck_bsfc_map.csv"),
-            include_str!("../../../../engines/truck_max_torque.csv"),
-            Path::new("engines/truck_max_torque.csv"),
+            include_str!("../../data/engines/truck_bsfc_map.csv"),
+            Path::new("data/engines/truck_bsfc_map.csv"),
+            include_str!("../../data/engines/truck_max_torque.csv"),
+            Path::new("data/engines/truck_max_torque.csv"),
         )
         .expect("the shipped truck map is valid")
     }

@@ -48,7 +48,7 @@ pub enum Sampling {
     /// ([`EngineMap::bsfc_clamped`]); every sample is kept. On the truck most samples then
     /// run the engine above its full-load curve (up to 1.6 times the map's top torque), where
     /// the edge BSFC (224..245 g/kWh) is near the map's best. This reproduces the published
-    /// fit quality (engines/README.md, "Reproducing the paper's fit"); it does not describe
+    /// fit quality (data/engines/README.md, "Reproducing the paper's fit"); it does not describe
     /// a real engine's high-power fuel use.
     PaperCode,
 }

@@ -6,7 +6,7 @@
 //!
 //! The samples respect the engine's limits by default ([`Sampling::Physical`]);
 //! [`Sampling::PaperCode`] computes them as the authors' code did and reproduces the
-//! published fit quality (engines/README.md, "Reproducing the paper's fit").
+//! published fit quality (data/engines/README.md, "Reproducing the paper's fit").
 //!
 //! Entry points: [`fit`] (a map, a drivetrain, [`FitSettings`]) and [`fit_from_files`] (the
 //! command line's); a [`FitReport`] gives the coefficients, the error statistics, the gear map

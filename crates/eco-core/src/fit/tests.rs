@@ -28,7 +28,7 @@ fn errors(r: &FitReport, model: &FuelModel) -> (f64, f64, f64) {
 /// engine's limits (the default, [`Sampling::Physical`]). The published quality (mean |error|
 /// 0.1047 ml/s, 0.0596 in the general region) is NOT reached here, and cannot be: the
 /// published figures come from samples computed without the engine's limits (see
-/// `paper_code_sampling_reproduces_the_published_fit_quality` and engines/README.md). With
+/// `paper_code_sampling_reproduces_the_published_fit_quality` and data/engines/README.md). With
 /// the limits, the high-power samples (up to 33 ml/s at 28 m/s and u = 2.2 m/s^2) are convex
 /// in u, which the model's linear u term cannot follow: even the unconstrained least-squares
 /// optimum has 0.370 / 0.155 ml/s. The bounds below are the measured figures (regression
