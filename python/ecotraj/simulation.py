@@ -275,6 +275,19 @@ class SimulationResult:
 
         return score_result(self, scorer, **options)
 
+    def to_dataframe(self) -> Any:
+        """The trajectory as a pandas DataFrame, one row per step, a column per trajectory
+        array (the keys of ``trajectory``, SI units as in the CSV header). ``trajectory``
+        stays the dict of numpy arrays.
+
+        Raises:
+            MissingExtraError: pandas (the extra ``pandas``) is not installed.
+        """
+        from ecotraj.extras import require
+
+        pd = require("pandas", "to_dataframe()")
+        return pd.DataFrame({c: self.trajectory[c] for c in TRAJECTORY_COLUMNS})
+
     def __repr__(self) -> str:
         e = self.summary["ego"]
         return (

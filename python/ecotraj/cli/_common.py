@@ -99,3 +99,40 @@ def progress_bar(enabled: bool, desc: str):
         bar.refresh()
 
     return update, bar.close
+
+
+def prepare_outputs(files: dict[str, Any], folders: dict[str, Any] = {}, *, plot: bool = False) -> None:  # noqa: B006
+    """Checks every output before a long run starts, so that a run never ends in a path it
+    cannot write: the folder of each file in ``files`` (flag -> path or None) and each folder
+    in ``folders`` is created if missing, and must be writable; a file path must not be a
+    folder. With ``plot``, the extra that draws figures must be installed.
+
+    Raises:
+        InvalidParameterError: an output cannot be written (names the flag and the path).
+        MissingExtraError: ``plot`` and matplotlib is not installed.
+    """
+    import os
+
+    from ecotraj import InvalidParameterError
+
+    def bad(flag: str, path: str, why: str) -> InvalidParameterError:
+        return InvalidParameterError(f"cannot write {flag} {path}: {why}")
+
+    todo = [(flag, os.fspath(p), False) for flag, p in files.items() if p is not None]
+    todo += [(flag, os.fspath(p), True) for flag, p in folders.items() if p is not None]
+    for flag, path, is_folder in todo:
+        if not is_folder and os.path.isdir(path):
+            raise bad(flag, path, "it is a folder")
+        folder = path if is_folder else (os.path.dirname(path) or ".")
+        try:
+            os.makedirs(folder, exist_ok=True)
+        except OSError as e:
+            raise bad(flag, path, f"cannot create the folder {folder} ({e.strerror or e})") from None
+        if not os.access(folder, os.W_OK | os.X_OK):
+            raise bad(flag, path, f"the folder {folder} is not writable")
+        if not is_folder and os.path.exists(path) and not os.access(path, os.W_OK):
+            raise bad(flag, path, "the file is not writable")
+    if plot:
+        from ecotraj.extras import require
+
+        require("plot", "--plot")

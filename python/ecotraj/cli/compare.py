@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ecotraj.cli._common import add_scenario_arguments, scenario_kwargs
+from ecotraj.cli._common import add_scenario_arguments, prepare_outputs, scenario_kwargs
 
 #: A run shorter than this (s) shows no progress bar.
 PROGRESS_DELAY_S = 3.0
@@ -58,6 +58,7 @@ def run(args: argparse.Namespace) -> int:
     from ecotraj.compare import compare, parse_planners
 
     planners = parse_planners(args.planners)
+    prepare_outputs({"--plot": args.plot}, plot=bool(args.plot))
     enabled = sys.stderr.isatty() if args.progress is None else args.progress
     progress, close = _progress_bar(enabled)
     kwargs = scenario_kwargs(args)

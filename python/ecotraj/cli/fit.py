@@ -88,6 +88,9 @@ def run(args: argparse.Namespace) -> int:
 
         sys.stdout.write(truck_drivetrain_toml())
         return 0
+    from ecotraj.cli._common import prepare_outputs
+
+    prepare_outputs({"--out": args.out, "--plot": args.plot}, plot=bool(args.plot))
     if args.map and not args.max_torque:
         raise InvalidParameterError("--map needs its full-load curve: give --max-torque CURVE.csv")
     if args.max_torque and not args.map:

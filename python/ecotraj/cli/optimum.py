@@ -7,7 +7,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ecotraj.cli._common import fail
+from ecotraj.cli._common import fail, prepare_outputs
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -45,6 +45,7 @@ def run(args: argparse.Namespace) -> int:
 
     if args.dt <= 0:
         return fail("--dt must be > 0")
+    prepare_outputs({"--plot": args.plot}, plot=bool(args.plot))
     kw = dict(start=args.start, end=args.end, dt=args.dt)
     r = optimum(args.vehicle, args.cycle, args.road, objective=args.objective, preset=args.preset,
                 d_min=args.d_min, d_max=args.d_max, regularisation=args.regularisation, **kw)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ecotraj.cli._common import add_scenario_arguments, progress_bar, scenario_kwargs
+from ecotraj.cli._common import add_scenario_arguments, prepare_outputs, progress_bar, scenario_kwargs
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -37,6 +37,7 @@ def run(args: argparse.Namespace) -> int:
     import ecotraj
     from ecotraj.cli.report import format_summary
 
+    prepare_outputs({"--csv": args.csv, "--plot": args.plot}, plot=bool(args.plot))
     scorers = []
     if args.score:
         from ecotraj.scoring import parse_scorers

@@ -129,6 +129,13 @@ def run(args: argparse.Namespace) -> int:
 
     if args.jobs < 1:
         raise InvalidParameterError(f"invalid --jobs {args.jobs}: must be >= 1")
+    from ecotraj.cli._common import prepare_outputs
+
+    prepare_outputs({}, {"--out": args.out}, plot=True)  # the tables come with figures
+    if args.scheduler:
+        from ecotraj.extras import require
+
+        require("dask", "a Dask scheduler (--scheduler)")
     weights = sweep.load_weights(args.weights_file) if args.weights_file else None
     scorers = []
     if args.score:
