@@ -1,0 +1,470 @@
+//! The C interface to ecotraj's Rust planners, for C and C++ hosts (a vehicle stack, a
+//! simulator): create a planner, plan horizon problems, reset it between runs, free it.
+//!
+//! - The problem and the plan are plain structs of numbers and arrays (pointer + length).
+//!   Initialise every [`EcoProblem`] with [`eco_problem_default`]: fields added in later
+//!   versions then get their defaults without a change to the caller's code.
+//! - Every call returns an [`EcoStatus`]; on an error, [`eco_last_error`] gives the message.
+//! - No panic crosses the boundary: each call runs inside `catch_unwind` and reports a panic
+//!   as [`EcoStatus::Internal`].
+//!
+//! The header `include/eco.h` is generated from this file by cbindgen (see `cbindgen.toml`;
+//! the `header` test checks that it is up to date). `examples/c/plan.c` shows the use.
+
+use std::cell::RefCell;
+use std::ffi::{c_char, CStr, CString};
+use std::panic::{catch_unwind, AssertUnwindSafe};
+
+use eco_core::planner::{Plan, PlanStatus, Planner, QpPlanner, QpSettings, SqpPlanner, SqpSettings};
+use eco_core::problem::{GapBand, HorizonProblem, VehicleModel, Weights};
+use eco_core::{settings, EcoError, FuelModel, Vehicle};
+
+/// What a call returned.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EcoStatus {
+    /// Success.
+    Ok = 0,
+    /// A pointer argument was NULL, or a string not UTF-8.
+    NullOrInvalidArgument = 1,
+    /// A number of the problem or the settings is out of range (the message names it).
+    InvalidParameter = 2,
+    /// Unknown planner name, or a settings key the planner does not have.
+    UnknownName = 3,
+    /// The settings JSON could not be parsed.
+    InvalidSettings = 4,
+    /// The solver refused the problem data.
+    Solver = 5,
+    /// A bug in ecotraj (a caught panic); the planner should be freed.
+    Internal = 6,
+}
+
+/// How a plan's solve ended. Every status but `Failed` gives a plan that may be executed.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EcoPlanStatus {
+    /// Solved to tolerance with the gap band met.
+    Converged = 0,
+    /// Solved, but the gap band could not be met: `gap_violation` says by how much.
+    InfeasibleSoftened = 1,
+    /// Iteration limit reached; the plan is the best iterate.
+    MaxIterations = 2,
+    /// The solver failed: do not execute this plan.
+    Failed = 3,
+}
+
+/// The vehicle numbers a planner needs.
+#[repr(C)]
+#[derive(Debug, Clone, Copy)]
+pub struct EcoVehicle {
+    /// Road load R(v, theta) = k1 v^2 + k2 cos(theta) + k3 sin(theta) (m/s^2 per (m/s)^2, m/s^2, m/s^2).
+    pub k1: f64,
+    pub k2: f64,
+    pub k3: f64,
+    /// Top speed (m/s), traction and brake limits (m/s^2).
+    pub v_max: f64,
+    pub u_max: f64,
+    pub b_max: f64,
+    /// Fuel rate F(v, u) = sum o_k v^k + (c0 + c1 v + c2 v^2) u (ml/s), and the idle rate (ml/s).
+    pub fuel_o: [f64; 5],
+    pub fuel_c: [f64; 3],
+    pub idle_rate: f64,
+}
+
+/// One horizon problem: `stages` stages of `dt` from the current state. The three arrays hold
+/// `stages` values each and are only read during [`eco_planner_plan`].
+#[repr(C)]
+#[derive(Debug, Clone, Copy)]
+pub struct EcoProblem {
+    /// Stage length (s).
+    pub dt: f64,
+    /// Current position (m), speed (m/s) and the apparent acceleration executed last step (m/s^2).
+    pub s0: f64,
+    pub v0: f64,
+    pub a_prev: f64,
+    /// Number of stages N (>= 2).
+    pub stages: usize,
+    /// Predicted leader position (m) and speed (m/s) per stage.
+    pub leader_s: *const f64,
+    pub leader_v: *const f64,
+    /// Road grade per stage (rad).
+    pub grade: *const f64,
+    /// Objective weights: speed tracking, acceleration and brake, fuel.
+    pub w1: f64,
+    pub w2: f64,
+    pub w3: f64,
+    /// Gap band d_min <= SL - (S + time_headway V) <= d_max (m, m, s).
+    pub d_min: f64,
+    pub d_max: f64,
+    pub time_headway: f64,
+    /// Apparent-acceleration comfort bounds (m/s^2).
+    pub a_min: f64,
+    pub a_max: f64,
+    pub vehicle: EcoVehicle,
+}
+
+/// A plan: `stages` values per array, owned by the planner and valid until its next
+/// `eco_planner_plan`, `eco_planner_reset` or `eco_planner_free`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy)]
+pub struct EcoPlan {
+    pub stages: usize,
+    /// Position (m), speed (m/s), apparent acceleration (m/s^2), traction and brake (m/s^2) per stage.
+    pub s: *const f64,
+    pub v: *const f64,
+    pub a: *const f64,
+    pub u: *const f64,
+    pub b: *const f64,
+    pub status: EcoPlanStatus,
+    /// Outer iterations, and the QP solver's interior-point iterations summed.
+    pub iterations: u32,
+    pub qp_iterations: u32,
+    /// The objective at the plan, its KKT residual (NaN where not computed), and the worst
+    /// shortfall below d_min and excess above d_max over the horizon (m).
+    pub objective: f64,
+    pub kkt_residual: f64,
+    pub gap_violation: f64,
+    pub gap_excess: f64,
+}
+
+/// A planner handle (opaque to C).
+pub struct EcoPlanner {
+    planner: Box<dyn Planner>,
+    plan: Plan,
+}
+
+thread_local! {
+    static LAST_ERROR: RefCell<CString> = RefCell::new(CString::default());
+}
+
+fn set_error(message: &str) {
+    // An interior NUL cannot come from ecotraj's messages; drop any rather than fail.
+    let text = CString::new(message.replace('\0', "")).unwrap_or_default();
+    LAST_ERROR.with(|e| *e.borrow_mut() = text);
+}
+
+/// A failed call: its status and message.
+struct Failure(EcoStatus, String);
+
+impl From<EcoError> for Failure {
+    fn from(e: EcoError) -> Self {
+        let status = match &e {
+            EcoError::InvalidParameter { .. } | EcoError::InvalidData { .. } => EcoStatus::InvalidParameter,
+            EcoError::UnknownName { .. } => EcoStatus::UnknownName,
+            EcoError::Solver(_) => EcoStatus::Solver,
+            _ => EcoStatus::Internal,
+        };
+        Failure(status, e.to_string())
+    }
+}
+
+fn null(what: &str) -> Failure {
+    Failure(EcoStatus::NullOrInvalidArgument, format!("`{what}` is NULL"))
+}
+
+/// Runs `body`, turning an error or a panic into a status and the thread's last message.
+fn guarded(body: impl FnOnce() -> Result<(), Failure>) -> EcoStatus {
+    match catch_unwind(AssertUnwindSafe(body)) {
+        Ok(Ok(())) => {
+            set_error("");
+            EcoStatus::Ok
+        }
+        Ok(Err(Failure(status, message))) => {
+            set_error(&message);
+            status
+        }
+        Err(panic) => {
+            let what = panic
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| panic.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "unknown panic".into());
+            set_error(&format!("internal error (a bug in ecotraj): {what}"));
+            EcoStatus::Internal
+        }
+    }
+}
+
+/// `defaults` with the keys of the JSON object `text` laid over it (nested objects merged);
+/// a key that `defaults` lacks is refused, so that a misspelt setting is never ignored.
+fn merge_settings<T: serde::Serialize + serde::de::DeserializeOwned>(
+    defaults: &T,
+    text: &str,
+    planner: &str,
+) -> Result<T, Failure> {
+    fn merge(base: &mut serde_json::Value, over: serde_json::Value, path: &str, planner: &str) -> Result<(), Failure> {
+        match (base, over) {
+            (serde_json::Value::Object(b), serde_json::Value::Object(o)) => {
+                for (k, v) in o {
+                    let here = if path.is_empty() { k.clone() } else { format!("{path}.{k}") };
+                    if !b.contains_key(&k) {
+                        let known = b.keys().cloned().collect::<Vec<_>>().join(", ");
+                        let message = format!("unknown setting `{here}` of planner `{planner}` (known: {known})");
+                        return Err(Failure(EcoStatus::UnknownName, message));
+                    }
+                    merge(b.get_mut(&k).expect("checked above"), v, &here, planner)?;
+                }
+                Ok(())
+            }
+            (b, o) => {
+                *b = o;
+                Ok(())
+            }
+        }
+    }
+    let over: serde_json::Value = serde_json::from_str(text).map_err(|e| {
+        Failure(EcoStatus::InvalidSettings, format!("settings of planner `{planner}`: not valid JSON ({e})"))
+    })?;
+    if !over.is_object() {
+        return Err(Failure(
+            EcoStatus::InvalidSettings,
+            format!("settings of planner `{planner}`: expected a JSON object"),
+        ));
+    }
+    let mut value = serde_json::to_value(defaults).expect("settings serialise to JSON");
+    merge(&mut value, over, "", planner)?;
+    serde_json::from_value(value)
+        .map_err(|e| Failure(EcoStatus::InvalidSettings, format!("settings of planner `{planner}`: {e}")))
+}
+
+fn new_planner(name: &str, settings: Option<&str>) -> Result<Box<dyn Planner>, Failure> {
+    Ok(match name {
+        "qp" => {
+            let s = settings.map(|t| merge_settings(&QpSettings::default(), t, name)).transpose()?.unwrap_or_default();
+            Box::new(QpPlanner::new(s)?)
+        }
+        "sqp" => {
+            let s = settings.map(|t| merge_settings(&SqpSettings::default(), t, name)).transpose()?.unwrap_or_default();
+            Box::new(SqpPlanner::new(s)?)
+        }
+        _ => {
+            return Err(EcoError::UnknownName {
+                kind: "planner",
+                name: name.into(),
+                known: eco_core::planner::PLANNER_NAMES.join(", "),
+            }
+            .into())
+        }
+    })
+}
+
+/// The problem's arrays as slices.
+///
+/// # Safety
+/// Each non-NULL array pointer must point to `p.stages` readable f64.
+unsafe fn to_horizon_problem(p: &EcoProblem) -> Result<HorizonProblem, Failure> {
+    let array = |ptr: *const f64, what: &str| -> Result<Vec<f64>, Failure> {
+        if ptr.is_null() {
+            return Err(null(what));
+        }
+        // SAFETY: not NULL, and the caller guarantees `stages` readable values.
+        Ok(unsafe { std::slice::from_raw_parts(ptr, p.stages) }.to_vec())
+    };
+    let v = &p.vehicle;
+    let problem = HorizonProblem {
+        dt: p.dt,
+        s0: p.s0,
+        v0: p.v0,
+        a_prev: p.a_prev,
+        leader_s: array(p.leader_s, "problem.leader_s")?,
+        leader_v: array(p.leader_v, "problem.leader_v")?,
+        grade: array(p.grade, "problem.grade")?,
+        weights: Weights { w1: p.w1, w2: p.w2, w3: p.w3 },
+        band: GapBand { d_min: p.d_min, d_max: p.d_max, time_headway: p.time_headway },
+        a_min: p.a_min,
+        a_max: p.a_max,
+        vehicle: VehicleModel {
+            k1: v.k1,
+            k2: v.k2,
+            k3: v.k3,
+            v_max: v.v_max,
+            u_max: v.u_max,
+            b_max: v.b_max,
+            fuel: FuelModel { o: v.fuel_o, c: v.fuel_c, idle_rate: v.idle_rate },
+        },
+    };
+    problem.validate()?;
+    Ok(problem)
+}
+
+fn plan_status(s: PlanStatus) -> EcoPlanStatus {
+    match s {
+        PlanStatus::Converged => EcoPlanStatus::Converged,
+        PlanStatus::InfeasibleSoftened => EcoPlanStatus::InfeasibleSoftened,
+        PlanStatus::MaxIterations => EcoPlanStatus::MaxIterations,
+        // A status added to eco-core later: not known to be executable.
+        _ => EcoPlanStatus::Failed,
+    }
+}
+
+/// Fills `problem` with the defaults: the truck (`Vehicle::truck()`), the `sqp` preset's
+/// weights, gap band and comfort bounds, `dt` 0.1 s, a state at rest, no stages (arrays NULL).
+/// Call it first, then set the state, the arrays and what else differs.
+///
+/// # Safety
+/// `problem` must be NULL or point to writable memory for one `EcoProblem`.
+#[no_mangle]
+pub unsafe extern "C" fn eco_problem_default(problem: *mut EcoProblem) -> EcoStatus {
+    guarded(|| {
+        let c = settings::preset("sqp")?;
+        let t = VehicleModel::from(&Vehicle::truck());
+        let value = EcoProblem {
+            dt: 0.1,
+            s0: 0.0,
+            v0: 0.0,
+            a_prev: 0.0,
+            stages: 0,
+            leader_s: std::ptr::null(),
+            leader_v: std::ptr::null(),
+            grade: std::ptr::null(),
+            w1: c.weights.w1,
+            w2: c.weights.w2,
+            w3: c.weights.w3,
+            d_min: c.band.d_min,
+            d_max: c.band.d_max,
+            time_headway: c.band.time_headway,
+            a_min: c.a_min,
+            a_max: c.a_max,
+            vehicle: EcoVehicle {
+                k1: t.k1,
+                k2: t.k2,
+                k3: t.k3,
+                v_max: t.v_max,
+                u_max: t.u_max,
+                b_max: t.b_max,
+                fuel_o: t.fuel.o,
+                fuel_c: t.fuel.c,
+                idle_rate: t.fuel.idle_rate,
+            },
+        };
+        // SAFETY: the caller guarantees NULL or a writable EcoProblem; NULL is refused.
+        let slot = unsafe { problem.as_mut() }.ok_or_else(|| null("problem"))?;
+        *slot = value;
+        Ok(())
+    })
+}
+
+/// Creates a planner: `name` "qp" or "sqp"; `settings_json` NULL for the defaults, or a JSON
+/// object of the settings to change (e.g. `{"penalty_below": 2e4}`; the names are those of
+/// eco-core's `QpSettings` and `SqpSettings`). On success `*out` is the new planner.
+///
+/// # Safety
+/// `name` and a non-NULL `settings_json` must be NUL-terminated strings; `out` must point to
+/// writable memory for one pointer.
+#[no_mangle]
+pub unsafe extern "C" fn eco_planner_new(
+    name: *const c_char,
+    settings_json: *const c_char,
+    out: *mut *mut EcoPlanner,
+) -> EcoStatus {
+    guarded(|| {
+        let text = |ptr: *const c_char, what: &str| -> Result<&str, Failure> {
+            // SAFETY: not NULL (checked by the caller of this closure), NUL-terminated by contract.
+            unsafe { CStr::from_ptr(ptr) }
+                .to_str()
+                .map_err(|_| Failure(EcoStatus::NullOrInvalidArgument, format!("`{what}` is not UTF-8")))
+        };
+        if name.is_null() {
+            return Err(null("name"));
+        }
+        if out.is_null() {
+            return Err(null("out"));
+        }
+        let name = text(name, "name")?;
+        let settings = if settings_json.is_null() { None } else { Some(text(settings_json, "settings_json")?) };
+        let planner = new_planner(name, settings)?;
+        let handle = Box::new(EcoPlanner { planner, plan: Plan::with_stages(0) });
+        // SAFETY: `out` is not NULL and writable by contract.
+        unsafe { *out = Box::into_raw(handle) };
+        Ok(())
+    })
+}
+
+/// Plans one horizon problem and fills `*plan` (its arrays belong to the planner). The planner
+/// keeps what it needs to warm-start the next step (call `eco_planner_reset` for a new run).
+///
+/// # Safety
+/// `planner` must come from `eco_planner_new` and not be freed; `problem` must point to an
+/// `EcoProblem` whose arrays hold `stages` values; `plan` must point to a writable `EcoPlan`.
+#[no_mangle]
+pub unsafe extern "C" fn eco_planner_plan(
+    planner: *mut EcoPlanner,
+    problem: *const EcoProblem,
+    plan: *mut EcoPlan,
+) -> EcoStatus {
+    guarded(|| {
+        // SAFETY: each pointer is NULL (refused) or valid as the contract says.
+        let handle = unsafe { planner.as_mut() }.ok_or_else(|| null("planner"))?;
+        let problem = unsafe { problem.as_ref() }.ok_or_else(|| null("problem"))?;
+        let out = unsafe { plan.as_mut() }.ok_or_else(|| null("plan"))?;
+        // SAFETY: the arrays hold `stages` values by contract.
+        let p = unsafe { to_horizon_problem(problem) }?;
+        handle.planner.plan(&p, &mut handle.plan)?;
+        let r = &handle.plan;
+        *out = EcoPlan {
+            stages: r.a.len(),
+            s: r.s.as_ptr(),
+            v: r.v.as_ptr(),
+            a: r.a.as_ptr(),
+            u: r.u.as_ptr(),
+            b: r.b.as_ptr(),
+            status: plan_status(r.status),
+            iterations: r.iterations,
+            qp_iterations: r.qp_iterations,
+            objective: r.objective,
+            kkt_residual: r.kkt_residual,
+            gap_violation: r.gap_violation,
+            gap_excess: r.gap_excess,
+        };
+        Ok(())
+    })
+}
+
+/// Forgets what the planner carried from step to step (a new run starts).
+///
+/// # Safety
+/// `planner` must come from `eco_planner_new` and not be freed.
+#[no_mangle]
+pub unsafe extern "C" fn eco_planner_reset(planner: *mut EcoPlanner) -> EcoStatus {
+    guarded(|| {
+        // SAFETY: NULL (refused) or a live planner by contract.
+        let handle = unsafe { planner.as_mut() }.ok_or_else(|| null("planner"))?;
+        handle.planner.reset();
+        Ok(())
+    })
+}
+
+/// Frees a planner (NULL is allowed and does nothing).
+///
+/// # Safety
+/// `planner` must be NULL or come from `eco_planner_new`, and is not used afterwards.
+#[no_mangle]
+pub unsafe extern "C" fn eco_planner_free(planner: *mut EcoPlanner) {
+    if !planner.is_null() {
+        // SAFETY: made by Box::into_raw in eco_planner_new and freed once, by contract. A
+        // panic in a planner's Drop is not possible (plain data), so no guard is needed.
+        drop(unsafe { Box::from_raw(planner) });
+    }
+}
+
+/// The message of the last call on this thread that did not return `ECO_STATUS_OK` ("" after
+/// a success). Valid until the next eco_ call on the same thread.
+#[no_mangle]
+pub extern "C" fn eco_last_error() -> *const c_char {
+    LAST_ERROR.with(|e| e.borrow().as_ptr())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_panic_becomes_the_internal_status_with_its_message() {
+        let status = guarded(|| panic!("boom"));
+        assert_eq!(status, EcoStatus::Internal);
+        let message = unsafe { CStr::from_ptr(eco_last_error()) }.to_str().unwrap().to_string();
+        assert_eq!(message, "internal error (a bug in ecotraj): boom");
+        assert_eq!(guarded(|| Ok(())), EcoStatus::Ok);
+        assert_eq!(unsafe { CStr::from_ptr(eco_last_error()) }.to_bytes(), b"");
+    }
+}

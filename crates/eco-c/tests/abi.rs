@@ -1,0 +1,164 @@
+//! The C interface called as C calls it: the plans equal the Rust planners' on recorded
+//! problems, and every misuse gets its status and a message.
+
+use std::ffi::{CStr, CString};
+use std::ptr;
+
+use eco_c::*;
+use eco_core::planner::{Plan, Planner, QpPlanner, QpSettings, SqpPlanner, SqpSettings};
+use eco_core::{settings, HorizonProblem, Vehicle, VehicleModel};
+
+fn fixture_problems() -> Vec<HorizonProblem> {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../tests/fixtures/horizon_problems.json");
+    let text = std::fs::read_to_string(path).expect("the recorded problems");
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v["problems"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .step_by(16)
+        .map(|e| serde_json::from_value(e["problem"].clone()).unwrap())
+        .collect()
+}
+
+fn last_error() -> String {
+    unsafe { CStr::from_ptr(eco_last_error()) }.to_str().unwrap().to_string()
+}
+
+fn new_planner(name: &str, settings: Option<&str>) -> (EcoStatus, *mut EcoPlanner) {
+    let name = CString::new(name).unwrap();
+    let settings = settings.map(|s| CString::new(s).unwrap());
+    let mut out = ptr::null_mut();
+    let status =
+        unsafe { eco_planner_new(name.as_ptr(), settings.as_ref().map_or(ptr::null(), |s| s.as_ptr()), &mut out) };
+    (status, out)
+}
+
+/// The C struct of a problem (arrays borrowed from `p`).
+fn c_problem(p: &HorizonProblem) -> EcoProblem {
+    let mut c = std::mem::MaybeUninit::<EcoProblem>::uninit();
+    assert_eq!(unsafe { eco_problem_default(c.as_mut_ptr()) }, EcoStatus::Ok);
+    let mut c = unsafe { c.assume_init() };
+    c.dt = p.dt;
+    c.s0 = p.s0;
+    c.v0 = p.v0;
+    c.a_prev = p.a_prev;
+    c.stages = p.stages();
+    c.leader_s = p.leader_s.as_ptr();
+    c.leader_v = p.leader_v.as_ptr();
+    c.grade = p.grade.as_ptr();
+    (c.w1, c.w2, c.w3) = (p.weights.w1, p.weights.w2, p.weights.w3);
+    (c.d_min, c.d_max, c.time_headway) = (p.band.d_min, p.band.d_max, p.band.time_headway);
+    (c.a_min, c.a_max) = (p.a_min, p.a_max);
+    let v = &p.vehicle;
+    c.vehicle = EcoVehicle {
+        k1: v.k1,
+        k2: v.k2,
+        k3: v.k3,
+        v_max: v.v_max,
+        u_max: v.u_max,
+        b_max: v.b_max,
+        fuel_o: v.fuel.o,
+        fuel_c: v.fuel.c,
+        idle_rate: v.fuel.idle_rate,
+    };
+    c
+}
+
+fn slice<'a>(p: *const f64, n: usize) -> &'a [f64] {
+    unsafe { std::slice::from_raw_parts(p, n) }
+}
+
+#[test]
+fn the_default_problem_is_the_truck_with_the_sqp_preset() {
+    let mut c = std::mem::MaybeUninit::<EcoProblem>::uninit();
+    assert_eq!(unsafe { eco_problem_default(c.as_mut_ptr()) }, EcoStatus::Ok);
+    let c = unsafe { c.assume_init() };
+    let s = settings::preset("sqp").unwrap();
+    let t = VehicleModel::from(&Vehicle::truck());
+    assert_eq!((c.w1, c.w2, c.w3), (s.weights.w1, s.weights.w2, s.weights.w3));
+    assert_eq!((c.d_min, c.d_max, c.time_headway), (s.band.d_min, s.band.d_max, s.band.time_headway));
+    assert_eq!((c.a_min, c.a_max, c.dt), (s.a_min, s.a_max, 0.1));
+    assert_eq!((c.vehicle.k1, c.vehicle.v_max, c.vehicle.fuel_o), (t.k1, t.v_max, t.fuel.o));
+    assert!(c.stages == 0 && c.leader_s.is_null());
+    assert_eq!(unsafe { eco_problem_default(ptr::null_mut()) }, EcoStatus::NullOrInvalidArgument);
+}
+
+#[test]
+fn plans_through_the_c_interface_equal_the_rust_planners() {
+    let problems = fixture_problems();
+    assert!(problems.len() >= 10);
+    for name in ["qp", "sqp"] {
+        let (status, planner) = new_planner(name, None);
+        assert_eq!(status, EcoStatus::Ok, "{}", last_error());
+        let mut rust: Box<dyn Planner> = match name {
+            "qp" => Box::new(QpPlanner::new(QpSettings::default()).unwrap()),
+            _ => Box::new(SqpPlanner::new(SqpSettings::default()).unwrap()),
+        };
+        let mut want = Plan::with_stages(0);
+        // In sequence, warm-started on both sides as in a closed loop.
+        for p in &problems {
+            let c = c_problem(p);
+            let mut got = std::mem::MaybeUninit::<EcoPlan>::uninit();
+            assert_eq!(unsafe { eco_planner_plan(planner, &c, got.as_mut_ptr()) }, EcoStatus::Ok, "{}", last_error());
+            let got = unsafe { got.assume_init() };
+            rust.plan(p, &mut want).unwrap();
+            assert_eq!(got.stages, p.stages());
+            assert_eq!(slice(got.a, got.stages), &want.a[..], "{name}");
+            assert_eq!(slice(got.v, got.stages), &want.v[..], "{name}");
+            assert_eq!(slice(got.s, got.stages), &want.s[..], "{name}");
+            assert_eq!(slice(got.u, got.stages), &want.u[..], "{name}");
+            assert_eq!(slice(got.b, got.stages), &want.b[..], "{name}");
+            assert_eq!((got.iterations, got.objective), (want.iterations, want.objective));
+            assert_eq!(last_error(), "");
+        }
+        assert_eq!(unsafe { eco_planner_reset(planner) }, EcoStatus::Ok);
+        unsafe { eco_planner_free(planner) };
+    }
+}
+
+#[test]
+fn settings_are_json_over_the_defaults_and_checked() {
+    let (status, planner) = new_planner("qp", Some(r#"{"penalty_below": 2e4, "clarabel": {"max_iter": 50}}"#));
+    assert_eq!(status, EcoStatus::Ok, "{}", last_error());
+    unsafe { eco_planner_free(planner) };
+    let (status, _) = new_planner("qp", Some(r#"{"penalty_belwo": 1}"#));
+    assert_eq!(status, EcoStatus::UnknownName);
+    assert!(last_error().contains("unknown setting `penalty_belwo` of planner `qp`"), "{}", last_error());
+    let (status, _) = new_planner("sqp", Some("{not json"));
+    assert_eq!(status, EcoStatus::InvalidSettings);
+    assert!(last_error().contains("not valid JSON"), "{}", last_error());
+    let (status, _) = new_planner("qp", Some(r#"{"penalty_below": -1}"#));
+    assert_eq!(status, EcoStatus::InvalidParameter);
+    assert!(last_error().contains("penalty_below"), "{}", last_error());
+}
+
+#[test]
+fn misuse_gets_a_status_and_a_message() {
+    let (status, _) = new_planner("nlp", None);
+    assert_eq!(status, EcoStatus::UnknownName);
+    assert_eq!(last_error(), "unknown planner `nlp` (known: qp, sqp)");
+    let mut out = ptr::null_mut();
+    assert_eq!(unsafe { eco_planner_new(ptr::null(), ptr::null(), &mut out) }, EcoStatus::NullOrInvalidArgument);
+    assert_eq!(last_error(), "`name` is NULL");
+
+    let (_, planner) = new_planner("qp", None);
+    let p = &fixture_problems()[0];
+    let mut plan = std::mem::MaybeUninit::<EcoPlan>::uninit();
+    let mut c = c_problem(p);
+    c.stages = 1;
+    assert_eq!(unsafe { eco_planner_plan(planner, &c, plan.as_mut_ptr()) }, EcoStatus::InvalidParameter);
+    assert!(last_error().contains("at least 2 stages"), "{}", last_error());
+    let mut c = c_problem(p);
+    c.grade = ptr::null();
+    assert_eq!(unsafe { eco_planner_plan(planner, &c, plan.as_mut_ptr()) }, EcoStatus::NullOrInvalidArgument);
+    assert_eq!(last_error(), "`problem.grade` is NULL");
+    let c = c_problem(p);
+    assert_eq!(unsafe { eco_planner_plan(ptr::null_mut(), &c, plan.as_mut_ptr()) }, EcoStatus::NullOrInvalidArgument);
+    assert_eq!(unsafe { eco_planner_plan(planner, &c, ptr::null_mut()) }, EcoStatus::NullOrInvalidArgument);
+    assert_eq!(unsafe { eco_planner_reset(ptr::null_mut()) }, EcoStatus::NullOrInvalidArgument);
+    // After all that, the planner still plans.
+    assert_eq!(unsafe { eco_planner_plan(planner, &c, plan.as_mut_ptr()) }, EcoStatus::Ok);
+    unsafe { eco_planner_free(planner) };
+    unsafe { eco_planner_free(ptr::null_mut()) };
+}
