@@ -1,12 +1,34 @@
 """Type stubs of the Rust extension module ``ecotraj._core`` (crates/eco-py)."""
 
 from os import PathLike
-from typing import Any, Callable, Mapping, Optional, Sequence, Union, overload
+from typing import Any, Callable, Mapping, Optional, Sequence, Union, final, overload
 
 import numpy as np
 import numpy.typing as npt
 
 __version__: str
+__all__ = [
+    "Cycle",
+    "DataError",
+    "EcoError",
+    "InternalError",
+    "InvalidParameterError",
+    "PlannerError",
+    "Road",
+    "SolverError",
+    "UnknownNameError",
+    "Vehicle",
+    "__version__",
+    "fit_fuel_model",
+    "load_fuel_model",
+    "optimum",
+    "planner_names",
+    "preset_settings",
+    "simulate",
+    "solve_horizon",
+    "solve_sequence",
+    "truck_drivetrain_toml",
+]
 
 _Floats = Union[Sequence[float], npt.NDArray[np.float64]]
 _Path = Union[str, PathLike[str]]
@@ -30,11 +52,12 @@ class SolverError(EcoError): ...
 class PlannerError(EcoError): ...
 class InternalError(EcoError): ...
 
+@final
 class Vehicle:
     """A vehicle (SI units); every construction is validated."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         *,
         mass: float,
         frontal_area: float,
@@ -48,8 +71,8 @@ class Vehicle:
         b_max: float = 5.0,
         air_density: float = 1.184,
         gravity: float = 9.81,
-        name: str = "custom",
-    ) -> None: ...
+        name: str = ...,  # "custom"
+    ) -> Vehicle: ...
     @staticmethod
     def preset(name: str, **overrides: Any) -> Vehicle: ...
     @staticmethod
@@ -93,6 +116,7 @@ class Vehicle:
     @property
     def k3(self) -> float: ...
 
+@final
 class Road:
     """A road grade profile theta(s) (rad) along s (m)."""
 
@@ -105,13 +129,13 @@ class Road:
     @staticmethod
     def steep() -> Road: ...
     @staticmethod
-    def sines(theta0: float, amplitudes: _Floats, wavelengths: _Floats, name: str = "sines") -> Road: ...
+    def sines(theta0: float, amplitudes: _Floats, wavelengths: _Floats, name: str = ...) -> Road: ...
     @staticmethod
     def from_csv(path: _Path) -> Road: ...
     @staticmethod
-    def from_grade(distance: _Floats, grade: _Floats, name: str = "table") -> Road: ...
+    def from_grade(distance: _Floats, grade: _Floats, name: str = ...) -> Road: ...
     @staticmethod
-    def from_elevation(distance: _Floats, elevation: _Floats, name: str = "table") -> Road: ...
+    def from_elevation(distance: _Floats, elevation: _Floats, name: str = ...) -> Road: ...
     @property
     def name(self) -> str: ...
     @overload
@@ -123,10 +147,11 @@ class Road:
     @overload
     def elevation(self, s: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
 
+@final
 class Cycle:
     """A driving cycle: speed (m/s) at strictly increasing times (s)."""
 
-    def __init__(self, time: _Floats, speed: _Floats, name: str = "cycle") -> None: ...
+    def __new__(cls, time: _Floats, speed: _Floats, name: str = ...) -> Cycle: ...
     @staticmethod
     def standard(name: str) -> Cycle: ...
     @staticmethod
@@ -173,6 +198,29 @@ def simulate(
     progress: Optional[Callable[[int, int], Any]] = None,
 ) -> dict[str, Any]:
     """Runs one closed loop; returns ``{"summary", "trajectory", "problems"}``."""
+
+def optimum(
+    vehicle: Vehicle,
+    cycle: Cycle,
+    road: Road,
+    *,
+    objective: str = "fuel",
+    dt: float = 0.1,
+    start: Optional[float] = None,
+    end: Optional[float] = None,
+    preset: str = "sqp",
+    w1: Optional[float] = None,
+    w2: Optional[float] = None,
+    w3: Optional[float] = None,
+    d_min: Optional[float] = None,
+    d_max: Optional[float] = None,
+    d_init: float = 50.0,
+    regularisation: float = 1e-2,
+    max_iterations: int = 200,
+    problem_only: bool = False,
+) -> dict[str, Any]:
+    """The clairvoyant whole-window optimum of a scenario (the friendly front end is
+    ecotraj.optimum); with ``problem_only`` the problem's data without a solve."""
 
 def preset_settings(name: str) -> dict[str, Any]: ...
 def default_preset(planner: str, paper: bool = False) -> str: ...
@@ -223,4 +271,5 @@ def fit_fuel_model(
 
 def load_fuel_model(path: str) -> dict[str, Any]:
     """``{"o": [5 floats], "c": [3 floats], "idle_rate": float}`` from a model file."""
-def truck_drivetrain_toml() -> str: ...
+def truck_drivetrain_toml() -> str:
+    """The truck's drivetrain TOML shipped with ecotraj: a template for another vehicle's."""

@@ -79,6 +79,8 @@ def parse_horizons(text: Union[str, float, Sequence[float]]) -> list:
         items: list = [text]
     elif isinstance(text, str):
         items = [t.strip() for t in text.split(",")]
+    elif isinstance(text, bool):
+        raise InvalidParameterError(f"invalid parameter `horizons`: expected seconds like 5,10, got {text!r}")
     else:
         items = list(text)
     out = []

@@ -189,6 +189,7 @@ class Journal:
 
     def _cut_torn_tail(self) -> None:
         """Drops a last line without its newline (a write cut short by a kill)."""
+        assert self._fd is not None, "the journal is open"
         size = os.fstat(self._fd).st_size
         if size == 0:
             return

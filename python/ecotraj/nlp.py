@@ -465,7 +465,7 @@ def _build_nlp(n: int, jerk: bool = False, terminal: bool = False):
     gr = p[_NPS + 2 * n:_NPS + 3 * n]
     dt, th = P["dt"], P["time_headway"]
 
-    obj = 0
+    obj: Any = 0  # a CasADi expression from the first stage on
     g = []
     for i in range(n):
         o = lay.off(i)
@@ -1021,7 +1021,8 @@ def record_solutions(problems_path: str, out_path: str, *,
         "problems_sha256": _sha256(problems_path),
         "solver": {"name": "ipopt", "config": planner.config, "tol": planner.tol,
                    "options": dict(REFERENCE_SOLVER_OPTIONS), "linear_solver": planner.linear_solver,
-                   "casadi": ca.__version__, "warm_start": False},
+                   "casadi": ca.__version__,  # type: ignore[attr-defined]  # set at import, unknown to the stubs
+                   "warm_start": False},
         "penalty_below": planner.penalty_below,
         "penalty_above": planner.penalty_above,
         "count": len(entries),

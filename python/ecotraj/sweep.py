@@ -71,7 +71,7 @@ PRESET_FAMILIES = ("paper", "default")
 SETTING_KEYS = ("preset", "w1", "w2", "w3", "d_min", "d_max", "d_init", "time_headway")
 
 #: The paper's Table I grid: 2 x 6 x 3 x 3 x 2 x 2 = 432 runs.
-PAPER_GRID = dict(
+PAPER_GRID: dict[str, tuple[Any, ...]] = dict(
     vehicles=("sedan", "truck"),
     cycles=("HWFET", "INDIA_HWY", "INDIA_URBAN", "MANHATTAN", "NYCC", "NYCTRUCK"),
     roads=("flat", "rolling", "steep"),
@@ -450,7 +450,7 @@ def save_trajectory(out: str, spec: RunSpec, summary: Mapping[str, Any], traj: M
     path = trajectory_path(out, spec)
     os.makedirs(os.path.dirname(path), exist_ok=True)
     tmp = f"{path}.tmp{os.getpid()}.npz"
-    arrays = {k: np.asarray(v) for k, v in traj.items()}
+    arrays: dict[str, Any] = {k: np.asarray(v) for k, v in traj.items()}
     arrays["__summary__"] = np.asarray(json.dumps(json_safe(dict(summary))))
     np.savez_compressed(tmp, **arrays)
     os.replace(tmp, path)

@@ -255,7 +255,7 @@ def table2(specs: Sequence[RunSpec], records: Iterable[Mapping[str, Any]], basel
     """Table II: each non-``baseline`` planner against the baseline agent with the same
     vehicle, horizon and slope prediction, summed over the (cycle, road) runs both completed."""
     by_key = {r["key"]: r for r in records}
-    ok: dict[tuple, dict] = {}
+    ok: dict[tuple, Mapping[str, Any]] = {}
     groups: dict[tuple, set] = {}
     for s in specs:
         rec = by_key.get(s.key)
@@ -446,7 +446,7 @@ def paper_comparison(rows: Sequence[AgentRow]) -> str:
 def _paper_windows(specs: Sequence[RunSpec]) -> bool:
     from ecotraj.simulation import load_cycle
 
-    windows = {}
+    windows: dict[str, Optional[tuple[float, ...]]] = {}
     for s in specs:
         if s.cycle not in windows:
             try:

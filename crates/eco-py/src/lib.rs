@@ -4,6 +4,7 @@
 
 use pyo3::prelude::*;
 
+mod arrays;
 mod bench;
 mod errors;
 mod fit;

@@ -1,34 +1,27 @@
 //! Vehicle, Road and Cycle: thin Python classes around the eco-core values.
 
 use eco_core::{Cycle, FuelModel, Road, Vehicle};
-use numpy::{PyArray1, PyReadonlyArray1};
+use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::errors::{invalid, to_py};
 
-/// A float or a 1-D array of floats, as the grade/elevation helpers take.
-#[derive(FromPyObject)]
-pub enum FloatOrArray<'py> {
-    Float(f64),
-    Array(PyReadonlyArray1<'py, f64>),
-}
-
-fn map_values<'py>(py: Python<'py>, x: FloatOrArray<'py>, f: impl Fn(f64) -> f64) -> PyResult<Bound<'py, PyAny>> {
-    match x {
-        FloatOrArray::Float(v) => Ok(f(v).into_pyobject(py)?.into_any()),
-        FloatOrArray::Array(a) => {
-            let out: Vec<f64> = a.as_array().iter().map(|&v| f(v)).collect();
-            Ok(PyArray1::from_vec(py, out).into_any())
-        }
+/// `f` at a float (a float back) or at each value of a 1-D array (an array back), as the
+/// grade/elevation helpers take.
+fn map_values<'py>(name: &str, x: &Bound<'py, PyAny>, f: impl Fn(f64) -> f64) -> PyResult<Bound<'py, PyAny>> {
+    let py = x.py();
+    let ndim: usize = py.import("numpy")?.call_method1("ndim", (x,))?.extract()?;
+    if ndim == 0 {
+        let v: f64 = x.extract().map_err(|_| invalid(name, "must be a number or a 1-D array of numbers"))?;
+        return Ok(f(v).into_pyobject(py)?.into_any());
     }
+    let out: Vec<f64> = vec_from(name, x)?.into_iter().map(f).collect();
+    Ok(PyArray1::from_vec(py, out).into_any())
 }
 
 fn vec_from(name: &str, a: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
-    if let Ok(arr) = a.extract::<PyReadonlyArray1<'_, f64>>() {
-        return Ok(arr.as_array().to_vec());
-    }
-    a.extract::<Vec<f64>>().map_err(|_| invalid(name, "must be a 1-D sequence of numbers"))
+    crate::arrays::f64_vec(a)?.map_err(|reason| invalid(name, reason))
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -361,13 +354,13 @@ impl PyRoad {
     }
 
     /// Grade (rad) at s (m): a float or a numpy array.
-    fn grade<'py>(&self, py: Python<'py>, s: FloatOrArray<'py>) -> PyResult<Bound<'py, PyAny>> {
-        map_values(py, s, |x| self.inner.grade(x))
+    fn grade<'py>(&self, s: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+        map_values("s", s, |x| self.inner.grade(x))
     }
 
     /// Elevation (m) at s (m): a float or a numpy array.
-    fn elevation<'py>(&self, py: Python<'py>, s: FloatOrArray<'py>) -> PyResult<Bound<'py, PyAny>> {
-        map_values(py, s, |x| self.inner.elevation(x))
+    fn elevation<'py>(&self, s: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+        map_values("s", s, |x| self.inner.elevation(x))
     }
 
     fn __eq__(&self, other: &Self) -> bool {

@@ -6,7 +6,7 @@ use eco_core::planner::{Plan, PlanStatus, Planner};
 use eco_core::problem::{GapBand, HorizonProblem, VehicleModel, Weights};
 use eco_core::safety::TerminalStop;
 use eco_core::{EcoError as CoreError, FuelModel};
-use numpy::{PyArray1, PyReadonlyArray1};
+use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
@@ -46,12 +46,9 @@ pub fn problem_to_dict<'py>(py: Python<'py>, p: &HorizonProblem) -> PyResult<Bou
     Ok(d)
 }
 
-fn float_seq(key: &str, v: &Bound<'_, PyAny>) -> Option<Vec<f64>> {
-    let _ = key;
-    if let Ok(a) = v.extract::<PyReadonlyArray1<'_, f64>>() {
-        return Some(a.as_array().to_vec());
-    }
-    v.extract::<Vec<f64>>().ok()
+/// The values of a 1-D array or sequence of numbers, or why it is refused.
+fn float_seq(v: &Bound<'_, PyAny>) -> PyResult<Result<Vec<f64>, String>> {
+    crate::arrays::f64_vec(v)
 }
 
 fn get<'py>(d: &Bound<'py, PyAny>, key: &str) -> PyResult<Option<Bound<'py, PyAny>>> {
@@ -70,7 +67,7 @@ pub fn problem_from_dict(d: &Bound<'_, PyAny>) -> PyResult<HorizonProblem> {
     };
     let arr = |k: &str| -> PyResult<Vec<f64>> {
         let v = get(d, k)?.ok_or_else(|| invalid(k, "missing from the problem dict"))?;
-        float_seq(k, &v).ok_or_else(|| invalid(k, "must be a 1-D sequence of numbers"))
+        float_seq(&v)?.map_err(|reason| invalid(k, reason))
     };
     // Optional: absent or None is the paper's problem (no jerk rows, no terminal condition).
     let optional = |k: &str| -> PyResult<Option<f64>> {
@@ -178,8 +175,7 @@ impl PyPlanner {
         let take = |key: &str| -> PyResult<Vec<f64>> {
             let v =
                 get(&ret, key)?.ok_or_else(|| planner_error(format!("planner `{who}`: plan() returned no `{key}`")))?;
-            let x = float_seq(key, &v)
-                .ok_or_else(|| planner_error(format!("planner `{who}`: `{key}` must be a 1-D array of numbers")))?;
+            let x = float_seq(&v)?.map_err(|reason| planner_error(format!("planner `{who}`: `{key}` {reason}")))?;
             if x.len() != n {
                 return Err(planner_error(format!(
                     "planner `{who}`: `{key}` has {} values, the horizon has {n} stages",
