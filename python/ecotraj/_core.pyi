@@ -1,7 +1,9 @@
 """Type stubs of the Rust extension module ``ecotraj._core`` (crates/eco-py)."""
 
+from __future__ import annotations
+
 from os import PathLike
-from typing import Any, Callable, Mapping, Optional, Sequence, Union, final, overload
+from typing import Any, Callable, ClassVar, Mapping, Optional, Sequence, Union, final, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -55,6 +57,8 @@ class InternalError(EcoError): ...
 @final
 class Vehicle:
     """A vehicle (SI units); every construction is validated."""
+
+    __hash__: ClassVar[None]  # type: ignore[assignment]  # compared by value, not hashable
 
     def __new__(
         cls,
@@ -119,6 +123,8 @@ class Vehicle:
 @final
 class Road:
     """A road grade profile theta(s) (rad) along s (m)."""
+
+    __hash__: ClassVar[None]  # type: ignore[assignment]  # compared by value, not hashable
 
     @staticmethod
     def preset(name: str) -> Road: ...

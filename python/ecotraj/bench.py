@@ -192,6 +192,7 @@ class PlannerBench:
         return np.asarray(self.raw["solve_ms"], dtype=float)
 
     def percentile(self, q: float) -> float:
+        """The q-th percentile (0..100) of the solve times (ms)."""
         return float(np.percentile(self.solve_ms, q)) if self.solve_ms.size else math.nan
 
     @property
@@ -199,6 +200,7 @@ class PlannerBench:
         return self.percentile(50)
 
     def summary(self) -> dict:
+        """The solve-time statistics and outcome counts as plain data."""
         st = np.asarray(self.raw["status"], dtype=str)
         statuses = {s: int(np.sum(st == s)) for s in sorted(set(st.tolist()))}
         kkt = np.asarray(self.raw["kkt_residual"], dtype=float)
@@ -242,9 +244,11 @@ class Benchmark:
     load_after: tuple = ()
 
     def rows(self) -> list:
+        """One row per planner: the table's numbers as plain data."""
         return [r.summary() for r in self.runs]
 
     def to_dict(self) -> dict:
+        """The benchmark as plain data (JSON-ready)."""
         return {
             "scenario": self.scenario,
             "machine": {"cpus": os.cpu_count(), "load_avg_before": list(self.load_before),
@@ -253,6 +257,7 @@ class Benchmark:
         }
 
     def to_json(self, indent: Optional[int] = None) -> str:
+        """The benchmark as one JSON object."""
         def safe(x: Any) -> Any:
             if isinstance(x, float) and not math.isfinite(x):
                 return None
@@ -265,6 +270,7 @@ class Benchmark:
         return json.dumps(safe(self.to_dict()), indent=indent)
 
     def table(self) -> str:
+        """The benchmark as a readable table (text)."""
         sc = self.scenario
         lines = [
             f"{sc['vehicle']} following {sc['cycle']} ({sc['start_s']:g}..{sc['end_s']:g} s) on {sc['road']} road; "

@@ -116,6 +116,7 @@ class Comparison:
         return _json_safe(out)
 
     def to_json(self, indent: Optional[int] = None) -> str:
+        """Every run's summary as one JSON object (non-finite numbers become null)."""
         return json.dumps(self.to_dict(), indent=indent, allow_nan=False)
 
     def table(self) -> str:

@@ -164,6 +164,8 @@ class Journal:
     # -- writing ---------------------------------------------------------------------------
 
     def open_for_append(self) -> "Journal":
+        """Opens the journal for appending: creates its folder, takes its lock (one writer at a
+        time), opens the file and drops a torn last line; returns self."""
         os.makedirs(self.directory, exist_ok=True)
         self._lock_fd = os.open(os.path.join(self.directory, LOCK), os.O_RDWR | os.O_CREAT, 0o644)
         try:
@@ -226,6 +228,7 @@ class Journal:
         os.fsync(self._fd)
 
     def close(self) -> None:
+        """Closes the journal file and releases its lock."""
         if self._fd is not None:
             os.close(self._fd)
             self._fd = None

@@ -40,6 +40,7 @@ class OptimumResult:
     label: str = "optimum"
 
     def to_json(self, indent: Optional[int] = None) -> str:
+        """The summary as one JSON object (non-finite numbers become null)."""
         return json.dumps(_json_safe(self.summary), indent=indent, allow_nan=False)
 
     def gap_pct(self, l_per_100km: float) -> float:

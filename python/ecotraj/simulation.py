@@ -116,7 +116,9 @@ class PlannerProtocol(Protocol):
     ``iterations`` (int) and ``kkt_residual`` (float). Optional: ``reset()``, called at the
     start of each run, and ``name`` (str)."""
 
-    def plan(self, problem: dict) -> dict: ...
+    def plan(self, problem: dict) -> dict:
+        """Solves one horizon problem (the protocol dict); returns the plan dict."""
+        ...
 
 
 def _is_path(x: Any) -> bool:

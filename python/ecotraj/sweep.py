@@ -133,6 +133,7 @@ class RunSpec:
     scorers: tuple = ()
 
     def inputs(self) -> dict:
+        """What identifies the run, as plain data (the journal's and runs.csv's input columns)."""
         d = dataclasses.asdict(self)
         if not d["scorers"]:
             del d["scorers"]
@@ -159,6 +160,7 @@ class RunSpec:
         return self.steps * stages * _PLANNER_COST.get(self.planner, 10.0)
 
     def simulate_kwargs(self) -> dict:
+        """The keywords of :func:`ecotraj.simulate` for this run."""
         return dict(
             vehicle=self.vehicle,
             cycle=self.cycle,
@@ -766,6 +768,7 @@ class BoundSpec:
     regularisation: float = 1e-2
 
     def inputs(self) -> dict:
+        """What identifies the bound, as plain data (its record in bounds.jsonl)."""
         return dataclasses.asdict(self)
 
     @property

@@ -361,6 +361,7 @@ def _fmt(v: Any, digits: Optional[int]) -> str:
 
 
 def markdown(rows: Sequence[Any], columns=TABLE1_COLUMNS, title: str = "") -> str:
+    """A Markdown table of ``rows``: one line per row, a column per entry of ``columns`` (under ``title``)."""
     head = [c[1] for c in columns]
     lines = [f"{title}\n" if title else ""]
     lines.append("| " + " | ".join(head) + " |")

@@ -19,6 +19,7 @@ SUBCOMMANDS = ("simulate", "score", "optimum", "table", "fit", "compare", "bench
 
 
 def build_parser() -> Parser:
+    """The ``ecotraj`` argument parser with every subcommand registered."""
     from ecotraj import __version__
 
     parser = Parser(

@@ -19,6 +19,7 @@ class Parser(argparse.ArgumentParser):
     """An ArgumentParser whose errors are a single line on stderr (exit code 2)."""
 
     def error(self, message: str) -> NoReturn:
+        """Prints the error as one line on stderr and exits with code 2."""
         line = " ".join(message.split())
         self.exit(2, f"{self.prog}: error: {line} (see {self.prog} --help)\n")
 
