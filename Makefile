@@ -46,7 +46,7 @@ typecheck: ## stubtest of ecotraj._core against _core.pyi, and mypy over the pac
 	$(PYTHON) -m mypy -p ecotraj
 
 test-examples: ## Run every Python example of examples/ (figures and files go to a temporary folder)
-	@set -e; out=$$(mktemp -d); for f in examples/*.py; do echo "example $$f"; ECOTRAJ_EXAMPLE_OUT=$$out $(PYTHON) $$f > $$out/log.txt || { cat $$out/log.txt; exit 1; }; done; rm -rf $$out
+	@set -e; out=$$(mktemp -d); for f in examples/*.py; do case $$f in */_*) continue;; esac; echo "example $$f"; ECOTRAJ_EXAMPLE_OUT=$$out $(PYTHON) $$f > $$out/log.txt || { cat $$out/log.txt; exit 1; }; done; rm -rf $$out
 
 # The C example links eco-c's static library and plans recorded problems; check_plan.py
 # compares its plans with the Rust planner's (through the installed Python package).

@@ -3,9 +3,9 @@
 //!
 //! - [`vehicle`], [`fuel`], [`road`], [`cycle`]: the model and its inputs;
 //! - [`problem`]: the horizon problem; [`planner`]: the planners behind one trait;
-//! - [`simulate`]: the closed loop; [`metrics`]: what a run is judged by;
-//! - [`optimum`]: the clairvoyant whole-window optimum, the bound on any controller's fuel;
-//! - [`score`]: scoring a driven trace with energy models the planner did not optimise.
+//! - [`simulate`](mod@simulate): the closed loop; [`metrics`]: what a run is judged by;
+//! - [`optimum`](mod@optimum): the clairvoyant whole-window optimum, the bound on any controller's fuel;
+//! - [`score`](mod@score): scoring a driven trace with energy models the planner did not optimise.
 
 pub mod cycle;
 pub mod error;
