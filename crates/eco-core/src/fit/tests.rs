@@ -139,7 +139,7 @@ fn report_json_has_the_keys_and_a_model_file_round_trips() {
 
 #[test]
 fn fit_from_the_shipped_files_matches_the_presets() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../engines");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/engines");
     let r = fit_from_files(
         &root.join("truck_bsfc_map.csv"),
         &root.join("truck_max_torque.csv"),
