@@ -31,6 +31,8 @@ def problem_text(p: dict) -> str:
     scal.update({f"o{k}": x for k, x in enumerate(veh["fuel"]["o"])})
     scal.update({f"c{k}": x for k, x in enumerate(veh["fuel"]["c"])})
     scal["idle_rate"] = veh["fuel"]["idle_rate"]
+    scal["jerk_max"] = p.get("jerk_max") or 0.0  # 0: none
+    scal["terminal_leader_decel"] = (p.get("terminal") or {}).get("leader_decel", 0.0)
     lines = ["problem"] + [f"{k} {float(x)!r}" for k, x in scal.items()]
     for k in ("leader_s", "leader_v", "grade"):
         lines.append(f"{k} {len(p[k])} " + " ".join(repr(float(x)) for x in p[k]))
@@ -41,7 +43,8 @@ def protocol_dict(p: dict) -> dict:
     """The recorded (nested) problem as the flat dict ecotraj.solve_horizon takes."""
     veh, fuel = p["vehicle"], p["vehicle"]["fuel"]
     return {**p, **p["weights"], **p["band"], **{k: veh[k] for k in ("k1", "k2", "k3", "v_max", "u_max", "b_max")},
-            "fuel_o": fuel["o"], "fuel_c": fuel["c"], "idle_rate": fuel["idle_rate"]}
+            "fuel_o": fuel["o"], "fuel_c": fuel["c"], "idle_rate": fuel["idle_rate"],
+            "leader_decel": (p.get("terminal") or {}).get("leader_decel")}
 
 
 def parse_plans(out: str) -> list[dict]:
@@ -64,7 +67,10 @@ def main(binary: str, fixture: str) -> int:
         key = (e["kind"], e["cycle"], e["road"])
         if seen.get(key, 0) < PER_KIND:
             seen[key] = seen.get(key, 0) + 1
-            problems.append(e["problem"])
+            p = dict(e["problem"])
+            if len(problems) % 2 == 1:  # every other one with the default presets' safety rows
+                p["jerk_max"], p["terminal"] = 1.0, {"leader_decel": 3.0}
+            problems.append(p)
     bad = 0
     with tempfile.NamedTemporaryFile("w", suffix=".txt", delete=False) as f:
         f.write("".join(problem_text(p) for p in problems))

@@ -169,15 +169,15 @@ def validate_problem(problem: Mapping[str, Any]) -> dict:
             raise ValueError(f"problem['{k}'] must be {m} finite numbers, got {problem[k]!r}")
         out[k] = c
     for k in _OPTIONAL_KEYS:
-        x = problem.get(k)
-        if x is not None:
+        opt = problem.get(k)
+        if opt is not None:
             try:
-                x = float(x)
+                opt = float(opt)
             except (TypeError, ValueError):
                 raise ValueError(f"problem['{k}'] must be a number or None, got {problem[k]!r}") from None
-            if not (math.isfinite(x) and x > 0):
-                raise ValueError(f"problem['{k}'] must be a positive number or None, got {x}")
-        out[k] = x
+            if not (math.isfinite(opt) and opt > 0):
+                raise ValueError(f"problem['{k}'] must be a positive number or None, got {opt}")
+        out[k] = opt
     checks = [
         (out["dt"] > 0, "dt must be positive"),
         (out["v0"] >= 0, "v0 must be >= 0"),

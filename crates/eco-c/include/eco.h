@@ -139,6 +139,16 @@ typedef struct EcoProblem {
   double a_min;
   double a_max;
   struct EcoVehicle vehicle;
+  /*
+   Jerk limit of the plan (m/s^3): |A_0 - a_prev| <= jerk_max dt and |A_{i+1} - A_i| <=
+   jerk_max dt. 0: no jerk rows (the paper's problem).
+   */
+  double jerk_max;
+  /*
+   The terminal safe-stopping condition: the deceleration (m/s^2) the leader is assumed to
+   brake at from the end of the horizon. 0: no terminal condition (the paper's problem).
+   */
+  double terminal_leader_decel;
 } EcoProblem;
 
 /*
@@ -177,7 +187,8 @@ extern "C" {
 
 /*
  Fills `problem` with the defaults: the truck (`Vehicle::truck()`), the `sqp` preset's
- weights, gap band and comfort bounds, `dt` 0.1 s, a state at rest, no stages (arrays NULL).
+ weights, gap band, comfort bounds, plan jerk limit and terminal condition, `dt` 0.1 s, a
+ state at rest, no stages (arrays NULL).
  Call it first, then set the state, the arrays and what else differs.
 
  # Safety

@@ -17,6 +17,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use eco_core::planner::{Plan, PlanStatus, Planner, QpPlanner, QpSettings, SqpPlanner, SqpSettings};
 use eco_core::problem::{GapBand, HorizonProblem, VehicleModel, Weights};
+use eco_core::safety::TerminalStop;
 use eco_core::{settings, EcoError, FuelModel, Vehicle};
 
 /// What a call returned.
@@ -101,6 +102,12 @@ pub struct EcoProblem {
     pub a_min: f64,
     pub a_max: f64,
     pub vehicle: EcoVehicle,
+    /// Jerk limit of the plan (m/s^3): |A_0 - a_prev| <= jerk_max dt and |A_{i+1} - A_i| <=
+    /// jerk_max dt. 0: no jerk rows (the paper's problem).
+    pub jerk_max: f64,
+    /// The terminal safe-stopping condition: the deceleration (m/s^2) the leader is assumed to
+    /// brake at from the end of the horizon. 0: no terminal condition (the paper's problem).
+    pub terminal_leader_decel: f64,
 }
 
 /// A plan: `stages` values per array, owned by the planner and valid until its next
@@ -282,6 +289,8 @@ unsafe fn to_horizon_problem(p: &EcoProblem) -> Result<HorizonProblem, Failure> 
             b_max: v.b_max,
             fuel: FuelModel { o: v.fuel_o, c: v.fuel_c, idle_rate: v.idle_rate },
         },
+        jerk_max: (p.jerk_max != 0.0).then_some(p.jerk_max),
+        terminal: (p.terminal_leader_decel != 0.0).then_some(TerminalStop { leader_decel: p.terminal_leader_decel }),
     };
     problem.validate()?;
     Ok(problem)
@@ -298,7 +307,8 @@ fn plan_status(s: PlanStatus) -> EcoPlanStatus {
 }
 
 /// Fills `problem` with the defaults: the truck (`Vehicle::truck()`), the `sqp` preset's
-/// weights, gap band and comfort bounds, `dt` 0.1 s, a state at rest, no stages (arrays NULL).
+/// weights, gap band, comfort bounds, plan jerk limit and terminal condition, `dt` 0.1 s, a
+/// state at rest, no stages (arrays NULL).
 /// Call it first, then set the state, the arrays and what else differs.
 ///
 /// # Safety
@@ -336,6 +346,8 @@ pub unsafe extern "C" fn eco_problem_default(problem: *mut EcoProblem) -> EcoSta
                 fuel_c: t.fuel.c,
                 idle_rate: t.fuel.idle_rate,
             },
+            jerk_max: c.plan_jerk_max().unwrap_or(0.0),
+            terminal_leader_decel: c.terminal.map_or(0.0, |t| t.leader_decel),
         };
         // SAFETY: the caller guarantees NULL or a writable EcoProblem; NULL is refused.
         let slot = unsafe { problem.as_mut() }.ok_or_else(|| null("problem"))?;

@@ -17,7 +17,16 @@ fn fixture_problems() -> Vec<HorizonProblem> {
         .unwrap()
         .iter()
         .step_by(16)
-        .map(|e| serde_json::from_value(e["problem"].clone()).unwrap())
+        .enumerate()
+        .map(|(i, e)| {
+            let mut p: HorizonProblem = serde_json::from_value(e["problem"].clone()).unwrap();
+            // Every other problem with the default presets' jerk rows and terminal condition.
+            if i % 2 == 1 {
+                let s = settings::preset("sqp").unwrap();
+                (p.jerk_max, p.terminal) = (s.plan_jerk_max(), s.terminal);
+            }
+            p
+        })
         .collect()
 }
 
@@ -62,6 +71,8 @@ fn c_problem(p: &HorizonProblem) -> EcoProblem {
         fuel_c: v.fuel.c,
         idle_rate: v.fuel.idle_rate,
     };
+    c.jerk_max = p.jerk_max.unwrap_or(0.0);
+    c.terminal_leader_decel = p.terminal.map_or(0.0, |t| t.leader_decel);
     c
 }
 
@@ -81,6 +92,8 @@ fn the_default_problem_is_the_truck_with_the_sqp_preset() {
     assert_eq!((c.a_min, c.a_max, c.dt), (s.a_min, s.a_max, 0.1));
     assert_eq!((c.vehicle.k1, c.vehicle.v_max, c.vehicle.fuel_o), (t.k1, t.v_max, t.fuel.o));
     assert!(c.stages == 0 && c.leader_s.is_null());
+    assert_eq!(Some(c.jerk_max), s.plan_jerk_max());
+    assert_eq!(Some(c.terminal_leader_decel), s.terminal.map(|t| t.leader_decel));
     assert_eq!(unsafe { eco_problem_default(ptr::null_mut()) }, EcoStatus::NullOrInvalidArgument);
 }
 

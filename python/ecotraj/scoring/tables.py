@@ -24,7 +24,7 @@ def _pct(reference: float, value: float) -> float:
     return 100.0 * (reference - value) / reference if reference > 0 else math.nan
 
 
-def _sums(items: Iterable[Mapping[str, Any]]) -> Optional[tuple[float, float, float, float]]:
+def _sums(items: Iterable[tuple[Mapping[str, Any], float, float]]) -> Optional[tuple[float, float, float, float]]:
     f = d = lf = ld = 0.0
     n = 0
     for sc, ego_d, led_d in items:
