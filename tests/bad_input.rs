@@ -406,14 +406,193 @@ fn window_outside_the_cycle() {
         cfg.window = Some(window);
         assert_param_error(sim(&Vehicle::truck(), &cfg).unwrap_err(), "window", &[]);
     }
-    // A window shorter than one step holds no step.
-    let mut cfg = short_config();
-    cfg.window = Some((100.0, 100.04));
-    assert_param_error(sim(&Vehicle::truck(), &cfg).unwrap_err(), "window", &["no full step"]);
+    // A window shorter than two steps has no travel time (its mean speed would be 0 / 0).
+    for end in [100.04, 100.1] {
+        let mut cfg = short_config();
+        cfg.window = Some((100.0, end));
+        assert_param_error(sim(&Vehicle::truck(), &cfg).unwrap_err(), "window", &["fewer than 2 steps"]);
+    }
     // The whole cycle up to its last point is a valid window; a hair beyond is not.
     let mut cfg = short_config();
     cfg.window = Some((760.0, 765.0));
     assert_eq!(sim(&Vehicle::truck(), &cfg).unwrap().trajectory.time.len(), 50);
     cfg.window = Some((760.0, 765.05));
     assert_param_error(sim(&Vehicle::truck(), &cfg).unwrap_err(), "window", &["outside"]);
+}
+
+// --- sizes: checked before anything is allocated (no abort, no panic) ----------------------
+
+#[test]
+fn sizes_beyond_the_limits_are_refused_before_allocating() {
+    // A cycle ending at 1e12 s asked for 80 TB; one at 1e300 s indexed out of bounds.
+    for last in [1e12, 1e300] {
+        let c = Cycle::new("long", vec![0.0, last], vec![10.0, 10.0]).unwrap();
+        assert_param_error(LeaderTrace::from_cycle(&c, 0.1).unwrap_err(), "dt", &["at most 1000000"]);
+        let mut cfg = short_config();
+        cfg.window = None;
+        let mut p = QpPlanner::new(QpSettings::default()).unwrap();
+        let e = simulate(&Vehicle::truck(), &Road::flat(), &c, &cfg, &mut p).unwrap_err();
+        assert_param_error(e, "dt", &["at most 1000000"]);
+    }
+    // dt = 1e-7 s on HWFET (61 GB).
+    let mut cfg = short_config();
+    cfg.dt = 1e-7;
+    cfg.horizon = 1e-6;
+    assert_param_error(sim(&Vehicle::truck(), &cfg).unwrap_err(), "dt", &["at most 1000000"]);
+    // A horizon of 1e6 s (3 GB in one allocation).
+    let mut cfg = short_config();
+    cfg.horizon = 1e6;
+    assert_param_error(sim(&Vehicle::truck(), &cfg).unwrap_err(), "horizon", &["at most 2000"]);
+    // Every problem of a long run with a long horizon.
+    let mut cfg = short_config();
+    cfg.window = Some((12.0, 750.0));
+    cfg.horizon = 150.0;
+    cfg.record_problems_every = 1;
+    assert_param_error(sim(&Vehicle::truck(), &cfg).unwrap_err(), "record_problems_every", &["at most"]);
+    // The whole-window optimum's window.
+    let c = Cycle::new("long", vec![0.0, 20_000.0], vec![10.0, 10.0]).unwrap();
+    let cfg = SimConfig { window: None, ..Default::default() };
+    let e = optimum(&Vehicle::truck(), &Road::flat(), &c, &cfg, &OptimumSettings::default()).unwrap_err();
+    assert_param_error(e, "window", &["at most 100000"]);
+}
+
+#[test]
+fn a_table_beyond_the_row_limit_is_refused() {
+    let mut text = String::from("time_s,speed_m_s\n");
+    for i in 0..=limits::MAX_TABLE_ROWS {
+        text.push_str(&format!("{i},1\n"));
+    }
+    let e = Cycle::from_csv_text("big", &text, "big.csv").unwrap_err();
+    assert_data_error(e, Path::new("big.csv"), Some(limits::MAX_TABLE_ROWS + 2), &["more than 1000000"]);
+    let n = limits::MAX_TABLE_ROWS + 1;
+    let e = Cycle::new("big", (0..n).map(|i| i as f64).collect(), vec![1.0; n]).unwrap_err();
+    assert_param_error(e, "cycle.time", &["at most"]);
+}
+
+// --- physically meaningless input is refused (results never turn to null) ------------------
+
+#[test]
+fn meaningless_settings_are_refused() {
+    // dt 50 s over a 28 s window (travel time 0, mean speed null).
+    let mut cfg = short_config();
+    (cfg.dt, cfg.horizon, cfg.window) = (50.0, 200.0, Some((12.0, 40.0)));
+    assert_param_error(sim(&Vehicle::truck(), &cfg).unwrap_err(), "dt", &["at most 1 s"]);
+    let mut cfg = short_config();
+    (cfg.dt, cfg.horizon, cfg.window) = (1.0, 4.0, Some((12.0, 13.4)));
+    assert_param_error(sim(&Vehicle::truck(), &cfg).unwrap_err(), "window", &["fewer than 2 steps"]);
+    // --d-min -40 --d-max 10: the ego drove through the leader.
+    for d_min in [-40.0, 0.0] {
+        let mut cfg = short_config();
+        cfg.controller.band.d_min = d_min;
+        cfg.controller.band.d_max = 10.0;
+        assert_param_error(sim(&Vehicle::truck(), &cfg).unwrap_err(), "d_min", &["> 0"]);
+    }
+    // d_init = 0 starts in collision; below d_min, next to one.
+    for d_init in [0.0, 9.9] {
+        let mut cfg = short_config();
+        cfg.d_init = d_init;
+        assert_param_error(sim(&Vehicle::truck(), &cfg).unwrap_err(), "d_init", &["below d_min"]);
+    }
+}
+
+#[test]
+fn vehicle_parameters_outside_their_physical_ranges() {
+    type Change = fn(&mut Vehicle);
+    let cases: [(&str, Change); 8] = [
+        ("vehicle.mass", |v| v.mass = 1e-300),
+        ("vehicle.mass", |v| v.mass = 1e9),
+        ("vehicle.drag_coefficient", |v| v.drag_coefficient = 1e6),
+        ("vehicle.rolling_resistance", |v| v.rolling_resistance = 3.0),
+        ("vehicle.gravity", |v| v.gravity = 1e-9),
+        ("vehicle.v_max", |v| v.v_max = 1e5),
+        ("fuel.o0", |v| v.fuel.o[0] = 1e300),
+        ("fuel.c2", |v| v.fuel.c[2] = -1e300),
+    ];
+    for (name, change) in cases {
+        let mut v = Vehicle::truck();
+        change(&mut v);
+        assert_param_error(v.validate().unwrap_err(), name, &[]);
+        assert_param_error(sim(&v, &short_config()).unwrap_err(), name, &[]);
+    }
+    // Coefficients of 1e300 gave null fuel for ego and leader; in JSON they are refused too.
+    let e = FuelModel::from_json_str(
+        r#"{"o": [1e300, 0, 0, 0, 0], "c": [0, 0, 0], "idle_rate": 0.1}"#,
+        Path::new("m.json"),
+    )
+    .unwrap_err();
+    assert_param_error(e, "fuel.o0", &["exceeds"]);
+    // `"mass": true` is a type error, not a 1 kg vehicle.
+    let mut json = serde_json::to_value(Vehicle::truck()).unwrap();
+    json["mass"] = serde_json::Value::Bool(true);
+    assert!(serde_json::from_value::<Vehicle>(json).is_err());
+}
+
+#[test]
+fn a_cycle_with_both_speed_columns_is_refused() {
+    let (f, e) = cycle_file("both.csv", "time_s,speed_mph,speed_m_s\n0,10,4.47\n1,10,4.47\n");
+    assert_data_error(e, f.path(), Some(1), &["speed_m_s", "speed_mph", "only one"]);
+    let (f, e) = road_file("both_road.csv", "distance_m,grade_rad,elevation_m\n0,0,0\n10,0,0\n");
+    assert_data_error(e, f.path(), Some(1), &["grade_rad", "elevation_m", "only one"]);
+}
+
+// --- a stop request ends every long computation ---------------------------------------------
+
+fn stop_now() -> Interrupt {
+    Interrupt::new(|| true)
+}
+
+#[test]
+fn an_interrupt_stops_the_closed_loop_and_the_optimum() {
+    let cfg = SimConfig { window: Some((100.0, 130.0)), ..short_config() };
+    for name in ["qp", "sqp"] {
+        let mut p = planner::by_name(name).unwrap();
+        let e = simulate_interruptible(
+            &Vehicle::truck(),
+            &Road::flat(),
+            &hwfet(),
+            &cfg,
+            p.as_mut(),
+            &mut |_, _| true,
+            &stop_now(),
+        )
+        .unwrap_err();
+        assert!(matches!(e, EcoError::Interrupted { step: 0, .. }), "{name}: {e:?}");
+    }
+    // During the warm start: an error; during the SQP: the start iterate, status interrupted.
+    let st = OptimumSettings::default();
+    let e = optimum_interruptible(&Vehicle::truck(), &Road::flat(), &hwfet(), &cfg, &st, &stop_now()).unwrap_err();
+    assert!(matches!(e, EcoError::Interrupted { .. }), "{e:?}");
+    let mut qp = QpPlanner::new(QpSettings::default()).unwrap();
+    let warm = simulate(&Vehicle::truck(), &Road::flat(), &hwfet(), &cfg, &mut qp).unwrap();
+    let r = optimum_from_interruptible(
+        &Vehicle::truck(),
+        &Road::flat(),
+        &hwfet(),
+        &cfg,
+        &st,
+        &warm.trajectory,
+        &stop_now(),
+    )
+    .unwrap();
+    assert_eq!(r.status, OptimumStatus::Interrupted);
+    assert_eq!(r.status.as_str(), "interrupted");
+    assert_eq!(r.qp_solves, 0);
+    assert!((r.ego.fuel_ml - warm.ego.fuel_ml).abs() < 1e-6 * warm.ego.fuel_ml, "the kept iterate is the start");
+    assert!(r.ego.l_per_100km.is_finite() && r.trajectory.v.iter().all(|v| v.is_finite()));
+}
+
+#[test]
+fn an_interrupt_cuts_a_long_solve_short() {
+    // A run of SQP plans of 2000 stages; a stop requested 0.3 s in is seen within about
+    // the hook's 50 ms period (1 s allowed on a loaded machine).
+    let cfg = SimConfig { horizon: 200.0, window: Some((100.0, 200.0)), ..Default::default() };
+    let t0 = std::time::Instant::now();
+    let stop = Interrupt::new(move || t0.elapsed().as_secs_f64() > 0.3);
+    let mut p = planner::by_name("sqp").unwrap();
+    let e =
+        simulate_interruptible(&Vehicle::truck(), &Road::steep(), &hwfet(), &cfg, p.as_mut(), &mut |_, _| true, &stop)
+            .unwrap_err();
+    let took = t0.elapsed().as_secs_f64();
+    assert!(matches!(e, EcoError::Interrupted { .. }), "{e:?}");
+    assert!(took < 1.3, "stopped {took:.2} s after the start (requested at 0.3 s)");
 }

@@ -52,6 +52,22 @@ class JournalLockedError(OSError):
     """Another sweep is writing to the same output folder."""
 
 
+def _well_formed(rec: Any) -> bool:
+    """Whether a parsed line is a record the tables can use: a dict with a string ``key``;
+    if ``ok``, with its summary (a run's with ``ego`` and ``leader``). A line edited by hand
+    or written by another program is skipped like a torn one (that run is done again)."""
+    if not isinstance(rec, dict) or not isinstance(rec.get("key"), str):
+        return False
+    if rec.get("status") != "ok":
+        return True
+    summary = rec.get("summary")
+    if not isinstance(summary, dict):
+        return False
+    if rec.get("kind") == "bound":
+        return True
+    return isinstance(summary.get("ego"), dict) and isinstance(summary.get("leader"), dict)
+
+
 def _canonical(x: Any) -> Any:
     """Numbers as floats (so that 5 and 5.0 key alike), recursively."""
     if isinstance(x, bool) or x is None or isinstance(x, str):
@@ -148,7 +164,7 @@ class Journal:
                 rec = json.loads(line)
             except ValueError:
                 continue
-            if isinstance(rec, dict) and "key" in rec:
+            if _well_formed(rec):
                 out.append(rec)
         return out
 

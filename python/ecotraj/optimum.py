@@ -20,6 +20,7 @@ from typing import Any, Mapping, Optional
 import numpy as np
 
 from ecotraj import _core
+from ecotraj._core import InvalidParameterError
 from ecotraj.simulation import _json_safe, load_cycle, load_road, load_vehicle
 
 #: The summary's keys in the documented order (extra keys follow).
@@ -64,12 +65,43 @@ def optimum(vehicle: Any = "truck", cycle: Any = "HWFET", road: Any = "flat", *,
             d_min: Optional[float] = None, d_max: Optional[float] = None, d_init: float = 50.0,
             regularisation: float = 1e-2, max_iterations: int = 200) -> OptimumResult:
     """The whole-window optimum (eco-core's SQP, warm-started from the QP closed loop). The
-    limits are the closed loop's with the settings preset (``sqp`` by default: band 10..110 m)."""
+    limits are the closed loop's with the settings preset (``sqp`` by default: band 10..110 m).
+
+    Ctrl-C stops the solve within about 0.1 s: KeyboardInterrupt, whose ``result`` holds
+    the last accepted iterate (status ``interrupted``) when the SQP had started."""
     v, c, r = _scenario(vehicle, cycle, road)
-    out = _core.optimum(v, c, r, objective=objective, dt=dt, start=start, end=end, preset=preset, w1=w1, w2=w2,
-                        w3=w3, d_min=d_min, d_max=d_max, d_init=d_init, regularisation=regularisation,
-                        max_iterations=max_iterations)
+    _check_numbers(dt=dt, d_init=d_init, regularisation=regularisation)
+    _check_numbers(start=start, end=end, w1=w1, w2=w2, w3=w3, d_min=d_min, d_max=d_max, optional=True)
+    for name, x in (("objective", objective), ("preset", preset)):
+        if not isinstance(x, str):
+            raise InvalidParameterError(f"invalid parameter `{name}`: must be a string, got {x!r}")
+    if isinstance(max_iterations, bool) or not isinstance(max_iterations, (int, np.integer)) or not 1 <= max_iterations < 2**32:
+        raise InvalidParameterError(f"invalid parameter `max_iterations`: must be an int >= 1, got {max_iterations!r}")
+    try:
+        out = _core.optimum(v, c, r, objective=objective, dt=float(dt), start=_opt(start), end=_opt(end),
+                            preset=preset, w1=_opt(w1), w2=_opt(w2), w3=_opt(w3), d_min=_opt(d_min),
+                            d_max=_opt(d_max), d_init=float(d_init), regularisation=float(regularisation),
+                            max_iterations=int(max_iterations))
+    except KeyboardInterrupt as e:
+        # What the solve reached rides on the interrupt (status "interrupted": the last
+        # accepted iterate, no bound; or the whole result if Ctrl-C came as it ended).
+        kept = getattr(e, "result", None)
+        if isinstance(kept, dict):
+            e.result = OptimumResult(_ordered(kept["summary"]), kept["trajectory"], kept["problem"], vehicle=v, road=r)
+        raise
     return OptimumResult(_ordered(out["summary"]), out["trajectory"], out["problem"], vehicle=v, road=r)
+
+
+def _opt(x: Any) -> Optional[float]:
+    return None if x is None else float(x)
+
+
+def _check_numbers(optional: bool = False, **values: Any) -> None:
+    for name, x in values.items():
+        if x is None and optional:
+            continue
+        if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)):
+            raise InvalidParameterError(f"invalid parameter `{name}`: must be a number, got {x!r}")
 
 
 def window_problem(vehicle: Any = "truck", cycle: Any = "HWFET", road: Any = "flat", **kw: Any) -> dict:

@@ -321,6 +321,10 @@ def _check_number(name: str, x: Any) -> None:
         raise InvalidParameterError(f"invalid parameter `{name}`: must be a number, got {x!r}")
 
 
+#: The largest count the core takes (a 64-bit size).
+_MAX_INT = 2**63 - 1
+
+
 def _opt_float(x: Any) -> Optional[float]:
     return None if x is None else float(x)
 
@@ -371,11 +375,12 @@ def simulate(
       brakes at (default 3; it turns the condition on for a paper preset);
     - ``d_init`` (m): initial distance to the leader, the ego at the leader's speed;
     - ``record_problems_every``: keep every k-th horizon problem in ``result.problems``;
-    - ``progress(step, steps)``: called every few hundred steps;
+    - ``progress(step, steps)``: called about every 0.2 s and after the last step;
     - ``fuel_model``: replaces the vehicle's fuel model: a MODEL.json path (``ecotraj fit
       --out``), a :class:`ecotraj.fit.FitResult` or a dict with ``o``, ``c``, ``idle_rate``.
 
-    Bad input raises an :class:`EcoError` subclass; Ctrl-C stops the run (KeyboardInterrupt).
+    Bad input raises an :class:`EcoError` subclass; Ctrl-C stops the run within about 0.1 s,
+    also inside a long solve (KeyboardInterrupt).
     """
     v = load_vehicle(vehicle)
     if fuel_model is not None:
@@ -389,12 +394,16 @@ def simulate(
     p = resolve_planner(planner)
     for name, x in (("horizon", horizon), ("dt", dt), ("d_init", d_init)):
         _check_number(name, x)
-    for name, opt in (("start", start), ("end", end), ("w1", w1), ("w2", w2), ("w3", w3), ("d_min", d_min),
-                      ("d_max", d_max), ("time_headway", time_headway), ("leader_decel", leader_decel)):
-        if opt is not None:
-            _check_number(name, opt)
-    if isinstance(record_problems_every, bool) or not isinstance(record_problems_every, (int, np.integer)) or record_problems_every < 0:
-        raise InvalidParameterError(f"invalid parameter `record_problems_every`: must be an int >= 0, got {record_problems_every!r}")
+    for name, x in (("start", start), ("end", end), ("w1", w1), ("w2", w2), ("w3", w3), ("d_min", d_min),
+                    ("d_max", d_max), ("time_headway", time_headway), ("leader_decel", leader_decel)):
+        if x is not None:
+            _check_number(name, x)
+    if (isinstance(record_problems_every, bool) or not isinstance(record_problems_every, (int, np.integer))
+            or not 0 <= record_problems_every <= _MAX_INT):
+        raise InvalidParameterError(
+            f"invalid parameter `record_problems_every`: must be an int in [0, 2**63), got {record_problems_every!r}")
+    if progress is not None and not callable(progress):
+        raise InvalidParameterError(f"invalid parameter `progress`: must be a callable progress(step, steps), got {progress!r}")
     out = _core.simulate(
         v,
         c,

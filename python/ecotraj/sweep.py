@@ -239,6 +239,8 @@ def load_weights(path: str) -> dict[str, dict]:
         raise _core.DataError(f"cannot read {path}: {e.strerror or e}") from None
     except tomllib.TOMLDecodeError as e:
         raise _core.DataError(f"{path}: not valid TOML ({e})") from None
+    except UnicodeDecodeError as e:
+        raise _core.DataError(f"{path}: not UTF-8 text (byte {e.start}); a weights file is TOML in UTF-8") from None
     common = {k: v for k, v in data.items() if not isinstance(v, dict)}
     out = {"*": _check_settings(path, common)}
     for planner, table in data.items():
@@ -291,6 +293,17 @@ def _check_names(vehicles, cycles, roads, planners) -> dict:
     return cyc
 
 
+def _finite_number(name: str, x: Any) -> None:
+    if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+        raise InvalidParameterError(f"invalid parameter `{name}`: must be a finite number, got {x!r}")
+
+
+def _positive_number(name: str, x: Any) -> None:
+    _finite_number(name, x)
+    if x <= 0:
+        raise InvalidParameterError(f"invalid parameter `{name}`: must be > 0, got {x!r}")
+
+
 def make_grid(
     vehicles: Sequence[str] = PAPER_GRID["vehicles"],
     cycles: Sequence[str] = PAPER_GRID["cycles"],
@@ -317,6 +330,13 @@ def make_grid(
                       ("horizons", horizons), ("slope_predictions", slope_predictions)):
         if not seq:
             raise InvalidParameterError(f"invalid parameter `{name}`: empty")
+    # Checked here, before any run: a grid's costs and keys are computed from them.
+    _positive_number("dt", dt)
+    for h in horizons:
+        _positive_number("horizon", h)
+    for name, x in (("start", start), ("end", end)):
+        if x is not None:
+            _finite_number(name, x)
     cyc = _check_names(vehicles, cycles, roads, planners)
     settings = {p: resolve_settings(p, weights, presets) for p in planners}
     specs = []
@@ -435,6 +455,9 @@ class SweepReport:
     interrupted: bool = False
     wall_s: float = 0.0
     executor: str = ""
+    #: Runs the Dask cluster lost (killed workers, a lost scheduler) after their retries:
+    #: not recorded, so the next sweep on the folder runs them.
+    lost: int = 0
 
 
 def trajectory_path(out: str, spec: RunSpec) -> str:
@@ -580,7 +603,7 @@ def run_sweep(
                 continue
             seen.add(k)
             rec = latest.get(k)
-            if rec is not None and (rec.get("status") == "ok" or not retry_failed):
+            if rec is not None and (rec.get("status") == "ok" or not retry_failed) and not _lost_to_cluster(rec):
                 continue
             pending.append(s)
         # Agent by agent in the grid's order (so that a sweep stopped part way leaves whole
@@ -608,7 +631,7 @@ def run_sweep(
                 report.executor = "none"
             elif scheduler:
                 report.executor = "dask"
-                _run_dask(pending, scheduler, keep, record, scheduler_timeout)
+                report.lost = _run_dask(pending, scheduler, keep, record, scheduler_timeout, bar)
             else:
                 report.executor = _choose_executor(pending, executor)
                 if report.executor == "threads":
@@ -627,22 +650,10 @@ def run_sweep(
     return report
 
 
-def _failed_record(spec: RunSpec, error: BaseException, where: str) -> dict:
-    import ecotraj
-
-    return {
-        "key": spec.key,
-        "agent": spec.agent,
-        "inputs": spec.inputs(),
-        "status": "failed",
-        "error": f"{type(error).__name__}: {' '.join(str(error).split())}",
-        "summary": None,
-        "wall_s": None,
-        "finished_at": _now(),
-        "host": where,
-        "worker": None,
-        "ecotraj_version": ecotraj.__version__,
-    }
+def _lost_to_cluster(rec: Mapping[str, Any]) -> bool:
+    """A failure journalled by an older ecotraj when a Dask worker was lost (``KilledWorker``):
+    the cluster's failure, not the run's, so the run is done again."""
+    return rec.get("status") == "failed" and str(rec.get("host") or "").startswith("dask:")
 
 
 def _as_completed(futures) -> Iterable[cf.Future]:
@@ -705,43 +716,109 @@ def _run_processes(pending, jobs, keep, record) -> None:
     pool.shutdown(wait=True)
 
 
-def _run_dask(pending, scheduler, keep, record, timeout: float) -> None:
+#: How many times a run the Dask cluster lost (a killed worker) is submitted again.
+DASK_RETRIES = 2
+
+
+def probe_scheduler(address: str, timeout: float) -> None:
+    """Raises :class:`EcoError` unless something at ``tcp://HOST:PORT`` speaks first within
+    ``timeout`` s, as a Dask scheduler does (it sends its handshake on accepting). A port that
+    accepts and stays silent (the dashboard's HTTP port) made the client wait forever."""
+    from urllib.parse import urlsplit
+
+    url = urlsplit(address if "://" in address else f"tcp://{address}")
+    if url.scheme != "tcp":
+        return  # tls, inproc, ucx: left to the client
+    try:
+        host, port = url.hostname, url.port
+    except ValueError:
+        host, port = None, None
+    if not host or port is None:
+        raise EcoError(f"invalid --scheduler {address!r}: expected tcp://HOST:PORT")
+    try:
+        with socket.create_connection((host, port), timeout=timeout) as sock:
+            sock.settimeout(timeout)
+            first = sock.recv(1)
+    except socket.timeout:
+        raise EcoError(f"no Dask scheduler at {address}: the port accepts connections but sent no handshake "
+                       f"within {timeout:g} s (the dashboard's port?)") from None
+    except OSError as e:
+        raise EcoError(f"cannot reach the Dask scheduler at {address}: {e.strerror or e}") from None
+    if not first:
+        raise EcoError(f"no Dask scheduler at {address}: the connection was closed without a handshake")
+
+
+def _run_dask(pending, scheduler, keep, record, timeout: float, bar) -> int:
+    """Runs the specs on a Dask cluster; returns how many runs it lost (not recorded). A run
+    that errs on the cluster never raised in ``run_one`` (which records every failure of
+    its own): the cluster failed it (a killed worker, a lost connection), so it is submitted
+    again up to ``DASK_RETRIES`` times and otherwise left unrecorded, never journalled as
+    the run's failure."""
     from ecotraj.extras import require
 
     require("dask", "a Dask scheduler (--scheduler)")
     from distributed import Client, as_completed
+    import logging
     import uuid
 
+    probe_scheduler(scheduler, timeout)
+    # The client logs every lost connection over many lines; the sweep says it in one.
+    quiet = {name: logging.getLogger(name).level for name in ("distributed", "tornado")}
+    for name in quiet:
+        logging.getLogger(name).setLevel(logging.CRITICAL)
     try:
-        client = Client(scheduler, timeout=f"{timeout}s")
-    except (OSError, TimeoutError, ValueError) as e:
-        raise EcoError(f"cannot reach the Dask scheduler at {scheduler}: {e}") from None
-    token = uuid.uuid4().hex[:8]
-    futures = {}
-    try:
-        for s in pending:
-            fut = client.submit(run_one, s, s.key in keep, key=f"ecotraj-run-{s.key}-{token}", pure=False,
+        try:
+            client = Client(scheduler, timeout=f"{timeout}s")
+        except (OSError, TimeoutError, ValueError) as e:
+            raise EcoError(f"cannot reach the Dask scheduler at {scheduler}: {e}") from None
+        token = uuid.uuid4().hex[:8]
+        futures: dict = {}
+        attempts: dict[str, int] = {}
+        lost: list = []
+
+        def submit(s: RunSpec):
+            n = attempts.get(s.key, 0)
+            attempts[s.key] = n + 1
+            fut = client.submit(run_one, s, s.key in keep, key=f"ecotraj-run-{s.key}-{token}-{n}", pure=False,
                                 priority=int(s.cost))
             futures[fut] = s
-        for fut in as_completed(list(futures)):
-            spec = futures[fut]
-            if fut.status == "error":
-                # The task itself never raises for a failing run: this is a worker lost or a
-                # deserialisation problem on the cluster.
-                exc = fut.exception()
-                record(spec, _failed_record(spec, exc, f"dask:{scheduler}"), None)
-            elif fut.status == "cancelled":
-                continue
-            else:
-                rec, traj = fut.result()
-                record(spec, rec, traj)
-            fut.release()
-    except BaseException:
-        client.cancel(list(futures))
-        raise
-    finally:
-        client.close()
+            return fut
 
+        try:
+            done = as_completed([submit(s) for s in pending])
+            for fut in done:
+                spec = futures.pop(fut)
+                if fut.status == "finished":
+                    rec, traj = fut.result()
+                    record(spec, rec, traj)
+                elif fut.status == "error" and attempts[spec.key] <= DASK_RETRIES:
+                    done.add(submit(spec))
+                else:
+                    cause = fut.exception() if fut.status == "error" else f"the scheduler lost it ({fut.status})"
+                    lost.append((spec, cause))
+                fut.release()
+        except (OSError, TimeoutError) as e:  # the scheduler went away (CommClosedError is an OSError)
+            lost.extend((s, e) for s in futures.values())
+        except BaseException:
+            try:
+                client.cancel(list(futures))
+            except Exception:  # noqa: BLE001 (stopping anyway)
+                pass
+            raise
+        finally:
+            try:
+                client.close(timeout=2)
+            except Exception:  # noqa: BLE001 (a lost scheduler cannot be told goodbye)
+                pass
+        if lost:
+            spec, cause = lost[0]
+            bar.write(f"ecotraj: the Dask cluster lost {len(lost)} runs (first: {spec}: "
+                      f"{type(cause).__name__ if isinstance(cause, BaseException) else ''} "
+                      f"{' '.join(str(cause).split())[:200]}); they are not recorded")
+        return len(lost)
+    finally:
+        for name, level in quiet.items():
+            logging.getLogger(name).setLevel(level)
 
 
 # -- the clairvoyant bound per scenario ----------------------------------------------------
@@ -801,16 +878,24 @@ def _bound_record(b: BoundSpec) -> dict:
     try:
         r = optimum(b.vehicle, b.cycle, b.road, objective=b.objective, dt=b.dt_s, start=b.start_s, end=b.end_s,
                     preset=b.preset, d_init=b.d_init, regularisation=b.regularisation)
-        sm = r.summary
-        rec["summary"] = {k: sm.get(k) for k in ("l_per_100km", "fuel_ml", "distance_m", "status", "iterations",
-                                                  "qp_solves", "kkt_residual", "solve_s")}
-        # Only a converged optimum is a bound; the last iterate of a stalled one is not.
-        rec["status"] = "ok" if sm.get("status") == "converged" else "failed"
-        rec["error"] = None if rec["status"] == "ok" else (
-            f"optimum {sm.get('status')} (KKT {sm.get('kkt_residual')!r})")
     except Exception as e:  # noqa: BLE001 (recorded, never fatal to the sweep)
         rec.update(status="failed", summary=None, error=f"{type(e).__name__}: {' '.join(str(e).split())}")
-    rec["wall_s"] = time.perf_counter() - t0
+        rec["wall_s"] = time.perf_counter() - t0
+        rec["finished_at"] = _now()
+        return rec
+    return _bound_from(b, r, time.perf_counter() - t0)
+
+
+def _bound_from(b: BoundSpec, r: Any, wall_s: float) -> dict:
+    """The bound record of an optimum's result."""
+    sm = r.summary
+    rec: dict[str, Any] = {"key": b.key, "kind": "bound", "inputs": b.inputs()}
+    rec["summary"] = {k: sm.get(k) for k in ("l_per_100km", "fuel_ml", "distance_m", "status", "iterations",
+                                              "qp_solves", "kkt_residual", "solve_s")}
+    # Only a converged optimum is a bound; the last iterate of a stalled one is not.
+    rec["status"] = "ok" if sm.get("status") == "converged" else "failed"
+    rec["error"] = None if rec["status"] == "ok" else f"optimum {sm.get('status')} (KKT {sm.get('kkt_residual')!r})"
+    rec["wall_s"] = wall_s
     rec["finished_at"] = _now()
     return rec
 
@@ -835,7 +920,15 @@ def run_bounds(specs: Iterable[RunSpec], out: str, retry_failed: bool = False,
             if rec is not None and (rec.get("status") == "ok" or not retry_failed):
                 report.skipped += 1
                 continue
-            rec = _bound_record(b)
+            try:
+                rec = _bound_record(b)
+            except KeyboardInterrupt as e:
+                # A bound that had just converged as Ctrl-C came is kept; an interrupted one
+                # (no bound) is computed again by the next sweep.
+                kept = getattr(e, "result", None)
+                if kept is not None and kept.summary.get("status") == "converged":
+                    journal.append(_bound_from(b, kept, 0.0))
+                raise
             journal.append(rec)
             report.ran += 1
             report.failed += int(rec["status"] != "ok")

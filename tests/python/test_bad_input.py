@@ -7,6 +7,7 @@ import pytest
 
 import ecotraj
 from conftest import SHORT, run_cli
+from ecotraj.optimum import optimum
 
 BAD_CYCLES = {
     "missing_column": ("time_s,speed_kmh\n0,1\n1,2\n", "missing column"),
@@ -129,3 +130,109 @@ def test_unknown_names_api():
         ecotraj.simulate(**SHORT, horizon="long")
     with pytest.raises(ecotraj.DataError):
         ecotraj.Road.from_csv("does_not_exist.csv")
+
+
+# --- the hardening cases: sizes, meaningless input, wrong types (each was an abort, a panic,
+# a traceback or a silently wrong exit 0 before) -----------------------------------------------
+
+TRUCK_JSON = '{"base": "truck", "mass": %s}'
+FUEL_1E300 = '{"o": [1e300, 0, 0, 0, 0], "c": [0, 0, 0], "idle_rate": 0.05}'
+
+# (files to write, CLI arguments ({name} is a written file's path), words of the one-line error)
+BAD_CLI = {
+    "cycle_ends_at_1e12_s": ({"c.csv": "time_s,speed_m_s\n0,10\n1e12,10\n"}, ["--cycle", "{c.csv}"], ["`dt`", "at most 1000000"]),
+    "cycle_time_1e300": ({"c.csv": "time_s,speed_m_s\n0,10\n1e300,10\n"}, ["--cycle", "{c.csv}"], ["`dt`", "at most"]),
+    "dt_1e-7": ({}, ["--dt", "1e-7", "--horizon", "1e-6"], ["`dt`", "at most 1000000"]),
+    "horizon_1e6": ({}, ["--horizon", "1e6"], ["`horizon`", "at most 2000"]),
+    "dt_beyond_the_window": ({}, ["--dt", "50", "--horizon", "200", "--start", "12", "--end", "40"], ["`dt`"]),
+    "fuel_coefficients_1e300": ({"m.json": FUEL_1E300}, ["--fuel-model", "{m.json}"], ["fuel.o0"]),
+    "mass_true": ({"v.json": TRUCK_JSON % "true"}, ["--vehicle", "{v.json}"], ["vehicle.mass", "boolean"]),
+    "mass_1e-300": ({"v.json": TRUCK_JSON % "1e-300"}, ["--vehicle", "{v.json}"], ["vehicle.mass", "must lie in"]),
+    "both_speed_columns": ({"c.csv": "time_s,speed_mph,speed_m_s\n0,1,0.44\n10,1,0.44\n"}, ["--cycle", "{c.csv}"],
+                           ["speed_m_s", "speed_mph", "only one"]),
+    "d_min_negative": ({}, ["--d-min", "-40", "--d-max", "10"], ["`d_min`", "> 0"]),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_CLI))
+def test_hardening_cases_cli(case, write):
+    files, args, words = BAD_CLI[case]
+    paths = {name: str(write(name, text)) for name, text in files.items()}
+    args = [paths[a[1:-1]] if a.startswith("{") else a for a in args]
+    assert_one_line_exit_2(run_cli("simulate", *args), *words)
+
+
+def test_hardening_cases_api(write):
+    with pytest.raises(ecotraj.InvalidParameterError, match="d_init"):
+        ecotraj.simulate(**SHORT, d_init=0.0)
+    with pytest.raises(ecotraj.InvalidParameterError, match="d_min"):
+        ecotraj.simulate(**SHORT, d_min=-40.0, d_max=10.0)
+    with pytest.raises(ecotraj.InvalidParameterError, match="vehicle.mass"):
+        ecotraj.simulate({"base": "truck", "mass": True}, "HWFET")
+    with pytest.raises(ecotraj.InvalidParameterError, match="fuel.c1"):
+        ecotraj.simulate(**SHORT, fuel_model={"o": [0.1, 0, 0, 0, 0], "c": [0, 1e300, 0], "idle_rate": 0.05})
+
+
+# Python calls that raised TypeError or OverflowError: each must raise the documented class.
+WRONG_TYPES = {
+    "road_sines_text_theta0": (lambda: ecotraj.Road.sines("a", [0.01], [100.0]), "road.theta0"),
+    "road_sines_text_amplitude": (lambda: ecotraj.Road.sines(0.0, ["x"], [100.0]), "road.amplitudes"),
+    "vehicle_missing_parameters": (lambda: ecotraj.Vehicle(mass=1000), "vehicle"),
+    "vehicle_text_mass": (lambda: ecotraj.Vehicle.sedan().replace(mass="heavy"), "vehicle.mass"),
+    "vehicle_bool_mass": (lambda: ecotraj.Vehicle.preset("truck", mass=True), "vehicle.mass"),
+    "cycle_name_not_text": (lambda: ecotraj.Cycle([0.0, 1.0], [1.0, 1.0], name=5), "cycle.name"),
+    "record_problems_every_2_70": (lambda: ecotraj.simulate(**SHORT, record_problems_every=2**70), "record_problems_every"),
+    "progress_not_callable": (lambda: ecotraj.simulate(**SHORT, progress=5), "progress"),
+    "solve_horizon_not_a_dict": (lambda: ecotraj.solve_horizon("qp", 5), "problem"),
+    "optimum_text_dt": (lambda: optimum(dt="x"), "dt"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(WRONG_TYPES))
+def test_wrong_types_raise_the_documented_errors(case):
+    call, parameter = WRONG_TYPES[case]
+    with pytest.raises(ecotraj.InvalidParameterError) as e:
+        call()
+    assert f"`{parameter}`" in str(e.value), str(e.value)
+
+
+def test_missing_vehicle_parameters_are_named():
+    with pytest.raises(ecotraj.InvalidParameterError) as e:
+        ecotraj.Vehicle(mass=1000)
+    for name in ("frontal_area", "drag_coefficient", "fuel_o", "idle_rate"):
+        assert name in str(e.value)
+
+
+def test_table_bad_input_cli(tmp_path, write):
+    out = str(tmp_path / "t")
+    grid = ["--vehicles", "truck", "--cycles", "HWFET", "--roads", "flat", "--planners", "qp", "--horizons", "5",
+            "--slope-prediction", "on", "--start", "100", "--end", "102", "--no-progress", "--no-bound",
+            "--fig3", "none", "--out", out]
+    # --dt 0 was a ZeroDivisionError in the run's cost.
+    assert_one_line_exit_2(run_cli("table", *grid, "--dt", "0"), "`dt`", "> 0")
+    assert_one_line_exit_2(run_cli("table", *grid, "--horizons", "0"), "`horizon`")
+    # A weights file not in UTF-8 was a UnicodeDecodeError.
+    latin = tmp_path / "w.toml"
+    latin.write_bytes("# poids: réglés\nw1 = 0.2\n".encode("latin-1"))
+    assert_one_line_exit_2(run_cli("table", *grid, "--weights-file", str(latin)), "w.toml", "UTF-8")
+
+
+def test_a_journal_record_without_its_summary_is_run_again(tmp_path):
+    import json
+
+    out = tmp_path / "t"
+    grid = ["--vehicles", "truck", "--cycles", "HWFET", "--roads", "flat", "--planners", "qp", "--horizons", "5",
+            "--slope-prediction", "on", "--start", "100", "--end", "102", "--no-progress", "--no-bound",
+            "--fig3", "none", "--out", str(out)]
+    first = run_cli("table", *grid)
+    assert first.returncode == 0, first.stderr
+    journal = out / "runs.jsonl"
+    rec = json.loads(journal.read_text().splitlines()[0])
+    del rec["summary"]
+    journal.write_text(json.dumps(rec) + "\n")
+    again = run_cli("table", *grid)  # was a KeyError in the tables
+    assert again.returncode == 0, again.stderr
+    assert "Traceback" not in again.stderr
+    assert "1 run now" in again.stderr, again.stderr
+    recs = [json.loads(x) for x in journal.read_text().splitlines()]
+    assert recs[-1]["status"] == "ok" and "ego" in recs[-1]["summary"]

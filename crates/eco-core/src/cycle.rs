@@ -6,6 +6,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{positive, EcoError, Result};
+use crate::limits::{MAX_STEPS, MAX_TABLE_ROWS};
 
 /// Miles per hour in m/s (the international mile). The authors' code used 1609.34/3600.
 pub const MPH: f64 = 0.44704;
@@ -47,6 +48,9 @@ impl Cycle {
         }
         if time.len() < 2 {
             return Err(EcoError::param("cycle.time", "a cycle needs at least 2 points"));
+        }
+        if time.len() > MAX_TABLE_ROWS {
+            return Err(EcoError::param("cycle.time", format!("{} points; at most {MAX_TABLE_ROWS}", time.len())));
         }
         for (i, (&t, &v)) in time.iter().zip(&speed).enumerate() {
             if !t.is_finite() || !v.is_finite() {
@@ -155,7 +159,15 @@ impl LeaderTrace {
     pub fn from_cycle(cycle: &Cycle, dt: f64) -> Result<Self> {
         positive("dt", dt)?;
         let t0 = cycle.time[0];
-        let n = (cycle.duration() / dt + 1e-9).floor() as usize + 1;
+        // Counted before anything is allocated: a cycle ending at 1e12 s, or dt = 1e-7 s on
+        // HWFET, would otherwise ask for tens of GB.
+        let steps = crate::limits::count(
+            "dt",
+            (cycle.duration() / dt + 1e-9).floor(),
+            MAX_STEPS,
+            &format!("the steps of {dt} s over cycle `{}` ({} s)", cycle.name, cycle.duration()),
+        )?;
+        let n = steps + 1;
         let time: Vec<f64> = (0..n).map(|k| t0 + k as f64 * dt).collect();
         let v: Vec<f64> = time.iter().map(|&t| cycle.speed_at(t)).collect();
         let mut s = Vec::with_capacity(n);

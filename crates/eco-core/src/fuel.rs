@@ -6,7 +6,18 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{finite, non_negative, Result};
+use crate::error::{finite, non_negative, EcoError, Result};
+use crate::limits::MAX_FUEL_COEFFICIENT;
+
+/// A coefficient of magnitude at most `MAX_FUEL_COEFFICIENT` (coefficients of 1e300 made
+/// every fuel figure overflow to null).
+fn bounded(name: &str, x: f64) -> Result<()> {
+    if x.abs() <= MAX_FUEL_COEFFICIENT {
+        Ok(())
+    } else {
+        Err(EcoError::param(name, format!("|{x}| exceeds {MAX_FUEL_COEFFICIENT} ml/s per unit")))
+    }
+}
 
 /// Fuel-rate model: polynomial coefficients and the idle floor.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -37,13 +48,13 @@ pub struct FuelHessian {
 impl FuelModel {
     /// Checks that every coefficient is finite and the idle rate is >= 0.
     pub fn validate(&self) -> Result<()> {
-        for (k, o) in self.o.iter().enumerate() {
-            finite(&format!("fuel.o{k}"), *o)?;
+        let names = (0..5).map(|k| format!("fuel.o{k}")).chain((0..3).map(|k| format!("fuel.c{k}")));
+        for (name, x) in names.zip(self.o.iter().chain(&self.c)) {
+            finite(&name, *x)?;
+            bounded(&name, *x)?;
         }
-        for (k, c) in self.c.iter().enumerate() {
-            finite(&format!("fuel.c{k}"), *c)?;
-        }
-        non_negative("fuel.idle_rate", self.idle_rate)
+        non_negative("fuel.idle_rate", self.idle_rate)?;
+        bounded("fuel.idle_rate", self.idle_rate)
     }
 
     /// The smooth polynomial F(v, u) (ml/s).

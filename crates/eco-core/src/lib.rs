@@ -11,6 +11,8 @@ pub mod cycle;
 pub mod error;
 pub mod fit;
 pub mod fuel;
+pub mod interrupt;
+pub mod limits;
 pub mod metrics;
 pub mod optimum;
 pub mod planner;
@@ -27,14 +29,16 @@ pub mod vehicle;
 pub use cycle::{Cycle, LeaderTrace};
 pub use error::{EcoError, Result};
 pub use fuel::FuelModel;
+pub use interrupt::Interrupt;
 pub use metrics::{LeaderMetrics, RunMetrics, SolveStats};
 pub use optimum::{
-    optimum, optimum_from, OptimumObjective, OptimumResult, OptimumSettings, OptimumStatus, WindowProblem,
+    optimum, optimum_from, optimum_from_interruptible, optimum_interruptible, OptimumObjective, OptimumResult,
+    OptimumSettings, OptimumStatus, WindowProblem,
 };
 pub use planner::{Plan, PlanStatus, Planner, QpPlanner, QpSettings, SqpPlanner, SqpSettings};
 pub use problem::{GapBand, HorizonProblem, VehicleModel, Weights};
 pub use road::Road;
 pub use settings::ControllerSettings;
-pub use simulate::{simulate, simulate_observed, SimConfig, SimResult, Trajectory};
+pub use simulate::{simulate, simulate_interruptible, simulate_observed, SimConfig, SimResult, Trajectory};
 pub use sparse::ClarabelSettings;
 pub use vehicle::Vehicle;

@@ -227,3 +227,71 @@ impl LeaderMetrics {
         }
     }
 }
+
+/// Refuses a run whose figures are not all finite numbers (they would turn to null in a
+/// summary). The one exception is a leader that does not move in the window: L/100km is then
+/// undefined for it (and the improvement against it, and the ego's own if it stays put too);
+/// those figures are NaN or infinite, and the summary says `no_distance`.
+pub(crate) fn check_finite(ego: &RunMetrics, leader: &LeaderMetrics, window: (f64, f64)) -> crate::Result<()> {
+    let leader_moves = leader.distance_m > 0.0;
+    let ego_moves = ego.distance_m > 0.0;
+    let figures = [
+        ("leader distance_m", leader.distance_m, true),
+        ("leader fuel_ml", leader.fuel_ml, true),
+        ("leader l_per_100km", leader.l_per_100km, leader_moves),
+        ("leader mean_speed_m_s", leader.mean_speed_m_s, true),
+        ("travel_time_s", ego.travel_time_s, true),
+        ("distance_m", ego.distance_m, true),
+        ("fuel_ml", ego.fuel_ml, true),
+        ("l_per_100km", ego.l_per_100km, ego_moves),
+        ("mean_speed_m_s", ego.mean_speed_m_s, true),
+        ("improvement_pct", ego.improvement_pct, leader_moves && ego_moves),
+        ("min_gap_m", ego.min_gap_m, true),
+    ];
+    match figures.iter().find(|(_, x, defined)| *defined && !x.is_finite()) {
+        None => Ok(()),
+        Some((name, x, _)) => Err(crate::EcoError::param(
+            "window",
+            format!(
+                "the run's {name} over {}..{} s is {x}: the inputs are outside what the model can compute",
+                window.0, window.1
+            ),
+        )),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn non_finite_figures_are_an_error_unless_the_leader_stands_still() {
+        let leader = LeaderMetrics {
+            travel_time_s: 9.9,
+            distance_m: 100.0,
+            fuel_ml: 10.0,
+            fuel_rate_ml_s: 1.0,
+            l_per_100km: 10.0,
+            mean_speed_m_s: 10.0,
+        };
+        let t = Trajectory {
+            time: vec![0.0, 0.1],
+            s: vec![0.0, 1.0],
+            a: vec![0.0, 0.0],
+            fuel_rate: vec![1.0, 1.0],
+            gap: vec![50.0, 50.0],
+            headway_term: vec![40.0, 40.0],
+            ..Default::default()
+        };
+        let ctl = ControllerSettings::default();
+        let ego = RunMetrics::compute(&t, 0.1, 2.0, &ctl, leader.l_per_100km);
+        assert!(check_finite(&ego, &leader, (0.0, 0.2)).is_ok());
+        let mut broken = ego.clone();
+        broken.fuel_ml = f64::INFINITY;
+        let e = check_finite(&broken, &leader, (0.0, 0.2)).unwrap_err().to_string();
+        assert!(e.contains("`window`") && e.contains("fuel_ml is inf"), "{e}");
+        let parked = LeaderMetrics { distance_m: 0.0, l_per_100km: f64::INFINITY, ..leader };
+        let ego = RunMetrics::compute(&t, 0.1, 2.0, &ctl, parked.l_per_100km);
+        assert!(check_finite(&ego, &parked, (0.0, 0.2)).is_ok());
+    }
+}

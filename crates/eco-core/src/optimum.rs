@@ -35,11 +35,12 @@ use crate::error::{EcoError, Result};
 use crate::metrics::{LeaderMetrics, RunMetrics};
 use nalgebra::{Matrix4, SymmetricEigen};
 
+use crate::interrupt::Interrupt;
 use crate::planner::sqp_core::{violation_inf, SqpCore, SqpModel, StageEval};
 use crate::planner::{PlanStatus, QpPlanner, QpSettings, SqpSettings};
 use crate::problem::{GapBand, VehicleModel, Weights};
 use crate::road::Road;
-use crate::simulate::{simulate, SimConfig, Trajectory};
+use crate::simulate::{simulate_interruptible, SimConfig, Trajectory};
 use crate::sparse::{ClarabelSettings, Triplets};
 use crate::vehicle::Vehicle;
 
@@ -129,6 +130,9 @@ pub enum OptimumStatus {
     Infeasible,
     /// The QP solver failed.
     Failed,
+    /// The caller's stop request ended the solve; the result is the last accepted iterate
+    /// (it keeps the limits to the reported `max_violation`, but is no bound).
+    Interrupted,
 }
 
 impl OptimumStatus {
@@ -138,6 +142,7 @@ impl OptimumStatus {
             OptimumStatus::MaxIterations => "max_iterations",
             OptimumStatus::Infeasible => "infeasible",
             OptimumStatus::Failed => "failed",
+            OptimumStatus::Interrupted => "interrupted",
         }
     }
 }
@@ -190,6 +195,16 @@ impl WindowProblem {
         let dt = config.dt;
         let leader = LeaderTrace::from_cycle(cycle, dt)?;
         let (ts, _te, i0, steps) = leader.window(cycle, config.window, 3)?;
+        if steps > crate::limits::MAX_WINDOW_STEPS {
+            return Err(EcoError::param(
+                "window",
+                format!(
+                    "the optimum's window holds {steps} steps of {dt} s; at most {} (README: Limits and failure \
+                     behaviour)",
+                    crate::limits::MAX_WINDOW_STEPS
+                ),
+            ));
+        }
         let ctl = config.controller;
         let model = VehicleModel::from(vehicle);
         let s0 = leader.s[i0] - config.d_init;
@@ -277,14 +292,28 @@ pub fn optimum(
     config: &SimConfig,
     settings: &OptimumSettings,
 ) -> Result<OptimumResult> {
+    optimum_interruptible(vehicle, road, cycle, config, settings, &Interrupt::never())
+}
+
+/// As [`optimum`], polling `interrupt` throughout: during the warm start's closed loop the
+/// stop is an [`EcoError::Interrupted`]; during the SQP (its iterations, Newton steps and
+/// interior-point iterations) the result is the last accepted iterate, status `Interrupted`.
+pub fn optimum_interruptible(
+    vehicle: &Vehicle,
+    road: &Road,
+    cycle: &Cycle,
+    config: &SimConfig,
+    settings: &OptimumSettings,
+    interrupt: &Interrupt,
+) -> Result<OptimumResult> {
     settings.sqp.validate()?;
     // Validate the window and start before running the warm start.
     WindowProblem::new(vehicle, road, cycle, config, settings.objective, settings.regularisation)?;
     let started = Instant::now();
     let mut qp = QpPlanner::new(QpSettings::default())?;
-    let warm = simulate(vehicle, road, cycle, config, &mut qp)?;
+    let warm = simulate_interruptible(vehicle, road, cycle, config, &mut qp, &mut |_, _| true, interrupt)?;
     let warm_s = started.elapsed().as_secs_f64();
-    let mut r = optimum_from(vehicle, road, cycle, config, settings, &warm.trajectory)?;
+    let mut r = optimum_from_interruptible(vehicle, road, cycle, config, settings, &warm.trajectory, interrupt)?;
     r.warm_start_s = warm_s;
     Ok(r)
 }
@@ -298,6 +327,19 @@ pub fn optimum_from(
     config: &SimConfig,
     settings: &OptimumSettings,
     start: &Trajectory,
+) -> Result<OptimumResult> {
+    optimum_from_interruptible(vehicle, road, cycle, config, settings, start, &Interrupt::never())
+}
+
+/// As [`optimum_from`], polling `interrupt` (see [`optimum_interruptible`]).
+pub fn optimum_from_interruptible(
+    vehicle: &Vehicle,
+    road: &Road,
+    cycle: &Cycle,
+    config: &SimConfig,
+    settings: &OptimumSettings,
+    start: &Trajectory,
+    interrupt: &Interrupt,
 ) -> Result<OptimumResult> {
     settings.sqp.validate()?;
     let (p, leader, i0) =
@@ -319,10 +361,13 @@ pub fn optimum_from(
     // active-set changes and Newton outcome, and the model's convexification.
     ws.model.trace = ws.core.trace;
     ws.core.passes_per_change = settings.newton_passes_per_change;
+    ws.core.set_interrupt(interrupt);
     let warm_fuel = start.fuel_rate.iter().sum::<f64>() * p.dt;
     let run = ws.core.run(&mut ws.model, &p, &settings.sqp, false, true);
     let solve_s = started.elapsed().as_secs_f64();
-    let status = if run.infeasible {
+    let status = if run.interrupted && run.status != PlanStatus::Converged {
+        OptimumStatus::Interrupted
+    } else if run.infeasible {
         OptimumStatus::Infeasible
     } else {
         match run.status {

@@ -37,7 +37,8 @@ pub struct GapBand {
 
 impl GapBand {
     pub fn validate(&self) -> Result<()> {
-        finite("d_min", self.d_min)?;
+        // d_min is the safety margin: at d_min <= 0 the "band" lets the ego drive into the leader.
+        positive("d_min", self.d_min)?;
         finite("d_max", self.d_max)?;
         non_negative("time_headway", self.time_headway)?;
         if self.d_min >= self.d_max {

@@ -151,6 +151,12 @@ impl Road {
         if distance.is_empty() {
             return Err(EcoError::param(format!("road.{what}"), "the table has no points"));
         }
+        if distance.len() > crate::limits::MAX_TABLE_ROWS {
+            return Err(EcoError::param(
+                format!("road.{what}"),
+                format!("{} points; at most {}", distance.len(), crate::limits::MAX_TABLE_ROWS),
+            ));
+        }
         if distance.len() != values.len() {
             return Err(EcoError::param(format!("road.{what}"), "distance and values differ in length"));
         }

@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::cycle::{predict_leader, Cycle, LeaderTrace};
 use crate::error::{positive, EcoError, Result};
+use crate::interrupt::Interrupt;
 use crate::metrics::{LeaderMetrics, RunMetrics};
 use crate::planner::{Plan, PlanStatus, Planner};
 use crate::problem::{HorizonProblem, VehicleModel};
@@ -73,7 +74,12 @@ impl SimConfig {
 
     pub fn validate(&self) -> Result<()> {
         positive("dt", self.dt)?;
+        if self.dt > crate::limits::MAX_DT {
+            return Err(EcoError::param("dt", format!("must be at most {} s, got {}", crate::limits::MAX_DT, self.dt)));
+        }
         positive("horizon", self.horizon)?;
+        let what = format!("the stages of a {} s horizon at dt = {} s", self.horizon, self.dt);
+        crate::limits::count("horizon", (self.horizon / self.dt).round(), crate::limits::MAX_STAGES, &what)?;
         if self.stages() < 2 {
             return Err(EcoError::param(
                 "horizon",
@@ -86,12 +92,22 @@ impl SimConfig {
             ));
         }
         crate::error::non_negative("d_init", self.d_init)?;
+
         if let Some((ts, te)) = self.window {
             if !(ts.is_finite() && te.is_finite() && ts < te) {
                 return Err(EcoError::param("window", format!("start must be before end, got {ts}..{te}")));
             }
         }
-        self.controller.validate()
+        self.controller.validate()?;
+        // A start closer than d_min is a start in (or next to) a collision; a start inside
+        // the band's lower side through the headway (a cut-in) stays allowed.
+        if self.d_init < self.controller.band.d_min {
+            return Err(EcoError::param(
+                "d_init",
+                format!("the initial gap {} m is below d_min = {} m", self.d_init, self.controller.band.d_min),
+            ));
+        }
+        Ok(())
     }
 }
 
@@ -200,15 +216,44 @@ pub fn simulate_observed(
     planner: &mut dyn Planner,
     observer: &mut Observer<'_>,
 ) -> Result<SimResult> {
+    simulate_interruptible(vehicle, road, cycle, config, planner, observer, &Interrupt::never())
+}
+
+/// As [`simulate_observed`], stopping with [`EcoError::Interrupted`] soon after `interrupt`
+/// requests it: between steps and inside the planner's solves.
+pub fn simulate_interruptible(
+    vehicle: &Vehicle,
+    road: &Road,
+    cycle: &Cycle,
+    config: &SimConfig,
+    planner: &mut dyn Planner,
+    observer: &mut Observer<'_>,
+    interrupt: &Interrupt,
+) -> Result<SimResult> {
     vehicle.validate()?;
     config.validate()?;
     let dt = config.dt;
     let leader = LeaderTrace::from_cycle(cycle, dt)?;
-    let (ts, te, i0, steps) = leader.window(cycle, config.window, 1)?;
-    planner.reset();
-
+    // Two steps at least: a run's travel time is (steps - 1) dt, its mean speed divides by it.
+    let (ts, te, i0, steps) = leader.window(cycle, config.window, 2)?;
     let ctl = config.controller;
     let n = config.stages();
+    if let Some(every_th) = steps.checked_div(config.record_problems_every) {
+        let kept = (every_th + 1).saturating_mul(3 * n);
+        if kept > crate::limits::MAX_RECORDED_VALUES {
+            return Err(EcoError::param(
+                "record_problems_every",
+                format!(
+                    "keeping every {}-th of {steps} problems of {n} stages is {kept} numbers; at most {}",
+                    config.record_problems_every,
+                    crate::limits::MAX_RECORDED_VALUES
+                ),
+            ));
+        }
+    }
+    planner.reset();
+    planner.set_interrupt(interrupt.clone());
+
     let model = VehicleModel::from(vehicle);
     let mut problem = HorizonProblem {
         dt,
@@ -275,6 +320,10 @@ pub fn simulate_observed(
         let started = Instant::now();
         planner.plan(&problem, &mut plan)?;
         let mut solve_ms = started.elapsed().as_secs_f64() * 1e3;
+        // A plan cut short by the stop request is not executed.
+        if interrupt.requested() {
+            return Err(EcoError::Interrupted { step: k, steps });
+        }
         let mut status = plan.status;
         let mut iterations = plan.iterations;
         let mut qp_solves = plan.qp_solves;
@@ -402,6 +451,7 @@ pub fn simulate_observed(
 
     let leader_metrics = LeaderMetrics::compute(vehicle, road, &leader, i0, steps);
     let ego = RunMetrics::compute(&traj, dt, s, &ctl, leader_metrics.l_per_100km);
+    crate::metrics::check_finite(&ego, &leader_metrics, (ts, te))?;
     Ok(SimResult {
         vehicle: vehicle.name.clone(),
         cycle: cycle.name.clone(),

@@ -5,6 +5,7 @@ use std::collections::HashMap;
 use std::path::Path;
 
 use crate::error::{EcoError, Result};
+use crate::limits::MAX_TABLE_ROWS;
 
 /// Numeric columns read from a CSV text with a header row.
 #[derive(Debug)]
@@ -51,6 +52,14 @@ pub(crate) fn read_columns(text: &str, origin: &Path, required: &[&str], one_of:
         }
     }
     for group in one_of {
+        let present: Vec<&str> = group.iter().copied().filter(|n| find(n).is_some()).collect();
+        if present.len() > 1 {
+            return Err(EcoError::data(
+                origin,
+                Some(1),
+                format!("columns `{}` are alternatives: give only one of them", present.join("` and `")),
+            ));
+        }
         match group.iter().find_map(|n| find(n).map(|i| (n.to_string(), i))) {
             Some(found) => wanted.push(found),
             None => {
@@ -76,6 +85,13 @@ pub(crate) fn read_columns(text: &str, origin: &Path, required: &[&str], one_of:
         let line = record.position().map(|p| p.line() as usize).unwrap_or(0);
         if record.iter().all(|f| f.is_empty()) {
             continue;
+        }
+        if lines.len() == MAX_TABLE_ROWS {
+            return Err(EcoError::data(
+                origin,
+                Some(line),
+                format!("more than {MAX_TABLE_ROWS} data rows (README: Limits and failure behaviour)"),
+            ));
         }
         for (name, i) in &wanted {
             let field = record.get(*i).unwrap_or("");

@@ -87,6 +87,20 @@ impl Vehicle {
         positive("vehicle.v_max", self.v_max)?;
         positive("vehicle.u_max", self.u_max)?;
         positive("vehicle.b_max", self.b_max)?;
+        // Then the physical ranges (a 1e-300 kg car "uses" 4e303 L/100km).
+        for (name, value) in [
+            ("vehicle.mass", self.mass),
+            ("vehicle.frontal_area", self.frontal_area),
+            ("vehicle.air_density", self.air_density),
+            ("vehicle.drag_coefficient", self.drag_coefficient),
+            ("vehicle.rolling_resistance", self.rolling_resistance),
+            ("vehicle.gravity", self.gravity),
+            ("vehicle.v_max", self.v_max),
+            ("vehicle.u_max", self.u_max),
+            ("vehicle.b_max", self.b_max),
+        ] {
+            crate::limits::in_vehicle_range(name, value)?;
+        }
         self.fuel.validate()
     }
 

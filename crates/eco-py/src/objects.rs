@@ -3,7 +3,7 @@
 use eco_core::{Cycle, FuelModel, Road, Vehicle};
 use numpy::PyArray1;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyBool, PyDict};
 
 use crate::errors::{invalid, to_py};
 
@@ -18,6 +18,23 @@ fn map_values<'py>(name: &str, x: &Bound<'py, PyAny>, f: impl Fn(f64) -> f64) ->
     }
     let out: Vec<f64> = vec_from(name, x)?.into_iter().map(f).collect();
     Ok(PyArray1::from_vec(py, out).into_any())
+}
+
+/// A number (int or float, not a bool: `"mass": true` is no 1 kg vehicle), else an
+/// `InvalidParameterError` naming `name`.
+pub fn number(name: &str, x: &Bound<'_, PyAny>) -> PyResult<f64> {
+    if x.is_instance_of::<PyBool>() {
+        return Err(invalid(name, format!("must be a number, got the boolean {x}")));
+    }
+    x.extract::<f64>().map_err(|_| {
+        let ty = x.get_type().name().map(|n| n.to_string()).unwrap_or_default();
+        invalid(name, format!("must be a number, got {ty} {}", x.repr().map(|r| r.to_string()).unwrap_or_default()))
+    })
+}
+
+/// A string, else an `InvalidParameterError` naming `name`.
+pub fn text(name: &str, x: &Bound<'_, PyAny>) -> PyResult<String> {
+    x.extract::<String>().map_err(|_| invalid(name, "must be a string"))
 }
 
 fn vec_from(name: &str, a: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
@@ -60,11 +77,9 @@ fn apply_overrides(mut v: Vehicle, overrides: Option<&Bound<'_, PyDict>>) -> PyR
         if val.is_none() {
             continue;
         }
-        let num = |name: &str| -> PyResult<f64> {
-            val.extract::<f64>().map_err(|_| invalid(&format!("vehicle.{name}"), "must be a number"))
-        };
+        let num = |name: &str| -> PyResult<f64> { number(&format!("vehicle.{name}"), &val) };
         match key.as_str() {
-            "name" => v.name = val.extract().map_err(|_| invalid("vehicle.name", "must be a string"))?,
+            "name" => v.name = text("vehicle.name", &val)?,
             "mass" => v.mass = num("mass")?,
             "frontal_area" => v.frontal_area = num("frontal_area")?,
             "air_density" => v.air_density = num("air_density")?,
@@ -102,26 +117,55 @@ fn apply_overrides(mut v: Vehicle, overrides: Option<&Bound<'_, PyDict>>) -> PyR
 #[pymethods]
 impl PyVehicle {
     #[new]
-    #[pyo3(signature = (*, mass, frontal_area, drag_coefficient, rolling_resistance, v_max, u_max,
-                        fuel_o, fuel_c, idle_rate, b_max=5.0, air_density=1.184, gravity=9.81,
-                        name="custom".to_string()))]
+    #[pyo3(signature = (*, mass=None, frontal_area=None, drag_coefficient=None, rolling_resistance=None,
+                        v_max=None, u_max=None, fuel_o=None, fuel_c=None, idle_rate=None, b_max=None,
+                        air_density=None, gravity=None, name=None))]
     fn new(
-        mass: f64,
-        frontal_area: f64,
-        drag_coefficient: f64,
-        rolling_resistance: f64,
-        v_max: f64,
-        u_max: f64,
-        fuel_o: &Bound<'_, PyAny>,
-        fuel_c: &Bound<'_, PyAny>,
-        idle_rate: f64,
-        b_max: f64,
-        air_density: f64,
-        gravity: f64,
-        name: String,
+        mass: Option<&Bound<'_, PyAny>>,
+        frontal_area: Option<&Bound<'_, PyAny>>,
+        drag_coefficient: Option<&Bound<'_, PyAny>>,
+        rolling_resistance: Option<&Bound<'_, PyAny>>,
+        v_max: Option<&Bound<'_, PyAny>>,
+        u_max: Option<&Bound<'_, PyAny>>,
+        fuel_o: Option<&Bound<'_, PyAny>>,
+        fuel_c: Option<&Bound<'_, PyAny>>,
+        idle_rate: Option<&Bound<'_, PyAny>>,
+        b_max: Option<&Bound<'_, PyAny>>,
+        air_density: Option<&Bound<'_, PyAny>>,
+        gravity: Option<&Bound<'_, PyAny>>,
+        name: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        let o = vec_from("vehicle.fuel_o", fuel_o)?;
-        let c = vec_from("vehicle.fuel_c", fuel_c)?;
+        // Every parameter is checked here (not by the signature) so that a missing or
+        // mistyped one is an InvalidParameterError naming it, never a TypeError.
+        let required = [
+            ("mass", mass),
+            ("frontal_area", frontal_area),
+            ("drag_coefficient", drag_coefficient),
+            ("rolling_resistance", rolling_resistance),
+            ("v_max", v_max),
+            ("u_max", u_max),
+            ("fuel_o", fuel_o),
+            ("fuel_c", fuel_c),
+            ("idle_rate", idle_rate),
+        ];
+        let missing: Vec<&str> = required.iter().filter(|(_, x)| x.is_none()).map(|(n, _)| *n).collect();
+        if !missing.is_empty() {
+            return Err(invalid(
+                "vehicle",
+                format!(
+                    "missing {} (a custom vehicle needs every one of {}; or start from a preset)",
+                    missing.join(", "),
+                    required.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", ")
+                ),
+            ));
+        }
+        let req = |k: &str, x: Option<&Bound<'_, PyAny>>| number(&format!("vehicle.{k}"), x.expect("checked above"));
+        let opt = |k: &str, x: Option<&Bound<'_, PyAny>>, default: f64| match x {
+            Some(x) if !x.is_none() => number(&format!("vehicle.{k}"), x),
+            _ => Ok(default),
+        };
+        let o = vec_from("vehicle.fuel_o", fuel_o.expect("checked above"))?;
+        let c = vec_from("vehicle.fuel_c", fuel_c.expect("checked above"))?;
         let o: [f64; 5] = o.try_into().map_err(|o: Vec<f64>| {
             invalid("vehicle.fuel_o", format!("needs 5 coefficients o0..o4, got {}", o.len()))
         })?;
@@ -129,17 +173,20 @@ impl PyVehicle {
             invalid("vehicle.fuel_c", format!("needs 3 coefficients c0..c2, got {}", c.len()))
         })?;
         let inner = Vehicle {
-            name,
-            mass,
-            frontal_area,
-            air_density,
-            drag_coefficient,
-            rolling_resistance,
-            gravity,
-            v_max,
-            u_max,
-            b_max,
-            fuel: FuelModel { o, c, idle_rate },
+            name: match name {
+                Some(n) if !n.is_none() => text("vehicle.name", n)?,
+                _ => "custom".to_string(),
+            },
+            mass: req("mass", mass)?,
+            frontal_area: req("frontal_area", frontal_area)?,
+            air_density: opt("air_density", air_density, 1.184)?,
+            drag_coefficient: req("drag_coefficient", drag_coefficient)?,
+            rolling_resistance: req("rolling_resistance", rolling_resistance)?,
+            gravity: opt("gravity", gravity, 9.81)?,
+            v_max: req("v_max", v_max)?,
+            u_max: req("u_max", u_max)?,
+            b_max: opt("b_max", b_max, 5.0)?,
+            fuel: FuelModel { o, c, idle_rate: req("idle_rate", idle_rate)? },
         };
         inner.validate().map_err(to_py)?;
         Ok(PyVehicle { inner })
@@ -311,15 +358,17 @@ impl PyRoad {
 
     /// theta(s) = theta0 + sum_k a_k sin(2 pi s / l_k); amplitudes (rad), wavelengths (m).
     #[staticmethod]
-    #[pyo3(signature = (theta0, amplitudes, wavelengths, name="sines".to_string()))]
+    #[pyo3(signature = (theta0, amplitudes, wavelengths, name=None))]
     fn sines(
-        theta0: f64,
+        theta0: &Bound<'_, PyAny>,
         amplitudes: &Bound<'_, PyAny>,
         wavelengths: &Bound<'_, PyAny>,
-        name: String,
+        name: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
+        let theta0 = number("road.theta0", theta0)?;
         let a = vec_from("road.amplitudes", amplitudes)?;
         let l = vec_from("road.wavelengths", wavelengths)?;
+        let name = name.map(|n| text("road.name", n)).transpose()?.unwrap_or_else(|| "sines".into());
         Ok(PyRoad { inner: Road::sines(&name, theta0, a, l).map_err(to_py)? })
     }
 
@@ -332,8 +381,13 @@ impl PyRoad {
 
     /// A tabulated profile from arrays: distance (m, strictly increasing), grade (rad).
     #[staticmethod]
-    #[pyo3(signature = (distance, grade, name="table".to_string()))]
-    fn from_grade(distance: &Bound<'_, PyAny>, grade: &Bound<'_, PyAny>, name: String) -> PyResult<Self> {
+    #[pyo3(signature = (distance, grade, name=None))]
+    fn from_grade(
+        distance: &Bound<'_, PyAny>,
+        grade: &Bound<'_, PyAny>,
+        name: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let name = name.map(|n| text("road.name", n)).transpose()?.unwrap_or_else(|| "table".into());
         let d = vec_from("road.distance", distance)?;
         let g = vec_from("road.grade", grade)?;
         Ok(PyRoad { inner: Road::from_grade_table(&name, d, g).map_err(to_py)? })
@@ -341,8 +395,13 @@ impl PyRoad {
 
     /// A tabulated profile from arrays: distance (m, strictly increasing), elevation (m).
     #[staticmethod]
-    #[pyo3(signature = (distance, elevation, name="table".to_string()))]
-    fn from_elevation(distance: &Bound<'_, PyAny>, elevation: &Bound<'_, PyAny>, name: String) -> PyResult<Self> {
+    #[pyo3(signature = (distance, elevation, name=None))]
+    fn from_elevation(
+        distance: &Bound<'_, PyAny>,
+        elevation: &Bound<'_, PyAny>,
+        name: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let name = name.map(|n| text("road.name", n)).transpose()?.unwrap_or_else(|| "table".into());
         let d = vec_from("road.distance", distance)?;
         let h = vec_from("road.elevation", elevation)?;
         Ok(PyRoad { inner: Road::from_elevation_table(&name, d, h).map_err(to_py)? })
@@ -394,8 +453,9 @@ pub struct PyCycle {
 impl PyCycle {
     /// A cycle from arrays: time (s, strictly increasing) and speed (m/s, >= 0).
     #[new]
-    #[pyo3(signature = (time, speed, name="cycle".to_string()))]
-    fn new(time: &Bound<'_, PyAny>, speed: &Bound<'_, PyAny>, name: String) -> PyResult<Self> {
+    #[pyo3(signature = (time, speed, name=None))]
+    fn new(time: &Bound<'_, PyAny>, speed: &Bound<'_, PyAny>, name: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
+        let name = name.map(|n| text("cycle.name", n)).transpose()?.unwrap_or_else(|| "cycle".into());
         let t = vec_from("cycle.time", time)?;
         let v = vec_from("cycle.speed", speed)?;
         Ok(PyCycle { inner: Cycle::new(&name, t, v).map_err(to_py)?, standard: false })

@@ -3,14 +3,15 @@
 //! independent solver).
 
 use eco_core::settings::preset;
-use eco_core::{optimum as core_optimum, OptimumObjective, OptimumSettings, SimConfig, WindowProblem};
+use eco_core::{optimum_interruptible, OptimumObjective, OptimumSettings, OptimumStatus, SimConfig, WindowProblem};
 use numpy::PyArray1;
+use pyo3::exceptions::PyKeyboardInterrupt;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::errors::to_py;
 use crate::objects::{default_window, PyCycle, PyRoad, PyVehicle};
-use crate::sim::{guard, to_py_value};
+use crate::sim::{guard, python_interrupt, take_interrupt, to_py_value};
 
 /// The closed loop's conventions for a window: the preset's limits and band, overridden.
 fn config(
@@ -85,7 +86,20 @@ pub fn optimum<'py>(
     if problem_only {
         return Ok(out);
     }
-    let result = py.detach(|| guard(|| core_optimum(&v, &r, &c, &cfg, &settings)))?;
+    let (stop, signal) = python_interrupt();
+    let outcome = py.detach(|| guard(|| optimum_interruptible(&v, &r, &c, &cfg, &settings, &stop)));
+    // A signal that arrived after the last poll is taken now, before numpy is touched (a
+    // pending KeyboardInterrupt made numpy's import fail: a panic, exit 1).
+    let interrupted = take_interrupt(&signal).or_else(|| py.check_signals().err());
+    let result = match (outcome, interrupted) {
+        (Ok(result), interrupted) => (result, interrupted),
+        (Err(_), Some(e)) => return Err(e),
+        (Err(e), None) => return Err(e.into()),
+    };
+    let (result, interrupted) = result;
+    if result.status == OptimumStatus::Interrupted && interrupted.is_none() {
+        return Err(PyKeyboardInterrupt::new_err("the optimum was interrupted"));
+    }
     let summary = PyDict::new(py);
     summary.set_item("fuel_ml", result.ego.fuel_ml)?;
     summary.set_item("distance_m", result.ego.distance_m)?;
@@ -132,5 +146,11 @@ pub fn optimum<'py>(
     }
     out.set_item("summary", summary)?;
     out.set_item("trajectory", traj)?;
+    // Ctrl-C raises KeyboardInterrupt; what the solve reached (the last accepted iterate, or
+    // the whole result if the signal came as it ended) rides on it as `.result`.
+    if let Some(e) = interrupted {
+        e.value(py).setattr("result", &out)?;
+        return Err(e);
+    }
     Ok(out)
 }

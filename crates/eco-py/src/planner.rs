@@ -61,9 +61,13 @@ fn get<'py>(d: &Bound<'py, PyAny>, key: &str) -> PyResult<Option<Bound<'py, PyAn
 
 /// A horizon problem from a protocol dict (as `problem_to_dict` makes, e.g. recorded ones).
 pub fn problem_from_dict(d: &Bound<'_, PyAny>) -> PyResult<HorizonProblem> {
+    if !d.is_instance_of::<PyDict>() {
+        let ty = d.get_type().name().map(|n| n.to_string()).unwrap_or_default();
+        return Err(invalid("problem", format!("must be a horizon-problem dict (the planner protocol), got {ty}")));
+    }
     let f = |k: &str| -> PyResult<f64> {
         let v = get(d, k)?.ok_or_else(|| invalid(k, "missing from the problem dict"))?;
-        v.extract::<f64>().map_err(|_| invalid(k, "must be a number"))
+        crate::objects::number(k, &v)
     };
     let arr = |k: &str| -> PyResult<Vec<f64>> {
         let v = get(d, k)?.ok_or_else(|| invalid(k, "missing from the problem dict"))?;

@@ -2,19 +2,44 @@
 //! result as plain Python data (a summary dict and numpy arrays).
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
 
 use eco_core::settings::preset;
-use eco_core::{simulate_observed, EcoError as CoreError, SimConfig, SimResult};
+use eco_core::{simulate_interruptible, EcoError as CoreError, Interrupt, SimConfig, SimResult};
 use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
-use crate::errors::{to_py, InternalError};
+use crate::errors::{invalid, to_py, InternalError};
 use crate::objects::{default_window, PyCycle, PyRoad, PyVehicle};
 use crate::planner::{problem_to_dict, AnyPlanner};
 
-/// Steps between two checks for signals (Ctrl-C) and progress reports.
-const CHECK_EVERY: usize = 250;
+/// Time between two progress reports (the last step is always reported).
+const PROGRESS_PERIOD: Duration = Duration::from_millis(200);
+
+/// A stop request that checks Python's signals (Ctrl-C), re-attaching to the interpreter at
+/// most once per `eco_core::interrupt::POLL_PERIOD`; the exception a signal handler raised
+/// (KeyboardInterrupt) is kept in the returned slot, to be raised once the Rust work returns.
+pub fn python_interrupt() -> (Interrupt, Arc<Mutex<Option<PyErr>>>) {
+    let slot: Arc<Mutex<Option<PyErr>>> = Arc::new(Mutex::new(None));
+    let kept = slot.clone();
+    let interrupt = Interrupt::new(move || {
+        Python::attach(|py| match py.check_signals() {
+            Ok(()) => false,
+            Err(e) => {
+                *kept.lock().unwrap_or_else(|p| p.into_inner()) = Some(e);
+                true
+            }
+        })
+    });
+    (interrupt, slot)
+}
+
+/// The exception kept by [`python_interrupt`], if any.
+pub fn take_interrupt(slot: &Mutex<Option<PyErr>>) -> Option<PyErr> {
+    slot.lock().unwrap_or_else(|p| p.into_inner()).take()
+}
 
 /// Why Rust work did not return a value.
 pub enum Failure {
@@ -118,36 +143,39 @@ pub fn simulate<'py>(
     };
     let (v, c, r) = (vehicle.inner.clone(), cycle.inner.clone(), road.inner.clone());
 
-    let mut interrupt: Option<PyErr> = None;
+    if let Some(cb) = &progress {
+        if !cb.bind(py).is_callable() {
+            return Err(invalid("progress", "must be a callable progress(step, steps) or None"));
+        }
+    }
+    let (stop, signal) = python_interrupt();
+    let mut progress_error: Option<PyErr> = None;
     let outcome = {
-        let interrupt = &mut interrupt;
+        let progress_error = &mut progress_error;
         let progress = &progress;
         let planner = &mut planner;
         py.detach(move || {
+            let mut last_report = Instant::now();
             let mut observer = |step: usize, steps: usize| -> bool {
-                if step % CHECK_EVERY != 0 && step != steps {
+                let Some(cb) = progress else { return true };
+                if step != steps && last_report.elapsed() < PROGRESS_PERIOD {
                     return true;
                 }
-                Python::attach(|py| {
-                    if let Err(e) = py.check_signals() {
-                        *interrupt = Some(e);
-                        return false;
+                last_report = Instant::now();
+                Python::attach(|py| match cb.call1(py, (step, steps)) {
+                    Ok(_) => true,
+                    Err(e) => {
+                        *progress_error = Some(e);
+                        false
                     }
-                    if let Some(cb) = progress {
-                        if let Err(e) = cb.call1(py, (step, steps)) {
-                            *interrupt = Some(e);
-                            return false;
-                        }
-                    }
-                    true
                 })
             };
-            guard(|| simulate_observed(&v, &r, &c, &config, planner.as_dyn(), &mut observer))
+            guard(|| simulate_interruptible(&v, &r, &c, &config, planner.as_dyn(), &mut observer, &stop))
         })
     };
-    // A Python error (Ctrl-C, a planner's exception or protocol violation) wins over the
-    // Rust error it caused.
-    if let Some(e) = interrupt.take().or_else(|| planner.take_error()) {
+    // A Python error (Ctrl-C, a progress callback's or planner's exception, a protocol
+    // violation) wins over the Rust error it caused.
+    if let Some(e) = take_interrupt(&signal).or(progress_error).or_else(|| planner.take_error()) {
         return Err(e);
     }
     let result = outcome?;
@@ -204,6 +232,8 @@ fn result_to_dict<'py>(py: Python<'py>, r: &SimResult, preset_name: &str) -> PyR
     summary.set_item("ego", to_py_value(py, serde_json::to_value(&r.ego))?)?;
     summary.set_item("leader", to_py_value(py, serde_json::to_value(&r.leader))?)?;
     summary.set_item("window_s", vec![r.window.0, r.window.1])?;
+    // The leader does not move in the window: L/100km (and the improvement) are undefined.
+    summary.set_item("no_distance", r.leader.distance_m <= 0.0)?;
     summary.set_item("dt_s", cfg.dt)?;
     summary.set_item("stages", cfg.stages())?;
     let settings = PyDict::new(py);

@@ -3,7 +3,8 @@ provides ``register(subparsers)``, which adds its parser and sets ``func`` to th
 that runs it (``func(args) -> int``). To add one, write the module and list it in
 ``SUBCOMMANDS``.
 
-Exit codes: 0 success; 2 bad input (one line on stderr, no traceback); 130 interrupted.
+Exit codes: 0 success; 1 some runs or solves failed; 2 bad input (one line on stderr, no
+traceback); 3 a sweep ended with runs not recorded (``ecotraj table``); 130 interrupted.
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
 
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)
     try:
         return int(args.func(args) or 0)
     except EcoError as e:

@@ -47,14 +47,26 @@ def run(args: argparse.Namespace) -> int:
         return fail("--dt must be > 0")
     prepare_outputs({"--plot": args.plot}, plot=bool(args.plot))
     kw = dict(start=args.start, end=args.end, dt=args.dt)
-    r = optimum(args.vehicle, args.cycle, args.road, objective=args.objective, preset=args.preset,
-                d_min=args.d_min, d_max=args.d_max, regularisation=args.regularisation, **kw)
+    try:
+        r = optimum(args.vehicle, args.cycle, args.road, objective=args.objective, preset=args.preset,
+                    d_min=args.d_min, d_max=args.d_max, regularisation=args.regularisation, **kw)
+    except KeyboardInterrupt as e:
+        kept = getattr(e, "result", None)
+        if kept is not None:  # what the solve reached, then exit 130
+            args.plot = None
+            _report(args, kept)
+        raise
     if args.plot:
         from ecotraj.plots import plot_runs
 
         runs = [ecotraj.simulate(args.vehicle, args.cycle, args.road, planner=name.strip(), d_min=args.d_min,
                                  d_max=args.d_max, **kw) for name in args.planners.split(",") if name.strip()]
         plot_runs([*runs, r], args.plot, labels=[*[x.summary["planner"] for x in runs], "optimum"])
+    _report(args, r)
+    return 0 if r.summary["status"] in ("converged", "max_iterations") else 1
+
+
+def _report(args: argparse.Namespace, r) -> None:
     s = r.summary
     if args.json:
         sys.stdout.write(r.to_json() + "\n")
@@ -73,4 +85,3 @@ def run(args: argparse.Namespace) -> int:
         )
         if args.plot:
             sys.stdout.write(f"figure written to {args.plot}\n")
-    return 0 if s["status"] in ("converged", "max_iterations") else 1

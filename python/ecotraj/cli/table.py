@@ -24,12 +24,28 @@ recorded as failed with its error and the sweep goes on.
 Writes in DIR: runs.jsonl (the journal), runs.csv (one row per run, its inputs, settings and
 every metric of the run and of its leader), table1.md/.csv (per agent, summed over cycles and
 roads), table2.md/.csv (SQP and NLP vs QP), fig3_*.png (chosen runs) and
-saving_vs_solve_time.png. Exit code 0; 1 if some runs of the grid failed; 2 bad input; 130
-interrupted."""
+saving_vs_solve_time.png. Exit code 0; 1 if some runs of the grid failed; 2 bad input; 3 if
+the sweep ended with runs of the grid not recorded (a Dask cluster lost them, its scheduler
+went away): the same command runs them; 130 interrupted.
+
+On a Dask cluster (--scheduler), a run lost with its worker is submitted again (twice at
+most); a run the cluster could not finish is left unrecorded, never journalled as failed."""
 
 WEIGHTS_HELP = """TOML file of settings: top-level keys for every planner, a [planner] table for one
 (keys preset, w1, w2, w3, d_min, d_max, d_init, time_headway), e.g. d_min = 20 / d_max = 320 /
 d_init = 60 / [sqp] w3 = 2"""
+
+
+#: The exit code of a sweep that ended with runs of its grid not recorded.
+EXIT_UNFINISHED = 3
+
+
+def _resume_command(args: argparse.Namespace) -> str:
+    import shlex
+
+    argv = getattr(args, "argv", None)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    return " ".join(shlex.quote(a) for a in ["ecotraj", *argv])
 
 
 def _list(kind: str, cast=str):
@@ -180,6 +196,10 @@ def run(args: argparse.Namespace) -> int:
         sys.stdout.write("\n")
     sys.stdout.write(written.table2_md)
     sys.stdout.write(f"\nwritten to {args.out}: {', '.join(written.files)} ({time.perf_counter() - t0:.1f} s)\n")
+    if written.missing and not args.report_only:
+        print(f"ecotraj: unfinished: {written.missing} runs of the grid are not recorded; to run them: "
+              f"{_resume_command(args)}", file=sys.stderr)
+        return EXIT_UNFINISHED
     if written.missing:
         print(f"ecotraj: {written.missing} runs of the grid are not recorded yet", file=sys.stderr)
     if written.failed:

@@ -163,6 +163,10 @@ pub trait Planner: Send {
 
     /// Forget any state carried from step to step (a new run starts).
     fn reset(&mut self) {}
+
+    /// Poll `interrupt` inside long solves and end them early (a plan cut short is `Failed`
+    /// or the best iterate; the closed loop stops right after it).
+    fn set_interrupt(&mut self, _interrupt: crate::Interrupt) {}
 }
 
 /// Whether the solvers log their iterations and active-set passes to stderr: the

@@ -209,12 +209,13 @@ const TERMINAL_LINEARISATIONS: usize = 4;
 pub struct QpPlanner {
     settings: QpSettings,
     work: Option<Workspace>,
+    interrupt: crate::Interrupt,
 }
 
 impl QpPlanner {
     pub fn new(settings: QpSettings) -> Result<Self> {
         settings.validate()?;
-        Ok(QpPlanner { settings, work: None })
+        Ok(QpPlanner { settings, work: None, interrupt: crate::Interrupt::never() })
     }
 
     fn build(&self, p: &HorizonProblem, lay: Layout) -> Result<Workspace> {
@@ -561,7 +562,9 @@ impl Planner for QpPlanner {
             None => true,
         };
         if stale {
-            self.work = Some(self.build(p, lay)?);
+            let mut work = self.build(p, lay)?;
+            crate::interrupt::attach_to_clarabel(&mut work.solver, &self.interrupt);
+            self.work = Some(work);
         }
         let mut work = self.work.take().expect("workspace built above");
         self.fill_data(p, lay, &mut work.q, &mut work.b);
@@ -575,5 +578,12 @@ impl Planner for QpPlanner {
             w.active_seeds = false;
             w.last_end = None;
         }
+    }
+
+    fn set_interrupt(&mut self, interrupt: crate::Interrupt) {
+        if let Some(w) = self.work.as_mut() {
+            crate::interrupt::attach_to_clarabel(&mut w.solver, &interrupt);
+        }
+        self.interrupt = interrupt;
     }
 }

@@ -318,12 +318,20 @@ pub struct SqpPlanner {
     warm: WarmStart,
     /// The previous plan needed the softened band (its workspace holds the seeding active set).
     softened: bool,
+    interrupt: crate::Interrupt,
 }
 
 impl SqpPlanner {
     pub fn new(settings: SqpSettings) -> Result<Self> {
         settings.validate()?;
-        Ok(SqpPlanner { settings, hard: None, soft: None, warm: WarmStart::default(), softened: false })
+        Ok(SqpPlanner {
+            settings,
+            hard: None,
+            soft: None,
+            warm: WarmStart::default(),
+            softened: false,
+            interrupt: crate::Interrupt::never(),
+        })
     }
 
     pub fn settings(&self) -> &SqpSettings {
@@ -344,7 +352,9 @@ impl Planner for SqpPlanner {
             None => true,
         };
         if stale {
-            self.hard = Some(Workspace::new(p, &self.settings, false)?);
+            let mut hard = Workspace::new(p, &self.settings, false)?;
+            hard.core.set_interrupt(&self.interrupt);
+            self.hard = Some(hard);
             self.soft = None;
             self.warm = WarmStart {
                 valid: false,
@@ -375,7 +385,9 @@ impl Planner for SqpPlanner {
             hard.active_seeds = false;
         }
         if self.soft.is_none() {
-            self.soft = Some(Workspace::new(p, &self.settings, true)?);
+            let mut soft = Workspace::new(p, &self.settings, true)?;
+            soft.core.set_interrupt(&self.interrupt);
+            self.soft = Some(soft);
         }
         let soft = self.soft.as_mut().expect("workspace built above");
         soft.solve(p, &self.settings, out, &mut self.warm);
@@ -394,6 +406,13 @@ impl Planner for SqpPlanner {
     fn reset(&mut self) {
         self.warm.valid = false;
         self.softened = false;
+    }
+
+    fn set_interrupt(&mut self, interrupt: crate::Interrupt) {
+        for w in [self.hard.as_mut(), self.soft.as_mut()].into_iter().flatten() {
+            w.core.set_interrupt(&interrupt);
+        }
+        self.interrupt = interrupt;
     }
 }
 

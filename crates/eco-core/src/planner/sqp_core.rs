@@ -62,6 +62,8 @@ pub(crate) struct RunOutcome {
     pub kkt: f64,
     /// The QP was primal infeasible (only reported when the caller asked to stop on it).
     pub infeasible: bool,
+    /// The caller's stop request ended the run; the iterate is the last accepted one.
+    pub interrupted: bool,
 }
 
 /// The numeric state of an SQP: Clarabel, the matrices, iterate, multipliers and work.
@@ -102,6 +104,8 @@ pub(crate) struct SqpCore {
     /// stops at the tolerance (KKT 2.6e-7 on the truck's 60 s window) where a Newton step
     /// goes on to 1e-9, and the optimum's fuel is checked against its objective to 1e-6 ml.
     pub chord_steps: bool,
+    /// The caller's stop request, polled every iteration and inside Clarabel.
+    interrupt: crate::Interrupt,
 }
 
 impl SqpCore {
@@ -143,7 +147,14 @@ impl SqpCore {
             passes_per_change: 0,
             last_qp_iterations: 0,
             chord_steps: false,
+            interrupt: crate::Interrupt::never(),
         })
+    }
+
+    /// Polls `interrupt` in every iteration, Newton step and interior-point iteration.
+    pub fn set_interrupt(&mut self, interrupt: &crate::Interrupt) {
+        crate::interrupt::attach_to_clarabel(&mut self.solver, interrupt);
+        self.interrupt = interrupt.clone();
     }
 
     /// Lets the Newton steps' linear solves stop refining at `accuracy` in the KKT measure's
@@ -194,6 +205,7 @@ impl SqpCore {
         let mut qp_solves = 0;
         let mut kkt = f64::INFINITY;
         let mut solved_once = false;
+        let interrupt = self.interrupt.clone();
         let out = |status, iterations, qp_iterations, qp_solves, kkt, infeasible| RunOutcome {
             status,
             iterations,
@@ -201,6 +213,7 @@ impl SqpCore {
             qp_solves,
             kkt,
             infeasible,
+            interrupted: interrupt.requested(),
         };
 
         // From a known active set (the previous plan's, shifted one stage), Newton steps
@@ -218,7 +231,7 @@ impl SqpCore {
         }
 
         for _ in 0..st.max_iterations {
-            if !need_qp || iterations >= st.max_iterations {
+            if !need_qp || iterations >= st.max_iterations || self.interrupt.requested() {
                 break;
             }
             iterations += 1;
@@ -370,7 +383,7 @@ impl SqpCore {
     ) -> f64 {
         // The factors of the last full step, while they are those of the current active set.
         let mut factored = false;
-        while kkt > st.kkt_tolerance && *iterations < st.max_iterations {
+        while kkt > st.kkt_tolerance && *iterations < st.max_iterations && !self.interrupt.requested() {
             let chord = if factored && self.chord_steps { self.chord_step(m, p, st, kkt) } else { None };
             let step = chord.or_else(|| {
                 let s = self.newton_step(m, p, st, kkt, passes, give_up_after);
