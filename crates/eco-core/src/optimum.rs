@@ -800,9 +800,15 @@ impl WindowSolver {
         let n = self.model.lay.n;
         let mut t = Trajectory::with_capacity(n);
         let th = p.band.time_headway;
+        // Elevation step by step (from s = 0 at every state it cost a second on HWFET's
+        // window, and made Ctrl-C wait for it).
+        let mut h = road.elevation(self.model.extra[0].s);
         for i in 0..n {
             let e = self.model.stages[i];
             let s = self.model.extra[i].s;
+            if i > 0 {
+                h += road.elevation_change(self.model.extra[i - 1].s, s);
+            }
             let theta = road.grade(s);
             let (u, b) = vehicle.actuation(e.v, e.a, theta);
             t.time.push(p.time[i]);
@@ -817,7 +823,7 @@ impl WindowSolver {
             t.leader_s.push(p.leader_s[i]);
             t.leader_v.push(p.leader_v[i]);
             t.grade.push(theta);
-            t.elevation.push(road.elevation(s));
+            t.elevation.push(h);
             t.status.push(PlanStatus::Converged);
             t.iterations.push(0);
             t.qp_solves.push(0);

@@ -238,18 +238,7 @@ impl Road {
     pub fn elevation(&self, s: f64) -> f64 {
         match self {
             Road::Sines { amplitudes, .. } if amplitudes.is_empty() => s * self.grade(0.0).tan(),
-            Road::Sines { .. } => {
-                // Composite Simpson with panels of at most 10 m: the shortest wavelength in
-                // use is over 1 km, so this is accurate to well below a millimetre.
-                let panels = ((s.abs() / 10.0).ceil() as usize).max(1) * 2;
-                let h = s / panels as f64;
-                let f = |x: f64| self.grade(x).tan();
-                let mut acc = f(0.0) + f(s);
-                for k in 1..panels {
-                    acc += f(k as f64 * h) * if k % 2 == 1 { 4.0 } else { 2.0 };
-                }
-                acc * h / 3.0
-            }
+            Road::Sines { .. } => self.elevation_change(0.0, s),
             Road::Table { distance, grade, elevation, .. } => {
                 let n = distance.len();
                 if s <= distance[0] {
@@ -263,6 +252,28 @@ impl Road {
                 let g = self.grade(s);
                 elevation[i] + 0.5 * (grade[i].tan() + g.tan()) * x
             }
+        }
+    }
+}
+
+impl Road {
+    /// h(to) - h(from) (m): for a long road's successive positions far cheaper than two
+    /// [`Road::elevation`] calls (each integrates from s = 0).
+    pub fn elevation_change(&self, from: f64, to: f64) -> f64 {
+        match self {
+            Road::Sines { amplitudes, .. } if !amplitudes.is_empty() => {
+                // Composite Simpson with panels of at most 10 m: the shortest wavelength in
+                // use is over 1 km, so this is accurate to well below a millimetre.
+                let panels = (((to - from).abs() / 10.0).ceil() as usize).max(1) * 2;
+                let h = (to - from) / panels as f64;
+                let f = |x: f64| self.grade(x).tan();
+                let mut acc = f(from) + f(to);
+                for k in 1..panels {
+                    acc += f(from + k as f64 * h) * if k % 2 == 1 { 4.0 } else { 2.0 };
+                }
+                acc * h / 3.0
+            }
+            _ => self.elevation(to) - self.elevation(from),
         }
     }
 }
@@ -326,6 +337,18 @@ mod tests {
         let h = 0.5;
         let d = (r.elevation(800.0 + h) - r.elevation(800.0 - h)) / (2.0 * h);
         assert!((d - r.grade(800.0).tan()).abs() < 1e-6);
+    }
+
+    #[test]
+    fn elevation_change_is_the_difference_of_elevations() {
+        for road in
+            [Road::steep(), Road::from_grade_table("t", vec![0.0, 100.0, 300.0], vec![0.0, 0.05, -0.02]).unwrap()]
+        {
+            for (a, b) in [(0.0, 3.0), (1234.5, 1236.0), (5000.0, 4990.0), (-20.0, 250.0)] {
+                let d = road.elevation(b) - road.elevation(a);
+                assert!((road.elevation_change(a, b) - d).abs() < 1e-6, "{}: {a}..{b}", road.name());
+            }
+        }
     }
 
     #[test]

@@ -149,6 +149,8 @@ pub(crate) struct EqpSolver {
     active_off: usize,
     /// Passes the last `solve_active_set` took.
     pub passes: usize,
+    /// The caller's stop request, polled before each pass (a whole window's pass is ~40 ms).
+    pub interrupt: crate::Interrupt,
     /// Log each correction pass to stderr (`ECOTRAJ_SQP_TRACE`).
     trace: bool,
     /// Move every flagged row at once when too many are off (see `solve_active_set`).
@@ -237,6 +239,7 @@ impl EqpSolver {
             flagged: (0, 0),
             active_off: 0,
             passes: 0,
+            interrupt: crate::Interrupt::never(),
             trace: crate::planner::trace_from_env(),
             bulk_moves: false,
             accuracy: 0.0,
@@ -449,6 +452,9 @@ impl EqpSolver {
         self.passes = 0;
         let mut last_bulk = usize::MAX;
         for pass in 0..passes {
+            if self.interrupt.requested() {
+                return Some(false);
+            }
             self.passes += 1;
             self.solve(p, a, active, grad, r, d, y, pass > 0)?;
             if !d.iter().all(|x| x.is_finite()) {

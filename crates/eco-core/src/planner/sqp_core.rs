@@ -154,6 +154,9 @@ impl SqpCore {
     /// Polls `interrupt` in every iteration, Newton step and interior-point iteration.
     pub fn set_interrupt(&mut self, interrupt: &crate::Interrupt) {
         crate::interrupt::attach_to_clarabel(&mut self.solver, interrupt);
+        if let Some(e) = self.eqp.as_mut() {
+            e.interrupt = interrupt.clone();
+        }
         self.interrupt = interrupt.clone();
     }
 
