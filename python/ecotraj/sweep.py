@@ -718,6 +718,8 @@ def _run_processes(pending, jobs, keep, record) -> None:
 
 #: How many times a run the Dask cluster lost (a killed worker) is submitted again.
 DASK_RETRIES = 2
+#: At most this long (s) for a scheduler's first bytes: it sends them on accepting.
+PROBE_TIMEOUT = 5.0
 
 
 def probe_scheduler(address: str, timeout: float) -> None:
@@ -761,11 +763,14 @@ def _run_dask(pending, scheduler, keep, record, timeout: float, bar) -> int:
     import logging
     import uuid
 
-    probe_scheduler(scheduler, timeout)
-    # The client logs every lost connection over many lines; the sweep says it in one.
-    quiet = {name: logging.getLogger(name).level for name in ("distributed", "tornado")}
+    probe_scheduler(scheduler, min(timeout, PROBE_TIMEOUT))
+    # The client logs every lost connection over many lines (distributed.client has its
+    # own level); the sweep says it in one.
+    names = ["distributed", "tornado", "asyncio"] + [n for n in logging.root.manager.loggerDict
+                                                      if n.startswith(("distributed.", "tornado."))]
+    quiet = {name: logging.getLogger(name).disabled for name in names}
     for name in quiet:
-        logging.getLogger(name).setLevel(logging.CRITICAL)
+        logging.getLogger(name).disabled = True
     try:
         try:
             client = Client(scheduler, timeout=f"{timeout}s")
@@ -817,8 +822,8 @@ def _run_dask(pending, scheduler, keep, record, timeout: float, bar) -> int:
                       f"{' '.join(str(cause).split())[:200]}); they are not recorded")
         return len(lost)
     finally:
-        for name, level in quiet.items():
-            logging.getLogger(name).setLevel(level)
+        for name, disabled in quiet.items():
+            logging.getLogger(name).disabled = disabled
 
 
 # -- the clairvoyant bound per scenario ----------------------------------------------------
