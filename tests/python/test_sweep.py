@@ -195,19 +195,32 @@ def test_resume_after_kill_9(tmp_path, executor):
     _check_complete(out, first, 4)
 
 
-def test_ctrl_c_stops_and_resumes(tmp_path):
+def test_ctrl_c_stops_and_resumes(tmp_path, monkeypatch, capsys):
+    # Deterministic: SIGINT is raised in the coordinator right after the first record is on
+    # disk, whatever the runs' speed (a signal sent from outside could come after the last).
+    import signal as _signal
+
+    from ecotraj import journal
+
+    real_append = journal.Journal.append
+    appended = []
+
+    def append_then_interrupt(self, record):
+        real_append(self, record)
+        appended.append(record["key"])
+        if len(appended) == 1:
+            _signal.raise_signal(_signal.SIGINT)
+
     out = tmp_path / "c"
-    proc = _spawn(["table", *RESUME, "--jobs", "2", "--out", str(out)])
-    _wait_for_lines(out, 1, proc)
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
+    monkeypatch.setattr(journal.Journal, "append", append_then_interrupt)
+    assert main(["table", *RESUME, "--jobs", "2", "--out", str(out)]) == 130
+    err = capsys.readouterr().err
+    assert "interrupted" in err and "tables of them written" in err
     first = _journal_lines(out)
-    if proc.returncode == 0:
-        pytest.skip("the sweep finished before the interrupt")
-    assert proc.returncode == 130, err
-    assert "interrupted" in err
-    assert len(_csv(out / "runs.csv")) == len(first)  # runs.csv written on the way out
-    assert "runs completed" in (out / "table1.md").read_text()  # and the tables of what is done
+    assert len(first) == 1
+    assert len(_csv(out / "runs.csv")) == 1  # runs.csv written on the way out
+    assert "1 of 4 runs completed" in (out / "table1.md").read_text()  # and the tables of what is done
+    monkeypatch.setattr(journal.Journal, "append", real_append)
     assert main(["table", *RESUME, "--jobs", "2", "--out", str(out)]) == 0
     _check_complete(out, first, 4)
 

@@ -289,7 +289,7 @@ mod tests {
         let mut broken = ego.clone();
         broken.fuel_ml = f64::INFINITY;
         let e = check_finite(&broken, &leader, (0.0, 0.2)).unwrap_err().to_string();
-        assert!(e.contains("`window`") && e.contains("fuel_ml is inf"), "{e}");
+        assert!(e.contains("`window`") && e.contains("fuel_ml over") && e.contains("is inf"), "{e}");
         let parked = LeaderMetrics { distance_m: 0.0, l_per_100km: f64::INFINITY, ..leader };
         let ego = RunMetrics::compute(&t, 0.1, 2.0, &ctl, parked.l_per_100km);
         assert!(check_finite(&ego, &parked, (0.0, 0.2)).is_ok());
