@@ -281,6 +281,15 @@ mod tests {
             fuel_rate: vec![1.0, 1.0],
             gap: vec![50.0, 50.0],
             headway_term: vec![40.0, 40.0],
+            v: vec![10.0, 10.0],
+            leader_v: vec![10.0, 10.0],
+            solve_ms: vec![1.0, 1.0],
+            status: vec![PlanStatus::Converged; 2],
+            iterations: vec![1, 1],
+            qp_solves: vec![1, 1],
+            kkt_residual: vec![0.0, 0.0],
+            emergency: vec![false, false],
+            clamped: vec![false, false],
             ..Default::default()
         };
         let ctl = ControllerSettings::default();
