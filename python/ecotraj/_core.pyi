@@ -69,19 +69,21 @@ class Vehicle:
     def __new__(
         cls,
         *,
-        mass: float,
-        frontal_area: float,
-        drag_coefficient: float,
-        rolling_resistance: float,
-        v_max: float,
-        u_max: float,
-        fuel_o: _Floats,
-        fuel_c: _Floats,
-        idle_rate: float,
-        b_max: float = 5.0,
-        air_density: float = 1.184,
-        gravity: float = 9.81,
-        name: str = ...,  # "custom"
+        # Required (mass .. idle_rate): checked at run time, so that a missing one is an
+        # InvalidParameterError naming it rather than a TypeError.
+        mass: Optional[float] = None,
+        frontal_area: Optional[float] = None,
+        drag_coefficient: Optional[float] = None,
+        rolling_resistance: Optional[float] = None,
+        v_max: Optional[float] = None,
+        u_max: Optional[float] = None,
+        fuel_o: Optional[_Floats] = None,
+        fuel_c: Optional[_Floats] = None,
+        idle_rate: Optional[float] = None,
+        b_max: Optional[float] = None,  # 5.0
+        air_density: Optional[float] = None,  # 1.184
+        gravity: Optional[float] = None,  # 9.81
+        name: Optional[str] = None,  # "custom"
     ) -> Vehicle: ...
     @staticmethod
     def preset(name: str, **overrides: Any) -> Vehicle: ...
@@ -141,13 +143,13 @@ class Road:
     @staticmethod
     def steep() -> Road: ...
     @staticmethod
-    def sines(theta0: float, amplitudes: _Floats, wavelengths: _Floats, name: str = ...) -> Road: ...
+    def sines(theta0: float, amplitudes: _Floats, wavelengths: _Floats, name: Optional[str] = None) -> Road: ...
     @staticmethod
     def from_csv(path: _Path) -> Road: ...
     @staticmethod
-    def from_grade(distance: _Floats, grade: _Floats, name: str = ...) -> Road: ...
+    def from_grade(distance: _Floats, grade: _Floats, name: Optional[str] = None) -> Road: ...
     @staticmethod
-    def from_elevation(distance: _Floats, elevation: _Floats, name: str = ...) -> Road: ...
+    def from_elevation(distance: _Floats, elevation: _Floats, name: Optional[str] = None) -> Road: ...
     @property
     def name(self) -> str: ...
     @overload
@@ -163,7 +165,7 @@ class Road:
 class Cycle:
     """A driving cycle: speed (m/s) at strictly increasing times (s)."""
 
-    def __new__(cls, time: _Floats, speed: _Floats, name: str = ...) -> Cycle: ...
+    def __new__(cls, time: _Floats, speed: _Floats, name: Optional[str] = None) -> Cycle: ...
     @staticmethod
     def standard(name: str) -> Cycle: ...
     @staticmethod

@@ -87,7 +87,8 @@ def optimum(vehicle: Any = "truck", cycle: Any = "HWFET", road: Any = "flat", *,
         # accepted iterate, no bound; or the whole result if Ctrl-C came as it ended).
         kept = getattr(e, "result", None)
         if isinstance(kept, dict):
-            e.result = OptimumResult(_ordered(kept["summary"]), kept["trajectory"], kept["problem"], vehicle=v, road=r)
+            setattr(e, "result", OptimumResult(_ordered(kept["summary"]), kept["trajectory"], kept["problem"],
+                                               vehicle=v, road=r))
         raise
     return OptimumResult(_ordered(out["summary"]), out["trajectory"], out["problem"], vehicle=v, road=r)
 

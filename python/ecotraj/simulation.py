@@ -394,10 +394,10 @@ def simulate(
     p = resolve_planner(planner)
     for name, x in (("horizon", horizon), ("dt", dt), ("d_init", d_init)):
         _check_number(name, x)
-    for name, x in (("start", start), ("end", end), ("w1", w1), ("w2", w2), ("w3", w3), ("d_min", d_min),
-                    ("d_max", d_max), ("time_headway", time_headway), ("leader_decel", leader_decel)):
-        if x is not None:
-            _check_number(name, x)
+    for name, opt in (("start", start), ("end", end), ("w1", w1), ("w2", w2), ("w3", w3), ("d_min", d_min),
+                      ("d_max", d_max), ("time_headway", time_headway), ("leader_decel", leader_decel)):
+        if opt is not None:
+            _check_number(name, opt)
     if (isinstance(record_problems_every, bool) or not isinstance(record_problems_every, (int, np.integer))
             or not 0 <= record_problems_every <= _MAX_INT):
         raise InvalidParameterError(
