@@ -152,3 +152,33 @@ def test_ctrl_c_stops_a_long_run():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.stdout.startswith("interrupted"), out.stdout + out.stderr
     assert float(out.stdout.split()[1]) < 3.0
+
+
+class Liar:
+    """Reports a converged plan whose accelerations no vehicle can drive (1e300 m/s^2)."""
+
+    name = "liar"
+
+    def plan(self, p):
+        n = p["stages"]
+        s = np.full(n, p["s0"])
+        v = np.full(n, p["v0"])
+        a = np.full(n, 1e300)
+        return {"s": s, "v": v, "a": a, "u": a.copy(), "b": np.zeros(n), "status": "converged"}
+
+
+def test_a_lying_planner_is_clamped_to_the_vehicle_and_its_collision_counted():
+    r = ecotraj.simulate(planner=Liar(), **SHORT)
+    e, t = r.summary["ego"], r.trajectory
+    # Every action was beyond the traction limit: clamped to it, and counted.
+    assert e["clamped_actions"] == r.steps
+    assert bool(np.all(t["clamped"]))
+    v, grade = t["v"], t["grade"]
+    truck = ecotraj.Vehicle.preset("truck")
+    r_res = truck.k1 * v**2 + truck.k2 * np.cos(grade) + truck.k3 * np.sin(grade)
+    top = np.minimum(truck.u_max - r_res, (truck.v_max - v) / 0.1)
+    assert np.all(t["a"] <= top + 1e-9) and np.all(v <= truck.v_max + 1e-9)
+    # Driving at full traction the ego reaches the leader: the overlap is counted, not hidden.
+    if e["min_gap_m"] <= 0:
+        assert e["collisions"] >= 1
+    assert e["collisions"] == int(np.sum(np.diff(np.concatenate([[0], (t["gap"] <= 0).astype(int)])) == 1))
