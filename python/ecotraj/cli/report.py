@@ -43,9 +43,20 @@ def format_summary(result: Any) -> str:
         f"fuel saved vs leader   {_num(e['improvement_pct'], 2)} % (L/100km)",
         f"gap                    min {_num(e['min_gap_m'], 2)} m; ACC violations {e['acc_violations']} "
         f"(worst {_num(e['max_acc_violation_m'], 3)} m); emergency steps {e.get('emergency_steps', 0)}",
-        f"comfort                max jerk {_num(e['max_jerk_m_s3'], 3)} m/s^3; RMS acceleration {_num(e['rms_accel_m_s2'], 3)} m/s^2",
+        f"safety                 emergency episodes {e.get('emergency_episodes', 0)}; collisions {e.get('collisions', 0)}; "
+        f"min time to collision {_ttc(e.get('min_ttc_s'))}; hardest braking {_num(e.get('max_decel_m_s2', 0.0), 2)} m/s^2; "
+        f"clamped actions {e.get('clamped_actions', 0)}",
+        f"comfort                max jerk {_num(e['max_jerk_m_s3'], 3)} m/s^3; RMS acceleration {_num(e['rms_accel_m_s2'], 3)} m/s^2; "
+        f"jerk above the comfort limit outside emergencies {e.get('comfort_jerk_violations', 0)} steps",
         f"planner                failures {e['planner_failures']}; softened {e.get('softened_plans', 0)}; "
         f"iterations/step {_num(e['iterations_mean'], 2)}",
         f"solve time (ms)        mean {_num(sm['mean'], 3)}, p50 {_num(sm['p50'], 3)}, p95 {_num(sm['p95'], 3)}, max {_num(sm['max'], 3)}",
     ]
     return "\n".join(lines) + "\n"
+
+
+def _ttc(x: "float | None") -> str:
+    """The minimum time to collision, or "never closing in" (None or infinite: no step closed in)."""
+    if x is None or x == float("inf"):
+        return "never closing in"
+    return f"{_num(x, 2)} s"
