@@ -242,3 +242,36 @@ def test_sqp_matches_ipopt_with_jerk_rows_and_the_terminal_condition(vehicle, ho
         binding += abs(live["s"][-1] + stop - _terminal_bound(validate_problem(p))) < 1e-4
     assert binding >= 3, f"the terminal condition binds on only {binding} of {len(run.problems)} problems"
 
+
+
+# ---------------------------------------------------------------------------------------------
+# Hard cold problems: the SQP's Newton phase far from the solution
+# ---------------------------------------------------------------------------------------------
+
+HARD = FIXTURES / "hard_cold_problems.json"
+
+
+def test_sqp_converges_cold_on_the_hard_problems():
+    """14 problems (truck, weights 0.5 / 1 / 20, 6 % grades, N = 30, 80, 150, most of them
+    with a band that cannot be kept) on which a cold SQP once crept at the QPs' linear rate to
+    its iteration limit, 3e-3 above IPOPT's objective. Each must now reach KKT <= 1e-6 within
+    the limit and IPOPT's optimum, solved live: objective within 1e-6 (relative, floor 1e-6),
+    every variable within 1e-4."""
+    pytest.importorskip("casadi")
+    from ecotraj.nlp import reference_planner
+
+    ipopt = reference_planner()
+    entries = json.loads(HARD.read_text())["problems"]
+    assert len(entries) == 14
+    for k, entry in enumerate(entries):
+        p = entry["problem"]
+        r = _core.solve_horizon("sqp", p)
+        live = ipopt.plan(p)
+        what = f"#{k} N={p['stages']} step {entry['step']}: sqp {r['status']} kkt {r['kkt_residual']:.2e}"
+        assert r["status"] in ("converged", "infeasible_softened"), what
+        assert r["status"] == live["status"], (what, live["status"])
+        assert r["kkt_residual"] <= 1e-6, what
+        gap = abs(r["objective"] - live["objective"])
+        assert gap <= OBJ_RTOL * max(1.0, abs(live["objective"])), (what, r["objective"], live["objective"])
+        for key in VARIABLES:
+            assert np.max(np.abs(np.asarray(r[key]) - live[key])) <= VAR_ATOL, (what, key)

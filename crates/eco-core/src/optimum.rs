@@ -84,17 +84,6 @@ pub struct OptimumSettings {
     pub regularisation: f64,
     /// The SQP (the planners' settings; here: up to 200 iterations, Clarabel at 1e-9).
     pub sqp: SqpSettings,
-    /// Active-set passes a Newton step may take after a QP, per row that QP changed (plus
-    /// the planner's 8, at most 400). Default 3. After a whole window's QP tens of rows are
-    /// off at once and the correction moves one a pass, so the planner's fixed 8 passes
-    /// never sufficed: HWFET truck steep took 44 QPs; with 3 per change, 9 QPs and 2 Newton
-    /// steps (BENCHMARKS.md). 0 gives the planner's fixed 8.
-    #[serde(default = "default_passes_per_change")]
-    pub newton_passes_per_change: usize,
-}
-
-fn default_passes_per_change() -> usize {
-    3
 }
 
 impl Default for OptimumSettings {
@@ -112,7 +101,6 @@ impl Default for OptimumSettings {
                 },
                 ..SqpSettings::default()
             },
-            newton_passes_per_change: default_passes_per_change(),
         }
     }
 }
@@ -360,7 +348,6 @@ pub fn optimum_from_interruptible(
     // A diagnostic (ECOTRAJ_SQP_TRACE, read by the core): each iteration's step, KKT parts,
     // active-set changes and Newton outcome, and the model's convexification.
     ws.model.trace = ws.core.trace;
-    ws.core.passes_per_change = settings.newton_passes_per_change;
     ws.core.set_interrupt(interrupt);
     let warm_fuel = start.fuel_rate.iter().sum::<f64>() * p.dt;
     let run = ws.core.run(&mut ws.model, &p, &settings.sqp, false, true);

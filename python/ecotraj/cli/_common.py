@@ -7,6 +7,8 @@ import argparse
 import sys
 from typing import Any, NoReturn
 
+from .. import _core
+
 
 def fail(message: str) -> int:
     """Prints a one-line error on stderr; returns the bad-input exit code (2)."""
@@ -57,7 +59,7 @@ def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--start", type=float, metavar="S", help="window start, s of cycle time (default: the paper's for a bundled cycle, else the cycle's start)")
     g.add_argument("--end", type=float, metavar="S", help="window end, s of cycle time (default: the paper's for a bundled cycle, else the cycle's end)")
     s = p.add_argument_group("controller settings (default: the planner's preset)")
-    s.add_argument("--preset", metavar="NAME", help="settings preset: qp, sqp, nlp or paper-sqp")
+    s.add_argument("--preset", metavar="NAME", help=f"settings preset: {', '.join(_core.preset_names())}")
     s.add_argument("--w1", type=float, help="speed-tracking weight")
     s.add_argument("--w2", type=float, help="acceleration and brake weight")
     s.add_argument("--w3", type=float, help="fuel weight (ignored by qp)")

@@ -78,6 +78,14 @@ pub struct SqpSettings {
     /// Default true; false solves every iteration as a QP (the plain SQP, for comparison).
     #[serde(default = "enabled")]
     pub active_set_newton: bool,
+    /// Active-set passes a Newton step may take after a QP, per row that QP changed, on top
+    /// of a fixed 8 (at most 400 in all); it gives up early once more rows are off than the
+    /// passes left could move. Default 3. A cold QP far from the solution changes tens of
+    /// rows, and the correction moves about one a pass: with the fixed 8 alone the Newton
+    /// step rarely took over and the SQP crept at the QPs' linear rate to its iteration
+    /// limit. 0 gives the fixed 8.
+    #[serde(default = "default_passes_per_change")]
+    pub newton_passes_per_change: usize,
     /// The QP solver. Default: Clarabel at tolerance 1e-9 without iterative refinement (half
     /// the work of Clarabel's defaults: `examples/sqp_profile.rs` under callgrind). At 1e-8
     /// the interior point leaves weakly active bounds (coasting: U = B = 0) a few 1e-7 off,
@@ -97,6 +105,7 @@ impl Default for SqpSettings {
             armijo: 1e-4,
             min_step: 1e-3,
             active_set_newton: true,
+            newton_passes_per_change: default_passes_per_change(),
             clarabel: ClarabelSettings { tolerance: 1e-9, iterative_refinement: false, ..ClarabelSettings::default() },
         }
     }
@@ -104,6 +113,10 @@ impl Default for SqpSettings {
 
 fn enabled() -> bool {
     true
+}
+
+fn default_passes_per_change() -> usize {
+    3
 }
 
 impl SqpSettings {

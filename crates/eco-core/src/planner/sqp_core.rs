@@ -15,7 +15,7 @@ use crate::error::{EcoError, Result};
 use crate::planner::eqp::{correction_passes, EqpSolver, ACTIVE_SET_PASSES};
 
 /// Cap on a Newton step's active-set passes (each costs about one interior-point iteration).
-/// The whole-window optimum asks for most (`passes_per_change`): on sedan NYCTRUCK steep its
+/// The whole-window optimum asks for most (`SqpSettings::newton_passes_per_change`): on sedan NYCTRUCK steep its
 /// last Newton step needed 278 passes (160 never finished); a planner's Newton-first
 /// correction asks for at most its last QP's interior-point iterations (~40 at N = 1000).
 const MAX_PASSES: usize = 400;
@@ -87,16 +87,16 @@ pub(crate) struct SqpCore {
     pub active: Vec<bool>,
     step: Vec<f64>,
     z_saved: Vec<f64>,
+    /// A refused step's multipliers, and the iterate before it (`second_order_correction`).
+    z_newton: Vec<f64>,
+    x_start: Vec<f64>,
+    z_start: Vec<f64>,
     /// Work of the simplified-Newton step: the Lagrangian's gradient, the multipliers' step.
     stationarity: Vec<f64>,
     dz: Vec<f64>,
     /// Log every iteration to stderr (step length, KKT parts, active-set changes, merit);
     /// set from `ECOTRAJ_SQP_TRACE` at set-up.
     pub trace: bool,
-    /// Active-set passes of a Newton step after a QP, per row the QP changed (0: the
-    /// planner's fixed 8). A whole window's QP leaves tens of rows for the Newton step to
-    /// correct, one a pass; a horizon plan's, a few.
-    pub passes_per_change: usize,
     /// Interior-point iterations of the last QP (the Newton-first correction's budget).
     last_qp_iterations: usize,
     /// After a Newton step, try simplified-Newton (chord) steps on its factors first (see
@@ -141,10 +141,12 @@ impl SqpCore {
             active: vec![false; nr],
             step: vec![0.0; nv],
             z_saved: vec![0.0; nr],
+            z_newton: vec![0.0; nr],
+            x_start: vec![0.0; nv],
+            z_start: vec![0.0; nr],
             stationarity: vec![0.0; nv],
             dz: vec![0.0; nr],
             trace: crate::planner::trace_from_env(),
-            passes_per_change: 0,
             last_qp_iterations: 0,
             chord_steps: false,
             interrupt: crate::Interrupt::never(),
@@ -348,10 +350,10 @@ impl SqpCore {
             }
             // After a full step the QP's active set is trusted: finish with Newton steps on
             // it, each one sparse factorisation instead of an interior-point QP.
-            let passes = if self.passes_per_change == 0 {
+            let passes = if st.newton_passes_per_change == 0 {
                 ACTIVE_SET_PASSES
             } else {
-                (ACTIVE_SET_PASSES + self.passes_per_change * changed).min(MAX_PASSES)
+                (ACTIVE_SET_PASSES + st.newton_passes_per_change * changed).min(MAX_PASSES)
             };
             if st.active_set_newton && alpha == 1.0 {
                 let give_up_after = if passes > ACTIVE_SET_PASSES { 0 } else { usize::MAX };
@@ -443,7 +445,47 @@ impl SqpCore {
             return None;
         }
         let passes = Some(eqp.passes);
-        self.take_step(m, p, st, kkt, passes)
+        if let Some(kept) = self.take_step(m, p, st, kkt, passes) {
+            return Some(kept);
+        }
+        self.second_order_correction(m, p, st, kkt)
+    }
+
+    /// Second-order correction of a refused Newton step (the Maratos effect). Far from the
+    /// solution the step's nonlinear remainder, the rows' curvature times the step squared,
+    /// leaves active rows off their bounds; with the band's multipliers of 1e3-1e4 that
+    /// raises complementarity above what the step gained, though the active set is right.
+    /// A chord step on the same factors removes that remainder: the Newton step and its
+    /// correction are kept together if together they pass the Newton step's test against
+    /// `kkt`, the residual before both; otherwise the iterate is restored.
+    fn second_order_correction<M: SqpModel>(
+        &mut self,
+        m: &mut M,
+        p: &M::Problem,
+        st: &SqpSettings,
+        kkt: f64,
+    ) -> Option<(f64, f64)> {
+        // `take_step` restored the iterate and its multipliers; the step and the Newton
+        // multipliers are in `step` and `z_newton`.
+        self.x_start.copy_from_slice(&self.x);
+        self.z_start.copy_from_slice(&self.z);
+        for k in 0..self.x.len() {
+            self.x[k] += self.step[k];
+        }
+        m.clean_point(p, &mut self.x);
+        self.z.copy_from_slice(&self.z_newton);
+        m.clean_multipliers(st, &mut self.z);
+        self.evaluate_at_x(m, p, st);
+        if let Some(kept) = self.chord_step(m, p, st, kkt) {
+            if self.trace {
+                eprintln!("  second-order correction kept");
+            }
+            return Some(kept);
+        }
+        self.x.copy_from_slice(&self.x_start);
+        self.z.copy_from_slice(&self.z_start);
+        self.evaluate_at_x(m, p, st);
+        None
     }
 
     /// A simplified-Newton (chord) step: the KKT system of the last Newton step, factored at
@@ -510,6 +552,7 @@ impl SqpCore {
         }
         std::mem::swap(&mut self.x, &mut self.trial);
         m.accept_trial();
+        self.z_newton.copy_from_slice(&self.z);
         self.z.copy_from_slice(&self.z_saved);
         self.evaluate_at_x(m, p, st);
         None
