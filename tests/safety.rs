@@ -3,84 +3,13 @@
 //! H = 5 and 10 s; and a seeded property test over random leader traces that brake within
 //! the assumed deceleration and jerk (the recursive feasibility of the terminal condition).
 //!
-//! Where the leader brakes within the ego's comfort limits a run has no emergency step, a
-//! distance of at least d_min on every step and executed jerk within the comfort limit.
-//! Where it does not, there is no collision, at most one emergency episode per hard stop and
-//! no alternation between the modes.
+//! The library and its expectations live in `eco_core::scenarios`.
 
+use eco_core::scenarios::safety_scenarios;
 use eco_core::settings::preset;
 use eco_core::*;
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
-
-/// A leader trace from segments of constant acceleration: (duration s, acceleration m/s^2),
-/// the speed floored at 0 and capped at `v_cap`, sampled every 0.1 s.
-fn trace(name: &str, v0: f64, segments: &[(f64, f64)], v_cap: f64) -> Cycle {
-    let dt = 0.1;
-    let (mut t, mut v) = (0.0, v0);
-    let (mut time, mut speed) = (vec![0.0], vec![v0]);
-    for &(duration, a) in segments {
-        let steps = (duration / dt).round() as usize;
-        for _ in 0..steps {
-            v = (v + a * dt).clamp(0.0, v_cap);
-            t += dt;
-            time.push(t);
-            speed.push(v);
-        }
-    }
-    Cycle::new(name, time, speed).unwrap()
-}
-
-struct Scenario {
-    name: &'static str,
-    cycle: Cycle,
-    /// Initial distance to the leader (m), the ego at the leader's speed (capped at v_max).
-    d_init: f64,
-    /// Whether the leader brakes within the ego's comfort limits.
-    within_comfort: bool,
-}
-
-fn scenarios() -> Vec<Scenario> {
-    vec![
-        Scenario {
-            // Cruises above the vehicles' v_max (27 m/s), then slows to a stop at 1.5 m/s^2.
-            name: "leader above v_max, then stopping at 1.5 m/s^2",
-            cycle: trace("above-vmax", 25.0, &[(8.0, 1.0), (60.0, 0.0), (22.0, -1.5), (10.0, 0.0)], 40.0),
-            d_init: 60.0,
-            within_comfort: true,
-        },
-        Scenario {
-            name: "leader braking at the comfort limit (3 m/s^2) from 30 m/s",
-            cycle: trace("comfort-brake", 30.0, &[(20.0, 0.0), (10.0, -3.0), (10.0, 0.0)], 40.0),
-            d_init: 60.0,
-            within_comfort: true,
-        },
-        Scenario {
-            // The moment after a cut-in: a new leader 15 m ahead at the ego's speed.
-            name: "cut-in leaving 15 m at equal speed",
-            cycle: trace("cut-in", 20.0, &[(40.0, 0.0)], 40.0),
-            d_init: 15.0,
-            within_comfort: true,
-        },
-        Scenario {
-            name: "stop-and-go at 2 m/s^2",
-            cycle: trace(
-                "stop-and-go",
-                0.0,
-                &[(7.5, 2.0), (8.0, 0.0), (7.5, -2.0), (5.0, 0.0), (6.0, 2.0), (6.0, 0.0), (6.0, -2.0), (6.0, 0.0)],
-                40.0,
-            ),
-            d_init: 15.0,
-            within_comfort: true,
-        },
-        Scenario {
-            name: "leader stopping at 8.5 m/s^2",
-            cycle: trace("hard-stop", 20.0, &[(15.0, 0.0), (2.4, -8.5), (12.0, 0.0)], 40.0),
-            d_init: 50.0,
-            within_comfort: false,
-        },
-    ]
-}
 
 fn run(planner: &str, vehicle: &Vehicle, cycle: &Cycle, horizon: f64, d_init: f64) -> SimResult {
     let cfg = SimConfig { horizon, d_init, controller: preset(planner).unwrap(), ..Default::default() };
@@ -88,39 +17,15 @@ fn run(planner: &str, vehicle: &Vehicle, cycle: &Cycle, horizon: f64, d_init: f6
     simulate(vehicle, &Road::flat(), cycle, &cfg, p.as_mut()).unwrap()
 }
 
-/// Mode changes of the emergency flag (entries and exits).
-fn mode_changes(r: &SimResult) -> usize {
-    r.trajectory.emergency.windows(2).filter(|w| w[0] != w[1]).count()
-}
-
-fn check(r: &SimResult, sc: &Scenario, label: &str) {
-    let e = &r.ego;
-    let d_min = r.config.controller.band.d_min;
-    assert_eq!(e.collisions, 0, "{label}: collision");
-    assert_eq!(e.planner_failures, 0, "{label}: failed plans");
-    assert_eq!(e.clamped_actions, 0, "{label}: actions beyond the vehicle's limits");
-    if sc.within_comfort {
-        assert_eq!(e.emergency_steps, 0, "{label}: emergency braking (min gap {:.2} m)", e.min_gap_m);
-        assert!(e.min_gap_m >= d_min - 1e-6, "{label}: min gap {:.3} m below d_min", e.min_gap_m);
-        assert_eq!(e.comfort_jerk_violations, 0, "{label}: jerk {:.2} m/s^3", e.max_jerk_m_s3);
-        assert!(e.max_jerk_m_s3 <= r.config.controller.jerk_max + 1e-6, "{label}: jerk {}", e.max_jerk_m_s3);
-        assert!(e.max_decel_m_s2 <= -r.config.controller.a_min + 1e-6, "{label}: decel {}", e.max_decel_m_s2);
-    } else {
-        assert!(e.emergency_episodes <= 1, "{label}: {} emergency episodes", e.emergency_episodes);
-        assert!(mode_changes(r) <= 2, "{label}: the mode alternates ({} changes)", mode_changes(r));
-        assert!(e.min_gap_m > 0.0, "{label}: min gap {:.3} m", e.min_gap_m);
-    }
-}
-
 #[test]
 fn every_planner_keeps_every_scenario_safe() {
-    for sc in scenarios() {
+    for sc in safety_scenarios() {
         for vehicle in [Vehicle::truck(), Vehicle::sedan()] {
             for horizon in [5.0, 10.0] {
                 for planner in ["qp", "sqp"] {
                     let r = run(planner, &vehicle, &sc.cycle, horizon, sc.d_init);
-                    let label = format!("{planner} {} H={horizon} on \"{}\"", vehicle.name, sc.name);
-                    check(&r, &sc, &label);
+                    let failures = sc.failures(&r);
+                    assert!(failures.is_empty(), "{planner} {} H={horizon} on {}: {failures:?}", vehicle.name, sc.name);
                 }
             }
         }
@@ -131,7 +36,7 @@ fn every_planner_keeps_every_scenario_safe() {
 fn the_paper_problem_needs_emergency_braking_where_the_safe_one_does_not() {
     // The leader above v_max that then brakes gently: the paper's problem (no terminal
     // condition, no plan jerk) sees the stop too late, the default preset does not.
-    let sc = &scenarios()[0];
+    let sc = &safety_scenarios()[0];
     let cfg = |name: &str| SimConfig { d_init: sc.d_init, controller: preset(name).unwrap(), ..Default::default() };
     let mut qp = planner::by_name("qp").unwrap();
     let paper = simulate(&Vehicle::truck(), &Road::flat(), &sc.cycle, &cfg("paper-qp"), qp.as_mut()).unwrap();

@@ -26,7 +26,9 @@ __all__ = [
     "preset_names",
     "preset_settings",
     "Road",
+    "run_safety_scenario",
     "rust_scorer_names",
+    "safety_scenario_names",
     "score_trace",
     "simulate",
     "solve_horizon",
@@ -241,6 +243,12 @@ def default_preset(planner: str, paper: bool = False) -> str: ...
 def preset_names() -> list[str]: ...
 def planner_names() -> list[str]: ...
 def solve_horizon(planner: str, problem: Mapping[str, Any]) -> dict[str, Any]: ...
+
+# The safety scenario library (crates/eco-py/src/safety.rs; front end ecotraj.safety).
+def safety_scenario_names() -> list[str]: ...
+def run_safety_scenario(
+    vehicle: Vehicle, scenario: str, planner: Any, *, horizon: float = 5.0, preset: Optional[str] = None
+) -> dict[str, Any]: ...
 
 # Scoring (crates/eco-py/src/score.rs; the friendly front end is ecotraj.scoring).
 def score_trace(

@@ -70,3 +70,18 @@ def test_simulate_reports_the_gap_to_the_optimum(capsys):
     assert d["optimum_status"] == "converged"
     expected = 100 * (d["ego"]["l_per_100km"] - d["optimum_l_per_100km"]) / d["optimum_l_per_100km"]
     assert np.isclose(d["gap_to_optimum_pct"], expected) and expected > 0
+
+
+def test_simulate_bounds_a_run_under_its_own_preset(capsys):
+    """The bound of `simulate --preset paper-sqp --optimum` is the optimum under that preset's
+    band (10..210 m), not the default preset's (10..110 m): the wider band lets the optimum
+    lag further on the climb and use less fuel."""
+    paper = optimum("truck", "HWFET", "steep", preset="paper-sqp", start=100.0, end=130.0)
+    default = optimum("truck", "HWFET", "steep", preset="sqp", start=100.0, end=130.0)
+    assert paper.summary["fuel_ml"] < 0.99 * default.summary["fuel_ml"]
+    args = ["simulate", "--vehicle", "truck", "--road", "steep", "--start", "100", "--end", "130",
+            "--preset", "paper-sqp", "--planner", "sqp", "--json", "--optimum"]
+    assert main(args) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["settings"]["preset"] == "paper-sqp"
+    assert np.isclose(d["optimum_fuel_ml"], paper.summary["fuel_ml"], rtol=1e-9), (d["optimum_fuel_ml"], paper.summary)

@@ -19,6 +19,7 @@ pub mod planner;
 pub mod problem;
 pub mod road;
 pub mod safety;
+pub mod scenarios;
 pub mod score;
 pub mod settings;
 pub mod simulate;

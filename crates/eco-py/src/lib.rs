@@ -11,6 +11,7 @@ mod fit;
 mod objects;
 mod optimum;
 mod planner;
+mod safety;
 mod score;
 mod sim;
 
@@ -30,6 +31,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     fit::register(m)?;
     bench::register(m)?;
     score::register(m)?;
+    safety::register(m)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

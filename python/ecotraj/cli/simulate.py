@@ -54,8 +54,10 @@ def run(args: argparse.Namespace) -> int:
         from ecotraj.optimum import optimum
 
         w = result.summary["window_s"]
+        # The bound under the run's own limits: its preset (band, acceleration range) with the
+        # same overrides.
         bound = optimum(args.vehicle, args.cycle, args.road, start=w[0], end=w[1], dt=args.dt,
-                        d_min=args.d_min, d_max=args.d_max)
+                        preset=result.summary["settings"]["preset"], d_min=args.d_min, d_max=args.d_max)
         result.summary["optimum_l_per_100km"] = bound.summary["l_per_100km"]
         result.summary["optimum_fuel_ml"] = bound.summary["fuel_ml"]
         result.summary["optimum_status"] = bound.summary["status"]

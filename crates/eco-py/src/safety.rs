@@ -1,0 +1,72 @@
+//! The safety scenario library (`eco_core::scenarios`) for any planner: a Rust planner by name
+//! or a Python planner, run in the Rust closed loop and checked against each scenario's
+//! expectation.
+
+use eco_core::scenarios::safety_scenarios;
+use eco_core::settings::{default_preset, preset};
+use eco_core::{simulate_interruptible, EcoError as CoreError, Road, SimConfig};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::errors::to_py;
+use crate::objects::PyVehicle;
+use crate::planner::AnyPlanner;
+use crate::sim::{guard, python_interrupt, take_interrupt, to_py_value};
+
+/// The names of the library's scenarios, in order.
+#[pyfunction]
+pub fn safety_scenario_names() -> Vec<&'static str> {
+    safety_scenarios().iter().map(|s| s.name).collect()
+}
+
+/// Runs one scenario of the library on a flat road and checks it; returns a dict with
+/// `scenario`, `within_comfort`, `preset`, `failures` (a list of the broken expectations,
+/// empty when the run passes) and `ego` (the run's metrics).
+#[pyfunction]
+#[pyo3(signature = (vehicle, scenario, planner, *, horizon=5.0, preset=None))]
+pub fn run_safety_scenario<'py>(
+    py: Python<'py>,
+    vehicle: PyRef<'py, PyVehicle>,
+    scenario: &str,
+    planner: &Bound<'py, PyAny>,
+    horizon: f64,
+    preset: Option<String>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let library = safety_scenarios();
+    let Some(sc) = library.iter().find(|s| s.name == scenario) else {
+        let known = library.iter().map(|s| s.name).collect::<Vec<_>>().join(", ");
+        return Err(to_py(CoreError::UnknownName { kind: "safety scenario", name: scenario.to_string(), known }));
+    };
+    let mut planner = AnyPlanner::from_py(planner)?;
+    let preset_name = preset.unwrap_or_else(|| default_preset(&planner.name(), false).to_string());
+    let controller = self::preset(&preset_name).map_err(to_py)?;
+    let config = SimConfig { horizon, d_init: sc.d_init, controller, ..Default::default() };
+    let v = vehicle.inner.clone();
+    let (stop, signal) = python_interrupt();
+    let outcome = {
+        let planner = &mut planner;
+        py.detach(move || {
+            guard(|| {
+                simulate_interruptible(&v, &Road::flat(), &sc.cycle, &config, planner.as_dyn(), &mut |_, _| true, &stop)
+            })
+        })
+    };
+    if let Some(e) = take_interrupt(&signal).or_else(|| planner.take_error()) {
+        return Err(e);
+    }
+    let run = outcome?;
+    let out = PyDict::new(py);
+    out.set_item("scenario", sc.name)?;
+    out.set_item("within_comfort", sc.within_comfort)?;
+    out.set_item("planner", &run.planner)?;
+    out.set_item("preset", &preset_name)?;
+    out.set_item("horizon_s", horizon)?;
+    out.set_item("failures", sc.failures(&run))?;
+    out.set_item("ego", to_py_value(py, serde_json::to_value(&run.ego))?)?;
+    Ok(out)
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(safety_scenario_names, m)?)?;
+    m.add_function(wrap_pyfunction!(run_safety_scenario, m)?)
+}
