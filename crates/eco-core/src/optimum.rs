@@ -1240,6 +1240,7 @@ fn project_psd(h: &mut Matrix4<f64>) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::planner::sqp_core::derivative_check;
 
     #[test]
     fn layout_indices_are_distinct_and_dense() {
@@ -1263,6 +1264,51 @@ mod tests {
             assert!(!seen[lay.v(lay.n)]);
             seen[lay.v(lay.n)] = true;
             assert!(seen.iter().all(|&s| s));
+        }
+    }
+
+    #[test]
+    fn the_window_model_derivatives_match_finite_differences() {
+        // 6 s windows on the steep road (the grade moves with the positions), truck and sedan,
+        // both objectives (the fuel epigraph and the MPC's), at the QP closed loop's start
+        // moved by a random step, with random multipliers (inequalities >= 0).
+        let mut seed = 11u64;
+        let mut uniform = move || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let cycle = Cycle::standard("HWFET").unwrap();
+        for vehicle in [Vehicle::truck(), Vehicle::sedan()] {
+            for objective in [OptimumObjective::Fuel, OptimumObjective::Mpc] {
+                for start in [100.0, 300.0] {
+                    let config = SimConfig { window: Some((start, start + 6.0)), ..Default::default() };
+                    let (p, _, _) =
+                        WindowProblem::new(&vehicle, &Road::steep(), &cycle, &config, objective, 1e-2).unwrap();
+                    let mut qp = QpPlanner::new(QpSettings::default()).unwrap();
+                    let warm = crate::simulate(&vehicle, &Road::steep(), &cycle, &config, &mut qp).unwrap();
+                    let st = OptimumSettings::default().sqp;
+                    let mut ws = WindowSolver::new(&p, &st).unwrap();
+                    ws.initialise(&p, &warm.trajectory);
+                    let eq = ws.model.lay.eq_rows();
+                    let x: Vec<f64> = ws.core.x.iter().map(|v| v + 0.2 * (uniform() - 0.5)).collect();
+                    let mut z: Vec<f64> = (0..ws.core.z.len())
+                        .map(|r| if r < eq { 20.0 * (uniform() - 0.5) } else { 10.0 * uniform() })
+                        .collect();
+                    if ws.model.lay.epi {
+                        // A floor row's multiplier lies in [0, w3] at any KKT point (it takes
+                        // the fuel's curvature off, and the model clamps it there).
+                        let w3 = objective_weights(&p).w3;
+                        for i in 0..p.steps() {
+                            z[ws.model.lay.floor_row(i)] = w3 * uniform();
+                        }
+                    }
+                    let (eg, ej, eh) = derivative_check::errors(&mut ws.model, &p, &st, &mut ws.core, &x, &z, 1e-5);
+                    let what = format!("{} {objective:?} from {start} s", vehicle.name);
+                    assert!(eg < 1e-6, "{what}: gradient off by {eg:.2e}");
+                    assert!(ej < 1e-6, "{what}: Jacobian off by {ej:.2e}");
+                    assert!(eh < 1e-5, "{what}: Hessian off by {eh:.2e}");
+                }
+            }
         }
     }
 }

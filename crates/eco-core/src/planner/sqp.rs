@@ -1068,6 +1068,7 @@ fn constraint_values(lay: Layout, p: &HorizonProblem, x: &[f64], e: &[StageEval]
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::planner::sqp_core::derivative_check;
     use crate::*;
 
     #[test]
@@ -1105,5 +1106,72 @@ mod tests {
             checked[usize::from(soft)] += 1;
         }
         assert!(checked[0] > 0 && checked[1] > 0, "hard and softened plans checked: {checked:?}");
+    }
+
+    /// A deterministic stream of uniform numbers in [0, 1) (a 64-bit LCG), for random states.
+    fn uniform(seed: &mut u64) -> f64 {
+        *seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (*seed >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    #[test]
+    fn the_model_derivatives_match_finite_differences() {
+        // Recorded problems on the steep road (grade on every stage), the paper's problem and
+        // the safe one (jerk rows, the terminal condition), truck and sedan, the hard and the
+        // softened layouts; at each, the converged plan moved by a random step, with random
+        // multipliers (inequalities >= 0).
+        let mut seed = 7u64;
+        let mut checked = 0;
+        for (vehicle, preset_name) in
+            [(Vehicle::truck(), "paper-sqp"), (Vehicle::sedan(), "sqp"), (Vehicle::truck(), "sqp")]
+        {
+            let cfg = SimConfig {
+                horizon: 2.0,
+                window: Some((100.0, 112.0)),
+                record_problems_every: 40,
+                controller: settings::preset(preset_name).unwrap(),
+                ..Default::default()
+            };
+            let mut planner = SqpPlanner::new(SqpSettings::default()).unwrap();
+            let cycle = Cycle::standard("HWFET").unwrap();
+            let run = simulate(&vehicle, &Road::steep(), &cycle, &cfg, &mut planner).unwrap();
+            assert!(run.problems.len() >= 3);
+            for p in &run.problems {
+                for soft in [false, true] {
+                    let st = SqpSettings::default();
+                    let mut w = Workspace::new(p, &st, soft).unwrap();
+                    let mut out = Plan::default();
+                    let mut warm = WarmStart {
+                        valid: false,
+                        v: vec![0.0; p.stages() + 1],
+                        b: vec![0.0; p.stages()],
+                        z_u_hi: vec![0.0; p.stages()],
+                        z_u_lo: vec![0.0; p.stages()],
+                    };
+                    w.solve(p, &st, &mut out, &mut warm);
+                    let lay = w.model.lay;
+                    let mut x = w.core.x.clone();
+                    for v in x.iter_mut() {
+                        *v += 0.2 * (uniform(&mut seed) - 0.5);
+                    }
+                    let z: Vec<f64> = (0..w.core.z.len())
+                        .map(|r| {
+                            if r < lay.eq_rows() {
+                                20.0 * (uniform(&mut seed) - 0.5)
+                            } else {
+                                10.0 * uniform(&mut seed)
+                            }
+                        })
+                        .collect();
+                    let (eg, ej, eh) = derivative_check::errors(&mut w.model, p, &st, &mut w.core, &x, &z, 1e-5);
+                    let what = format!("{} {preset_name} soft {soft} at s0 {:.1}", vehicle.name, p.s0);
+                    assert!(eg < 1e-6, "{what}: gradient off by {eg:.2e}");
+                    assert!(ej < 1e-6, "{what}: Jacobian off by {ej:.2e}");
+                    assert!(eh < 1e-5, "{what}: Hessian off by {eh:.2e}");
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked >= 12, "{checked} states checked");
     }
 }

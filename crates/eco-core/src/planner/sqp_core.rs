@@ -855,6 +855,91 @@ pub(crate) fn convexify(
     }
 }
 
+/// Central finite-difference checks of an SQP model's derivatives at a point, for the
+/// models' tests: the objective's gradient, the constraint Jacobian and the exact Lagrangian
+/// Hessian (the Newton step's, `hessian(.., true)`) against differences of the objective, of
+/// the constraint values and of the Lagrangian's gradient.
+#[cfg(test)]
+pub(crate) mod derivative_check {
+    use super::*;
+
+    /// Largest relative error (|analytic - difference| / (1 + |difference|)) of (gradient,
+    /// Jacobian, Hessian) at `x` with multipliers `z`; `core` supplies the matrices' patterns.
+    pub fn errors<M: SqpModel>(
+        m: &mut M,
+        p: &M::Problem,
+        st: &SqpSettings,
+        core: &mut SqpCore,
+        x: &[f64],
+        z: &[f64],
+        h: f64,
+    ) -> (f64, f64, f64) {
+        let (nv, nr) = (x.len(), z.len());
+        let err = |a: f64, fd: f64| (a - fd).abs() / (1.0 + fd.abs());
+        let mut grad = vec![0.0; nv];
+        let at = |m: &mut M, core: &mut SqpCore, x: &[f64], grad: &mut Vec<f64>| {
+            m.evaluate(p, x, false);
+            m.gradient(p, st, x, grad);
+            m.jacobian(p, &mut core.a);
+        };
+        at(m, core, x, &mut grad);
+        let jac = dense(&core.a, false);
+        m.hessian(p, z, &mut core.p, true);
+        let hess = dense(&core.p, true);
+        let lagrangian_gradient = |jac: &[Vec<f64>], grad: &[f64]| -> Vec<f64> {
+            (0..nv).map(|c| grad[c] + (0..nr).map(|r| jac[r][c] * z[r]).sum::<f64>()).collect()
+        };
+        let (mut eg, mut ej, mut eh) = (0.0f64, 0.0f64, 0.0f64);
+        let (mut vp, mut vm) = (vec![0.0; nr], vec![0.0; nr]);
+        let mut g2 = vec![0.0; nv];
+        for k in 0..nv {
+            let mut xp = x.to_vec();
+            xp[k] += h;
+            let mut xm = x.to_vec();
+            xm[k] -= h;
+            m.evaluate(p, &xp, false);
+            let fp = m.objective(p, st, &xp, false);
+            m.constraints(p, &xp, false, &mut vp);
+            m.evaluate(p, &xm, false);
+            let fm = m.objective(p, st, &xm, false);
+            m.constraints(p, &xm, false, &mut vm);
+            eg = eg.max(err(grad[k], (fp - fm) / (2.0 * h)));
+            for r in 0..nr {
+                ej = ej.max(err(jac[r][k], (vp[r] - vm[r]) / (2.0 * h)));
+            }
+            at(m, core, &xp, &mut g2);
+            let lp = lagrangian_gradient(&dense(&core.a, false), &g2);
+            at(m, core, &xm, &mut g2);
+            let lm = lagrangian_gradient(&dense(&core.a, false), &g2);
+            for c in 0..nv {
+                let e = err(hess[c][k], (lp[c] - lm[c]) / (2.0 * h));
+                if e > 1e-3 {
+                    eprintln!("H[{c}][{k}] = {} vs fd {}", hess[c][k], (lp[c] - lm[c]) / (2.0 * h));
+                }
+                eh = eh.max(e);
+            }
+        }
+        // Leave the model evaluated at x.
+        at(m, core, x, &mut grad);
+        (eg, ej, eh)
+    }
+
+    /// A CSC matrix as dense rows; `symmetric`: it holds the upper triangle.
+    fn dense(a: &CscMatrix<f64>, symmetric: bool) -> Vec<Vec<f64>> {
+        let mut d = vec![vec![0.0; a.n]; a.m];
+        for col in 0..a.n {
+            for k in a.colptr[col]..a.colptr[col + 1] {
+                let row = a.rowval[k];
+                d[row][col] += a.nzval[k];
+                if symmetric && row != col {
+                    d[col][row] += a.nzval[k];
+                }
+            }
+        }
+        d
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
