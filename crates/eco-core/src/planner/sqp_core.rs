@@ -66,6 +66,32 @@ pub(crate) struct RunOutcome {
     pub interrupted: bool,
 }
 
+/// What a run has done so far (its counters, the objective and merit at the iterate).
+struct Progress {
+    f: f64,
+    /// The merit's penalty weight (only raised).
+    nu: f64,
+    iterations: u32,
+    qp_iterations: u32,
+    qp_solves: u32,
+    kkt: f64,
+    solved_once: bool,
+    /// The last line search's merit at the iterate and its slope along the step (for the trace).
+    merit0: f64,
+    slope: f64,
+}
+
+/// How a QP step ended.
+enum QpStep {
+    Solved {
+        changed: usize,
+    },
+    /// Primal infeasible, and the caller asked to stop on it.
+    Infeasible,
+    /// Not solved: the run ends with this status.
+    Unusable(PlanStatus),
+}
+
 /// The numeric state of an SQP: Clarabel, the matrices, iterate, multipliers and work.
 pub(crate) struct SqpCore {
     eq_rows: usize,
@@ -189,6 +215,10 @@ impl SqpCore {
     /// The SQP from the iterate in `x`, `z`. With `newton_first`, Newton steps on the active
     /// set the caller left in `active` come before any QP. With `stop_on_infeasible`, a
     /// primal-infeasible QP ends the run with `infeasible` set.
+    ///
+    /// One iteration: the QP in the step (`qp_step`), a merit line search along it
+    /// (`line_search`), the move with the multipliers (`accept_step`) and, after a full step,
+    /// Newton steps on the QP's active set (`newton_phase`).
     pub fn run<M: SqpModel>(
         &mut self,
         m: &mut M,
@@ -197,180 +227,226 @@ impl SqpCore {
         newton_first: bool,
         stop_on_infeasible: bool,
     ) -> RunOutcome {
-        let eq = self.eq_rows;
-        m.bounds(p, &mut self.ub);
-        m.evaluate(p, &self.x, false);
-        let mut f = m.objective(p, st, &self.x, false);
-        m.gradient(p, st, &self.x, &mut self.grad);
-        m.constraints(p, &self.x, false, &mut self.value);
-        let mut nu = 0.0f64;
-        let mut status = PlanStatus::MaxIterations;
-        let mut iterations = 0;
-        let mut qp_iterations = 0;
-        let mut qp_solves = 0;
-        let mut kkt = f64::INFINITY;
-        let mut solved_once = false;
-        let interrupt = self.interrupt.clone();
-        let out = |status, iterations, qp_iterations, qp_solves, kkt, infeasible| RunOutcome {
-            status,
-            iterations,
-            qp_iterations,
-            qp_solves,
-            kkt,
-            infeasible,
-            interrupted: interrupt.requested(),
-        };
-
+        let mut r = self.start(m, p, st);
         // From a known active set (the previous plan's, shifted one stage), Newton steps
         // alone often reach the tolerance: no QP at all. Anything short of it goes on to the QPs.
-        let mut need_qp = true;
         if newton_first {
             m.jacobian(p, &mut self.a);
-            kkt = self.kkt_residual(m);
+            r.kkt = self.kkt_residual(m);
             let passes = correction_passes(self.last_qp_iterations);
-            kkt = self.newton_steps(m, p, st, kkt, passes, ACTIVE_SET_PASSES, &mut iterations, &mut f);
-            if kkt <= st.kkt_tolerance {
-                status = PlanStatus::Converged;
-                need_qp = false;
+            r.kkt = self.newton_steps(m, p, st, r.kkt, passes, ACTIVE_SET_PASSES, &mut r.iterations, &mut r.f);
+            if r.kkt <= st.kkt_tolerance {
+                return self.outcome(&r, PlanStatus::Converged, false);
             }
         }
-
-        for _ in 0..st.max_iterations {
-            if !need_qp || iterations >= st.max_iterations || self.interrupt.requested() {
-                break;
-            }
-            iterations += 1;
-            // The QP in the step d: min 1/2 d'Hd + g'd, J d <= ub - value(x).
-            m.jacobian(p, &mut self.a);
-            m.hessian(p, &self.z, &mut self.p, false);
-            self.set_bound_residuals();
-            self.q.copy_from_slice(&self.grad);
-            let updated = self
-                .solver
-                .update_P(&self.p.nzval)
-                .and_then(|_| self.solver.update_A(&self.a.nzval))
-                .and_then(|_| self.solver.update_q(&self.q))
-                .and_then(|_| self.solver.update_b(&self.rhs));
-            if updated.is_err() {
-                status = PlanStatus::Failed;
-                break;
-            }
-            let t0 = self.trace.then(std::time::Instant::now);
-            self.solver.solve();
-            if let Some(t0) = t0 {
-                eprintln!("qp {:.1} ms", t0.elapsed().as_secs_f64() * 1e3);
-            }
-            qp_solves += 1;
-            let sol = &self.solver.solution;
-            qp_iterations += sol.iterations;
-            self.last_qp_iterations = sol.iterations as usize;
-            let ok = matches!(sol.status, SolverStatus::Solved | SolverStatus::AlmostSolved)
-                && sol.x.iter().all(|v| v.is_finite())
-                && sol.z.iter().all(|v| v.is_finite());
-            if stop_on_infeasible
-                && matches!(sol.status, SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible)
-            {
-                return out(status, iterations, qp_iterations, qp_solves, kkt, true);
-            }
-            if !ok {
-                status = if solved_once && violation_inf(eq, &self.value, &self.ub) <= st.violation_tolerance {
-                    PlanStatus::MaxIterations
-                } else {
-                    PlanStatus::Failed
-                };
-                break;
-            }
-            solved_once = true;
-            let mut changed = 0usize;
-            for k in 0..self.active.len() {
-                let now = k < eq || sol.z[k] > sol.s[k];
-                changed += usize::from(now != self.active[k]);
-                self.active[k] = now;
-            }
-
-            // Merit line search on f + nu * ||violation||_1.
-            let z_max = sol.z.iter().fold(0.0f64, |m, z| m.max(z.abs()));
-            nu = nu.max(1.1 * z_max + 1.0);
-            let viol0 = violation_l1(eq, &self.value, &self.ub);
-            let merit0 = f + nu * viol0;
-            let slope: f64 = self.grad.iter().zip(&sol.x).map(|(g, d)| g * d).sum::<f64>() - nu * viol0;
-            let mut alpha = 1.0;
-            let mut accepted = false;
-            // At the noise floor of the merit the model's predicted decrease cannot be
-            // measured: take the full step (it satisfies the linearised constraints).
-            let negligible = -slope <= 1e-10 * (1.0 + merit0.abs());
-            let mut f_trial = f;
-            while alpha >= st.min_step {
-                for k in 0..self.x.len() {
-                    self.trial[k] = self.x[k] + alpha * sol.x[k];
-                }
-                m.clean_point(p, &mut self.trial);
-                m.evaluate(p, &self.trial, true);
-                f_trial = m.objective(p, st, &self.trial, true);
-                m.constraints(p, &self.trial, true, &mut self.value);
-                let merit = f_trial + nu * violation_l1(eq, &self.value, &self.ub);
-                if negligible || merit <= merit0 + st.armijo * alpha * slope.min(0.0) {
-                    accepted = true;
-                    break;
-                }
-                alpha *= 0.5;
-            }
-            if !accepted {
-                // Stalled: keep the current iterate (restore its constraint values).
-                m.constraints(p, &self.x, false, &mut self.value);
-                status = PlanStatus::MaxIterations;
-                break;
-            }
-            std::mem::swap(&mut self.x, &mut self.trial);
-            m.accept_trial();
-            f = f_trial;
-            let sol = &self.solver.solution;
-            for k in 0..self.z.len() {
-                self.z[k] += alpha * (sol.z[k] - self.z[k]);
-            }
-            m.clean_multipliers(st, &mut self.z);
-            m.gradient(p, st, &self.x, &mut self.grad);
-            m.jacobian(p, &mut self.a);
-            kkt = self.kkt_residual(m);
-            if self.trace {
-                let (ks, kf, kc) = self.kkt_parts(m);
-                let mut worst = (0usize, 0.0f64);
-                for col in 0..self.a.n {
-                    let r = self.lagrangian_gradient(col);
-                    if r.abs() > worst.1 {
-                        worst = (col, r.abs());
-                    }
-                }
-                eprintln!("  worst stationarity: column {} residual {:.3e}", worst.0, worst.1);
-                eprintln!(
-                    "sqp {iterations:3} qp ipm {:3} changed {changed:5} alpha {alpha:.4} merit0 {merit0:.6e} slope \
-                     {slope:.3e} nu {nu:.3e} f {f:.6e} kkt stat {ks:.2e} feas {kf:.2e} comp {kc:.2e}",
-                    self.solver.solution.iterations
-                );
-            }
-            // After a full step the QP's active set is trusted: finish with Newton steps on
-            // it, each one sparse factorisation instead of an interior-point QP.
-            let passes = if st.newton_passes_per_change == 0 {
-                ACTIVE_SET_PASSES
-            } else {
-                (ACTIVE_SET_PASSES + st.newton_passes_per_change * changed).min(MAX_PASSES)
+        while r.iterations < st.max_iterations && !self.interrupt.requested() {
+            r.iterations += 1;
+            let changed = match self.qp_step(m, p, st, &mut r, stop_on_infeasible) {
+                QpStep::Solved { changed } => changed,
+                QpStep::Infeasible => return self.outcome(&r, PlanStatus::MaxIterations, true),
+                QpStep::Unusable(status) => return self.outcome(&r, status, false),
             };
-            if st.active_set_newton && alpha == 1.0 {
-                let give_up_after = if passes > ACTIVE_SET_PASSES { 0 } else { usize::MAX };
-                kkt = self.newton_steps(m, p, st, kkt, passes, give_up_after, &mut iterations, &mut f);
+            let Some(alpha) = self.line_search(m, p, st, &mut r) else {
+                // Stalled: the current iterate stays (its constraint values restored).
+                m.constraints(p, &self.x, false, &mut self.value);
+                return self.outcome(&r, PlanStatus::MaxIterations, false);
+            };
+            self.accept_step(m, p, st, alpha, &mut r);
+            if self.trace {
+                self.trace_iteration(m, &r, changed, alpha);
             }
-            if kkt <= st.kkt_tolerance {
-                status = PlanStatus::Converged;
-                break;
+            if st.active_set_newton && alpha == 1.0 {
+                self.newton_phase(m, p, st, changed, &mut r);
+            }
+            if r.kkt <= st.kkt_tolerance {
+                return self.outcome(&r, PlanStatus::Converged, false);
             }
         }
-        let _ = f;
-        out(status, iterations, qp_iterations, qp_solves, kkt, false)
+        self.outcome(&r, PlanStatus::MaxIterations, false)
     }
 
-    /// One Newton step on the current active set from the current iterate. Kept, with its
-    /// multipliers, when they are dual feasible and the KKT residual falls to the tolerance
-    /// or by a factor 10; otherwise the iterate is left as it was. Returns (KKT, objective).
+    /// Bounds, stage values, objective, gradient and constraint values at the iterate.
+    fn start<M: SqpModel>(&mut self, m: &mut M, p: &M::Problem, st: &SqpSettings) -> Progress {
+        m.bounds(p, &mut self.ub);
+        m.evaluate(p, &self.x, false);
+        let f = m.objective(p, st, &self.x, false);
+        m.gradient(p, st, &self.x, &mut self.grad);
+        m.constraints(p, &self.x, false, &mut self.value);
+        Progress {
+            f,
+            nu: 0.0,
+            iterations: 0,
+            qp_iterations: 0,
+            qp_solves: 0,
+            kkt: f64::INFINITY,
+            solved_once: false,
+            merit0: 0.0,
+            slope: 0.0,
+        }
+    }
+
+    fn outcome(&self, r: &Progress, status: PlanStatus, infeasible: bool) -> RunOutcome {
+        RunOutcome {
+            status,
+            iterations: r.iterations,
+            qp_iterations: r.qp_iterations,
+            qp_solves: r.qp_solves,
+            kkt: r.kkt,
+            infeasible,
+            interrupted: self.interrupt.requested(),
+        }
+    }
+
+    /// The QP in the step d, min 1/2 d'Hd + g'd subject to J d <= ub - value(x), solved by
+    /// Clarabel; records its active set (returning how many rows changed).
+    fn qp_step<M: SqpModel>(
+        &mut self,
+        m: &mut M,
+        p: &M::Problem,
+        st: &SqpSettings,
+        r: &mut Progress,
+        stop_on_infeasible: bool,
+    ) -> QpStep {
+        m.jacobian(p, &mut self.a);
+        m.hessian(p, &self.z, &mut self.p, false);
+        self.set_bound_residuals();
+        self.q.copy_from_slice(&self.grad);
+        let updated = self
+            .solver
+            .update_P(&self.p.nzval)
+            .and_then(|_| self.solver.update_A(&self.a.nzval))
+            .and_then(|_| self.solver.update_q(&self.q))
+            .and_then(|_| self.solver.update_b(&self.rhs));
+        if updated.is_err() {
+            return QpStep::Unusable(PlanStatus::Failed);
+        }
+        let t0 = self.trace.then(std::time::Instant::now);
+        self.solver.solve();
+        if let Some(t0) = t0 {
+            eprintln!("qp {:.1} ms", t0.elapsed().as_secs_f64() * 1e3);
+        }
+        r.qp_solves += 1;
+        let sol = &self.solver.solution;
+        r.qp_iterations += sol.iterations;
+        self.last_qp_iterations = sol.iterations as usize;
+        let ok = matches!(sol.status, SolverStatus::Solved | SolverStatus::AlmostSolved)
+            && sol.x.iter().all(|v| v.is_finite())
+            && sol.z.iter().all(|v| v.is_finite());
+        if stop_on_infeasible
+            && matches!(sol.status, SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible)
+        {
+            return QpStep::Infeasible;
+        }
+        if !ok {
+            // A QP that failed after a usable one leaves a usable iterate if it is feasible.
+            let usable = r.solved_once && violation_inf(self.eq_rows, &self.value, &self.ub) <= st.violation_tolerance;
+            return QpStep::Unusable(if usable { PlanStatus::MaxIterations } else { PlanStatus::Failed });
+        }
+        r.solved_once = true;
+        let mut changed = 0usize;
+        for k in 0..self.active.len() {
+            let now = k < self.eq_rows || sol.z[k] > sol.s[k];
+            changed += usize::from(now != self.active[k]);
+            self.active[k] = now;
+        }
+        QpStep::Solved { changed }
+    }
+
+    /// Backtracking along the QP's step on the exact penalty f + nu ||violation||_1 (nu
+    /// raised above the QP's largest multiplier): the step length kept, or None if none down
+    /// to `min_step` decreases the merit enough. The trial point is left in `trial`.
+    fn line_search<M: SqpModel>(
+        &mut self,
+        m: &mut M,
+        p: &M::Problem,
+        st: &SqpSettings,
+        r: &mut Progress,
+    ) -> Option<f64> {
+        let eq = self.eq_rows;
+        let sol = &self.solver.solution;
+        let z_max = sol.z.iter().fold(0.0f64, |m, z| m.max(z.abs()));
+        r.nu = r.nu.max(1.1 * z_max + 1.0);
+        let viol0 = violation_l1(eq, &self.value, &self.ub);
+        let merit0 = r.f + r.nu * viol0;
+        let slope: f64 = self.grad.iter().zip(&sol.x).map(|(g, d)| g * d).sum::<f64>() - r.nu * viol0;
+        // At the noise floor of the merit the model's predicted decrease cannot be
+        // measured: take the full step (it satisfies the linearised constraints).
+        let negligible = -slope <= 1e-10 * (1.0 + merit0.abs());
+        r.merit0 = merit0;
+        r.slope = slope;
+        let mut alpha = 1.0;
+        while alpha >= st.min_step {
+            let sol = &self.solver.solution;
+            for k in 0..self.x.len() {
+                self.trial[k] = self.x[k] + alpha * sol.x[k];
+            }
+            m.clean_point(p, &mut self.trial);
+            m.evaluate(p, &self.trial, true);
+            let f_trial = m.objective(p, st, &self.trial, true);
+            m.constraints(p, &self.trial, true, &mut self.value);
+            let merit = f_trial + r.nu * violation_l1(eq, &self.value, &self.ub);
+            if negligible || merit <= merit0 + st.armijo * alpha * slope.min(0.0) {
+                r.f = f_trial;
+                return Some(alpha);
+            }
+            alpha *= 0.5;
+        }
+        None
+    }
+
+    /// Moves to the trial point with the multipliers a fraction `alpha` of the way to the
+    /// QP's, and evaluates the gradient, Jacobian and KKT residual there.
+    fn accept_step<M: SqpModel>(&mut self, m: &mut M, p: &M::Problem, st: &SqpSettings, alpha: f64, r: &mut Progress) {
+        std::mem::swap(&mut self.x, &mut self.trial);
+        m.accept_trial();
+        let sol = &self.solver.solution;
+        for k in 0..self.z.len() {
+            self.z[k] += alpha * (sol.z[k] - self.z[k]);
+        }
+        m.clean_multipliers(st, &mut self.z);
+        m.gradient(p, st, &self.x, &mut self.grad);
+        m.jacobian(p, &mut self.a);
+        r.kkt = self.kkt_residual(m);
+    }
+
+    /// After a full step the QP's active set is trusted: Newton steps on it finish the job,
+    /// each one sparse factorisation instead of an interior-point QP. The active-set
+    /// correction may take `newton_passes_per_change` passes per row the QP changed.
+    fn newton_phase<M: SqpModel>(
+        &mut self,
+        m: &mut M,
+        p: &M::Problem,
+        st: &SqpSettings,
+        changed: usize,
+        r: &mut Progress,
+    ) {
+        let passes = if st.newton_passes_per_change == 0 {
+            ACTIVE_SET_PASSES
+        } else {
+            (ACTIVE_SET_PASSES + st.newton_passes_per_change * changed).min(MAX_PASSES)
+        };
+        let give_up_after = if passes > ACTIVE_SET_PASSES { 0 } else { usize::MAX };
+        r.kkt = self.newton_steps(m, p, st, r.kkt, passes, give_up_after, &mut r.iterations, &mut r.f);
+    }
+
+    /// The diagnostic line of an iteration (`ECOTRAJ_SQP_TRACE`).
+    fn trace_iteration<M: SqpModel>(&self, m: &M, r: &Progress, changed: usize, alpha: f64) {
+        let (ks, kf, kc) = self.kkt_parts(m);
+        let mut worst = (0usize, 0.0f64);
+        for col in 0..self.a.n {
+            let g = self.lagrangian_gradient(col);
+            if g.abs() > worst.1 {
+                worst = (col, g.abs());
+            }
+        }
+        eprintln!("  worst stationarity: column {} residual {:.3e}", worst.0, worst.1);
+        eprintln!(
+            "sqp {:3} qp ipm {:3} changed {changed:5} alpha {alpha:.4} merit0 {:.6e} slope {:.3e} nu {:.3e} f {:.6e} \
+             kkt stat {ks:.2e} feas {kf:.2e} comp {kc:.2e}",
+            r.iterations, self.solver.solution.iterations, r.merit0, r.slope, r.nu, r.f
+        );
+    }
+
     /// Newton steps while they are kept and the tolerance is not reached (each counted as an
     /// iteration, the objective `f` updated), each correcting the active set for up to
     /// `passes` passes (giving up early from pass `give_up_after`); returns the KKT reached.
@@ -407,6 +483,10 @@ impl SqpCore {
         kkt
     }
 
+    /// One Newton step on the current active set from the current iterate. Kept, with its
+    /// multipliers, when they are dual feasible and the KKT residual falls to the tolerance
+    /// or by a factor 10 (`take_step`, or `second_order_correction` after it); otherwise the
+    /// iterate is left as it was. Returns (KKT, objective).
     fn newton_step<M: SqpModel>(
         &mut self,
         m: &mut M,
