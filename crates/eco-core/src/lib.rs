@@ -23,6 +23,7 @@ pub mod scenarios;
 pub mod score;
 pub mod settings;
 pub mod simulate;
+mod solver;
 pub mod sparse;
 mod table;
 pub mod vehicle;

@@ -1,6 +1,6 @@
 //! The clairvoyant optimum: one problem over the whole window, with the leader's exact
 //! trajectory from the cycle, giving the least fuel any controller can use under the limits
-//! of the closed loop. Solved by the planners' SQP (`planner/sqp_core.rs`), warm-started
+//! of the closed loop. Solved by the planners' SQP (`solver/sqp.rs`), warm-started
 //! from a feasible trajectory (by default the QP planner's closed loop on the same window).
 //!
 //! Steps k = 0..K-1 of dt, as in the closed loop (K = (te - ts) / dt): the state (S_k, V_k)
@@ -36,11 +36,11 @@ use crate::metrics::{LeaderMetrics, RunMetrics};
 use nalgebra::{Matrix4, SymmetricEigen};
 
 use crate::interrupt::Interrupt;
-use crate::planner::sqp_core::{violation_inf, SqpCore, SqpModel, StageEval};
 use crate::planner::{PlanStatus, QpPlanner, QpSettings, SqpSettings};
 use crate::problem::{GapBand, VehicleModel, Weights};
 use crate::road::Road;
 use crate::simulate::{simulate_interruptible, SimConfig, Trajectory};
+use crate::solver::sqp::{violation_inf, SqpCore, SqpModel, StageEval};
 use crate::sparse::{ClarabelSettings, Triplets};
 use crate::vehicle::Vehicle;
 
@@ -1240,7 +1240,7 @@ fn project_psd(h: &mut Matrix4<f64>) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::planner::sqp_core::derivative_check;
+    use crate::solver::sqp::derivative_check;
 
     #[test]
     fn layout_indices_are_distinct_and_dense() {

@@ -5,11 +5,8 @@ use serde::{Deserialize, Serialize};
 use crate::error::Result;
 use crate::problem::HorizonProblem;
 
-mod eqp;
 pub mod qp;
 pub mod sqp;
-pub(crate) mod sqp_core;
-mod stage_kkt;
 
 pub use qp::{QpPlanner, QpSettings};
 pub use sqp::{SqpPlanner, SqpSettings};

@@ -16,7 +16,7 @@
 //!
 //! Active-set warm start ([`QpSettings::active_set_warm_start`]): the previous plan's active
 //! set, shifted one stage, is solved as an equality-constrained QP (one sparse LDL^T,
-//! `planner/eqp.rs`) and corrected row by row. When the result is consistent (every
+//! `solver/eqp.rs`) and corrected row by row. When the result is consistent (every
 //! multiplier >= 0, every other row satisfied) it is a KKT point of this convex QP, hence its
 //! optimum; otherwise Clarabel solves the QP as before.
 
@@ -24,9 +24,10 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, SupportedConeT, ZeroConeT};
 
 use crate::error::{EcoError, Result};
-use crate::planner::eqp::{correction_passes, shift_active_set, EqpSolver, ACTIVE_SET_PASSES};
 use crate::planner::{Plan, PlanStatus, Planner};
 use crate::problem::HorizonProblem;
+use crate::solver::eqp::{EqpSolver, ACTIVE_SET_PASSES};
+use crate::solver::warm_start::{correction_passes, shift_active_set};
 use crate::sparse::{ClarabelSettings, Triplets};
 
 /// Settings of the QP planner.

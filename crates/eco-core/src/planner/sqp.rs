@@ -30,7 +30,7 @@
 //!
 //! Active-set Newton steps ([`SqpSettings::active_set_newton`]): in closed loop the active set
 //! barely moves from one step to the next, and once it is known an SQP iteration is an
-//! equality-constrained QP, one sparse LDL^T solve (`planner/eqp.rs`) instead of ~13
+//! equality-constrained QP, one sparse LDL^T solve (`solver/eqp.rs`) instead of ~13
 //! interior-point iterations. Each plan therefore starts with Newton steps on the previous
 //! plan's active set shifted one stage, corrected row by row where a multiplier comes out
 //! negative or a linearised bound is crossed; a step is kept only if it lowers the KKT
@@ -42,13 +42,13 @@
 use clarabel::algebra::CscMatrix;
 
 use crate::error::{positive, EcoError, Result};
-use crate::planner::eqp::{end_pattern_held, end_pattern_start, shift_active_set};
-use crate::planner::sqp_core::{
-    add_band_hessian, band_b, band_slots, band_v, convexify, push_band_pattern, Band2, BandSlots, RunOutcome, SqpCore,
-    SqpModel, StageEval,
-};
 use crate::planner::{Plan, PlanStatus, Planner};
 use crate::problem::HorizonProblem;
+use crate::solver::band::{
+    add_band_hessian, band_b, band_slots, band_v, convexify, push_band_pattern, Band2, BandSlots,
+};
+use crate::solver::sqp::{RunOutcome, SqpCore, SqpModel, StageEval};
+use crate::solver::warm_start::{end_pattern_held, end_pattern_start, shift_active_set};
 use crate::sparse::{ClarabelSettings, Triplets};
 
 /// Settings of the SQP planner.
@@ -505,7 +505,7 @@ impl SqpModel for HorizonModel {
         // along the pinned traction rows, leaves the step but not the multipliers exact (the
         // fuel's F_vu term moves into the U row's multiplier), so the next KKT check failed
         // and a second step was needed (truck, N = 100: 2.07 -> 1.10 steps a plan). A step
-        // whose factorisation or KKT residual is off is refused as any other (sqp_core).
+        // whose factorisation or KKT residual is off is refused as any other (`solver::sqp`).
         if !newton && !self.band.is_positive_definite() {
             convexify(&mut self.band, &self.stages, p.dt, k1, w.w1, |_| w.w3, false);
         }
@@ -1068,7 +1068,7 @@ fn constraint_values(lay: Layout, p: &HorizonProblem, x: &[f64], e: &[StageEval]
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::planner::sqp_core::derivative_check;
+    use crate::solver::sqp::derivative_check;
     use crate::*;
 
     #[test]
