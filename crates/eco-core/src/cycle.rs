@@ -35,8 +35,11 @@ const BUNDLED: [(&str, &str); 6] = [
 /// A driving cycle: speed (m/s) at strictly increasing times (s).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Cycle {
+    /// The cycle's name (the file stem for a CSV, the upper-case key for a bundled cycle).
     pub name: String,
+    /// Sample times (s), strictly increasing; at least 2 of them.
     pub time: Vec<f64>,
+    /// The leader's speed at each time (m/s), finite and >= 0.
     pub speed: Vec<f64>,
 }
 
@@ -148,14 +151,24 @@ impl Cycle {
 /// (data/README.md: the conventions that reproduce the paper's leader rows).
 #[derive(Debug, Clone, PartialEq)]
 pub struct LeaderTrace {
+    /// Grid step (s).
     pub dt: f64,
+    /// Grid times t_k = t0 + k dt (s), starting at the cycle's first time.
     pub time: Vec<f64>,
+    /// The leader's distance travelled at t_k (m): the cumulative sum of v dt.
     pub s: Vec<f64>,
+    /// The leader's speed at t_k (m/s), interpolated linearly from the cycle.
     pub v: Vec<f64>,
+    /// The leader's acceleration at t_k (m/s²): the backward difference (v_k - v_{k-1}) / dt, 0 at
+    /// k = 0.
     pub a: Vec<f64>,
 }
 
 impl LeaderTrace {
+    /// Samples `cycle` every `dt` seconds over its whole duration.
+    ///
+    /// Errors: [`EcoError::InvalidParameter`] if `dt` is not finite and > 0, or if the grid would
+    /// exceed the step limit of [`crate::limits`].
     pub fn from_cycle(cycle: &Cycle, dt: f64) -> Result<Self> {
         positive("dt", dt)?;
         let t0 = cycle.time[0];
@@ -188,10 +201,12 @@ impl LeaderTrace {
         ((t - self.time[0]) / self.dt).round().max(0.0) as usize
     }
 
+    /// The number of grid points (steps + 1).
     pub fn len(&self) -> usize {
         self.time.len()
     }
 
+    /// Whether the trace has no grid point (never, for a trace built by [`LeaderTrace::from_cycle`]).
     pub fn is_empty(&self) -> bool {
         self.time.is_empty()
     }

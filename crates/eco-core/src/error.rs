@@ -9,27 +9,53 @@ use std::path::PathBuf;
 pub enum EcoError {
     /// A numeric parameter is out of its valid range.
     #[error("invalid parameter `{name}`: {reason}")]
-    InvalidParameter { name: String, reason: String },
+    InvalidParameter {
+        /// The parameter's name, dotted where it is a field (`cycle.speed`, `settings.dt`).
+        name: String,
+        /// What is wrong with its value, and the valid range.
+        reason: String,
+    },
 
     /// A data file (cycle, road, engine map) has bad content.
     #[error("{}{}: {reason}", path.display(), line.map(|l| format!(", line {l}")).unwrap_or_default())]
-    InvalidData { path: PathBuf, line: Option<usize>, reason: String },
+    InvalidData {
+        /// The file, or the name given as its origin when the data came as text.
+        path: PathBuf,
+        /// The 1-based line of the offending row, if the fault is in one row.
+        line: Option<usize>,
+        /// What is wrong with the content.
+        reason: String,
+    },
 
     /// A file could not be read.
     #[error("cannot read {}: {source}", path.display())]
     Io {
+        /// The file that could not be read.
         path: PathBuf,
+        /// The operating system's error.
         #[source]
         source: std::io::Error,
     },
 
     /// A name (cycle, vehicle, road, planner, preset) is not known.
     #[error("unknown {kind} `{name}` (known: {known})")]
-    UnknownName { kind: &'static str, name: String, known: String },
+    UnknownName {
+        /// What kind of name it is: `cycle`, `vehicle`, `road`, `planner`, `preset`, ...
+        kind: &'static str,
+        /// The name as given.
+        name: String,
+        /// The known names, comma-separated.
+        known: String,
+    },
 
     /// The run was stopped by its observer (a user's interrupt) after `step` of `steps`.
     #[error("interrupted after step {step} of {steps}")]
-    Interrupted { step: usize, steps: usize },
+    Interrupted {
+        /// The number of steps executed before the stop.
+        step: usize,
+        /// The run's total number of steps.
+        steps: usize,
+    },
 
     /// The optimisation back end refused the problem data (never a mere non-convergence).
     #[error("solver setup failed: {0}")]
@@ -45,6 +71,7 @@ impl EcoError {
     }
 }
 
+/// The result of every fallible eco-core call: the value, or an [`EcoError`].
 pub type Result<T, E = EcoError> = std::result::Result<T, E>;
 
 /// Checks that `value` is finite and strictly positive.

@@ -33,15 +33,20 @@ pub struct FuelModel {
 /// Gradient (F_v, F_u) of the fuel polynomial.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FuelGradient {
+    /// F_v, the derivative in speed (ml/s per m/s).
     pub dv: f64,
+    /// F_u, the derivative in traction acceleration (ml/s per m/s²).
     pub du: f64,
 }
 
 /// Hessian of the fuel polynomial; F_uu is identically zero.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FuelHessian {
+    /// F_vv (ml/s per (m/s)²).
     pub vv: f64,
+    /// F_vu (ml/s per m/s per m/s²).
     pub vu: f64,
+    /// F_uu: always 0, as F is linear in u.
     pub uu: f64,
 }
 

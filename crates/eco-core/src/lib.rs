@@ -7,6 +7,9 @@
 //! - [`optimum`](mod@optimum): the clairvoyant whole-window optimum, the bound on any controller's fuel;
 //! - [`score`](mod@score): scoring a driven trace with energy models the planner did not optimise.
 
+// Every public item carries a doc comment; clippy's -D warnings (make lint) keeps it so.
+#![warn(missing_docs)]
+
 pub mod cycle;
 pub mod error;
 pub mod fit;

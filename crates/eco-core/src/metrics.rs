@@ -12,14 +12,21 @@ use crate::vehicle::Vehicle;
 /// Solve-time statistics (ms).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct SolveStats {
+    /// Mean (ms).
     pub mean: f64,
+    /// Median (ms).
     pub p50: f64,
+    /// 95th percentile (ms).
     pub p95: f64,
+    /// 99th percentile (ms).
     pub p99: f64,
+    /// Largest sample (ms).
     pub max: f64,
 }
 
 impl SolveStats {
+    /// The statistics of `samples` (ms), percentiles interpolated linearly as numpy's default;
+    /// all zero for no sample.
     pub fn from_samples(samples: &[f64]) -> Self {
         if samples.is_empty() {
             return SolveStats::default();
@@ -52,10 +59,16 @@ pub fn percentile(sorted: &[f64], q: f64) -> f64 {
 pub struct RunMetrics {
     /// (steps - 1) dt: the record holds the state before each step (the paper's convention).
     pub travel_time_s: f64,
+    /// Distance driven (m).
     pub distance_m: f64,
+    /// Fuel used (ml): the floored rate max(F, idle) times dt, summed over the steps.
     pub fuel_ml: f64,
+    /// Mean fuel rate (ml/s): fuel over steps · dt.
     pub fuel_rate_ml_s: f64,
+    /// Consumption (L/100km): 100 · fuel (ml) / distance (m). NaN or infinite if the ego did not
+    /// move.
     pub l_per_100km: f64,
+    /// Mean speed (m/s): distance over steps · dt.
     pub mean_speed_m_s: f64,
     /// L/100km saved against the leader (%).
     pub improvement_pct: f64,
@@ -67,7 +80,9 @@ pub struct RunMetrics {
     pub acc_violations_below: usize,
     /// Worst violation of the band (m).
     pub max_acc_violation_m: f64,
+    /// Largest executed jerk |a_k - a_{k-1}| / dt (m/s³), emergency steps included.
     pub max_jerk_m_s3: f64,
+    /// Root mean square of the executed apparent acceleration (m/s²).
     pub rms_accel_m_s2: f64,
     /// Plans that failed (the fallback was executed).
     pub planner_failures: usize,
@@ -97,7 +112,10 @@ pub struct RunMetrics {
     /// finite) and was clamped to them.
     #[serde(default)]
     pub clamped_actions: usize,
+    /// Planner solve time per step (ms).
     pub solve_ms: SolveStats,
+    /// Planner iterations per step, mean (SQP: QPs plus Newton steps; QP: interior-point
+    /// iterations).
     pub iterations_mean: f64,
     /// Interior-point QPs per step (SQP: the rest of its iterations are Newton steps).
     #[serde(default)]
@@ -194,11 +212,17 @@ impl RunMetrics {
 /// The leader's metrics over the same window.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LeaderMetrics {
+    /// (steps - 1) dt (s), as for the ego.
     pub travel_time_s: f64,
+    /// Distance the leader gained over the window (m).
     pub distance_m: f64,
+    /// Fuel the leader used (ml), from its cycle acceleration and the ego's vehicle model.
     pub fuel_ml: f64,
+    /// Mean fuel rate (ml/s): fuel over steps · dt.
     pub fuel_rate_ml_s: f64,
+    /// Consumption (L/100km); NaN if the leader did not move in the window.
     pub l_per_100km: f64,
+    /// Mean speed (m/s): distance over steps · dt.
     pub mean_speed_m_s: f64,
 }
 

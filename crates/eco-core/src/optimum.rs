@@ -56,12 +56,16 @@ pub enum OptimumObjective {
 }
 
 impl OptimumObjective {
+    /// The objective's name: `fuel` or `mpc`.
     pub fn as_str(self) -> &'static str {
         match self {
             OptimumObjective::Fuel => "fuel",
             OptimumObjective::Mpc => "mpc",
         }
     }
+    /// The objective of a name, `fuel` or `mpc`.
+    ///
+    /// Errors: [`EcoError::UnknownName`] for any other name.
     pub fn parse(s: &str) -> Result<Self> {
         match s {
             "fuel" => Ok(OptimumObjective::Fuel),
@@ -74,6 +78,7 @@ impl OptimumObjective {
 /// Settings of the whole-window solve.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct OptimumSettings {
+    /// What the window problem minimises. Default [`OptimumObjective::Fuel`].
     pub objective: OptimumObjective,
     /// With the fuel objective: a weight on sum (A_k^2 + B_k^2) (ml per (m/s^2)^2). Default
     /// 1e-2. The pure fuel problem is flat along the accelerations (F is affine in u, so in
@@ -124,6 +129,8 @@ pub enum OptimumStatus {
 }
 
 impl OptimumStatus {
+    /// The status's name as results record it: `converged`, `max_iterations`, `infeasible`,
+    /// `failed` or `interrupted`.
     pub fn as_str(self) -> &'static str {
         match self {
             OptimumStatus::Converged => "converged",
@@ -138,23 +145,35 @@ impl OptimumStatus {
 /// The whole-window problem's data (what an independent solver needs to build it).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct WindowProblem {
+    /// Step length (s).
     pub dt: f64,
     /// Cycle time of each state k = 0..K-1 (s).
     pub time: Vec<f64>,
-    /// The start state (m, m/s) and the acceleration before it (m/s^2).
+    /// Start position (m), d_init behind the leader.
     pub s0: f64,
+    /// Start speed (m/s).
     pub v0: f64,
+    /// The apparent acceleration before the first step (m/s^2); 0, as the closed loop starts.
     pub a_prev: f64,
-    /// The leader at each state k = 0..K-1, exact from the cycle.
+    /// The leader's position at each state k = 0..K-1 (m), exact from the cycle.
     pub leader_s: Vec<f64>,
+    /// The leader's speed at each state (m/s).
     pub leader_v: Vec<f64>,
+    /// The gap band, hard at every state k = 1..K-1.
     pub band: GapBand,
+    /// Apparent-acceleration floor (m/s^2).
     pub a_min: f64,
+    /// Apparent-acceleration ceiling (m/s^2).
     pub a_max: f64,
+    /// Jerk limit |A_k - A_{k-1}| <= jerk_max dt (m/s^3).
     pub jerk_max: f64,
+    /// The planners' weights (used by the `Mpc` objective).
     pub weights: Weights,
+    /// The vehicle's model numbers.
     pub vehicle: VehicleModel,
+    /// The road's grade profile, evaluated at the decision positions S_k.
     pub road: Road,
+    /// What is minimised.
     pub objective: OptimumObjective,
     /// With the fuel objective, the weight of sum (A_k^2 + B_k^2) added to it (ml per
     /// (m/s^2)^2); see [`OptimumSettings::regularisation`].
@@ -247,12 +266,18 @@ impl WindowProblem {
 /// metrics of that trajectory.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct OptimumResult {
+    /// How the solve ended.
     pub status: OptimumStatus,
+    /// The objective that was minimised.
     pub objective: OptimumObjective,
     /// SQP iterations (QPs and active-set Newton steps) and, of those, QPs.
     pub iterations: u32,
+    /// Of the iterations, the QPs.
     pub qp_solves: u32,
+    /// Interior-point iterations of the QP solver, summed over the QPs.
     pub qp_iterations: u32,
+    /// KKT residual at the result: the largest of stationarity (scaled by 1 + the gradient's
+    /// norm), feasibility and complementarity, each in the infinity norm.
     pub kkt_residual: f64,
     /// Worst violation of the problem's constraints at the result (m, m/s, m/s^2, ml/s).
     pub max_violation: f64,
@@ -260,15 +285,19 @@ pub struct OptimumResult {
     pub objective_value: f64,
     /// The regularisation term's value at the result (ml; 0 for `Mpc`).
     pub regularisation_ml: f64,
-    /// Wall time of the SQP alone, and of the warm start's closed loop (s).
+    /// Wall time of the SQP alone (s).
     pub solve_s: f64,
+    /// Wall time of the warm start's closed loop (s).
     pub warm_start_s: f64,
     /// Fuel of the warm start (ml, closed-loop accounting).
     pub warm_start_fuel_ml: f64,
+    /// The window ts..te (s of cycle time).
     pub window: (f64, f64),
     /// The optimum's metrics, computed exactly as a closed-loop run's.
     pub ego: RunMetrics,
+    /// The leader's metrics over the same window.
     pub leader: LeaderMetrics,
+    /// The optimum's trajectory, in the closed loop's record form.
     pub trajectory: Trajectory,
 }
 

@@ -36,6 +36,10 @@ pub struct GapBand {
 }
 
 impl GapBand {
+    /// Checks the band: d_min finite and > 0, d_max finite and above d_min, time_headway finite
+    /// and >= 0.
+    ///
+    /// Errors: [`EcoError::InvalidParameter`] naming the first field that is out of range.
     pub fn validate(&self) -> Result<()> {
         // d_min is the safety margin: at d_min <= 0 the "band" lets the ego drive into the leader.
         positive("d_min", self.d_min)?;
@@ -63,17 +67,26 @@ impl GapBand {
 /// The numbers of a vehicle a planner needs (a plain copyable block).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct VehicleModel {
+    /// Aerodynamic coefficient k1 = C_d rho A_v / (2 M) (1/m).
     pub k1: f64,
+    /// Rolling coefficient k2 = mu g (m/s^2).
     pub k2: f64,
+    /// Grade coefficient k3 = g (m/s^2).
     pub k3: f64,
+    /// Speed limit (m/s).
     pub v_max: f64,
+    /// Traction acceleration limit (m/s^2).
     pub u_max: f64,
+    /// Brake deceleration limit (m/s^2).
     pub b_max: f64,
+    /// The fuel-rate polynomial F(v, u) the planners optimise.
     pub fuel: FuelModel,
 }
 
 impl VehicleModel {
     #[inline]
+    /// Resistance R(v, theta) = k1 v^2 + k2 cos(theta) + k3 sin(theta) (m/s^2) at speed `v` (m/s)
+    /// on grade `theta` (rad).
     pub fn resistance(&self, v: f64, theta: f64) -> f64 {
         self.k1 * v * v + self.k2 * theta.cos() + self.k3 * theta.sin()
     }
@@ -98,21 +111,27 @@ impl From<&Vehicle> for VehicleModel {
 pub struct HorizonProblem {
     /// Stage length (s).
     pub dt: f64,
-    /// Current position (m) and speed (m/s): stage 0, fixed.
+    /// Current position (m): stage 0, fixed.
     pub s0: f64,
+    /// Current speed (m/s), >= 0: stage 0, fixed.
     pub v0: f64,
     /// The apparent acceleration executed in the previous step (m/s^2).
     pub a_prev: f64,
-    /// Predicted leader position and speed per stage.
+    /// Predicted leader position per stage (m); its length is the number of stages N.
     pub leader_s: Vec<f64>,
+    /// Predicted leader speed per stage (m/s).
     pub leader_v: Vec<f64>,
     /// Grade per stage G_i (rad).
     pub grade: Vec<f64>,
+    /// The objective's weights.
     pub weights: Weights,
+    /// The gap band every stage's headway term must keep (softened with an L1 penalty).
     pub band: GapBand,
-    /// Apparent-acceleration bounds (m/s^2).
+    /// Lower apparent-acceleration bound (m/s^2); negative if there is a terminal condition.
     pub a_min: f64,
+    /// Upper apparent-acceleration bound (m/s^2), above `a_min`.
     pub a_max: f64,
+    /// The vehicle's model numbers.
     pub vehicle: VehicleModel,
     /// Jerk limit of the plan (m/s^3): |A_0 - a_prev| <= j dt and |A_{i+1} - A_i| <= j dt.
     /// None: no jerk rows (the paper's problem).

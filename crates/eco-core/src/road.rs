@@ -10,10 +10,28 @@ use crate::error::{EcoError, Result};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum Road {
     /// theta(s) = theta0 + sum_k a_k sin(2 pi s / l_k).
-    Sines { name: String, theta0: f64, amplitudes: Vec<f64>, wavelengths: Vec<f64> },
+    Sines {
+        /// The profile's name (`flat`, `rolling`, `steep` or the caller's).
+        name: String,
+        /// Constant grade theta0 (rad).
+        theta0: f64,
+        /// Amplitudes a_k (rad).
+        amplitudes: Vec<f64>,
+        /// Wavelengths l_k (m), > 0, one per amplitude.
+        wavelengths: Vec<f64>,
+    },
     /// Tabulated grade, linearly interpolated in s and held constant beyond the ends.
     /// `elevation` is the integral of tan(grade) from the first point (plus its first value).
-    Table { name: String, distance: Vec<f64>, grade: Vec<f64>, elevation: Vec<f64> },
+    Table {
+        /// The profile's name (the file stem for a CSV).
+        name: String,
+        /// Road coordinate of each point (m), strictly increasing.
+        distance: Vec<f64>,
+        /// Grade at each point (rad).
+        grade: Vec<f64>,
+        /// Elevation at each point (m).
+        elevation: Vec<f64>,
+    },
 }
 
 impl Road {

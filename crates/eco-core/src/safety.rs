@@ -74,6 +74,9 @@ impl Default for TerminalStop {
 }
 
 impl TerminalStop {
+    /// Checks that `leader_decel` is finite and > 0.
+    ///
+    /// Errors: [`EcoError::InvalidParameter`](crate::EcoError::InvalidParameter) naming `leader_decel`.
     pub fn validate(&self) -> Result<()> {
         positive("leader_decel", self.leader_decel)
     }
@@ -101,11 +104,17 @@ pub fn release_jerk(jerk: f64, a: f64, v: f64, dt: f64) -> f64 {
 /// The ego's stopping distance D(V, A) and its derivatives (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct StoppingDistance {
+    /// D (m).
     pub d: f64,
+    /// dD/dV (s).
     pub d_v: f64,
+    /// dD/dA (s^2).
     pub d_a: f64,
+    /// d^2 D / dV^2 (s^2/m).
     pub d_vv: f64,
+    /// d^2 D / dV dA (s^3/m).
     pub d_va: f64,
+    /// d^2 D / dA^2 (s^4/m).
     pub d_aa: f64,
 }
 

@@ -33,11 +33,14 @@ impl Default for EmergencySettings {
 /// safety terms of the plan.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ControllerSettings {
+    /// Objective weights. Default (the `sqp` preset) w1 = 0.1, w2 = 5, w3 = 10; the `qp`
+    /// preset 0.1, 2, 0.
     pub weights: Weights,
     /// Gap band, [d_min, d_max] on SL - (S + t_h V) (m). Default 10..110 m, t_h = 1.5 s.
     pub band: GapBand,
-    /// Apparent-acceleration comfort bounds (m/s^2). Default -3 and 2.
+    /// Apparent-acceleration comfort floor (m/s^2), < 0. Default -3.
     pub a_min: f64,
+    /// Apparent-acceleration comfort ceiling (m/s^2), > 0. Default 2.
     pub a_max: f64,
     /// Jerk limit on the executed acceleration (m/s^3). Default 1.
     pub jerk_max: f64,
@@ -49,6 +52,7 @@ pub struct ControllerSettings {
     /// paper presets: none.
     #[serde(default)]
     pub terminal: Option<TerminalStop>,
+    /// Emergency braking beyond the comfort limits. Default [`EmergencySettings::default`].
     #[serde(default)]
     pub emergency: EmergencySettings,
 }
@@ -102,6 +106,10 @@ impl Default for ControllerSettings {
 }
 
 impl ControllerSettings {
+    /// Checks every setting: weights finite and >= 0, the band ([`GapBand::validate`]),
+    /// a_min < 0 < a_max, the jerk limits finite and > 0, the terminal condition.
+    ///
+    /// Errors: [`EcoError::InvalidParameter`] naming the first setting out of range.
     pub fn validate(&self) -> Result<()> {
         for (name, w) in [("w1", self.weights.w1), ("w2", self.weights.w2), ("w3", self.weights.w3)] {
             crate::error::non_negative(name, w)?;

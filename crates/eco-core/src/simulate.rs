@@ -43,6 +43,9 @@ pub struct SimConfig {
     /// under the emergency jerk limit; it is left after `release_steps` consecutive steps
     /// whose comfort plan keeps d_min.
     pub emergency_braking: bool,
+    /// What every plan is asked to keep: weights, gap band, comfort and jerk limits, the
+    /// terminal condition, emergency braking. Default [`ControllerSettings::default`] (the `sqp`
+    /// preset).
     pub controller: ControllerSettings,
     /// Keep every k-th step's horizon problems in the result (0: none), the emergency
     /// re-plan's after the comfort plan's where there is one. Default 0. Used to record
@@ -72,6 +75,11 @@ impl SimConfig {
         (self.horizon / self.dt).round() as usize
     }
 
+    /// Checks the configuration: dt finite, > 0 and at most [`crate::limits::MAX_DT`], a horizon
+    /// of at least 2 and at most [`crate::limits::MAX_STAGES`] stages, d_init >= d_min, a window
+    /// with start before end, and the controller settings.
+    ///
+    /// Errors: [`EcoError::InvalidParameter`] naming the first setting out of range.
     pub fn validate(&self) -> Result<()> {
         positive("dt", self.dt)?;
         if self.dt > crate::limits::MAX_DT {
@@ -114,12 +122,17 @@ impl SimConfig {
 /// The per-step record of a run: the state before each step and what was done in it.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Trajectory {
+    /// Cycle time at the start of each step (s).
     pub time: Vec<f64>,
+    /// Ego position at the start of each step (m), on the leader's distance axis.
     pub s: Vec<f64>,
+    /// Ego speed at the start of each step (m/s).
     pub v: Vec<f64>,
     /// Executed apparent acceleration in the step (m/s^2).
     pub a: Vec<f64>,
+    /// Executed traction acceleration in the step (m/s^2), max(0, a + R).
     pub u: Vec<f64>,
+    /// Executed brake deceleration in the step (m/s^2), >= 0.
     pub b: Vec<f64>,
     /// Simulated (floored) fuel rate in the step (ml/s).
     pub fuel_rate: Vec<f64>,
@@ -127,18 +140,24 @@ pub struct Trajectory {
     pub gap: Vec<f64>,
     /// The ACC headway term SL - (S + t_h V) (m).
     pub headway_term: Vec<f64>,
+    /// Leader position at the start of each step (m).
     pub leader_s: Vec<f64>,
+    /// Leader speed at the start of each step (m/s).
     pub leader_v: Vec<f64>,
     /// Grade at the ego's position (rad).
     pub grade: Vec<f64>,
     /// Elevation at the ego's position (m).
     pub elevation: Vec<f64>,
+    /// Wall time of the step's planning (ms), the emergency re-plan included.
     pub solve_ms: Vec<f64>,
+    /// How the plan of the step ended.
     pub status: Vec<PlanStatus>,
+    /// The plan's iterations in the step (see [`Plan::iterations`]).
     pub iterations: Vec<u32>,
     /// QPs solved by the interior-point solver in the step.
     #[serde(default)]
     pub qp_solves: Vec<u32>,
+    /// The executed plan's KKT residual (NaN where the planner reports none).
     pub kkt_residual: Vec<f64>,
     /// The step braked beyond the comfort limits to keep the lower side of the gap band.
     pub emergency: Vec<bool>,
@@ -180,14 +199,23 @@ impl Trajectory {
 /// The outcome of a closed-loop run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SimResult {
+    /// The vehicle's name.
     pub vehicle: String,
+    /// The cycle's name.
     pub cycle: String,
+    /// The road profile's name.
     pub road: String,
+    /// The planner's name (`qp`, `sqp`, or a custom planner's).
     pub planner: String,
+    /// The configuration the run used.
     pub config: SimConfig,
+    /// The simulated window ts..te (s of cycle time).
     pub window: (f64, f64),
+    /// The ego's metrics.
     pub ego: RunMetrics,
+    /// The leader's metrics over the same window.
     pub leader: LeaderMetrics,
+    /// The step-by-step record.
     pub trajectory: Trajectory,
     /// The recorded horizon problems (see `SimConfig::record_problems_every`).
     pub problems: Vec<HorizonProblem>,

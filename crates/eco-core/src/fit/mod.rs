@@ -119,8 +119,9 @@ pub struct GearMap {
     pub a: Vec<f64>,
     /// Chosen gear, 1 = lowest.
     pub gear: Vec<usize>,
-    /// Engine speed (rad/s) and torque (N m).
+    /// Engine speed in the chosen gear (rad/s).
     pub engine_speed: Vec<f64>,
+    /// Engine torque in the chosen gear (N m).
     pub engine_torque: Vec<f64>,
     /// Fuel rate of the best gear (ml/s): the fit's data.
     pub rate_ml_s: Vec<f64>,

@@ -48,6 +48,8 @@ impl PlanStatus {
         !matches!(self, PlanStatus::Failed)
     }
 
+    /// The status's name as results record it: `converged`, `infeasible_softened`,
+    /// `max_iterations` or `failed`.
     pub fn as_str(self) -> &'static str {
         match self {
             PlanStatus::Converged => "converged",
@@ -57,6 +59,7 @@ impl PlanStatus {
         }
     }
 
+    /// The status of a name written by [`PlanStatus::as_str`]; None for any other.
     pub fn parse(s: &str) -> Option<Self> {
         Some(match s {
             "converged" => PlanStatus::Converged,
@@ -71,11 +74,17 @@ impl PlanStatus {
 /// A planned trajectory over the horizon, stage-wise, with how the solve went.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct Plan {
+    /// Planned position per stage (m); stage 0 is the current position.
     pub s: Vec<f64>,
+    /// Planned speed per stage (m/s); stage 0 is the current speed.
     pub v: Vec<f64>,
+    /// Planned apparent acceleration per stage (m/s^2); `a[0]` is what the closed loop executes.
     pub a: Vec<f64>,
+    /// Planned traction acceleration per stage (m/s^2), >= 0.
     pub u: Vec<f64>,
+    /// Planned brake deceleration per stage (m/s^2), >= 0.
     pub b: Vec<f64>,
+    /// How the solve ended; the plan may be executed only if [`PlanStatus::is_usable`].
     pub status: PlanStatus,
     /// Outer iterations (SQP: linearisations, each a QP or an active-set Newton step; QP
     /// planner: 1).
@@ -112,6 +121,7 @@ impl Plan {
         }
     }
 
+    /// Number of stages N.
     pub fn stages(&self) -> usize {
         self.s.len()
     }

@@ -64,6 +64,11 @@ impl Default for QpSettings {
 }
 
 impl QpSettings {
+    /// Checks that the penalties and the tolerance are finite and > 0, and the Clarabel
+    /// settings.
+    ///
+    /// Errors: [`EcoError::InvalidParameter`] naming the
+    /// first setting out of range.
     pub fn validate(&self) -> Result<()> {
         crate::error::positive("penalty_below", self.penalty_below)?;
         crate::error::positive("penalty_above", self.penalty_above)?;
@@ -213,6 +218,11 @@ pub struct QpPlanner {
 }
 
 impl QpPlanner {
+    /// A QP planner with `settings`. The solver is set up at the first plan, and again when
+    /// the number of stages or the problem's rows (jerk, terminal) change.
+    ///
+    /// Errors: [`EcoError::InvalidParameter`] if the
+    /// settings are out of range ([`QpSettings::validate`]).
     pub fn new(settings: QpSettings) -> Result<Self> {
         settings.validate()?;
         Ok(QpPlanner { settings, work: None, interrupt: crate::Interrupt::never() })

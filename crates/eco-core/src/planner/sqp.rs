@@ -120,6 +120,10 @@ fn default_passes_per_change() -> usize {
 }
 
 impl SqpSettings {
+    /// Checks every setting: at least 1 iteration, tolerances and penalties finite and > 0,
+    /// `armijo` in (0, 0.5), `min_step` in (0, 1), and the Clarabel settings.
+    ///
+    /// Errors: [`EcoError::InvalidParameter`] naming the first setting out of range.
     pub fn validate(&self) -> Result<()> {
         if self.max_iterations == 0 {
             return Err(EcoError::param("max_iterations", "must be at least 1"));
@@ -335,6 +339,11 @@ pub struct SqpPlanner {
 }
 
 impl SqpPlanner {
+    /// An SQP planner with `settings`. The solver is set up at the first plan, and again
+    /// when the number of stages or the problem's rows (jerk, terminal) change.
+    ///
+    /// Errors: [`EcoError::InvalidParameter`] if the settings are out of range
+    /// ([`SqpSettings::validate`]).
     pub fn new(settings: SqpSettings) -> Result<Self> {
         settings.validate()?;
         Ok(SqpPlanner {
@@ -347,6 +356,7 @@ impl SqpPlanner {
         })
     }
 
+    /// The planner's settings.
     pub fn settings(&self) -> &SqpSettings {
         &self.settings
     }

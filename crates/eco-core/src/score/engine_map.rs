@@ -31,7 +31,10 @@ pub enum GearChoice {
     BestEfficiency,
     /// A shift schedule on engine speed: the highest gear that turns the engine at least at
     /// `upshift_rad_s`, shifted down while the engine cannot deliver the torque.
-    ShiftSchedule { upshift_rad_s: f64 },
+    ShiftSchedule {
+        /// Engine speed at which the schedule shifts up (rad/s), > 0.
+        upshift_rad_s: f64,
+    },
 }
 
 /// Settings of the engine-map scorer.
@@ -51,6 +54,9 @@ impl Default for EngineMapSettings {
 }
 
 impl EngineMapSettings {
+    /// Checks that a shift schedule's upshift speed is finite and > 0.
+    ///
+    /// Errors: [`EcoError::InvalidParameter`] naming `engine_map.upshift_rad_s`.
     pub fn validate(&self) -> Result<()> {
         if let GearChoice::ShiftSchedule { upshift_rad_s } = self.gear_choice {
             positive("engine_map.upshift_rad_s", upshift_rad_s)?;
@@ -80,8 +86,8 @@ impl EngineMapScorer {
         Ok(EngineMapScorer { vehicle: vehicle.clone(), map, drivetrain, settings })
     }
 
-    /// The engine ecotraj ships for `vehicle`: the truck's map and drivetrain (`engines/`) for a
-    /// vehicle named `truck`. Any other vehicle is refused with an error that says what is
+    /// The engine ecotraj ships for `vehicle`: the truck's map and drivetrain (the crate's
+    /// `data/engines/`) for a vehicle named `truck`. Any other vehicle is refused with an error that says what is
     /// missing: ecotraj ships no engine map for the sedan, and none is made up.
     pub fn for_vehicle(vehicle: &Vehicle, settings: EngineMapSettings) -> Result<Self> {
         if vehicle.name.eq_ignore_ascii_case("truck") {
@@ -98,10 +104,12 @@ impl EngineMapScorer {
         ))
     }
 
+    /// The drivetrain the scorer uses: the one given, with the vehicle's mass and road load.
     pub fn drivetrain(&self) -> &Drivetrain {
         &self.drivetrain
     }
 
+    /// The scorer's settings.
     pub fn settings(&self) -> &EngineMapSettings {
         &self.settings
     }

@@ -56,11 +56,17 @@ impl StepMode {
 /// How many steps of a trace were in each [`StepMode`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub struct ModeCounts {
+    /// Steps in [`StepMode::Traction`].
     pub traction: usize,
+    /// Steps in [`StepMode::ClutchSlip`].
     pub clutch_slip: usize,
+    /// Steps in [`StepMode::Overrun`].
     pub overrun: usize,
+    /// Steps in [`StepMode::Idle`].
     pub idle: usize,
+    /// Steps in [`StepMode::AboveFullLoad`] (flagged).
     pub above_full_load: usize,
+    /// Steps in [`StepMode::OutsideRange`] (flagged).
     pub outside_range: usize,
 }
 
@@ -100,6 +106,7 @@ pub struct Score {
     pub l_per_100km: f64,
     /// Steps whose mode is flagged.
     pub flagged_steps: usize,
+    /// How many steps were in each mode.
     pub modes: ModeCounts,
     /// Work of the traction force at the wheels, sum of M u v dt (J).
     pub traction_work_j: f64,

@@ -17,6 +17,8 @@ pub struct PolynomialScorer {
 }
 
 impl PolynomialScorer {
+    /// The scorer of `vehicle`'s own fuel polynomial, with the default fit's sampling grid as
+    /// its range.
     pub fn new(vehicle: &Vehicle) -> Self {
         let fit = FitSettings::default();
         PolynomialScorer { vehicle: vehicle.clone(), v_max: fit.speed_range.1, a_max: fit.accel_range.1 }

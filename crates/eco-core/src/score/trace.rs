@@ -12,9 +12,13 @@ use crate::simulate::SimResult;
 /// one before it). SI units: s, m/s, m/s^2, rad.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Trace {
+    /// Step start times (s), strictly increasing; at least 2.
     pub time: Vec<f64>,
+    /// Speed at each step start (m/s), >= 0.
     pub v: Vec<f64>,
+    /// Apparent acceleration over each step (m/s^2).
     pub a: Vec<f64>,
+    /// Road grade at each step (rad).
     pub grade: Vec<f64>,
     /// Distance covered (m). [`Trace::new`] integrates it, v dt + a dt^2 / 2 per step.
     pub distance_m: f64,
