@@ -74,22 +74,41 @@ typedef struct EcoPlanner EcoPlanner;
  */
 typedef struct EcoVehicle {
   /*
-   Road load R(v, theta) = k1 v^2 + k2 cos(theta) + k3 sin(theta) (m/s^2 per (m/s)^2, m/s^2, m/s^2).
+   Road load R(v, theta) = k1 v^2 + k2 cos(theta) + k3 sin(theta): the aerodynamic
+   coefficient k1 (m/s^2 per (m/s)^2).
    */
   double k1;
+  /*
+   The rolling coefficient k2 = mu g (m/s^2).
+   */
   double k2;
+  /*
+   The grade coefficient k3 = g (m/s^2).
+   */
   double k3;
   /*
-   Top speed (m/s), traction and brake limits (m/s^2).
+   Top speed (m/s).
    */
   double v_max;
+  /*
+   Traction acceleration limit (m/s^2).
+   */
   double u_max;
+  /*
+   Brake deceleration limit (m/s^2).
+   */
   double b_max;
   /*
-   Fuel rate F(v, u) = sum o_k v^k + (c0 + c1 v + c2 v^2) u (ml/s), and the idle rate (ml/s).
+   Fuel rate F(v, u) = sum o_k v^k + (c0 + c1 v + c2 v^2) u (ml/s): o0..o4.
    */
   double fuel_o[5];
+  /*
+   The traction coefficients c0..c2 of F.
+   */
   double fuel_c[3];
+  /*
+   The idle rate (ml/s).
+   */
   double idle_rate;
 } EcoVehicle;
 
@@ -103,41 +122,68 @@ typedef struct EcoProblem {
    */
   double dt;
   /*
-   Current position (m), speed (m/s) and the apparent acceleration executed last step (m/s^2).
+   Current position (m).
    */
   double s0;
+  /*
+   Current speed (m/s), >= 0.
+   */
   double v0;
+  /*
+   The apparent acceleration executed in the last step (m/s^2).
+   */
   double a_prev;
   /*
    Number of stages N (>= 2).
    */
   size_t stages;
   /*
-   Predicted leader position (m) and speed (m/s) per stage.
+   Predicted leader position per stage (m), `stages` values.
    */
   const double *leader_s;
+  /*
+   Predicted leader speed per stage (m/s), `stages` values.
+   */
   const double *leader_v;
   /*
    Road grade per stage (rad).
    */
   const double *grade;
   /*
-   Objective weights: speed tracking, acceleration and brake, fuel.
+   Objective weight of speed tracking (per (m/s)^2).
    */
   double w1;
+  /*
+   Objective weight of apparent acceleration and brake (per (m/s^2)^2).
+   */
   double w2;
+  /*
+   Objective weight of the fuel rate (per ml/s); the QP planner ignores it.
+   */
   double w3;
   /*
-   Gap band d_min <= SL - (S + time_headway V) <= d_max (m, m, s).
+   Gap band d_min <= SL - (S + time_headway V) <= d_max: its lower side (m), > 0.
    */
   double d_min;
+  /*
+   The gap band's upper side (m), above d_min.
+   */
   double d_max;
+  /*
+   The gap band's time headway (s), >= 0.
+   */
   double time_headway;
   /*
-   Apparent-acceleration comfort bounds (m/s^2).
+   Apparent-acceleration comfort floor (m/s^2).
    */
   double a_min;
+  /*
+   Apparent-acceleration comfort ceiling (m/s^2).
+   */
   double a_max;
+  /*
+   The vehicle's numbers.
+   */
   struct EcoVehicle vehicle;
   /*
    Jerk limit of the plan (m/s^3): |A_0 - a_prev| <= jerk_max dt and |A_{i+1} - A_i| <=
@@ -156,28 +202,58 @@ typedef struct EcoProblem {
  `eco_planner_plan`, `eco_planner_reset` or `eco_planner_free`.
  */
 typedef struct EcoPlan {
+  /*
+   Number of stages N: the length of each array.
+   */
   size_t stages;
   /*
-   Position (m), speed (m/s), apparent acceleration (m/s^2), traction and brake (m/s^2) per stage.
+   Planned position per stage (m).
    */
   const double *s;
+  /*
+   Planned speed per stage (m/s).
+   */
   const double *v;
+  /*
+   Planned apparent acceleration per stage (m/s^2); `a[0]` is what to execute.
+   */
   const double *a;
+  /*
+   Planned traction acceleration per stage (m/s^2).
+   */
   const double *u;
+  /*
+   Planned brake deceleration per stage (m/s^2).
+   */
   const double *b;
+  /*
+   How the solve ended.
+   */
   enum EcoPlanStatus status;
   /*
-   Outer iterations, and the QP solver's interior-point iterations summed.
+   Outer iterations (SQP: QPs and Newton steps; QP planner: its solves, more than 1 where
+   the terminal condition is linearised again).
    */
   uint32_t iterations;
+  /*
+   The QP solver's interior-point iterations, summed.
+   */
   uint32_t qp_iterations;
   /*
-   The objective at the plan, its KKT residual (NaN where not computed), and the worst
-   shortfall below d_min and excess above d_max over the horizon (m).
+   The problem's objective at the plan.
    */
   double objective;
+  /*
+   KKT residual at the plan (NaN where the planner does not compute one).
+   */
   double kkt_residual;
+  /*
+   Worst shortfall below d_min over the horizon (m).
+   */
   double gap_violation;
+  /*
+   Worst excess above d_max over the horizon (m).
+   */
   double gap_excess;
 } EcoPlan;
 

@@ -11,6 +11,9 @@
 //! The header `include/eco.h` is generated from this file by cbindgen (see `cbindgen.toml`;
 //! the `header` test checks that it is up to date). `examples/c/plan.c` shows the use.
 
+// Every public item carries a doc comment (cbindgen copies them into the header).
+#![warn(missing_docs)]
+
 use std::cell::RefCell;
 use std::ffi::{c_char, CStr, CString};
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -58,17 +61,24 @@ pub enum EcoPlanStatus {
 #[repr(C)]
 #[derive(Debug, Clone, Copy)]
 pub struct EcoVehicle {
-    /// Road load R(v, theta) = k1 v^2 + k2 cos(theta) + k3 sin(theta) (m/s^2 per (m/s)^2, m/s^2, m/s^2).
+    /// Road load R(v, theta) = k1 v^2 + k2 cos(theta) + k3 sin(theta): the aerodynamic
+    /// coefficient k1 (m/s^2 per (m/s)^2).
     pub k1: f64,
+    /// The rolling coefficient k2 = mu g (m/s^2).
     pub k2: f64,
+    /// The grade coefficient k3 = g (m/s^2).
     pub k3: f64,
-    /// Top speed (m/s), traction and brake limits (m/s^2).
+    /// Top speed (m/s).
     pub v_max: f64,
+    /// Traction acceleration limit (m/s^2).
     pub u_max: f64,
+    /// Brake deceleration limit (m/s^2).
     pub b_max: f64,
-    /// Fuel rate F(v, u) = sum o_k v^k + (c0 + c1 v + c2 v^2) u (ml/s), and the idle rate (ml/s).
+    /// Fuel rate F(v, u) = sum o_k v^k + (c0 + c1 v + c2 v^2) u (ml/s): o0..o4.
     pub fuel_o: [f64; 5],
+    /// The traction coefficients c0..c2 of F.
     pub fuel_c: [f64; 3],
+    /// The idle rate (ml/s).
     pub idle_rate: f64,
 }
 
@@ -79,28 +89,37 @@ pub struct EcoVehicle {
 pub struct EcoProblem {
     /// Stage length (s).
     pub dt: f64,
-    /// Current position (m), speed (m/s) and the apparent acceleration executed last step (m/s^2).
+    /// Current position (m).
     pub s0: f64,
+    /// Current speed (m/s), >= 0.
     pub v0: f64,
+    /// The apparent acceleration executed in the last step (m/s^2).
     pub a_prev: f64,
     /// Number of stages N (>= 2).
     pub stages: usize,
-    /// Predicted leader position (m) and speed (m/s) per stage.
+    /// Predicted leader position per stage (m), `stages` values.
     pub leader_s: *const f64,
+    /// Predicted leader speed per stage (m/s), `stages` values.
     pub leader_v: *const f64,
     /// Road grade per stage (rad).
     pub grade: *const f64,
-    /// Objective weights: speed tracking, acceleration and brake, fuel.
+    /// Objective weight of speed tracking (per (m/s)^2).
     pub w1: f64,
+    /// Objective weight of apparent acceleration and brake (per (m/s^2)^2).
     pub w2: f64,
+    /// Objective weight of the fuel rate (per ml/s); the QP planner ignores it.
     pub w3: f64,
-    /// Gap band d_min <= SL - (S + time_headway V) <= d_max (m, m, s).
+    /// Gap band d_min <= SL - (S + time_headway V) <= d_max: its lower side (m), > 0.
     pub d_min: f64,
+    /// The gap band's upper side (m), above d_min.
     pub d_max: f64,
+    /// The gap band's time headway (s), >= 0.
     pub time_headway: f64,
-    /// Apparent-acceleration comfort bounds (m/s^2).
+    /// Apparent-acceleration comfort floor (m/s^2).
     pub a_min: f64,
+    /// Apparent-acceleration comfort ceiling (m/s^2).
     pub a_max: f64,
+    /// The vehicle's numbers.
     pub vehicle: EcoVehicle,
     /// Jerk limit of the plan (m/s^3): |A_0 - a_prev| <= jerk_max dt and |A_{i+1} - A_i| <=
     /// jerk_max dt. 0: no jerk rows (the paper's problem).
@@ -115,22 +134,32 @@ pub struct EcoProblem {
 #[repr(C)]
 #[derive(Debug, Clone, Copy)]
 pub struct EcoPlan {
+    /// Number of stages N: the length of each array.
     pub stages: usize,
-    /// Position (m), speed (m/s), apparent acceleration (m/s^2), traction and brake (m/s^2) per stage.
+    /// Planned position per stage (m).
     pub s: *const f64,
+    /// Planned speed per stage (m/s).
     pub v: *const f64,
+    /// Planned apparent acceleration per stage (m/s^2); `a[0]` is what to execute.
     pub a: *const f64,
+    /// Planned traction acceleration per stage (m/s^2).
     pub u: *const f64,
+    /// Planned brake deceleration per stage (m/s^2).
     pub b: *const f64,
+    /// How the solve ended.
     pub status: EcoPlanStatus,
-    /// Outer iterations, and the QP solver's interior-point iterations summed.
+    /// Outer iterations (SQP: QPs and Newton steps; QP planner: its solves, more than 1 where
+    /// the terminal condition is linearised again).
     pub iterations: u32,
+    /// The QP solver's interior-point iterations, summed.
     pub qp_iterations: u32,
-    /// The objective at the plan, its KKT residual (NaN where not computed), and the worst
-    /// shortfall below d_min and excess above d_max over the horizon (m).
+    /// The problem's objective at the plan.
     pub objective: f64,
+    /// KKT residual at the plan (NaN where the planner does not compute one).
     pub kkt_residual: f64,
+    /// Worst shortfall below d_min over the horizon (m).
     pub gap_violation: f64,
+    /// Worst excess above d_max over the horizon (m).
     pub gap_excess: f64,
 }
 

@@ -114,8 +114,7 @@ pub struct RunMetrics {
     pub clamped_actions: usize,
     /// Planner solve time per step (ms).
     pub solve_ms: SolveStats,
-    /// Planner iterations per step, mean (SQP: QPs plus Newton steps; QP: interior-point
-    /// iterations).
+    /// Planner iterations per step, mean (see [`Plan::iterations`](crate::planner::Plan::iterations)).
     pub iterations_mean: f64,
     /// Interior-point QPs per step (SQP: the rest of its iterations are Newton steps).
     #[serde(default)]

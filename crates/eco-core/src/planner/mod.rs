@@ -87,7 +87,8 @@ pub struct Plan {
     /// How the solve ended; the plan may be executed only if [`PlanStatus::is_usable`].
     pub status: PlanStatus,
     /// Outer iterations (SQP: linearisations, each a QP or an active-set Newton step; QP
-    /// planner: 1).
+    /// planner: its solves, 1 without a terminal condition, more where the condition is
+    /// linearised again).
     pub iterations: u32,
     /// Of those, the QPs solved by the interior-point solver.
     #[serde(default)]
