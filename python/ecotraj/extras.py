@@ -26,7 +26,8 @@ class MissingExtraError(EcoError):
     """A feature needs an optional dependency that is not installed.
 
     Attributes: ``extra`` (the pip extra that installs it, e.g. ``"nlp"``) and ``module``
-    (the missing module)."""
+    (the missing module). ``what`` names the feature in the message, which also gives the
+    ``pip install`` command."""
 
     extra: str
     module: str

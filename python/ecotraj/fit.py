@@ -112,7 +112,8 @@ class FitResult:
         return {"o": list(self.o), "c": list(self.c), "idle_rate": self.idle_rate}
 
     def rate(self, v: Any, u: Any) -> Any:
-        """The fitted polynomial F(v, u) (ml/s), not floored; floats or arrays."""
+        """The fitted polynomial F(v, u) (ml/s), not floored, at speed ``v`` (m/s) and traction
+        acceleration ``u`` (m/s^2): floats (a float back) or arrays (an array back)."""
         v = np.asarray(v, dtype=float)
         u = np.asarray(u, dtype=float)
         o, c = self.o, self.c
@@ -120,13 +121,21 @@ class FitResult:
         return float(f) if f.ndim == 0 else f
 
     def save(self, path: PathLike) -> None:
-        """Writes MODEL.json: ``o``, ``c``, ``idle_rate`` and a ``fit`` summary (how it was
-        fitted); ``ecotraj simulate --fuel-model`` and ``load_fuel_model`` read it."""
+        """Writes MODEL.json to ``path``: ``o``, ``c``, ``idle_rate`` and a ``fit`` summary (how
+        it was fitted); ``ecotraj simulate --fuel-model`` and ``load_fuel_model`` read it.
+
+        Raises:
+            OSError: the file cannot be written.
+        """
         with open(os.fspath(path), "w", encoding="utf-8") as f:
             f.write(self.model_json + "\n")
 
     def vehicle(self, base: Union[str, Vehicle] = "truck") -> Vehicle:
-        """``base`` (a preset name or a Vehicle) with this fuel model."""
+        """``base`` (a preset name or a Vehicle) with this fuel model.
+
+        Raises:
+            UnknownNameError: ``base`` is not a preset's name.
+        """
         v = base if isinstance(base, Vehicle) else Vehicle.preset(str(base))
         return with_fuel_model(v, self)
 
@@ -226,8 +235,15 @@ def fit_fuel_model(
 
 
 def load_fuel_model(model: Union[PathLike, FitResult, Mapping[str, Any]]) -> dict:
-    """``{"o", "c", "idle_rate"}`` from a MODEL.json path, a :class:`FitResult` or a mapping
-    with those keys (validated by building a vehicle with it)."""
+    """``{"o", "c", "idle_rate"}`` from ``model``: a MODEL.json path, a :class:`FitResult` or a
+    mapping with those keys (validated by building a vehicle with it). Coefficients in ml/s per
+    (m/s)^k and per m/s^2, the idle rate in ml/s.
+
+    Raises:
+        DataError: the file cannot be read or is not a fuel model.
+        InvalidParameterError: a key is missing, a coefficient out of range, or ``model`` is of
+            another type.
+    """
     if isinstance(model, FitResult):
         return model.fuel_model()
     if isinstance(model, (str, os.PathLike)):

@@ -129,7 +129,13 @@ def _is_path(x: Any) -> bool:
 
 def load_cycle(cycle: Union[str, PathLike, Cycle]) -> Cycle:
     """A Cycle from a Cycle, a bundled cycle's name (``Cycle.standard_names()``) or a CSV path
-    (``time_s`` with ``speed_mph`` or ``speed_m_s``)."""
+    (``time_s`` in s with ``speed_mph`` or ``speed_m_s``).
+
+    Raises:
+        UnknownNameError: not a bundled cycle's name.
+        DataError: the CSV cannot be read or has bad content (the message names file and line).
+        InvalidParameterError: ``cycle`` is of another type.
+    """
     if isinstance(cycle, Cycle):
         return cycle
     if _is_path(cycle):
@@ -141,7 +147,13 @@ def load_cycle(cycle: Union[str, PathLike, Cycle]) -> Cycle:
 
 def load_road(road: Union[str, PathLike, Road]) -> Road:
     """A Road from a Road, a preset name (``flat``, ``rolling``, ``steep``) or a CSV path
-    (``distance_m`` with ``grade_rad`` or ``elevation_m``)."""
+    (``distance_m`` with ``grade_rad`` or ``elevation_m``).
+
+    Raises:
+        UnknownNameError: not a preset's name.
+        DataError: the CSV cannot be read or has bad content (the message names file and line).
+        InvalidParameterError: ``road`` is of another type.
+    """
     if isinstance(road, Road):
         return road
     if _is_path(road):
@@ -152,8 +164,14 @@ def load_road(road: Union[str, PathLike, Road]) -> Road:
 
 
 def vehicle_from_dict(params: Mapping[str, Any]) -> Vehicle:
-    """A Vehicle from a dict: ``{"base": "truck", "mass": 5000, ...}`` starts from a preset;
-    without ``base`` every parameter of ``Vehicle(...)`` is needed."""
+    """A Vehicle from a dict ``params``: ``{"base": "truck", "mass": 5000, ...}`` starts from a
+    preset; without ``base`` every parameter of ``Vehicle(...)`` is needed (SI units, see
+    :class:`Vehicle`).
+
+    Raises:
+        InvalidParameterError: a parameter is missing, unexpected or out of range.
+        UnknownNameError: ``base`` is not a preset.
+    """
     params = dict(params)
     base = params.pop("base", None)
     try:
@@ -166,7 +184,14 @@ def vehicle_from_dict(params: Mapping[str, Any]) -> Vehicle:
 
 def load_vehicle(vehicle: Union[str, PathLike, Vehicle, Mapping[str, Any]]) -> Vehicle:
     """A Vehicle from a Vehicle, a preset name (``sedan``, ``truck``), a dict of parameters or
-    a JSON file holding one (see :func:`vehicle_from_dict`)."""
+    a JSON file holding one (see :func:`vehicle_from_dict`).
+
+    Raises:
+        UnknownNameError: not a preset's name.
+        DataError: the JSON file cannot be read, is not valid JSON or not an object.
+        InvalidParameterError: a parameter is missing or out of range, or ``vehicle`` is of
+            another type.
+    """
     if isinstance(vehicle, Vehicle):
         return vehicle
     if isinstance(vehicle, Mapping):
@@ -243,6 +268,7 @@ class SimulationResult:
 
     @property
     def steps(self) -> int:
+        """The number of simulated steps (of ``dt``)."""
         return len(self.trajectory["time"])
 
     @property
@@ -258,7 +284,11 @@ class SimulationResult:
         return json.dumps(_json_safe(self.summary), indent=indent, allow_nan=False)
 
     def to_csv(self, path: PathLike) -> None:
-        """Writes the trajectory, one row per step, to a CSV file (header with units)."""
+        """Writes the trajectory, one row per step, to the CSV file ``path`` (header with units).
+
+        Raises:
+            OSError: the file cannot be written.
+        """
         cols = TRAJECTORY_COLUMNS
         header = [CSV_HEADER[c] for c in cols]
         data = [self.trajectory[c] for c in cols]
@@ -272,7 +302,15 @@ class SimulationResult:
         """The run under an energy model the planner did not optimise (``polynomial``,
         ``engine-map``, ``fastsim``, ``fastsim-shipped``, ``sumo-emissions``): ``fuel_ml``,
         ``l_per_100km``, ``leader_fuel_ml``, ``leader_l_per_100km``, ``saving_vs_leader_pct``,
-        ``flagged_steps`` and the scorer's details; see :mod:`ecotraj.scoring`."""
+        ``flagged_steps`` and the scorer's details; see :mod:`ecotraj.scoring`. ``options``
+        go to the scorer.
+
+        Raises:
+            UnknownNameError: an unknown scorer.
+            MissingExtraError: the scorer's extra (``fastsim``, ``sumo``) is not installed.
+            InvalidParameterError: the scorer cannot score this vehicle (``engine-map`` ships
+                the truck's engine only).
+        """
         from ecotraj.scoring import score_result  # noqa: PLC0415 (only when asked for)
 
         return score_result(self, scorer, **options)
@@ -374,10 +412,17 @@ def simulate(
       ``leader_decel`` (m/s^2) sets the deceleration the terminal condition assumes the leader
       brakes at (default 3; it turns the condition on for a paper preset);
     - ``d_init`` (m): initial distance to the leader, the ego at the leader's speed;
+    - ``leader_stops``: a braking leader is predicted to stop rather than reverse (default
+      True; False is the paper's prediction);
+    - ``emergency_braking``: brake beyond the comfort limits when the gap's lower side needs
+      it (default True);
     - ``record_problems_every``: keep every k-th horizon problem in ``result.problems``;
     - ``progress(step, steps)``: called about every 0.2 s and after the last step;
     - ``fuel_model``: replaces the vehicle's fuel model: a MODEL.json path (``ecotraj fit
       --out``), a :class:`ecotraj.fit.FitResult` or a dict with ``o``, ``c``, ``idle_rate``.
+
+    Returns a :class:`SimulationResult`: the summary, the per-step trajectory and any
+    recorded problems.
 
     Bad input raises an :class:`EcoError` subclass; Ctrl-C stops the run within about 0.1 s,
     also inside a long solve (KeyboardInterrupt).

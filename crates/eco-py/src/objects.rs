@@ -48,6 +48,17 @@ fn vec_from(name: &str, a: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
 /// `Vehicle(...)` builds a custom vehicle from every parameter; `Vehicle.preset("truck",
 /// mass=...)` starts from a preset; `v.replace(...)` changes some parameters. Every
 /// construction is validated.
+///
+/// Parameters (keyword only): `mass` (kg), `frontal_area` (m^2), `drag_coefficient` (-),
+/// `rolling_resistance` (-), `v_max` (m/s), `u_max` (traction acceleration limit, m/s^2),
+/// `fuel_o` (o0..o4 of the fuel polynomial, ml/s per (m/s)^k), `fuel_c` (c0..c2, ml/s per
+/// m/s^2 per (m/s)^k), `idle_rate` (ml/s); optional `b_max` (brake deceleration limit,
+/// m/s^2, default 5), `air_density` (kg/m^3, default 1.184), `gravity` (m/s^2, default
+/// 9.81), `name` (default `custom`). The read-only attributes carry the same names, and
+/// `k1` (1/m), `k2`, `k3` (m/s^2) of the resistance R(v, theta).
+///
+/// Raises `InvalidParameterError` naming a parameter that is missing, not a number, or out
+/// of its physical range; `UnknownNameError` for an unknown preset or parameter name.
 #[pyclass(name = "Vehicle", module = "ecotraj._core", frozen)]
 #[derive(Clone)]
 pub struct PyVehicle {
@@ -192,7 +203,9 @@ impl PyVehicle {
         Ok(PyVehicle { inner })
     }
 
-    /// A preset (`sedan` or `truck`), optionally with some parameters changed.
+    /// A preset (`sedan` or `truck`), optionally with some parameters changed (the keywords of
+    /// `Vehicle(...)`); `UnknownNameError` for an unknown preset or parameter,
+    /// `InvalidParameterError` for a value out of range.
     #[staticmethod]
     #[pyo3(signature = (name, **overrides))]
     fn preset(name: &str, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
@@ -201,17 +214,21 @@ impl PyVehicle {
         Ok(PyVehicle { inner: v })
     }
 
+    /// The paper's sedan.
     #[staticmethod]
     fn sedan() -> Self {
         PyVehicle { inner: Vehicle::sedan() }
     }
 
+    /// The paper's truck.
     #[staticmethod]
     fn truck() -> Self {
         PyVehicle { inner: Vehicle::truck() }
     }
 
-    /// A copy with some parameters changed (validated).
+    /// A copy with some parameters changed (the keywords of `Vehicle(...)`, validated);
+    /// `UnknownNameError` for an unknown parameter, `InvalidParameterError` for a value out of
+    /// range.
     #[pyo3(signature = (**overrides))]
     fn replace(&self, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
         let v = apply_overrides(self.inner.clone(), overrides)?;
@@ -239,77 +256,94 @@ impl PyVehicle {
         Ok(d)
     }
 
+    /// Name shown in results.
     #[getter]
     fn name(&self) -> &str {
         &self.inner.name
     }
+    /// Mass (kg).
     #[getter]
     fn mass(&self) -> f64 {
         self.inner.mass
     }
+    /// Frontal area (m^2).
     #[getter]
     fn frontal_area(&self) -> f64 {
         self.inner.frontal_area
     }
+    /// Air density (kg/m^3).
     #[getter]
     fn air_density(&self) -> f64 {
         self.inner.air_density
     }
+    /// Drag coefficient (-).
     #[getter]
     fn drag_coefficient(&self) -> f64 {
         self.inner.drag_coefficient
     }
+    /// Rolling-resistance coefficient (-).
     #[getter]
     fn rolling_resistance(&self) -> f64 {
         self.inner.rolling_resistance
     }
+    /// Gravitational acceleration (m/s^2).
     #[getter]
     fn gravity(&self) -> f64 {
         self.inner.gravity
     }
+    /// Speed limit (m/s).
     #[getter]
     fn v_max(&self) -> f64 {
         self.inner.v_max
     }
+    /// Traction acceleration limit (m/s^2).
     #[getter]
     fn u_max(&self) -> f64 {
         self.inner.u_max
     }
+    /// Brake deceleration limit (m/s^2).
     #[getter]
     fn b_max(&self) -> f64 {
         self.inner.b_max
     }
+    /// Fuel polynomial's speed coefficients o0..o4 (ml/s per (m/s)^k).
     #[getter]
     fn fuel_o(&self) -> Vec<f64> {
         self.inner.fuel.o.to_vec()
     }
+    /// Fuel polynomial's traction coefficients c0..c2 (ml/s per m/s^2 per (m/s)^k).
     #[getter]
     fn fuel_c(&self) -> Vec<f64> {
         self.inner.fuel.c.to_vec()
     }
+    /// Idle fuel rate (ml/s), the floor of the simulated rate.
     #[getter]
     fn idle_rate(&self) -> f64 {
         self.inner.fuel.idle_rate
     }
+    /// Aerodynamic coefficient k1 = C_d rho A_v / (2 M) (1/m).
     #[getter]
     fn k1(&self) -> f64 {
         self.inner.k1()
     }
+    /// Rolling coefficient k2 = mu g (m/s^2).
     #[getter]
     fn k2(&self) -> f64 {
         self.inner.k2()
     }
+    /// Grade coefficient k3 = g (m/s^2).
     #[getter]
     fn k3(&self) -> f64 {
         self.inner.k3()
     }
 
-    /// Resistance acceleration R(v, theta) (m/s^2).
+    /// Resistance acceleration R(v, theta) (m/s^2) at speed `v` (m/s) on grade `theta` (rad).
     fn resistance(&self, v: f64, theta: f64) -> f64 {
         self.inner.resistance(v, theta)
     }
 
-    /// The simulated fuel rate max(F(v, u), idle) (ml/s).
+    /// The simulated fuel rate max(F(v, u), idle) (ml/s) at speed `v` (m/s) and traction
+    /// acceleration `u` (m/s^2).
     fn fuel_rate(&self, v: f64, u: f64) -> f64 {
         self.inner.fuel.floored_rate(v, u)
     }
@@ -338,25 +372,30 @@ pub struct PyRoad {
 
 #[pymethods]
 impl PyRoad {
-    /// `flat`, `rolling` or `steep` (the paper's profiles).
+    /// `flat`, `rolling` or `steep` (the paper's profiles); `UnknownNameError` for another name.
     #[staticmethod]
     fn preset(name: &str) -> PyResult<Self> {
         Ok(PyRoad { inner: Road::preset(name).map_err(to_py)? })
     }
+    /// The flat road, theta = 0.
     #[staticmethod]
     fn flat() -> Self {
         PyRoad { inner: Road::flat() }
     }
+    /// The paper's rolling road.
     #[staticmethod]
     fn rolling() -> Self {
         PyRoad { inner: Road::rolling() }
     }
+    /// The paper's steep road.
     #[staticmethod]
     fn steep() -> Self {
         PyRoad { inner: Road::steep() }
     }
 
-    /// theta(s) = theta0 + sum_k a_k sin(2 pi s / l_k); amplitudes (rad), wavelengths (m).
+    /// theta(s) = theta0 + sum_k a_k sin(2 pi s / l_k); theta0 and amplitudes (rad),
+    /// wavelengths (m, > 0), `name` default `sines`. `InvalidParameterError` for lengths that
+    /// differ, a value that is not finite or a wavelength <= 0.
     #[staticmethod]
     #[pyo3(signature = (theta0, amplitudes, wavelengths, name=None))]
     fn sines(
@@ -372,14 +411,16 @@ impl PyRoad {
         Ok(PyRoad { inner: Road::sines(&name, theta0, a, l).map_err(to_py)? })
     }
 
-    /// A tabulated profile from a CSV file with `distance_m` and `grade_rad` or `elevation_m`.
+    /// A tabulated profile from a CSV file with `distance_m` and `grade_rad` or `elevation_m`;
+    /// `DataError` naming the file and line if it cannot be read or has bad content.
     #[staticmethod]
     fn from_csv(py: Python<'_>, path: std::path::PathBuf) -> PyResult<Self> {
         let r = py.detach(|| Road::from_csv(&path)).map_err(to_py)?;
         Ok(PyRoad { inner: r })
     }
 
-    /// A tabulated profile from arrays: distance (m, strictly increasing), grade (rad).
+    /// A tabulated profile from arrays: distance (m, strictly increasing), grade (rad);
+    /// `InvalidParameterError` naming the array that is wrong.
     #[staticmethod]
     #[pyo3(signature = (distance, grade, name=None))]
     fn from_grade(
@@ -393,7 +434,8 @@ impl PyRoad {
         Ok(PyRoad { inner: Road::from_grade_table(&name, d, g).map_err(to_py)? })
     }
 
-    /// A tabulated profile from arrays: distance (m, strictly increasing), elevation (m).
+    /// A tabulated profile from arrays: distance (m, strictly increasing), elevation (m);
+    /// `InvalidParameterError` naming the array that is wrong.
     #[staticmethod]
     #[pyo3(signature = (distance, elevation, name=None))]
     fn from_elevation(
@@ -407,6 +449,7 @@ impl PyRoad {
         Ok(PyRoad { inner: Road::from_elevation_table(&name, d, h).map_err(to_py)? })
     }
 
+    /// The profile's name.
     #[getter]
     fn name(&self) -> &str {
         self.inner.name()
@@ -451,7 +494,8 @@ pub struct PyCycle {
 
 #[pymethods]
 impl PyCycle {
-    /// A cycle from arrays: time (s, strictly increasing) and speed (m/s, >= 0).
+    /// A cycle from arrays: time (s, strictly increasing) and speed (m/s, >= 0);
+    /// `InvalidParameterError` naming the array that is wrong.
     #[new]
     #[pyo3(signature = (time, speed, name=None))]
     fn new(time: &Bound<'_, PyAny>, speed: &Bound<'_, PyAny>, name: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
@@ -461,7 +505,7 @@ impl PyCycle {
         Ok(PyCycle { inner: Cycle::new(&name, t, v).map_err(to_py)?, standard: false })
     }
 
-    /// One of the bundled cycles by name (case-insensitive).
+    /// One of the bundled cycles by name (case-insensitive); `UnknownNameError` for another.
     #[staticmethod]
     fn standard(name: &str) -> PyResult<Self> {
         Ok(PyCycle { inner: Cycle::standard(name).map_err(to_py)?, standard: true })
@@ -473,21 +517,25 @@ impl PyCycle {
         eco_core::cycle::STANDARD_CYCLES.iter().map(|(n, _, _)| *n).collect()
     }
 
-    /// A cycle from a CSV file with `time_s` and `speed_mph` or `speed_m_s`.
+    /// A cycle from a CSV file with `time_s` and `speed_mph` or `speed_m_s`; `DataError`
+    /// naming the file and line if it cannot be read or has bad content.
     #[staticmethod]
     fn from_csv(py: Python<'_>, path: std::path::PathBuf) -> PyResult<Self> {
         let c = py.detach(|| Cycle::from_csv(&path)).map_err(to_py)?;
         Ok(PyCycle { inner: c, standard: false })
     }
 
+    /// The cycle's name.
     #[getter]
     fn name(&self) -> &str {
         &self.inner.name
     }
+    /// Sample times (s), a numpy array.
     #[getter]
     fn time<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         PyArray1::from_slice(py, &self.inner.time)
     }
+    /// The leader's speed at each time (m/s), a numpy array.
     #[getter]
     fn speed<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         PyArray1::from_slice(py, &self.inner.speed)
@@ -497,6 +545,7 @@ impl PyCycle {
     fn duration(&self) -> f64 {
         self.inner.duration()
     }
+    /// Whether this is a bundled cycle (its default window is then the paper's).
     #[getter]
     fn is_standard(&self) -> bool {
         self.standard

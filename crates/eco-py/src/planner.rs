@@ -310,7 +310,7 @@ impl AnyPlanner {
     }
 }
 
-/// The names of the Rust planners eco-core's registry knows.
+/// The names of the Rust planners eco-core's registry knows (`qp`, `sqp`).
 #[pyfunction]
 pub fn planner_names() -> Vec<&'static str> {
     eco_core::planner::PLANNER_NAMES.to_vec()
@@ -318,6 +318,14 @@ pub fn planner_names() -> Vec<&'static str> {
 
 /// Solves one horizon problem (a protocol dict) with a Rust planner by name; returns the plan
 /// as a dict. The GIL is released during the solve.
+///
+/// `planner`: one of `planner_names()`; `problem`: the planner-protocol dict (see
+/// `ecotraj.simulation.PlannerProtocol`; SI units). The plan dict holds arrays `s` (m), `v`
+/// (m/s), `a`, `u`, `b` (m/s^2), `status`, `iterations` and the gap measures (m).
+///
+/// Raises `UnknownNameError` for an unknown planner, `InvalidParameterError` for a problem
+/// with a missing key, wrong lengths or values out of range, `SolverError` if the solver
+/// refuses the data.
 #[pyfunction]
 pub fn solve_horizon<'py>(py: Python<'py>, planner: &str, problem: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
     let p = problem_from_dict(problem)?;

@@ -292,7 +292,10 @@ fn result_to_dict<'py>(py: Python<'py>, r: &SimResult, preset_name: &str) -> PyR
     Ok(out)
 }
 
-/// The settings of a named preset (`eco_core::settings::PRESET_NAMES`) as a dict.
+/// The settings of a named preset (`qp`, `sqp`, `nlp`, `paper-qp`, `paper-nlp`, `paper-sqp`)
+/// as a dict: weights `w1`, `w2`, `w3`, the band `d_min`, `d_max` (m) and `time_headway` (s),
+/// `a_min`, `a_max` (m/s^2), `jerk_max` (m/s^3) and the safety terms. Raises
+/// `UnknownNameError` for any other name.
 #[pyfunction]
 pub fn preset_settings<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyDict>> {
     let s = preset(name).map_err(to_py)?;

@@ -8,6 +8,9 @@ import sys
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Adds ``ecotraj bench`` (solve latency of the planners on recorded horizon problems) and its
+    options to the subparsers ``sub``.
+    """
     from ecotraj.bench import DEFAULT_PLANNERS
 
     p = sub.add_parser(
@@ -37,6 +40,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Runs ``ecotraj bench`` with the parsed ``args``: records the problems, times every planner on
+    them, prints the table (or one JSON object with ``--json``). Returns the exit code, 0. Bad input raises an
+    :class:`ecotraj.EcoError` subclass, which :func:`ecotraj.cli.main` turns into one line on stderr
+    and exit code 2.
+    """
     from ecotraj.bench import bench
 
     def progress(name: str, done: int, total: int) -> None:

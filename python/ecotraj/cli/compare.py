@@ -13,6 +13,9 @@ PROGRESS_DELAY_S = 3.0
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Adds ``ecotraj compare`` (several planners on one scenario, with savings against the leader and
+    the first planner) and its options to the subparsers ``sub``.
+    """
     p = sub.add_parser(
         "compare",
         help="run several planners on one scenario and compare them",
@@ -55,6 +58,11 @@ def _progress_bar(enabled: bool):
 
 
 def run(args: argparse.Namespace) -> int:
+    """Runs ``ecotraj compare`` with the parsed ``args``: one closed loop per planner, the comparison
+    table, and the ``--json``/``--plot`` outputs. Returns the exit code, 0. Bad input raises an
+    :class:`ecotraj.EcoError` subclass, which :func:`ecotraj.cli.main` turns into one line on stderr
+    and exit code 2.
+    """
     from ecotraj.compare import compare, parse_planners
 
     planners = parse_planners(args.planners)

@@ -14,6 +14,9 @@ import sys
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Adds ``ecotraj fit`` (the fuel polynomial fitted to an engine map) and its options to the
+    subparsers ``sub``.
+    """
     p = sub.add_parser(
         "fit",
         help="fit the fuel model F(v, u) from an engine map",
@@ -54,6 +57,8 @@ def _fmt(x) -> str:
 
 
 def format_fit(r) -> str:
+    """The text report of a :class:`ecotraj.fit.FitResult` ``r``: coefficients, idle rate and
+    the fit's errors (ml/s), as ``ecotraj fit`` prints it."""
     s = r.summary()
     lines = [
         f"engine map   {s['map']}",
@@ -80,6 +85,11 @@ def format_fit(r) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Runs ``ecotraj fit`` with the parsed ``args``: fits the model, prints its coefficients and
+    errors, and writes ``--out`` (MODEL.json) and ``--plot``. Returns the exit code, 0. Bad input
+    raises an :class:`ecotraj.EcoError` subclass, which :func:`ecotraj.cli.main` turns into one line
+    on stderr and exit code 2.
+    """
     from ecotraj import InvalidParameterError
     from ecotraj.fit import fit_fuel_model, summary_json
 

@@ -11,6 +11,9 @@ from ecotraj.cli._common import fail, prepare_outputs
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Adds ``ecotraj optimum`` (the clairvoyant whole-window optimum, the bound on any controller's
+    fuel) and its options to the subparsers ``sub``.
+    """
     p = sub.add_parser(
         "optimum",
         help="the least fuel any controller can use on a window (the clairvoyant bound)",
@@ -40,6 +43,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Runs ``ecotraj optimum`` with the parsed ``args`` and prints its report. Returns the exit code:
+    0 when the solve converged or reached its iteration limit, 1 when it was infeasible or failed, 2
+    for a ``--dt`` that is not > 0. Bad input raises an :class:`ecotraj.EcoError` subclass, which
+    :func:`ecotraj.cli.main` turns into one line on stderr and exit code 2.
+    """
     import ecotraj
     from ecotraj.optimum import optimum
 

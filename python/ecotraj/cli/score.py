@@ -9,6 +9,9 @@ import sys
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Adds ``ecotraj score`` (a recorded trajectory CSV scored by other energy models) and its options
+    to the subparsers ``sub``.
+    """
     p = sub.add_parser(
         "score",
         help="score a saved trajectory with energy models (engine map, FASTSim, SUMO)",
@@ -28,6 +31,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Runs ``ecotraj score`` with the parsed ``args``: reads the trajectory, scores the ego (and the
+    leader, where the CSV has it) with each scorer, prints the fuel and L/100km or the ``--json``.
+    Returns the exit code, 0. Bad input raises an :class:`ecotraj.EcoError` subclass, which
+    :func:`ecotraj.cli.main` turns into one line on stderr and exit code 2.
+    """
     from ecotraj import scoring
     from ecotraj.simulation import _json_safe, load_vehicle
 

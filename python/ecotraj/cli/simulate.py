@@ -10,6 +10,7 @@ from ecotraj.cli._common import add_scenario_arguments, prepare_outputs, progres
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Adds ``ecotraj simulate`` (one closed-loop run) and its options to the subparsers ``sub``."""
     p = sub.add_parser(
         "simulate",
         help="run one closed loop and print its summary",
@@ -34,6 +35,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Runs ``ecotraj simulate`` with the parsed ``args``: checks every output path first, runs the
+    closed loop, prints the summary (text or ``--json``) and writes ``--csv``, ``--plot`` and the
+    optional optimum and scores. Returns the exit code, 0. Bad input raises an
+    :class:`ecotraj.EcoError` subclass, which :func:`ecotraj.cli.main` turns into one line on stderr
+    and exit code 2.
+    """
     import ecotraj
     from ecotraj.cli.report import format_summary
 

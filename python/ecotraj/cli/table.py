@@ -70,6 +70,9 @@ def _on_off(text: str) -> bool:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Adds ``ecotraj table`` (the paper's grid of runs as a resumable sweep, and its tables) and its
+    options to the subparsers ``sub``.
+    """
     from ecotraj.sweep import PAPER_GRID
 
     p = sub.add_parser(
@@ -141,6 +144,12 @@ def _fig3_scenarios(args: argparse.Namespace) -> list[tuple[str, str, str]]:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Runs ``ecotraj table`` with the parsed ``args``: the sweep (local or on a Dask scheduler), then
+    the tables and figures in ``--out``. Returns the exit code: 0, 1 when some runs failed, 3 when
+    runs of the grid are left unrecorded (the message names the command that resumes). Bad input
+    raises an :class:`ecotraj.EcoError` subclass, which :func:`ecotraj.cli.main` turns into one line
+    on stderr and exit code 2.
+    """
     from ecotraj import InvalidParameterError, sweep
 
     if args.jobs < 1:
