@@ -189,6 +189,7 @@ class PlannerBench:
 
     @property
     def solve_ms(self) -> np.ndarray:
+        """The solve time of each problem (ms), in the recorded order."""
         return np.asarray(self.raw["solve_ms"], dtype=float)
 
     def percentile(self, q: float) -> float:
@@ -197,6 +198,7 @@ class PlannerBench:
 
     @property
     def p50_ms(self) -> float:
+        """The median solve time (ms)."""
         return self.percentile(50)
 
     def summary(self) -> dict:

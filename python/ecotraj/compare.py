@@ -68,10 +68,12 @@ class Comparison:
 
     @property
     def planners(self) -> list[str]:
+        """The planners' labels, in the order they ran."""
         return list(self.results)
 
     @property
     def first(self) -> SimulationResult:
+        """The first planner's run (the baseline of the savings)."""
         return next(iter(self.results.values()))
 
     def savings(self, planner: str) -> dict:

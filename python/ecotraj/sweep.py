@@ -143,14 +143,17 @@ class RunSpec:
 
     @property
     def key(self) -> str:
+        """The run's journal key: a digest of :meth:`inputs` (a finished run with the same key is skipped)."""
         return run_key(self.inputs())
 
     @property
     def agent(self) -> str:
+        """The paper's agent name of the run (:func:`agent_name`)."""
         return agent_name(self.vehicle, self.planner, self.horizon_s, self.slope_prediction)
 
     @property
     def steps(self) -> int:
+        """The run's number of steps of ``dt_s`` over its window (at least 1)."""
         return max(1, int(round((self.end_s - self.start_s) / self.dt_s)))
 
     @property
@@ -183,6 +186,7 @@ class RunSpec:
 
     @classmethod
     def from_inputs(cls, inputs: Mapping[str, Any]) -> "RunSpec":
+        """The spec of a journal record's ``inputs`` (the inverse of :meth:`inputs`)."""
         fields = {f.name: inputs[f.name] for f in dataclasses.fields(cls) if f.name in inputs}
         fields["scorers"] = tuple(fields.get("scorers", ()))
         return cls(**fields)
@@ -855,6 +859,7 @@ class BoundSpec:
 
     @property
     def key(self) -> str:
+        """The bound's journal key: a digest of its inputs, never equal to a run's key."""
         return run_key({"kind": "bound", **self.inputs()})
 
 

@@ -107,18 +107,22 @@ class AgentRow:
 
     @property
     def fuel_rate_ml_s(self) -> float:
+        """Mean fuel rate over the agent's runs (ml/s); NaN without time."""
         return self.fuel_ml / self.time_s if self.time_s > 0 else float("nan")
 
     @property
     def l_per_100km(self) -> float:
+        """Consumption from the sums over the runs (L/100km); NaN without distance."""
         return self.fuel_ml * 100.0 / self.distance_m if self.distance_m > 0 else float("nan")
 
     @property
     def leader_l_per_100km(self) -> float:
+        """The leaders' consumption from the sums over the same runs (L/100km)."""
         return self.leader_fuel_ml * 100.0 / self.leader_distance_m if self.leader_distance_m > 0 else float("nan")
 
     @property
     def mean_speed_m_s(self) -> float:
+        """Mean speed over the agent's runs (m/s)."""
         return self.distance_m / self.time_s if self.time_s > 0 else float("nan")
 
     @property
@@ -131,6 +135,7 @@ class AgentRow:
 
     @property
     def solve_ms_mean(self) -> float:
+        """Mean solve time a step over the agent's runs (ms)."""
         return self.solve_ms_sum / self.steps if self.steps > 0 else float("nan")
 
 

@@ -17,6 +17,7 @@ CYCLE_KINDS = {"HWFET": "highway", "INDIA_HWY": "highway", "INDIA_URBAN": "stop-
 
 
 def cycle_kind(cycle: str) -> str:
+    """``highway`` or ``stop-and-go`` for a bundled cycle's name (any case), else ``other``."""
     return CYCLE_KINDS.get(str(cycle).upper(), "other")
 
 
@@ -81,6 +82,7 @@ def score_rows(specs: Sequence[Any], records: Iterable[Mapping[str, Any]], score
 
 
 def columns(scorers: Sequence[str]) -> list[str]:
+    """The score table's column names for ``scorers``: agent, kind, runs, then per scorer the saving against the leader and the QP (%) and the flagged steps."""
     cols = ["agent", "kind", "runs"]
     for name in scorers:
         cols += [f"{name} vs leader (%)", f"{name} vs QP (%)", f"{name} flagged"]
@@ -88,6 +90,7 @@ def columns(scorers: Sequence[str]) -> list[str]:
 
 
 def markdown(rows: Sequence[Mapping[str, Any]], scorers: Sequence[str], title: str) -> str:
+    """The score table of ``rows`` (from :func:`score_rows`) as Markdown under ``title``."""
     cols = columns(scorers)
 
     def cell(x: Any) -> str:
@@ -101,6 +104,7 @@ def markdown(rows: Sequence[Mapping[str, Any]], scorers: Sequence[str], title: s
 
 
 def csv_text(rows: Sequence[Mapping[str, Any]], scorers: Sequence[str]) -> str:
+    """The score table of ``rows`` as CSV text, with :func:`columns` as its header."""
     import csv
     import io
 
