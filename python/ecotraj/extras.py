@@ -19,6 +19,8 @@ EXTRAS: dict[str, tuple[str, str]] = {
     "dask": ("distributed", "sweeps on a Dask cluster"),
     "plot": ("matplotlib", "figures"),
     "pandas": ("pandas", "results as data frames"),
+    "fastsim": ("fastsim", "the FASTSim scorers"),
+    "sumo": ("sumo", "SUMO's emission models"),
 }
 
 

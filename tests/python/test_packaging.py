@@ -26,6 +26,8 @@ def run_without(module: str, *args: str) -> subprocess.CompletedProcess:
 @pytest.mark.parametrize("module, extra, args", [
     ("casadi", "nlp", ["simulate", *SHORT_FLAGS, "--planner", "nlp"]),
     ("matplotlib", "plot", ["simulate", *SHORT_FLAGS, "--plot", "fig.png"]),
+    ("fastsim", "fastsim", ["simulate", *SHORT_FLAGS, "--score", "fastsim"]),
+    ("sumo", "sumo", ["simulate", *SHORT_FLAGS, "--score", "sumo-emissions"]),
     ("distributed", "dask", ["table", "--out", "sweep", "--scheduler", "tcp://127.0.0.1:1", "--vehicles", "truck",
                              "--cycles", "HWFET", "--roads", "flat", "--planners", "qp", "--start", "100", "--end", "110"]),
 ])
@@ -94,3 +96,13 @@ def test_to_dataframe_holds_the_trajectory():
     assert list(df.columns) == list(TRAJECTORY_COLUMNS) and len(df) == r.steps
     for k in TRAJECTORY_COLUMNS:
         np.testing.assert_array_equal(df[k].to_numpy(), r.trajectory[k])
+
+
+@pytest.mark.parametrize("module, scorer", [("fastsim", "fastsim"), ("sumo", "sumo-emissions")])
+def test_a_scorer_without_its_extra_is_a_typed_error(module, scorer, monkeypatch):
+    result = ecotraj.simulate(planner="qp", **SHORT)
+    monkeypatch.setitem(sys.modules, module, None)
+    with pytest.raises(ecotraj.MissingExtraError) as e:
+        result.score(scorer)
+    assert e.value.extra == module and e.value.module == module
+    assert f"ecotraj[{module}]" in str(e.value)

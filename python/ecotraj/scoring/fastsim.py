@@ -52,11 +52,12 @@ MISS_TOLERANCE_M_S = 0.01
 
 
 def _fastsim():
+    from ecotraj.extras import require  # noqa: PLC0415 (the extra is imported on first use)
+
     try:
-        import fastsim  # noqa: PLC0415 (optional extra)
-    except ImportError as e:
-        raise EcoError("scorer `fastsim` needs FASTSim 3: pip install 'ecotraj[fastsim]'" + f" ({e})") from None
-    return fastsim
+        return require("fastsim", "scorer `fastsim`")
+    except ImportError as e:  # installed, but it does not import
+        raise EcoError(f"scorer `fastsim`: FASTSim does not import ({e})") from None
 
 
 def fastsim_vehicle(vehicle: Any, body: str = "project") -> tuple[Any, str]:

@@ -40,10 +40,12 @@ FUEL_COLUMN = 9
 def tool() -> tuple[str, dict]:
     """The ``emissionsDrivingCycle`` executable of the installed ``eclipse-sumo`` and the
     environment to run it in."""
+    from ecotraj.extras import require  # noqa: PLC0415 (the extra is imported on first use)
+
     try:
-        import sumo  # noqa: PLC0415 (optional extra)
-    except ImportError as e:
-        raise EcoError("scorer `sumo-emissions` needs SUMO: pip install 'ecotraj[sumo]'" + f" ({e})") from None
+        sumo = require("sumo", "scorer `sumo-emissions`")
+    except ImportError as e:  # installed, but it does not import
+        raise EcoError(f"scorer `sumo-emissions`: SUMO does not import ({e})") from None
     home = sumo.SUMO_HOME
     exe = os.path.join(home, "bin", "emissionsDrivingCycle")
     if not os.path.isfile(exe):
