@@ -1,4 +1,4 @@
-//! Per-run metrics of the ego and of the leader (DESIGN.md's list).
+//! Per-run metrics of the ego and of the leader.
 
 use serde::{Deserialize, Serialize};
 

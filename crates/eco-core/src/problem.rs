@@ -1,4 +1,4 @@
-//! The horizon problem a planner solves at each closed-loop step (DESIGN.md):
+//! The horizon problem a planner solves at each closed-loop step:
 //!
 //! minimise  sum_i w1 (V_i - VL_i)^2 + w2 A_i^2 + w2 B_i^2 + w3 F(V_i, U_i)
 //! s.t.      kinematics, A_i = U_i - B_i - R(V_i, G_i), S_0 = s0, V_0 = v0,
@@ -240,7 +240,7 @@ impl HorizonProblem {
         self.leader_s[i] - (s + self.band.time_headway * v)
     }
 
-    /// The full objective of DESIGN.md at a trajectory (A, B, U, V per stage).
+    /// The full objective (the module docs) at a trajectory (A, B, U, V per stage).
     pub fn objective(&self, v: &[f64], a: &[f64], u: &[f64], b: &[f64]) -> f64 {
         let w = self.weights;
         (0..self.stages())

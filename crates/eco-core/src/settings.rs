@@ -1,4 +1,4 @@
-//! Controller settings shared by every planner, and the named presets of DESIGN.md.
+//! Controller settings shared by every planner, and the named presets.
 //!
 //! Two kinds of presets. The default presets `qp`, `sqp` and `nlp` are the ones a user
 //! drives with: their plans carry the jerk limit (what is planned is what is executed) and

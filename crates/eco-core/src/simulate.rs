@@ -1,4 +1,4 @@
-//! The closed loop (Algorithm 2 of the paper, as DESIGN.md sets it out): every dt, update
+//! The closed loop (Algorithm 2 of the paper): every dt, update
 //! the leader from the cycle, predict it, set the grade, plan, execute the first control
 //! under the jerk limit and the vehicle's physical limits, and account for the fuel.
 

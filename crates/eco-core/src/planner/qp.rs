@@ -2,7 +2,7 @@
 //!
 //! minimise w1 ||VL - V||^2 + w2 ||A||^2 over S, V, A with the kinematics, the gap band on
 //! every stage and bounds on V and A. The gap band is softened by slacks under an exact L1
-//! penalty (DESIGN.md), so a plan always exists; it is the hard solution whenever one does.
+//! penalty, so a plan always exists; it is the hard solution whenever one does.
 //!
 //! Variables, stage-interleaved so the KKT matrix is banded: stage 0 holds A_0 (S_0, V_0 are
 //! the current state); stage i >= 1 holds S_i, V_i, A_i and the slacks sl_i (below d_min),

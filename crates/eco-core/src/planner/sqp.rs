@@ -1,6 +1,6 @@
 //! The energy-model-aware SQP planner on Clarabel.
 //!
-//! It solves the full horizon problem of DESIGN.md (fuel in the objective, nonlinear
+//! It solves the full horizon problem of [`crate::problem`] (fuel in the objective, nonlinear
 //! dynamics with grade, the gap band on every stage, all bounds) by sequential quadratic
 //! programming, each iteration one convex QP on Clarabel.
 //!
