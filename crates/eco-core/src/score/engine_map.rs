@@ -96,7 +96,7 @@ impl EngineMapScorer {
         Err(EcoError::param(
             "scorer.engine-map",
             format!(
-                "vehicle `{}` has no engine map: ecotraj ships the truck's only (engines/); score it with \
+                "vehicle `{}` has no engine map: ecotraj ships the truck's only; score it with \
                  polynomial, fastsim or sumo-emissions, or build an EngineMapScorer from its own BSFC map, \
                  full-load curve and drivetrain",
                 vehicle.name
