@@ -19,6 +19,8 @@ EXTRAS: dict[str, tuple[str, str]] = {
     "dask": ("distributed", "sweeps on a Dask cluster"),
     "plot": ("matplotlib", "figures"),
     "pandas": ("pandas", "results as data frames"),
+    "fastsim": ("fastsim", "the FASTSim scorers"),
+    "sumo": ("sumo", "SUMO's emission models"),
 }
 
 
@@ -26,7 +28,8 @@ class MissingExtraError(EcoError):
     """A feature needs an optional dependency that is not installed.
 
     Attributes: ``extra`` (the pip extra that installs it, e.g. ``"nlp"``) and ``module``
-    (the missing module)."""
+    (the missing module). ``what`` names the feature in the message, which also gives the
+    ``pip install`` command."""
 
     extra: str
     module: str

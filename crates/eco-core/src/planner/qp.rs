@@ -2,7 +2,7 @@
 //!
 //! minimise w1 ||VL - V||^2 + w2 ||A||^2 over S, V, A with the kinematics, the gap band on
 //! every stage and bounds on V and A. The gap band is softened by slacks under an exact L1
-//! penalty (DESIGN.md), so a plan always exists; it is the hard solution whenever one does.
+//! penalty, so a plan always exists; it is the hard solution whenever one does.
 //!
 //! Variables, stage-interleaved so the KKT matrix is banded: stage 0 holds A_0 (S_0, V_0 are
 //! the current state); stage i >= 1 holds S_i, V_i, A_i and the slacks sl_i (below d_min),
@@ -65,6 +65,11 @@ impl Default for QpSettings {
 }
 
 impl QpSettings {
+    /// Checks that the penalties and the tolerance are finite and > 0, and the Clarabel
+    /// settings.
+    ///
+    /// Errors: [`EcoError::InvalidParameter`] naming the
+    /// first setting out of range.
     pub fn validate(&self) -> Result<()> {
         crate::error::positive("penalty_below", self.penalty_below)?;
         crate::error::positive("penalty_above", self.penalty_above)?;
@@ -214,6 +219,11 @@ pub struct QpPlanner {
 }
 
 impl QpPlanner {
+    /// A QP planner with `settings`. The solver is set up at the first plan, and again when
+    /// the number of stages or the problem's rows (jerk, terminal) change.
+    ///
+    /// Errors: [`EcoError::InvalidParameter`] if the
+    /// settings are out of range ([`QpSettings::validate`]).
     pub fn new(settings: QpSettings) -> Result<Self> {
         settings.validate()?;
         Ok(QpPlanner { settings, work: None, interrupt: crate::Interrupt::never() })
