@@ -16,16 +16,19 @@ __all__ = [
     "default_preset",
     "EcoError",
     "fit_fuel_model",
+    "horizon_problem",
     "InternalError",
     "InvalidParameterError",
     "leader_trace",
     "load_fuel_model",
     "optimum",
+    "Planner",
     "planner_names",
     "PlannerError",
     "preset_names",
     "preset_settings",
     "Road",
+    "run_metrics",
     "run_safety_scenario",
     "rust_scorer_names",
     "safety_scenario_names",
@@ -248,6 +251,82 @@ def solve_horizon(planner: str, problem: Mapping[str, Any]) -> dict[str, Any]: .
 def safety_scenario_names() -> list[str]: ...
 def run_safety_scenario(
     vehicle: Vehicle, scenario: str, planner: Any, *, horizon: float = 5.0, preset: Optional[str] = None
+) -> dict[str, Any]: ...
+
+# The planner handle for host loops (crates/eco-py/src/handle.rs).
+_Leader = Optional[Sequence[float]]
+_Grade = Union[None, float, _Floats, Road, Callable[[float], float]]
+
+@final
+class Planner:
+    """A stateful planner for a host loop: the planner, its settings and its warm start."""
+
+    def __new__(
+        cls,
+        planner: str = "sqp",
+        vehicle: Union[None, str, Vehicle] = None,
+        horizon: float = 5.0,
+        preset: Optional[str] = None,
+        *,
+        dt: float = 0.1,
+        w1: Optional[float] = None,
+        w2: Optional[float] = None,
+        w3: Optional[float] = None,
+        d_min: Optional[float] = None,
+        d_max: Optional[float] = None,
+        time_headway: Optional[float] = None,
+        leader_decel: Optional[float] = None,
+    ) -> Planner: ...
+    @property
+    def name(self) -> str: ...
+    @property
+    def stages(self) -> int: ...
+    @property
+    def dt(self) -> float: ...
+    @property
+    def settings(self) -> dict[str, Any]: ...
+    def plan(self, problem: Mapping[str, Any]) -> dict[str, Any]: ...
+    def problem(
+        self,
+        s: float,
+        v: float,
+        a_prev: float = 0.0,
+        *,
+        leader: _Leader = None,
+        leader_s: Optional[_Floats] = None,
+        leader_v: Optional[_Floats] = None,
+        grade: _Grade = None,
+        set_speed: Optional[float] = None,
+        forecast: str = "constant-acceleration",
+    ) -> dict[str, Any]: ...
+    def reset(self) -> None: ...
+
+def horizon_problem(
+    s: float,
+    v: float,
+    a_prev: float = 0.0,
+    *,
+    leader: _Leader = None,
+    leader_s: Optional[_Floats] = None,
+    leader_v: Optional[_Floats] = None,
+    grade: _Grade = None,
+    set_speed: Optional[float] = None,
+    forecast: str = "constant-acceleration",
+    vehicle: Union[None, str, Vehicle] = None,
+    planner: str = "sqp",
+    horizon: float = 5.0,
+    dt: float = 0.1,
+    preset: Optional[str] = None,
+    w1: Optional[float] = None,
+    w2: Optional[float] = None,
+    w3: Optional[float] = None,
+    d_min: Optional[float] = None,
+    d_max: Optional[float] = None,
+    time_headway: Optional[float] = None,
+    leader_decel: Optional[float] = None,
+) -> dict[str, Any]: ...
+def run_metrics(
+    trajectory_json: str, dt: float, s_end: float, *, preset: str = "sqp", leader_l_per_100km: float = ...
 ) -> dict[str, Any]: ...
 
 # Scoring (crates/eco-py/src/score.rs; the friendly front end is ecotraj.scoring).

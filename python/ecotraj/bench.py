@@ -34,17 +34,23 @@ from ecotraj._core import EcoError, InvalidParameterError, UnknownNameError
 
 #: Rust planners, by their registry name.
 RUST_PLANNERS = ("qp", "sqp")
+#: The Rust planners through the stateful handle ``ecotraj.Planner``, timed in Python around
+#: ``Planner.plan(problem)`` (dict in, dict out): what a host loop such as SUMO pays a step.
+HANDLE_PLANNERS = {"qp-handle": "qp", "sqp-handle": "sqp"}
 #: NLP planners: bench name -> NlpPlanner configuration.
 NLP_PLANNERS = {"nlp": "tuned", "nlp-paper": "paper", "nlp-tuned": "tuned", "nlp-fatrop": "fatrop"}
 #: What each planner is, for the table.
 DESCRIPTIONS = {
     "qp": "Rust QP (model-agnostic: its own problem)",
     "sqp": "Rust SQP on Clarabel",
+    "qp-handle": "ecotraj.Planner('qp').plan, timed in Python",
+    "sqp-handle": "ecotraj.Planner('sqp').plan, timed in Python",
     "nlp": "IPOPT tuned (warm primal-dual)",
     "nlp-paper": "IPOPT, the paper's configuration",
     "nlp-tuned": "IPOPT tuned (warm primal-dual)",
     "nlp-fatrop": "fatrop (CasADi)",
 }
+RUST_OR_HANDLE = RUST_PLANNERS + tuple(HANDLE_PLANNERS)
 DEFAULT_PLANNERS = "qp,sqp,nlp-paper,nlp-tuned,nlp-fatrop"
 #: The planner whose objective the others are compared with.
 REFERENCE = "sqp"
@@ -59,7 +65,7 @@ def parse_planners(text: Union[str, Sequence[str]]) -> list:
     names = [p.strip() for p in (text.split(",") if isinstance(text, str) else text)]
     if not names or any(not n for n in names):
         raise InvalidParameterError(f"invalid parameter `planners`: expected a comma-separated list of names, got {text!r}")
-    known = list(RUST_PLANNERS) + list(NLP_PLANNERS)
+    known = list(RUST_PLANNERS) + list(HANDLE_PLANNERS) + list(NLP_PLANNERS)
     seen: dict = {}
     for n in names:
         if n not in known:
@@ -125,6 +131,27 @@ def solve_rust(name: str, problems: Sequence[Mapping[str, Any]]) -> dict:
     out["status"] = np.asarray(out["status"], dtype=str)
     out["solver_ms"] = out["solve_ms"]
     return out
+
+
+def solve_handle(name: str, problems: Sequence[Mapping[str, Any]]) -> dict:
+    """A Rust planner through ``ecotraj.Planner`` over the sequence, each ``plan(problem)``
+    call timed in Python (the dict conversions included), warm as in the closed loop."""
+    planner = _core.Planner(name, horizon=1.0)
+    k = len(problems)
+    res: dict = {key: np.full(k, np.nan) for key in ("solve_ms", "objective", "kkt_residual", "gap_violation")}
+    for key in ("iterations", "qp_iterations", "qp_solves"):
+        res[key] = np.zeros(k, dtype=np.uint32)
+    status = []
+    for i, p in enumerate(problems):
+        t0 = time.perf_counter()
+        r = planner.plan(p)
+        res["solve_ms"][i] = (time.perf_counter() - t0) * 1e3
+        for key in ("objective", "kkt_residual", "gap_violation", "iterations", "qp_iterations", "qp_solves"):
+            res[key][i] = r[key]
+        status.append(r["status"])
+    res["status"] = np.asarray(status, dtype=str)
+    res["solver_ms"] = res["solve_ms"]
+    return res
 
 
 def solve_nlp(config: str, problems: Sequence[Mapping[str, Any]], *, name: Optional[str] = None,
@@ -223,11 +250,11 @@ class PlannerBench:
             "p50_us_per_stage": 1e3 * self.p50_ms / self.stages,
             "solver_p50_ms": float(np.nanmedian(self.raw["solver_ms"])) if self.solve_ms.size else math.nan,
             "iterations_mean": float(np.mean(it)) if it.size else math.nan,
-            "qp_iterations_mean": float(np.mean(qpit)) if self.timed_in == "rust" and qpit.size else None,
-            "qp_solves_mean": float(np.mean(qps)) if self.timed_in == "rust" and qps.size else None,
+            "qp_iterations_mean": float(np.mean(qpit)) if self.planner in RUST_OR_HANDLE and qpit.size else None,
+            "qp_solves_mean": float(np.mean(qps)) if self.planner in RUST_OR_HANDLE and qps.size else None,
             "ratio_to_fastest": self.ratio_to_fastest,
             "objective_rel_diff_max": self.objective_rel_diff_max,
-            "same_objective": (None if self.planner == "qp" or not math.isfinite(self.objective_rel_diff_max)
+            "same_objective": (None if self.planner in ("qp", "qp-handle") or not math.isfinite(self.objective_rel_diff_max)
                                else bool(self.objective_rel_diff_max <= SAME_OBJECTIVE_RTOL)),
             "kkt_residual_max": float(np.max(kkt)) if kkt.size else None,
             "statuses": statuses,
@@ -342,6 +369,8 @@ def bench(vehicle: Any = "truck", cycle: Any = "HWFET", road: Any = "steep", *,
                 progress(name, 0, len(problems))
             if name in RUST_PLANNERS:
                 raw, where = solve_rust(name, problems), "rust"
+            elif name in HANDLE_PLANNERS:
+                raw, where = solve_handle(HANDLE_PLANNERS[name], problems), "python"
             else:
                 cb = None if progress is None else (lambda i, k, _n=name: progress(_n, i, k))
                 raw, where = solve_nlp(NLP_PLANNERS[name], problems, name=name, progress=cb), "python"

@@ -3,6 +3,7 @@
 //!
 //! - [`vehicle`], [`fuel`], [`road`], [`cycle`]: the model and its inputs;
 //! - [`problem`]: the horizon problem; [`planner`]: the planners behind one trait;
+//! - [`handle`]: a stateful planner for any host loop (SUMO, a vehicle stack);
 //! - [`simulate`](mod@simulate): the closed loop; [`metrics`]: what a run is judged by;
 //! - [`optimum`](mod@optimum): the clairvoyant whole-window optimum, the bound on any controller's fuel;
 //! - [`score`](mod@score): scoring a driven trace with energy models the planner did not optimise.
@@ -11,6 +12,7 @@ pub mod cycle;
 pub mod error;
 pub mod fit;
 pub mod fuel;
+pub mod handle;
 pub mod interrupt;
 pub mod limits;
 pub mod metrics;
@@ -30,6 +32,7 @@ pub mod vehicle;
 pub use cycle::{Cycle, LeaderTrace};
 pub use error::{EcoError, Result};
 pub use fuel::FuelModel;
+pub use handle::PlannerHandle;
 pub use interrupt::Interrupt;
 pub use metrics::{LeaderMetrics, RunMetrics, SolveStats};
 pub use optimum::{

@@ -8,6 +8,7 @@ mod arrays;
 mod bench;
 mod errors;
 mod fit;
+mod handle;
 mod objects;
 mod optimum;
 mod planner;
@@ -28,6 +29,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(optimum::optimum, m)?)?;
     m.add_function(wrap_pyfunction!(planner::planner_names, m)?)?;
     m.add_function(wrap_pyfunction!(planner::solve_horizon, m)?)?;
+    m.add_class::<handle::PyPlanner>()?;
+    m.add_function(wrap_pyfunction!(handle::horizon_problem, m)?)?;
+    m.add_function(wrap_pyfunction!(handle::run_metrics, m)?)?;
     fit::register(m)?;
     bench::register(m)?;
     score::register(m)?;

@@ -72,6 +72,37 @@ pub fn guard<T>(f: impl FnOnce() -> eco_core::Result<T>) -> Result<T, Failure> {
     }
 }
 
+/// The settings keywords a caller may override on top of a preset.
+pub struct Overrides {
+    pub w1: Option<f64>,
+    pub w2: Option<f64>,
+    pub w3: Option<f64>,
+    pub d_min: Option<f64>,
+    pub d_max: Option<f64>,
+    pub time_headway: Option<f64>,
+    pub leader_decel: Option<f64>,
+}
+
+impl Overrides {
+    /// Writes the given values over `controller`'s.
+    pub fn apply(&self, controller: &mut eco_core::ControllerSettings) {
+        let set = |to: &mut f64, x: Option<f64>| {
+            if let Some(x) = x {
+                *to = x;
+            }
+        };
+        set(&mut controller.weights.w1, self.w1);
+        set(&mut controller.weights.w2, self.w2);
+        set(&mut controller.weights.w3, self.w3);
+        set(&mut controller.band.d_min, self.d_min);
+        set(&mut controller.band.d_max, self.d_max);
+        set(&mut controller.band.time_headway, self.time_headway);
+        if let Some(x) = self.leader_decel {
+            controller.terminal = Some(eco_core::safety::TerminalStop { leader_decel: x });
+        }
+    }
+}
+
 /// Runs one closed loop. See `ecotraj.simulate` for the friendly front end.
 #[pyfunction]
 #[pyo3(signature = (vehicle, cycle, road, planner, *, horizon=5.0, dt=0.1, slope_prediction=true,
@@ -107,27 +138,7 @@ pub fn simulate<'py>(
     let planner_name = planner.name();
     let preset_name = preset.unwrap_or_else(|| eco_core::settings::default_preset(&planner_name, false).to_string());
     let mut controller = self::preset(&preset_name).map_err(to_py)?;
-    if let Some(x) = w1 {
-        controller.weights.w1 = x;
-    }
-    if let Some(x) = w2 {
-        controller.weights.w2 = x;
-    }
-    if let Some(x) = w3 {
-        controller.weights.w3 = x;
-    }
-    if let Some(x) = d_min {
-        controller.band.d_min = x;
-    }
-    if let Some(x) = d_max {
-        controller.band.d_max = x;
-    }
-    if let Some(x) = time_headway {
-        controller.band.time_headway = x;
-    }
-    if let Some(x) = leader_decel {
-        controller.terminal = Some(eco_core::safety::TerminalStop { leader_decel: x });
-    }
+    Overrides { w1, w2, w3, d_min, d_max, time_headway, leader_decel }.apply(&mut controller);
     let (ws, we) = default_window(&cycle);
     let window = (start.unwrap_or(ws), end.unwrap_or(we));
     let config = SimConfig {
@@ -295,7 +306,11 @@ fn result_to_dict<'py>(py: Python<'py>, r: &SimResult, preset_name: &str) -> PyR
 /// The settings of a named preset (`eco_core::settings::PRESET_NAMES`) as a dict.
 #[pyfunction]
 pub fn preset_settings<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyDict>> {
-    let s = preset(name).map_err(to_py)?;
+    settings_to_dict(py, &preset(name).map_err(to_py)?)
+}
+
+/// Controller settings as a dict (the keys of `preset_settings`).
+pub fn settings_to_dict<'py>(py: Python<'py>, s: &eco_core::ControllerSettings) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("w1", s.weights.w1)?;
     d.set_item("w2", s.weights.w2)?;

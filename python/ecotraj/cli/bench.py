@@ -17,7 +17,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "solve that sequence with each planner in order, warm as in the closed loop, and print the median, "
         "p95, p99 and max solve time, the iterations, each planner's ratio to the fastest and whether all "
         "reached the SQP's objective. Rust planners (qp, sqp) are timed in Rust; NLP planners around plan() "
-        "in Python. Planners: qp, sqp, nlp-paper (IPOPT in the paper's configuration), nlp-tuned (IPOPT "
+        "in Python. Planners: qp, sqp, qp-handle and sqp-handle (the same through ecotraj.Planner.plan, timed in Python: a host loop's cost), nlp-paper (IPOPT in the paper's configuration), nlp-tuned (IPOPT "
         "tuned; also nlp, as in simulate and compare), nlp-fatrop.",
     )
     g = p.add_argument_group("scenario")

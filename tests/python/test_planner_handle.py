@@ -1,0 +1,99 @@
+"""ecotraj.Planner (the stateful planner handle) and ecotraj.horizon_problem."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import ecotraj
+from ecotraj import _core
+
+
+@pytest.fixture(scope="module")
+def recorded():
+    """40 consecutive problems of the sqp closed loop (truck, HWFET, steep road)."""
+    from ecotraj.bench import record_problems
+
+    return record_problems("truck", "HWFET", "steep", horizon=5.0, steps=40)
+
+
+def test_planner_keeps_the_closed_loops_warm_start(recorded):
+    # The handle solves the recorded sequence as the closed loop's own planner does: the same
+    # objectives as solve_sequence (one Rust planner, warm from step to step).
+    loop = _core.solve_sequence("sqp", recorded)
+    planner = ecotraj.Planner("sqp", "truck", 5.0)
+    got = np.array([planner.plan(p)["objective"] for p in recorded])
+    np.testing.assert_allclose(got, loop["objective"], rtol=1e-9)
+    # After reset, the first plan equals a fresh planner's.
+    planner.reset()
+    first = planner.plan(recorded[7])
+    fresh = ecotraj.solve_horizon("sqp", recorded[7])
+    np.testing.assert_allclose(first["a"], fresh["a"], rtol=0, atol=1e-12)
+
+
+def test_settings_are_the_preset_with_the_overrides():
+    p = ecotraj.Planner("qp", vehicle=ecotraj.Vehicle.sedan(), horizon=3.0, d_max=80.0, w1=0.5)
+    s = p.settings
+    base = ecotraj.preset_settings("qp")
+    assert s["preset"] == "qp" and s["d_max"] == 80.0 and s["w1"] == 0.5
+    assert s["w2"] == base["w2"] and s["d_min"] == base["d_min"]
+    assert (p.name, p.stages, p.dt) == ("qp", 30, 0.1)
+    prob = p.problem(0.0, 10.0, leader=(50.0, 10.0, 0.0))
+    assert (prob["d_max"], prob["w1"], prob["stages"]) == (80.0, 0.5, 30)
+    assert prob["v_max"] == ecotraj.Vehicle.sedan().v_max
+
+
+def test_horizon_problem_predicts_the_leader_and_evaluates_the_grade():
+    # Leader at 12 m/s braking at 2 m/s^2: v_i = max(12 - 0.2 i, 0), s_i = s_0 + sum_{j<=i} v_j dt.
+    prob = ecotraj.horizon_problem(100.0, 15.0, 0.3, leader=(160.0, 12.0, -2.0), grade=lambda s: 1e-4 * (s - 100.0),
+                                   horizon=8.0)
+    i = np.arange(80)
+    v = np.maximum(12.0 - 0.2 * i, 0.0)
+    s = 160.0 + np.concatenate([[0.0], np.cumsum(v[1:] * 0.1)])
+    np.testing.assert_allclose(prob["leader_v"], v, atol=1e-12)
+    np.testing.assert_allclose(prob["leader_s"], s, atol=1e-9)
+    # Before any plan the grade is taken at s + v t.
+    np.testing.assert_allclose(prob["grade"], 1e-4 * 15.0 * 0.1 * i, atol=1e-15)
+    assert (prob["s0"], prob["v0"], prob["a_prev"]) == (100.0, 15.0, 0.3)
+    # The same problem solved: a usable plan starting at the state.
+    plan = ecotraj.solve_horizon("sqp", prob)
+    assert plan["status"] != "failed" and plan["s"][0] == 100.0
+
+
+def test_without_a_leader_the_planner_cruises_at_the_set_speed():
+    # A virtual leader at the set speed at the band's upper side: from 15 m/s the ego speeds
+    # up to 20 m/s and holds it, never beyond.
+    planner = ecotraj.Planner("sqp", "truck", 5.0)
+    s, v, a = 0.0, 15.0, 0.0
+    for _ in range(400):
+        prob = planner.problem(s, v, a, set_speed=20.0, grade=0.0)
+        d = prob["leader_s"][0] - (s + prob["time_headway"] * v)
+        assert math.isclose(d, prob["d_max"]) and prob["v_max"] == 20.0
+        plan = planner.plan(prob)
+        assert plan["status"] != "failed"
+        a = float(plan["a"][0])
+        s, v = s + v * 0.1 + 0.5 * a * 0.01, v + a * 0.1
+    assert abs(v - 20.0) < 0.1 and v <= 20.0 + 1e-6
+
+
+def test_bad_input_is_a_typed_error():
+    with pytest.raises(ecotraj.UnknownNameError):
+        ecotraj.Planner("mpc")
+    with pytest.raises(ecotraj.UnknownNameError):
+        ecotraj.Planner("sqp", vehicle="bus")
+    with pytest.raises(ecotraj.InvalidParameterError, match="horizon"):
+        ecotraj.Planner("sqp", horizon=0.1)
+    with pytest.raises(ecotraj.UnknownNameError, match="forecast"):
+        ecotraj.horizon_problem(0.0, 10.0, leader=(50.0, 10.0, 0.0), forecast="oracle")
+    with pytest.raises(ecotraj.InvalidParameterError, match="leader"):
+        ecotraj.horizon_problem(0.0, 10.0, leader=(50.0, 10.0))
+    with pytest.raises(ecotraj.InvalidParameterError, match="grade"):
+        ecotraj.horizon_problem(0.0, 10.0, grade=[0.0, 0.1])
+    with pytest.raises(ecotraj.InvalidParameterError, match="grade"):
+        ecotraj.horizon_problem(0.0, 10.0, grade=lambda s: float("nan"))
+    with pytest.raises(ecotraj.InvalidParameterError, match="leader"):
+        ecotraj.horizon_problem(0.0, 10.0, leader=(float("nan"), 10.0, 0.0))
+    with pytest.raises(ecotraj.InvalidParameterError):
+        ecotraj.Planner().plan({"dt": 0.1})
