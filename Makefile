@@ -80,7 +80,7 @@ test-dist: ## Build the sdist, a wheel from it in a clean folder, install it in 
 	@echo "cargo package -p eco-core: the crate builds from its package alone"
 
 docs: ## The HTML API reference of the Python package (pdoc) into target/docs, and rustdoc of eco-core
-	$(PYTHON) -m pdoc -o target/docs/python ecotraj ecotraj._core $(addprefix ecotraj.,simulation compare fit optimum sweep tables journal bench plots nlp extras safety)
+	$(PYTHON) -m pdoc -o target/docs/python ecotraj ecotraj._core $(addprefix ecotraj.,simulation compare fit optimum sweep tables journal bench plots nlp extras safety sumo)
 	RUSTDOCFLAGS="-D warnings" $(CARGO) doc -p eco-core -p eco-c --no-deps
 	@echo "API reference: target/docs/python/index.html, target/doc/eco_core/index.html"
 

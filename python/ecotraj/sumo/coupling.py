@@ -11,7 +11,10 @@ What the coupling assumes (README, "SUMO co-simulation"):
 - Lights: a red light ahead, or a yellow one the ego can still stop for at its comfort
   deceleration, is a stopped virtual leader at the stop line (``vehicle.getNextTLS``).
 - No leader and no light: the planner cruises at the lane's speed limit (at most the
-  vehicle's v_max) behind a virtual leader at that speed (``eco_core::handle::Leader::None``).
+  vehicle's v_max) behind a virtual leader at that speed, at the band's upper side
+  (``eco_core::handle::Leader::None``). With a leader, each stage's forecast is the nearer of
+  the leader's and the virtual one's: a leader far ahead and faster than the limit does not
+  pull the ego beyond it. The speed limit is the problem's v_max.
 - The grade ahead comes from the network's lane shapes with z along the ego's route
   (:mod:`ecotraj.sumo.route`), evaluated along the last plan shifted one stage.
 - Execution: the plan's first acceleration, within the vehicle's physical limits, commanded
@@ -46,7 +49,8 @@ DRIVERS = SUMO_DRIVERS + PLANNER_DRIVERS
 LOOKAHEAD_M = 300.0
 #: SUMO step (s): ecotraj plans at every step.
 STEP_S = 0.1
-#: Vehicles departing up to this long after the ego count as its followers (s).
+#: Vehicles departing up to this long after the ego, where it departed, count as its
+#: followers: the traffic an eco ego may hold up (s).
 FOLLOWER_WINDOW_S = 60.0
 #: How long the run waits for the ego to depart (s of simulated time past its load).
 EGO_WAIT_S = 3600.0
@@ -263,6 +267,19 @@ def _loop(traci: Any, via: str, sumocfg: str, ego: str, driver: str, veh: Any, p
     if not nets:
         raise _sumo_error(f"{sumocfg} names no net-file")
     profile = RouteProfile.of_vehicle(traci, ego, nets[0])
+    ego_depart = departed_at[ego]
+    first_edge = V.getRoute(ego)[0]
+    followers: set = set()
+    arrived_at: dict = {}
+
+    def track(now: float) -> None:
+        for vid in S.getDepartedIDList():
+            departed_at[vid] = now
+            if now <= ego_depart + FOLLOWER_WINDOW_S and V.getRoute(vid)[0] == first_edge:
+                followers.add(vid)
+        for vid in S.getArrivedIDList():
+            arrived_at[vid] = now
+
     pos0 = V.getLanePosition(ego) - V.getDistance(ego)
     ego_type = V.getTypeID(ego)
     min_gap = V.getMinGap(ego)
@@ -334,7 +351,17 @@ def _loop(traci: Any, via: str, sumocfg: str, ego: str, driver: str, veh: Any, p
         phys_lo, phys_hi = -veh.b_max - r, veh.u_max - r
         if planner is not None:
             t_plan = time.perf_counter()
-            problem = planner.problem(s, v, a_prev, leader=leader, set_speed=allowed, grade=profile.road)
+            # The forecast: the leader's (a light's), or the virtual leader that cruises at the
+            # speed limit where that one is nearer (a leader far ahead and faster does not pull).
+            cruise = planner.problem(s, v, a_prev, set_speed=allowed)
+            if leader is not None:
+                real = planner.problem(s, v, a_prev, leader=leader)
+                nearer = real["leader_s"] <= cruise["leader_s"]
+                problem = planner.problem(s, v, a_prev, leader_s=np.where(nearer, real["leader_s"], cruise["leader_s"]),
+                                          leader_v=np.where(nearer, real["leader_v"], cruise["leader_v"]),
+                                          grade=profile.road)
+            else:
+                problem = planner.problem(s, v, a_prev, set_speed=allowed, grade=profile.road)
             problem["v_max"] = allowed
             plan = planner.plan(problem)
             a_cmd = float(plan["a"][0])
@@ -391,8 +418,7 @@ def _loop(traci: Any, via: str, sumocfg: str, ego: str, driver: str, veh: Any, p
 
         traci.simulationStep()
         now2 = S.getTime()
-        for vid in S.getDepartedIDList():
-            departed_at[vid] = now2
+        track(now2)
         colliding = ego in S.getCollidingVehiclesIDList()
         if colliding and not colliding_before:
             collisions += 1
@@ -419,26 +445,18 @@ def _loop(traci: Any, via: str, sumocfg: str, ego: str, driver: str, veh: Any, p
     wall = time.perf_counter() - started
     sim_s = S.getTime() - t0
     s_end = pos0 + V.getDistance(ego) if ego in V.getIDList() else rec["s"][-1] + rec["v"][-1] * dt
-    # The followers: vehicles departing after the ego within FOLLOWER_WINDOW_S; run on until
-    # they arrive (SUMO's traffic only, the ego has left).
-    ego_depart = departed_at[ego]
-    followers = {vid for vid, t in departed_at.items() if vid != ego and ego_depart < t <= ego_depart + FOLLOWER_WINDOW_S}
-    arrived_at: dict = {}
+    # Run on until the followers arrive (SUMO's traffic only: the ego has left).
     horizon_end = S.getTime() + 1800.0
     while lost is None:
         pending = [f for f in followers if f not in arrived_at]
         if S.getMinExpectedNumber() <= 0 or S.getTime() >= horizon_end or (end is not None and S.getTime() >= end):
             break
+        if config_end is not None and S.getTime() >= config_end - 1e-9:
+            break
         if not pending and S.getTime() >= ego_depart + FOLLOWER_WINDOW_S:
             break
         traci.simulationStep()
-        now2 = S.getTime()
-        for vid in S.getDepartedIDList():
-            departed_at[vid] = now2
-            if ego_depart < now2 <= ego_depart + FOLLOWER_WINDOW_S:
-                followers.add(vid)
-        for vid in S.getArrivedIDList():
-            arrived_at[vid] = now2
+        track(S.getTime())
     trips = [arrived_at[f] - departed_at[f] for f in followers if f in arrived_at]
     result = _result(rec, leaders, dt, s_end, settings_preset, judge, driver, veh, sumocfg, ego, via, collisions,
                      emergency_reports, others_emergency, fuel_sumo_mg / 1000.0 / density, sumo_class, trips,

@@ -71,7 +71,7 @@ def _write_highway(folder: str) -> None:
     nodes = [f'<node id="m{int(x)}" x="{x:.1f}" y="0" z="{_elevation(x):.3f}" type="priority"/>' for x in xs]
     edges = []
     for a, b in zip(xs, xs[1:]):
-        edges.append(f'<edge id="e{int(a)}" from="m{int(a)}" to="m{int(b)}" numLanes="2" speed="25.0"/>')
+        edges.append(f'<edge id="e{int(a)}" from="m{int(a)}" to="m{int(b)}" numLanes="2" speed="25.0" priority="3"/>')
     for x, r in ramps.items():
         nodes.append(f'<node id="{r}s" x="{x - 600:.1f}" y="-120" z="{_elevation(x - 600):.3f}" type="priority"/>')
         edges.append(f'<edge id="{r}" from="{r}s" to="m{int(x)}" numLanes="1" speed="22.0" priority="1"/>')
@@ -79,8 +79,8 @@ def _write_highway(folder: str) -> None:
     _xml(os.path.join(folder, "net.edg.xml"), "edges", edges)
     main = " ".join(f"e{int(a)}" for a in xs[:-1])
     routes = _ego_types() + [
-        '<vType id="car" vClass="passenger" speedDev="0.1" emissionClass="HBEFA4/PC_petrol_Euro-6ab"/>',
-        '<vType id="lorry" vClass="truck" speedDev="0.05" maxSpeed="25.0"/>',
+        '<vType id="car" vClass="passenger" speedDev="0.1" sigma="0" emissionClass="HBEFA4/PC_petrol_Euro-6ab"/>',
+        '<vType id="lorry" vClass="truck" speedDev="0.05" sigma="0" maxSpeed="25.0"/>',
         f'<route id="main" edges="{main}"/>',
     ]
     for x, r in ramps.items():
@@ -116,7 +116,7 @@ def _write_arterial(folder: str) -> None:
     _xml(os.path.join(folder, "net.edg.xml"), "edges", edges)
     main = " ".join(f"a{i}" for i in range(len(xs) - 1))
     routes = _ego_types() + [
-        '<vType id="car" vClass="passenger" speedDev="0.1" emissionClass="HBEFA4/PC_petrol_Euro-6ab"/>',
+        '<vType id="car" vClass="passenger" speedDev="0.1" sigma="0" emissionClass="HBEFA4/PC_petrol_Euro-6ab"/>',
         f'<route id="main" edges="{main}"/>',
     ]
     for i in cross:
