@@ -104,5 +104,5 @@ def _report(r) -> str:
         f"leaders seen {e['leaders_seen']}; followers' mean travel time {f(e['followers_travel_time_s'], 1)} s "
         f"({e['followers_arrived']} of {e['followers']} arrived)",
         f"planner {f(s['planner_ms_per_step'], 3)} ms a step; {f(s['sim_s'], 1)} s simulated in {f(s['wall_s'], 2)} s "
-        f"(real-time factor {f(s['real_time_factor'], 1)})",
+        f"(real-time factor {f(s['real_time_factor'], 1)}; {f(s['real_time_factor_cpu'], 1)} over CPU time)",
     ]) + "\n"

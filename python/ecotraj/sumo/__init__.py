@@ -76,6 +76,7 @@ class SumoComparison:
             "sumo_emission_class": first["sumo_emission_class"],
             "planners": list(self.runs),
             "runs": {d: {"ego": r.summary["ego"], "real_time_factor": r.summary["real_time_factor"],
+                         "real_time_factor_cpu": r.summary["real_time_factor_cpu"],
                          "planner_ms_per_step": r.summary["planner_ms_per_step"], "wall_s": r.summary["wall_s"],
                          "sim_s": r.summary["sim_s"], "ended": r.summary["ended"],
                          "others_emergency_braking_steps": r.summary["others_emergency_braking_steps"],
@@ -117,7 +118,8 @@ class SumoComparison:
             lines.append(f"{label:<34}" + "".join(f"{cell(self.runs[n].summary['ego'].get(key), digits):>{width}}"
                                                   for n in names))
         for label, key, digits in (("planner ms a step", "planner_ms_per_step", 3),
-                                   ("real-time factor", "real_time_factor", 1)):
+                                   ("real-time factor (wall)", "real_time_factor", 1),
+                                   ("real-time factor (CPU)", "real_time_factor_cpu", 1)):
             lines.append(f"{label:<34}" + "".join(f"{cell(self.runs[n].summary[key], digits):>{width}}" for n in names))
         ended = [f"{n}: {r.summary['ended']}" for n, r in self.runs.items() if r.summary["ended"] != "arrived"]
         if ended:

@@ -312,6 +312,7 @@ def _loop(traci: Any, via: str, sumocfg: str, ego: str, driver: str, veh: Any, p
     end_value = _config_value(sumocfg, "end")
     config_end = float(end_value) if end_value not in (None, "", "-1") else None
     started = time.perf_counter()
+    started_cpu = time.process_time()
     planner_s = 0.0
     t0 = S.getTime()
     while True:
@@ -443,6 +444,7 @@ def _loop(traci: Any, via: str, sumocfg: str, ego: str, driver: str, veh: Any, p
         if lost:
             break
     wall = time.perf_counter() - started
+    cpu = time.process_time() - started_cpu
     sim_s = S.getTime() - t0
     s_end = pos0 + V.getDistance(ego) if ego in V.getIDList() else rec["s"][-1] + rec["v"][-1] * dt
     # Run on until the followers arrive (SUMO's traffic only: the ego has left).
@@ -460,7 +462,7 @@ def _loop(traci: Any, via: str, sumocfg: str, ego: str, driver: str, veh: Any, p
     trips = [arrived_at[f] - departed_at[f] for f in followers if f in arrived_at]
     result = _result(rec, leaders, dt, s_end, settings_preset, judge, driver, veh, sumocfg, ego, via, collisions,
                      emergency_reports, others_emergency, fuel_sumo_mg / 1000.0 / density, sumo_class, trips,
-                     len(followers), wall, planner_s, sim_s, lost or ("end" if reached_end else "arrived"))
+                     len(followers), wall, cpu, planner_s, sim_s, lost or ("end" if reached_end else "arrived"))
     if lost:
         raise _sumo_error(lost + " (what it recorded is kept)", result)
     return result
@@ -469,7 +471,7 @@ def _loop(traci: Any, via: str, sumocfg: str, ego: str, driver: str, veh: Any, p
 def _result(rec: dict, leaders: list, dt: float, s_end: float, preset: str, judge: dict, driver: str, veh: Any,
             sumocfg: str, ego: str, via: str, collisions: int, emergency_reports: int, others_emergency: int,
             fuel_sumo_ml: float, sumo_class: Optional[str], trips: list, followers: int, wall: float,
-            planner_s: float, sim_s: float, ended: str) -> SumoRun:
+            cpu: float, planner_s: float, sim_s: float, ended: str) -> SumoRun:
     steps = len(rec["time"])
     if steps < 2:
         raise _sumo_error(f"ego `{ego}` left the network after {steps} step(s): nothing to report")
@@ -534,5 +536,9 @@ def _result(rec: dict, leaders: list, dt: float, s_end: float, preset: str, judg
         "planner_s": planner_s,
         "planner_ms_per_step": 1e3 * planner_s / steps,
         "real_time_factor": sim_s / wall if wall > 0 else math.nan,
+        # The same over this process's CPU time: what the run costs on a machine shared with
+        # other work (wall time then includes waiting for a core).
+        "cpu_s": cpu,
+        "real_time_factor_cpu": sim_s / cpu if cpu > 0 else math.nan,
     }
     return SumoRun(summary=summary, trajectory=traj, leaders=leaders)
