@@ -303,7 +303,8 @@ class Benchmark:
             f"{sc['vehicle']} following {sc['cycle']} ({sc['start_s']:g}..{sc['end_s']:g} s) on {sc['road']} road; "
             f"{sc['steps']} horizon problems recorded from the sqp closed loop, solved in order by each planner, "
             "warm as in the closed loop",
-            "Rust planners (qp, sqp) timed in Rust without Python overhead; NLP planners timed around plan() in "
+            "Rust planners (qp, sqp) timed in Rust without Python overhead; qp-handle, sqp-handle timed around "
+            "ecotraj.Planner.plan() in Python (dict in, dict out); NLP planners timed around plan() in "
             "Python (CasADi call with packing and unpacking)",
             f"load average {' '.join(f'{x:.2f}' for x in self.load_before)} before, "
             f"{' '.join(f'{x:.2f}' for x in self.load_after)} after ({os.cpu_count()} CPUs); timings vary with load",
@@ -395,6 +396,7 @@ def bench(vehicle: Any = "truck", cycle: Any = "HWFET", road: Any = "steep", *,
         "horizons_s": hs,
         "planners": names,
         "recorded_from": "sqp",
-        "timing": {"rust": "in Rust around Planner::plan, no Python", "python": "in Python around NlpPlanner.plan()"},
+        "timing": {"rust": "in Rust around Planner::plan, no Python",
+                   "python": "in Python around NlpPlanner.plan() or ecotraj.Planner.plan()"},
     }
     return Benchmark(scenario, runs, tuple(load_before), tuple(os.getloadavg()))
