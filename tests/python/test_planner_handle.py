@@ -97,3 +97,31 @@ def test_bad_input_is_a_typed_error():
         ecotraj.horizon_problem(0.0, 10.0, leader=(float("nan"), 10.0, 0.0))
     with pytest.raises(ecotraj.InvalidParameterError):
         ecotraj.Planner().plan({"dt": 0.1})
+
+
+def test_the_gil_is_released_during_the_solve():
+    # A 400-stage problem solved cold (a planner set-up and a long solve, well over 100 ms):
+    # another Python thread keeps running meanwhile, which it could not with the GIL held.
+    import threading
+    import time
+
+    prob = ecotraj.horizon_problem(0.0, 20.0, leader=(60.0, 20.0, -0.5), grade=0.01, horizon=40.0)
+    span = {}
+
+    def solve():
+        planner = ecotraj.Planner("sqp", horizon=40.0)
+        span["start"] = time.perf_counter()
+        planner.plan(prob)
+        span["end"] = time.perf_counter()
+
+    worker = threading.Thread(target=solve)
+    samples = []
+    worker.start()
+    while worker.is_alive():
+        samples.append(time.perf_counter())
+        time.sleep(0.001)
+    worker.join()
+    a, b = span["start"], span["end"]
+    assert b - a > 0.05
+    middle = [x for x in samples if a + 0.25 * (b - a) < x < b - 0.25 * (b - a)]
+    assert middle, "no other thread ran during the solve"

@@ -113,6 +113,16 @@ def _cli(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run(["ecotraj", "sumo", *args], capture_output=True, text=True, check=False)
 
 
+def _run(capfd, *args: str) -> subprocess.CompletedProcess:
+    """``ecotraj sumo ARGS`` in this process (libsumo's own output included: fd-level capture)."""
+    from ecotraj.cli import main
+
+    capfd.readouterr()
+    code = main(["sumo", *args])
+    out, err = capfd.readouterr()
+    return subprocess.CompletedProcess(args, code, out, err)
+
+
 def _one_line_error(done: subprocess.CompletedProcess, *words: str) -> None:
     assert done.returncode == 2, done.stderr
     lines = done.stderr.strip().splitlines()
@@ -127,17 +137,18 @@ def test_cli_lists_the_bundled_scenarios():
     assert "highway-hills" in done.stdout and "arterial-lights" in done.stdout
 
 
-def test_bad_input_is_one_line_and_exit_2(small, tmp_path):
+def test_bad_input_is_one_line_and_exit_2(small, tmp_path, capfd):
+    # The console script once; the other cases in this process (faster, same main()).
     _one_line_error(_cli("--sumocfg", str(tmp_path / "none.sumocfg")), "no such file")
     broken = tmp_path / "broken.sumocfg"
     broken.write_text("<configuration><input>")
-    _one_line_error(_cli("--sumocfg", str(broken)), "not valid XML")
+    _one_line_error(_run(capfd, "--sumocfg", str(broken)), "not valid XML")
     missing_net = tmp_path / "nonet.sumocfg"
     missing_net.write_text('<configuration><input><net-file value="absent.net.xml"/></input></configuration>')
-    _one_line_error(_cli("--sumocfg", str(missing_net)), "SUMO refused")
-    _one_line_error(_cli("--sumocfg", small, "--ego", "nobody", "--end", "10"), "unknown ego `nobody`")
-    _one_line_error(_cli("--scenario", "moon"), "unknown scenario `moon`")
-    _one_line_error(_cli("--sumocfg", small, "--driver", "pid"), "unknown driver `pid`")
+    _one_line_error(_run(capfd, "--sumocfg", str(missing_net)), "SUMO refused", "absent.net.xml")
+    _one_line_error(_run(capfd, "--sumocfg", small, "--ego", "nobody", "--end", "10"), "unknown ego `nobody`")
+    _one_line_error(_run(capfd, "--scenario", "moon"), "unknown scenario `moon`")
+    _one_line_error(_run(capfd, "--sumocfg", small, "--driver", "pid"), "unknown driver `pid`")
 
 
 def test_bad_input_in_python_is_typed(small, tmp_path):
@@ -147,7 +158,7 @@ def test_bad_input_in_python_is_typed(small, tmp_path):
         ecotraj.sumo.run(sumocfg=small, ego="nobody", end=10.0)
 
 
-def test_a_run_that_sumo_ends_early_keeps_what_it_recorded(tmp_path):
+def test_a_run_that_sumo_ends_early_keeps_what_it_recorded(tmp_path, capfd):
     # SUMO's own end time (20 s) stops the run while the ego is on its way: the error names
     # it, and the record up to there is kept and written.
     cfg = _write_small(str(tmp_path), end=20.0)
@@ -155,7 +166,7 @@ def test_a_run_that_sumo_ends_early_keeps_what_it_recorded(tmp_path):
         ecotraj.sumo.run(sumocfg=cfg, driver="qp")
     assert e.value.result is not None and e.value.result.steps > 100
     out = tmp_path / "partial.csv"
-    done = _cli("--sumocfg", cfg, "--driver", "qp", "--csv", str(out))
+    done = _run(capfd, "--sumocfg", cfg, "--driver", "qp", "--csv", str(out))
     _one_line_error(done)
     with open(out, newline="") as f:
         rows = list(csv.reader(f))
@@ -173,6 +184,16 @@ def test_without_a_leader_the_ego_cruises_at_the_speed_limit(tmp_path):
     # The lane allows 25 m/s: the ego gets there and never beyond.
     assert t["v"].max() <= 25.0 + 1e-6
     assert t["v"][-50:].min() > 24.0
+
+
+def test_the_ego_added_on_a_route(small, capfd):
+    # --route adds the ego (here `guest`) to the user's scenario on the given edges.
+    done = _run(capfd, "--sumocfg", small, "--ego", "guest", "--route", "e1,e2,e3", "--depart", "2", "--driver", "qp",
+                "--end", "40", "--json")
+    assert done.returncode == 0, done.stderr
+    out = json.loads(done.stdout)
+    assert out["ego_id"] == "guest" and out["ended"] in ("arrived", "end")
+    _one_line_error(_run(capfd, "--sumocfg", small, "--ego", "guest", "--route", "e1,nowhere", "--end", "10"), "guest")
 
 
 def test_sumo_missing_names_the_extra(tmp_path):
