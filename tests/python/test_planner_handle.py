@@ -57,6 +57,10 @@ def test_horizon_problem_predicts_the_leader_and_evaluates_the_grade():
     # Before any plan the grade is taken at s + v t.
     np.testing.assert_allclose(prob["grade"], 1e-4 * 15.0 * 0.1 * i, atol=1e-15)
     assert (prob["s0"], prob["v0"], prob["a_prev"]) == (100.0, 15.0, 0.3)
+    # A Road is a function of s too, evaluated in Rust.
+    road = ecotraj.Road.steep()
+    by_road = ecotraj.horizon_problem(100.0, 15.0, leader=(160.0, 12.0, -2.0), grade=road, horizon=8.0)
+    np.testing.assert_allclose(by_road["grade"], road.grade(100.0 + 15.0 * 0.1 * i), rtol=0, atol=1e-15)
     # The same problem solved: a usable plan starting at the state.
     plan = ecotraj.solve_horizon("sqp", prob)
     assert plan["status"] != "failed" and plan["s"][0] == 100.0

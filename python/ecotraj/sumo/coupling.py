@@ -281,10 +281,7 @@ def _loop(traci: Any, via: str, sumocfg: str, ego: str, driver: str, veh: Any, p
             arrived_at[vid] = now
 
     pos0 = V.getLanePosition(ego) - V.getDistance(ego)
-    ego_type = V.getTypeID(ego)
     min_gap = V.getMinGap(ego)
-    if sumo_class:
-        V.setEmissionClass(ego, sumo_class)
     if driver == "idm":
         if idm_type is None:
             if "ego_idm" in traci.vehicletype.getIDList():
@@ -293,6 +290,8 @@ def _loop(traci: Any, via: str, sumocfg: str, ego: str, driver: str, veh: Any, p
                 raise _sumo_error(f"driver `idm`: the scenario has no IDM vehicle type for the ego; pass idm_type "
                                   f"(a vType with carFollowModel=\"IDM\" in {sumocfg})")
         V.setType(ego, idm_type)
+    if sumo_class:
+        V.setEmissionClass(ego, sumo_class)
     if planner is not None:
         V.setSpeedMode(ego, 0)
     v_max = veh.v_max

@@ -5,7 +5,6 @@ are placed at its length over its geometric length), so that they match SUMO's o
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
@@ -71,8 +70,3 @@ class RouteProfile:
         net = sumolib().net.readNet(net_file, withInternal=True)
         return cls.of_route(net, list(traci.vehicle.getRoute(vehicle)))
 
-
-def max_grade(profile: RouteProfile, step: float = 10.0) -> float:
-    """The steepest grade along the profile (rad), sampled every ``step`` m."""
-    s = np.arange(0.0, profile.length_m, step)
-    return float(np.max(np.abs(profile.road.grade(s)))) if s.size else math.nan
