@@ -3,8 +3,9 @@ in the nodes' z), ``netconvert`` from the ``eclipse-sumo`` package into a networ
 file with seeded traffic flows and the ego, and a ``.sumocfg`` tying them together.
 
 - ``highway-hills``: 10 km of two-lane motorway (25 m/s) over a rolling elevation profile
-  (three sine waves, grades up to about 4 %), two on-ramps whose traffic merges in front of
-  the ego (cut-ins), 1100 vehicles/h on the main road.
+  (three sine waves sampled every 250 m: about 35 m of relief, grades up to 9.6 %), two
+  on-ramps whose traffic merges in front of the ego (cut-ins), 1100 vehicles/h on the main
+  road.
 - ``arterial-lights``: 3 km of two-lane urban arterial (13.9 m/s) with 6 signalised
   intersections every 450 m (SUMO's static programmes, 90 s cycles) and cross traffic.
 
