@@ -49,16 +49,31 @@ pub struct Ego {
 pub enum Leader<'a> {
     /// Its current position (m, on the ego's route), speed (m/s) and acceleration (m/s^2);
     /// the horizon is predicted with the constant-acceleration forecast, stopping at v = 0.
-    State { s: f64, v: f64, a: f64 },
+    State {
+        /// Position (m, on the ego's route).
+        s: f64,
+        /// Speed (m/s).
+        v: f64,
+        /// Acceleration (m/s^2).
+        a: f64,
+    },
     /// Its forecast per stage (positions and speeds, one per stage).
-    Forecast { s: &'a [f64], v: &'a [f64] },
+    Forecast {
+        /// Positions (m), one per stage.
+        s: &'a [f64],
+        /// Speeds (m/s), one per stage.
+        v: &'a [f64],
+    },
     /// No vehicle ahead: the ego cruises at `set_speed` (m/s, at most the vehicle's v_max).
     /// The problem then has a virtual leader driving at the set speed whose headway term
     /// starts at the band's upper side d_max: an ego at the set speed keeps the band exactly,
     /// a slower one is pulled up to it by the band's upper side (speed tracking alone is too
     /// weak against the fuel term), and a faster one is 90 m from the lower side. The set
     /// speed is also the problem's speed limit.
-    None { set_speed: f64 },
+    None {
+        /// The cruise speed (m/s).
+        set_speed: f64,
+    },
 }
 
 /// A leader forecast by name (`FORECAST_NAMES`) from the leader's current state: positions and
