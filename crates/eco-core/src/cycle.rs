@@ -242,25 +242,6 @@ impl LeaderTrace {
     }
 }
 
-/// Predicts the leader over `out_s.len()` stages from its current (s, v, a) at constant
-/// acceleration, in the discretisation of its trace (`LeaderTrace`: s_{k+1} = s_k +
-/// v_{k+1} dt), so that a leader that does keep its acceleration is predicted exactly. With
-/// `stop_at_zero` a braking leader stops at v = 0 instead of reversing.
-pub fn predict_leader(s: f64, v: f64, a: f64, dt: f64, stop_at_zero: bool, out_s: &mut [f64], out_v: &mut [f64]) {
-    let mut si = s;
-    for (i, (os, ov)) in out_s.iter_mut().zip(out_v.iter_mut()).enumerate() {
-        let mut vi = v + a * dt * i as f64;
-        if stop_at_zero {
-            vi = vi.max(0.0);
-        }
-        if i > 0 {
-            si += vi * dt;
-        }
-        *os = si;
-        *ov = vi;
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -271,31 +252,6 @@ mod tests {
             let c = Cycle::standard(name).unwrap();
             assert!(c.duration() >= te, "{name}: {} < {te}", c.duration());
             assert!(ts < te);
-        }
-    }
-
-    #[test]
-    fn prediction_stops_at_zero() {
-        let mut s = [0.0; 50];
-        let mut v = [0.0; 50];
-        predict_leader(0.0, 2.0, -1.0, 0.1, true, &mut s, &mut v);
-        assert_eq!(v[49], 0.0);
-        // sum of the positive speeds 1.9, 1.8, ..., 0.1 times dt
-        assert!((s[49] - 1.9).abs() < 1e-12);
-        assert!(v.iter().all(|&x| x >= 0.0));
-        predict_leader(0.0, 2.0, -1.0, 0.1, false, &mut s, &mut v);
-        assert!(v[49] < 0.0);
-    }
-
-    #[test]
-    fn prediction_matches_a_leader_that_keeps_its_acceleration() {
-        let c = Cycle::new("ramp", vec![0.0, 10.0], vec![5.0, 15.0]).unwrap();
-        let t = LeaderTrace::from_cycle(&c, 0.1).unwrap();
-        let mut s = [0.0; 30];
-        let mut v = [0.0; 30];
-        predict_leader(t.s[20], t.v[20], t.a[20], 0.1, true, &mut s, &mut v);
-        for i in 0..30 {
-            assert!((s[i] - t.s[20 + i]).abs() < 1e-9 && (v[i] - t.v[20 + i]).abs() < 1e-12);
         }
     }
 

@@ -14,6 +14,7 @@
 pub mod cycle;
 pub mod error;
 pub mod fit;
+pub mod forecast;
 pub mod fuel;
 pub mod handle;
 pub mod interrupt;
@@ -35,6 +36,7 @@ pub mod vehicle;
 
 pub use cycle::{Cycle, LeaderTrace};
 pub use error::{EcoError, Result};
+pub use forecast::Forecast;
 pub use fuel::FuelModel;
 pub use handle::PlannerHandle;
 pub use interrupt::Interrupt;

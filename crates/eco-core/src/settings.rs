@@ -9,6 +9,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{positive, EcoError, Result};
+use crate::forecast::Forecast;
 use crate::problem::{GapBand, Weights};
 use crate::safety::TerminalStop;
 
@@ -55,6 +56,10 @@ pub struct ControllerSettings {
     /// Emergency braking beyond the comfort limits. Default [`EmergencySettings::default`].
     #[serde(default)]
     pub emergency: EmergencySettings,
+    /// How the leader is predicted over the horizon. Default: constant acceleration (the
+    /// paper's; every preset).
+    #[serde(default)]
+    pub forecast: Forecast,
 }
 
 /// The preset names, default presets first.
@@ -82,6 +87,7 @@ pub fn preset(name: &str) -> Result<ControllerSettings> {
         plan_jerk: safe,
         terminal: safe.then(TerminalStop::default),
         emergency: EmergencySettings::default(),
+        forecast: Forecast::default(),
     })
 }
 
@@ -128,7 +134,7 @@ impl ControllerSettings {
         if let Some(j) = self.emergency.jerk_max {
             positive("emergency_jerk_max", j)?;
         }
-        Ok(())
+        self.forecast.validate()
     }
 
     /// The plan's jerk limit, if the plan carries one.

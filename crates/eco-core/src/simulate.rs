@@ -6,8 +6,9 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-use crate::cycle::{predict_leader, Cycle, LeaderTrace};
+use crate::cycle::{Cycle, LeaderTrace};
 use crate::error::{positive, EcoError, Result};
+use crate::forecast::LeaderObservation;
 use crate::interrupt::Interrupt;
 use crate::metrics::{LeaderMetrics, RunMetrics};
 use crate::planner::{Plan, PlanStatus, Planner};
@@ -264,7 +265,9 @@ pub fn simulate_interruptible(
     let leader = LeaderTrace::from_cycle(cycle, dt)?;
     // Two steps at least: a run's travel time is (steps - 1) dt, its mean speed divides by it.
     let (ts, te, i0, steps) = leader.window(cycle, config.window, 2)?;
-    let ctl = config.controller;
+    let mut ctl = config.controller;
+    // A learned forecast is fitted here, never on this cycle; the result records its model.
+    ctl.forecast = ctl.forecast.resolved_for(&cycle.name, dt)?;
     let n = config.stages();
     if let Some(every_th) = steps.checked_div(config.record_problems_every) {
         let kept = (every_th + 1).saturating_mul(3 * n);
@@ -320,7 +323,7 @@ pub fn simulate_interruptible(
 
     for k in 0..steps {
         let j = i0 + k;
-        let (sl, vl, al) = (leader.s[j], leader.v[j], leader.a[j]);
+        let (sl, vl) = (leader.s[j], leader.v[j]);
         let theta = road.grade(s);
 
         // Problem for this step.
@@ -328,7 +331,8 @@ pub fn simulate_interruptible(
         problem.v0 = v;
         problem.a_prev = a_prev;
         problem.a_min = ctl.a_min;
-        predict_leader(sl, vl, al, dt, config.leader_stops, &mut problem.leader_s, &mut problem.leader_v);
+        let seen = LeaderObservation::of_trace(&leader, j);
+        ctl.forecast.predict(&seen, config.leader_stops, &mut problem.leader_s, &mut problem.leader_v)?;
         if !config.slope_prediction {
             problem.grade.iter_mut().for_each(|g| *g = theta);
         } else if let Some(age) = last_age {
@@ -485,7 +489,7 @@ pub fn simulate_interruptible(
         cycle: cycle.name.clone(),
         road: road.name().to_string(),
         planner: planner.name().to_string(),
-        config: config.clone(),
+        config: SimConfig { controller: ctl, ..config.clone() },
         window: (ts, te),
         ego,
         leader: leader_metrics,
