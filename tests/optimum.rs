@@ -114,19 +114,54 @@ fn mpc_objective_converges_and_spends_more_fuel_than_the_fuel_optimum() {
 }
 
 #[test]
-fn bad_windows_and_infeasible_starts_are_errors() {
+fn bad_windows_are_errors() {
     let (veh, road, cycle) = (Vehicle::truck(), Road::flat(), Cycle::standard("HWFET").unwrap());
     let st = OptimumSettings::default();
     let msg = |cfg: SimConfig| optimum(&veh, &road, &cycle, &cfg, &st).unwrap_err().to_string();
     assert!(msg(config(700.0, 900.0)).contains("outside cycle"));
     assert!(msg(config(200.0, 100.0)).contains("start must be before end"));
     assert!(msg(config(100.0, 100.1)).contains("fewer than 3 steps"));
-    // 10 m behind at 20 m/s: the headway term 10 - 1.5 * 20 is far below d_min.
-    let e = msg(SimConfig { d_init: 10.0, ..config(100.0, 160.0) });
-    assert!(e.contains("d_init") && e.contains("outside the gap band"), "{e}");
     let bad = OptimumSettings { regularisation: -1.0, ..Default::default() };
     assert!(optimum(&veh, &road, &cycle, &config(100.0, 160.0), &bad)
         .unwrap_err()
         .to_string()
         .contains("regularisation"));
+}
+
+/// Where no trajectory keeps the band the optimum is still a bound: the band is softened
+/// under the planners' exact penalties and the violation is reported.
+#[test]
+fn a_leader_faster_than_v_max_still_has_a_bound_and_its_violation() {
+    let (veh, road) = (Vehicle::truck(), Road::flat());
+    // 32 m/s against v_max = 27 m/s: from 50 m behind the headway term grows by 5 m a second
+    // and leaves d_max = 110 m after about 30 s, whatever the ego does.
+    let cycle = Cycle::new("fast", vec![0.0, 60.0], vec![32.0, 32.0]).unwrap();
+    let cfg = SimConfig { window: Some((0.0, 60.0)), ..config(0.0, 60.0) };
+    let r = optimum(&veh, &road, &cycle, &cfg, &OptimumSettings::default()).unwrap();
+    assert_eq!(r.status, OptimumStatus::Converged, "KKT {}", r.kkt_residual);
+    assert!(r.max_violation <= 1e-6 && r.ego.fuel_ml.is_finite() && r.ego.fuel_ml > 0.0);
+    // The slack above d_max at the last state is how far the headway term lies beyond it.
+    let t = &r.trajectory;
+    let last = t.time.len() - 1;
+    let hand = t.headway_term[last] - cfg.controller.band.d_max;
+    assert!(hand > 10.0, "the leader pulls away: {hand} m beyond d_max");
+    assert!((r.band_above_m - hand).abs() < 1e-6, "{} vs {hand}", r.band_above_m);
+    assert!(r.band_violations > 50 && r.band_below_m <= 1e-6);
+    // The ego drives at v_max where the band is lost (the penalty makes it chase).
+    assert!(t.v[last] > veh.v_max - 1e-3);
+    // Starting inside the band's lower side (a cut-in, d_init = 10 m at 20 m/s) has a bound
+    // too, with the violation below d_min reported.
+    let hwfet = Cycle::standard("HWFET").unwrap();
+    let cut_in = SimConfig { d_init: 10.0, ..config(100.0, 130.0) };
+    let r = optimum(&veh, &road, &hwfet, &cut_in, &OptimumSettings::default()).unwrap();
+    assert_eq!(r.status, OptimumStatus::Converged);
+    assert!(r.band_below_m > 1.0 && r.ego.fuel_ml.is_finite());
+}
+
+/// Where the band can be kept the softened optimum is the hard one: no slack.
+#[test]
+fn a_keepable_band_needs_no_slack() {
+    let (veh, road, cycle) = (Vehicle::truck(), Road::steep(), Cycle::standard("HWFET").unwrap());
+    let r = optimum(&veh, &road, &cycle, &config(100.0, 160.0), &OptimumSettings::default()).unwrap();
+    assert!(r.band_below_m <= 1e-6 && r.band_above_m <= 1e-6 && r.band_violations == 0);
 }

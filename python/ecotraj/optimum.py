@@ -7,7 +7,9 @@ step, A_k = (V_{k+1} - V_k) / dt, U_k = A_k + B_k + R(V_k, theta(S_k)); the clos
 limits (gap band at k = 1..K-1, speed, apparent acceleration, traction, brake, and the jerk
 limit |A_k - A_{k-1}| <= jerk dt with A_{-1} = 0); objective ``fuel``: sum (F_k + r_k) dt +
 reg * sum (A_k^2 + B_k^2) with r_k >= idle - F_k, r_k >= 0 (the floored fuel), or ``mpc``: the
-planners' objective summed over the window.
+planners' objective summed over the window. The band is softened under the planners' exact
+L1 penalties, so every window has a bound; the summary reports the slacks (``band_below_m``,
+``band_above_m``, ``band_violations``).
 """
 
 from __future__ import annotations
@@ -135,7 +137,8 @@ def solve_ipopt(problem: Mapping[str, Any], start: Optional[Mapping[str, np.ndar
 
     ``start``: a closed-loop record on the window (``v``, ``a``, ``b`` per step) as the initial
     guess (default: the leader's speeds). Returns ``objective``, ``v`` (K + 1), ``s`` (K),
-    ``a``, ``b``, ``status``, ``iterations``, ``solve_s``.
+    ``a``, ``b``, the band's slacks ``sigma_below`` and ``sigma_above`` (K - 1, m), ``status``,
+    ``iterations``, ``solve_s``.
 
     Raises:
         MissingExtraError: CasADi (the extra ``nlp``) is not installed.
@@ -164,23 +167,30 @@ def solve_ipopt(problem: Mapping[str, Any], start: Optional[Mapping[str, np.ndar
     else:
         w = p["weights"]
         f = ca.sum1(w["w1"] * (v - np.asarray(p["leader_v"])) ** 2 + w["w2"] * (A**2 + B**2) + w["w3"] * F)
+    # The band softened under the exact L1 penalties (slacks below d_min and above d_max).
+    # IPOPT must not relax the slacks' bounds (its default 1e-8 a slack, times the penalty at
+    # every state, took 0.07 ml off a minute's objective).
+    Lo, Hi = ca.SX.sym("sigma_below", K - 1), ca.SX.sym("sigma_above", K - 1)
+    f = f + p["penalty_below"] * ca.sum1(Lo) + p["penalty_above"] * ca.sum1(Hi)
     jdt = p["jerk_max"] * dt
     jerk = A - ca.vertcat(p["a_prev"], A[: K - 1])
     sl = np.asarray(p["leader_s"])
     term = sl[1:] - S[1:] - band["time_headway"] * V[1:K]
-    g = [S[1:] - S[: K - 1] - 0.5 * dt * (V[: K - 1] + V[1:K]), term, A, U, jerk]
-    lbg = [np.zeros(K - 1), np.full(K - 1, band["d_min"]), np.full(K, p["a_min"]), np.zeros(K), np.full(K, -jdt)]
-    ubg = [np.zeros(K - 1), np.full(K - 1, band["d_max"]), np.full(K, p["a_max"]), np.full(K, veh["u_max"]),
-           np.full(K, jdt)]
+    g = [S[1:] - S[: K - 1] - 0.5 * dt * (V[: K - 1] + V[1:K]), term + Lo, term - Hi, A, U, jerk]
+    lbg = [np.zeros(K - 1), np.full(K - 1, band["d_min"]), np.full(K - 1, -np.inf), np.full(K, p["a_min"]),
+           np.zeros(K), np.full(K, -jdt)]
+    ubg = [np.zeros(K - 1), np.full(K - 1, np.inf), np.full(K - 1, band["d_max"]), np.full(K, p["a_max"]),
+           np.full(K, veh["u_max"]), np.full(K, jdt)]
     if fuel_obj:
         g.append(F + R)
         lbg.append(np.full(K, idle))
         ubg.append(np.full(K, np.inf))
-    xs = [Vx, B, Sx] + ([R] if fuel_obj else [])
+    xs = [Vx, B, Sx, Lo, Hi] + ([R] if fuel_obj else [])
     x = ca.vertcat(*xs)
     vmax = veh["v_max"]
-    lbx = [np.r_[np.zeros(K - 1), -np.inf], np.zeros(K), np.full(K - 1, -np.inf)]
-    ubx = [np.r_[np.full(K - 1, vmax), np.inf], np.full(K, veh["b_max"]), np.full(K - 1, np.inf)]
+    lbx = [np.r_[np.zeros(K - 1), -np.inf], np.zeros(K), np.full(K - 1, -np.inf), np.zeros(K - 1), np.zeros(K - 1)]
+    ubx = [np.r_[np.full(K - 1, vmax), np.inf], np.full(K, veh["b_max"]), np.full(K - 1, np.inf),
+           np.full(K - 1, np.inf), np.full(K - 1, np.inf)]
     if fuel_obj:
         lbx.append(np.zeros(K))
         ubx.append(np.full(K, np.inf))
@@ -193,10 +203,12 @@ def solve_ipopt(problem: Mapping[str, Any], start: Optional[Mapping[str, np.ndar
         bb = np.zeros(K)
     vfull = np.r_[p["v0"], vv]
     ss = p["s0"] + np.cumsum(0.5 * dt * (vfull[:-1] + vfull[1:]))[: K - 1]
-    x0 = [vv, bb, ss] + ([np.zeros(K)] if fuel_obj else [])
+    term0 = sl[1:] - ss - band["time_headway"] * vfull[1:K]
+    lo0, hi0 = np.maximum(band["d_min"] - term0, 0.0), np.maximum(term0 - band["d_max"], 0.0)
+    x0 = [vv, bb, ss, lo0, hi0] + ([np.zeros(K)] if fuel_obj else [])
     solver = ca.nlpsol("ecotraj_optimum", "ipopt", {"x": x, "f": f, "g": ca.vertcat(*g)},
                        {"print_time": False, "ipopt": {"tol": tol, "max_iter": max_iter, "print_level": print_level,
-                                                       "sb": "yes"}})
+                                                       "sb": "yes", "bound_relax_factor": 0.0}})
     t0 = time.perf_counter()
     sol = solver(x0=np.concatenate(x0), lbx=np.concatenate(lbx), ubx=np.concatenate(ubx), lbg=np.concatenate(lbg),
                  ubg=np.concatenate(ubg))
@@ -210,6 +222,8 @@ def solve_ipopt(problem: Mapping[str, Any], start: Optional[Mapping[str, np.ndar
         "a": np.diff(vo) / dt,
         "b": xo[K: 2 * K],
         "s": np.r_[p["s0"], xo[2 * K: 3 * K - 1]],
+        "sigma_below": xo[3 * K - 1: 4 * K - 2],
+        "sigma_above": xo[4 * K - 2: 5 * K - 3],
         "status": stats["return_status"],
         "success": bool(stats["success"]),
         "iterations": int(stats["iter_count"]),

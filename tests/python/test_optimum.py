@@ -58,9 +58,21 @@ def test_cli_json_keys_and_bad_windows(capsys):
     assert "start must be before end" in capsys.readouterr().err
 
 
-def test_an_infeasible_start_is_a_clear_error():
-    with pytest.raises(ecotraj.InvalidParameterError, match="outside the gap band"):
-        optimum("truck", "HWFET", "flat", start=100.0, end=130.0, d_init=10.0)
+def test_a_leader_faster_than_v_max_has_a_bound_that_ipopt_confirms():
+    # 32 m/s against the truck's v_max of 27 m/s: no trajectory keeps d_max after ~30 s. The
+    # band is softened under the planners' penalties, in Rust and in the CasADi build alike.
+    fast = ecotraj.Cycle([0.0, 40.0], [32.0, 32.0], name="fast")
+    r = optimum("truck", fast, "flat", start=0.0, end=40.0)
+    s = r.summary
+    assert s["status"] == "converged" and s["max_violation"] <= 1e-6
+    assert s["band_above_m"] > 1.0 and s["band_violations"] > 0 and s["band_below_m"] <= 1e-6
+    ip = solve_ipopt(r.problem)
+    assert ip["success"], ip["status"]
+    assert abs(ip["objective"] - s["objective_value"]) <= 1e-6 * abs(ip["objective"])
+    assert abs(ip["sigma_above"].max() - s["band_above_m"]) <= 1e-4
+    # A start inside the band's lower side (a cut-in) has a bound too, its violation reported.
+    cut_in = optimum("truck", "HWFET", "flat", start=100.0, end=130.0, d_init=10.0).summary
+    assert cut_in["status"] == "converged" and cut_in["band_below_m"] > 1.0
 
 
 def test_simulate_reports_the_gap_to_the_optimum(capsys):

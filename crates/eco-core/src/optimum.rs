@@ -17,9 +17,15 @@
 //! and its curvature there made the merit line search cut every step to 1/8). `Mpc`: the
 //! planners' own objective over the window.
 //!
+//! The gap band is softened as the planners soften it: slacks below d_min and above d_max
+//! under the planners' exact L1 penalties (`SqpSettings::penalty_below`, `penalty_above`, per
+//! metre and state), so that the hard optimum comes back whenever one exists and every window
+//! has a bound, also where no trajectory can keep the band (a leader faster than v_max pulls
+//! away beyond d_max). The slacks are reported (`band_below_m`, `band_above_m`).
+//!
 //! Where the optimum's model and the closed loop's differ:
-//! - the band is hard here; a closed loop may leave it (counted as ACC violations) or brake
-//!   beyond the comfort limits in an emergency; runs that do are not held to the bound;
+//! - a closed loop may brake beyond the comfort limits in an emergency; runs that do are not
+//!   held to the bound;
 //! - the closed loop executes u = max(0, a + R): the optimum may hold U above that (B > 0 and
 //!   U > 0 at once) only where the floor makes it free; the reported fuel is always recomputed
 //!   from (S, V, A) with the closed loop's accounting (`metrics.rs`), so it is never above the
@@ -178,6 +184,10 @@ pub struct WindowProblem {
     /// With the fuel objective, the weight of sum (A_k^2 + B_k^2) added to it (ml per
     /// (m/s^2)^2); see [`OptimumSettings::regularisation`].
     pub regularisation: f64,
+    /// The exact L1 penalties of the softened band, per metre below d_min and above d_max
+    /// at each state (the planners': [`SqpSettings::penalty_below`], `penalty_above`).
+    pub penalty_below: f64,
+    pub penalty_above: f64,
 }
 
 impl WindowProblem {
@@ -187,21 +197,23 @@ impl WindowProblem {
     }
 
     /// The problem of a window of `cycle` with the closed loop's conventions of `config`
-    /// (dt, window, d_init, comfort limits, band, weights), and the grid index of its start.
+    /// (dt, window, d_init, comfort limits, band, weights) and the objective, regularisation
+    /// and band penalties of `settings`, and the grid index of its start.
     pub fn new(
         vehicle: &Vehicle,
         road: &Road,
         cycle: &Cycle,
         config: &SimConfig,
-        objective: OptimumObjective,
-        regularisation: f64,
+        settings: &OptimumSettings,
     ) -> Result<(Self, LeaderTrace, usize)> {
+        let (objective, regularisation) = (settings.objective, settings.regularisation);
         crate::error::non_negative("regularisation", regularisation)?;
+        settings.sqp.validate()?;
         vehicle.validate()?;
         config.validate()?;
         let dt = config.dt;
         let leader = LeaderTrace::from_cycle(cycle, dt)?;
-        let (ts, _te, i0, steps) = leader.window(cycle, config.window, 3)?;
+        let (_, _, i0, steps) = leader.window(cycle, config.window, 3)?;
         if steps > crate::limits::MAX_WINDOW_STEPS {
             return Err(EcoError::param(
                 "window",
@@ -216,26 +228,6 @@ impl WindowProblem {
         let model = VehicleModel::from(vehicle);
         let s0 = leader.s[i0] - config.d_init;
         let v0 = leader.v[i0].min(vehicle.v_max);
-        let term = leader.s[i0] - s0 - ctl.band.time_headway * v0;
-        if term < ctl.band.d_min - 1e-9 || term > ctl.band.d_max + 1e-9 {
-            return Err(EcoError::param(
-                "d_init",
-                format!(
-                    "the start state is outside the gap band: SL - (S + t_h V) = {term:.3} m at {ts} s (gap {} m, \
-                     speed {v0:.3} m/s) is not in [{}, {}] m, so no trajectory can keep the band",
-                    config.d_init, ctl.band.d_min, ctl.band.d_max
-                ),
-            ));
-        }
-        if v0 > model.v_max + 1e-9 {
-            return Err(EcoError::param(
-                "window",
-                format!(
-                    "the leader's speed {v0:.3} m/s at {ts} s, the ego's start, exceeds v_max = {} m/s",
-                    model.v_max
-                ),
-            ));
-        }
         let range = i0..i0 + steps;
         Ok((
             WindowProblem {
@@ -255,6 +247,8 @@ impl WindowProblem {
                 road: road.clone(),
                 objective,
                 regularisation: if objective == OptimumObjective::Fuel { regularisation } else { 0.0 },
+                penalty_below: settings.sqp.penalty_below,
+                penalty_above: settings.sqp.penalty_above,
             },
             leader,
             i0,
@@ -279,8 +273,14 @@ pub struct OptimumResult {
     /// KKT residual at the result: the largest of stationarity (scaled by 1 + the gradient's
     /// norm), feasibility and complementarity, each in the infinity norm.
     pub kkt_residual: f64,
-    /// Worst violation of the problem's constraints at the result (m, m/s, m/s^2, ml/s).
+    /// Worst violation of the problem's constraints at the result (m, m/s, m/s^2, ml/s);
+    /// the softened band's slacks are not violations (they are `band_below_m`, `band_above_m`).
     pub max_violation: f64,
+    /// The softened band's worst slack below d_min and above d_max (m; 0 where the band is
+    /// kept), and the states with a slack above 1e-6 m.
+    pub band_below_m: f64,
+    pub band_above_m: f64,
+    pub band_violations: usize,
     /// The problem's objective at the result (ml for `Fuel`, with the regularisation).
     pub objective_value: f64,
     /// The regularisation term's value at the result (ml; 0 for `Mpc`).
@@ -323,9 +323,8 @@ pub fn optimum_interruptible(
     settings: &OptimumSettings,
     interrupt: &Interrupt,
 ) -> Result<OptimumResult> {
-    settings.sqp.validate()?;
     // Validate the window and start before running the warm start.
-    WindowProblem::new(vehicle, road, cycle, config, settings.objective, settings.regularisation)?;
+    WindowProblem::new(vehicle, road, cycle, config, settings)?;
     let started = Instant::now();
     let mut qp = QpPlanner::new(QpSettings::default())?;
     let warm = simulate_interruptible(vehicle, road, cycle, config, &mut qp, &mut |_, _| true, interrupt)?;
@@ -358,9 +357,7 @@ pub fn optimum_from_interruptible(
     start: &Trajectory,
     interrupt: &Interrupt,
 ) -> Result<OptimumResult> {
-    settings.sqp.validate()?;
-    let (p, leader, i0) =
-        WindowProblem::new(vehicle, road, cycle, config, settings.objective, settings.regularisation)?;
+    let (p, leader, i0) = WindowProblem::new(vehicle, road, cycle, config, settings)?;
     let k = p.steps();
     if start.v.len() != k || start.a.len() != k || start.b.len() != k {
         return Err(EcoError::param(
@@ -396,6 +393,9 @@ pub fn optimum_from_interruptible(
     let max_violation = violation_inf(lay.eq_rows(), ws.core.values(), ws.core.upper());
     let objective_value = ws.model.objective(&p, &settings.sqp, &ws.core.x, false);
     let regularisation_ml = p.regularisation * ws.model.stages.iter().map(|e| e.a * e.a + e.b * e.b).sum::<f64>();
+    let (below, above): (Vec<f64>, Vec<f64>) = (1..k).map(|i| (ws.core.x[lay.sl(i)], ws.core.x[lay.su(i)])).unzip();
+    let worst = |x: &[f64]| x.iter().fold(0.0f64, |m, &y| m.max(y));
+    let band_violations = below.iter().zip(&above).filter(|(b, a)| b.max(**a) > 1e-6).count();
     let traj = ws.trajectory(&p, vehicle, road);
     let x = &ws.core.x;
     let s_end = x[lay.s(k - 1)] + 0.5 * p.dt * (x[lay.v(k - 1)] + x[lay.v(k)]);
@@ -409,6 +409,9 @@ pub fn optimum_from_interruptible(
         qp_iterations: run.qp_iterations,
         kkt_residual: run.kkt,
         max_violation,
+        band_below_m: worst(&below),
+        band_above_m: worst(&above),
+        band_violations,
         objective_value,
         regularisation_ml,
         solve_s,
@@ -422,7 +425,8 @@ pub fn optimum_from_interruptible(
 }
 
 /// Rows of stage 0 and of a later stage (each row reads value(x) <= ub); FLOOR
-/// (idle - F - r <= 0) and R_LO (-r <= 0) only with the fuel objective.
+/// (idle - F - r <= 0) and R_LO (-r <= 0) only with the fuel objective. The gap rows hold
+/// the slacks: S + t_h V - sigma_below <= SL - d_min, -(S + t_h V) - sigma_above <= d_max - SL.
 mod row {
     pub const A_HI0: usize = 0;
     pub const A_LO0: usize = 1;
@@ -447,12 +451,15 @@ mod row {
     pub const U_LO: usize = 9;
     pub const J_HI: usize = 10;
     pub const J_LO: usize = 11;
-    pub const FLOOR: usize = 12;
-    pub const R_LO: usize = 13;
+    /// The band's slacks: -sigma <= 0.
+    pub const SL_LO: usize = 12;
+    pub const SU_LO: usize = 13;
+    pub const FLOOR: usize = 14;
+    pub const R_LO: usize = 15;
 }
 
-/// Variables: stage 0 holds B_0 (and r_0); stage i >= 1 holds S_i, V_i, B_i (and r_i); V_K
-/// last. The (V, B) part is ordered as the planner's, so its Hessian is the same band.
+/// Variables: stage 0 holds B_0 (and r_0); stage i >= 1 holds S_i, V_i, B_i, the band's
+/// slacks sigma_below_i, sigma_above_i (and r_i); V_K last. The (V, B) part is ordered as the planner's, so its Hessian is the same band.
 #[derive(Debug, Clone, Copy)]
 struct Layout {
     n: usize,
@@ -470,9 +477,9 @@ impl Layout {
     }
     fn width(self) -> usize {
         if self.epi {
-            4
+            6
         } else {
-            3
+            5
         }
     }
     fn stage0_rows(self) -> usize {
@@ -484,9 +491,9 @@ impl Layout {
     }
     fn stage_rows(self) -> usize {
         if self.epi {
-            14
+            16
         } else {
-            12
+            14
         }
     }
     fn vars(self) -> usize {
@@ -507,8 +514,15 @@ impl Layout {
         if i == 0 {
             1
         } else {
-            self.base(i) + 3
+            self.base(i) + 5
         }
+    }
+    /// The band's slack below d_min and above d_max at state i >= 1.
+    fn sl(self, i: usize) -> usize {
+        self.base(i) + 3
+    }
+    fn su(self, i: usize) -> usize {
+        self.base(i) + 4
     }
     fn s(self, i: usize) -> usize {
         self.base(i)
@@ -651,6 +665,10 @@ impl WindowSolver {
             if lay.epi {
                 pt.push(lay.r(i), lay.r(i), 0.0);
             }
+            if i > 0 {
+                pt.push(lay.sl(i), lay.sl(i), 0.0);
+                pt.push(lay.su(i), lay.su(i), 0.0);
+            }
         }
         let mut kin_handles = vec![[usize::MAX; 10]; n - 1];
         for (i, h) in kin_handles.iter_mut().enumerate() {
@@ -699,8 +717,12 @@ impl WindowSolver {
             let row = |k| lay.row(i, k);
             at.push(row(row::GAP_LO), lay.s(i), 1.0);
             at.push(row(row::GAP_LO), lay.v(i), th);
+            at.push(row(row::GAP_LO), lay.sl(i), -1.0);
             at.push(row(row::GAP_HI), lay.s(i), -1.0);
             at.push(row(row::GAP_HI), lay.v(i), -th);
+            at.push(row(row::GAP_HI), lay.su(i), -1.0);
+            at.push(row(row::SL_LO), lay.sl(i), -1.0);
+            at.push(row(row::SU_LO), lay.su(i), -1.0);
             at.push(row(row::V_HI), lay.v(i), 1.0);
             at.push(row(row::V_LO), lay.v(i), -1.0);
             at.push(row(row::A_HI), lay.v(i + 1), inv);
@@ -795,8 +817,19 @@ impl WindowSolver {
             }
             v = vn;
         }
+        // The slacks the start needs, their bounds' multipliers at the penalty where zero.
+        let th = p.band.time_headway;
+        for i in 1..n {
+            let term = p.leader_s[i] - x[lay.s(i)] - th * x[lay.v(i)];
+            x[lay.sl(i)] = p.band.below(term);
+            x[lay.su(i)] = p.band.above(term);
+        }
         let z = &mut self.core.z;
         z.iter_mut().for_each(|z| *z = 0.0);
+        for i in 1..n {
+            z[lay.row(i, row::SL_LO)] = p.penalty_below;
+            z[lay.row(i, row::SU_LO)] = p.penalty_above;
+        }
         if lay.epi {
             // r at the floor's top-up, and the multipliers r's stationarity implies (dt on
             // the binding side).
@@ -1022,6 +1055,8 @@ impl SqpModel for WindowModel {
             ub[r(row::U_LO)] = 0.0;
             ub[r(row::J_HI)] = jerk;
             ub[r(row::J_LO)] = jerk;
+            ub[r(row::SL_LO)] = 0.0;
+            ub[r(row::SU_LO)] = 0.0;
             if lay.epi {
                 ub[r(row::FLOOR)] = -vm.fuel.idle_rate;
                 ub[r(row::R_LO)] = 0.0;
@@ -1070,6 +1105,9 @@ impl SqpModel for WindowModel {
             if lay.epi {
                 f += p.dt * x[lay.r(i)];
             }
+            if i > 0 {
+                f += p.penalty_below * x[lay.sl(i)] + p.penalty_above * x[lay.su(i)];
+            }
         }
         f
     }
@@ -1102,8 +1140,11 @@ impl SqpModel for WindowModel {
             let r = |k| lay.row(i, k);
             let sv = x[lay.s(i)] + th * s.v;
             let jerk = s.a - e[i - 1].a;
-            val[r(row::GAP_LO)] = sv;
-            val[r(row::GAP_HI)] = -sv;
+            let (sl, su) = (x[lay.sl(i)], x[lay.su(i)]);
+            val[r(row::GAP_LO)] = sv - sl;
+            val[r(row::GAP_HI)] = -sv - su;
+            val[r(row::SL_LO)] = -sl;
+            val[r(row::SU_LO)] = -su;
             val[r(row::V_HI)] = s.v;
             val[r(row::V_LO)] = -s.v;
             val[r(row::A_HI)] = s.a;
@@ -1130,6 +1171,10 @@ impl SqpModel for WindowModel {
             for i in 0..lay.n {
                 g[lay.r(i)] = p.dt;
             }
+        }
+        for i in 1..lay.n {
+            g[lay.sl(i)] = p.penalty_below;
+            g[lay.su(i)] = p.penalty_above;
         }
         let dt = p.dt;
         let k1 = p.vehicle.k1;
@@ -1279,8 +1324,7 @@ mod tests {
             for i in 0..lay.n {
                 let mut idx = vec![lay.b(i)];
                 if i > 0 {
-                    idx.push(lay.s(i));
-                    idx.push(lay.v(i));
+                    idx.extend([lay.s(i), lay.v(i), lay.sl(i), lay.su(i)]);
                 }
                 if epi {
                     idx.push(lay.r(i));

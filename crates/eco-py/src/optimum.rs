@@ -81,7 +81,7 @@ pub fn optimum<'py>(
     settings.sqp.max_iterations = max_iterations;
     let (v, c, r) = (vehicle.inner.clone(), cycle.inner.clone(), road.inner.clone());
     let out = PyDict::new(py);
-    let (problem, _, _) = WindowProblem::new(&v, &r, &c, &cfg, objective, regularisation).map_err(to_py)?;
+    let (problem, _, _) = WindowProblem::new(&v, &r, &c, &cfg, &settings).map_err(to_py)?;
     out.set_item("problem", to_py_value(py, serde_json::to_value(&problem))?)?;
     if problem_only {
         return Ok(out);
@@ -113,6 +113,9 @@ pub fn optimum<'py>(
     summary.set_item("objective_value", result.objective_value)?;
     summary.set_item("regularisation_ml", result.regularisation_ml)?;
     summary.set_item("max_violation", result.max_violation)?;
+    summary.set_item("band_below_m", result.band_below_m)?;
+    summary.set_item("band_above_m", result.band_above_m)?;
+    summary.set_item("band_violations", result.band_violations)?;
     summary.set_item("qp_solves", result.qp_solves)?;
     summary.set_item("qp_iterations", result.qp_iterations)?;
     summary.set_item("warm_start_s", result.warm_start_s)?;

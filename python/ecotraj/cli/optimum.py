@@ -89,7 +89,16 @@ def _report(args: argparse.Namespace, r) -> None:
             f"mean speed (m/s)   {s['mean_speed_m_s']:.3f}\n"
             f"status             {s['status']} after {s['iterations']} iterations ({s['qp_solves']} QPs), "
             f"KKT {s['kkt_residual']:.1e}, worst violation {s['max_violation']:.1e}\n"
+            f"gap band           {_band(s)}\n"
             f"solve (s)          {s['solve_s']:.2f} (warm start, the QP closed loop: {s['warm_start_s']:.2f})\n"
         )
         if args.plot:
             sys.stdout.write(f"figure written to {args.plot}\n")
+
+
+def _band(s: dict) -> str:
+    """The softened band's violation, in words."""
+    if s["band_violations"] == 0:
+        return "kept at every state"
+    return (f"left at {s['band_violations']} states (no trajectory keeps it): worst {s['band_below_m']:.3f} m "
+            f"below d_min, {s['band_above_m']:.3f} m above d_max")
