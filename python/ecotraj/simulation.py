@@ -367,6 +367,12 @@ def _opt_float(x: Any) -> Optional[float]:
     return None if x is None else float(x)
 
 
+def _opt_str(name: str, x: Any) -> Optional[str]:
+    if x is not None and not isinstance(x, str):
+        raise InvalidParameterError(f"invalid parameter `{name}`: must be a string, got {x!r}")
+    return x
+
+
 def simulate(
     vehicle: Union[str, PathLike, Vehicle, Mapping[str, Any]],
     cycle: Union[str, PathLike, Cycle],
@@ -392,6 +398,7 @@ def simulate(
     record_problems_every: int = 0,
     progress: Optional[Callable[[int, int], Any]] = None,
     fuel_model: Any = None,
+    forecast: Optional[str] = None,
 ) -> SimulationResult:
     """Runs one closed loop: the ego follows the leader driving ``cycle`` on ``road``.
 
@@ -416,6 +423,11 @@ def simulate(
       True; False is the paper's prediction);
     - ``emergency_braking``: brake beyond the comfort limits when the gap's lower side needs
       it (default True);
+    - ``forecast``: how the leader is predicted over the horizon: ``constant-speed``,
+      ``constant-acceleration`` (the default), ``decaying-acceleration[:T]`` (time constant T
+      s, default 2), ``preview`` (the recorded leader's future: non-causal, so labelled in the
+      result's ``settings``) or ``learned`` (a linear model fitted on the tuning cycles other
+      than this one; README "Leader forecasts");
     - ``record_problems_every``: keep every k-th horizon problem in ``result.problems``;
     - ``progress(step, steps)``: called about every 0.2 s and after the last step;
     - ``fuel_model``: replaces the vehicle's fuel model: a MODEL.json path (``ecotraj fit
@@ -472,6 +484,7 @@ def simulate(
         emergency_braking=bool(emergency_braking),
         record_problems_every=int(record_problems_every),
         progress=progress,
+        forecast=_opt_str("forecast", forecast),
     )
     traj = out["trajectory"]
     traj["status"] = np.asarray(traj["status"], dtype=str)

@@ -95,10 +95,16 @@ def _vehicle_label(vehicle: str) -> str:
     return base[:1].upper() + base[1:]
 
 
-def agent_name(vehicle: str, planner: str, horizon_s: float, slope_prediction: bool) -> str:
+#: The forecast of a run unless told otherwise (eco-core's default).
+DEFAULT_FORECAST = "constant-acceleration"
+
+
+def agent_name(vehicle: str, planner: str, horizon_s: float, slope_prediction: bool,
+               forecast: str = DEFAULT_FORECAST) -> str:
     """The paper's agent name: ``Truck-QP-5``, ``Sedan-NLP-10``, ``Truck-NLP-5F`` (F: no slope
     prediction)."""
-    return f"{_vehicle_label(vehicle)}-{planner.upper()}-{_fmt_num(horizon_s)}{'' if slope_prediction else 'F'}"
+    name = f"{_vehicle_label(vehicle)}-{planner.upper()}-{_fmt_num(horizon_s)}{'' if slope_prediction else 'F'}"
+    return name if forecast == DEFAULT_FORECAST else f"{name} [{forecast}]"
 
 
 def leader_name(vehicle: str) -> str:
@@ -131,10 +137,15 @@ class RunSpec:
     time_headway: float
     #: Scorers to score the run with (``ecotraj.scoring``); part of the key only when set.
     scorers: tuple = ()
+    #: The leader's forecast (``ecotraj.simulate``'s ``forecast``); part of the key only when
+    #: not the default, so that the runs recorded before forecasts were a setting keep theirs.
+    forecast: str = DEFAULT_FORECAST
 
     def inputs(self) -> dict:
         """What identifies the run, as plain data (the journal's and runs.csv's input columns)."""
         d = dataclasses.asdict(self)
+        if d["forecast"] == DEFAULT_FORECAST:
+            del d["forecast"]
         if not d["scorers"]:
             del d["scorers"]
         else:
@@ -148,8 +159,8 @@ class RunSpec:
 
     @property
     def agent(self) -> str:
-        """The paper's agent name of the run (:func:`agent_name`)."""
-        return agent_name(self.vehicle, self.planner, self.horizon_s, self.slope_prediction)
+        """The paper's agent name of the run (:func:`agent_name`), with a non-default forecast."""
+        return agent_name(self.vehicle, self.planner, self.horizon_s, self.slope_prediction, self.forecast)
 
     @property
     def steps(self) -> int:
@@ -182,6 +193,7 @@ class RunSpec:
             d_max=self.d_max,
             d_init=self.d_init,
             time_headway=self.time_headway,
+            forecast=self.forecast,
         )
 
     @classmethod
@@ -322,6 +334,7 @@ def make_grid(
     dt: float = 0.1,
     presets: str = "paper",
     scorers: Sequence[str] = (),
+    forecasts: Sequence[str] = (DEFAULT_FORECAST,),
 ) -> list[RunSpec]:
     """The runs of a grid, in a stable order (vehicle, planner, horizon, slope prediction,
     cycle, road). Names are checked here (an unknown one raises); a window that does not fit
@@ -329,9 +342,10 @@ def make_grid(
     each cycle's own window (the paper's for a bundled cycle). ``presets``: the preset family
     (``PRESET_FAMILIES``; the weights file may still name a preset per planner). ``scorers``:
     score every run with these energy models too (``ecotraj.scoring``), recorded under
-    ``scores``."""
+    ``scores``. ``forecasts``: the leader forecasts to run every agent with (a grid dimension;
+    a non-default one is named in the agent, e.g. ``Truck-SQP-5 [preview]``)."""
     for name, seq in (("vehicles", vehicles), ("cycles", cycles), ("roads", roads), ("planners", planners),
-                      ("horizons", horizons), ("slope_predictions", slope_predictions)):
+                      ("horizons", horizons), ("slope_predictions", slope_predictions), ("forecasts", forecasts)):
         if not seq:
             raise InvalidParameterError(f"invalid parameter `{name}`: empty")
     # Checked here, before any run: a grid's costs and keys are computed from them.
@@ -344,18 +358,21 @@ def make_grid(
     cyc = _check_names(vehicles, cycles, roads, planners)
     settings = {p: resolve_settings(p, weights, presets) for p in planners}
     specs = []
+    forecasts = [_core.forecast_label(f) for f in forecasts]
     for v in vehicles:
         for p in planners:
-            for h in horizons:
-                for sp in slope_predictions:
-                    for c in cycles:
-                        ws, we = cyc[c].default_window
-                        ts = float(ws if start is None else start)
-                        te = float(we if end is None else end)
-                        for r in roads:
-                            specs.append(RunSpec(vehicle=str(v), cycle=str(c), road=str(r), planner=str(p),
-                                                 horizon_s=float(h), slope_prediction=bool(sp), start_s=ts, end_s=te,
-                                                 dt_s=float(dt), scorers=tuple(scorers), **settings[p]))
+            for fc in forecasts:
+                for h in horizons:
+                    for sp in slope_predictions:
+                        for c in cycles:
+                            ws, we = cyc[c].default_window
+                            ts = float(ws if start is None else start)
+                            te = float(we if end is None else end)
+                            for r in roads:
+                                specs.append(RunSpec(vehicle=str(v), cycle=str(c), road=str(r), planner=str(p),
+                                                     horizon_s=float(h), slope_prediction=bool(sp), start_s=ts,
+                                                     end_s=te, dt_s=float(dt), scorers=tuple(scorers),
+                                                     forecast=fc, **settings[p]))
     return specs
 
 

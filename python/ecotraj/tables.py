@@ -264,7 +264,7 @@ def table2(specs: Sequence[RunSpec], records: Iterable[Mapping[str, Any]], basel
     groups: dict[tuple, set] = {}
     for s in specs:
         rec = by_key.get(s.key)
-        g = (s.vehicle, s.horizon_s, s.slope_prediction)
+        g = (s.vehicle, s.horizon_s, s.slope_prediction, s.forecast)
         groups.setdefault(g, set()).add(s.planner)
         if rec is not None and rec.get("status") == "ok":
             ok[(g, s.planner, _scenario(s.inputs()))] = rec
@@ -296,8 +296,8 @@ def table2(specs: Sequence[RunSpec], records: Iterable[Mapping[str, Any]], basel
             v1 = d1 / t1 if t1 else nan
             v0 = d0 / t0 if t0 else nan
             out.append(Comparison(
-                agent=agent_name(g[0], p, g[1], g[2]),
-                baseline=agent_name(g[0], baseline, g[1], g[2]),
+                agent=agent_name(g[0], p, g[1], g[2], g[3]),
+                baseline=agent_name(g[0], baseline, g[1], g[2], g[3]),
                 runs=len(common),
                 speed_loss_pct=(v0 - v1) / v0 * 100 if v0 == v0 and v0 else nan,
                 fuel_saving_pct=(l0 - l1) / l0 * 100 if l0 == l0 and l0 else nan,

@@ -108,7 +108,7 @@ impl Overrides {
 #[pyo3(signature = (vehicle, cycle, road, planner, *, horizon=5.0, dt=0.1, slope_prediction=true,
                     start=None, end=None, preset=None, w1=None, w2=None, w3=None, d_min=None,
                     d_max=None, time_headway=None, leader_decel=None, d_init=50.0, leader_stops=true,
-                    emergency_braking=true, record_problems_every=0, progress=None))]
+                    emergency_braking=true, record_problems_every=0, progress=None, forecast=None))]
 pub fn simulate<'py>(
     py: Python<'py>,
     vehicle: PyRef<'py, PyVehicle>,
@@ -133,12 +133,16 @@ pub fn simulate<'py>(
     emergency_braking: bool,
     record_problems_every: usize,
     progress: Option<Py<PyAny>>,
+    forecast: Option<String>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let mut planner = AnyPlanner::from_py(planner)?;
     let planner_name = planner.name();
     let preset_name = preset.unwrap_or_else(|| eco_core::settings::default_preset(&planner_name, false).to_string());
     let mut controller = self::preset(&preset_name).map_err(to_py)?;
     Overrides { w1, w2, w3, d_min, d_max, time_headway, leader_decel }.apply(&mut controller);
+    if let Some(f) = forecast {
+        controller.forecast = f.parse().map_err(to_py)?;
+    }
     let (ws, we) = default_window(&cycle);
     let window = (start.unwrap_or(ws), end.unwrap_or(we));
     let config = SimConfig {
@@ -265,6 +269,12 @@ fn result_to_dict<'py>(py: Python<'py>, r: &SimResult, preset_name: &str) -> PyR
     settings.set_item("emergency_release_steps", ctl.emergency.release_steps)?;
     settings.set_item("d_init", cfg.d_init)?;
     settings.set_item("leader_stops", cfg.leader_stops)?;
+    settings.set_item("forecast", ctl.forecast.label())?;
+    // `preview` reads the recorded leader's future: a result says so wherever it goes.
+    settings.set_item("forecast_causal", ctl.forecast.is_causal())?;
+    if let eco_core::Forecast::Learned { model: Some(m) } = ctl.forecast {
+        settings.set_item("forecast_coefficients", m.coefficients.to_vec())?;
+    }
     settings.set_item("emergency_braking", cfg.emergency_braking)?;
     summary.set_item("settings", settings)?;
 
@@ -329,6 +339,13 @@ pub fn settings_to_dict<'py>(py: Python<'py>, s: &eco_core::ControllerSettings) 
     d.set_item("emergency_jerk_max", s.emergency.jerk_max)?;
     d.set_item("emergency_release_steps", s.emergency.release_steps)?;
     Ok(d)
+}
+
+/// The canonical name of a leader forecast (`eco_core::Forecast`), checked: an unknown or
+/// malformed name is an error naming what is known.
+#[pyfunction]
+pub fn forecast_label(name: &str) -> PyResult<String> {
+    Ok(name.parse::<eco_core::Forecast>().map_err(to_py)?.label())
 }
 
 /// The preset a planner runs with unless told otherwise; with `paper`, the paper preset of

@@ -26,6 +26,11 @@ class Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {line} (see {self.prog} --help)\n")
 
 
+FORECAST_HELP = ("how the leader is predicted: constant-speed, constant-acceleration (default), "
+                 "decaying-acceleration[:T] (T s, default 2), preview (the recorded leader's future: non-causal), "
+                 "learned (fitted on the tuning cycles other than the one run)")
+
+
 def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
     """The flags that pick a scenario: vehicle, cycle, road, window, horizon, settings."""
     g = p.add_argument_group("scenario")
@@ -65,6 +70,7 @@ def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
     s.add_argument("--w3", type=float, help="fuel weight (ignored by qp)")
     s.add_argument("--d-min", dest="d_min", type=float, metavar="M", help="lower side of the gap band (m)")
     s.add_argument("--d-max", dest="d_max", type=float, metavar="M", help="upper side of the gap band (m)")
+    s.add_argument("--forecast", metavar="NAME", help=FORECAST_HELP)
 
 
 def scenario_kwargs(args: argparse.Namespace) -> dict[str, Any]:
@@ -84,6 +90,7 @@ def scenario_kwargs(args: argparse.Namespace) -> dict[str, Any]:
         w3=args.w3,
         d_min=args.d_min,
         d_max=args.d_max,
+        forecast=args.forecast,
     )
 
 

@@ -14,6 +14,15 @@ def _num(x: Any, digits: int = 2) -> str:
     return f"{x:,.{digits}f}"
 
 
+def _forecast_line(st: dict) -> list[str]:
+    """The leader's forecast where it is not the default one (non-causal ones say so)."""
+    f = st.get("forecast", "constant-acceleration")
+    if f == "constant-acceleration":
+        return []
+    what = "" if st.get("forecast_causal", True) else " (non-causal: it reads the recorded leader's future)"
+    return [f"leader forecast {f}{what}"]
+
+
 def format_summary(result: Any) -> str:
     """A short report of one run: scenario, settings, ego against leader, safety, timing."""
     s = result.summary
@@ -24,6 +33,7 @@ def format_summary(result: Any) -> str:
         f"horizon {s['horizon_s']:g} s ({s['stages']} stages), slope prediction {'on' if s['slope_prediction'] else 'off'}",
         f"settings {st['preset']}: w1 {st['w1']:g}, w2 {st['w2']:g}, w3 {st['w3']:g}; "
         f"gap band {st['d_min']:g}..{st['d_max']:g} m on SL - (S + {st['time_headway']:g} s * V)",
+        *_forecast_line(st),
         "",
         f"{'':22}{'ego':>12}{'leader':>12}",
     ]
