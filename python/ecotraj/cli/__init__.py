@@ -16,7 +16,7 @@ from typing import Optional, Sequence
 from ecotraj.cli._common import Parser, fail
 
 #: Subcommand modules, in the order ``ecotraj --help`` lists them.
-SUBCOMMANDS = ("simulate", "score", "optimum", "table", "fit", "compare", "safety", "bench", "sumo")
+SUBCOMMANDS = ("simulate", "score", "optimum", "gap", "table", "fit", "compare", "safety", "bench", "sumo")
 
 
 def build_parser() -> Parser:

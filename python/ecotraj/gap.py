@@ -1,0 +1,135 @@
+"""The gap to the clairvoyant optimum, decomposed: what a receding-horizon planner loses, and
+to what.
+
+For one scenario (vehicle, cycle window, road) and one planner, from the bound upwards:
+
+1. ``bound``: the fuel optimum of the whole window with the leader known (``ecotraj optimum``);
+2. ``objective``: the whole-window optimum of the planner's own objective (its weights, the
+   leader known): what the objective costs against pure fuel;
+3. ``preview H``: the planner in the closed loop with a perfect preview of the leader over its
+   horizon (``forecast="preview"``, non-causal, as V2V would give it), at each horizon H: what
+   the horizon costs (the information beyond it);
+4. ``as run``: the planner with its forecast at its horizon: what the forecast costs.
+
+Each row gives its L/100km and how far above the bound's it lies (%, as ``ecotraj table``'s
+``above bound`` column), its fuel and distance, with the ACC violations,
+emergency steps and RMS acceleration of the run, so that no saving is bought with safety or
+comfort. The optimum rows are solved under the planners' softened band (the violations they
+report are those of the optimum itself). The bound is on fuel (ml): no run that keeps the band
+uses less. Its L/100km is not a bound: a row that ends the window further ahead (more
+distance) may lie below it on a short window.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any, Optional, Sequence
+
+from ecotraj import _core
+from ecotraj.simulation import load_cycle
+
+__all__ = ["GapRow", "PREVIEW_HORIZONS", "as_dicts", "decompose", "markdown"]
+
+#: The horizons of the perfect-preview rows (s).
+PREVIEW_HORIZONS = (5.0, 10.0, 20.0, 50.0)
+
+
+@dataclass
+class GapRow:
+    """One row of the decomposition."""
+
+    #: ``bound``, ``objective``, ``preview`` or ``as run``.
+    kind: str
+    label: str
+    l_per_100km: float
+    above_bound_pct: float
+    fuel_ml: float
+    #: Distance driven (m): a run that ends further behind the leader drove less of it.
+    distance_m: float
+    horizon_s: Optional[float]
+    forecast: Optional[str]
+    causal: bool
+    acc_violations: int
+    emergency_steps: int
+    rms_accel_m_s2: float
+    status: str
+
+
+def _pct(x: float, bound: float) -> float:
+    return 100.0 * (x - bound) / bound
+
+
+def decompose(vehicle: Any = "truck", cycle: Any = "HWFET", road: Any = "flat", planner: str = "sqp", *,
+              horizon: float = 5.0, forecast: Optional[str] = None, preset: Optional[str] = None,
+              start: Optional[float] = None, end: Optional[float] = None, dt: float = 0.1,
+              preview_horizons: Sequence[float] = PREVIEW_HORIZONS, progress: Any = None) -> list[GapRow]:
+    """The decomposition's rows for one planner on one scenario (see the module docs).
+
+    ``forecast`` (default the preset's, constant acceleration) and ``horizon`` are those of
+    the ``as run`` row; ``preset`` is the planner's (default its own). ``progress(label)`` is
+    told before each solve."""
+    import ecotraj
+    from ecotraj.optimum import optimum
+
+    preset = preset or _core.default_preset(planner, False)
+    c = load_cycle(cycle)
+    if start is None or end is None:
+        ws, we = c.default_window
+        start = ws if start is None else start
+        end = we if end is None else end
+    window = dict(start=float(start), end=float(end), dt=dt)
+
+    def say(label: str) -> None:
+        if progress is not None:
+            progress(label)
+
+    rows: list[GapRow] = []
+
+    def optimum_row(kind: str, label: str, objective: str) -> GapRow:
+        say(label)
+        r = optimum(vehicle, c, road, objective=objective, preset=preset, **window)
+        s = r.summary
+        e = s["ego"]
+        return GapRow(kind, label, s["l_per_100km"], float("nan"), s["fuel_ml"], s["distance_m"], None, None, False,
+                      int(e["acc_violations"]), 0, float(e["rms_accel_m_s2"]), s["status"])
+
+    bound = optimum_row("bound", "fuel bound (leader known)", "fuel")
+    rows.append(bound)
+    rows.append(optimum_row("objective", f"optimum of {planner}'s objective (leader known)", "mpc"))
+
+    def run_row(kind: str, label: str, h: float, fc: Optional[str]) -> GapRow:
+        say(label)
+        r = ecotraj.simulate(vehicle, c, road, planner=planner, horizon=h, preset=preset, forecast=fc, **window)
+        s, e = r.summary, r.summary["ego"]
+        failures = int(e.get("planner_failures") or 0)
+        return GapRow(kind, label, e["l_per_100km"], float("nan"), e["fuel_ml"], e["distance_m"], h,
+                      s["settings"]["forecast"],
+                      bool(s["settings"]["forecast_causal"]), int(e["acc_violations"]), int(e["emergency_steps"]),
+                      float(e["rms_accel_m_s2"]), "ok" if failures == 0 else f"{failures} planner failures")
+
+    for h in preview_horizons:
+        rows.append(run_row("preview", f"{planner} with perfect preview, H = {h:g} s", float(h), "preview"))
+    as_run = run_row("as run", "", float(horizon), forecast)
+    as_run.label = f"{planner} as run ({as_run.forecast}), H = {horizon:g} s"
+    rows.append(as_run)
+    for r in rows:
+        r.above_bound_pct = _pct(r.l_per_100km, bound.l_per_100km)
+    return rows
+
+
+def as_dicts(rows: Sequence[GapRow]) -> list[dict]:
+    """The rows as plain data (JSON)."""
+    return [asdict(r) for r in rows]
+
+
+def markdown(rows: Sequence[GapRow]) -> str:
+    """The rows as a markdown table."""
+    out = ["| row | L/100km | above bound (%) | distance (m) | ACC violations | emergency steps | RMS accel (m/s^2) "
+           "| status |",
+           "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for r in rows:
+        tag = "" if r.causal or r.kind in ("bound", "objective") else " (non-causal)"
+        out.append(f"| {r.label}{tag} | {r.l_per_100km:.4f} | {r.above_bound_pct:+.2f} | {r.distance_m:.1f} | "
+                   f"{r.acc_violations} | "
+                   f"{r.emergency_steps} | {r.rms_accel_m_s2:.3f} | {r.status} |")
+    return "\n".join(out) + "\n"
