@@ -77,7 +77,7 @@ def decompose(vehicle: Any = "truck", cycle: Any = "HWFET", road: Any = "flat", 
         ws, we = c.default_window
         start = ws if start is None else start
         end = we if end is None else end
-    window = dict(start=float(start), end=float(end), dt=dt)
+    ts, te = float(start), float(end)
 
     def say(label: str) -> None:
         if progress is not None:
@@ -87,7 +87,7 @@ def decompose(vehicle: Any = "truck", cycle: Any = "HWFET", road: Any = "flat", 
 
     def optimum_row(kind: str, label: str, objective: str) -> GapRow:
         say(label)
-        r = optimum(vehicle, c, road, objective=objective, preset=preset, **window)
+        r = optimum(vehicle, c, road, objective=objective, preset=preset, start=ts, end=te, dt=dt)
         s = r.summary
         e = s["ego"]
         return GapRow(kind, label, s["l_per_100km"], float("nan"), s["fuel_ml"], s["distance_m"], None, None, False,
@@ -99,7 +99,8 @@ def decompose(vehicle: Any = "truck", cycle: Any = "HWFET", road: Any = "flat", 
 
     def run_row(kind: str, label: str, h: float, fc: Optional[str]) -> GapRow:
         say(label)
-        r = ecotraj.simulate(vehicle, c, road, planner=planner, horizon=h, preset=preset, forecast=fc, **window)
+        r = ecotraj.simulate(vehicle, c, road, planner=planner, horizon=h, preset=preset, forecast=fc, start=ts,
+                             end=te, dt=dt)
         s, e = r.summary, r.summary["ego"]
         failures = int(e.get("planner_failures") or 0)
         return GapRow(kind, label, e["l_per_100km"], float("nan"), e["fuel_ml"], e["distance_m"], h,
