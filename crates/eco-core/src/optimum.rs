@@ -1355,8 +1355,8 @@ mod tests {
             for objective in [OptimumObjective::Fuel, OptimumObjective::Mpc] {
                 for start in [100.0, 300.0] {
                     let config = SimConfig { window: Some((start, start + 6.0)), ..Default::default() };
-                    let (p, _, _) =
-                        WindowProblem::new(&vehicle, &Road::steep(), &cycle, &config, objective, 1e-2).unwrap();
+                    let settings = OptimumSettings { objective, regularisation: 1e-2, ..Default::default() };
+                    let (p, _, _) = WindowProblem::new(&vehicle, &Road::steep(), &cycle, &config, &settings).unwrap();
                     let mut qp = QpPlanner::new(QpSettings::default()).unwrap();
                     let warm = crate::simulate(&vehicle, &Road::steep(), &cycle, &config, &mut qp).unwrap();
                     let st = OptimumSettings::default().sqp;
