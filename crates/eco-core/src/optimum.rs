@@ -1289,6 +1289,44 @@ impl SqpModel for WindowModel {
         std::mem::swap(&mut self.stages, &mut self.stages_trial);
         std::mem::swap(&mut self.extra, &mut self.extra_trial);
     }
+
+    /// The band's slacks at their least values given S and V (as the planner's): the gap rows
+    /// hold exactly and no slack is below zero, so the reported objective never gains from a
+    /// slack within the QP's tolerance.
+    fn clean_point(&self, p: &WindowProblem, x: &mut [f64]) {
+        let lay = self.lay;
+        let th = p.band.time_headway;
+        for i in 1..lay.n {
+            let term = p.leader_s[i] - x[lay.s(i)] - th * x[lay.v(i)];
+            x[lay.sl(i)] = p.band.below(term);
+            x[lay.su(i)] = p.band.above(term);
+        }
+    }
+
+    /// The slack bounds' multipliers consistent with the penalties (slack stationarity exact).
+    /// (The problem's penalties are the settings' `penalty_below`, `penalty_above`.)
+    fn clean_multipliers(&self, st: &SqpSettings, z: &mut [f64]) {
+        let lay = self.lay;
+        let (below, above) = (st.penalty_below, st.penalty_above);
+        for i in 1..lay.n {
+            let (glo, ghi) = (lay.row(i, row::GAP_LO), lay.row(i, row::GAP_HI));
+            z[glo] = z[glo].clamp(0.0, below);
+            z[ghi] = z[ghi].clamp(0.0, above);
+            z[lay.row(i, row::SL_LO)] = below - z[glo];
+            z[lay.row(i, row::SU_LO)] = above - z[ghi];
+        }
+    }
+
+    /// The slacks' columns do not count in the stationarity scale (their gradient is the
+    /// penalty).
+    fn scales_stationarity(&self, col: usize) -> bool {
+        let lay = self.lay;
+        let slack = col >= lay.w0()
+            && col < lay.v(lay.n)
+            && (col - lay.w0()) % lay.width() >= 3
+            && (col - lay.w0()) % lay.width() <= 4;
+        !slack
+    }
 }
 
 /// Whether a symmetric block is positive semidefinite (to round-off: a Cholesky
@@ -1337,6 +1375,22 @@ mod tests {
             assert!(!seen[lay.v(lay.n)]);
             seen[lay.v(lay.n)] = true;
             assert!(seen.iter().all(|&s| s));
+            // The stationarity scale leaves out exactly the band's slacks.
+            let model = WindowModel {
+                lay,
+                block_slots: vec![],
+                kin_slots: vec![],
+                trace: false,
+                jac: vec![],
+                stages: vec![],
+                stages_trial: vec![],
+                extra: vec![],
+                extra_trial: vec![],
+            };
+            let slacks: Vec<usize> = (1..lay.n).flat_map(|i| [lay.sl(i), lay.su(i)]).collect();
+            for col in 0..lay.vars() {
+                assert_eq!(model.scales_stationarity(col), !slacks.contains(&col), "column {col}");
+            }
         }
     }
 
