@@ -53,6 +53,7 @@ pub enum Forecast {
     /// acceleration, its last second's mean acceleration and its speed ([`LearnedForecast`]).
     /// None: fitted by the closed loop on the tuning cycles other than the one it runs on.
     Learned {
+        /// The fitted model; None until the closed loop fits it.
         #[serde(default)]
         model: Option<LearnedForecast>,
     },
@@ -75,6 +76,8 @@ impl Forecast {
         !matches!(self, Forecast::Preview)
     }
 
+    /// Checks the forecast's parameters: a decaying forecast's time constant > 0 s, a learned
+    /// model's coefficients finite.
     pub fn validate(&self) -> Result<()> {
         match self {
             Forecast::DecayingAcceleration { time_constant }
@@ -224,11 +227,15 @@ impl FromStr for Forecast {
 /// current one. Causal forecasts read `..=now` only; `preview` reads `now..` too.
 #[derive(Debug, Clone, Copy)]
 pub struct LeaderObservation<'a> {
+    /// The samples' step (s).
     pub dt: f64,
+    /// Position per sample (m).
     pub s: &'a [f64],
+    /// Speed per sample (m/s).
     pub v: &'a [f64],
     /// Acceleration, the backward difference of v (m/s^2).
     pub a: &'a [f64],
+    /// The current sample's index.
     pub now: usize,
 }
 
@@ -253,6 +260,7 @@ impl<'a> LeaderObservation<'a> {
 /// fitted by least squares on the samples of training cycles' leader traces.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct LearnedForecast {
+    /// c0 .. c3 of the model (1, 1, 1/s, m/s^2).
     pub coefficients: [f64; 4],
 }
 

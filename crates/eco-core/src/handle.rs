@@ -23,8 +23,8 @@
 //! # Ok::<(), eco_core::EcoError>(())
 //! ```
 
-use crate::cycle::predict_leader;
 use crate::error::{finite, non_negative, positive, EcoError, Result};
+use crate::forecast::predict_leader;
 use crate::planner::{by_name, Plan, Planner};
 use crate::problem::{HorizonProblem, VehicleModel};
 use crate::settings::{default_preset, preset, ControllerSettings};

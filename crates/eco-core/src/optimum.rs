@@ -187,6 +187,7 @@ pub struct WindowProblem {
     /// The exact L1 penalties of the softened band, per metre below d_min and above d_max
     /// at each state (the planners': [`SqpSettings::penalty_below`], `penalty_above`).
     pub penalty_below: f64,
+    /// See `penalty_below` (per metre above d_max).
     pub penalty_above: f64,
 }
 
@@ -279,7 +280,9 @@ pub struct OptimumResult {
     /// The softened band's worst slack below d_min and above d_max (m; 0 where the band is
     /// kept), and the states with a slack above 1e-6 m.
     pub band_below_m: f64,
+    /// The worst slack above d_max (m).
     pub band_above_m: f64,
+    /// The states with a slack above 1e-6 m.
     pub band_violations: usize,
     /// The problem's objective at the result (ml for `Fuel`, with the regularisation).
     pub objective_value: f64,
