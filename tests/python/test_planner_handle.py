@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -104,19 +106,22 @@ def test_bad_input_is_a_typed_error():
 
 
 def test_the_gil_is_released_during_the_solve():
-    # A 400-stage problem solved cold (a planner set-up and a long solve, well over 100 ms):
-    # another Python thread keeps running meanwhile, which it could not with the GIL held.
+    # Long cold solves (800 stages, a planner set-up each): another Python thread keeps
+    # running in the middle of a solve, which it could not with the GIL held (it would only
+    # get in between two solves). No threshold on the solve time: the solves repeat until
+    # one has been long enough to sample its middle half.
     import threading
     import time
 
-    prob = ecotraj.horizon_problem(0.0, 20.0, leader=(60.0, 20.0, -0.5), grade=0.01, horizon=40.0)
-    span = {}
+    prob = ecotraj.horizon_problem(0.0, 20.0, leader=(60.0, 20.0, -0.5), grade=0.01, horizon=80.0)
+    spans = []
 
     def solve():
-        planner = ecotraj.Planner("sqp", horizon=40.0)
-        span["start"] = time.perf_counter()
-        planner.plan(prob)
-        span["end"] = time.perf_counter()
+        while len(spans) < 30 and sum(b - a for a, b in spans) < 0.5:
+            planner = ecotraj.Planner("sqp", horizon=80.0)
+            a = time.perf_counter()
+            planner.plan(prob)
+            spans.append((a, time.perf_counter()))
 
     worker = threading.Thread(target=solve)
     samples = []
@@ -125,7 +130,17 @@ def test_the_gil_is_released_during_the_solve():
         samples.append(time.perf_counter())
         time.sleep(0.001)
     worker.join()
-    a, b = span["start"], span["end"]
-    assert b - a > 0.05
-    middle = [x for x in samples if a + 0.25 * (b - a) < x < b - 0.25 * (b - a)]
-    assert middle, "no other thread ran during the solve"
+    inside = [x for a, b in spans for x in samples if a + 0.25 * (b - a) < x < b - 0.25 * (b - a)]
+    assert inside, f"no other thread ran during any of {len(spans)} solves: {[round(b - a, 4) for a, b in spans]}"
+
+
+def test_a_sequence_that_once_broke_the_stagewise_factorisation_is_planned():
+    """65 warm plans in a row (truck NYCC, preview forecast) whose last correction pass once
+    reused a KKT front that no longer matched the active rows; every plan must now be usable
+    and reach the KKT tolerance."""
+    entries = json.loads((Path(__file__).resolve().parents[1] / "fixtures" / "stage_kkt_stale_front.json").read_text())
+    planner = ecotraj.Planner("sqp", vehicle="truck", horizon=5.0)
+    for k, p in enumerate(entries["problems"]):
+        r = planner.plan(p)
+        assert r["status"] in ("converged", "infeasible_softened"), (k, r["status"])
+        assert r["kkt_residual"] <= 1e-6, (k, r["kkt_residual"])

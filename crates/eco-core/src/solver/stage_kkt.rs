@@ -285,16 +285,31 @@ impl StageKkt {
                 .iter()
                 .filter(|&&(g, ..)| self.live[g as usize])
                 .flat_map(|&(_, a, b)| &self.row_entries[a as usize..b as usize]);
+            let mut stale = false;
             for &(slot, i, j) in self.front_vars[s].iter().chain(rows) {
                 let (slot, i, j) = (slot as usize, i as usize, j as usize);
                 if !self.live[i] || !self.live[j] {
                     continue;
+                }
+                // Both ends must be in this front. A front kept from the last factorisation
+                // may have eliminated an index that the changed rows now reach (its ports
+                // were decided on the old rows): then every front is redone.
+                let here = |x: usize| {
+                    let k = self.row_pos[x] as usize;
+                    k < size && self.rows[index + k] == x
+                };
+                if !here(i) || !here(j) {
+                    stale = true;
+                    break;
                 }
                 let v = kkt.nzval[slot];
                 a[self.row_pos[i] as usize * size + self.col_pos[j] as usize] += v;
                 if i != j {
                     a[self.row_pos[j] as usize * size + self.col_pos[i] as usize] += v;
                 }
+            }
+            if stale {
+                return from.is_some() && self.factor(kkt, active, regularisation, None);
             }
             if let Some(f) = last {
                 // The Schur complement the front after left.
