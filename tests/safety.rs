@@ -50,6 +50,32 @@ fn the_paper_problem_needs_emergency_braking_where_the_safe_one_does_not() {
     assert!(safe.ego.min_gap_m >= 10.0 - 1e-6);
 }
 
+#[test]
+fn the_planner_handle_commands_what_the_closed_loop_executes() {
+    // Replay a closed loop's recorded problems through the handle: its supervised command is
+    // the executed acceleration, emergency mode (entry, hysteresis, release) included.
+    let sc = safety_scenarios().into_iter().find(|s| s.name == "hard-stop-8.5").unwrap();
+    let truck = Vehicle::truck();
+    let cfg = SimConfig {
+        d_init: sc.d_init,
+        controller: preset("sqp").unwrap(),
+        record_problems_every: 1,
+        ..Default::default()
+    };
+    let mut p = planner::by_name("sqp").unwrap();
+    let r = simulate(&truck, &Road::flat(), &sc.cycle, &cfg, p.as_mut()).unwrap();
+    assert!(r.ego.emergency_steps > 0, "the hard stop needs emergency braking");
+    let mut handle = PlannerHandle::with_preset("sqp", &truck, cfg.horizon, cfg.dt, Some("sqp")).unwrap();
+    // The comfort problems: an emergency re-plan's problem follows its own with a lower a_min.
+    let comfort: Vec<_> = r.problems.iter().filter(|q| q.a_min == cfg.controller.a_min).collect();
+    assert_eq!(comfort.len(), r.trajectory.a.len());
+    for (k, q) in comfort.into_iter().enumerate() {
+        let c = handle.command(q, 0.0).unwrap();
+        assert_eq!((c.a, c.emergency), (r.trajectory.a[k], r.trajectory.emergency[k]), "step {k}");
+        assert_eq!((c.iterations, c.qp_solves), (r.trajectory.iterations[k], r.trajectory.qp_solves[k]), "step {k}");
+    }
+}
+
 /// A random leader trace within the assumed braking: segments of 1-6 s whose acceleration
 /// lies in [-leader_decel, 1.5] m/s^2, reached from the last at a jerk of at most 2 m/s^3.
 fn random_leader(v0: f64, targets: &[(f64, f64)], v_cap: f64) -> Cycle {

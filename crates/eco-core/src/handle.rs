@@ -2,8 +2,11 @@
 //! planner, the settings it runs with and its warm start, kept from step to step.
 //!
 //! The host owns the state and the clock. Every step it builds the horizon problem from what
-//! it senses ([`PlannerHandle::problem`]), plans ([`PlannerHandle::plan`]) and executes the
-//! plan's first acceleration. [`PlannerHandle::reset`] starts a new run.
+//! it senses ([`PlannerHandle::problem`]) and either asks for the step's command
+//! ([`PlannerHandle::command`]: the plan's first acceleration under the closed loop's
+//! emergency-braking mode, fallback and execution limits, as in [`crate::simulate`]) or plans
+//! ([`PlannerHandle::plan`]) and decides itself what to execute. [`PlannerHandle::reset`]
+//! starts a new run.
 //!
 //! ```
 //! use eco_core::handle::{Ego, Leader, PlannerHandle};
@@ -18,8 +21,11 @@
 //! let problem = planner.problem(ego, &leader, &grade)?;
 //! let plan = planner.plan(&problem)?;
 //! assert!(plan.status.is_usable());
-//! let a_first = plan.a[0]; // what the host executes for one step
+//! let a_first = plan.a[0];
 //! assert!(a_first < 0.0, "slows down behind a braking leader: {a_first}");
+//! // Or the supervised command, what the closed loop would execute (theta: the grade now).
+//! let command = planner.command(&problem, 0.0)?;
+//! assert!(!command.emergency && command.a < 0.0);
 //! # Ok::<(), eco_core::EcoError>(())
 //! ```
 
@@ -28,6 +34,7 @@ use crate::forecast::predict_leader;
 use crate::planner::{by_name, Plan, Planner};
 use crate::problem::{HorizonProblem, VehicleModel};
 use crate::settings::{default_preset, preset, ControllerSettings};
+use crate::supervisor::{Command, Supervisor};
 use crate::vehicle::Vehicle;
 
 /// The leader forecasts a problem can be built with.
@@ -158,6 +165,7 @@ pub struct PlannerHandle {
     plan: Plan,
     /// Whether `plan` holds this run's last usable plan.
     planned: bool,
+    supervisor: Supervisor,
 }
 
 impl std::fmt::Debug for PlannerHandle {
@@ -207,6 +215,7 @@ impl PlannerHandle {
             stages,
             plan: Plan::with_stages(stages),
             planned: false,
+            supervisor: Supervisor::new(settings, true, stages),
         })
     }
 
@@ -286,6 +295,20 @@ impl PlannerHandle {
         Ok(&self.plan)
     }
 
+    /// Plans one horizon problem, warm from the previous one, and returns the acceleration
+    /// to execute on grade `theta` (rad) under the closed loop's supervision: the emergency
+    /// mode with its hysteresis, the shifted last plan where no plan is usable, and the
+    /// execution limits (jerk, comfort range, physical limits, standstill, the problem's
+    /// speed limit). See [`Supervisor::step`]. The plan is [`PlannerHandle::last_plan`] after.
+    pub fn command(&mut self, problem: &HorizonProblem, theta: f64) -> Result<Command> {
+        problem.validate()?;
+        finite("theta", theta)?;
+        let mut problem = problem.clone();
+        let command = self.supervisor.step(self.planner.as_mut(), &mut problem, &mut self.plan, theta, None)?;
+        self.planned = self.plan.status.is_usable() && self.plan.stages() >= 2;
+        Ok(command)
+    }
+
     /// The last plan of this run, if one was usable.
     pub fn last_plan(&self) -> Option<&Plan> {
         self.planned.then_some(&self.plan)
@@ -294,6 +317,7 @@ impl PlannerHandle {
     /// Forgets the warm start and the last plan: a new run starts.
     pub fn reset(&mut self) {
         self.planner.reset();
+        self.supervisor.reset();
         self.planned = false;
     }
 }

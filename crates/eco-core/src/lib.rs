@@ -31,6 +31,7 @@ pub mod settings;
 pub mod simulate;
 mod solver;
 pub mod sparse;
+pub mod supervisor;
 mod table;
 pub mod vehicle;
 
@@ -51,4 +52,5 @@ pub use road::Road;
 pub use settings::ControllerSettings;
 pub use simulate::{simulate, simulate_interruptible, simulate_observed, SimConfig, SimResult, Trajectory};
 pub use sparse::ClarabelSettings;
+pub use supervisor::{Command, Supervisor};
 pub use vehicle::Vehicle;

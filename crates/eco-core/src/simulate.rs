@@ -2,8 +2,6 @@
 //! the leader from the cycle, predict it, set the grade, plan, execute the first control
 //! under the jerk limit and the vehicle's physical limits, and account for the fuel.
 
-use std::time::Instant;
-
 use serde::{Deserialize, Serialize};
 
 use crate::cycle::{Cycle, LeaderTrace};
@@ -14,8 +12,8 @@ use crate::metrics::{LeaderMetrics, RunMetrics};
 use crate::planner::{Plan, PlanStatus, Planner};
 use crate::problem::{HorizonProblem, VehicleModel};
 use crate::road::Road;
-use crate::safety::release_jerk;
 use crate::settings::ControllerSettings;
+use crate::supervisor::Supervisor;
 use crate::vehicle::Vehicle;
 
 /// How a closed-loop run is set up (everything but vehicle, road, cycle and planner).
@@ -303,10 +301,8 @@ pub fn simulate_interruptible(
         terminal: ctl.terminal,
     };
     let mut plan = Plan::with_stages(n);
-    let mut emergency_plan = Plan::with_stages(n);
-    // The last usable plan and how many steps ago it was made (fallback, slope prediction).
-    let mut last_good = Plan::with_stages(n);
-    let mut last_age: Option<usize> = None;
+    // The emergency mode and the fallback plan (the last usable one also predicts the grade).
+    let mut supervisor = Supervisor::new(ctl, config.emergency_braking, n);
     let mut traj = Trajectory::with_capacity(steps);
     let mut recorded = Vec::new();
 
@@ -315,11 +311,6 @@ pub fn simulate_interruptible(
     let mut v = leader.v[i0].min(model.v_max);
     let mut a_prev = 0.0;
     let mut h = road.elevation(s);
-    let jerk_step = ctl.jerk_max * dt;
-    let tol = 1e-6;
-    // The emergency mode and the comfort plans in a row that kept d_min while in it.
-    let mut in_emergency = false;
-    let mut release_count = 0usize;
 
     for k in 0..steps {
         let j = i0 + k;
@@ -335,7 +326,7 @@ pub fn simulate_interruptible(
         ctl.forecast.predict(&seen, config.leader_stops, &mut problem.leader_s, &mut problem.leader_v)?;
         if !config.slope_prediction {
             problem.grade.iter_mut().for_each(|g| *g = theta);
-        } else if let Some(age) = last_age {
+        } else if let Some((last_good, age)) = supervisor.last_good() {
             for i in 0..n {
                 problem.grade[i] = road.grade(last_good.s[(i + age + 1).min(n - 1)]);
             }
@@ -349,103 +340,12 @@ pub fn simulate_interruptible(
         if record {
             recorded.push(problem.clone());
         }
-        let started = Instant::now();
-        planner.plan(&problem, &mut plan)?;
-        let mut solve_ms = started.elapsed().as_secs_f64() * 1e3;
+        let command = supervisor.step(planner, &mut problem, &mut plan, theta, record.then_some(&mut recorded))?;
         // A plan cut short by the stop request is not executed.
         if interrupt.requested() {
             return Err(EcoError::Interrupted { step: k, steps });
         }
-        let mut status = plan.status;
-        let mut iterations = plan.iterations;
-        let mut qp_solves = plan.qp_solves;
-        let mut kkt = plan.kkt_residual;
-        let mut emergency = false;
-
-        // The acceleration to command.
-        let mut a_cmd;
-        if status.is_usable() && plan.a[0].is_finite() {
-            a_cmd = plan.a[0];
-            let keeps_d_min = keeps_the_distance(&plan, &problem, tol);
-            if in_emergency {
-                release_count = if keeps_d_min { release_count + 1 } else { 0 };
-                in_emergency = release_count < ctl.emergency.release_steps;
-            }
-            let entering = !in_emergency && !keeps_d_min && brakes_at_a_comfort_limit(&plan, &problem);
-            if config.emergency_braking && (in_emergency || entering) {
-                // Plan again with the physical brake limit and the emergency jerk limit.
-                let r_now = model.resistance(v, theta).max(0.0);
-                problem.a_min = -(model.b_max + r_now);
-                if problem.jerk_max.is_some() {
-                    problem.jerk_max = ctl.emergency.jerk_max;
-                }
-                if record {
-                    recorded.push(problem.clone());
-                }
-                let again = Instant::now();
-                planner.plan(&problem, &mut emergency_plan)?;
-                solve_ms += again.elapsed().as_secs_f64() * 1e3;
-                let usable = emergency_plan.status.is_usable() && emergency_plan.a[0].is_finite();
-                if usable && (in_emergency || emergency_plan.a[0] < a_cmd - jerk_step) {
-                    a_cmd = emergency_plan.a[0];
-                    emergency = true;
-                    iterations += emergency_plan.iterations;
-                    qp_solves += emergency_plan.qp_solves;
-                    kkt = emergency_plan.kkt_residual;
-                    status = emergency_plan.status;
-                }
-                problem.a_min = ctl.a_min;
-                problem.jerk_max = ctl.plan_jerk_max();
-            }
-            if emergency && !in_emergency {
-                in_emergency = true;
-                release_count = 0;
-            }
-            if !emergency {
-                in_emergency = false;
-                last_good.clone_from(&plan);
-                last_age = Some(0);
-            }
-        } else {
-            // Fallback of DESIGN.md: the shifted previous plan, else full braking.
-            a_cmd = match last_age {
-                Some(age) if age + 1 < n => {
-                    last_age = Some(age + 1);
-                    last_good.a[age + 1]
-                }
-                _ => {
-                    last_age = None;
-                    emergency = true;
-                    -(model.b_max + model.resistance(v, theta).max(0.0))
-                }
-            };
-        }
-
-        // Execution: the jerk limit (the emergency one in an emergency) and the comfort range
-        // (not in an emergency; widened to what the jerk limit allows from a_prev, so leaving
-        // an emergency ramps back), then the vehicle's physical limits.
-        let r = model.resistance(v, theta);
-        let (phys_lo, phys_hi) = (-model.b_max - r, model.u_max - r);
-        let clamped = !(a_cmd.is_finite() && a_cmd >= phys_lo - tol && a_cmd <= phys_hi + tol);
-        let mut a = if a_cmd.is_finite() { a_cmd } else { phys_lo };
-        if emergency {
-            if let Some(j) = ctl.emergency.jerk_max {
-                a = a.clamp(a_prev - j * dt, a_prev + j * dt);
-            }
-        } else {
-            // A plan with the jerk limit may release braking faster where the comfort limit
-            // would not finish before standstill (`release_jerk`); execution follows it.
-            let release = if ctl.plan_jerk { release_jerk(ctl.jerk_max, a_prev, v, dt) * dt } else { jerk_step };
-            a = a.clamp(a_prev - jerk_step, a_prev + release);
-            a = a.clamp(ctl.a_min.min(a_prev + release), ctl.a_max.max(a_prev - jerk_step));
-        }
-        a = a.min(phys_hi).max(phys_lo);
-        if v + a * dt < 0.0 {
-            a = -v / dt;
-        }
-        if v + a * dt > model.v_max {
-            a = ((model.v_max - v) / dt).max(a.min(0.0));
-        }
+        let a = command.a;
         let (u, b) = vehicle.actuation(v, a, theta);
         let rate = vehicle.fuel.floored_rate(v, u);
 
@@ -462,13 +362,13 @@ pub fn simulate_interruptible(
         traj.leader_v.push(vl);
         traj.grade.push(theta);
         traj.elevation.push(h);
-        traj.solve_ms.push(solve_ms);
-        traj.status.push(status);
-        traj.iterations.push(iterations);
-        traj.qp_solves.push(qp_solves);
-        traj.kkt_residual.push(kkt);
-        traj.emergency.push(emergency);
-        traj.clamped.push(clamped);
+        traj.solve_ms.push(command.solve_ms);
+        traj.status.push(command.status);
+        traj.iterations.push(command.iterations);
+        traj.qp_solves.push(command.qp_solves);
+        traj.kkt_residual.push(command.kkt_residual);
+        traj.emergency.push(command.emergency);
+        traj.clamped.push(command.clamped);
 
         // Integrate; the elevation follows by the trapezoid rule on tan(theta).
         let s_next = s + v * dt + 0.5 * a * dt * dt;
@@ -496,31 +396,4 @@ pub fn simulate_interruptible(
         trajectory: traj,
         problems: recorded,
     })
-}
-
-/// Whether a plan keeps the distance to the predicted leader, SL_i - S_i, at least d_min on
-/// every stage. This decides emergency braking: the band's lower side, SL - (S + t_h V) >=
-/// d_min, is the ACC's target and may be softened under comfort braking (a cut-in closer
-/// than the time headway), the distance d_min is the margin that must hold.
-fn keeps_the_distance(plan: &Plan, p: &HorizonProblem, tol: f64) -> bool {
-    (1..plan.s.len()).all(|i| p.leader_s[i] - plan.s[i] >= p.band.d_min - tol)
-}
-
-/// Whether a plan brakes at a comfort limit on some stage: the floor a_min, or (in a plan
-/// with a jerk limit) a braking stage whose deceleration grows at the limit. Only then can
-/// the comfort limits be what breaks d_min: a plan off them everywhere is a KKT point of the
-/// problem with them lowered too, so planning again returns it unchanged. At N = 1000 a
-/// softened plan can cut d_min tens of seconds ahead without braking (the leader's forecast
-/// runs away), and the re-plan, every step, also left the planner warm from the emergency
-/// problem.
-fn brakes_at_a_comfort_limit(plan: &Plan, p: &HorizonProblem) -> bool {
-    let eps = 1e-4;
-    let at_floor = plan.a.iter().enumerate().any(|(i, &a)| a <= p.accel_bounds(i).0 + eps);
-    let at_jerk = p.jerk_steps().is_some_and(|(step, _)| {
-        (0..plan.a.len()).any(|i| {
-            let before = if i == 0 { p.a_prev } else { plan.a[i - 1] };
-            plan.a[i] < 0.0 && plan.a[i] <= before - step + eps
-        })
-    });
-    at_floor || at_jerk
 }
