@@ -144,3 +144,52 @@ def test_a_sequence_that_once_broke_the_stagewise_factorisation_is_planned():
         r = planner.plan(p)
         assert r["status"] in ("converged", "infeasible_softened"), (k, r["status"])
         assert r["kkt_residual"] <= 1e-6, (k, r["kkt_residual"])
+
+
+def _host_loop(leader_decel: float, seconds: float = 14.0):
+    """A host loop of its own: a leader at 20 m/s that brakes to a stop at `leader_decel` after
+    2 s, the truck 50 m behind at 20 m/s, executing `Planner.command` each step."""
+    planner = ecotraj.Planner("sqp", "truck", 5.0)
+    dt = planner.dt
+    sl, vl, s, v, a_prev = 50.0, 20.0, 0.0, 20.0, 0.0
+    rows = []
+    for k in range(int(seconds / dt)):
+        al = -leader_decel if k * dt >= 2.0 and vl > 0.0 else 0.0
+        problem = planner.problem(s, v, a_prev, leader=(sl, vl, al))
+        cmd = planner.command(problem, grade=0.0)
+        a = cmd["a"]
+        rows.append((sl - s, a, a_prev, cmd["emergency"], cmd["status"]))
+        s, v, a_prev = s + v * dt + 0.5 * a * dt * dt, max(v + a * dt, 0.0), a
+        vl_next = max(vl + al * dt, 0.0)
+        sl += 0.5 * (vl + vl_next) * dt
+        vl = vl_next
+    return planner, rows
+
+
+def test_command_brakes_in_one_emergency_episode_only_when_the_leader_brakes_hard():
+    planner, gentle = _host_loop(1.5)
+    settings = planner.settings
+    dt = planner.dt
+    assert not any(r[3] for r in gentle), "a gentle stop needs no emergency braking"
+    # Comfort: every executed step within the comfort jerk limit and never below a_min.
+    assert all(abs(a - a_prev) <= settings["jerk_max"] * dt + 1e-9 for _, a, a_prev, _, _ in gentle if a <= a_prev)
+    assert min(r[1] for r in gentle) >= settings["a_min"] - 1e-9
+
+    _, hard = _host_loop(8.5)
+    flags = [r[3] for r in hard]
+    assert any(flags), "a stop at 8.5 m/s^2 from 20 m/s is beyond comfort braking"
+    # One episode (the mode's hysteresis), braking beyond the comfort floor, at the emergency
+    # jerk limit at most, and the truck stops behind the leader.
+    assert sum(1 for x, y in zip(flags, flags[1:]) if x != y) <= 2
+    assert min(r[1] for r in hard) < settings["a_min"]
+    assert all(abs(a - a_prev) <= settings["emergency_jerk_max"] * dt + 1e-9 for _, a, a_prev, e, _ in hard if e)
+    assert min(r[0] for r in hard) > 0.0
+
+
+def test_command_keeps_the_plan_and_validates_its_input():
+    planner = ecotraj.Planner("qp", "sedan", 3.0)
+    problem = planner.problem(0.0, 10.0, leader=(40.0, 10.0, 0.0))
+    cmd = planner.command(problem)
+    assert cmd["plan"]["a"][0] == pytest.approx(cmd["a"], abs=planner.settings["jerk_max"] * planner.dt)
+    with pytest.raises(ecotraj.EcoError, match="theta"):
+        planner.command(problem, grade=math.nan)

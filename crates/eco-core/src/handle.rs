@@ -309,6 +309,12 @@ impl PlannerHandle {
         Ok(command)
     }
 
+    /// The plan of the last call to [`PlannerHandle::plan`] or [`PlannerHandle::command`],
+    /// usable or not (the comfort plan where an emergency re-plan was executed).
+    pub fn current_plan(&self) -> &Plan {
+        &self.plan
+    }
+
     /// The last plan of this run, if one was usable.
     pub fn last_plan(&self) -> Option<&Plan> {
         self.planned.then_some(&self.plan)

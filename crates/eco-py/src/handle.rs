@@ -223,6 +223,42 @@ impl PyPlanner {
         plan_to_dict(py, &plan)
     }
 
+    /// Plans one horizon problem (a protocol dict), warm from the previous call, and returns
+    /// what to execute on grade `grade` (rad; default the problem's first stage's) under the
+    /// closed loop's supervision: the emergency-braking mode with its hysteresis, the shifted
+    /// last plan where no plan is usable, and the execution limits (jerk, comfort range,
+    /// physical limits, standstill, the problem's `v_max`). The dict has `a` (m/s^2),
+    /// `emergency`, `clamped`, `status`, `iterations`, `qp_solves`, `kkt_residual`, `solve_ms`
+    /// and `plan` (the comfort plan, as `plan` returns it).
+    #[pyo3(signature = (problem, grade=None))]
+    fn command<'py>(
+        &mut self,
+        py: Python<'py>,
+        problem: &Bound<'py, PyAny>,
+        grade: Option<f64>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let p = problem_from_dict(problem)?;
+        let theta = grade.unwrap_or_else(|| p.grade.first().copied().unwrap_or(0.0));
+        let handle = self.inner.get_mut().unwrap_or_else(|p| p.into_inner());
+        let (c, plan) = py.detach(|| {
+            guard(|| {
+                let c = handle.command(&p, theta)?;
+                Ok((c, handle.current_plan().clone()))
+            })
+        })?;
+        let d = PyDict::new(py);
+        d.set_item("a", c.a)?;
+        d.set_item("emergency", c.emergency)?;
+        d.set_item("clamped", c.clamped)?;
+        d.set_item("status", c.status.as_str())?;
+        d.set_item("iterations", c.iterations)?;
+        d.set_item("qp_solves", c.qp_solves)?;
+        d.set_item("kkt_residual", c.kkt_residual)?;
+        d.set_item("solve_ms", c.solve_ms)?;
+        d.set_item("plan", plan_to_dict(py, &plan)?)?;
+        Ok(d)
+    }
+
     /// This step's problem dict with the planner's settings, vehicle and horizon: the ego at
     /// (s, v) after executing `a_prev`; the leader as `leader=(s, v, a)` (predicted with
     /// `forecast`), as a forecast `leader_s`, `leader_v`, or absent (cruise at `set_speed`,

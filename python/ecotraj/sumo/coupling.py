@@ -17,11 +17,13 @@ What the coupling assumes (README, "SUMO co-simulation"):
   pull the ego beyond it. The speed limit is the problem's v_max.
 - The grade ahead comes from the network's lane shapes with z along the ego's route
   (:mod:`ecotraj.sumo.route`), evaluated along the last plan shifted one stage.
-- Execution: the plan's first acceleration, within the vehicle's physical limits, commanded
-  as the next step's speed (``vehicle.setSpeed``) with every SUMO speed check off
-  (``setSpeedMode(0)``); SUMO integrates positions ballistically, as ecotraj does. Lane
-  changes stay with SUMO. When the comfort plan cannot keep d_min to the leader, the step is
-  planned again with the physical brake limit (an emergency step), as in ``simulate``.
+- Execution: the planner handle's supervised command (``Planner.command``, the same code as
+  ``simulate``): the plan's first acceleration under the jerk limit, the comfort range and the
+  vehicle's physical limits, with the emergency-braking mode and its hysteresis (a step whose
+  comfort plan cannot keep d_min is planned again with the physical brake limit) and the
+  shifted last plan where no plan is usable. It is commanded as the next step's speed
+  (``vehicle.setSpeed``) with every SUMO speed check off (``setSpeedMode(0)``); SUMO
+  integrates positions ballistically, as ecotraj does. Lane changes stay with SUMO.
 - SUMO's collision detection stays on (collisions are counted, vehicles are not removed),
   and so is its emergency-braking report.
 """
@@ -295,7 +297,7 @@ def _loop(traci: Any, via: str, sumocfg: str, ego: str, driver: str, veh: Any, p
     if planner is not None:
         V.setSpeedMode(ego, 0)
     v_max = veh.v_max
-    a_min, jerk_max, d_min = judge["a_min"], judge["jerk_max"], judge["d_min"]
+    a_min = judge["a_min"]
     th = judge["time_headway"]
 
     rec: dict = {k: [] for k in CSV_COLUMNS}
@@ -304,8 +306,6 @@ def _loop(traci: Any, via: str, sumocfg: str, ego: str, driver: str, veh: Any, p
     colliding_before = False
     fuel_sumo_mg = 0.0
     a_prev = 0.0
-    last_plan_a: Optional[np.ndarray] = None
-    last_age = 0
     lost: Optional[str] = None
     reached_end = False
     end_value = _config_value(sumocfg, "end")
@@ -348,7 +348,6 @@ def _loop(traci: Any, via: str, sumocfg: str, ego: str, driver: str, veh: Any, p
                     leader = (s + dist, 0.0, 0.0)
         solve_ms, status, iterations, qp_solves, kkt, emergency, clamped = 0.0, "converged", 1, 0, math.nan, False, False
         r = veh.resistance(v, theta)
-        phys_lo, phys_hi = -veh.b_max - r, veh.u_max - r
         if planner is not None:
             t_plan = time.perf_counter()
             # The forecast: the leader's (a light's), or the virtual leader that cruises at the
@@ -363,30 +362,12 @@ def _loop(traci: Any, via: str, sumocfg: str, ego: str, driver: str, veh: Any, p
             else:
                 problem = planner.problem(s, v, a_prev, set_speed=allowed, grade=profile.road)
             problem["v_max"] = allowed
-            plan = planner.plan(problem)
-            a_cmd = float(plan["a"][0])
-            status, iterations, qp_solves, kkt = plan["status"], plan["iterations"], plan["qp_solves"], plan["kkt_residual"]
-            usable = status != "failed" and math.isfinite(a_cmd)
-            if usable and leader is not None:
-                closest = float(np.min(np.asarray(problem["leader_s"][1:]) - np.asarray(plan["s"][1:])))
-                if closest < d_min - 1e-6:
-                    # The comfort plan cannot keep d_min: plan again with the physical brake limit.
-                    problem["a_min"] = min(a_min, phys_lo)
-                    if problem["jerk_max"] is not None and judge["emergency_jerk_max"] is not None:
-                        problem["jerk_max"] = judge["emergency_jerk_max"]
-                    again = planner.plan(problem)
-                    if again["status"] != "failed" and float(again["a"][0]) < a_cmd - jerk_max * dt:
-                        a_cmd, emergency, status = float(again["a"][0]), True, again["status"]
-                        iterations += again["iterations"]
-            if usable:
-                last_plan_a, last_age = np.asarray(plan["a"], dtype=float), 0
-            elif last_plan_a is not None and last_age + 1 < len(last_plan_a):
-                last_age += 1
-                a_cmd = float(last_plan_a[last_age])
-            else:
-                a_cmd, emergency = phys_lo, True
-            clamped = not (math.isfinite(a_cmd) and phys_lo - 1e-6 <= a_cmd <= phys_hi + 1e-6)
-            a = min(max(a_cmd if math.isfinite(a_cmd) else phys_lo, phys_lo), phys_hi)
+            # The closed loop's supervision: emergency mode with hysteresis, fallback,
+            # execution limits (in Rust, the same as `simulate`).
+            cmd = planner.command(problem, grade=theta)
+            a = float(cmd["a"])
+            emergency, clamped = bool(cmd["emergency"]), bool(cmd["clamped"])
+            status, iterations, qp_solves, kkt = cmd["status"], cmd["iterations"], cmd["qp_solves"], cmd["kkt_residual"]
             v_next = max(v + a * dt, 0.0)
             V.setSpeed(ego, v_next)
             solve_ms = (time.perf_counter() - t_plan) * 1e3
