@@ -317,6 +317,7 @@ unsafe fn to_horizon_problem(p: &EcoProblem) -> Result<HorizonProblem, Failure> 
             u_max: v.u_max,
             b_max: v.b_max,
             fuel: FuelModel { o: v.fuel_o, c: v.fuel_c, idle_rate: v.idle_rate },
+            electric: None,
         },
         jerk_max: (p.jerk_max != 0.0).then_some(p.jerk_max),
         terminal: (p.terminal_leader_decel != 0.0).then_some(TerminalStop { leader_decel: p.terminal_leader_decel }),

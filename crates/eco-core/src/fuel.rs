@@ -95,6 +95,11 @@ impl FuelModel {
         FuelHessian { vv: 2.0 * o2 + v * (6.0 * o3 + v * 12.0 * o4) + 2.0 * c2 * u, vu: c1 + 2.0 * c2 * v, uu: 0.0 }
     }
 
+    /// No fuel at all: the fuel model of a battery-electric vehicle.
+    pub fn none() -> Self {
+        FuelModel { o: [0.0; 5], c: [0.0; 3], idle_rate: 0.0 }
+    }
+
     /// Sedan coefficients of the paper's appendix.
     pub fn sedan() -> Self {
         FuelModel {

@@ -1,7 +1,7 @@
 //! ecotraj's core: energy-aware longitudinal trajectory planning for an automated vehicle
 //! following a leader (eco-driving ACC). Pure Rust, f64 SI units throughout.
 //!
-//! - [`vehicle`], [`fuel`], [`road`], [`cycle`]: the model and its inputs;
+//! - [`vehicle`], [`fuel`], [`ev`], [`road`], [`cycle`]: the model and its inputs;
 //! - [`problem`]: the horizon problem; [`planner`]: the planners behind one trait;
 //! - [`handle`]: a stateful planner for any host loop (SUMO, a vehicle stack);
 //! - [`simulate`](mod@simulate): the closed loop; [`metrics`]: what a run is judged by;
@@ -13,6 +13,7 @@
 
 pub mod cycle;
 pub mod error;
+pub mod ev;
 pub mod fit;
 pub mod forecast;
 pub mod fuel;

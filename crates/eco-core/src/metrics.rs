@@ -3,6 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::cycle::LeaderTrace;
+use crate::ev::EvModel;
 use crate::planner::PlanStatus;
 use crate::road::Road;
 use crate::settings::ControllerSettings;
@@ -121,6 +122,83 @@ pub struct RunMetrics {
     pub qp_solves_mean: f64,
     /// Largest KKT residual of a usable plan (NaN if the planner reports none).
     pub kkt_residual_max: f64,
+    /// Battery energy used (kWh), net of what regen returned; None (null) for a combustion
+    /// vehicle, whose `fuel_ml`, `fuel_rate_ml_s` and `l_per_100km` are in turn NaN (null)
+    /// for a battery-electric one.
+    #[serde(default)]
+    pub kwh: Option<f64>,
+    /// Battery energy per distance (kWh/100km); `improvement_pct` compares it for an EV.
+    #[serde(default)]
+    pub kwh_per_100km: Option<f64>,
+    /// Energy regen returned (kWh): the electric power the motor gave back (battery power net
+    /// of the auxiliaries) on the steps it regenerated.
+    #[serde(default)]
+    pub regen_kwh: Option<f64>,
+    /// Energy the friction brakes turned into heat (kWh): M b v over the steps.
+    #[serde(default)]
+    pub friction_brake_kwh: Option<f64>,
+    /// State of charge at the end of the run (0..1).
+    #[serde(default)]
+    pub soc_end: Option<f64>,
+}
+
+/// A battery-electric vehicle's energy figures over a run (the `kwh`, ... keys).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ElectricFigures {
+    /// Net battery energy (kWh).
+    pub kwh: f64,
+    /// Net battery energy per distance (kWh/100km).
+    pub kwh_per_100km: f64,
+    /// Energy regen returned (kWh).
+    pub regen_kwh: f64,
+    /// Energy lost in the friction brakes (kWh).
+    pub friction_brake_kwh: f64,
+    /// State of charge at the end.
+    pub soc_end: f64,
+}
+
+impl ElectricFigures {
+    /// From the steps' speed v (m/s), motor force u and friction brake b (m/s^2) of `dt`
+    /// over `distance` (m).
+    pub fn compute(ev: &EvModel, v: &[f64], u: &[f64], b: &[f64], dt: f64, distance: f64) -> Self {
+        let (mut joules, mut regen, mut friction) = (0.0, 0.0, 0.0);
+        for k in 0..v.len() {
+            let p = ev.battery_power(v[k], u[k]);
+            joules += p * dt;
+            if u[k] < 0.0 {
+                regen += (ev.drive.aux_power_w - p).max(0.0) * dt;
+            }
+            friction += ev.mass * b[k] * v[k] * dt;
+        }
+        let kwh = joules / 3.6e6;
+        ElectricFigures {
+            kwh,
+            kwh_per_100km: 1e5 * kwh / distance,
+            regen_kwh: regen / 3.6e6,
+            friction_brake_kwh: friction / 3.6e6,
+            soc_end: ev.drive.battery.initial_soc - kwh / ev.drive.battery.capacity_kwh,
+        }
+    }
+}
+
+impl RunMetrics {
+    /// For a battery-electric vehicle: the energy figures from the trajectory, no fuel
+    /// (NaN), and the improvement against the leader in kWh/100km. Nothing for a combustion
+    /// vehicle.
+    pub fn add_electric(&mut self, vehicle: &Vehicle, t: &Trajectory, dt: f64, leader: &LeaderMetrics) {
+        let Some(ev) = vehicle.ev_model() else { return };
+        let e = ElectricFigures::compute(&ev, &t.v, &t.u, &t.b, dt, self.distance_m);
+        self.fuel_ml = f64::NAN;
+        self.fuel_rate_ml_s = f64::NAN;
+        self.l_per_100km = f64::NAN;
+        let lead = leader.kwh_per_100km.unwrap_or(f64::NAN);
+        self.improvement_pct = 100.0 * (lead - e.kwh_per_100km) / lead;
+        self.kwh = Some(e.kwh);
+        self.kwh_per_100km = Some(e.kwh_per_100km);
+        self.regen_kwh = Some(e.regen_kwh);
+        self.friction_brake_kwh = Some(e.friction_brake_kwh);
+        self.soc_end = Some(e.soc_end);
+    }
 }
 
 impl RunMetrics {
@@ -204,6 +282,11 @@ impl RunMetrics {
             iterations_mean: t.iterations.iter().map(|&i| i as f64).sum::<f64>() / steps.max(1) as f64,
             qp_solves_mean: t.qp_solves.iter().map(|&i| i as f64).sum::<f64>() / steps.max(1) as f64,
             kkt_residual_max: kkt,
+            kwh: None,
+            kwh_per_100km: None,
+            regen_kwh: None,
+            friction_brake_kwh: None,
+            soc_end: None,
         }
     }
 }
@@ -223,6 +306,21 @@ pub struct LeaderMetrics {
     pub l_per_100km: f64,
     /// Mean speed (m/s): distance over steps · dt.
     pub mean_speed_m_s: f64,
+    /// As the ego's (null for a combustion vehicle, whose fuel figures are then the ones).
+    #[serde(default)]
+    pub kwh: Option<f64>,
+    /// As the ego's.
+    #[serde(default)]
+    pub kwh_per_100km: Option<f64>,
+    /// As the ego's.
+    #[serde(default)]
+    pub regen_kwh: Option<f64>,
+    /// As the ego's.
+    #[serde(default)]
+    pub friction_brake_kwh: Option<f64>,
+    /// As the ego's.
+    #[serde(default)]
+    pub soc_end: Option<f64>,
 }
 
 impl LeaderMetrics {
@@ -240,14 +338,39 @@ impl LeaderMetrics {
             })
             .sum();
         let travel_time = (steps - 1) as f64 * dt;
-        LeaderMetrics {
+        let mut m = LeaderMetrics {
             travel_time_s: travel_time,
             distance_m: distance,
             fuel_ml: fuel,
             fuel_rate_ml_s: fuel / (steps as f64 * dt),
             l_per_100km: 100.0 * fuel / distance,
             mean_speed_m_s: distance / (steps as f64 * dt),
+            kwh: None,
+            kwh_per_100km: None,
+            regen_kwh: None,
+            friction_brake_kwh: None,
+            soc_end: None,
+        };
+        if let Some(ev) = vehicle.ev_model() {
+            let (mut v, mut u, mut b) =
+                (Vec::with_capacity(steps), Vec::with_capacity(steps), Vec::with_capacity(steps));
+            for k in i0 + 1..=i0 + steps {
+                let (uk, bk) = vehicle.actuation(leader.v[k], leader.a[k], road.grade(leader.s[k]));
+                v.push(leader.v[k]);
+                u.push(uk);
+                b.push(bk);
+            }
+            let e = ElectricFigures::compute(&ev, &v, &u, &b, dt, distance);
+            m.fuel_ml = f64::NAN;
+            m.fuel_rate_ml_s = f64::NAN;
+            m.l_per_100km = f64::NAN;
+            m.kwh = Some(e.kwh);
+            m.kwh_per_100km = Some(e.kwh_per_100km);
+            m.regen_kwh = Some(e.regen_kwh);
+            m.friction_brake_kwh = Some(e.friction_brake_kwh);
+            m.soc_end = Some(e.soc_end);
         }
+        m
     }
 }
 
@@ -258,15 +381,21 @@ impl LeaderMetrics {
 pub(crate) fn check_finite(ego: &RunMetrics, leader: &LeaderMetrics, window: (f64, f64)) -> crate::Result<()> {
     let leader_moves = leader.distance_m > 0.0;
     let ego_moves = ego.distance_m > 0.0;
+    // A battery-electric vehicle's fuel figures are NaN (null) by design; its kWh are checked.
+    let ice = ego.kwh.is_none();
     let figures = [
         ("leader distance_m", leader.distance_m, true),
-        ("leader fuel_ml", leader.fuel_ml, true),
-        ("leader l_per_100km", leader.l_per_100km, leader_moves),
+        ("leader fuel_ml", leader.fuel_ml, ice),
+        ("leader l_per_100km", leader.l_per_100km, ice && leader_moves),
+        ("leader kwh", leader.kwh.unwrap_or(0.0), true),
+        ("leader kwh_per_100km", leader.kwh_per_100km.unwrap_or(0.0), !ice && leader_moves),
         ("leader mean_speed_m_s", leader.mean_speed_m_s, true),
         ("travel_time_s", ego.travel_time_s, true),
         ("distance_m", ego.distance_m, true),
-        ("fuel_ml", ego.fuel_ml, true),
-        ("l_per_100km", ego.l_per_100km, ego_moves),
+        ("fuel_ml", ego.fuel_ml, ice),
+        ("l_per_100km", ego.l_per_100km, ice && ego_moves),
+        ("kwh", ego.kwh.unwrap_or(0.0), true),
+        ("kwh_per_100km", ego.kwh_per_100km.unwrap_or(0.0), !ice && ego_moves),
         ("mean_speed_m_s", ego.mean_speed_m_s, true),
         ("improvement_pct", ego.improvement_pct, leader_moves && ego_moves),
         ("min_gap_m", ego.min_gap_m, true),
@@ -296,6 +425,11 @@ mod tests {
             fuel_rate_ml_s: 1.0,
             l_per_100km: 10.0,
             mean_speed_m_s: 10.0,
+            kwh: None,
+            kwh_per_100km: None,
+            regen_kwh: None,
+            friction_brake_kwh: None,
+            soc_end: None,
         };
         let t = Trajectory {
             time: vec![0.0, 0.1],

@@ -9,6 +9,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{finite, non_negative, positive, EcoError, Result};
+use crate::ev::EvModel;
 use crate::fuel::FuelModel;
 use crate::safety::{release_jerk, stopping_distance, StoppingDistance, TerminalStop};
 use crate::vehicle::Vehicle;
@@ -20,7 +21,8 @@ pub struct Weights {
     pub w1: f64,
     /// Apparent acceleration and brake w2 (per (m/s^2)^2).
     pub w2: f64,
-    /// Fuel rate w3 (per ml/s); the QP planner ignores it.
+    /// Energy weight w3: per ml/s of fuel, or per kW of battery power for a battery-electric
+    /// vehicle; the QP planner ignores it.
     pub w3: f64,
 }
 
@@ -81,6 +83,27 @@ pub struct VehicleModel {
     pub b_max: f64,
     /// The fuel-rate polynomial F(v, u) the planners optimise.
     pub fuel: FuelModel,
+    /// A battery-electric vehicle's powertrain: its battery power replaces the fuel rate.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub electric: Option<EvModel>,
+}
+
+/// The objective's energy rate and its derivatives at (v, u): the fuel rate F (ml/s) of a
+/// combustion vehicle, the battery power P_b (kW) of a battery-electric one.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EnergyEval {
+    /// The rate (ml/s or kW).
+    pub f: f64,
+    /// d/dv.
+    pub f_v: f64,
+    /// d/du.
+    pub f_u: f64,
+    /// d2/dv2.
+    pub f_vv: f64,
+    /// d2/dv du.
+    pub f_vu: f64,
+    /// d2/du2: 0 for the fuel polynomial, > 0 for an EV (copper losses).
+    pub f_uu: f64,
 }
 
 impl VehicleModel {
@@ -89,6 +112,38 @@ impl VehicleModel {
     /// on grade `theta` (rad).
     pub fn resistance(&self, v: f64, theta: f64) -> f64 {
         self.k1 * v * v + self.k2 * theta.cos() + self.k3 * theta.sin()
+    }
+
+    /// The objective's energy rate at speed `v` (m/s) and traction `u` (m/s^2): ml/s, or kW
+    /// for a battery-electric vehicle (where u < 0 is regen).
+    #[inline]
+    pub fn energy_rate(&self, v: f64, u: f64) -> f64 {
+        match &self.electric {
+            Some(ev) => ev.battery_power(v, u) * 1e-3,
+            None => self.fuel.rate(v, u),
+        }
+    }
+
+    /// The energy rate and its derivatives (see [`EnergyEval`]).
+    #[inline]
+    pub fn energy(&self, v: f64, u: f64) -> EnergyEval {
+        match &self.electric {
+            Some(ev) => {
+                let d = ev.power_derivatives(v, u);
+                EnergyEval {
+                    f: d.p * 1e-3,
+                    f_v: d.dv * 1e-3,
+                    f_u: d.du * 1e-3,
+                    f_vv: d.vv * 1e-3,
+                    f_vu: d.vu * 1e-3,
+                    f_uu: d.uu * 1e-3,
+                }
+            }
+            None => {
+                let (g, h) = (self.fuel.gradient(v, u), self.fuel.hessian(v, u));
+                EnergyEval { f: self.fuel.rate(v, u), f_v: g.dv, f_u: g.du, f_vv: h.vv, f_vu: h.vu, f_uu: h.uu }
+            }
+        }
     }
 }
 
@@ -102,6 +157,7 @@ impl From<&Vehicle> for VehicleModel {
             u_max: v.u_max,
             b_max: v.b_max,
             fuel: v.fuel,
+            electric: v.ev_model(),
         }
     }
 }
@@ -246,7 +302,7 @@ impl HorizonProblem {
         (0..self.stages())
             .map(|i| {
                 let dv = v[i] - self.leader_v[i];
-                w.w1 * dv * dv + w.w2 * (a[i] * a[i] + b[i] * b[i]) + w.w3 * self.vehicle.fuel.rate(v[i], u[i])
+                w.w1 * dv * dv + w.w2 * (a[i] * a[i] + b[i] * b[i]) + w.w3 * self.vehicle.energy_rate(v[i], u[i])
             })
             .sum()
     }

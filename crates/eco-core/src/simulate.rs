@@ -133,8 +133,14 @@ pub struct Trajectory {
     pub u: Vec<f64>,
     /// Executed brake deceleration in the step (m/s^2), >= 0.
     pub b: Vec<f64>,
-    /// Simulated (floored) fuel rate in the step (ml/s).
+    /// Simulated (floored) fuel rate in the step (ml/s); NaN for a battery-electric vehicle.
     pub fuel_rate: Vec<f64>,
+    /// Battery power in the step (kW), negative while charging; NaN for a combustion vehicle.
+    #[serde(default)]
+    pub battery_power_kw: Vec<f64>,
+    /// Battery state of charge at the start of each step (0..1); NaN for a combustion vehicle.
+    #[serde(default)]
+    pub soc: Vec<f64>,
     /// Distance to the leader SL - S (m).
     pub gap: Vec<f64>,
     /// The ACC headway term SL - (S + t_h V) (m).
@@ -178,6 +184,8 @@ impl Trajectory {
             u: f(),
             b: f(),
             fuel_rate: f(),
+            battery_power_kw: f(),
+            soc: f(),
             gap: f(),
             headway_term: f(),
             leader_s: f(),
@@ -311,6 +319,11 @@ pub fn simulate_interruptible(
     let mut v = leader.v[i0].min(model.v_max);
     let mut a_prev = 0.0;
     let mut h = road.elevation(s);
+    // A battery-electric vehicle's state of charge (NaN for a combustion vehicle).
+    let (mut soc, capacity_kwh) = match &vehicle.electric {
+        Some(e) => (e.battery.initial_soc, e.battery.capacity_kwh),
+        None => (f64::NAN, f64::NAN),
+    };
 
     for k in 0..steps {
         let j = i0 + k;
@@ -347,7 +360,7 @@ pub fn simulate_interruptible(
         }
         let a = command.a;
         let (u, b) = vehicle.actuation(v, a, theta);
-        let rate = vehicle.fuel.floored_rate(v, u);
+        let (rate, battery_kw) = step_energy(vehicle, v, u);
 
         traj.time.push(leader.time[j]);
         traj.s.push(s);
@@ -356,6 +369,9 @@ pub fn simulate_interruptible(
         traj.u.push(u);
         traj.b.push(b);
         traj.fuel_rate.push(rate);
+        traj.battery_power_kw.push(battery_kw);
+        traj.soc.push(soc);
+        soc -= battery_kw * dt / 3600.0 / capacity_kwh;
         traj.gap.push(sl - s);
         traj.headway_term.push(sl - s - ctl.band.time_headway * v);
         traj.leader_s.push(sl);
@@ -382,7 +398,8 @@ pub fn simulate_interruptible(
     }
 
     let leader_metrics = LeaderMetrics::compute(vehicle, road, &leader, i0, steps);
-    let ego = RunMetrics::compute(&traj, dt, s, &ctl, leader_metrics.l_per_100km);
+    let mut ego = RunMetrics::compute(&traj, dt, s, &ctl, leader_metrics.l_per_100km);
+    ego.add_electric(vehicle, &traj, dt, &leader_metrics);
     crate::metrics::check_finite(&ego, &leader_metrics, (ts, te))?;
     Ok(SimResult {
         vehicle: vehicle.name.clone(),
@@ -396,4 +413,13 @@ pub fn simulate_interruptible(
         trajectory: traj,
         problems: recorded,
     })
+}
+
+/// The energy a step of executed traction `u` at speed `v` draws: the floored fuel rate
+/// (ml/s) and NaN for a combustion vehicle, NaN and the battery power (kW) for an EV.
+pub fn step_energy(vehicle: &Vehicle, v: f64, u: f64) -> (f64, f64) {
+    match vehicle.ev_model() {
+        Some(ev) => (f64::NAN, ev.battery_power(v, u) * 1e-3),
+        None => (vehicle.fuel.floored_rate(v, u), f64::NAN),
+    }
 }

@@ -1,11 +1,17 @@
-//! Vehicle parameters, presets (sedan, truck) and the road-load resistance.
+//! Vehicle parameters, presets (sedan, truck; the battery-electric bev-sedan, bev-van) and
+//! the road-load resistance.
 
 use serde::{Deserialize, Serialize};
 
 use crate::error::{positive, EcoError, Result};
+use crate::ev::{Battery, ElectricDrive, EvModel, MotorLoss};
 use crate::fuel::FuelModel;
 
-/// A vehicle: body, rolling resistance, actuator limits and fuel model. SI units.
+/// The preset names, in the order errors list them.
+pub const PRESETS: &str = "sedan, truck, bev-sedan, bev-van";
+
+/// A vehicle: body, rolling resistance, actuator limits and fuel model, or for a
+/// battery-electric vehicle its electric powertrain (`electric`). SI units.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Vehicle {
     /// Name shown in results.
@@ -28,8 +34,12 @@ pub struct Vehicle {
     pub u_max: f64,
     /// Brake deceleration limit b_max (m/s^2).
     pub b_max: f64,
-    /// Fuel-rate model.
+    /// Fuel-rate model (of a combustion vehicle; all zero for a battery-electric one).
+    #[serde(default = "FuelModel::none")]
     pub fuel: FuelModel,
+    /// The battery-electric powertrain; None: a combustion vehicle (the fuel model).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub electric: Option<ElectricDrive>,
 }
 
 impl Vehicle {
@@ -47,6 +57,7 @@ impl Vehicle {
             u_max: 9.0,
             b_max: 5.0,
             fuel: FuelModel::sedan(),
+            electric: None,
         }
     }
 
@@ -64,15 +75,96 @@ impl Vehicle {
             u_max: 3.0,
             b_max: 5.0,
             fuel: FuelModel::truck(),
+            electric: None,
         }
     }
 
-    /// A preset by name: `sedan` or `truck`.
+    /// A battery-electric sedan: the 2020 Chevrolet Bolt EV. Body (mass, C_d, frontal area,
+    /// rolling resistance, wheel radius), auxiliary load, usable battery energy and the motor's
+    /// peak power as in FASTSim 3's `2020 Chevrolet Bolt EV` resource; peak torque 360 N m and
+    /// reduction 7.05:1 from GM's published specification; internal resistance from FASTSim's
+    /// battery efficiency at 1C and 23 C (97.8 %) at a 350 V nominal voltage; losses fitted
+    /// to `data/motors/bolt_ev_motor_map.csv` (FASTSim's efficiency curve). The regen limits
+    /// (70 kW, the full torque, fading out between 1 and 3 m/s) are assumed.
+    pub fn bev_sedan() -> Self {
+        let drive = ElectricDrive {
+            motor_power_w: 149_140.0,
+            motor_torque_nm: 360.0,
+            regen_power_w: 70_000.0,
+            regen_torque_nm: 360.0,
+            regen_cutout_m_s: 1.0,
+            regen_full_m_s: 3.0,
+            gear_ratio: 7.05,
+            wheel_radius_m: 0.3234,
+            aux_power_w: 250.0,
+            loss: Some(loss_of(BOLT_LOSS)),
+            battery: Battery { capacity_kwh: 66.0, voltage_v: 350.0, internal_resistance_ohm: 0.041, initial_soc: 0.9 },
+        };
+        Vehicle {
+            name: "bev-sedan".into(),
+            mass: 1626.0,
+            frontal_area: 2.397,
+            air_density: 1.2,
+            drag_coefficient: 0.309,
+            rolling_resistance: 0.00777,
+            gravity: 9.81,
+            v_max: 27.0,
+            u_max: 4.8,
+            b_max: 5.0,
+            fuel: FuelModel::none(),
+            electric: Some(drive),
+        }
+    }
+
+    /// A battery-electric delivery van after the Ford E-Transit (2022): peak power 198 kW,
+    /// peak torque 430 N m and usable battery energy 68 kWh from Ford's published
+    /// specification; test mass 3500 kg (between its kerb and gross masses), C_d 0.42,
+    /// frontal area 4.6 m^2, rolling resistance 0.008, reduction 9.0:1, 400 V with 0.04 ohm,
+    /// 500 W of auxiliaries and the regen limits (100 kW, the full torque) assumed; losses fitted
+    /// to `data/motors/e_transit_motor_map.csv` (FASTSim's Bolt efficiency curve on this motor).
+    pub fn bev_van() -> Self {
+        let drive = ElectricDrive {
+            motor_power_w: 198_000.0,
+            motor_torque_nm: 430.0,
+            regen_power_w: 100_000.0,
+            regen_torque_nm: 430.0,
+            regen_cutout_m_s: 1.0,
+            regen_full_m_s: 3.0,
+            gear_ratio: 9.0,
+            wheel_radius_m: 0.356,
+            aux_power_w: 500.0,
+            loss: Some(loss_of(VAN_LOSS)),
+            battery: Battery { capacity_kwh: 68.0, voltage_v: 400.0, internal_resistance_ohm: 0.04, initial_soc: 0.9 },
+        };
+        Vehicle {
+            name: "bev-van".into(),
+            mass: 3500.0,
+            frontal_area: 4.6,
+            air_density: 1.2,
+            drag_coefficient: 0.42,
+            rolling_resistance: 0.008,
+            gravity: 9.81,
+            v_max: 27.0,
+            u_max: 3.0,
+            b_max: 5.0,
+            fuel: FuelModel::none(),
+            electric: Some(drive),
+        }
+    }
+
+    /// The electric powertrain with this vehicle's mass, if it is battery-electric.
+    pub fn ev_model(&self) -> Option<EvModel> {
+        self.electric.map(|drive| EvModel { mass: self.mass, drive })
+    }
+
+    /// A preset by name: `sedan`, `truck`, `bev-sedan` or `bev-van`.
     pub fn preset(name: &str) -> Result<Self> {
         match name.to_ascii_lowercase().as_str() {
             "sedan" => Ok(Self::sedan()),
             "truck" => Ok(Self::truck()),
-            _ => Err(EcoError::UnknownName { kind: "vehicle", name: name.into(), known: "sedan, truck".into() }),
+            "bev-sedan" => Ok(Self::bev_sedan()),
+            "bev-van" => Ok(Self::bev_van()),
+            _ => Err(EcoError::UnknownName { kind: "vehicle", name: name.into(), known: PRESETS.into() }),
         }
     }
 
@@ -101,7 +193,11 @@ impl Vehicle {
         ] {
             crate::limits::in_vehicle_range(name, value)?;
         }
-        self.fuel.validate()
+        self.fuel.validate()?;
+        match &self.electric {
+            Some(e) => e.validate(self.mass, self.u_max),
+            None => Ok(()),
+        }
     }
 
     /// Aerodynamic coefficient k1 = C_d rho A_v / (2 M) (1/m).
@@ -135,12 +231,26 @@ impl Vehicle {
     }
 
     /// Traction and brake that realise apparent acceleration `a` at speed `v` on grade
-    /// `theta`: u = max(0, a + R), b = max(0, -(a + R)).
+    /// `theta`: u = max(0, a + R), b = max(0, -(a + R)); for a battery-electric vehicle u
+    /// goes negative down to the regen limit and the friction brake b takes the rest.
     #[inline]
     pub fn actuation(&self, v: f64, a: f64, theta: f64) -> (f64, f64) {
         let need = a + self.resistance(v, theta);
-        (need.max(0.0), (-need).max(0.0))
+        match self.ev_model() {
+            Some(ev) => ev.actuation(v, need),
+            None => (need.max(0.0), (-need).max(0.0)),
+        }
     }
+}
+
+/// The bev-sedan's loss coefficients k1..k5, fitted to `data/motors/bolt_ev_motor_map.csv`
+/// (`ecotraj fit --motor-map`; a test refits them).
+const BOLT_LOSS: [f64; 5] = [1.5095039567862207, 0.0, 0.008062494947361297, 0.0, 2.7360927250098164e-7];
+/// The bev-van's, fitted to `data/motors/e_transit_motor_map.csv`.
+const VAN_LOSS: [f64; 5] = [1.9103342124244531, 0.0, 0.007379590886942896, 0.0, 2.0486149937123623e-7];
+
+fn loss_of(k: [f64; 5]) -> MotorLoss {
+    MotorLoss { k1: k[0], k2: k[1], k3: k[2], k4: k[3], k5: k[4] }
 }
 
 #[cfg(test)]
@@ -164,5 +274,33 @@ mod tests {
         v.mass = 0.0;
         let e = v.validate().unwrap_err().to_string();
         assert!(e.contains("vehicle.mass"), "{e}");
+    }
+}
+
+#[cfg(test)]
+mod ev_preset_tests {
+    use super::*;
+    use crate::ev::{fit_motor_loss, MotorMap};
+
+    fn refit(file: &str) -> crate::ev::MotorLossFit {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data/motors").join(file);
+        fit_motor_loss(&MotorMap::from_csv(&path).unwrap(), &path).unwrap()
+    }
+
+    #[test]
+    fn ev_presets_carry_the_loss_fitted_to_their_maps() {
+        for (v, file) in
+            [(Vehicle::bev_sedan(), "bolt_ev_motor_map.csv"), (Vehicle::bev_van(), "e_transit_motor_map.csv")]
+        {
+            v.validate().unwrap();
+            let fit = refit(file);
+            let have = v.electric.unwrap().loss.unwrap();
+            // The smooth model rounds off the map's kink at zero power; its error stays
+            // within a sixth of the map's largest loss.
+            assert!(fit.max_error_w < fit.max_loss_w / 6.0 && fit.rms_error_w < fit.max_loss_w / 20.0, "{fit:?}");
+            for (a, b) in have.coefficients().into_iter().zip(fit.loss.coefficients()) {
+                assert!((a - b).abs() <= 1e-6 * b.abs().max(1e-9), "{}: {a} vs {b}", v.name);
+            }
+        }
     }
 }

@@ -103,6 +103,7 @@ pub fn problem_from_dict(d: &Bound<'_, PyAny>) -> PyResult<HorizonProblem> {
             u_max: f("u_max")?,
             b_max: f("b_max")?,
             fuel: FuelModel { o, c, idle_rate: f("idle_rate")? },
+            electric: None,
         },
         jerk_max: optional("jerk_max")?,
         terminal: optional("leader_decel")?.map(|leader_decel| TerminalStop { leader_decel }),
