@@ -1,5 +1,6 @@
 //! Vehicle, Road and Cycle: thin Python classes around the eco-core values.
 
+use eco_core::ev::ElectricDrive;
 use eco_core::{Cycle, FuelModel, Road, Vehicle};
 use numpy::PyArray1;
 use pyo3::prelude::*;
@@ -79,7 +80,37 @@ const VEHICLE_KEYS: &[&str] = &[
     "fuel_o",
     "fuel_c",
     "idle_rate",
+    "electric",
 ];
+
+/// The vehicle's `electric` block with the keys of `val` (a dict, or None for a combustion
+/// vehicle) laid over it: a partial block changes those fields of an EV preset's.
+fn electric_from(current: Option<ElectricDrive>, val: &Bound<'_, PyAny>) -> PyResult<Option<ElectricDrive>> {
+    let py = val.py();
+    let given: String = py
+        .import("json")?
+        .call_method1("dumps", (val,))
+        .map_err(|e| invalid("vehicle.electric", e.to_string()))?
+        .extract()?;
+    let given: serde_json::Value =
+        serde_json::from_str(&given).map_err(|e| invalid("vehicle.electric", e.to_string()))?;
+    let serde_json::Value::Object(fields) = given else {
+        return Err(invalid("vehicle.electric", "must be a dict of the electric powertrain's parameters"));
+    };
+    let mut merged = match current {
+        Some(e) => serde_json::to_value(e).map_err(|e| invalid("vehicle.electric", e.to_string()))?,
+        None => serde_json::Value::Object(Default::default()),
+    };
+    for (k, x) in fields {
+        match (merged.get_mut(&k), x) {
+            (Some(serde_json::Value::Object(inner)), serde_json::Value::Object(update)) => inner.extend(update),
+            (_, x) => {
+                merged[k] = x;
+            }
+        }
+    }
+    serde_json::from_value(merged).map(Some).map_err(|e| invalid("vehicle.electric", e.to_string()))
+}
 
 fn apply_overrides(mut v: Vehicle, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Vehicle> {
     let Some(kw) = overrides else { return Ok(v) };
@@ -101,6 +132,7 @@ fn apply_overrides(mut v: Vehicle, overrides: Option<&Bound<'_, PyDict>>) -> PyR
             "u_max" => v.u_max = num("u_max")?,
             "b_max" => v.b_max = num("b_max")?,
             "idle_rate" => v.fuel.idle_rate = num("idle_rate")?,
+            "electric" => v.electric = electric_from(v.electric, &val)?,
             "fuel_o" => {
                 let o = vec_from("vehicle.fuel_o", &val)?;
                 v.fuel.o = o.try_into().map_err(|o: Vec<f64>| {
@@ -198,6 +230,7 @@ impl PyVehicle {
             u_max: req("u_max", u_max)?,
             b_max: opt("b_max", b_max, 5.0)?,
             fuel: FuelModel { o, c, idle_rate: req("idle_rate", idle_rate)? },
+            electric: None,
         };
         inner.validate().map_err(to_py)?;
         Ok(PyVehicle { inner })
@@ -253,6 +286,9 @@ impl PyVehicle {
         d.set_item("fuel_o", v.fuel.o.to_vec())?;
         d.set_item("fuel_c", v.fuel.c.to_vec())?;
         d.set_item("idle_rate", v.fuel.idle_rate)?;
+        if let Some(e) = &v.electric {
+            d.set_item("electric", crate::sim::to_py_value(py, serde_json::to_value(e))?)?;
+        }
         Ok(d)
     }
 
@@ -346,6 +382,23 @@ impl PyVehicle {
     /// acceleration `u` (m/s^2).
     fn fuel_rate(&self, v: f64, u: f64) -> f64 {
         self.inner.fuel.floored_rate(v, u)
+    }
+
+    /// The battery-electric powertrain as a dict (see `eco_core::ev::ElectricDrive`), or None
+    /// for a combustion vehicle.
+    #[getter]
+    fn electric<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyAny>>> {
+        self.inner.electric.map(|e| crate::sim::to_py_value(py, serde_json::to_value(e))).transpose()
+    }
+
+    /// A battery-electric vehicle's battery power (W) at speed `v` (m/s) and motor specific
+    /// force `u` (m/s^2, negative in regen); `InvalidParameterError` for a combustion vehicle.
+    fn battery_power(&self, v: f64, u: f64) -> PyResult<f64> {
+        let ev = self
+            .inner
+            .ev_model()
+            .ok_or_else(|| invalid("vehicle", format!("`{}` is not battery-electric", self.inner.name)))?;
+        Ok(ev.battery_power(v, u))
     }
 
     fn __eq__(&self, other: &Self) -> bool {

@@ -38,6 +38,7 @@ pub fn problem_to_dict<'py>(py: Python<'py>, p: &HorizonProblem) -> PyResult<Bou
     d.set_item("idle_rate", m.fuel.idle_rate)?;
     d.set_item("fuel_o", PyList::new(py, m.fuel.o)?)?;
     d.set_item("fuel_c", PyList::new(py, m.fuel.c)?)?;
+    d.set_item("electric", m.electric.map(|e| crate::sim::to_py_value(py, serde_json::to_value(e))).transpose()?)?;
     d.set_item("leader_s", PyArray1::from_slice(py, &p.leader_s))?;
     d.set_item("leader_v", PyArray1::from_slice(py, &p.leader_v))?;
     d.set_item("grade", PyArray1::from_slice(py, &p.grade))?;
@@ -103,7 +104,13 @@ pub fn problem_from_dict(d: &Bound<'_, PyAny>) -> PyResult<HorizonProblem> {
             u_max: f("u_max")?,
             b_max: f("b_max")?,
             fuel: FuelModel { o, c, idle_rate: f("idle_rate")? },
-            electric: None,
+            electric: match get(d, "electric")? {
+                Some(e) if !e.is_none() => {
+                    let text: String = d.py().import("json")?.call_method1("dumps", (e,))?.extract()?;
+                    Some(serde_json::from_str(&text).map_err(|err| invalid("electric", err.to_string()))?)
+                }
+                _ => None,
+            },
         },
         jerk_max: optional("jerk_max")?,
         terminal: optional("leader_decel")?.map(|leader_decel| TerminalStop { leader_decel }),

@@ -288,6 +288,8 @@ fn result_to_dict<'py>(py: Python<'py>, r: &SimResult, preset_name: &str) -> PyR
     f("u", &t.u)?;
     f("b", &t.b)?;
     f("fuel_rate", &t.fuel_rate)?;
+    f("battery_power_kw", &t.battery_power_kw)?;
+    f("soc", &t.soc)?;
     f("gap", &t.gap)?;
     f("headway_term", &t.headway_term)?;
     f("leader_s", &t.leader_s)?;

@@ -37,7 +37,7 @@ def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument(
         "--vehicle",
         default="truck",
-        metavar="{sedan,truck}|PATH.json",
+        metavar="{sedan,truck,bev-sedan,bev-van}|PATH.json",
         help="vehicle preset, or a JSON file of parameters ({\"base\": \"truck\", \"mass\": 5000, ...}) (default: truck)",
     )
     g.add_argument(

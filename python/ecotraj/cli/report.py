@@ -37,12 +37,22 @@ def format_summary(result: Any) -> str:
         "",
         f"{'':22}{'ego':>12}{'leader':>12}",
     ]
-    rows = [
-        ("travel time (s)", "travel_time_s", 1),
-        ("distance (m)", "distance_m", 1),
+    electric = e.get("kwh") is not None
+    energy_rows = [
+        ("battery energy (kWh)", "kwh", 4),
+        ("kWh/100km", "kwh_per_100km", 4),
+        ("regen (kWh)", "regen_kwh", 4),
+        ("friction brakes (kWh)", "friction_brake_kwh", 4),
+        ("state of charge, end", "soc_end", 4),
+    ] if electric else [
         ("fuel (ml)", "fuel_ml", 1),
         ("fuel rate (ml/s)", "fuel_rate_ml_s", 4),
         ("L/100km", "l_per_100km", 4),
+    ]
+    rows = [
+        ("travel time (s)", "travel_time_s", 1),
+        ("distance (m)", "distance_m", 1),
+        *energy_rows,
         ("mean speed (m/s)", "mean_speed_m_s", 3),
     ]
     for label, key, d in rows:
@@ -50,7 +60,8 @@ def format_summary(result: Any) -> str:
     sm = e["solve_ms"]
     lines += [
         "",
-        f"fuel saved vs leader   {_num(e['improvement_pct'], 2)} % (L/100km)",
+        f"{('energy' if electric else 'fuel') + ' saved vs leader':<23}{_num(e['improvement_pct'], 2)} % "
+        f"({'kWh/100km' if electric else 'L/100km'})",
         f"gap                    min {_num(e['min_gap_m'], 2)} m; ACC violations {e['acc_violations']} "
         f"(worst {_num(e['max_acc_violation_m'], 3)} m); emergency steps {e.get('emergency_steps', 0)}",
         f"safety                 emergency episodes {e.get('emergency_episodes', 0)}; collisions {e.get('collisions', 0)}; "
