@@ -13,7 +13,11 @@ The planner solves exactly the horizon problem every ecotraj planner solves::
               |A_0 - a_prev| <= j dt, |A_i - A_{i-1}| <= j dt     (with a jerk limit j)
               S_{N-1} + D(V_{N-1}, A_{N-1}) - sl_{N-1} <= bound   (with the terminal condition)
 
-with F(v, u) = o0 + o1 v + ... + o4 v^4 + (c0 + c1 v + c2 v^2) u. One two-sided row per stage
+with F(v, u) = o0 + o1 v + ... + o4 v^4 + (c0 + c1 v + c2 v^2) u. For a battery-electric
+vehicle (the problem dict's ``electric``, eco-core's ``ev::EvModel``) F is the battery power
+P_b(V, U) in kW (eco-core's ``ev`` module gives the expression), U may go negative (regen) and
+the lower bound U >= 0 becomes the regen limit, two rows per stage appended after the others:
+U + r_T fade(V) >= 0 (motor torque with the low-speed fade) and M V U + P_r >= 0 (power). One two-sided row per stage
 carries both slacks: at the optimum it is the same exact L1 softening as the QP's two rows
 (a metre below d_min costs ``penalty_below``, a metre above d_max ``penalty_above``).
 
@@ -108,7 +112,11 @@ _P_SCALARS = (
     "dt", "time_headway", "w1", "w2", "w3", "k1", "k2", "k3",
     "o0", "o1", "o2", "o3", "o4", "c0", "c1", "c2", "penalty_below", "penalty_above",
     "stop_decel", "stop_jerk", "terminal_bound",
+    # A battery-electric vehicle's (zero otherwise): see _ev_scalars.
+    "ev_mass", "ev_g", "ev_h", "ev_l1", "ev_l2", "ev_l3", "ev_l4", "ev_l5", "ev_aux", "ev_c",
+    "ev_regen_u", "ev_fade_lo", "ev_fade_hi", "ev_regen_p",
 )
+_EV_SCALARS = tuple(k for k in _P_SCALARS if k.startswith("ev_"))
 _NPS = len(_P_SCALARS)
 
 _IPOPT_STATUS = {
@@ -178,6 +186,14 @@ def validate_problem(problem: Mapping[str, Any]) -> dict:
             if not (math.isfinite(opt) and opt > 0):
                 raise ValueError(f"problem['{k}'] must be a positive number or None, got {opt}")
         out[k] = opt
+    electric = problem.get("electric")
+    if electric is not None:
+        try:
+            out["ev"] = _ev_scalars(electric)
+        except (KeyError, TypeError, ValueError) as e:
+            raise ValueError(f"problem['electric'] must be an EV model dict (mass, drive): {e!r}") from None
+    else:
+        out["ev"] = None
     checks = [
         (out["dt"] > 0, "dt must be positive"),
         (out["v0"] >= 0, "v0 must be >= 0"),
@@ -215,7 +231,62 @@ def _resistance(p: Mapping[str, Any], v: np.ndarray) -> np.ndarray:
     return p["k1"] * v * v + p["k2"] * np.cos(g) + p["k3"] * np.sin(g)
 
 
+def _ev_scalars(electric: Mapping[str, Any]) -> dict:
+    """The EV parameters of the energy expression from eco-core's ``EvModel`` dict: mass M,
+    motor speed per vehicle speed g = G / r_w, torque per specific force h = M r_w / G, the loss
+    coefficients, auxiliaries, c = R_i / V_n^2, the full regen specific force, the fade's speeds
+    and P_r / M."""
+    m = float(electric["mass"])
+    d = electric["drive"]
+    loss = d["loss"]
+    if loss is None:
+        raise ValueError("the drive has no loss model")
+    g = d["gear_ratio"] / d["wheel_radius_m"]
+    h = m * d["wheel_radius_m"] / d["gear_ratio"]
+    bat = d["battery"]
+    out = {
+        "ev_mass": m, "ev_g": g, "ev_h": h,
+        "ev_l1": loss["k1"], "ev_l2": loss["k2"], "ev_l3": loss["k3"], "ev_l4": loss["k4"], "ev_l5": loss["k5"],
+        "ev_aux": d["aux_power_w"], "ev_c": bat["internal_resistance_ohm"] / bat["voltage_v"] ** 2,
+        "ev_regen_u": d["regen_torque_nm"] / h, "ev_fade_lo": d["regen_cutout_m_s"], "ev_fade_hi": d["regen_full_m_s"],
+        "ev_regen_p": d["regen_power_w"] / m,
+    }
+    return {k: float(x) for k, x in out.items()}
+
+
+def _battery_kw(e: Mapping[str, Any], v, u):
+    """The battery power P_b(V, U) in kW (eco-core's ``EvModel::battery_power``), for numpy
+    arrays or CasADi expressions alike."""
+    w = e["ev_g"] * v
+    t = e["ev_h"] * u
+    pe = e["ev_mass"] * v * u + w * (e["ev_l1"] + e["ev_l2"] * w) + t * t * (e["ev_l3"] + w * (e["ev_l4"] + e["ev_l5"] * w)) + e["ev_aux"]
+    return (pe + e["ev_c"] * pe * pe) * 1e-3
+
+
+def _regen_fade(e: Mapping[str, Any], v, where):
+    """The C1 fade of the regen torque: 0 below ev_fade_lo, 1 above ev_fade_hi, smoothstep
+    between; ``where`` is numpy's ``where`` or CasADi's ``if_else``."""
+    lo, hi = e["ev_fade_lo"], e["ev_fade_hi"]
+    x = (v - lo) / (hi - lo)
+    ramp = x * x * (3 - 2 * x)
+    return where(v <= lo, 0.0, where(v >= hi, 1.0, ramp))
+
+
+def _regen_fade_dv(e: Mapping[str, float], v: np.ndarray) -> np.ndarray:
+    """d fade / dV (numpy)."""
+    lo, hi = e["ev_fade_lo"], e["ev_fade_hi"]
+    x = (v - lo) / (hi - lo)
+    return np.where((v <= lo) | (v >= hi), 0.0, 6 * x * (1 - x) / (hi - lo))
+
+
 def _fuel(p: Mapping[str, Any], v: np.ndarray, u: np.ndarray):
+    if p.get("ev") is not None:
+        e, h = p["ev"], 1e-6
+        # Central differences of the polynomial P_b (exact to rounding at this step).
+        f = _battery_kw(e, v, u)
+        fv = (_battery_kw(e, v + h, u) - _battery_kw(e, v - h, u)) / (2 * h)
+        fu = (_battery_kw(e, v, u + h) - _battery_kw(e, v, u - h)) / (2 * h)
+        return f, fv, fu
     o0, o1, o2, o3, o4 = p["fuel_o"]
     c0, c1, c2 = p["fuel_c"]
     f = o0 + v * (o1 + v * (o2 + v * (o3 + v * o4))) + (c0 + v * (c1 + c2 * v)) * u
@@ -272,11 +343,21 @@ def evaluate_trajectory(
     res_v = v[1:] - (v[:-1] + a[:-1] * dt)
     res_d = a - (u - b - _resistance(p, v))
     dyn = float(max(np.max(np.abs(res_s)), np.max(np.abs(res_v)), np.max(np.abs(res_d))))
+    ev = p["ev"]
+    if ev is not None:
+        # The regen rows: U + r_T fade(V) >= 0 and V U + P_r / M >= 0.
+        fade, dfade = _regen_fade(ev, v, np.where), _regen_fade_dv(ev, v)
+        regen_torque = u + ev["ev_regen_u"] * fade
+        regen_power = v * u + ev["ev_regen_p"]
+        # How far U lies below the regen limit (the power row's in m/s^2 at V).
+        below_floor = np.maximum(-regen_torque, -np.minimum(regen_power, 0.0) / np.maximum(v, 1e-12))
+    else:
+        below_floor = -u
     bnd = float(
         max(
             np.max(np.maximum(-v[1:], 0.0)), np.max(np.maximum(v[1:] - p["v_max"], 0.0)),
             np.max(np.maximum(p["a_min"] - a, 0.0)), np.max(np.maximum(a - p["a_max"], 0.0)),
-            np.max(np.maximum(-u, 0.0)), np.max(np.maximum(u - p["u_max"], 0.0)),
+            np.max(np.maximum(below_floor, 0.0)), np.max(np.maximum(u - p["u_max"], 0.0)),
             np.max(np.maximum(-b, 0.0)), np.max(np.maximum(b - p["b_max"], 0.0)),
         )
     )
@@ -336,7 +417,17 @@ def evaluate_trajectory(
         if i > 0:
             bound(col(i, 1), v[i], 0.0, p["v_max"])
         bound(col(i, 2), a[i], p["a_min"], p["a_max"])
-        bound(col(i, 3), u[i], 0.0, p["u_max"])
+        if ev is None:
+            bound(col(i, 3), u[i], 0.0, p["u_max"])
+        else:
+            bound(col(i, 3), u[i], -math.inf, p["u_max"])
+            for value, dv, du in ((regen_torque[i], ev["ev_regen_u"] * dfade[i], 1.0), (regen_power[i], u[i], v[i])):
+                if value <= active_tol:
+                    e = np.zeros(nz)
+                    e[col(i, 3)] = du
+                    if i > 0:
+                        e[col(i, 1)] = dv
+                    ineq.append((e, -1.0))
         bound(col(i, 4), b[i], 0.0, p["b_max"])
         if i > 0:
             grad[col(i, 5)] += penalty_below
@@ -389,10 +480,11 @@ class _Layout:
     """Column of each stage variable and row of each constraint, for N stages (with the jerk
     rows, one a stage after its gap row, and the terminal row last, where the problem has them)."""
 
-    def __init__(self, n: int, jerk: bool = False, terminal: bool = False) -> None:
+    def __init__(self, n: int, jerk: bool = False, terminal: bool = False, electric: bool = False) -> None:
         self.n = n
         self.jerk = jerk
         self.terminal = terminal
+        self.electric = electric
 
     def off(self, i: int) -> int:
         return 0 if i == 0 else 5 + 7 * (i - 1)
@@ -403,7 +495,7 @@ class _Layout:
 
     @property
     def ng(self) -> int:
-        return 4 * self.n - 3 + (self.n - 1) * self.jerk + self.terminal
+        return 4 * self.n - 3 + (self.n - 1) * self.jerk + self.terminal + 2 * self.n * self.electric
 
     def index_arrays(self) -> dict[str, np.ndarray]:
         offs = np.array([self.off(i) for i in range(self.n)])
@@ -425,12 +517,15 @@ class _Layout:
                     r += 1
         rows_term = [r] if self.terminal else []
         r += self.terminal
+        rows_regen = list(range(r, r + 2 * self.n)) if self.electric else []
+        r += len(rows_regen)
         assert r == self.ng
         return {
             "S": offs, "V": offs + 1, "A": offs + 2, "U": offs + 3, "B": offs + 4,
             "SL": later + 5, "SU": later + 6,
             "row_dyn": np.array(rows_dyn), "row_gap": np.array(rows_gap),
             "row_jerk": np.array(rows_jerk, dtype=int), "row_term": np.array(rows_term, dtype=int),
+            "row_regen": np.array(rows_regen, dtype=int),
         }
 
 
@@ -451,12 +546,12 @@ def _stopping_distance(ca, v, a, decel, jerk):
     return ca.if_else(v1 >= 0, through, within)
 
 
-def _build_nlp(n: int, jerk: bool = False, terminal: bool = False):
-    """The symbolic NLP for N stages (with jerk rows, with the terminal row): (dict for nlpsol,
-    layout, KKT function)."""
+def _build_nlp(n: int, jerk: bool = False, terminal: bool = False, electric: bool = False):
+    """The symbolic NLP for N stages (with jerk rows, with the terminal row, for a
+    battery-electric vehicle): (dict for nlpsol, layout, KKT function)."""
     import casadi as ca
 
-    lay = _Layout(n, jerk, terminal)
+    lay = _Layout(n, jerk, terminal, electric)
     x = ca.SX.sym("x", lay.nx)
     p = ca.SX.sym("p", _NPS + 3 * n)
     P = {k: p[j] for j, k in enumerate(_P_SCALARS)}
@@ -470,10 +565,13 @@ def _build_nlp(n: int, jerk: bool = False, terminal: bool = False):
     for i in range(n):
         o = lay.off(i)
         S, V, A, U, B = x[o], x[o + 1], x[o + 2], x[o + 3], x[o + 4]
-        fuel = (
-            P["o0"] + V * (P["o1"] + V * (P["o2"] + V * (P["o3"] + V * P["o4"])))
-            + (P["c0"] + V * (P["c1"] + P["c2"] * V)) * U
-        )
+        if electric:
+            fuel = _battery_kw(P, V, U)
+        else:
+            fuel = (
+                P["o0"] + V * (P["o1"] + V * (P["o2"] + V * (P["o3"] + V * P["o4"])))
+                + (P["c0"] + V * (P["c1"] + P["c2"] * V)) * U
+            )
         obj += P["w1"] * (V - vl[i]) ** 2 + P["w2"] * (A * A + B * B) + P["w3"] * fuel
         if i < n - 1:
             o1 = lay.off(i + 1)
@@ -491,6 +589,11 @@ def _build_nlp(n: int, jerk: bool = False, terminal: bool = False):
         o = lay.off(n - 1)
         stop = _stopping_distance(ca, x[o + 1], x[o + 2], P["stop_decel"], P["stop_jerk"] if jerk else None)
         g.append(x[o] + stop - x[o + 5] / _SL_SCALE)
+    if electric:
+        for i in range(n):
+            V, U = x[lay.off(i) + 1], x[lay.off(i) + 3]
+            g.append(U + P["ev_regen_u"] * _regen_fade(P, V, ca.if_else))
+            g.append(V * U + P["ev_regen_p"])
     gv = ca.vertcat(*g)
     nlp = {"x": x, "p": p, "f": obj, "g": gv}
     # Stationarity of the Lagrangian in CasADi's sign convention (grad f + J^T lam_g + lam_x).
@@ -662,7 +765,7 @@ class NlpPlanner:
         """Forget the warm start (a new closed-loop run begins)."""
         self._prev = None
 
-    def build(self, stages: int, jerk: bool = False, terminal: bool = False):
+    def build(self, stages: int, jerk: bool = False, terminal: bool = False, electric: bool = False):
         """Builds (once) and returns the solvers for ``stages`` stages.
 
         ``tuned`` keeps two IPOPT instances on the same NLP: one with the warm-start options
@@ -670,13 +773,13 @@ class NlpPlanner:
         defaults (first step after ``reset()``, and a retry if a warm solve does not converge:
         a small initial barrier is a poor start far from the solution).
         """
-        key = (stages, jerk, terminal)
+        key = (stages, jerk, terminal, electric)
         if key not in self._solvers:
             import casadi as ca
 
-            if self.solver == "fatrop" and (jerk or terminal):
-                raise ValueError("fatrop solves the paper's problem only (no jerk rows, no terminal condition)")
-            nlp, lay, kkt = _build_nlp(stages, jerk, terminal)
+            if self.solver == "fatrop" and (jerk or terminal or electric):
+                raise ValueError("fatrop solves the paper's problem only (no jerk rows, no terminal condition, no EV)")
+            nlp, lay, kkt = _build_nlp(stages, jerk, terminal, electric)
             warm = None
             if self.solver == "fatrop":
                 opts = _fatrop_options(lay, self.tol, self.max_iter, self.print_level, self.solver_options)
@@ -708,7 +811,7 @@ class NlpPlanner:
         """
         p = validate_problem(problem)
         n = p["stages"]
-        built = self.build(n, p["jerk_max"] is not None, p["leader_decel"] is not None)
+        built = self.build(n, p["jerk_max"] is not None, p["leader_decel"] is not None, p["ev"] is not None)
         lay, idx = built.lay, built.idx
         s0 = p["s0"]
         par = self._parameters(p)
@@ -757,7 +860,7 @@ class NlpPlanner:
             if slack > self.violation_tolerance:
                 status = "infeasible_softened"
         if status != "failed":
-            self._prev = {"lay": (lay.n, lay.jerk, lay.terminal), "x": xs.copy(), "s": traj["s"].copy(), "lam_x": lam_x.copy(),
+            self._prev = {"lay": (lay.n, lay.jerk, lay.terminal, lay.electric), "x": xs.copy(), "s": traj["s"].copy(), "lam_x": lam_x.copy(),
                           "lam_g": lam_g.copy()}
         return {
             **traj,
@@ -800,7 +903,10 @@ class NlpPlanner:
             "penalty_below": self.penalty_below, "penalty_above": self.penalty_above,
             "stop_decel": -p["a_min"], "stop_jerk": p["jerk_max"] or 0.0,
             "terminal_bound": _terminal_bound(p) - p["s0"] if p["leader_decel"] is not None else 0.0,
+            **(p["ev"] or dict.fromkeys(_EV_SCALARS, 0.0)),
         }
+        if p["ev"] is None:
+            vals["ev_fade_hi"] = 1.0  # keeps the (unused) fade's division defined
         head = np.array([vals[k] for k in _P_SCALARS])
         return np.concatenate([head, p["leader_s"] - p["s0"], p["leader_v"], p["grade"]])
 
@@ -814,7 +920,8 @@ class NlpPlanner:
             step = p["jerk_max"] * p["dt"]
             lbx[idx["A"][0]] = max(lbx[idx["A"][0]], p["a_prev"] - step)
             ubx[idx["A"][0]] = min(ubx[idx["A"][0]], p["a_prev"] + step)
-        lbx[idx["U"]], ubx[idx["U"]] = 0.0, p["u_max"]
+        # An EV's U is bounded below by the regen rows.
+        lbx[idx["U"]], ubx[idx["U"]] = (-inf if lay.electric else 0.0), p["u_max"]
         lbx[idx["B"]], ubx[idx["B"]] = 0.0, p["b_max"]
         lbx[idx["S"]], ubx[idx["S"]] = -inf, inf
         # S_0 = 0 (relative), V_0 = v0 (even above v_max: the current state is given).
@@ -829,6 +936,8 @@ class NlpPlanner:
             lbg[idx["row_jerk"]], ubg[idx["row_jerk"]] = -step, step
         if lay.terminal:
             lbg[idx["row_term"]], ubg[idx["row_term"]] = -inf, _terminal_bound(p) - p["s0"]
+        if lay.electric:
+            lbg[idx["row_regen"]], ubg[idx["row_regen"]] = 0.0, inf
         return lbx, ubx, lbg, ubg
 
     def _cold_guess(self, p: dict, lay: _Layout, idx: dict) -> np.ndarray:
@@ -849,7 +958,7 @@ class NlpPlanner:
 
     def _guess(self, p: dict, lay: _Layout, idx: dict) -> dict:
         prev = self._prev
-        if not self.warm_start or prev is None or prev["lay"] != (lay.n, lay.jerk, lay.terminal):
+        if not self.warm_start or prev is None or prev["lay"] != (lay.n, lay.jerk, lay.terminal, lay.electric):
             return {"x": self._cold_guess(p, lay, idx)}
         n = lay.n
         # Shift every stage one to the left, the last one repeated.
@@ -870,12 +979,16 @@ class NlpPlanner:
         # Constraint multipliers, stage by stage, in the same row order.
         lam_g = np.empty(lay.ng)
         rd, rg, rj, rt = idx["row_dyn"], idx["row_gap"], idx["row_jerk"], idx["row_term"]
+        rr = idx["row_regen"]
         lam_g[rd] = prev["lam_g"][rd[src]]
+        if lay.electric:
+            pairs = rr.reshape(n, 2)
+            lam_g[rr] = prev["lam_g"][pairs[src].reshape(-1)]
         lam_g[rg] = prev["lam_g"][rg[srcl]]
         if lay.jerk:
             lam_g[rj] = prev["lam_g"][rj[srcl]]
         lam_g[rt] = prev["lam_g"][rt]
-        kin = np.setdiff1d(np.arange(lay.ng), np.concatenate([rd, rg, rj, rt]))  # 2 rows per stage < N-1
+        kin = np.setdiff1d(np.arange(lay.ng), np.concatenate([rd, rg, rj, rt, rr]))  # 2 rows per stage < N-1
         kin = kin.reshape(n - 1, 2)
         srck = np.minimum(np.arange(n - 1) + 1, n - 2)
         lam_g[kin.reshape(-1)] = prev["lam_g"][kin[srck].reshape(-1)]
@@ -992,6 +1105,7 @@ def protocol_problem(problem: Mapping[str, Any]) -> dict:
         "grade": np.asarray(problem["grade"], dtype=float),
         "jerk_max": problem.get("jerk_max"),
         "leader_decel": (problem.get("terminal") or {}).get("leader_decel"),
+        "electric": veh.get("electric"),
     }
 
 
