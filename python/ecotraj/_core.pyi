@@ -17,6 +17,7 @@ __all__ = [
     "forecast_label",
     "EcoError",
     "fit_fuel_model",
+    "fit_motor_loss",
     "horizon_problem",
     "InternalError",
     "InvalidParameterError",
@@ -90,6 +91,9 @@ class Vehicle:
         air_density: Optional[float] = None,  # 1.184
         gravity: Optional[float] = None,  # 9.81
         name: Optional[str] = None,  # "custom"
+        # A battery-electric vehicle's powertrain (eco_core::ev::ElectricDrive); then fuel_o,
+        # fuel_c and idle_rate are not needed.
+        electric: Optional[Mapping[str, Any]] = None,
     ) -> Vehicle: ...
     @staticmethod
     def preset(name: str, **overrides: Any) -> Vehicle: ...
@@ -377,6 +381,9 @@ def fit_fuel_model(
 ) -> tuple[dict[str, Any], str]:
     """Algorithm 1 and least squares; returns (the report as plain data, the MODEL.json text)."""
 
+def fit_motor_loss(map: str) -> dict[str, Any]:
+    """The loss model k1..k5 fitted to a motor map CSV: ``loss``, ``points``, ``rms_error_w``,
+    ``max_error_w``, ``max_loss_w``."""
 def load_fuel_model(path: str) -> dict[str, Any]:
     """``{"o": [5 floats], "c": [3 floats], "idle_rate": float}`` from a model file."""
 def truck_drivetrain_toml() -> str:

@@ -234,6 +234,22 @@ def fit_fuel_model(
     return FitResult(report, model_json, sources)
 
 
+def fit_motor_loss(map: PathLike) -> dict:  # noqa: A002 (the CLI's --motor-map)
+    """Fits a battery-electric vehicle's motor, inverter and reduction losses
+    P_loss = k1 w + k2 w^2 + T^2 (k3 + k4 w + k5 w^2) (W; motor speed w in rad/s, torque T in
+    N m, negative in regen) by least squares with every k >= 0, to a motor map CSV with the
+    columns ``speed_rad_s,torque_nm`` and either ``loss_w`` or ``efficiency`` (0..1].
+
+    Returns ``{"loss": {"k1": .., "k5": ..}, "points", "rms_error_w", "max_error_w",
+    "max_loss_w"}``; ``loss`` is the vehicle's ``electric.loss`` block. A malformed map raises
+    :class:`ecotraj.DataError` naming the file and line.
+    """
+    path = _opt_path("map", map)
+    if path is None:
+        raise InvalidParameterError("invalid parameter `map`: a motor map CSV is needed")
+    return dict(_core.fit_motor_loss(path))
+
+
 def load_fuel_model(model: Union[PathLike, FitResult, Mapping[str, Any]]) -> dict:
     """``{"o", "c", "idle_rate"}`` from ``model``: a MODEL.json path, a :class:`FitResult` or a
     mapping with those keys (validated by building a vehicle with it). Coefficients in ml/s per

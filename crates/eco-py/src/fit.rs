@@ -109,6 +109,20 @@ pub fn load_fuel_model<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'p
     Ok(d)
 }
 
+/// Fits the motor, inverter and reduction loss model k1..k5 (`eco_core::ev::MotorLoss`) to a
+/// motor map CSV (`speed_rad_s,torque_nm` and `loss_w` or `efficiency`); returns the fit
+/// (`loss`, `points`, `rms_error_w`, `max_error_w`, `max_loss_w`) as a dict.
+#[pyfunction]
+pub fn fit_motor_loss<'py>(py: Python<'py>, map: PathBuf) -> PyResult<Bound<'py, PyAny>> {
+    let fit = py
+        .detach(|| {
+            let m = eco_core::ev::MotorMap::from_csv(&map)?;
+            eco_core::ev::fit_motor_loss(&m, &map)
+        })
+        .map_err(to_py)?;
+    crate::sim::to_py_value(py, serde_json::to_value(fit))
+}
+
 /// The truck's drivetrain TOML shipped with ecotraj: a template for `fit_fuel_model(drivetrain=...)`.
 #[pyfunction]
 pub fn truck_drivetrain_toml() -> &'static str {
@@ -119,5 +133,6 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(truck_drivetrain_toml, m)?)?;
     m.add_function(wrap_pyfunction!(fit_fuel_model, m)?)?;
     m.add_function(wrap_pyfunction!(load_fuel_model, m)?)?;
+    m.add_function(wrap_pyfunction!(fit_motor_loss, m)?)?;
     Ok(())
 }

@@ -162,7 +162,8 @@ impl PyVehicle {
     #[new]
     #[pyo3(signature = (*, mass=None, frontal_area=None, drag_coefficient=None, rolling_resistance=None,
                         v_max=None, u_max=None, fuel_o=None, fuel_c=None, idle_rate=None, b_max=None,
-                        air_density=None, gravity=None, name=None))]
+                        air_density=None, gravity=None, name=None, electric=None))]
+    #[allow(clippy::too_many_arguments)]
     fn new(
         mass: Option<&Bound<'_, PyAny>>,
         frontal_area: Option<&Bound<'_, PyAny>>,
@@ -177,20 +178,26 @@ impl PyVehicle {
         air_density: Option<&Bound<'_, PyAny>>,
         gravity: Option<&Bound<'_, PyAny>>,
         name: Option<&Bound<'_, PyAny>>,
+        electric: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         // Every parameter is checked here (not by the signature) so that a missing or
         // mistyped one is an InvalidParameterError naming it, never a TypeError.
-        let required = [
+        let electric = match electric {
+            Some(e) if !e.is_none() => electric_from(None, e)?,
+            _ => None,
+        };
+        let mut required = vec![
             ("mass", mass),
             ("frontal_area", frontal_area),
             ("drag_coefficient", drag_coefficient),
             ("rolling_resistance", rolling_resistance),
             ("v_max", v_max),
             ("u_max", u_max),
-            ("fuel_o", fuel_o),
-            ("fuel_c", fuel_c),
-            ("idle_rate", idle_rate),
         ];
+        // A battery-electric vehicle has no fuel model.
+        if electric.is_none() {
+            required.extend([("fuel_o", fuel_o), ("fuel_c", fuel_c), ("idle_rate", idle_rate)]);
+        }
         let missing: Vec<&str> = required.iter().filter(|(_, x)| x.is_none()).map(|(n, _)| *n).collect();
         if !missing.is_empty() {
             return Err(invalid(
@@ -207,14 +214,20 @@ impl PyVehicle {
             Some(x) if !x.is_none() => number(&format!("vehicle.{k}"), x),
             _ => Ok(default),
         };
-        let o = vec_from("vehicle.fuel_o", fuel_o.expect("checked above"))?;
-        let c = vec_from("vehicle.fuel_c", fuel_c.expect("checked above"))?;
-        let o: [f64; 5] = o.try_into().map_err(|o: Vec<f64>| {
-            invalid("vehicle.fuel_o", format!("needs 5 coefficients o0..o4, got {}", o.len()))
-        })?;
-        let c: [f64; 3] = c.try_into().map_err(|c: Vec<f64>| {
-            invalid("vehicle.fuel_c", format!("needs 3 coefficients c0..c2, got {}", c.len()))
-        })?;
+        let fuel = match (&electric, fuel_o, fuel_c, idle_rate) {
+            (None, Some(fuel_o), Some(fuel_c), Some(idle_rate)) => {
+                let o = vec_from("vehicle.fuel_o", fuel_o)?;
+                let c = vec_from("vehicle.fuel_c", fuel_c)?;
+                let o: [f64; 5] = o.try_into().map_err(|o: Vec<f64>| {
+                    invalid("vehicle.fuel_o", format!("needs 5 coefficients o0..o4, got {}", o.len()))
+                })?;
+                let c: [f64; 3] = c.try_into().map_err(|c: Vec<f64>| {
+                    invalid("vehicle.fuel_c", format!("needs 3 coefficients c0..c2, got {}", c.len()))
+                })?;
+                FuelModel { o, c, idle_rate: number("vehicle.idle_rate", idle_rate)? }
+            }
+            _ => FuelModel::none(),
+        };
         let inner = Vehicle {
             name: match name {
                 Some(n) if !n.is_none() => text("vehicle.name", n)?,
@@ -229,8 +242,8 @@ impl PyVehicle {
             v_max: req("v_max", v_max)?,
             u_max: req("u_max", u_max)?,
             b_max: opt("b_max", b_max, 5.0)?,
-            fuel: FuelModel { o, c, idle_rate: req("idle_rate", idle_rate)? },
-            electric: None,
+            fuel,
+            electric,
         };
         inner.validate().map_err(to_py)?;
         Ok(PyVehicle { inner })

@@ -5,6 +5,9 @@ least squares); print the coefficients and the error statistics, or one JSON obj
 Without ``--map`` the shipped truck engine is fitted; without ``--drivetrain`` the truck's
 drivetrain and road load are used (``--show-drivetrain`` prints its TOML, a template) (a map of another engine
 almost always needs its own drivetrain: the output says which one was used).
+
+With ``--motor-map`` it fits a battery-electric vehicle's motor loss model k1..k5 instead
+(``--out`` then writes the vehicle's ``electric.loss`` block).
 """
 
 from __future__ import annotations
@@ -33,6 +36,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "idle rate, mass and road load (--show-drivetrain prints the truck's, a template) (default: the truck's)")
     i.add_argument("--show-drivetrain", dest="show_drivetrain", action="store_true",
                    help="print the truck's drivetrain TOML (every key, units in the names) and exit")
+    i.add_argument("--motor-map", dest="motor_map", metavar="MOTOR.csv",
+                   help="fit a battery-electric vehicle's motor loss model k1..k5 instead, from a motor map with the "
+                   "columns speed_rad_s,torque_nm and loss_w or efficiency (--out writes the vehicle's electric.loss)")
     f = p.add_argument_group("fit")
     kind = f.add_mutually_exclusive_group()
     kind.add_argument("--constrained", dest="constrained", action="store_true", default=True,
@@ -84,6 +90,47 @@ def format_fit(r) -> str:
     return "\n".join(lines) + "\n"
 
 
+def format_motor_fit(path: str, r: dict) -> str:
+    """The text report of :func:`ecotraj.fit.fit_motor_loss`'s result ``r`` for the map ``path``."""
+    lines = [
+        f"motor map    {path}",
+        "",
+        "P_loss = k1 w + k2 w^2 + T^2 (k3 + k4 w + k5 w^2)   (W; w motor speed rad/s, T torque N m)",
+    ]
+    lines += [f"  {k} = {x: .8e}" for k, x in r["loss"].items()]
+    lines += [
+        "",
+        f"points                   {r['points']}",
+        f"rms error                {r['rms_error_w']:.1f} W",
+        f"max |error|              {r['max_error_w']:.1f} W (the map's largest loss {r['max_loss_w']:.1f} W)",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def _run_motor(args: argparse.Namespace) -> int:
+    import json
+
+    from ecotraj import InvalidParameterError
+    from ecotraj.fit import fit_motor_loss
+
+    for flag, given in (("--map", args.map), ("--max-torque", args.max_torque), ("--drivetrain", args.drivetrain),
+                        ("--plot", args.plot)):
+        if given:
+            raise InvalidParameterError(f"--motor-map fits a motor's losses: {flag} does not apply")
+    r = fit_motor_loss(args.motor_map)
+    if args.out:
+        with open(args.out, "w") as f:
+            json.dump({"electric": {"loss": r["loss"]}}, f, indent=2)
+            f.write("\n")
+    if args.json:
+        sys.stdout.write(json.dumps(r) + "\n")
+    else:
+        sys.stdout.write(format_motor_fit(args.motor_map, r))
+        if args.out:
+            sys.stdout.write(f"loss block written to {args.out}\n")
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
     """Runs ``ecotraj fit`` with the parsed ``args``: fits the model, prints its coefficients and
     errors, and writes ``--out`` (MODEL.json) and ``--plot``. Returns the exit code, 0. Bad input
@@ -101,6 +148,8 @@ def run(args: argparse.Namespace) -> int:
     from ecotraj.cli._common import prepare_outputs
 
     prepare_outputs({"--out": args.out, "--plot": args.plot}, plot=bool(args.plot))
+    if args.motor_map:
+        return _run_motor(args)
     if args.map and not args.max_torque:
         raise InvalidParameterError("--map needs its full-load curve: give --max-torque CURVE.csv")
     if args.max_torque and not args.map:
