@@ -96,6 +96,23 @@ class AgentRow:
     bounded_distance_m: float = 0.0
     bound_fuel_ml: float = 0.0
     bound_distance_m: float = 0.0
+    # A battery-electric vehicle's sums (its fuel sums stay 0): battery energy (net of regen),
+    # the leaders', regen recovered and friction braking lost (kWh).
+    electric: bool = False
+    kwh: float = 0.0
+    leader_kwh: float = 0.0
+    regen_kwh: float = 0.0
+    friction_brake_kwh: float = 0.0
+
+    @property
+    def kwh_per_100km(self) -> float:
+        """Battery energy from the sums over the runs (kWh/100km); NaN without distance."""
+        return self.kwh * 1e5 / self.distance_m if self.distance_m > 0 else float("nan")
+
+    @property
+    def leader_kwh_per_100km(self) -> float:
+        """The leaders' battery energy from the sums over the same runs (kWh/100km)."""
+        return self.leader_kwh * 1e5 / self.leader_distance_m if self.leader_distance_m > 0 else float("nan")
 
     @property
     def gap_to_bound_pct(self) -> float:
@@ -127,11 +144,14 @@ class AgentRow:
 
     @property
     def improvement_pct(self) -> float:
-        """Improvement in L/100km vs the leader over the same runs (%)."""
+        """Improvement in L/100km (kWh/100km for an EV) vs the leader over the same runs (%)."""
         if self.planner is None:
             return 0.0
-        ll = self.leader_l_per_100km
-        return (ll - self.l_per_100km) / ll * 100.0 if ll > 0 else float("nan")
+        if self.electric:
+            ll, x = self.leader_kwh_per_100km, self.kwh_per_100km
+        else:
+            ll, x = self.leader_l_per_100km, self.l_per_100km
+        return (ll - x) / ll * 100.0 if ll > 0 else float("nan")
 
     @property
     def solve_ms_mean(self) -> float:
@@ -165,6 +185,19 @@ def run_gap_pct(record: Mapping[str, Any], bound: Optional[Mapping[str, Any]]) -
     return (ego["fuel_ml"] / ego["distance_m"] - lb) / lb * 100.0
 
 
+def _add_energy(row: AgentRow, ego: Mapping[str, Any], led: Mapping[str, Any]) -> None:
+    """Adds a run's energy to ``row``: fuel (ml), or for a battery-electric vehicle kWh."""
+    if ego.get("kwh") is not None:
+        row.electric = True
+        row.kwh += ego["kwh"]
+        row.leader_kwh += led["kwh"]
+        row.regen_kwh += ego["regen_kwh"]
+        row.friction_brake_kwh += ego["friction_brake_kwh"]
+    else:
+        row.fuel_ml += ego["fuel_ml"]
+        row.leader_fuel_ml += led["fuel_ml"]
+
+
 def table1(specs: Sequence[RunSpec], records: Iterable[Mapping[str, Any]],
            bounds: Optional[Mapping[str, Mapping[str, Any]]] = None) -> list[AgentRow]:
     """Table I rows for the grid ``specs`` from journal ``records`` (latest per key);
@@ -193,9 +226,8 @@ def table1(specs: Sequence[RunSpec], records: Iterable[Mapping[str, Any]],
         a.runs_ok += 1
         a.time_s += ego["travel_time_s"]
         a.distance_m += ego["distance_m"]
-        a.fuel_ml += ego["fuel_ml"]
         a.leader_distance_m += led["distance_m"]
-        a.leader_fuel_ml += led["fuel_ml"]
+        _add_energy(a, ego, led)
         steps = ego["travel_time_s"] / s.dt_s
         sm = ego.get("solve_ms") or {}
         if _finite(sm.get("mean")):
@@ -227,9 +259,8 @@ def table1(specs: Sequence[RunSpec], records: Iterable[Mapping[str, Any]],
             L.runs_ok += 1
             L.time_s += led["travel_time_s"]
             L.distance_m += led["distance_m"]
-            L.fuel_ml += led["fuel_ml"]
             L.leader_distance_m += led["distance_m"]
-            L.leader_fuel_ml += led["fuel_ml"]
+            _add_energy(L, led, led)
     rows: list[AgentRow] = []
     vehicles = list(dict.fromkeys(s.vehicle for s in specs))
     # Paper's order: per vehicle, the leader, then slope prediction on by horizon and planner, then the F agents.
@@ -282,7 +313,9 @@ def table2(specs: Sequence[RunSpec], records: Iterable[Mapping[str, Any]], basel
                     ego = ok[(g, who, sc)]["summary"]["ego"]
                     t += ego["travel_time_s"]
                     d += ego["distance_m"]
-                    f += ego["fuel_ml"]
+                    # A battery-electric vehicle's energy is its kWh: its L/100km columns then
+                    # hold kWh/100km, and the saving is in kWh/100km.
+                    f += ego["fuel_ml"] if ego.get("kwh") is None else ego["kwh"] * 1e3
                     m = (ego.get("solve_ms") or {}).get("mean")
                     if _finite(m):
                         n = ego["travel_time_s"] / sc[5]
@@ -330,6 +363,21 @@ TABLE1_COLUMNS = (
     ("wall_s", "run wall (s)", 1),
     ("settings", "settings", None),
 )
+#: Table I's columns for battery-electric vehicles: battery energy in place of fuel.
+TABLE1_EV_COLUMNS = tuple(
+    c for k in TABLE1_COLUMNS for c in (
+        [("kwh", "battery (kWh)", 3), ("kwh_per_100km", "kWh/100km", 4), ("regen_kwh", "regen (kWh)", 3),
+         ("friction_brake_kwh", "friction brakes (kWh)", 3)] if k[0] == "fuel_ml"
+        else [] if k[0] in ("fuel_rate_ml_s", "l_per_100km", "gap_to_bound_pct") else [k]
+    )
+)
+
+
+def table1_columns(rows: Sequence[AgentRow]) -> tuple:
+    """Table I's columns for ``rows``: the EV columns when every row is battery-electric."""
+    return TABLE1_EV_COLUMNS if rows and all(r.electric for r in rows) else TABLE1_COLUMNS
+
+
 TABLE2_COLUMNS = (
     ("agent", "agent", None),
     ("baseline", "vs", None),
@@ -534,10 +582,11 @@ def write_reports(specs: Sequence[RunSpec], out: str, fig3: Sequence[RunSpec] = 
     missing = n - len(recs)
     note = f"{len(recs) - failed} of {n} runs completed" + (f", {failed} failed" if failed else "") + (
         f", {missing} not run yet" if missing else "")
-    t1 = markdown(rows, TABLE1_COLUMNS, title=f"Table I: sums over cycles and roads per agent ({note})")
+    cols1 = table1_columns(rows)
+    t1 = markdown(rows, cols1, title=f"Table I: sums over cycles and roads per agent ({note})")
     t2 = markdown(comps, TABLE2_COLUMNS, title="Table II: SQP and NLP vs QP (same vehicle, horizon, slope prediction; common completed runs)")
     atomic_write_text(os.path.join(out, "table1.md"), t1)
-    atomic_write_text(os.path.join(out, "table1.csv"), _csv(rows, TABLE1_COLUMNS))
+    atomic_write_text(os.path.join(out, "table1.csv"), _csv(rows, cols1))
     atomic_write_text(os.path.join(out, "table2.md"), t2)
     atomic_write_text(os.path.join(out, "table2.csv"), _csv(comps, TABLE2_COLUMNS))
     files = ["runs.jsonl", "runs.csv", "table1.md", "table1.csv", "table2.md", "table2.csv"]

@@ -227,3 +227,18 @@ def test_bad_motor_map_is_one_line_and_exit_2(write):
     assert_one_line_exit_2(run_cli("fit", "--motor-map", str(path)), "efficiency")
     path = write("m2.csv", "speed_rad_s,torque_nm,efficiency\n" + "100,50,0.9\n" * 7 + "100,50,1.5\n")
     assert_one_line_exit_2(run_cli("fit", "--motor-map", str(path)), "line 9")
+
+
+def test_fastsim_scores_the_bev_sedan_close_to_its_own_model():
+    """FASTSim's battery-electric Bolt EV, an independent model of the car the bev-sedan
+    follows, drives the same run: its kWh lie within 2 % of the planner's model and it finds
+    the same saving against the leader to within a percentage point."""
+    pytest.importorskip("fastsim")
+    r = ecotraj.simulate("bev-sedan", "HWFET", "steep", "qp", start=100.0, end=250.0)
+    s = r.score("fastsim")
+    e = r.summary["ego"]
+    assert "Chevrolet Bolt EV" in s["fastsim_vehicle"]
+    assert s["kwh"] == pytest.approx(e["kwh"], rel=0.02)
+    assert s["leader_kwh_per_100km"] == pytest.approx(r.summary["leader"]["kwh_per_100km"], rel=0.02)
+    assert s["saving_vs_leader_pct"] == pytest.approx(e["improvement_pct"], abs=1.0)
+    assert s["flagged_steps"] == 0 and np.isnan(s["fuel_ml"])

@@ -63,7 +63,7 @@ pub struct ControllerSettings {
 }
 
 /// The preset names, default presets first.
-pub const PRESET_NAMES: &[&str] = &["qp", "sqp", "nlp", "paper-qp", "paper-nlp", "paper-sqp"];
+pub const PRESET_NAMES: &[&str] = &["qp", "sqp", "nlp", "ev", "paper-qp", "paper-nlp", "paper-sqp"];
 
 /// A named preset (see the module docs).
 pub fn preset(name: &str) -> Result<ControllerSettings> {
@@ -73,6 +73,9 @@ pub fn preset(name: &str) -> Result<ControllerSettings> {
     let (weights, band, safe) = match name {
         "qp" => (qp, band(110.0), true),
         "sqp" | "nlp" => (nlp, band(110.0), true),
+        // A battery-electric vehicle's: w3 per kW of battery power. 0.3 weighs a kJ as
+        // `sqp`'s 10 per ml/s weighs a kJ of gasoline (32 kJ/ml); README has the sweep.
+        "ev" => (Weights { w1: 0.1, w2: 5.0, w3: 0.3 }, band(110.0), true),
         "paper-qp" => (qp, band(110.0), false),
         "paper-nlp" => (nlp, band(110.0), false),
         "paper-sqp" => (Weights { w1: 0.1, w2: 5.0, w3: 2.0 }, band(210.0), false),

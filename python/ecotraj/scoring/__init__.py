@@ -35,6 +35,9 @@ SCORERS = ("polynomial", "engine-map", "fastsim", "fastsim-shipped", "sumo-emiss
 #: The run figures of a scorer, in order (see :func:`score_run`).
 RUN_KEYS = ("fuel_ml", "l_per_100km", "leader_fuel_ml", "leader_l_per_100km", "saving_vs_leader_pct",
             "flagged_steps", "leader_flagged_steps")
+#: A battery-electric vehicle's further run figures (``fastsim``); its ``saving_vs_leader_pct``
+#: is in kWh/100km and its fuel figures are NaN.
+EV_RUN_KEYS = ("kwh", "kwh_per_100km", "leader_kwh", "leader_kwh_per_100km")
 
 
 def parse_scorers(spec: Union[str, Sequence[str]]) -> list[str]:
@@ -97,6 +100,8 @@ def score_trace(scorer: str, vehicle: Any, trace: Mapping[str, Any], **options: 
         distance = float(np.sum(v * dt + 0.5 * a * dt * dt))
     out["distance_m"] = float(distance)
     out["l_per_100km"] = 100.0 * out["fuel_ml"] / out["distance_m"] if out["distance_m"] > 0 else math.nan
+    if "kwh" in out:
+        out["kwh_per_100km"] = 1e5 * out["kwh"] / out["distance_m"] if out["distance_m"] > 0 else math.nan
     return out
 
 
@@ -111,10 +116,16 @@ def score_run(scorer: str, vehicle: Any, ego: Mapping[str, Any], leader: Optiona
     and its leader's (None: the leader's keys are absent)."""
     e = score_trace(scorer, vehicle, ego, **options)
     out: dict = {"fuel_ml": e["fuel_ml"], "l_per_100km": e["l_per_100km"]}
+    # A battery-electric vehicle's scorer gives kWh; its saving is in kWh/100km.
+    per_km = "kwh_per_100km" if "kwh" in e else "l_per_100km"
+    if "kwh" in e:
+        out.update(kwh=e["kwh"], kwh_per_100km=e["kwh_per_100km"])
     if leader is not None:
         lead = score_trace(scorer, vehicle, leader, **options)
         out.update(leader_fuel_ml=lead["fuel_ml"], leader_l_per_100km=lead["l_per_100km"],
-                   saving_vs_leader_pct=saving_pct(lead["l_per_100km"], e["l_per_100km"]))
+                   saving_vs_leader_pct=saving_pct(lead[per_km], e[per_km]))
+        if "kwh" in e:
+            out.update(leader_kwh=lead["kwh"], leader_kwh_per_100km=lead["kwh_per_100km"])
     out["flagged_steps"] = e["flagged_steps"]
     if leader is not None:
         out["leader_flagged_steps"] = lead["flagged_steps"]

@@ -29,6 +29,16 @@ so is every step from the first one whose grade is not the trace's
 
 Fuel: FASTSim's fuel energy converted at 33.7 kWh per US gallon (the EPA's gasoline
 equivalence FASTSim reports fuel economy with).
+
+Battery-electric vehicles are driven with FASTSim's battery-electric model (its motor's
+efficiency by output-power fraction, the battery's efficiency, its regen limits) and scored
+by the battery's chemical energy out (kWh, net of regen). ``bev-sedan`` is the 2020 Chevrolet
+Bolt EV, which the preset follows. FASTSim ships no electric van: ``bev-van`` is the 2022
+Tesla Model 3 RWD, the heaviest and most powerful battery-electric vehicle it ships (1752 kg,
+239 kW against the van's 198 kW); with ``fastsim`` it gets the van's body (3500 kg, its drag
+area and rolling resistance) on the Tesla's powertrain, so compare savings, not kWh. The
+battery starts at FASTSim's own 50 % state of charge: near full (the presets' 90 %) FASTSim's
+charge-power limit cuts regen to almost nothing and its solver refuses the step.
 """
 
 from __future__ import annotations
@@ -42,11 +52,18 @@ import numpy as np
 from ecotraj._core import EcoError, InvalidParameterError
 
 #: FASTSim's vehicle for each preset (file names of ``fastsim.Vehicle.list_resources()``).
-VEHICLES = {"sedan": "2012_Ford_Fusion.yaml", "truck": "2026_Chrysler_Pacifica_Select.yaml"}
+VEHICLES = {
+    "sedan": "2012_Ford_Fusion.yaml",
+    "truck": "2026_Chrysler_Pacifica_Select.yaml",
+    "bev-sedan": "2020 Chevrolet Bolt EV thrml.yaml",
+    "bev-van": "2022 Tesla Model 3 RWD thrml.yaml",
+}
 #: FASTSim's constant air density (kg/m^3) with ``f2_const_air_density`` (its default).
 FASTSIM_AIR_DENSITY = 1.2
 #: Fuel energy per ml of gasoline (J): 33.7 kWh per US gallon (3785.411784 ml).
 GASOLINE_J_PER_ML = 33.7 * 3.6e6 / 3785.411784
+#: Steps at the first speed before a battery-electric vehicle's trace (see score_trace).
+BEV_LEAD_IN = 2
 #: A step misses the trace when its achieved speed is this far off (m/s).
 MISS_TOLERANCE_M_S = 0.01
 
@@ -61,20 +78,21 @@ def _fastsim():
 
 
 def fastsim_vehicle(vehicle: Any, body: str = "project") -> tuple[Any, str]:
-    """The FASTSim vehicle for an ecotraj vehicle (sedan or truck, by name) and its name."""
+    """The FASTSim vehicle for an ecotraj vehicle (a preset, by name) and its name."""
     fsim = _fastsim()
     key = vehicle.name.lower()
     if key not in VEHICLES:
         raise InvalidParameterError(
-            f"invalid parameter `scorer.fastsim`: vehicle `{vehicle.name}` has no FASTSim vehicle (known: sedan, truck)"
+            f"invalid parameter `scorer.fastsim`: vehicle `{vehicle.name}` has no FASTSim vehicle (known: {', '.join(VEHICLES)})"
         )
     if body not in ("project", "shipped"):
         raise InvalidParameterError(f"invalid parameter `body`: expected project or shipped, got {body!r}")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DeprecationWarning)
         d = fsim.Vehicle.from_resource(VEHICLES[key]).to_pydict()
-    fc = d["pt_type"]["Conv"]["fc"]
-    fc["pwr_out_max_init_watts"] = fc["pwr_out_max_watts"]
+    if "Conv" in d["pt_type"]:
+        fc = d["pt_type"]["Conv"]["fc"]
+        fc["pwr_out_max_init_watts"] = fc["pwr_out_max_watts"]
     if body == "project":
         d["mass_kilograms"] = vehicle.mass
         ch = d["chassis"]
@@ -90,11 +108,19 @@ def score_trace(vehicle: Any, time: np.ndarray, v: np.ndarray, grade: np.ndarray
     d, name = fastsim_vehicle(vehicle, body)
     d["state"]["speed_ach_meters_per_second"] = float(v[0])
     slope = np.tan(grade)
+    # A battery-electric vehicle's first step has FASTSim's charge limit of a vehicle at rest
+    # (a few hundred W), which refuses any regen there: a lead-in of BEV_LEAD_IN steps at
+    # the first speed on the flat comes first, and the figures start after it.
+    lead = BEV_LEAD_IN if "BEV" in d["pt_type"] else 0
+    step = float(time[1] - time[0]) if len(time) > 1 else 1.0
+    t_in = np.concatenate([time[0] - step * np.arange(lead, 0, -1), time])
+    v_in = np.concatenate([np.full(lead, v[0]), v])
+    slope_in = np.concatenate([np.zeros(lead), slope])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DeprecationWarning)
         veh = fsim.Vehicle.from_pydict(d)
-        cyc = fsim.Cycle.from_pydict({"time_seconds": time.tolist(), "speed_meters_per_second": v.tolist(),
-                                      "grade": slope.tolist()})
+        cyc = fsim.Cycle.from_pydict({"time_seconds": t_in.tolist(), "speed_meters_per_second": v_in.tolist(),
+                                      "grade": slope_in.tolist()})
         params = fsim.SimParams.default().to_pydict()
         params["trace_miss_opts"] = "Allow"
         sd = fsim.SimDrive(veh, cyc, fsim.SimParams.from_pydict(params))
@@ -104,15 +130,35 @@ def score_trace(vehicle: Any, time: np.ndarray, v: np.ndarray, grade: np.ndarray
             raise EcoError(f"FASTSim could not drive the trace with {name}: {str(e).splitlines()[0]}") from None
         out = sd.to_dict()
     hist = out["veh"]["history"]
-    fc = out["veh"]["pt_type"]["Conv"]["fc"]["history"]
-    ach = np.asarray(hist["speed_ach_meters_per_second"], dtype=float)
-    grade_used = np.asarray(hist["grade_curr"], dtype=float)
+    ach = np.asarray(hist["speed_ach_meters_per_second"], dtype=float)[lead:]
+    grade_used = np.asarray(hist["grade_curr"], dtype=float)[lead:]
     missed = np.abs(ach - v) > MISS_TOLERANCE_M_S
     off = np.nonzero(np.abs(grade_used[1:] - slope[1:]) > 1e-9)[0]
     frozen_from = int(off[0]) + 1 if len(off) else None
     flagged = missed.copy()
     if frozen_from is not None:
         flagged[frozen_from:] = True
+    common = {
+        "flagged_steps": int(np.count_nonzero(flagged)),
+        "trace_misses": int(np.count_nonzero(missed)),
+        "grade_frozen_from_step": frozen_from,
+    }
+    where = "project body" if body == "project" else "as shipped"
+    if "BEV" in out["veh"]["pt_type"]:
+        res = out["veh"]["pt_type"]["BEV"]["res"]["history"]
+        energy = np.asarray(res["energy_out_chemical_joules"], dtype=float)
+        kwh = float(energy[-1] - energy[lead]) / 3.6e6
+        if not math.isfinite(kwh):
+            raise EcoError(f"FASTSim returned no finite battery energy for the trace with {name}")
+        return {
+            "rate_ml_s": np.full(len(time), math.nan),
+            "fuel_ml": math.nan,
+            "battery_power_kw": np.asarray(res["pwr_out_chemical_watts"], dtype=float)[lead:] * 1e-3,
+            "kwh": kwh,
+            **common,
+            "fastsim_vehicle": f"{name} ({where}, battery-electric)",
+        }
+    fc = out["veh"]["pt_type"]["Conv"]["fc"]["history"]
     pwr_fuel = np.asarray(fc["pwr_fuel_watts"], dtype=float)
     fuel_ml = float(fc["energy_fuel_joules"][-1]) / GASOLINE_J_PER_ML
     if not math.isfinite(fuel_ml):
@@ -120,8 +166,6 @@ def score_trace(vehicle: Any, time: np.ndarray, v: np.ndarray, grade: np.ndarray
     return {
         "rate_ml_s": pwr_fuel / GASOLINE_J_PER_ML,
         "fuel_ml": fuel_ml,
-        "flagged_steps": int(np.count_nonzero(flagged)),
-        "trace_misses": int(np.count_nonzero(missed)),
-        "grade_frozen_from_step": frozen_from,
-        "fastsim_vehicle": f"{name} ({'project body' if body == 'project' else 'as shipped'}, no power ramp)",
+        **common,
+        "fastsim_vehicle": f"{name} ({where}, no power ramp)",
     }
