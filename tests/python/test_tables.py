@@ -63,3 +63,30 @@ def test_paper_comparison_names_and_values(grid):
     assert "Truck-QP-5F" not in text  # not in the paper's table
     assert sweep.agent_name("sedan", "sqp", 10.0, False) == "Sedan-SQP-10F"
     assert sweep.agent_name("trucks/heavy.json", "qp", 2.5, True) == "Heavy-QP-2.5"
+
+
+def _ev_rec(spec, kwh, dist, lkwh, ldist=1000.0):
+    ego = {"travel_time_s": 100.0, "distance_m": dist, "fuel_ml": None, "kwh": kwh, "regen_kwh": 0.1 * kwh,
+           "friction_brake_kwh": 0.01, "solve_ms": {"mean": 1.0, "p95": 2.0, "max": 3.0}, "planner_failures": 0,
+           "acc_violations": 0, "emergency_steps": 0, "min_gap_m": 12.0}
+    leader = {"travel_time_s": 100.0, "distance_m": ldist, "fuel_ml": None, "kwh": lkwh, "regen_kwh": 0.0,
+              "friction_brake_kwh": 0.02}
+    return {"key": spec.key, "agent": spec.agent, "inputs": spec.inputs(), "status": "ok",
+            "summary": {"ego": ego, "leader": leader}}
+
+
+def test_ev_rows_sum_kwh_and_compare_kwh_per_100km():
+    grid = sweep.make_grid(["bev-sedan"], ["HWFET", "NYCC"], ["flat"], ["qp", "nlp"], [5], [True], start=100, end=200)
+    by = {(s.planner, s.cycle): s for s in grid}
+    recs = [_ev_rec(by[("qp", "HWFET")], 0.18, 1000.0, 0.2), _ev_rec(by[("qp", "NYCC")], 0.1, 500.0, 0.1, 500.0),
+            _ev_rec(by[("nlp", "HWFET")], 0.17, 990.0, 0.2), _ev_rec(by[("nlp", "NYCC")], 0.09, 500.0, 0.1, 500.0)]
+    rows = {r.agent: r for r in tables.table1(grid, recs)}
+    qp, lead = rows["Bev-sedan-QP-5"], rows["Bev-sedan-L"]
+    assert qp.electric and lead.electric
+    assert (lead.kwh, lead.distance_m) == (pytest.approx(0.3), 1500.0)
+    assert qp.kwh_per_100km == pytest.approx(0.28e5 / 1500.0)
+    assert qp.improvement_pct == pytest.approx((0.3 - 0.28) / 0.3 * 100)
+    md = tables.markdown(list(rows.values()), tables.table1_columns(list(rows.values())))
+    assert "kWh/100km" in md and "L/100km" not in md
+    (c,) = tables.table2(grid, recs)
+    assert c.fuel_saving_pct == pytest.approx((0.28 / 1500 - 0.26 / 1490) / (0.28 / 1500) * 100)

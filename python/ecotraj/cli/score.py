@@ -51,8 +51,13 @@ def run(args: argparse.Namespace) -> int:
         sys.stdout.write(json.dumps(_json_safe(out), allow_nan=False) + "\n")
         return 0
     for name, sc in scores.items():
-        line = f"{name:<16} {sc['fuel_ml']:.2f} ml, {sc['l_per_100km']:.4f} L/100km"
-        if "leader_l_per_100km" in sc:
-            line += f"; leader {sc['leader_l_per_100km']:.4f} L/100km, {sc['saving_vs_leader_pct']:+.2f} % vs leader"
+        if "kwh" in sc:
+            line = f"{name:<16} {sc['kwh']:.4f} kWh, {sc['kwh_per_100km']:.4f} kWh/100km"
+            if "leader_kwh_per_100km" in sc:
+                line += f"; leader {sc['leader_kwh_per_100km']:.4f} kWh/100km, {sc['saving_vs_leader_pct']:+.2f} % vs leader"
+        else:
+            line = f"{name:<16} {sc['fuel_ml']:.2f} ml, {sc['l_per_100km']:.4f} L/100km"
+            if "leader_l_per_100km" in sc:
+                line += f"; leader {sc['leader_l_per_100km']:.4f} L/100km, {sc['saving_vs_leader_pct']:+.2f} % vs leader"
         sys.stdout.write(line + f" ({sc['flagged_steps']} steps flagged)\n")
     return 0

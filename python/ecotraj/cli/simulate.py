@@ -86,7 +86,9 @@ def run(args: argparse.Namespace) -> int:
             sys.stdout.write(f"optimum                {s['optimum_l_per_100km']:.4f} L/100km ({s['optimum_status']}); "
                              f"this run {s['gap_to_optimum_pct']:.2f} % above it\n")
         for name, sc in result.summary.get("scores", {}).items():
-            sys.stdout.write(f"{name:<22} {sc['l_per_100km']:.4f} L/100km, leader {sc['leader_l_per_100km']:.4f}: "
+            unit = "kWh/100km" if "kwh" in sc else "L/100km"
+            key = "kwh_per_100km" if "kwh" in sc else "l_per_100km"
+            sys.stdout.write(f"{name:<22} {sc[key]:.4f} {unit}, leader {sc['leader_' + key]:.4f}: "
                              f"{sc['saving_vs_leader_pct']:+.2f} % vs leader ({sc['flagged_steps']} steps flagged)\n")
         for what, path in (("trajectory", args.csv), ("figure", args.plot)):
             if path:

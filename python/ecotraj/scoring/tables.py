@@ -25,13 +25,19 @@ def _pct(reference: float, value: float) -> float:
     return 100.0 * (reference - value) / reference if reference > 0 else math.nan
 
 
+def _energy(sc: Mapping[str, Any], who: str = "") -> float:
+    """A score's energy: fuel (ml), or a battery-electric vehicle's kWh (``who``: "leader_")."""
+    kwh = sc.get(f"{who}kwh")
+    return float(kwh) if kwh is not None else float(sc[f"{who}fuel_ml"])
+
+
 def _sums(items: Iterable[tuple[Mapping[str, Any], float, float]]) -> Optional[tuple[float, float, float, float]]:
     f = d = lf = ld = 0.0
     n = 0
     for sc, ego_d, led_d in items:
-        f += sc["fuel_ml"]
+        f += _energy(sc)
         d += ego_d
-        lf += sc["leader_fuel_ml"]
+        lf += _energy(sc, "leader_")
         ld += led_d
         n += 1
     return (f, d, lf, ld) if n else None
@@ -69,9 +75,9 @@ def score_rows(specs: Sequence[Any], records: Iterable[Mapping[str, Any]], score
             pairs = [(r, qp[(s.cycle, s.road)]) for s, r in ok
                      if (s.cycle, s.road) in qp and "fuel_ml" in (qp[(s.cycle, s.road)].get("scores") or {}).get(name, {})]
             if pairs and s0.planner != "qp":
-                f = sum(r["scores"][name]["fuel_ml"] for r, _ in pairs)
+                f = sum(_energy(r["scores"][name]) for r, _ in pairs)
                 d = sum(r["summary"]["ego"]["distance_m"] for r, _ in pairs)
-                qf = sum(q["scores"][name]["fuel_ml"] for _, q in pairs)
+                qf = sum(_energy(q["scores"][name]) for _, q in pairs)
                 qd = sum(q["summary"]["ego"]["distance_m"] for _, q in pairs)
                 row[f"{name} vs QP (%)"] = _pct(qf / qd, f / d)
             else:
