@@ -146,21 +146,23 @@ def test_a_sequence_that_once_broke_the_stagewise_factorisation_is_planned():
         assert r["kkt_residual"] <= 1e-6, (k, r["kkt_residual"])
 
 
-def _host_loop(leader_decel: float, seconds: float = 14.0):
-    """A host loop of its own: a leader at 20 m/s that brakes to a stop at `leader_decel` after
-    2 s, the truck 50 m behind at 20 m/s, executing `Planner.command` each step."""
+def _host_loop(leader_decel: float, seconds: float = 14.0, gap: float = 50.0, leader_v: float = 20.0,
+               v_end: float = 0.0):
+    """A host loop of its own: a leader `gap` m ahead at `leader_v` that brakes at
+    `leader_decel` after 2 s down to `v_end`, the truck at 20 m/s, executing `Planner.command`
+    each step. Rows: (distance, a, a_prev, emergency, status)."""
     planner = ecotraj.Planner("sqp", "truck", 5.0)
     dt = planner.dt
-    sl, vl, s, v, a_prev = 50.0, 20.0, 0.0, 20.0, 0.0
+    sl, vl, s, v, a_prev = gap, leader_v, 0.0, 20.0, 0.0
     rows = []
     for k in range(int(seconds / dt)):
-        al = -leader_decel if k * dt >= 2.0 and vl > 0.0 else 0.0
+        al = -leader_decel if k * dt >= 2.0 and vl > v_end else 0.0
         problem = planner.problem(s, v, a_prev, leader=(sl, vl, al))
         cmd = planner.command(problem, grade=0.0)
         a = cmd["a"]
         rows.append((sl - s, a, a_prev, cmd["emergency"], cmd["status"]))
         s, v, a_prev = s + v * dt + 0.5 * a * dt * dt, max(v + a * dt, 0.0), a
-        vl_next = max(vl + al * dt, 0.0)
+        vl_next = max(vl + al * dt, v_end if al < 0.0 else 0.0)
         sl += 0.5 * (vl + vl_next) * dt
         vl = vl_next
     return planner, rows
@@ -193,3 +195,25 @@ def test_command_keeps_the_plan_and_validates_its_input():
     assert cmd["plan"]["a"][0] == pytest.approx(cmd["a"], abs=planner.settings["jerk_max"] * planner.dt)
     with pytest.raises(ecotraj.EcoError, match="theta"):
         planner.command(problem, grade=math.nan)
+
+
+def test_a_cut_in_closer_than_d_min_that_pulls_away_is_left_to_comfort_braking():
+    # A car cuts in 8 m ahead (d_min is 10 m) at 28 m/s, the truck at 20 m/s: the distance only
+    # grows, so braking beyond the comfort floor would buy nothing.
+    planner, rows = _host_loop(0.0, seconds=8.0, gap=8.0, leader_v=28.0)
+    assert not any(r[3] for r in rows)
+    assert min(r[1] for r in rows) >= planner.settings["a_min"] - 1e-9
+
+
+def test_braking_below_the_comfort_floor_is_released_at_the_emergency_jerk_limit():
+    # The leader brakes at 8.5 m/s^2 from 20 to 8 m/s and drives on: once the emergency mode
+    # ends, the truck is back at the comfort floor within a few steps (at the comfort jerk
+    # limit the release from about -5 m/s^2 would take 2 s more of hard braking).
+    planner, rows = _host_loop(8.5, seconds=10.0, gap=40.0, v_end=8.0)
+    s, dt = planner.settings, planner.dt
+    flags = [r[3] for r in rows]
+    last = max(i for i, e in enumerate(flags) if e)
+    a_last = rows[last][1]
+    assert a_last < s["a_min"] - 1.0, "the episode braked well beyond the comfort floor"
+    steps = math.ceil((s["a_min"] - a_last) / (s["emergency_jerk_max"] * dt)) + 1
+    assert rows[last + steps][1] >= s["a_min"] - 1e-9

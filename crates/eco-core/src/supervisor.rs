@@ -202,7 +202,13 @@ impl Supervisor {
         } else {
             // A plan with the jerk limit may release braking faster where the comfort limit
             // would not finish before standstill (`release_jerk`); execution follows it.
-            let release = if ctl.plan_jerk { release_jerk(ctl.jerk_max, a_prev, v, dt) * dt } else { jerk_step };
+            let mut release = if ctl.plan_jerk { release_jerk(ctl.jerk_max, a_prev, v, dt) * dt } else { jerk_step };
+            // Braking below the comfort floor (the emergency mode just left) is released at
+            // the emergency jerk limit: at the comfort one, a release from -6 m/s^2 would go
+            // on braking for seconds after the danger has passed.
+            if a_prev < ctl.a_min {
+                release = release.max(ctl.emergency.jerk_max.map_or(f64::INFINITY, |j| j * dt));
+            }
             a = a.clamp(a_prev - jerk_step, a_prev + release);
             a = a.clamp(ctl.a_min.min(a_prev + release), ctl.a_max.max(a_prev - jerk_step));
         }
@@ -219,11 +225,15 @@ impl Supervisor {
 }
 
 /// Whether a plan keeps the distance to the predicted leader, SL_i - S_i, at least d_min on
-/// every stage. This decides emergency braking: the band's lower side, SL - (S + t_h V) >=
+/// every stage, or, where the distance is below d_min already (a cut-in), at least the
+/// distance now. This decides emergency braking: the band's lower side, SL - (S + t_h V) >=
 /// d_min, is the ACC's target and may be softened under comfort braking (a cut-in closer
-/// than the time headway), the distance d_min is the margin that must hold.
+/// than the time headway), the distance d_min is the margin that must hold. A leader that cut
+/// in closer than d_min and is not closing in is left to comfort braking: braking harder
+/// would only reopen the gap sooner, at the cost of the traffic behind.
 fn keeps_the_distance(plan: &Plan, p: &HorizonProblem, tol: f64) -> bool {
-    (1..plan.s.len()).all(|i| p.leader_s[i] - plan.s[i] >= p.band.d_min - tol)
+    let floor = p.band.d_min.min(p.leader_s[0] - p.s0);
+    (1..plan.s.len()).all(|i| p.leader_s[i] - plan.s[i] >= floor - tol)
 }
 
 /// Whether a plan brakes at a comfort limit on some stage: the floor a_min, or (in a plan
