@@ -217,3 +217,50 @@ def test_braking_below_the_comfort_floor_is_released_at_the_emergency_jerk_limit
     assert a_last < s["a_min"] - 1.0, "the episode braked well beyond the comfort floor"
     steps = math.ceil((s["a_min"] - a_last) / (s["emergency_jerk_max"] * dt)) + 1
     assert rows[last + steps][1] >= s["a_min"] - 1e-9
+
+
+def _ramp_stop_distance(v: float, a: float, a_min: float, jerk: float, h: float = 1e-4) -> float:
+    """Stopping distance by integration: the acceleration ramps to a_min at `jerk`, then holds."""
+    x = 0.0
+    while v > 0.0:
+        a = max(a - jerk * h, a_min)
+        v_next = max(v + a * h, 0.0)
+        x += 0.5 * (v + v_next) * h
+        v = v_next
+    return x
+
+
+@pytest.mark.parametrize("v, a", [(15.0, 0.0), (8.0, 1.0), (12.0, -2.0), (0.5, 0.0)])
+def test_the_comfort_stopping_distance_is_the_jerk_limited_ramp_to_a_min(v, a):
+    planner = ecotraj.Planner("sqp", "truck", 5.0)
+    s = planner.settings
+    expected = _ramp_stop_distance(v, a, s["a_min"], s["jerk_max"])
+    assert planner.comfort_stopping_distance(v, a) == pytest.approx(expected, rel=1e-3, abs=1e-3)
+    with pytest.raises(ecotraj.EcoError, match="v"):
+        planner.comfort_stopping_distance(math.nan, 0.0)
+
+
+def _stop_at_a_line(line: float, v0: float = 15.0, seconds: float = 20.0):
+    """The host loop of a stop line (a red light) `line` m ahead of a truck at v0: a stopped
+    virtual leader d_min beyond it, as the SUMO coupling places it. Returns the planner, the
+    distance left to the line at standstill and whether a step braked in an emergency."""
+    planner = ecotraj.Planner("sqp", "truck", 5.0)
+    d_min, dt = planner.settings["d_min"], planner.dt
+    s, v, a_prev, emergency = 0.0, v0, 0.0, False
+    for _ in range(int(seconds / dt)):
+        cmd = planner.command(planner.problem(s, v, a_prev, leader=(line + d_min, 0.0, 0.0)), grade=0.0)
+        emergency |= cmd["emergency"]
+        a = cmd["a"]
+        s, v, a_prev = s + v * dt + 0.5 * a * dt * dt, max(v + a * dt, 0.0), a
+    return planner, line - s, emergency
+
+
+def test_a_stop_line_beyond_the_comfort_stopping_distance_is_kept_without_emergency_braking():
+    planner = ecotraj.Planner("sqp", "truck", 5.0)
+    d = planner.comfort_stopping_distance(15.0, 0.0)
+    _, left, emergency = _stop_at_a_line(1.05 * d)
+    assert not emergency
+    assert -0.05 <= left
+    # Well inside it, comfort braking cannot stop at the line: the emergency mode must act.
+    _, left, emergency = _stop_at_a_line(0.7 * d)
+    assert emergency

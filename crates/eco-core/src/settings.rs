@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{positive, EcoError, Result};
 use crate::forecast::Forecast;
 use crate::problem::{GapBand, Weights};
-use crate::safety::TerminalStop;
+use crate::safety::{stopping_distance, TerminalStop};
 
 /// Emergency braking: a mode of the closed loop with hysteresis and a jerk limit of its own.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -140,6 +140,14 @@ impl ControllerSettings {
     /// The plan's jerk limit, if the plan carries one.
     pub fn plan_jerk_max(&self) -> Option<f64> {
         self.plan_jerk.then_some(self.jerk_max)
+    }
+
+    /// The distance (m) an ego at speed `v` (m/s) and acceleration `a` (m/s^2) needs to stop
+    /// under comfort braking as the closed loop executes it: a ramp to `a_min` at `jerk_max`,
+    /// then `a_min` to standstill. A host deciding whether to stop for a stop line (a yellow
+    /// light) asks this, so that the decision to stop needs no emergency braking.
+    pub fn comfort_stopping_distance(&self, v: f64, a: f64) -> f64 {
+        stopping_distance(v.max(0.0), a.max(self.a_min), -self.a_min, Some(self.jerk_max)).d
     }
 }
 

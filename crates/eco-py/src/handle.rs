@@ -290,6 +290,19 @@ impl PyPlanner {
         build_problem(py, h.settings(), h.vehicle(), h.dt(), Ego { s, v, a_prev }, &leader, grade)
     }
 
+    /// The distance (m) the ego needs to stop from speed `v` (m/s) and acceleration `a`
+    /// (m/s^2) under comfort braking as `command` executes it (a ramp to `a_min` at
+    /// `jerk_max`, then `a_min`): whether a stop line (a yellow light) can still be stopped
+    /// for without emergency braking.
+    fn comfort_stopping_distance(&self, v: f64, a: f64) -> PyResult<f64> {
+        for (name, x) in [("v", v), ("a", a)] {
+            if !x.is_finite() {
+                return Err(invalid(name, format!("must be finite, got {x}")));
+            }
+        }
+        Ok(self.handle().settings().comfort_stopping_distance(v, a))
+    }
+
     /// Forgets the warm start and the last plan: a new run starts.
     fn reset(&mut self) {
         self.inner.get_mut().unwrap_or_else(|p| p.into_inner()).reset();

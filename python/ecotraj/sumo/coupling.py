@@ -8,8 +8,11 @@ What the coupling assumes (README, "SUMO co-simulation"):
   forecast. The band's gap SL - S is the bumper-to-bumper distance: SUMO's leader distance
   plus the ego's minGap. Positions are along the ego's route: the lane position where the
   ego departed plus its odometer (``vehicle.getDistance``).
-- Lights: a red light ahead, or a yellow one the ego can still stop for at its comfort
-  deceleration, is a stopped virtual leader at the stop line (``vehicle.getNextTLS``).
+- Lights: a red light ahead, or a yellow one the ego can still stop for under comfort braking
+  as it is executed (``Planner.comfort_stopping_distance``: the jerk-limited ramp to a_min),
+  is a stopped virtual leader d_min beyond the stop line, so that the ego stops at the line
+  (``vehicle.getNextTLS``). A yellow too close to stop for is driven through, and so is the red
+  that follows at that light.
 - No leader and no light: the planner cruises at the lane's speed limit (at most the
   vehicle's v_max) behind a virtual leader at that speed, at the band's upper side
   (``eco_core::handle::Leader::None``). With a leader, each stage's forecast is the nearer of
@@ -299,6 +302,12 @@ def _loop(traci: Any, via: str, sumocfg: str, ego: str, driver: str, veh: Any, p
     v_max = veh.v_max
     a_min = judge["a_min"]
     th = judge["time_headway"]
+    d_min = judge["d_min"]
+    # Whether a yellow light can still be stopped for: under the planner's comfort braking as
+    # it is executed (jerk-limited), for SUMO's own drivers at a_min at once.
+    stopping_distance = planner.comfort_stopping_distance if planner is not None else (
+        lambda v, a: v * v / (2.0 * -a_min))
+    going_through: Optional[tuple] = None
 
     rec: dict = {k: [] for k in CSV_COLUMNS}
     leaders: list = []
@@ -340,12 +349,19 @@ def _loop(traci: Any, via: str, sumocfg: str, ego: str, driver: str, veh: Any, p
         light = ""
         tls = V.getNextTLS(ego)
         if tls:
-            _, _, dist, state = tls[0]
-            stop_possible = v * v / (2.0 * -a_min) <= dist
-            if state in "rRuU" or (state in "yY" and stop_possible):
+            tls_id, link, dist, state = tls[0]
+            if going_through != (tls_id, link):
+                going_through = None
+            stoppable = stopping_distance(v, a_prev) <= dist
+            if state in "yY" and not stoppable:
+                # Too close to stop for the yellow under comfort braking: go, and keep to it
+                # through the red that follows rather than brake in an emergency at the line.
+                going_through = (tls_id, link)
+            if state in "rRuUyY" and (stoppable or going_through is None):
                 light = state
-                if leader is None or s + dist < leader[0]:
-                    leader = (s + dist, 0.0, 0.0)
+                # A stopped virtual leader d_min beyond the stop line: the ego stops at the line.
+                if leader is None or s + dist + d_min < leader[0]:
+                    leader = (s + dist + d_min, 0.0, 0.0)
         solve_ms, status, iterations, qp_solves, kkt, emergency, clamped = 0.0, "converged", 1, 0, math.nan, False, False
         r = veh.resistance(v, theta)
         if planner is not None:
