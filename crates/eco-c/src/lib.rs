@@ -1,5 +1,6 @@
 //! The C interface to ecotraj's Rust planners, for C and C++ hosts (a vehicle stack, a
-//! simulator): create a planner, plan horizon problems, reset it between runs, free it.
+//! simulator): create a planner, plan horizon problems (or plan and supervise one step with
+//! [`eco_planner_command`]), reset it between runs, free it.
 //!
 //! - The problem and the plan are plain structs of numbers and arrays (pointer + length).
 //!   Initialise every [`EcoProblem`] with [`eco_problem_default`]: fields added in later
@@ -21,6 +22,8 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use eco_core::planner::{Plan, PlanStatus, Planner, QpPlanner, QpSettings, SqpPlanner, SqpSettings};
 use eco_core::problem::{GapBand, HorizonProblem, VehicleModel, Weights};
 use eco_core::safety::TerminalStop;
+use eco_core::settings::{ControllerSettings, EmergencySettings};
+use eco_core::supervisor::Supervisor;
 use eco_core::{settings, EcoError, FuelModel, Vehicle};
 
 /// What a call returned.
@@ -163,10 +166,55 @@ pub struct EcoPlan {
     pub gap_excess: f64,
 }
 
+/// How [`eco_planner_command`] turns a plan into the acceleration to execute: the execution
+/// jerk limit and the emergency-braking mode (eco-core's `supervisor`, as the closed loop and
+/// the Python `Planner.command` use it). Initialise it with [`eco_supervision_default`].
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EcoSupervision {
+    /// Jerk limit on the executed acceleration (m/s^3), > 0. Where the plan carries jerk rows
+    /// (`EcoProblem::jerk_max` not 0) it must be the same value: what is planned is executed.
+    pub jerk_max: f64,
+    /// Whether a step whose comfort plan cannot keep d_min while braking at a comfort limit
+    /// is planned again with the physical brake limit and executed in the emergency mode.
+    /// false: never brake beyond the comfort floor (the paper's loop).
+    pub emergency_braking: bool,
+    /// Jerk limit on the executed acceleration in the emergency mode (m/s^3); 0: none.
+    pub emergency_jerk_max: f64,
+    /// The mode is left after this many consecutive steps whose comfort plan keeps d_min.
+    pub emergency_release_steps: u32,
+}
+
+/// What one step of [`eco_planner_command`] executes, and how its plan was made.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EcoCommand {
+    /// The apparent acceleration to execute in the step (m/s^2), within every execution
+    /// limit (jerk, comfort range, physical limits, standstill, `v_max`).
+    pub a: f64,
+    /// Whether the step brakes in the emergency mode (or with full braking, the last
+    /// fallback where no plan was usable for as long as the last one lasts).
+    pub emergency: bool,
+    /// Whether the acceleration lay outside the vehicle's physical limits and was clamped.
+    pub clamped: bool,
+    /// Status of the plan executed (the emergency re-plan's where it was executed).
+    pub status: EcoPlanStatus,
+    /// Outer iterations of the step's plans, the emergency re-plan's included.
+    pub iterations: u32,
+    /// QP solves of the step's plans, the emergency re-plan's included.
+    pub qp_solves: u32,
+    /// KKT residual of the plan executed.
+    pub kkt_residual: f64,
+    /// Wall time of the step's planning (ms).
+    pub solve_ms: f64,
+}
+
 /// A planner handle (opaque to C).
 pub struct EcoPlanner {
     planner: Box<dyn Planner>,
     plan: Plan,
+    /// The supervision of `eco_planner_command`, with the settings and stages it was made for.
+    supervisor: Option<(ControllerSettings, bool, usize, Supervisor)>,
 }
 
 thread_local! {
@@ -414,7 +462,7 @@ pub unsafe extern "C" fn eco_planner_new(
         let name = text(name, "name")?;
         let settings = if settings_json.is_null() { None } else { Some(text(settings_json, "settings_json")?) };
         let planner = new_planner(name, settings)?;
-        let handle = Box::new(EcoPlanner { planner, plan: Plan::with_stages(0) });
+        let handle = Box::new(EcoPlanner { planner, plan: Plan::with_stages(0), supervisor: None });
         // SAFETY: `out` is not NULL and writable by contract.
         unsafe { *out = Box::into_raw(handle) };
         Ok(())
@@ -441,22 +489,154 @@ pub unsafe extern "C" fn eco_planner_plan(
         // SAFETY: the arrays hold `stages` values by contract.
         let p = unsafe { to_horizon_problem(problem) }?;
         handle.planner.plan(&p, &mut handle.plan)?;
-        let r = &handle.plan;
-        *out = EcoPlan {
-            stages: r.a.len(),
-            s: r.s.as_ptr(),
-            v: r.v.as_ptr(),
-            a: r.a.as_ptr(),
-            u: r.u.as_ptr(),
-            b: r.b.as_ptr(),
-            status: plan_status(r.status),
-            iterations: r.iterations,
-            qp_iterations: r.qp_iterations,
-            objective: r.objective,
-            kkt_residual: r.kkt_residual,
-            gap_violation: r.gap_violation,
-            gap_excess: r.gap_excess,
+        *out = c_plan(&handle.plan);
+        Ok(())
+    })
+}
+
+/// The C view of a plan (its arrays borrowed from `r`).
+fn c_plan(r: &Plan) -> EcoPlan {
+    EcoPlan {
+        stages: r.a.len(),
+        s: r.s.as_ptr(),
+        v: r.v.as_ptr(),
+        a: r.a.as_ptr(),
+        u: r.u.as_ptr(),
+        b: r.b.as_ptr(),
+        status: plan_status(r.status),
+        iterations: r.iterations,
+        qp_iterations: r.qp_iterations,
+        objective: r.objective,
+        kkt_residual: r.kkt_residual,
+        gap_violation: r.gap_violation,
+        gap_excess: r.gap_excess,
+    }
+}
+
+/// Fills `supervision` with the defaults of the `sqp` preset: jerk limit 1 m/s^3, emergency
+/// braking on with its jerk limit of 10 m/s^3, left after 10 steps.
+///
+/// # Safety
+/// `supervision` must be NULL or point to writable memory for one `EcoSupervision`.
+#[no_mangle]
+pub unsafe extern "C" fn eco_supervision_default(supervision: *mut EcoSupervision) -> EcoStatus {
+    guarded(|| {
+        let c = settings::preset("sqp")?;
+        let value = EcoSupervision {
+            jerk_max: c.jerk_max,
+            emergency_braking: true,
+            emergency_jerk_max: c.emergency.jerk_max.unwrap_or(0.0),
+            emergency_release_steps: c.emergency.release_steps as u32,
         };
+        // SAFETY: the caller guarantees NULL or a writable EcoSupervision; NULL is refused.
+        let slot = unsafe { supervision.as_mut() }.ok_or_else(|| null("supervision"))?;
+        *slot = value;
+        Ok(())
+    })
+}
+
+/// The closed loop's settings of a supervision for problem `p`.
+fn supervision_settings(s: &EcoSupervision, p: &HorizonProblem) -> Result<ControllerSettings, Failure> {
+    let bad = |name: &str, reason: String| {
+        Failure(EcoStatus::InvalidParameter, format!("invalid parameter `{name}`: {reason}"))
+    };
+    if let Some(j) = p.jerk_max {
+        if s.jerk_max != j {
+            return Err(bad(
+                "supervision.jerk_max",
+                format!("must be the plan's jerk limit problem.jerk_max = {j}, got {}", s.jerk_max),
+            ));
+        }
+    }
+    if !(s.emergency_jerk_max.is_finite() && s.emergency_jerk_max >= 0.0) {
+        return Err(bad(
+            "supervision.emergency_jerk_max",
+            format!("must be >= 0 (0: none), got {}", s.emergency_jerk_max),
+        ));
+    }
+    // Of the closed loop's settings the supervision reads the limits and the emergency mode.
+    let mut c = settings::preset("sqp")?;
+    (c.a_min, c.a_max) = (p.a_min, p.a_max);
+    c.jerk_max = s.jerk_max;
+    c.plan_jerk = p.jerk_max.is_some();
+    c.emergency = EmergencySettings {
+        jerk_max: (s.emergency_jerk_max > 0.0).then_some(s.emergency_jerk_max),
+        release_steps: s.emergency_release_steps as usize,
+    };
+    c.validate()?;
+    Ok(c)
+}
+
+/// Plans one horizon problem, warm from the previous step, and fills `*command` with the
+/// acceleration to execute on grade `theta` (rad) under the closed loop's supervision: the
+/// emergency-braking mode with its hysteresis, the shifted last plan where no plan is usable,
+/// and the execution limits (jerk, comfort range, physical limits, standstill, `v_max`).
+/// This is the step `simulate` and the Python `Planner.command` take; a host executes
+/// `command.a`, not `plan.a[0]`. `supervision` NULL takes [`eco_supervision_default`]'s;
+/// `plan` NULL skips it, otherwise it receives the comfort plan (as `eco_planner_plan`).
+/// The mode and the fallback plan carry from step to step; `eco_planner_reset` forgets them,
+/// and so does a change of the supervision, the limits or the number of stages.
+///
+/// # Safety
+/// `planner` must come from `eco_planner_new` and not be freed; `problem` must point to an
+/// `EcoProblem` whose arrays hold `stages` values; `supervision` must be NULL or point to an
+/// `EcoSupervision`; `command` must point to a writable `EcoCommand`, `plan` be NULL or point
+/// to a writable `EcoPlan`.
+#[no_mangle]
+pub unsafe extern "C" fn eco_planner_command(
+    planner: *mut EcoPlanner,
+    problem: *const EcoProblem,
+    supervision: *const EcoSupervision,
+    theta: f64,
+    command: *mut EcoCommand,
+    plan: *mut EcoPlan,
+) -> EcoStatus {
+    guarded(|| {
+        // SAFETY: each pointer is NULL (refused, or allowed where documented) or valid as the
+        // contract says.
+        let handle = unsafe { planner.as_mut() }.ok_or_else(|| null("planner"))?;
+        let problem = unsafe { problem.as_ref() }.ok_or_else(|| null("problem"))?;
+        let out = unsafe { command.as_mut() }.ok_or_else(|| null("command"))?;
+        let supervision = match unsafe { supervision.as_ref() } {
+            Some(s) => *s,
+            None => {
+                let mut s = std::mem::MaybeUninit::<EcoSupervision>::uninit();
+                // SAFETY: a valid pointer to writable memory for one EcoSupervision.
+                unsafe { eco_supervision_default(s.as_mut_ptr()) };
+                // SAFETY: eco_supervision_default wrote every field (the preset always exists).
+                unsafe { s.assume_init() }
+            }
+        };
+        if !theta.is_finite() {
+            return Err(Failure(
+                EcoStatus::InvalidParameter,
+                format!("invalid parameter `theta`: must be finite, got {theta}"),
+            ));
+        }
+        // SAFETY: the arrays hold `stages` values by contract.
+        let mut p = unsafe { to_horizon_problem(problem) }?;
+        let ctl = supervision_settings(&supervision, &p)?;
+        let (braking, stages) = (supervision.emergency_braking, p.stages());
+        if !matches!(&handle.supervisor, Some((c, b, n, _)) if *c == ctl && *b == braking && *n == stages) {
+            handle.supervisor = None;
+        }
+        let (.., supervisor) =
+            handle.supervisor.get_or_insert_with(|| (ctl, braking, stages, Supervisor::new(ctl, braking, stages)));
+        let c = supervisor.step(handle.planner.as_mut(), &mut p, &mut handle.plan, theta, None)?;
+        *out = EcoCommand {
+            a: c.a,
+            emergency: c.emergency,
+            clamped: c.clamped,
+            status: plan_status(c.status),
+            iterations: c.iterations,
+            qp_solves: c.qp_solves,
+            kkt_residual: c.kkt_residual,
+            solve_ms: c.solve_ms,
+        };
+        // SAFETY: NULL (skipped) or a writable EcoPlan by contract.
+        if let Some(slot) = unsafe { plan.as_mut() } {
+            *slot = c_plan(&handle.plan);
+        }
         Ok(())
     })
 }
@@ -471,6 +651,9 @@ pub unsafe extern "C" fn eco_planner_reset(planner: *mut EcoPlanner) -> EcoStatu
         // SAFETY: NULL (refused) or a live planner by contract.
         let handle = unsafe { planner.as_mut() }.ok_or_else(|| null("planner"))?;
         handle.planner.reset();
+        if let Some((.., supervisor)) = handle.supervisor.as_mut() {
+            supervisor.reset();
+        }
         Ok(())
     })
 }

@@ -175,3 +175,82 @@ fn misuse_gets_a_status_and_a_message() {
     unsafe { eco_planner_free(planner) };
     unsafe { eco_planner_free(ptr::null_mut()) };
 }
+
+fn default_supervision() -> EcoSupervision {
+    let mut s = std::mem::MaybeUninit::<EcoSupervision>::uninit();
+    assert_eq!(unsafe { eco_supervision_default(s.as_mut_ptr()) }, EcoStatus::Ok);
+    unsafe { s.assume_init() }
+}
+
+/// A leader 40 m ahead at 20 m/s that brakes at `decel` after 2 s, the truck behind at
+/// 20 m/s; each step's problem from the planner handle, commanded through the C interface and
+/// through `PlannerHandle::command`. Returns both command sequences.
+fn commanded(decel: f64, seconds: f64) -> (Vec<EcoCommand>, Vec<eco_core::supervisor::Command>) {
+    use eco_core::handle::{Ego, Leader};
+    let mut handle = eco_core::PlannerHandle::with_preset("sqp", &Vehicle::truck(), 5.0, 0.1, Some("sqp")).unwrap();
+    let (_, planner) = new_planner("sqp", None);
+    let supervision = default_supervision();
+    let (mut sl, mut vl, mut s, mut v, mut a_prev) = (40.0, 20.0, 0.0, 20.0, 0.0);
+    let (mut from_c, mut from_rust) = (vec![], vec![]);
+    for k in 0..(seconds / 0.1) as usize {
+        let al = if k as f64 * 0.1 >= 2.0 && vl > 0.0 { -decel } else { 0.0 };
+        let grade = vec![0.0; handle.stages()];
+        let p = handle.problem(Ego { s, v, a_prev }, &Leader::State { s: sl, v: vl, a: al }, &grade).unwrap();
+        let reference = handle.command(&p, 0.0).unwrap();
+        let mut cmd = std::mem::MaybeUninit::<EcoCommand>::uninit();
+        let c = c_problem(&p);
+        let status = unsafe { eco_planner_command(planner, &c, &supervision, 0.0, cmd.as_mut_ptr(), ptr::null_mut()) };
+        assert_eq!(status, EcoStatus::Ok, "{}", last_error());
+        let cmd = unsafe { cmd.assume_init() };
+        let a = reference.a;
+        (s, v, a_prev) = (s + v * 0.1 + 0.5 * a * 0.01, (v + a * 0.1).max(0.0), a);
+        let vl_next = (vl + al * 0.1).max(0.0);
+        sl += 0.5 * (vl + vl_next) * 0.1;
+        vl = vl_next;
+        from_c.push(cmd);
+        from_rust.push(reference);
+    }
+    unsafe { eco_planner_free(planner) };
+    (from_c, from_rust)
+}
+
+#[test]
+fn the_c_command_is_the_closed_loops_supervised_command() {
+    // A leader braking at 8 m/s^2 (beyond the comfort floor of 3): the emergency mode acts.
+    let (from_c, from_rust) = commanded(8.0, 8.0);
+    for (k, (c, r)) in from_c.iter().zip(&from_rust).enumerate() {
+        assert_eq!(c.a, r.a, "step {k}");
+        assert_eq!((c.emergency, c.clamped, c.iterations), (r.emergency, r.clamped, r.iterations), "step {k}");
+    }
+    assert!(from_c.iter().any(|c| c.emergency), "a hard stop needs the emergency mode");
+    assert!(from_c.iter().map(|c| c.a).fold(f64::INFINITY, f64::min) < -3.0 - 1e-9);
+    // Braking gently, the command never leaves the comfort range.
+    let (gentle, _) = commanded(1.5, 8.0);
+    assert!(gentle.iter().all(|c| !c.emergency && c.a >= -3.0 - 1e-9));
+}
+
+#[test]
+fn the_c_command_checks_its_supervision_and_pointers() {
+    let p = fixture_problems().into_iter().nth(1).unwrap(); // one with the jerk rows
+    let c = c_problem(&p);
+    let (_, planner) = new_planner("sqp", None);
+    let mut cmd = std::mem::MaybeUninit::<EcoCommand>::uninit();
+    let mut s = default_supervision();
+    s.jerk_max = 2.0 * c.jerk_max;
+    let status = unsafe { eco_planner_command(planner, &c, &s, 0.0, cmd.as_mut_ptr(), ptr::null_mut()) };
+    assert_eq!(status, EcoStatus::InvalidParameter);
+    assert!(last_error().contains("supervision.jerk_max"), "{}", last_error());
+    let status = unsafe { eco_planner_command(planner, &c, ptr::null(), f64::NAN, cmd.as_mut_ptr(), ptr::null_mut()) };
+    assert_eq!(status, EcoStatus::InvalidParameter);
+    assert!(last_error().contains("theta"), "{}", last_error());
+    let status = unsafe { eco_planner_command(planner, &c, ptr::null(), 0.0, ptr::null_mut(), ptr::null_mut()) };
+    assert_eq!(status, EcoStatus::NullOrInvalidArgument);
+    let mut plan = std::mem::MaybeUninit::<EcoPlan>::uninit();
+    let status = unsafe { eco_planner_command(planner, &c, ptr::null(), 0.0, cmd.as_mut_ptr(), plan.as_mut_ptr()) };
+    assert_eq!(status, EcoStatus::Ok, "{}", last_error());
+    let (cmd, plan) = unsafe { (cmd.assume_init(), plan.assume_init()) };
+    assert_eq!(plan.stages, p.stages());
+    // The command is the plan's first acceleration within the jerk step from a_prev.
+    assert!((cmd.a - p.a_prev).abs() <= c.jerk_max * p.dt + 1e-9);
+    unsafe { eco_planner_free(planner) };
+}
