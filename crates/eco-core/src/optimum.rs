@@ -47,6 +47,7 @@ use crate::problem::{GapBand, VehicleModel, Weights};
 use crate::road::Road;
 use crate::simulate::{simulate_interruptible, SimConfig, Trajectory};
 use crate::solver::sqp::{violation_inf, SqpCore, SqpModel, StageEval};
+use crate::solver::stage_rows::{self, row, StageBounds, StageLayout, StageRows, TractionSlots};
 use crate::sparse::{ClarabelSettings, Triplets};
 use crate::vehicle::Vehicle;
 
@@ -427,47 +428,31 @@ pub fn optimum_from_interruptible(
     })
 }
 
-/// Rows of stage 0 and of a later stage (each row reads value(x) <= ub); FLOOR
-/// (idle - F - r <= 0) and R_LO (-r <= 0) only with the fuel objective. The gap rows hold
-/// the slacks: S + t_h V - sigma_below <= SL - d_min, -(S + t_h V) - sigma_above <= d_max - SL.
-mod row {
-    pub const A_HI0: usize = 0;
-    pub const A_LO0: usize = 1;
-    pub const B_HI0: usize = 2;
-    pub const B_LO0: usize = 3;
-    pub const U_HI0: usize = 4;
-    pub const U_LO0: usize = 5;
-    pub const J_HI0: usize = 6;
-    pub const J_LO0: usize = 7;
-    pub const FLOOR0: usize = 8;
-    pub const R_LO0: usize = 9;
-
-    pub const GAP_LO: usize = 0;
-    pub const GAP_HI: usize = 1;
-    pub const V_HI: usize = 2;
-    pub const V_LO: usize = 3;
-    pub const A_HI: usize = 4;
-    pub const A_LO: usize = 5;
-    pub const B_HI: usize = 6;
-    pub const B_LO: usize = 7;
-    pub const U_HI: usize = 8;
-    pub const U_LO: usize = 9;
-    pub const J_HI: usize = 10;
-    pub const J_LO: usize = 11;
-    /// The band's slacks: -sigma <= 0.
-    pub const SL_LO: usize = 12;
-    pub const SU_LO: usize = 13;
-    pub const FLOOR: usize = 14;
-    pub const R_LO: usize = 15;
-}
-
 /// Variables: stage 0 holds B_0 (and r_0); stage i >= 1 holds S_i, V_i, B_i, the band's
-/// slacks sigma_below_i, sigma_above_i (and r_i); V_K last. The (V, B) part is ordered as the planner's, so its Hessian is the same band.
+/// slacks sigma_below_i, sigma_above_i (and r_i); V_K last. The (V, B) part is ordered as the
+/// planner's, so its Hessian is the same band. Rows: the shared table's
+/// (`solver::stage_rows`, with the jerk rows and the band's slacks), and with the fuel
+/// objective two more a stage, the floor idle - F - r <= 0 and -r <= 0.
 #[derive(Debug, Clone, Copy)]
 struct Layout {
     n: usize,
     /// With the floor top-ups r (fuel objective).
     epi: bool,
+}
+
+impl StageLayout for Layout {
+    fn n(self) -> usize {
+        self.n
+    }
+    fn stage_rows(self) -> StageRows {
+        StageRows { jerk: true, slacks: true, floor: self.epi }
+    }
+    fn base(self, i: usize) -> usize {
+        self.w0() + self.width() * (i - 1)
+    }
+    fn vars(self) -> usize {
+        self.w0() + self.width() * (self.n - 1) + 1
+    }
 }
 
 impl Layout {
@@ -485,76 +470,12 @@ impl Layout {
             5
         }
     }
-    fn stage0_rows(self) -> usize {
-        if self.epi {
-            10
-        } else {
-            8
-        }
-    }
-    fn stage_rows(self) -> usize {
-        if self.epi {
-            16
-        } else {
-            14
-        }
-    }
-    fn vars(self) -> usize {
-        self.w0() + self.width() * (self.n - 1) + 1
-    }
-    fn base(self, i: usize) -> usize {
-        self.w0() + self.width() * (i - 1)
-    }
-    fn b(self, i: usize) -> usize {
-        if i == 0 {
-            0
-        } else {
-            self.base(i) + 2
-        }
-    }
     fn r(self, i: usize) -> usize {
         debug_assert!(self.epi);
         if i == 0 {
             1
         } else {
             self.base(i) + 5
-        }
-    }
-    /// The band's slack below d_min and above d_max at state i >= 1.
-    fn sl(self, i: usize) -> usize {
-        self.base(i) + 3
-    }
-    fn su(self, i: usize) -> usize {
-        self.base(i) + 4
-    }
-    fn s(self, i: usize) -> usize {
-        self.base(i)
-    }
-    fn v(self, i: usize) -> usize {
-        if i == self.n {
-            self.vars() - 1
-        } else {
-            self.base(i) + 1
-        }
-    }
-    fn eq_rows(self) -> usize {
-        self.n - 1
-    }
-    fn rows(self) -> usize {
-        self.eq_rows() + self.stage0_rows() + self.stage_rows() * (self.n - 1)
-    }
-    fn row0(self, k: usize) -> usize {
-        self.eq_rows() + k
-    }
-    fn row(self, i: usize, k: usize) -> usize {
-        self.eq_rows() + self.stage0_rows() + self.stage_rows() * (i - 1) + k
-    }
-    /// The traction rows (upper, lower) of stage i.
-    fn u_rows(self, i: usize) -> (usize, usize) {
-        if i == 0 {
-            (self.row0(row::U_HI0), self.row0(row::U_LO0))
-        } else {
-            (self.row(i, row::U_HI), self.row(i, row::U_LO))
         }
     }
     /// The variables of stage i's Hessian block (S_i, V_i, V_{i+1}, B_i); S_0 and V_0 are
@@ -584,17 +505,13 @@ impl Layout {
     }
     fn floor_row(self, i: usize) -> usize {
         if i == 0 {
-            self.row0(row::FLOOR0)
+            self.row0(self.stage_rows().floor0())
         } else {
-            self.row(i, row::FLOOR)
+            self.row(i, self.stage_rows().floor())
         }
     }
     fn r_lo_row(self, i: usize) -> usize {
-        if i == 0 {
-            self.row0(row::R_LO0)
-        } else {
-            self.row(i, row::R_LO)
-        }
+        self.floor_row(i) + 1
     }
 }
 
@@ -610,15 +527,9 @@ struct StageExtra {
     u_ss: f64,
 }
 
-/// A slots of the nonlinear Jacobian entries of stage i.
-#[derive(Debug, Clone, Copy, Default)]
-struct JacSlots {
-    /// d U / d V_i and d U / d S_i in the rows U_HI, U_LO (i >= 1).
-    u_dv: (usize, usize),
-    u_ds: (usize, usize),
-    /// The floor row (-F): d/dV_i, d/dV_{i+1}, d/dB_i, d/dS_i (the first and last for i >= 1).
-    epi: [usize; 4],
-}
+/// A slots of the floor row's (-F) nonlinear Jacobian entries of stage i: d/dV_i, d/dV_{i+1},
+/// d/dB_i, d/dS_i (the first and last for i >= 1).
+type FloorSlots = [usize; 4];
 
 /// The variables of stage i's Hessian block: S_i, V_i, V_{i+1}, B_i (stage 0: V_1, B_0 only).
 const BLOCK: usize = 4;
@@ -637,7 +548,10 @@ struct WindowModel {
     kin_slots: Vec<[usize; 10]>,
     /// Log the Hessian's convexification (with `ECOTRAJ_SQP_TRACE`).
     trace: bool,
-    jac: Vec<JacSlots>,
+    /// A slots of the traction rows' d U_i / d V_i and d U_i / d S_i, i in 1..n.
+    traction: Vec<TractionSlots>,
+    /// A slots of the floor rows' entries (fuel objective), i in 0..n.
+    floor: Vec<FloorSlots>,
     stages: Vec<StageEval>,
     stages_trial: Vec<StageEval>,
     extra: Vec<StageExtra>,
@@ -653,7 +567,7 @@ impl WindowSolver {
     fn new(p: &WindowProblem, st: &SqpSettings) -> Result<Self> {
         let n = p.steps();
         let lay = Layout { n, epi: p.objective == OptimumObjective::Fuel };
-        let (nv, nr) = (lay.vars(), lay.rows());
+        let (nv, nr) = (lay.vars(), lay.table_rows());
         let (dt, th) = (p.dt, p.band.time_headway);
 
         let mut pt = Triplets::new(nv, nv);
@@ -687,93 +601,37 @@ impl WindowSolver {
         let block_slots = handles.iter().map(map).collect();
         let kin_slots = kin_handles.iter().map(map).collect();
 
-        let inv = 1.0 / dt;
         let mut at = Triplets::new(nr, nv);
-        for i in 0..n - 1 {
-            at.push(i, lay.s(i + 1), 1.0);
-            if i > 0 {
-                at.push(i, lay.s(i), -1.0);
-                at.push(i, lay.v(i), -0.5 * dt);
-            }
-            at.push(i, lay.v(i + 1), -0.5 * dt);
-        }
-        let mut handles_j = vec![[0usize; 8]; n];
-        // Stage 0: V_0 is fixed, so A_0 = (V_1 - v0) / dt and U_0 depends on V_1 and B_0.
-        at.push(lay.row0(row::A_HI0), lay.v(1), inv);
-        at.push(lay.row0(row::A_LO0), lay.v(1), -inv);
-        at.push(lay.row0(row::B_HI0), lay.b(0), 1.0);
-        at.push(lay.row0(row::B_LO0), lay.b(0), -1.0);
-        at.push(lay.row0(row::U_HI0), lay.v(1), inv);
-        at.push(lay.row0(row::U_HI0), lay.b(0), 1.0);
-        at.push(lay.row0(row::U_LO0), lay.v(1), -inv);
-        at.push(lay.row0(row::U_LO0), lay.b(0), -1.0);
-        at.push(lay.row0(row::J_HI0), lay.v(1), inv);
-        at.push(lay.row0(row::J_LO0), lay.v(1), -inv);
+        let traction = stage_rows::push_pattern(lay, dt, th, true, &mut at);
+        // The floor rows: idle - F_i - r_i <= 0 (F through V_i, V_{i+1}, B_i, S_i) and -r_i <= 0.
+        let mut floor_handles = vec![[0usize; 4]; n];
         if lay.epi {
-            let r = lay.row0(row::FLOOR0);
-            handles_j[0][5] = at.push(r, lay.v(1), 0.0);
-            handles_j[0][6] = at.push(r, lay.b(0), 0.0);
-            at.push(r, lay.r(0), -1.0);
-            at.push(lay.row0(row::R_LO0), lay.r(0), -1.0);
-        }
-        for i in 1..n {
-            let row = |k| lay.row(i, k);
-            at.push(row(row::GAP_LO), lay.s(i), 1.0);
-            at.push(row(row::GAP_LO), lay.v(i), th);
-            at.push(row(row::GAP_LO), lay.sl(i), -1.0);
-            at.push(row(row::GAP_HI), lay.s(i), -1.0);
-            at.push(row(row::GAP_HI), lay.v(i), -th);
-            at.push(row(row::GAP_HI), lay.su(i), -1.0);
-            at.push(row(row::SL_LO), lay.sl(i), -1.0);
-            at.push(row(row::SU_LO), lay.su(i), -1.0);
-            at.push(row(row::V_HI), lay.v(i), 1.0);
-            at.push(row(row::V_LO), lay.v(i), -1.0);
-            at.push(row(row::A_HI), lay.v(i + 1), inv);
-            at.push(row(row::A_HI), lay.v(i), -inv);
-            at.push(row(row::A_LO), lay.v(i + 1), -inv);
-            at.push(row(row::A_LO), lay.v(i), inv);
-            at.push(row(row::B_HI), lay.b(i), 1.0);
-            at.push(row(row::B_LO), lay.b(i), -1.0);
-            at.push(row(row::U_HI), lay.v(i + 1), inv);
-            at.push(row(row::U_HI), lay.b(i), 1.0);
-            handles_j[i][0] = at.push(row(row::U_HI), lay.v(i), -inv);
-            handles_j[i][1] = at.push(row(row::U_HI), lay.s(i), 0.0);
-            at.push(row(row::U_LO), lay.v(i + 1), -inv);
-            at.push(row(row::U_LO), lay.b(i), -1.0);
-            handles_j[i][2] = at.push(row(row::U_LO), lay.v(i), inv);
-            handles_j[i][3] = at.push(row(row::U_LO), lay.s(i), 0.0);
-            // Jerk: A_i - A_{i-1} = (V_{i+1} - 2 V_i + V_{i-1}) / dt, V_0 fixed.
-            at.push(row(row::J_HI), lay.v(i + 1), inv);
-            at.push(row(row::J_HI), lay.v(i), -2.0 * inv);
-            at.push(row(row::J_LO), lay.v(i + 1), -inv);
-            at.push(row(row::J_LO), lay.v(i), 2.0 * inv);
-            if i > 1 {
-                at.push(row(row::J_HI), lay.v(i - 1), inv);
-                at.push(row(row::J_LO), lay.v(i - 1), -inv);
-            }
-            if lay.epi {
-                let r = row(row::FLOOR);
-                handles_j[i][4] = at.push(r, lay.v(i), 0.0);
-                handles_j[i][5] = at.push(r, lay.v(i + 1), 0.0);
-                handles_j[i][6] = at.push(r, lay.b(i), 0.0);
-                handles_j[i][7] = at.push(r, lay.s(i), 0.0);
+            for (i, h) in floor_handles.iter_mut().enumerate() {
+                let r = lay.floor_row(i);
+                if i > 0 {
+                    h[0] = at.push(r, lay.v(i), 0.0);
+                }
+                h[1] = at.push(r, lay.v(i + 1), 0.0);
+                h[2] = at.push(r, lay.b(i), 0.0);
+                if i > 0 {
+                    h[3] = at.push(r, lay.s(i), 0.0);
+                }
                 at.push(r, lay.r(i), -1.0);
-                at.push(row(row::R_LO), lay.r(i), -1.0);
+                at.push(lay.r_lo_row(i), lay.r(i), -1.0);
             }
         }
         let (am, aslot) = at.to_csc();
-        let jac = (0..n)
-            .map(|i| {
-                let h = handles_j[i];
-                let s = |k: usize| aslot[h[k]];
-                if i == 0 {
-                    JacSlots { epi: if lay.epi { [0, s(5), s(6), 0] } else { [0; 4] }, ..Default::default() }
+        let traction = stage_rows::traction_slots(&traction, &aslot);
+        let floor = floor_handles
+            .iter()
+            .enumerate()
+            .map(|(i, h)| {
+                if !lay.epi {
+                    [0; 4]
+                } else if i == 0 {
+                    [0, aslot[h[1]], aslot[h[2]], 0]
                 } else {
-                    JacSlots {
-                        u_dv: (s(0), s(2)),
-                        u_ds: (s(1), s(3)),
-                        epi: if lay.epi { [s(4), s(5), s(6), s(7)] } else { [0; 4] },
-                    }
+                    h.map(|k| aslot[k])
                 }
             })
             .collect();
@@ -794,7 +652,8 @@ impl WindowSolver {
                 block_slots,
                 kin_slots,
                 trace: false,
-                jac,
+                traction,
+                floor,
                 stages: vec![StageEval::default(); n],
                 stages_trial: vec![StageEval::default(); n],
                 extra: vec![StageExtra::default(); n],
@@ -830,8 +689,8 @@ impl WindowSolver {
         let z = &mut self.core.z;
         z.iter_mut().for_each(|z| *z = 0.0);
         for i in 1..n {
-            z[lay.row(i, row::SL_LO)] = p.penalty_below;
-            z[lay.row(i, row::SU_LO)] = p.penalty_above;
+            z[lay.row(i, lay.stage_rows().sl_lo())] = p.penalty_below;
+            z[lay.row(i, lay.stage_rows().su_lo())] = p.penalty_above;
         }
         if lay.epi {
             // r at the floor's top-up, and the multipliers r's stationarity implies (dt on
@@ -944,8 +803,7 @@ impl WindowModel {
             }
         };
         let (e, x) = (self.stages[i], self.extra[i]);
-        let (hi, lo) = lay.u_rows(i);
-        let zu = z[hi] - z[lo];
+        let zu = stage_rows::traction_multiplier(lay, z, i);
         let mut h = Matrix4::<f64>::zeros();
         h[(1, 1)] += tau(i);
         h[(2, 2)] -= tau(i + 1);
@@ -1025,44 +883,18 @@ fn add_block(pm: &mut CscMatrix<f64>, slots: &[usize; 10], h: &Matrix4<f64>) {
 impl SqpModel for WindowModel {
     type Problem = WindowProblem;
 
+    /// The table's bounds (`stage_rows::fill_bounds`: the comfort limits on every stage, the
+    /// jerk rows A_k - A_{k-1} within jerk_max dt, A_{-1} = a_prev) and the floor rows'.
     fn bounds(&self, p: &WindowProblem, ub: &mut [f64]) {
         let lay = self.lay;
         let vm = &p.vehicle;
         let jerk = p.jerk_max * p.dt;
-        for r in 0..lay.eq_rows() {
-            ub[r] = 0.0;
-        }
-        ub[lay.row0(row::A_HI0)] = p.a_max;
-        ub[lay.row0(row::A_LO0)] = -p.a_min;
-        ub[lay.row0(row::B_HI0)] = vm.b_max;
-        ub[lay.row0(row::B_LO0)] = 0.0;
-        ub[lay.row0(row::U_HI0)] = vm.u_max;
-        ub[lay.row0(row::U_LO0)] = 0.0;
-        ub[lay.row0(row::J_HI0)] = jerk;
-        ub[lay.row0(row::J_LO0)] = jerk;
+        let stage = |_| StageBounds { accel: (p.a_min, p.a_max), jerk: (jerk, jerk) };
+        stage_rows::fill_bounds(lay, &p.band, vm, &p.leader_s, stage, ub);
         if lay.epi {
-            ub[lay.row0(row::FLOOR0)] = -vm.fuel.idle_rate;
-            ub[lay.row0(row::R_LO0)] = 0.0;
-        }
-        for i in 1..lay.n {
-            let r = |k| lay.row(i, k);
-            ub[r(row::GAP_LO)] = p.leader_s[i] - p.band.d_min;
-            ub[r(row::GAP_HI)] = p.band.d_max - p.leader_s[i];
-            ub[r(row::V_HI)] = vm.v_max;
-            ub[r(row::V_LO)] = 0.0;
-            ub[r(row::A_HI)] = p.a_max;
-            ub[r(row::A_LO)] = -p.a_min;
-            ub[r(row::B_HI)] = vm.b_max;
-            ub[r(row::B_LO)] = 0.0;
-            ub[r(row::U_HI)] = vm.u_max;
-            ub[r(row::U_LO)] = 0.0;
-            ub[r(row::J_HI)] = jerk;
-            ub[r(row::J_LO)] = jerk;
-            ub[r(row::SL_LO)] = 0.0;
-            ub[r(row::SU_LO)] = 0.0;
-            if lay.epi {
-                ub[r(row::FLOOR)] = -vm.fuel.idle_rate;
-                ub[r(row::R_LO)] = 0.0;
+            for i in 0..lay.n {
+                ub[lay.floor_row(i)] = -vm.fuel.idle_rate;
+                ub[lay.r_lo_row(i)] = 0.0;
             }
         }
     }
@@ -1109,7 +941,7 @@ impl SqpModel for WindowModel {
                 f += p.dt * x[lay.r(i)];
             }
             if i > 0 {
-                f += p.penalty_below * x[lay.sl(i)] + p.penalty_above * x[lay.su(i)];
+                f += stage_rows::band_penalty(lay, (p.penalty_below, p.penalty_above), x, i);
             }
         }
         f
@@ -1117,51 +949,13 @@ impl SqpModel for WindowModel {
 
     fn constraints(&self, p: &WindowProblem, x: &[f64], trial: bool, val: &mut [f64]) {
         let lay = self.lay;
-        let n = lay.n;
-        let th = p.band.time_headway;
         let e = if trial { &self.stages_trial } else { &self.stages };
-        for i in 0..n - 1 {
-            let (s_i, v_i) = if i == 0 { (p.s0, p.v0) } else { (x[lay.s(i)], x[lay.v(i)]) };
-            val[i] = x[lay.s(i + 1)] - s_i - 0.5 * p.dt * (v_i + x[lay.v(i + 1)]);
-        }
-        let s0 = e[0];
-        val[lay.row0(row::A_HI0)] = s0.a;
-        val[lay.row0(row::A_LO0)] = -s0.a;
-        val[lay.row0(row::B_HI0)] = s0.b;
-        val[lay.row0(row::B_LO0)] = -s0.b;
-        val[lay.row0(row::U_HI0)] = s0.u;
-        val[lay.row0(row::U_LO0)] = -s0.u;
-        val[lay.row0(row::J_HI0)] = s0.a - p.a_prev;
-        val[lay.row0(row::J_LO0)] = p.a_prev - s0.a;
+        stage_rows::row_values(lay, p.dt, p.band.time_headway, (p.s0, p.v0), p.a_prev, x, e, val);
         if lay.epi {
-            let r0 = x[lay.r(0)];
-            val[lay.row0(row::FLOOR0)] = -s0.f - r0;
-            val[lay.row0(row::R_LO0)] = -r0;
-        }
-        for i in 1..n {
-            let s = e[i];
-            let r = |k| lay.row(i, k);
-            let sv = x[lay.s(i)] + th * s.v;
-            let jerk = s.a - e[i - 1].a;
-            let (sl, su) = (x[lay.sl(i)], x[lay.su(i)]);
-            val[r(row::GAP_LO)] = sv - sl;
-            val[r(row::GAP_HI)] = -sv - su;
-            val[r(row::SL_LO)] = -sl;
-            val[r(row::SU_LO)] = -su;
-            val[r(row::V_HI)] = s.v;
-            val[r(row::V_LO)] = -s.v;
-            val[r(row::A_HI)] = s.a;
-            val[r(row::A_LO)] = -s.a;
-            val[r(row::B_HI)] = s.b;
-            val[r(row::B_LO)] = -s.b;
-            val[r(row::U_HI)] = s.u;
-            val[r(row::U_LO)] = -s.u;
-            val[r(row::J_HI)] = jerk;
-            val[r(row::J_LO)] = -jerk;
-            if lay.epi {
-                let ri = x[lay.r(i)];
-                val[r(row::FLOOR)] = -s.f - ri;
-                val[r(row::R_LO)] = -ri;
+            for (i, s) in e.iter().enumerate().take(lay.n) {
+                let r = x[lay.r(i)];
+                val[lay.floor_row(i)] = -s.f - r;
+                val[lay.r_lo_row(i)] = -r;
             }
         }
     }
@@ -1175,10 +969,7 @@ impl SqpModel for WindowModel {
                 g[lay.r(i)] = p.dt;
             }
         }
-        for i in 1..lay.n {
-            g[lay.sl(i)] = p.penalty_below;
-            g[lay.su(i)] = p.penalty_above;
-        }
+        stage_rows::band_penalty_gradient(lay, (p.penalty_below, p.penalty_above), g);
         let dt = p.dt;
         let k1 = p.vehicle.k1;
         for i in 0..lay.n {
@@ -1194,29 +985,26 @@ impl SqpModel for WindowModel {
         }
     }
 
+    /// The traction rows' entries (`stage_rows::write_traction_jacobian`, with the grade's
+    /// d U / d S) and the floor rows' -grad F.
     fn jacobian(&self, p: &WindowProblem, a: &mut CscMatrix<f64>) {
         let lay = self.lay;
-        let inv = 1.0 / p.dt;
         let k1 = p.vehicle.k1;
+        stage_rows::write_traction_jacobian(&self.traction, &self.stages, p.dt, k1, |i| self.extra[i].u_s, a);
+        if !lay.epi {
+            return;
+        }
+        let inv = 1.0 / p.dt;
         for i in 0..lay.n {
             let e = self.stages[i];
-            let j = self.jac[i];
+            let j = self.floor[i];
             if i > 0 {
                 let d = -inv + 2.0 * k1 * e.v;
-                let u_s = self.extra[i].u_s;
-                a.nzval[j.u_dv.0] = d;
-                a.nzval[j.u_dv.1] = -d;
-                a.nzval[j.u_ds.0] = u_s;
-                a.nzval[j.u_ds.1] = -u_s;
-                if lay.epi {
-                    a.nzval[j.epi[0]] = -(e.f_v + e.f_u * d);
-                    a.nzval[j.epi[3]] = -e.f_u * u_s;
-                }
+                a.nzval[j[0]] = -(e.f_v + e.f_u * d);
+                a.nzval[j[3]] = -e.f_u * self.extra[i].u_s;
             }
-            if lay.epi {
-                a.nzval[j.epi[1]] = -e.f_u * inv;
-                a.nzval[j.epi[2]] = -e.f_u;
-            }
+            a.nzval[j[1]] = -e.f_u * inv;
+            a.nzval[j[2]] = -e.f_u;
         }
     }
 
@@ -1309,15 +1097,7 @@ impl SqpModel for WindowModel {
     /// The slack bounds' multipliers consistent with the penalties (slack stationarity exact).
     /// (The problem's penalties are the settings' `penalty_below`, `penalty_above`.)
     fn clean_multipliers(&self, st: &SqpSettings, z: &mut [f64]) {
-        let lay = self.lay;
-        let (below, above) = (st.penalty_below, st.penalty_above);
-        for i in 1..lay.n {
-            let (glo, ghi) = (lay.row(i, row::GAP_LO), lay.row(i, row::GAP_HI));
-            z[glo] = z[glo].clamp(0.0, below);
-            z[ghi] = z[ghi].clamp(0.0, above);
-            z[lay.row(i, row::SL_LO)] = below - z[glo];
-            z[lay.row(i, row::SU_LO)] = above - z[ghi];
-        }
+        stage_rows::clean_band_multipliers(self.lay, (st.penalty_below, st.penalty_above), None, z);
     }
 
     /// The slacks' columns do not count in the stationarity scale (their gradient is the
@@ -1384,7 +1164,8 @@ mod tests {
                 block_slots: vec![],
                 kin_slots: vec![],
                 trace: false,
-                jac: vec![],
+                traction: vec![],
+                floor: vec![],
                 stages: vec![],
                 stages_trial: vec![],
                 extra: vec![],

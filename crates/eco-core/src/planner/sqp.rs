@@ -48,6 +48,7 @@ use crate::solver::band::{
     add_band_hessian, band_b, band_slots, band_v, convexify, push_band_pattern, Band2, BandSlots,
 };
 use crate::solver::sqp::{RunOutcome, SqpCore, SqpModel, StageEval};
+use crate::solver::stage_rows::{self, row, StageBounds, StageLayout, StageRows, TractionSlots};
 use crate::solver::warm_start::{end_pattern_held, end_pattern_start, shift_active_set};
 use crate::sparse::{ClarabelSettings, Triplets};
 
@@ -142,32 +143,6 @@ impl SqpSettings {
     }
 }
 
-/// Rows of stage 0 and of a later stage (each row reads value(x) <= ub). The jerk rows and
-/// the slacks' rows come after these when the layout has them (`Layout`).
-mod row {
-    pub const A_HI0: usize = 0;
-    pub const A_LO0: usize = 1;
-    pub const B_HI0: usize = 2;
-    pub const B_LO0: usize = 3;
-    pub const U_HI0: usize = 4;
-    pub const U_LO0: usize = 5;
-    pub const J_HI0: usize = 6;
-    pub const J_LO0: usize = 7;
-
-    pub const GAP_LO: usize = 0;
-    pub const GAP_HI: usize = 1;
-    pub const V_HI: usize = 2;
-    pub const V_LO: usize = 3;
-    pub const A_HI: usize = 4;
-    pub const A_LO: usize = 5;
-    pub const B_HI: usize = 6;
-    pub const B_LO: usize = 7;
-    pub const U_HI: usize = 8;
-    pub const U_LO: usize = 9;
-    pub const JERK_HI: usize = 10;
-    pub const JERK_LO: usize = 11;
-}
-
 /// Where each variable and row lives.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Layout {
@@ -180,6 +155,21 @@ struct Layout {
     terminal: bool,
 }
 
+impl StageLayout for Layout {
+    fn n(self) -> usize {
+        self.n
+    }
+    fn stage_rows(self) -> StageRows {
+        StageRows { jerk: self.jerk, slacks: self.soft, floor: false }
+    }
+    fn base(self, i: usize) -> usize {
+        1 + self.width() * (i - 1)
+    }
+    fn vars(self) -> usize {
+        self.width() * (self.n - 1) + 2
+    }
+}
+
 impl Layout {
     /// Variables per stage: S, V, B (and sl, su when soft).
     fn width(self) -> usize {
@@ -189,64 +179,8 @@ impl Layout {
             3
         }
     }
-    fn stage_rows(self) -> usize {
-        10 + 2 * usize::from(self.jerk) + 2 * usize::from(self.soft)
-    }
-    fn stage0_rows(self) -> usize {
-        6 + 2 * usize::from(self.jerk)
-    }
-    /// Stage rows of the slacks' bounds sl >= 0 and su >= 0 (soft layouts).
-    fn sl_lo(self) -> usize {
-        10 + 2 * usize::from(self.jerk)
-    }
-    fn su_lo(self) -> usize {
-        self.sl_lo() + 1
-    }
-    fn vars(self) -> usize {
-        self.width() * (self.n - 1) + 2
-    }
-    fn base(self, i: usize) -> usize {
-        1 + self.width() * (i - 1)
-    }
-    /// B_i, i in 0..n.
-    fn b(self, i: usize) -> usize {
-        if i == 0 {
-            0
-        } else {
-            self.base(i) + 2
-        }
-    }
-    /// S_i, i in 1..n.
-    fn s(self, i: usize) -> usize {
-        self.base(i)
-    }
-    /// V_i, i in 1..=n (V_n is the extra speed after the horizon).
-    fn v(self, i: usize) -> usize {
-        if i == self.n {
-            self.width() * (self.n - 1) + 1
-        } else {
-            self.base(i) + 1
-        }
-    }
-    fn sl(self, i: usize) -> usize {
-        debug_assert!(self.soft);
-        self.base(i) + 3
-    }
-    fn su(self, i: usize) -> usize {
-        debug_assert!(self.soft);
-        self.base(i) + 4
-    }
-    fn eq_rows(self) -> usize {
-        self.n - 1
-    }
     fn rows(self) -> usize {
-        self.eq_rows() + self.stage0_rows() + self.stage_rows() * (self.n - 1) + usize::from(self.terminal)
-    }
-    fn row0(self, k: usize) -> usize {
-        self.eq_rows() + k
-    }
-    fn row(self, i: usize, k: usize) -> usize {
-        self.eq_rows() + self.stage0_rows() + self.stage_rows() * (i - 1) + k
+        self.table_rows() + usize::from(self.terminal)
     }
     fn terminal_row(self) -> usize {
         debug_assert!(self.terminal);
@@ -268,7 +202,7 @@ impl Layout {
             *r = i + 1;
         }
         for i in 1..self.n {
-            for k in 0..self.stage_rows() {
+            for k in 0..self.stage_rows().count() {
                 row[self.row(i, k)] = i;
             }
         }
@@ -288,8 +222,8 @@ impl Layout {
 struct HorizonModel {
     lay: Layout,
     band_slots: BandSlots,
-    /// A slots of d U_i / d V_i in the rows U_HI and U_LO, i in 1..n.
-    u_dv_slots: Vec<(usize, usize)>,
+    /// A slots of the traction rows' d U_i / d V_i, i in 1..n.
+    traction: Vec<TractionSlots>,
     /// A slots of the terminal row's V_{N-1} and V_N entries.
     terminal_slots: (usize, usize),
     band: Band2,
@@ -475,16 +409,11 @@ impl SqpModel for HorizonModel {
     /// The U rows' d U_i / d V_i = -1/dt + 2 k1 V_i at the current iterate, and the terminal
     /// row's d/dV_{N-1} = D_V - D_A / dt and d/dV_N = D_A / dt.
     fn jacobian(&self, p: &HorizonProblem, a: &mut CscMatrix<f64>) {
-        let inv = 1.0 / p.dt;
-        for i in 1..self.lay.n {
-            let d = -inv + 2.0 * p.vehicle.k1 * self.stages[i].v;
-            let (hi, lo) = self.u_dv_slots[i - 1];
-            a.nzval[hi] = d;
-            a.nzval[lo] = -d;
-        }
+        stage_rows::write_traction_jacobian(&self.traction, &self.stages, p.dt, p.vehicle.k1, |_| 0.0, a);
         if self.lay.terminal {
             let e = self.stages[self.lay.n - 1];
             let d = p.stopping_distance(e.v, e.a);
+            let inv = 1.0 / p.dt;
             let (sv, sn) = self.terminal_slots;
             a.nzval[sv] = d.d_v - d.d_a * inv;
             a.nzval[sn] = d.d_a * inv;
@@ -497,7 +426,7 @@ impl SqpModel for HorizonModel {
         let lay = self.lay;
         let w = p.weights;
         let k1 = p.vehicle.k1;
-        let zu = |i: usize| z[lay.row(i, row::U_HI)] - z[lay.row(i, row::U_LO)];
+        let zu = |i: usize| stage_rows::traction_multiplier(lay, z, i);
         add_band_hessian(&mut self.band, &self.stages, p.dt, k1, w.w1, w.w2, |_| w.w3, zu);
         if lay.terminal {
             // z_T times D's Hessian in (V_{N-1}, V_N), A_{N-1} = (V_N - V_{N-1}) / dt.
@@ -570,72 +499,7 @@ impl Workspace {
 
         // Constraint Jacobian pattern (values for the constant parts; U rows' dU/dV_i later).
         let mut at = Triplets::new(nr, nv);
-        for i in 0..n - 1 {
-            let r = i;
-            at.push(r, lay.s(i + 1), 1.0);
-            if i > 0 {
-                at.push(r, lay.s(i), -1.0);
-                at.push(r, lay.v(i), -0.5 * dt);
-            }
-            at.push(r, lay.v(i + 1), -0.5 * dt);
-        }
-        let inv = 1.0 / dt;
-        // stage 0
-        at.push(lay.row0(row::A_HI0), lay.v(1), inv);
-        at.push(lay.row0(row::A_LO0), lay.v(1), -inv);
-        at.push(lay.row0(row::B_HI0), lay.b(0), 1.0);
-        at.push(lay.row0(row::B_LO0), lay.b(0), -1.0);
-        at.push(lay.row0(row::U_HI0), lay.v(1), inv);
-        at.push(lay.row0(row::U_HI0), lay.b(0), 1.0);
-        at.push(lay.row0(row::U_LO0), lay.v(1), -inv);
-        at.push(lay.row0(row::U_LO0), lay.b(0), -1.0);
-        if lay.jerk {
-            at.push(lay.row0(row::J_HI0), lay.v(1), inv);
-            at.push(lay.row0(row::J_LO0), lay.v(1), -inv);
-        }
-        let mut u_handles = Vec::with_capacity(n - 1);
-        for i in 1..n {
-            let row = |k| lay.row(i, k);
-            at.push(row(row::GAP_LO), lay.s(i), 1.0);
-            at.push(row(row::GAP_LO), lay.v(i), th);
-            if soft {
-                at.push(row(row::GAP_LO), lay.sl(i), -1.0);
-            }
-            at.push(row(row::GAP_HI), lay.s(i), -1.0);
-            at.push(row(row::GAP_HI), lay.v(i), -th);
-            if soft {
-                at.push(row(row::GAP_HI), lay.su(i), -1.0);
-            }
-            at.push(row(row::V_HI), lay.v(i), 1.0);
-            at.push(row(row::V_LO), lay.v(i), -1.0);
-            at.push(row(row::A_HI), lay.v(i + 1), inv);
-            at.push(row(row::A_HI), lay.v(i), -inv);
-            at.push(row(row::A_LO), lay.v(i + 1), -inv);
-            at.push(row(row::A_LO), lay.v(i), inv);
-            at.push(row(row::B_HI), lay.b(i), 1.0);
-            at.push(row(row::B_LO), lay.b(i), -1.0);
-            at.push(row(row::U_HI), lay.v(i + 1), inv);
-            at.push(row(row::U_HI), lay.b(i), 1.0);
-            let hi = at.push(row(row::U_HI), lay.v(i), -inv);
-            at.push(row(row::U_LO), lay.v(i + 1), -inv);
-            at.push(row(row::U_LO), lay.b(i), -1.0);
-            let lo = at.push(row(row::U_LO), lay.v(i), inv);
-            if lay.jerk {
-                // A_i - A_{i-1} = (V_{i+1} - 2 V_i + V_{i-1}) / dt, V_0 fixed.
-                for (k, sign) in [(row::JERK_HI, 1.0), (row::JERK_LO, -1.0)] {
-                    at.push(row(k), lay.v(i + 1), sign * inv);
-                    at.push(row(k), lay.v(i), -2.0 * sign * inv);
-                    if i > 1 {
-                        at.push(row(k), lay.v(i - 1), sign * inv);
-                    }
-                }
-            }
-            if soft {
-                at.push(row(lay.sl_lo()), lay.sl(i), -1.0);
-                at.push(row(lay.su_lo()), lay.su(i), -1.0);
-            }
-            u_handles.push((hi, lo));
-        }
+        let traction = stage_rows::push_pattern(lay, dt, th, false, &mut at);
         let mut terminal_handles = (0, 0);
         if lay.terminal {
             let (r, last) = (lay.terminal_row(), n - 1);
@@ -646,7 +510,7 @@ impl Workspace {
             }
         }
         let (am, aslot) = at.to_csc();
-        let u_dv_slots = u_handles.iter().map(|&(h, l)| (aslot[h], aslot[l])).collect();
+        let traction = stage_rows::traction_slots(&traction, &aslot);
         let terminal_slots = (aslot[terminal_handles.0], aslot[terminal_handles.1]);
 
         let mut p0 = pm.clone();
@@ -680,7 +544,7 @@ impl Workspace {
             model: HorizonModel {
                 lay,
                 band_slots,
-                u_dv_slots,
+                traction,
                 terminal_slots,
                 band,
                 stages: vec![StageEval::default(); n],
@@ -825,8 +689,8 @@ impl Workspace {
         let lay = self.model.lay;
         // Stage 0's rows are A, B, U bounds (and the jerk rows) in the order of stage 1's.
         let from = [row::A_HI, row::A_LO, row::B_HI, row::B_LO, row::U_HI, row::U_LO, row::JERK_HI, row::JERK_LO];
-        let stage0_from = &from[..lay.stage0_rows()];
-        let (rows, row_of, row0) = (lay.stage_rows(), |i, k| lay.row(i, k), |j| lay.row0(j));
+        let stage0_from = &from[..lay.stage_rows().count0()];
+        let (rows, row_of, row0) = (lay.stage_rows().count(), |i, k| lay.row(i, k), |j| lay.row0(j));
         shift_active_set(&mut self.core.active, lay.n, rows, row_of, row0, stage0_from, split);
         shift_active_set(&mut self.core.z, lay.n, rows, row_of, row0, stage0_from, split);
         position_multipliers(lay, &mut self.core.z);
@@ -839,7 +703,7 @@ impl Workspace {
     /// row had to leave again in every plan.
     fn end_anchored_stage(&mut self) -> Option<usize> {
         let lay = self.model.lay;
-        let start = end_pattern_start(&self.core.active, lay.n, lay.stage_rows(), |i, k| lay.row(i, k));
+        let start = end_pattern_start(&self.core.active, lay.n, lay.stage_rows().count(), |i, k| lay.row(i, k));
         let held = end_pattern_held(self.older_end_pattern, self.last_end_pattern, start);
         self.older_end_pattern = self.last_end_pattern;
         self.last_end_pattern = Some(start);
@@ -856,7 +720,7 @@ impl Workspace {
         let letters = [if lay.jerk { "gGvVaAbBuUjJ" } else { "gGvVaAbBuU" }, if lay.soft { "lh" } else { "" }].concat();
         let letters = letters.as_bytes();
         let stage = |i: usize| -> String {
-            let p: String = (0..lay.stage_rows())
+            let p: String = (0..lay.stage_rows().count())
                 .filter(|&k| self.core.active[lay.row(i, k)])
                 .map(|k| letters[k] as char)
                 .collect();
@@ -918,20 +782,8 @@ fn clean_slack_multipliers(lay: Layout, st: &SqpSettings, z: &mut [f64]) {
     if !lay.soft {
         return;
     }
-    for i in 1..lay.n {
-        let (glo, ghi) = (lay.row(i, row::GAP_LO), lay.row(i, row::GAP_HI));
-        let below = st.penalty_below;
-        z[glo] = z[glo].clamp(0.0, below);
-        z[ghi] = z[ghi].clamp(0.0, st.penalty_above);
-        let mut shared = z[glo];
-        if lay.terminal && i == lay.n - 1 {
-            let t = lay.terminal_row();
-            z[t] = z[t].clamp(0.0, below - z[glo]);
-            shared += z[t];
-        }
-        z[lay.row(i, lay.sl_lo())] = below - shared;
-        z[lay.row(i, lay.su_lo())] = st.penalty_above - z[ghi];
-    }
+    let terminal = lay.terminal.then(|| lay.terminal_row());
+    stage_rows::clean_band_multipliers(lay, (st.penalty_below, st.penalty_above), terminal, z);
 }
 
 fn evaluate_stages(lay: Layout, p: &HorizonProblem, x: &[f64], out: &mut [StageEval]) {
@@ -956,7 +808,7 @@ fn objective(lay: Layout, p: &HorizonProblem, st: &SqpSettings, x: &[f64], e: &[
         let dv = s.v - p.leader_v[i];
         f += w.w1 * dv * dv + w.w2 * (s.a * s.a + s.b * s.b) + w.w3 * s.f;
         if i > 0 && lay.soft {
-            f += st.penalty_below * x[lay.sl(i)] + st.penalty_above * x[lay.su(i)];
+            f += stage_rows::band_penalty(lay, (st.penalty_below, st.penalty_above), x, i);
         }
     }
     f
@@ -974,99 +826,31 @@ fn gradient(lay: Layout, p: &HorizonProblem, st: &SqpSettings, e: &[StageEval], 
         if i > 0 {
             let pdu = -1.0 / dt + 2.0 * k1 * s.v;
             g[lay.v(i)] += 2.0 * w.w1 * (s.v - p.leader_v[i]) - 2.0 * w.w2 * s.a / dt + w.w3 * (s.f_v + s.f_u * pdu);
-            if lay.soft {
-                g[lay.sl(i)] = st.penalty_below;
-                g[lay.su(i)] = st.penalty_above;
-            }
         }
+    }
+    if lay.soft {
+        stage_rows::band_penalty_gradient(lay, (st.penalty_below, st.penalty_above), g);
     }
 }
 
+/// The bounds of the table's rows ([`stage_rows::fill_bounds`]) and of the terminal row. The
+/// jerk rows hold A_i - A_{i-1} within the problem's steps, and at stage 0 A_0 itself within
+/// a_prev less and plus them.
 fn fill_bounds(lay: Layout, p: &HorizonProblem, ub: &mut [f64]) {
-    let vm = &p.vehicle;
-    for r in 0..lay.eq_rows() {
-        ub[r] = 0.0;
-    }
-    let (lo, hi) = p.accel_bounds(0);
-    ub[lay.row0(row::A_HI0)] = hi;
-    ub[lay.row0(row::A_LO0)] = -lo;
-    if let Some((down, up)) = p.jerk_steps() {
-        ub[lay.row0(row::J_HI0)] = p.a_prev + up;
-        ub[lay.row0(row::J_LO0)] = down - p.a_prev;
-    }
+    let (down, up) = p.jerk_steps().unwrap_or((0.0, 0.0));
+    let stage = |i: usize| StageBounds {
+        accel: p.accel_bounds(i),
+        jerk: if i == 0 { (down - p.a_prev, p.a_prev + up) } else { (down, up) },
+    };
+    stage_rows::fill_bounds(lay, &p.band, &p.vehicle, &p.leader_s, stage, ub);
     if let Some(bound) = p.terminal_bound() {
         ub[lay.terminal_row()] = bound;
-    }
-    ub[lay.row0(row::B_HI0)] = vm.b_max;
-    ub[lay.row0(row::B_LO0)] = 0.0;
-    ub[lay.row0(row::U_HI0)] = vm.u_max;
-    ub[lay.row0(row::U_LO0)] = 0.0;
-    for i in 1..lay.n {
-        let r = |k| lay.row(i, k);
-        let (lo, hi) = p.accel_bounds(i);
-        ub[r(row::GAP_LO)] = p.leader_s[i] - p.band.d_min;
-        ub[r(row::GAP_HI)] = p.band.d_max - p.leader_s[i];
-        ub[r(row::V_HI)] = vm.v_max;
-        ub[r(row::V_LO)] = 0.0;
-        ub[r(row::A_HI)] = hi;
-        ub[r(row::A_LO)] = -lo;
-        ub[r(row::B_HI)] = vm.b_max;
-        ub[r(row::B_LO)] = 0.0;
-        ub[r(row::U_HI)] = vm.u_max;
-        ub[r(row::U_LO)] = 0.0;
-        if let Some((down, up)) = p.jerk_steps() {
-            ub[r(row::JERK_HI)] = up;
-            ub[r(row::JERK_LO)] = down;
-        }
-        if lay.soft {
-            ub[r(lay.sl_lo())] = 0.0;
-            ub[r(lay.su_lo())] = 0.0;
-        }
     }
 }
 
 fn constraint_values(lay: Layout, p: &HorizonProblem, x: &[f64], e: &[StageEval], val: &mut [f64]) {
     let n = lay.n;
-    let th = p.band.time_headway;
-    for i in 0..n - 1 {
-        let (s_i, v_i) = if i == 0 { (p.s0, p.v0) } else { (x[lay.s(i)], x[lay.v(i)]) };
-        val[i] = x[lay.s(i + 1)] - s_i - 0.5 * p.dt * (v_i + x[lay.v(i + 1)]);
-    }
-    let s0 = e[0];
-    val[lay.row0(row::A_HI0)] = s0.a;
-    val[lay.row0(row::A_LO0)] = -s0.a;
-    val[lay.row0(row::B_HI0)] = s0.b;
-    val[lay.row0(row::B_LO0)] = -s0.b;
-    val[lay.row0(row::U_HI0)] = s0.u;
-    val[lay.row0(row::U_LO0)] = -s0.u;
-    if lay.jerk {
-        val[lay.row0(row::J_HI0)] = s0.a;
-        val[lay.row0(row::J_LO0)] = -s0.a;
-    }
-    for i in 1..n {
-        let s = e[i];
-        let r = |k| lay.row(i, k);
-        let sv = x[lay.s(i)] + th * s.v;
-        let (sl, su) = if lay.soft { (x[lay.sl(i)], x[lay.su(i)]) } else { (0.0, 0.0) };
-        val[r(row::GAP_LO)] = sv - sl;
-        val[r(row::GAP_HI)] = -sv - su;
-        val[r(row::V_HI)] = s.v;
-        val[r(row::V_LO)] = -s.v;
-        val[r(row::A_HI)] = s.a;
-        val[r(row::A_LO)] = -s.a;
-        val[r(row::B_HI)] = s.b;
-        val[r(row::B_LO)] = -s.b;
-        val[r(row::U_HI)] = s.u;
-        val[r(row::U_LO)] = -s.u;
-        if lay.jerk {
-            val[r(row::JERK_HI)] = s.a - e[i - 1].a;
-            val[r(row::JERK_LO)] = e[i - 1].a - s.a;
-        }
-        if lay.soft {
-            val[r(lay.sl_lo())] = -sl;
-            val[r(lay.su_lo())] = -su;
-        }
-    }
+    stage_rows::row_values(lay, p.dt, p.band.time_headway, (p.s0, p.v0), 0.0, x, e, val);
     if lay.terminal {
         let last = n - 1;
         let e = e[last];

@@ -47,4 +47,5 @@ pub(crate) mod band;
 pub(crate) mod eqp;
 pub(crate) mod sqp;
 mod stage_kkt;
+pub(crate) mod stage_rows;
 pub(crate) mod warm_start;
