@@ -146,21 +146,23 @@ def test_a_sequence_that_once_broke_the_stagewise_factorisation_is_planned():
         assert r["kkt_residual"] <= 1e-6, (k, r["kkt_residual"])
 
 
-def _host_loop(leader_decel: float, seconds: float = 14.0):
-    """A host loop of its own: a leader at 20 m/s that brakes to a stop at `leader_decel` after
-    2 s, the truck 50 m behind at 20 m/s, executing `Planner.command` each step."""
+def _host_loop(leader_decel: float, seconds: float = 14.0, gap: float = 50.0, leader_v: float = 20.0,
+               v_end: float = 0.0):
+    """A host loop of its own: a leader `gap` m ahead at `leader_v` that brakes at
+    `leader_decel` after 2 s down to `v_end`, the truck at 20 m/s, executing `Planner.command`
+    each step. Rows: (distance, a, a_prev, emergency, status)."""
     planner = ecotraj.Planner("sqp", "truck", 5.0)
     dt = planner.dt
-    sl, vl, s, v, a_prev = 50.0, 20.0, 0.0, 20.0, 0.0
+    sl, vl, s, v, a_prev = gap, leader_v, 0.0, 20.0, 0.0
     rows = []
     for k in range(int(seconds / dt)):
-        al = -leader_decel if k * dt >= 2.0 and vl > 0.0 else 0.0
+        al = -leader_decel if k * dt >= 2.0 and vl > v_end else 0.0
         problem = planner.problem(s, v, a_prev, leader=(sl, vl, al))
         cmd = planner.command(problem, grade=0.0)
         a = cmd["a"]
         rows.append((sl - s, a, a_prev, cmd["emergency"], cmd["status"]))
         s, v, a_prev = s + v * dt + 0.5 * a * dt * dt, max(v + a * dt, 0.0), a
-        vl_next = max(vl + al * dt, 0.0)
+        vl_next = max(vl + al * dt, v_end if al < 0.0 else 0.0)
         sl += 0.5 * (vl + vl_next) * dt
         vl = vl_next
     return planner, rows
@@ -193,3 +195,72 @@ def test_command_keeps_the_plan_and_validates_its_input():
     assert cmd["plan"]["a"][0] == pytest.approx(cmd["a"], abs=planner.settings["jerk_max"] * planner.dt)
     with pytest.raises(ecotraj.EcoError, match="theta"):
         planner.command(problem, grade=math.nan)
+
+
+def test_a_cut_in_closer_than_d_min_that_pulls_away_is_left_to_comfort_braking():
+    # A car cuts in 8 m ahead (d_min is 10 m) at 28 m/s, the truck at 20 m/s: the distance only
+    # grows, so braking beyond the comfort floor would buy nothing.
+    planner, rows = _host_loop(0.0, seconds=8.0, gap=8.0, leader_v=28.0)
+    assert not any(r[3] for r in rows)
+    assert min(r[1] for r in rows) >= planner.settings["a_min"] - 1e-9
+
+
+def test_braking_below_the_comfort_floor_is_released_at_the_emergency_jerk_limit():
+    # The leader brakes at 8.5 m/s^2 from 20 to 8 m/s and drives on: once the emergency mode
+    # ends, the truck is back at the comfort floor within a few steps (at the comfort jerk
+    # limit the release from about -5 m/s^2 would take 2 s more of hard braking).
+    planner, rows = _host_loop(8.5, seconds=10.0, gap=40.0, v_end=8.0)
+    s, dt = planner.settings, planner.dt
+    flags = [r[3] for r in rows]
+    last = max(i for i, e in enumerate(flags) if e)
+    a_last = rows[last][1]
+    assert a_last < s["a_min"] - 1.0, "the episode braked well beyond the comfort floor"
+    steps = math.ceil((s["a_min"] - a_last) / (s["emergency_jerk_max"] * dt)) + 1
+    assert rows[last + steps][1] >= s["a_min"] - 1e-9
+
+
+def _ramp_stop_distance(v: float, a: float, a_min: float, jerk: float, h: float = 1e-4) -> float:
+    """Stopping distance by integration: the acceleration ramps to a_min at `jerk`, then holds."""
+    x = 0.0
+    while v > 0.0:
+        a = max(a - jerk * h, a_min)
+        v_next = max(v + a * h, 0.0)
+        x += 0.5 * (v + v_next) * h
+        v = v_next
+    return x
+
+
+@pytest.mark.parametrize("v, a", [(15.0, 0.0), (8.0, 1.0), (12.0, -2.0), (0.5, 0.0)])
+def test_the_comfort_stopping_distance_is_the_jerk_limited_ramp_to_a_min(v, a):
+    planner = ecotraj.Planner("sqp", "truck", 5.0)
+    s = planner.settings
+    expected = _ramp_stop_distance(v, a, s["a_min"], s["jerk_max"])
+    assert planner.comfort_stopping_distance(v, a) == pytest.approx(expected, rel=1e-3, abs=1e-3)
+    with pytest.raises(ecotraj.EcoError, match="v"):
+        planner.comfort_stopping_distance(math.nan, 0.0)
+
+
+def _stop_at_a_line(line: float, v0: float = 15.0, seconds: float = 20.0):
+    """The host loop of a stop line (a red light) `line` m ahead of a truck at v0: a stopped
+    virtual leader d_min beyond it, as the SUMO coupling places it. Returns the planner, the
+    distance left to the line at standstill and whether a step braked in an emergency."""
+    planner = ecotraj.Planner("sqp", "truck", 5.0)
+    d_min, dt = planner.settings["d_min"], planner.dt
+    s, v, a_prev, emergency = 0.0, v0, 0.0, False
+    for _ in range(int(seconds / dt)):
+        cmd = planner.command(planner.problem(s, v, a_prev, leader=(line + d_min, 0.0, 0.0)), grade=0.0)
+        emergency |= cmd["emergency"]
+        a = cmd["a"]
+        s, v, a_prev = s + v * dt + 0.5 * a * dt * dt, max(v + a * dt, 0.0), a
+    return planner, line - s, emergency
+
+
+def test_a_stop_line_beyond_the_comfort_stopping_distance_is_kept_without_emergency_braking():
+    planner = ecotraj.Planner("sqp", "truck", 5.0)
+    d = planner.comfort_stopping_distance(15.0, 0.0)
+    _, left, emergency = _stop_at_a_line(1.05 * d)
+    assert not emergency
+    assert -0.05 <= left
+    # Well inside it, comfort braking cannot stop at the line: the emergency mode must act.
+    _, left, emergency = _stop_at_a_line(0.7 * d)
+    assert emergency
