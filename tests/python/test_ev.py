@@ -242,3 +242,12 @@ def test_fastsim_scores_the_bev_sedan_close_to_its_own_model():
     assert s["leader_kwh_per_100km"] == pytest.approx(r.summary["leader"]["kwh_per_100km"], rel=0.02)
     assert s["saving_vs_leader_pct"] == pytest.approx(e["improvement_pct"], abs=1.0)
     assert s["flagged_steps"] == 0 and np.isnan(s["fuel_ml"])
+
+
+def test_the_sqp_refuses_an_ev_rather_than_plan_it_without_energy():
+    from conftest import run_cli
+
+    out = run_cli("simulate", "--vehicle", "bev-sedan", "--planner", "sqp", "--start", "100", "--end", "110")
+    assert out.returncode == 2
+    assert "vehicle" in out.stderr and "battery-electric" in out.stderr
+    assert len(out.stderr.strip().splitlines()) == 1, out.stderr

@@ -303,6 +303,14 @@ impl Planner for SqpPlanner {
 
     fn plan(&mut self, p: &HorizonProblem, out: &mut Plan) -> Result<()> {
         p.validate()?;
+        if p.vehicle.electric.is_some() {
+            // Its model has the fuel polynomial only: an EV's battery power would be planned
+            // as no energy at all.
+            return Err(EcoError::param(
+                "vehicle",
+                "the sqp planner does not plan battery-electric vehicles yet: use qp, or nlp (the reference)",
+            ));
+        }
         let n = p.stages();
         let stale = match &self.hard {
             Some(w) => w.model.lay != Layout::of(p, false) || w.dt != p.dt || w.time_headway != p.band.time_headway,
