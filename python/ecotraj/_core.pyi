@@ -15,6 +15,7 @@ __all__ = [
     "DataError",
     "default_preset",
     "forecast_label",
+    "terminal_cost_label",
     "EcoError",
     "fit_fuel_model",
     "horizon_problem",
@@ -217,6 +218,7 @@ def simulate(
     record_problems_every: int = 0,
     progress: Optional[Callable[[int, int], Any]] = None,
     forecast: Optional[str] = None,
+    terminal_cost: Optional[str] = None,
 ) -> dict[str, Any]:
     """Runs one closed loop; returns ``{"summary", "trajectory", "problems"}``."""
 
@@ -246,6 +248,7 @@ def optimum(
 def preset_settings(name: str) -> dict[str, Any]: ...
 def default_preset(planner: str, paper: bool = False) -> str: ...
 def forecast_label(name: str) -> str: ...
+def terminal_cost_label(name: str) -> str: ...
 def preset_names() -> list[str]: ...
 def planner_names() -> list[str]: ...
 def solve_horizon(planner: str, problem: Mapping[str, Any]) -> dict[str, Any]: ...

@@ -60,13 +60,15 @@ def _pct(x: float, bound: float) -> float:
 
 
 def decompose(vehicle: Any = "truck", cycle: Any = "HWFET", road: Any = "flat", planner: str = "sqp", *,
-              horizon: float = 5.0, forecast: Optional[str] = None, preset: Optional[str] = None,
+              horizon: float = 5.0, forecast: Optional[str] = None, terminal_cost: Optional[str] = None,
+              preset: Optional[str] = None,
               start: Optional[float] = None, end: Optional[float] = None, dt: float = 0.1,
               preview_horizons: Sequence[float] = PREVIEW_HORIZONS, progress: Any = None) -> list[GapRow]:
     """The decomposition's rows for one planner on one scenario (see the module docs).
 
     ``forecast`` (default the preset's, constant acceleration) and ``horizon`` are those of
-    the ``as run`` row; ``preset`` is the planner's (default its own). ``progress(label)`` is
+    the ``as run`` row; ``terminal_cost`` (default none) that of the preview and ``as run`` rows;
+    ``preset`` is the planner's (default its own). ``progress(label)`` is
     told before each solve."""
     import ecotraj
     from ecotraj.optimum import optimum
@@ -100,7 +102,7 @@ def decompose(vehicle: Any = "truck", cycle: Any = "HWFET", road: Any = "flat", 
     def run_row(kind: str, label: str, h: float, fc: Optional[str]) -> GapRow:
         say(label)
         r = ecotraj.simulate(vehicle, c, road, planner=planner, horizon=h, preset=preset, forecast=fc, start=ts,
-                             end=te, dt=dt)
+                             end=te, dt=dt, terminal_cost=terminal_cost)
         s, e = r.summary, r.summary["ego"]
         failures = int(e.get("planner_failures") or 0)
         return GapRow(kind, label, e["l_per_100km"], float("nan"), e["fuel_ml"], e["distance_m"], h,
@@ -111,7 +113,8 @@ def decompose(vehicle: Any = "truck", cycle: Any = "HWFET", road: Any = "flat", 
     for h in preview_horizons:
         rows.append(run_row("preview", f"{planner} with perfect preview, H = {h:g} s", float(h), "preview"))
     as_run = run_row("as run", "", float(horizon), forecast)
-    as_run.label = f"{planner} as run ({as_run.forecast}), H = {horizon:g} s"
+    tc = "" if terminal_cost in (None, "none") else f", terminal cost {terminal_cost}"
+    as_run.label = f"{planner} as run ({as_run.forecast}{tc}), H = {horizon:g} s"
     rows.append(as_run)
     for r in rows:
         r.above_bound_pct = _pct(r.l_per_100km, bound.l_per_100km)

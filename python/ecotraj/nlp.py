@@ -3,7 +3,7 @@
 The planner solves exactly the horizon problem every ecotraj planner solves::
 
     minimise  sum_i w1 (V_i - VL_i)^2 + w2 A_i^2 + w2 B_i^2 + w3 F(V_i, U_i)
-              + sum_{i>=1} (penalty_below * sl_i + penalty_above * su_i)
+              + sum_{i>=1} (penalty_below * sl_i + penalty_above * su_i) + T(S_N, V_N)
     s.t.      S_0 = s0, V_0 = v0,
               S_{i+1} = S_i + V_i dt + A_i dt^2/2,  V_{i+1} = V_i + A_i dt   (i = 0..N-2)
               A_i = U_i - B_i - (k1 V_i^2 + k2 cos G_i + k3 sin G_i)          (i = 0..N-1)
@@ -13,7 +13,14 @@ The planner solves exactly the horizon problem every ecotraj planner solves::
               |A_0 - a_prev| <= j dt, |A_i - A_{i-1}| <= j dt     (with a jerk limit j)
               S_{N-1} + D(V_{N-1}, A_{N-1}) - sl_{N-1} <= bound   (with the terminal condition)
 
-with F(v, u) = o0 + o1 v + ... + o4 v^4 + (c0 + c1 v + c2 v^2) u. One two-sided row per stage
+with F(v, u) = o0 + o1 v + ... + o4 v^4 + (c0 + c1 v + c2 v^2) u and T the terminal cost on the
+end state S_N = S_{N-1} + V_{N-1} dt + A_{N-1} dt^2/2, V_N = V_{N-1} + A_{N-1} dt (eco-core's
+``terminal_cost`` module; the problem dict's ``terminal_cost``, None: none):
+
+    energy-credit:  T = -scale w3 / dt * c1 * (V_N^2 / 2 + k3 sin(G_{N-1}) (S_N - s0))
+    end-speed:      T = weight (V_N - VL_{N-1})^2
+
+One two-sided row per stage
 carries both slacks: at the optimum it is the same exact L1 softening as the QP's two rows
 (a metre below d_min costs ``penalty_below``, a metre above d_max ``penalty_above``).
 
@@ -107,7 +114,7 @@ _OPTIONAL_KEYS = ("jerk_max", "leader_decel")
 _P_SCALARS = (
     "dt", "time_headway", "w1", "w2", "w3", "k1", "k2", "k3",
     "o0", "o1", "o2", "o3", "o4", "c0", "c1", "c2", "penalty_below", "penalty_above",
-    "stop_decel", "stop_jerk", "terminal_bound",
+    "stop_decel", "stop_jerk", "terminal_bound", "credit_scale", "end_speed_weight",
 )
 _NPS = len(_P_SCALARS)
 
@@ -178,6 +185,7 @@ def validate_problem(problem: Mapping[str, Any]) -> dict:
             if not (math.isfinite(opt) and opt > 0):
                 raise ValueError(f"problem['{k}'] must be a positive number or None, got {opt}")
         out[k] = opt
+    out["terminal_cost"] = _validate_terminal_cost(problem.get("terminal_cost"))
     checks = [
         (out["dt"] > 0, "dt must be positive"),
         (out["v0"] >= 0, "v0 must be >= 0"),
@@ -194,6 +202,65 @@ def validate_problem(problem: Mapping[str, Any]) -> dict:
         if not ok:
             raise ValueError(f"invalid problem: {msg}")
     return out
+
+
+#: The terminal costs (eco-core's ``TerminalCost``) and the parameter each kind carries.
+_TERMINAL_COST_PARAMETER = {"energy-credit": "scale", "end-speed": "weight"}
+
+
+def _validate_terminal_cost(cost: Any) -> Optional[dict]:
+    """The problem's terminal cost in its serde form (``{"kind": ..., parameter}``), or None."""
+    if cost is None:
+        return None
+    kind = cost.get("kind") if isinstance(cost, Mapping) else None
+    if kind not in _TERMINAL_COST_PARAMETER:
+        raise ValueError(f"problem['terminal_cost'] must be None or a dict with kind one of "
+                         f"{', '.join(_TERMINAL_COST_PARAMETER)}, got {cost!r}")
+    key = _TERMINAL_COST_PARAMETER[kind]
+    try:
+        x = float(cost[key])
+    except (KeyError, TypeError, ValueError):
+        raise ValueError(f"problem['terminal_cost'] of kind {kind} needs a number '{key}', got {cost!r}") from None
+    if not (math.isfinite(x) and x >= 0):
+        raise ValueError(f"problem['terminal_cost']['{key}'] must be finite and >= 0, got {x}")
+    return {"kind": kind, key: x}
+
+
+def _terminal_weights(p: Mapping[str, Any]) -> tuple[float, float]:
+    """(credit scale, end-speed weight) of the problem's terminal cost, 0 where off."""
+    c = p["terminal_cost"]
+    if c is None:
+        return 0.0, 0.0
+    return (c["scale"], 0.0) if c["kind"] == "energy-credit" else (0.0, c["weight"])
+
+
+def _terminal_cost(P: Mapping[str, Any], s_rel: Any, v_end: Any, vl_last: Any, sin_grade_last: Any) -> Any:
+    """T(S_N, V_N) (module docs) from the scalars of ``_P_SCALARS``; ``s_rel`` = S_N - s0.
+    Floats or CasADi expressions alike."""
+    k = P["credit_scale"] * P["w3"] / P["dt"] * P["c1"]
+    return (-k * (0.5 * v_end * v_end + P["k3"] * sin_grade_last * s_rel)
+            + P["end_speed_weight"] * (v_end - vl_last) ** 2)
+
+
+def _terminal_scalars(p: Mapping[str, Any]) -> dict:
+    """The scalars ``_terminal_cost`` reads, from a validated problem dict."""
+    credit, weight = _terminal_weights(p)
+    return {"credit_scale": credit, "end_speed_weight": weight, "w3": p["w3"], "dt": p["dt"],
+            "c1": p["fuel_c"][1], "k3": p["k3"]}
+
+
+def _end_state(p: Mapping[str, Any], s: np.ndarray, v: np.ndarray, a: np.ndarray) -> tuple[float, float]:
+    """(S_N - s0, V_N) after the last stage of a trajectory."""
+    dt = p["dt"]
+    return (float(s[-1] + v[-1] * dt + 0.5 * a[-1] * dt * dt - p["s0"]), float(v[-1] + a[-1] * dt))
+
+
+def _terminal_value(p: Mapping[str, Any], s: np.ndarray, v: np.ndarray, a: np.ndarray) -> float:
+    """The terminal cost of a trajectory (0 without one)."""
+    if p["terminal_cost"] is None:
+        return 0.0
+    s_rel, v_end = _end_state(p, s, v, a)
+    return float(_terminal_cost(_terminal_scalars(p), s_rel, v_end, p["leader_v"][-1], math.sin(p["grade"][-1])))
 
 
 def fatrop_available() -> bool:
@@ -261,7 +328,7 @@ def evaluate_trajectory(
     w1, w2, w3 = p["w1"], p["w2"], p["w3"]
     vl, sl_ = p["leader_v"], p["leader_s"]
     f, fv, fu = _fuel(p, v, u)
-    objective = float(np.sum(w1 * (v - vl) ** 2 + w2 * a * a + w2 * b * b + w3 * f))
+    objective = float(np.sum(w1 * (v - vl) ** 2 + w2 * a * a + w2 * b * b + w3 * f)) + _terminal_value(p, s, v, a)
     term = sl_ - (s + th * v)
     below = np.maximum(p["d_min"] - term, 0.0)
     above = np.maximum(term - p["d_max"], 0.0)
@@ -354,7 +421,18 @@ def evaluate_trajectory(
                 ineq.append((e, -1.0))
             elif p["d_max"] - g_row <= active_tol:
                 ineq.append((e, 1.0))
-    _ = gk
+    if p["terminal_cost"] is not None:
+        # T(S_N, V_N) through S_N = S + V dt + A dt^2/2, V_N = V + A dt of the last stage:
+        # dT/dS_N = -k k3 sin G and dT/dV_N = -k V_N + 2 weight (V_N - VL) (module docs).
+        sc = _terminal_scalars(p)
+        _, v_end = _end_state(p, s, v, a)
+        k = sc["credit_scale"] * w3 / dt * sc["c1"]
+        d_s = -k * p["k3"] * math.sin(gk[-1])
+        d_v = -k * v_end + 2 * sc["end_speed_weight"] * (v_end - vl[-1])
+        last = n - 1
+        grad[col(last, 0)] += d_s
+        grad[col(last, 1)] += d_s * dt + d_v
+        grad[col(last, 2)] += d_s * 0.5 * dt * dt + d_v * dt
     mat_cols = rows + [e * sgn for e, sgn in ineq]
     jt = np.stack(mat_cols, axis=1)  # nz x m
     y, *_ = np.linalg.lstsq(jt, -grad, rcond=None)
@@ -487,8 +565,11 @@ def _build_nlp(n: int, jerk: bool = False, terminal: bool = False):
             g.append(sl_rel[i] - (S + th * V) + SLs / _SL_SCALE - SUs / _SU_SCALE)
             if jerk:
                 g.append(A - x[lay.off(i - 1) + 2])
+    o = lay.off(n - 1)
+    s_end = x[o] + x[o + 1] * dt + 0.5 * dt * dt * x[o + 2]
+    v_end = x[o + 1] + x[o + 2] * dt
+    obj += _terminal_cost(P, s_end, v_end, vl[n - 1], ca.sin(gr[n - 1]))
     if terminal:
-        o = lay.off(n - 1)
         stop = _stopping_distance(ca, x[o + 1], x[o + 2], P["stop_decel"], P["stop_jerk"] if jerk else None)
         g.append(x[o] + stop - x[o + 5] / _SL_SCALE)
     gv = ca.vertcat(*g)
@@ -800,6 +881,7 @@ class NlpPlanner:
             "penalty_below": self.penalty_below, "penalty_above": self.penalty_above,
             "stop_decel": -p["a_min"], "stop_jerk": p["jerk_max"] or 0.0,
             "terminal_bound": _terminal_bound(p) - p["s0"] if p["leader_decel"] is not None else 0.0,
+            **_terminal_scalars(p),
         }
         head = np.array([vals[k] for k in _P_SCALARS])
         return np.concatenate([head, p["leader_s"] - p["s0"], p["leader_v"], p["grade"]])
@@ -913,6 +995,7 @@ class NlpPlanner:
         v, u, a, b, s = traj["v"], traj["u"], traj["a"], traj["b"], traj["s"]
         f, _, _ = _fuel(p, v, u)
         objective = float(np.sum(p["w1"] * (v - p["leader_v"]) ** 2 + p["w2"] * (a * a + b * b) + p["w3"] * f))
+        objective += _terminal_value(p, s, v, a)
         term = p["leader_s"][1:] - (s[1:] + p["time_headway"] * v[1:])
         below = np.maximum(p["d_min"] - term, 0.0)
         above = np.maximum(term - p["d_max"], 0.0)
@@ -992,6 +1075,7 @@ def protocol_problem(problem: Mapping[str, Any]) -> dict:
         "grade": np.asarray(problem["grade"], dtype=float),
         "jerk_max": problem.get("jerk_max"),
         "leader_decel": (problem.get("terminal") or {}).get("leader_decel"),
+        "terminal_cost": problem.get("terminal_cost"),
     }
 
 

@@ -399,6 +399,7 @@ def simulate(
     progress: Optional[Callable[[int, int], Any]] = None,
     fuel_model: Any = None,
     forecast: Optional[str] = None,
+    terminal_cost: Optional[str] = None,
 ) -> SimulationResult:
     """Runs one closed loop: the ego follows the leader driving ``cycle`` on ``road``.
 
@@ -428,6 +429,10 @@ def simulate(
       s, default 2), ``preview`` (the recorded leader's future: non-causal, so labelled in the
       result's ``settings``) or ``learned`` (a linear model fitted on the tuning cycles other
       than this one; README "Leader forecasts");
+    - ``terminal_cost``: what the plan's end state costs beyond the horizon: ``none`` (every
+      preset's default), ``energy-credit[:SCALE]`` (the fuel value of the kinetic and potential
+      energy the plan ends with, credited; scale default 1) or ``end-speed:WEIGHT`` (a quadratic
+      around the forecast's end speed); README "Terminal cost";
     - ``record_problems_every``: keep every k-th horizon problem in ``result.problems``;
     - ``progress(step, steps)``: called about every 0.2 s and after the last step;
     - ``fuel_model``: replaces the vehicle's fuel model: a MODEL.json path (``ecotraj fit
@@ -485,6 +490,7 @@ def simulate(
         record_problems_every=int(record_problems_every),
         progress=progress,
         forecast=_opt_str("forecast", forecast),
+        terminal_cost=_opt_str("terminal_cost", terminal_cost),
     )
     traj = out["trajectory"]
     traj["status"] = np.asarray(traj["status"], dtype=str)

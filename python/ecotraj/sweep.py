@@ -97,14 +97,17 @@ def _vehicle_label(vehicle: str) -> str:
 
 #: The forecast of a run unless told otherwise (eco-core's default).
 DEFAULT_FORECAST = "constant-acceleration"
+#: The terminal cost of a run unless told otherwise (every preset's).
+DEFAULT_TERMINAL_COST = "none"
 
 
 def agent_name(vehicle: str, planner: str, horizon_s: float, slope_prediction: bool,
-               forecast: str = DEFAULT_FORECAST) -> str:
+               forecast: str = DEFAULT_FORECAST, terminal_cost: str = DEFAULT_TERMINAL_COST) -> str:
     """The paper's agent name: ``Truck-QP-5``, ``Sedan-NLP-10``, ``Truck-NLP-5F`` (F: no slope
-    prediction)."""
+    prediction), with a non-default forecast and terminal cost in brackets."""
     name = f"{_vehicle_label(vehicle)}-{planner.upper()}-{_fmt_num(horizon_s)}{'' if slope_prediction else 'F'}"
-    return name if forecast == DEFAULT_FORECAST else f"{name} [{forecast}]"
+    tags = [t for t, default in ((forecast, DEFAULT_FORECAST), (terminal_cost, DEFAULT_TERMINAL_COST)) if t != default]
+    return name if not tags else f"{name} [{', '.join(tags)}]"
 
 
 def leader_name(vehicle: str) -> str:
@@ -140,12 +143,17 @@ class RunSpec:
     #: The leader's forecast (``ecotraj.simulate``'s ``forecast``); part of the key only when
     #: not the default, so that the runs recorded before forecasts were a setting keep theirs.
     forecast: str = DEFAULT_FORECAST
+    #: The terminal cost (``ecotraj.simulate``'s ``terminal_cost``); part of the key only when
+    #: not the default (none).
+    terminal_cost: str = DEFAULT_TERMINAL_COST
 
     def inputs(self) -> dict:
         """What identifies the run, as plain data (the journal's and runs.csv's input columns)."""
         d = dataclasses.asdict(self)
         if d["forecast"] == DEFAULT_FORECAST:
             del d["forecast"]
+        if d["terminal_cost"] == DEFAULT_TERMINAL_COST:
+            del d["terminal_cost"]
         if not d["scorers"]:
             del d["scorers"]
         else:
@@ -160,7 +168,8 @@ class RunSpec:
     @property
     def agent(self) -> str:
         """The paper's agent name of the run (:func:`agent_name`), with a non-default forecast."""
-        return agent_name(self.vehicle, self.planner, self.horizon_s, self.slope_prediction, self.forecast)
+        return agent_name(self.vehicle, self.planner, self.horizon_s, self.slope_prediction, self.forecast,
+                          self.terminal_cost)
 
     @property
     def steps(self) -> int:
@@ -194,6 +203,7 @@ class RunSpec:
             d_init=self.d_init,
             time_headway=self.time_headway,
             forecast=self.forecast,
+            terminal_cost=self.terminal_cost,
         )
 
     @classmethod
@@ -335,6 +345,7 @@ def make_grid(
     presets: str = "paper",
     scorers: Sequence[str] = (),
     forecasts: Sequence[str] = (DEFAULT_FORECAST,),
+    terminal_costs: Sequence[str] = (DEFAULT_TERMINAL_COST,),
 ) -> list[RunSpec]:
     """The runs of a grid, in a stable order (vehicle, planner, horizon, slope prediction,
     cycle, road). Names are checked here (an unknown one raises); a window that does not fit
@@ -343,9 +354,11 @@ def make_grid(
     (``PRESET_FAMILIES``; the weights file may still name a preset per planner). ``scorers``:
     score every run with these energy models too (``ecotraj.scoring``), recorded under
     ``scores``. ``forecasts``: the leader forecasts to run every agent with (a grid dimension;
-    a non-default one is named in the agent, e.g. ``Truck-SQP-5 [preview]``)."""
+    a non-default one is named in the agent, e.g. ``Truck-SQP-5 [preview]``). ``terminal_costs``:
+    likewise, the terminal costs (``none``, ``energy-credit[:SCALE]``, ``end-speed:WEIGHT``)."""
     for name, seq in (("vehicles", vehicles), ("cycles", cycles), ("roads", roads), ("planners", planners),
-                      ("horizons", horizons), ("slope_predictions", slope_predictions), ("forecasts", forecasts)):
+                      ("horizons", horizons), ("slope_predictions", slope_predictions), ("forecasts", forecasts),
+                      ("terminal_costs", terminal_costs)):
         if not seq:
             raise InvalidParameterError(f"invalid parameter `{name}`: empty")
     # Checked here, before any run: a grid's costs and keys are computed from them.
@@ -359,9 +372,10 @@ def make_grid(
     settings = {p: resolve_settings(p, weights, presets) for p in planners}
     specs = []
     forecasts = [_core.forecast_label(f) for f in forecasts]
+    terminal_costs = [_core.terminal_cost_label(t) for t in terminal_costs]
     for v in vehicles:
         for p in planners:
-            for fc in forecasts:
+            for fc, tc in [(fc, tc) for fc in forecasts for tc in terminal_costs]:
                 for h in horizons:
                     for sp in slope_predictions:
                         for c in cycles:
@@ -372,7 +386,7 @@ def make_grid(
                                 specs.append(RunSpec(vehicle=str(v), cycle=str(c), road=str(r), planner=str(p),
                                                      horizon_s=float(h), slope_prediction=bool(sp), start_s=ts,
                                                      end_s=te, dt_s=float(dt), scorers=tuple(scorers),
-                                                     forecast=fc, **settings[p]))
+                                                     forecast=fc, terminal_cost=tc, **settings[p]))
     return specs
 
 

@@ -320,6 +320,7 @@ unsafe fn to_horizon_problem(p: &EcoProblem) -> Result<HorizonProblem, Failure> 
         },
         jerk_max: (p.jerk_max != 0.0).then_some(p.jerk_max),
         terminal: (p.terminal_leader_decel != 0.0).then_some(TerminalStop { leader_decel: p.terminal_leader_decel }),
+        terminal_cost: None,
     };
     problem.validate()?;
     Ok(problem)

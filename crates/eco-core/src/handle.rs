@@ -142,6 +142,7 @@ pub fn horizon_problem(
         vehicle,
         jerk_max: settings.plan_jerk_max(),
         terminal: settings.terminal,
+        terminal_cost: settings.terminal_cost,
     };
     problem.validate()?;
     Ok(problem)

@@ -32,6 +32,7 @@ pub mod simulate;
 mod solver;
 pub mod sparse;
 mod table;
+pub mod terminal_cost;
 pub mod vehicle;
 
 pub use cycle::{Cycle, LeaderTrace};
@@ -51,4 +52,5 @@ pub use road::Road;
 pub use settings::ControllerSettings;
 pub use simulate::{simulate, simulate_interruptible, simulate_observed, SimConfig, SimResult, Trajectory};
 pub use sparse::ClarabelSettings;
+pub use terminal_cost::TerminalCost;
 pub use vehicle::Vehicle;

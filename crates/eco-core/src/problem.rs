@@ -3,14 +3,16 @@
 //! minimise  sum_i w1 (V_i - VL_i)^2 + w2 A_i^2 + w2 B_i^2 + w3 F(V_i, U_i)
 //! s.t.      kinematics, A_i = U_i - B_i - R(V_i, G_i), S_0 = s0, V_0 = v0,
 //!           d_min <= SL_i - (S_i + t_h V_i) <= d_max, and bounds;
-//! optionally the jerk rows |A_0 - a_prev| <= j dt, |A_{i+1} - A_i| <= j dt and the
-//! terminal safe-stopping condition of [`crate::safety`].
+//! optionally the jerk rows |A_0 - a_prev| <= j dt, |A_{i+1} - A_i| <= j dt, the
+//! terminal safe-stopping condition of [`crate::safety`] and a terminal cost T(s_N, v_N) on
+//! the end state ([`crate::terminal_cost`]) added to the objective.
 
 use serde::{Deserialize, Serialize};
 
 use crate::error::{finite, non_negative, positive, EcoError, Result};
 use crate::fuel::FuelModel;
 use crate::safety::{release_jerk, stopping_distance, StoppingDistance, TerminalStop};
+use crate::terminal_cost::TerminalCost;
 use crate::vehicle::Vehicle;
 
 /// Objective weights.
@@ -140,6 +142,9 @@ pub struct HorizonProblem {
     /// The terminal safe-stopping condition at the last stage. None: none (the paper's).
     #[serde(default)]
     pub terminal: Option<TerminalStop>,
+    /// The terminal cost on the end state, in the objective. None: none (the paper's).
+    #[serde(default)]
+    pub terminal_cost: Option<TerminalCost>,
 }
 
 impl HorizonProblem {
@@ -184,6 +189,9 @@ impl HorizonProblem {
             if self.a_min >= 0.0 {
                 return Err(EcoError::param("a_min", "the terminal stop brakes at a_min: it must be negative"));
             }
+        }
+        if let Some(c) = &self.terminal_cost {
+            c.validate()?;
         }
         Ok(())
     }
@@ -240,14 +248,36 @@ impl HorizonProblem {
         self.leader_s[i] - (s + self.band.time_headway * v)
     }
 
-    /// The full objective (the module docs) at a trajectory (A, B, U, V per stage).
+    /// The full objective (the module docs) at a trajectory (A, B, U, V per stage), the
+    /// terminal cost included.
     pub fn objective(&self, v: &[f64], a: &[f64], u: &[f64], b: &[f64]) -> f64 {
         let w = self.weights;
-        (0..self.stages())
+        let stages: f64 = (0..self.stages())
             .map(|i| {
                 let dv = v[i] - self.leader_v[i];
                 w.w1 * dv * dv + w.w2 * (a[i] * a[i] + b[i] * b[i]) + w.w3 * self.vehicle.fuel.rate(v[i], u[i])
             })
-            .sum()
+            .sum();
+        stages + self.terminal_cost_at(v, a)
+    }
+
+    /// The end state (s_N, v_N) after the last stage of a trajectory that keeps the
+    /// kinematics from (s0, v0) (speeds and apparent accelerations per stage).
+    pub fn end_state(&self, v: &[f64], a: &[f64]) -> (f64, f64) {
+        let dt = self.dt;
+        let s = self.s0 + v.iter().zip(a).map(|(vi, ai)| vi * dt + 0.5 * ai * dt * dt).sum::<f64>();
+        let last = self.stages() - 1;
+        (s, v[last] + a[last] * dt)
+    }
+
+    /// The terminal cost of a trajectory (0 without one).
+    pub fn terminal_cost_at(&self, v: &[f64], a: &[f64]) -> f64 {
+        match &self.terminal_cost {
+            Some(c) => {
+                let (s, ve) = self.end_state(v, a);
+                c.evaluate(self, s, ve).value
+            }
+            None => 0.0,
+        }
     }
 }

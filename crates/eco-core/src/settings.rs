@@ -12,6 +12,7 @@ use crate::error::{positive, EcoError, Result};
 use crate::forecast::Forecast;
 use crate::problem::{GapBand, Weights};
 use crate::safety::TerminalStop;
+use crate::terminal_cost::TerminalCost;
 
 /// Emergency braking: a mode of the closed loop with hysteresis and a jerk limit of its own.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -60,6 +61,10 @@ pub struct ControllerSettings {
     /// paper's; every preset).
     #[serde(default)]
     pub forecast: Forecast,
+    /// The terminal cost on the plan's end state ([`crate::terminal_cost`]). Default: none
+    /// (every preset).
+    #[serde(default)]
+    pub terminal_cost: Option<TerminalCost>,
 }
 
 /// The preset names, default presets first.
@@ -88,6 +93,7 @@ pub fn preset(name: &str) -> Result<ControllerSettings> {
         terminal: safe.then(TerminalStop::default),
         emergency: EmergencySettings::default(),
         forecast: Forecast::default(),
+        terminal_cost: None,
     })
 }
 
@@ -113,7 +119,7 @@ impl Default for ControllerSettings {
 
 impl ControllerSettings {
     /// Checks every setting: weights finite and >= 0, the band ([`GapBand::validate`]),
-    /// a_min < 0 < a_max, the jerk limits finite and > 0, the terminal condition.
+    /// a_min < 0 < a_max, the jerk limits finite and > 0, the terminal condition and cost.
     ///
     /// Errors: [`EcoError::InvalidParameter`] naming the first setting out of range.
     pub fn validate(&self) -> Result<()> {
@@ -133,6 +139,9 @@ impl ControllerSettings {
         }
         if let Some(j) = self.emergency.jerk_max {
             positive("emergency_jerk_max", j)?;
+        }
+        if let Some(c) = &self.terminal_cost {
+            c.validate()?;
         }
         self.forecast.validate()
     }

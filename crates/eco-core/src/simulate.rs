@@ -301,6 +301,7 @@ pub fn simulate_interruptible(
         vehicle: model,
         jerk_max: ctl.plan_jerk_max(),
         terminal: ctl.terminal,
+        terminal_cost: ctl.terminal_cost,
     };
     let mut plan = Plan::with_stages(n);
     let mut emergency_plan = Plan::with_stages(n);

@@ -26,6 +26,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sim::preset_settings, m)?)?;
     m.add_function(wrap_pyfunction!(sim::default_preset, m)?)?;
     m.add_function(wrap_pyfunction!(sim::forecast_label, m)?)?;
+    m.add_function(wrap_pyfunction!(sim::terminal_cost_label, m)?)?;
     m.add_function(wrap_pyfunction!(sim::preset_names, m)?)?;
     m.add_function(wrap_pyfunction!(optimum::optimum, m)?)?;
     m.add_function(wrap_pyfunction!(planner::planner_names, m)?)?;

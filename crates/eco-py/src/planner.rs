@@ -5,6 +5,7 @@
 use eco_core::planner::{Plan, PlanStatus, Planner};
 use eco_core::problem::{GapBand, HorizonProblem, VehicleModel, Weights};
 use eco_core::safety::TerminalStop;
+use eco_core::terminal_cost::TerminalCost;
 use eco_core::{EcoError as CoreError, FuelModel};
 use numpy::PyArray1;
 use pyo3::prelude::*;
@@ -43,7 +44,47 @@ pub fn problem_to_dict<'py>(py: Python<'py>, p: &HorizonProblem) -> PyResult<Bou
     d.set_item("grade", PyArray1::from_slice(py, &p.grade))?;
     d.set_item("jerk_max", p.jerk_max)?;
     d.set_item("leader_decel", p.terminal.map(|t| t.leader_decel))?;
+    d.set_item("terminal_cost", terminal_cost_to_dict(py, &p.terminal_cost)?)?;
     Ok(d)
+}
+
+/// The terminal cost as its serde form ({"kind": ..., parameter}), or None.
+fn terminal_cost_to_dict<'py>(py: Python<'py>, cost: &Option<TerminalCost>) -> PyResult<Option<Bound<'py, PyDict>>> {
+    let Some(cost) = cost else { return Ok(None) };
+    let d = PyDict::new(py);
+    match *cost {
+        TerminalCost::EnergyCredit { scale } => {
+            d.set_item("kind", "energy-credit")?;
+            d.set_item("scale", scale)?;
+        }
+        TerminalCost::EndSpeed { weight } => {
+            d.set_item("kind", "end-speed")?;
+            d.set_item("weight", weight)?;
+        }
+    }
+    Ok(Some(d))
+}
+
+/// A terminal cost from its serde form (None or absent: none).
+fn terminal_cost_from_dict(d: &Bound<'_, PyAny>) -> PyResult<Option<TerminalCost>> {
+    let Some(c) = get(d, "terminal_cost")? else { return Ok(None) };
+    if c.is_none() {
+        return Ok(None);
+    }
+    let kind: String = get(&c, "kind")?
+        .ok_or_else(|| invalid("terminal_cost", "needs a \"kind\""))?
+        .extract()
+        .map_err(|_| invalid("terminal_cost", "\"kind\" must be a string"))?;
+    let param = |k: &str| -> PyResult<f64> {
+        let v = get(&c, k)?.ok_or_else(|| invalid("terminal_cost", format!("{kind} needs \"{k}\"")))?;
+        crate::objects::number("terminal_cost", &v)
+    };
+    let cost = match kind.as_str() {
+        "energy-credit" => TerminalCost::EnergyCredit { scale: param("scale")? },
+        "end-speed" => TerminalCost::EndSpeed { weight: param("weight")? },
+        _ => return Err(invalid("terminal_cost", format!("unknown kind `{kind}` (energy-credit, end-speed)"))),
+    };
+    Ok(Some(cost))
 }
 
 /// The values of a 1-D array or sequence of numbers, or why it is refused.
@@ -106,6 +147,7 @@ pub fn problem_from_dict(d: &Bound<'_, PyAny>) -> PyResult<HorizonProblem> {
         },
         jerk_max: optional("jerk_max")?,
         terminal: optional("leader_decel")?.map(|leader_decel| TerminalStop { leader_decel }),
+        terminal_cost: terminal_cost_from_dict(d)?,
     };
     p.validate().map_err(to_py)?;
     Ok(p)

@@ -108,7 +108,8 @@ impl Overrides {
 #[pyo3(signature = (vehicle, cycle, road, planner, *, horizon=5.0, dt=0.1, slope_prediction=true,
                     start=None, end=None, preset=None, w1=None, w2=None, w3=None, d_min=None,
                     d_max=None, time_headway=None, leader_decel=None, d_init=50.0, leader_stops=true,
-                    emergency_braking=true, record_problems_every=0, progress=None, forecast=None))]
+                    emergency_braking=true, record_problems_every=0, progress=None, forecast=None,
+                    terminal_cost=None))]
 pub fn simulate<'py>(
     py: Python<'py>,
     vehicle: PyRef<'py, PyVehicle>,
@@ -134,6 +135,7 @@ pub fn simulate<'py>(
     record_problems_every: usize,
     progress: Option<Py<PyAny>>,
     forecast: Option<String>,
+    terminal_cost: Option<String>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let mut planner = AnyPlanner::from_py(planner)?;
     let planner_name = planner.name();
@@ -142,6 +144,9 @@ pub fn simulate<'py>(
     Overrides { w1, w2, w3, d_min, d_max, time_headway, leader_decel }.apply(&mut controller);
     if let Some(f) = forecast {
         controller.forecast = f.parse().map_err(to_py)?;
+    }
+    if let Some(c) = terminal_cost {
+        controller.terminal_cost = eco_core::terminal_cost::parse_terminal_cost(&c).map_err(to_py)?;
     }
     let (ws, we) = default_window(&cycle);
     let window = (start.unwrap_or(ws), end.unwrap_or(we));
@@ -275,6 +280,7 @@ fn result_to_dict<'py>(py: Python<'py>, r: &SimResult, preset_name: &str) -> PyR
     if let eco_core::Forecast::Learned { model: Some(m) } = ctl.forecast {
         settings.set_item("forecast_coefficients", m.coefficients.to_vec())?;
     }
+    settings.set_item("terminal_cost", eco_core::terminal_cost::terminal_cost_label(&ctl.terminal_cost))?;
     settings.set_item("emergency_braking", cfg.emergency_braking)?;
     summary.set_item("settings", settings)?;
 
@@ -346,6 +352,14 @@ pub fn settings_to_dict<'py>(py: Python<'py>, s: &eco_core::ControllerSettings) 
 #[pyfunction]
 pub fn forecast_label(name: &str) -> PyResult<String> {
     Ok(name.parse::<eco_core::Forecast>().map_err(to_py)?.label())
+}
+
+/// The canonical name of a terminal cost (`eco_core::TerminalCost`, `none` for none),
+/// checked: an unknown or malformed name is an error naming what is known.
+#[pyfunction]
+pub fn terminal_cost_label(name: &str) -> PyResult<String> {
+    let cost = eco_core::terminal_cost::parse_terminal_cost(name).map_err(to_py)?;
+    Ok(eco_core::terminal_cost::terminal_cost_label(&cost))
 }
 
 /// The preset a planner runs with unless told otherwise; with `paper`, the paper preset of

@@ -29,6 +29,9 @@ class Parser(argparse.ArgumentParser):
 FORECAST_HELP = ("how the leader is predicted: constant-speed, constant-acceleration (default), "
                  "decaying-acceleration[:T] (T s, default 2), preview (the recorded leader's future: non-causal), "
                  "learned (fitted on the tuning cycles other than the one run)")
+TERMINAL_COST_HELP = ("cost of the plan's end state beyond the horizon: none (default), energy-credit[:SCALE] "
+                      "(the fuel value of the end state's kinetic and potential energy, credited; scale default 1), "
+                      "end-speed:WEIGHT (quadratic around the forecast's end speed)")
 
 
 def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
@@ -71,6 +74,7 @@ def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
     s.add_argument("--d-min", dest="d_min", type=float, metavar="M", help="lower side of the gap band (m)")
     s.add_argument("--d-max", dest="d_max", type=float, metavar="M", help="upper side of the gap band (m)")
     s.add_argument("--forecast", metavar="NAME", help=FORECAST_HELP)
+    s.add_argument("--terminal-cost", dest="terminal_cost", metavar="NAME", help=TERMINAL_COST_HELP)
 
 
 def scenario_kwargs(args: argparse.Namespace) -> dict[str, Any]:
@@ -91,6 +95,7 @@ def scenario_kwargs(args: argparse.Namespace) -> dict[str, Any]:
         d_min=args.d_min,
         d_max=args.d_max,
         forecast=args.forecast,
+        terminal_cost=args.terminal_cost,
     )
 
 

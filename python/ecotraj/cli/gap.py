@@ -7,7 +7,7 @@ import argparse
 import json
 import sys
 
-from ecotraj.cli._common import FORECAST_HELP, fail
+from ecotraj.cli._common import FORECAST_HELP, TERMINAL_COST_HELP, fail
 
 
 def _horizons(text: str) -> list[float]:
@@ -41,6 +41,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     a.add_argument("--preset", metavar="NAME", help="settings preset (default: the planner's)")
     a.add_argument("--horizon", type=float, default=5.0, metavar="S", help="horizon of the 'as run' row (default: 5)")
     a.add_argument("--forecast", metavar="NAME", help=FORECAST_HELP)
+    a.add_argument("--terminal-cost", dest="terminal_cost", metavar="NAME",
+                   help=TERMINAL_COST_HELP + "; in the preview rows and the 'as run' row")
     a.add_argument("--preview-horizons", type=_horizons, default=[5.0, 10.0, 20.0, 50.0], metavar="H,..",
                    help="horizons of the perfect-preview rows (s) (default: 5,10,20,50)")
     out = p.add_argument_group("output")
@@ -57,7 +59,8 @@ def run(args: argparse.Namespace) -> int:
     if args.horizon <= 0:
         return fail("--horizon must be > 0")
     rows = decompose(args.vehicle, args.cycle, args.road, args.planner, horizon=args.horizon,
-                     forecast=args.forecast, preset=args.preset, start=args.start, end=args.end, dt=args.dt,
+                     forecast=args.forecast, terminal_cost=args.terminal_cost, preset=args.preset,
+                     start=args.start, end=args.end, dt=args.dt,
                      preview_horizons=args.preview_horizons,
                      progress=None if args.json else (lambda label: print(f"solving: {label}", file=sys.stderr)))
     if args.json:

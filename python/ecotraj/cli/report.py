@@ -34,6 +34,7 @@ def format_summary(result: Any) -> str:
         f"settings {st['preset']}: w1 {st['w1']:g}, w2 {st['w2']:g}, w3 {st['w3']:g}; "
         f"gap band {st['d_min']:g}..{st['d_max']:g} m on SL - (S + {st['time_headway']:g} s * V)",
         *_forecast_line(st),
+        *([f"terminal cost {st['terminal_cost']}"] if st.get("terminal_cost", "none") != "none" else []),
         "",
         f"{'':22}{'ego':>12}{'leader':>12}",
     ]

@@ -104,6 +104,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "constant-acceleration, decaying-acceleration[:T], preview (non-causal), learned; a forecast "
                    "other than the default is named in the agent, e.g. 'Truck-SQP-5 [preview]' "
                    "(default: constant-acceleration)")
+    g.add_argument("--terminal-cost", dest="terminal_costs", type=_list("terminal costs"), default=["none"],
+                   metavar="T,..", help="terminal costs to run every agent with: none, energy-credit[:SCALE], "
+                   "end-speed:WEIGHT; one other than none is named in the agent (default: none)")
     g.add_argument("--weights-file", metavar="W.toml", help=WEIGHTS_HELP)
     g.add_argument("--start", type=float, metavar="S", help="window start for every cycle, s of cycle time (default: each cycle's)")
     g.add_argument("--end", type=float, metavar="S", help="window end for every cycle (default: each cycle's)")
@@ -174,7 +177,8 @@ def run(args: argparse.Namespace) -> int:
         scorers = parse_scorers(args.score)
     specs = sweep.make_grid(args.vehicles, args.cycles, args.roads, args.planners, args.horizons,
                             args.slope_predictions, weights=weights, start=args.start, end=args.end, dt=args.dt,
-                            presets=args.presets, scorers=scorers, forecasts=args.forecasts)
+                            presets=args.presets, scorers=scorers, forecasts=args.forecasts,
+                            terminal_costs=args.terminal_costs)
     scenarios = _fig3_scenarios(args)
     fig_specs = [s for s in specs if (s.vehicle, s.cycle, s.road) in set(scenarios)
                  and s.horizon_s == specs[0].horizon_s and s.slope_prediction == args.slope_predictions[0]]

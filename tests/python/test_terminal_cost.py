@@ -1,0 +1,103 @@
+"""The terminal cost (eco-core's ``terminal_cost``): its expression in the CasADi NLP against a
+hand computation, the NLP's optimum with it a KKT point by the independent numpy check of
+``evaluate_trajectory``, the physics it encodes (credited energy makes plans end faster), and
+the settings plumbing (bad names are typed errors, the result records the cost)."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import ecotraj
+from ecotraj.nlp import evaluate_trajectory, protocol_problem, reference_planner
+
+PROBLEMS = Path(__file__).resolve().parents[1] / "fixtures" / "horizon_problems.json"
+COSTS = ({"kind": "energy-credit", "scale": 1.0}, {"kind": "end-speed", "weight": 2.0})
+
+
+def _problems(kinds=("even", "braking"), count=2):
+    entries = json.loads(PROBLEMS.read_text())["problems"]
+    out = []
+    for kind in kinds:
+        for road in ("flat", "steep"):
+            hit = [e for e in entries if e["kind"] == kind and e["road"] == road]
+            out += [protocol_problem(e["problem"]) for e in hit[:count // 2 or 1]]
+    return out
+
+
+def _hand_terminal_cost(p: dict, cost: dict, s: np.ndarray, v: np.ndarray, a: np.ndarray) -> float:
+    """T by hand: the end state one step past the last stage, the energy's fuel value at c1."""
+    dt = p["dt"]
+    s_end = s[-1] + v[-1] * dt + a[-1] * dt * dt / 2
+    v_end = v[-1] + a[-1] * dt
+    if cost["kind"] == "energy-credit":
+        fuel_ml = p["fuel_c"][1] * (v_end ** 2 / 2 + 9.81 * math.sin(p["grade"][-1]) * (s_end - p["s0"]))
+        return -cost["scale"] * p["w3"] / dt * fuel_ml
+    return cost["weight"] * (v_end - p["leader_v"][-1]) ** 2
+
+
+@pytest.mark.parametrize("cost", COSTS, ids=lambda c: c["kind"])
+def test_the_nlp_optimum_with_a_terminal_cost_is_a_kkt_point_of_the_hand_objective(cost):
+    ipopt = reference_planner()
+    for p in _problems():
+        p = dict(p, terminal_cost=cost)
+        r = ipopt.plan(p)
+        assert r["status"] == "converged"
+        s, v, a, u, b = (np.asarray(r[k]) for k in ("s", "v", "a", "u", "b"))
+        ev = evaluate_trajectory(p, r)
+        o, c = p["fuel_o"], p["fuel_c"]
+        fuel = o[0] + v * (o[1] + v * (o[2] + v * (o[3] + v * o[4]))) + (c[0] + v * (c[1] + c[2] * v)) * u
+        stages = np.sum(p["w1"] * (v - p["leader_v"]) ** 2 + p["w2"] * (a * a + b * b) + p["w3"] * fuel)
+        hand = float(stages) + _hand_terminal_cost(p, cost, s, v, a)
+        assert r["objective"] == pytest.approx(hand, rel=1e-9, abs=1e-9)
+        assert ev["objective"] == pytest.approx(hand, rel=1e-9, abs=1e-9)
+        # The numpy gradient (written by hand) and CasADi's (automatic) agree at the optimum.
+        assert ev["stationarity"] < 1e-5, ev
+        assert ev["sign_violation"] < 1e-5, ev
+
+
+def test_crediting_the_end_state_energy_makes_plans_end_faster():
+    # Physics: an end speed worth its kinetic energy's fuel is not sacrificed to save fuel
+    # inside the horizon, so the plan ends at least as fast; on some problem strictly faster.
+    ipopt = reference_planner()
+    gains = []
+    for p in _problems(kinds=("even", "gap"), count=2):
+        base = ipopt.plan(dict(p, terminal_cost=None))
+        credit = ipopt.plan(dict(p, terminal_cost={"kind": "energy-credit", "scale": 1.0}))
+        dt = p["dt"]
+        end = lambda r: r["v"][-1] + r["a"][-1] * dt  # noqa: E731
+        gains.append(end(credit) - end(base))
+    assert min(gains) > -1e-6, gains
+    assert max(gains) > 1e-3, gains
+
+
+def test_bad_terminal_costs_are_typed_errors_and_a_run_records_its_cost():
+    with pytest.raises(ecotraj.EcoError, match="terminal cost"):
+        ecotraj.simulate("truck", "HWFET", "flat", planner="qp", start=12, end=14, terminal_cost="cost-to-go")
+    with pytest.raises(ecotraj.EcoError, match="terminal_cost"):
+        ecotraj.simulate("truck", "HWFET", "flat", planner="qp", start=12, end=14, terminal_cost="energy-credit:-1")
+    with pytest.raises(ValueError, match="terminal_cost"):
+        evaluate_trajectory(dict(_problems()[0], terminal_cost={"kind": "energy-credit"}),
+                            {k: np.zeros(50) for k in "svaub"})
+    r = ecotraj.simulate("truck", "HWFET", "flat", planner="qp", start=12, end=14, terminal_cost="energy-credit:0.5")
+    assert r.summary["settings"]["terminal_cost"] == "energy-credit:0.5"
+    r = ecotraj.simulate("truck", "HWFET", "flat", planner="qp", start=12, end=14)
+    assert r.summary["settings"]["terminal_cost"] == "none"
+
+
+def test_the_sweep_names_a_terminal_cost_in_the_agent_and_keeps_default_keys():
+    from ecotraj import sweep
+
+    base, credit = sweep.make_grid(["truck"], ["HWFET"], ["flat"], ["sqp"], [5.0], [True], presets="default",
+                                   terminal_costs=["none", "energy-credit"])
+    assert credit.terminal_cost == "energy-credit:1"
+    assert credit.agent == "Truck-SQP-5 [energy-credit:1]" and base.agent == "Truck-SQP-5"
+    # A run without a terminal cost keeps the key it had before terminal costs were a setting.
+    assert "terminal_cost" not in base.inputs() and base.key != credit.key
+    assert credit.simulate_kwargs()["terminal_cost"] == "energy-credit:1"
+    with pytest.raises(ecotraj.EcoError, match="terminal cost"):
+        sweep.make_grid(["truck"], ["HWFET"], ["flat"], ["sqp"], [5.0], [True], terminal_costs=["free-lunch"])
