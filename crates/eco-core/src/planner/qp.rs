@@ -29,6 +29,7 @@ use crate::problem::HorizonProblem;
 use crate::solver::eqp::{EqpSolver, ACTIVE_SET_PASSES};
 use crate::solver::warm_start::{correction_passes, shift_active_set};
 use crate::sparse::{ClarabelSettings, Triplets};
+use crate::terminal_cost::TerminalCost;
 
 /// Settings of the QP planner.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -562,6 +563,14 @@ impl Planner for QpPlanner {
 
     fn plan(&mut self, p: &HorizonProblem, out: &mut Plan) -> Result<()> {
         p.validate()?;
+        // The QP's objective has no fuel term, so an energy credit (it scales with w3) is
+        // nothing to it; an end-speed cost would be something, and the QP does not model it.
+        if let Some(cost @ TerminalCost::EndSpeed { .. }) = p.terminal_cost {
+            return Err(EcoError::param(
+                "terminal_cost",
+                format!("the qp planner has no terminal cost ({} needs sqp or nlp)", cost.label()),
+            ));
+        }
         let lay = Layout { n: p.stages(), jerk: p.jerk_max.is_some(), terminal: p.terminal.is_some() };
         let stale = match &self.work {
             Some(w) => {
