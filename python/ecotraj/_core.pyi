@@ -256,7 +256,14 @@ def solve_horizon(planner: str, problem: Mapping[str, Any]) -> dict[str, Any]: .
 # The safety scenario library (crates/eco-py/src/safety.rs; front end ecotraj.safety).
 def safety_scenario_names() -> list[str]: ...
 def run_safety_scenario(
-    vehicle: Vehicle, scenario: str, planner: Any, *, horizon: float = 5.0, preset: Optional[str] = None
+    vehicle: Vehicle,
+    scenario: str,
+    planner: Any,
+    *,
+    horizon: float = 5.0,
+    preset: Optional[str] = None,
+    forecast: Optional[str] = None,
+    terminal_cost: Optional[str] = None,
 ) -> dict[str, Any]: ...
 
 # The planner handle for host loops (crates/eco-py/src/handle.rs).

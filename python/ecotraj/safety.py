@@ -13,6 +13,7 @@ from __future__ import annotations
 from typing import Any, Iterable, Mapping, Optional, Union
 
 from ecotraj import _core
+from ecotraj._core import InvalidParameterError
 from ecotraj.simulation import PathLike, Vehicle, _check_number, load_vehicle, resolve_planner
 
 __all__ = ["check_safety", "scenario_names"]
@@ -30,6 +31,8 @@ def check_safety(
     *,
     preset: Optional[str] = None,
     scenarios: Optional[Iterable[str]] = None,
+    forecast: Optional[str] = None,
+    terminal_cost: Optional[str] = None,
 ) -> list[dict[str, Any]]:
     """Runs ``planner`` on each scenario (default: all of them) and checks it.
 
@@ -37,10 +40,12 @@ def check_safety(
     - ``vehicle``: ``"sedan"``, ``"truck"``, a :class:`Vehicle`, a dict or a JSON path;
     - ``horizon`` (s): the planning horizon (stages of 0.1 s);
     - ``preset``: the settings preset (default: the planner's own, the safe one);
-    - ``scenarios``: names from :func:`scenario_names`.
+    - ``scenarios``: names from :func:`scenario_names`;
+    - ``forecast``, ``terminal_cost``: override the preset's, names as in
+      :func:`ecotraj.simulate` (a candidate preset is checked here before it becomes one).
 
     Returns one dict a scenario: ``scenario``, ``within_comfort``, ``planner``, ``preset``,
-    ``horizon_s``, ``failures`` (the broken expectations, one line each; empty when the run
+    ``horizon_s``, ``forecast``, ``terminal_cost``, ``failures`` (the broken expectations, one line each; empty when the run
     passes) and ``ego`` (the run's metrics, as in :func:`ecotraj.simulate`'s summary).
     Raises :class:`ecotraj.UnknownNameError` or :class:`ecotraj.InvalidParameterError` on bad
     input.
@@ -51,4 +56,8 @@ def check_safety(
         preset = "nlp"
     p = resolve_planner(planner)
     names = scenario_names() if scenarios is None else list(scenarios)
-    return [_core.run_safety_scenario(v, name, p, horizon=float(horizon), preset=preset) for name in names]
+    for name, opt in (("forecast", forecast), ("terminal_cost", terminal_cost)):
+        if opt is not None and not isinstance(opt, str):
+            raise InvalidParameterError(f"invalid parameter `{name}`: must be a name (str), got {opt!r}")
+    return [_core.run_safety_scenario(v, name, p, horizon=float(horizon), preset=preset, forecast=forecast,
+                                      terminal_cost=terminal_cost) for name in names]

@@ -71,3 +71,23 @@ def test_the_command_lists_checks_and_exits_by_the_verdict():
     assert bad.returncode == 1 and "FAIL" in bad.stdout, (bad.returncode, bad.stdout, bad.stderr)
     unknown = subprocess.run(cli + ["--scenario", "nope"], capture_output=True, text=True)
     assert unknown.returncode == 2 and unknown.stderr.count("\n") == 1, unknown.stderr
+
+
+def test_a_candidate_forecast_and_terminal_cost_are_checked_as_given():
+    """The library runs a candidate preset's forecast and terminal cost, records them, and they
+    change the run: perfect preview of a braking leader is seen coming, so the ego brakes
+    earlier and more gently than with the leader's speed held constant."""
+    name = "comfort-brake-from-30"
+    assert name in scenario_names()
+    (seen,) = check_safety("sqp", "truck", 5.0, scenarios=[name], forecast="preview")
+    (blind,) = check_safety("sqp", "truck", 5.0, scenarios=[name], forecast="constant-speed",
+                            terminal_cost="energy-credit:0.5")
+    assert (seen["forecast"], seen["terminal_cost"]) == ("preview", "none")
+    assert (blind["forecast"], blind["terminal_cost"]) == ("constant-speed", "energy-credit:0.5")
+    assert seen["ego"]["max_decel_m_s2"] < blind["ego"]["max_decel_m_s2"] - 1e-3, (seen["ego"], blind["ego"])
+    (default,) = check_safety("sqp", "truck", 5.0, scenarios=[name])
+    assert default["forecast"] == "constant-acceleration"
+    with pytest.raises(ecotraj.UnknownNameError, match="forecast"):
+        check_safety("sqp", scenarios=[name], forecast="crystal-ball")
+    with pytest.raises(ecotraj.InvalidParameterError, match="forecast"):
+        check_safety("sqp", scenarios=[name], forecast=3)

@@ -20,10 +20,11 @@ pub fn safety_scenario_names() -> Vec<&'static str> {
 }
 
 /// Runs one scenario of the library on a flat road and checks it; returns a dict with
-/// `scenario`, `within_comfort`, `preset`, `failures` (a list of the broken expectations,
-/// empty when the run passes) and `ego` (the run's metrics).
+/// `scenario`, `within_comfort`, `preset`, `forecast`, `terminal_cost`, `failures` (a list of
+/// the broken expectations, empty when the run passes) and `ego` (the run's metrics).
+/// `forecast` and `terminal_cost` (names as in `simulate`) override the preset's.
 #[pyfunction]
-#[pyo3(signature = (vehicle, scenario, planner, *, horizon=5.0, preset=None))]
+#[pyo3(signature = (vehicle, scenario, planner, *, horizon=5.0, preset=None, forecast=None, terminal_cost=None))]
 pub fn run_safety_scenario<'py>(
     py: Python<'py>,
     vehicle: PyRef<'py, PyVehicle>,
@@ -31,6 +32,8 @@ pub fn run_safety_scenario<'py>(
     planner: &Bound<'py, PyAny>,
     horizon: f64,
     preset: Option<String>,
+    forecast: Option<String>,
+    terminal_cost: Option<String>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let library = safety_scenarios();
     let Some(sc) = library.iter().find(|s| s.name == scenario) else {
@@ -39,7 +42,15 @@ pub fn run_safety_scenario<'py>(
     };
     let mut planner = AnyPlanner::from_py(planner)?;
     let preset_name = preset.unwrap_or_else(|| default_preset(&planner.name(), false).to_string());
-    let controller = self::preset(&preset_name).map_err(to_py)?;
+    let mut controller = self::preset(&preset_name).map_err(to_py)?;
+    if let Some(f) = forecast {
+        controller.forecast = f.parse().map_err(to_py)?;
+    }
+    if let Some(c) = terminal_cost {
+        controller.terminal_cost = eco_core::terminal_cost::parse_terminal_cost(&c).map_err(to_py)?;
+    }
+    let (forecast_label, cost_label) =
+        (controller.forecast.label(), eco_core::terminal_cost::terminal_cost_label(&controller.terminal_cost));
     let config = SimConfig { horizon, d_init: sc.d_init, controller, ..Default::default() };
     let v = vehicle.inner.clone();
     let (stop, signal) = python_interrupt();
@@ -61,6 +72,8 @@ pub fn run_safety_scenario<'py>(
     out.set_item("planner", &run.planner)?;
     out.set_item("preset", &preset_name)?;
     out.set_item("horizon_s", horizon)?;
+    out.set_item("forecast", forecast_label)?;
+    out.set_item("terminal_cost", cost_label)?;
     out.set_item("failures", sc.failures(&run))?;
     out.set_item("ego", to_py_value(py, serde_json::to_value(&run.ego))?)?;
     Ok(out)

@@ -6,6 +6,8 @@ import argparse
 import json
 import sys
 
+from ecotraj.cli._common import FORECAST_HELP, TERMINAL_COST_HELP
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -20,6 +22,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--vehicle", default="truck", metavar="{sedan,truck}|PATH.json", help="vehicle (default: truck)")
     p.add_argument("--horizon", type=float, default=5.0, metavar="S", help="planning horizon (s) (default: 5)")
     p.add_argument("--preset", metavar="NAME", help="settings preset (default: the planner's own)")
+    p.add_argument("--forecast", metavar="NAME", help=FORECAST_HELP)
+    p.add_argument("--terminal-cost", dest="terminal_cost", metavar="NAME", help=TERMINAL_COST_HELP)
     p.add_argument("--scenario", metavar="NAME,..", help="scenarios to run (default: all; see --list)")
     p.add_argument("--list", action="store_true", help="print the scenarios' names and exit")
     p.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
@@ -34,10 +38,13 @@ def run(args: argparse.Namespace) -> int:
         sys.stdout.write("\n".join(scenario_names()) + "\n")
         return 0
     names = None if args.scenario is None else [s.strip() for s in args.scenario.split(",") if s.strip()]
-    runs = check_safety(args.planner, args.vehicle, args.horizon, preset=args.preset, scenarios=names)
+    runs = check_safety(args.planner, args.vehicle, args.horizon, preset=args.preset, scenarios=names,
+                        forecast=args.forecast, terminal_cost=args.terminal_cost)
     passed = all(not r["failures"] for r in runs)
     if args.json:
-        out = {"planner": args.planner, "vehicle": args.vehicle, "horizon_s": args.horizon, "passed": passed, "runs": runs}
+        out = {"planner": args.planner, "vehicle": args.vehicle, "horizon_s": args.horizon,
+               "forecast": runs[0]["forecast"] if runs else args.forecast,
+               "terminal_cost": runs[0]["terminal_cost"] if runs else args.terminal_cost, "passed": passed, "runs": runs}
         sys.stdout.write(json.dumps(_json_safe(out), allow_nan=False) + "\n")
         return 0 if passed else 1
     for r in runs:
