@@ -83,6 +83,9 @@ def test_bad_terminal_costs_are_typed_errors_and_a_run_records_its_cost():
     with pytest.raises(ValueError, match="terminal_cost"):
         evaluate_trajectory(dict(_problems()[0], terminal_cost={"kind": "energy-credit"}),
                             {k: np.zeros(50) for k in "svaub"})
+    # The SQP's horizon model has no terminal cost yet (the NLP's has): refused, not ignored.
+    with pytest.raises(ecotraj.EcoError, match="sqp planner does not model a terminal cost"):
+        ecotraj.simulate("truck", "HWFET", "flat", planner="sqp", start=12, end=14, terminal_cost="energy-credit")
     # The QP (no fuel in its objective) does not model an end-speed cost: refused, not ignored.
     with pytest.raises(ecotraj.EcoError, match="qp planner has no terminal cost"):
         ecotraj.simulate("truck", "HWFET", "flat", planner="qp", start=12, end=14, terminal_cost="end-speed:1")
