@@ -80,13 +80,15 @@ def test_a_candidate_forecast_and_terminal_cost_are_checked_as_given():
     name = "comfort-brake-from-30"
     assert name in scenario_names()
     (seen,) = check_safety("sqp", "truck", 5.0, scenarios=[name], forecast="preview")
-    (blind,) = check_safety("sqp", "truck", 5.0, scenarios=[name], forecast="constant-speed",
-                            terminal_cost="energy-credit:0.5")
+    (blind,) = check_safety("sqp", "truck", 5.0, scenarios=[name], forecast="constant-speed", terminal_cost="none")
     assert (seen["forecast"], seen["terminal_cost"]) == ("preview", "none")
-    assert (blind["forecast"], blind["terminal_cost"]) == ("constant-speed", "energy-credit:0.5")
+    assert (blind["forecast"], blind["terminal_cost"]) == ("constant-speed", "none")
     assert seen["ego"]["max_decel_m_s2"] < blind["ego"]["max_decel_m_s2"] - 1e-3, (seen["ego"], blind["ego"])
     (default,) = check_safety("sqp", "truck", 5.0, scenarios=[name])
     assert default["forecast"] == "constant-acceleration"
+    # The terminal cost reaches the planner: the SQP, which does not model one yet, refuses it.
+    with pytest.raises(ecotraj.InvalidParameterError, match="terminal_cost"):
+        check_safety("sqp", scenarios=[name], terminal_cost="energy-credit:0.5")
     with pytest.raises(ecotraj.UnknownNameError, match="forecast"):
         check_safety("sqp", scenarios=[name], forecast="crystal-ball")
     with pytest.raises(ecotraj.InvalidParameterError, match="forecast"):
