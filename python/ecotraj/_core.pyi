@@ -15,6 +15,7 @@ __all__ = [
     "DataError",
     "default_preset",
     "forecast_label",
+    "terminal_cost_label",
     "EcoError",
     "fit_fuel_model",
     "fit_motor_loss",
@@ -224,6 +225,7 @@ def simulate(
     record_problems_every: int = 0,
     progress: Optional[Callable[[int, int], Any]] = None,
     forecast: Optional[str] = None,
+    terminal_cost: Optional[str] = None,
 ) -> dict[str, Any]:
     """Runs one closed loop; returns ``{"summary", "trajectory", "problems"}``."""
 
@@ -253,6 +255,7 @@ def optimum(
 def preset_settings(name: str) -> dict[str, Any]: ...
 def default_preset(planner: str, paper: bool = False) -> str: ...
 def forecast_label(name: str) -> str: ...
+def terminal_cost_label(name: str) -> str: ...
 def preset_names() -> list[str]: ...
 def planner_names() -> list[str]: ...
 def solve_horizon(planner: str, problem: Mapping[str, Any]) -> dict[str, Any]: ...
@@ -260,7 +263,14 @@ def solve_horizon(planner: str, problem: Mapping[str, Any]) -> dict[str, Any]: .
 # The safety scenario library (crates/eco-py/src/safety.rs; front end ecotraj.safety).
 def safety_scenario_names() -> list[str]: ...
 def run_safety_scenario(
-    vehicle: Vehicle, scenario: str, planner: Any, *, horizon: float = 5.0, preset: Optional[str] = None
+    vehicle: Vehicle,
+    scenario: str,
+    planner: Any,
+    *,
+    horizon: float = 5.0,
+    preset: Optional[str] = None,
+    forecast: Optional[str] = None,
+    terminal_cost: Optional[str] = None,
 ) -> dict[str, Any]: ...
 
 # The planner handle for host loops (crates/eco-py/src/handle.rs).

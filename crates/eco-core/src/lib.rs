@@ -34,6 +34,7 @@ mod solver;
 pub mod sparse;
 pub mod supervisor;
 mod table;
+pub mod terminal_cost;
 pub mod vehicle;
 
 pub use cycle::{Cycle, LeaderTrace};
@@ -54,4 +55,5 @@ pub use settings::ControllerSettings;
 pub use simulate::{simulate, simulate_interruptible, simulate_observed, SimConfig, SimResult, Trajectory};
 pub use sparse::ClarabelSettings;
 pub use supervisor::{Command, Supervisor};
+pub use terminal_cost::TerminalCost;
 pub use vehicle::Vehicle;

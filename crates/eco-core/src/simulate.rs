@@ -307,6 +307,7 @@ pub fn simulate_interruptible(
         vehicle: model,
         jerk_max: ctl.plan_jerk_max(),
         terminal: ctl.terminal,
+        terminal_cost: ctl.terminal_cost,
     };
     let mut plan = Plan::with_stages(n);
     // The emergency mode and the fallback plan (the last usable one also predicts the grade).
