@@ -381,12 +381,18 @@ fn other_controller_settings() {
     let mut cfg = short_config();
     cfg.controller.band.time_headway = -1.5;
     assert_param_error(sim(&Vehicle::truck(), &cfg).unwrap_err(), "time_headway", &[">= 0"]);
+    let mut cfg = short_config();
+    cfg.controller.band.penalty_below = 0.0;
+    assert_param_error(sim(&Vehicle::truck(), &cfg).unwrap_err(), "penalty_below", &["> 0"]);
+    let mut cfg = short_config();
+    cfg.controller.band.penalty_above = f64::NAN;
+    assert_param_error(sim(&Vehicle::truck(), &cfg).unwrap_err(), "penalty_above", &["> 0"]);
 }
 
 #[test]
 fn planner_settings() {
-    let s = QpSettings { penalty_below: 0.0, ..Default::default() };
-    assert_param_error(QpPlanner::new(s).err().unwrap(), "penalty_below", &["> 0"]);
+    let s = QpSettings { violation_tolerance: 0.0, ..Default::default() };
+    assert_param_error(QpPlanner::new(s).err().unwrap(), "violation_tolerance", &["> 0"]);
 }
 
 #[test]

@@ -30,8 +30,9 @@ The jerk rows and the terminal safe-stopping condition are the Rust planners' (e
 ``jerk_max`` and ``leader_decel`` (None: the paper's problem without them). With a jerk limit
 the acceleration bounds widen to what the limit allows from a_prev, as in the Rust planners.
 
-The gap penalties are the Rust planners' (QP and SQP): 1e4 per metre below d_min (safety)
-and 1e3 per metre above d_max (consistency; 1e2 let the fuel term buy lag beyond d_max).
+The gap penalties are the problem dict's ``penalty_below`` and ``penalty_above`` (eco-core's
+``GapBand``, the Rust planners' too); a dict without them gets eco-core's defaults
+(:func:`default_penalties`).
 
 Variables are stored stage-wise, states first: stage i holds S_i, V_i, then A_i, U_i, B_i and,
 for i >= 1, sl_i, su_i; the constraints come stage by stage, the two kinematic rows of stage i
@@ -68,22 +69,18 @@ import numpy as np
 __all__ = [
     "CONFIGS",
     "NlpPlanner",
-    "PENALTY_ABOVE",
-    "PENALTY_BELOW",
     "REFERENCE_SOLVER_OPTIONS",
     "REFERENCE_TOL",
+    "default_penalties",
     "evaluate_trajectory",
     "fatrop_available",
     "protocol_problem",
     "record_solutions",
     "reference_planner",
+    "resistance",
     "validate_problem",
 ]
 
-#: L1 penalty per metre below d_min (the safety side), shared by all planners.
-PENALTY_BELOW = 1e4
-#: L1 penalty per metre above d_max (the consistency side), shared by all planners.
-PENALTY_ABOVE = 1e3
 #: The slacks are solved as sl' = _SL_SCALE * sl and su' = _SU_SCALE * su, so that with the
 #: default penalties no objective gradient exceeds 100 (IPOPT then does not rescale the
 #: objective, and its tolerance means what it says).
@@ -102,6 +99,8 @@ _SCALAR_KEYS = (
 _ARRAY_KEYS = ("leader_s", "leader_v", "grade")
 #: Optional keys: a number, or None / absent for the paper's problem.
 _OPTIONAL_KEYS = ("jerk_max", "leader_decel")
+#: The band's penalties: a positive number, or None / absent for eco-core's default.
+_PENALTY_KEYS = ("penalty_below", "penalty_above")
 
 # Parameter vector layout: scalars first, then leader_s - s0, leader_v, grade (N each).
 _P_SCALARS = (
@@ -178,6 +177,17 @@ def validate_problem(problem: Mapping[str, Any]) -> dict:
             if not (math.isfinite(opt) and opt > 0):
                 raise ValueError(f"problem['{k}'] must be a positive number or None, got {opt}")
         out[k] = opt
+    for k, default in zip(_PENALTY_KEYS, default_penalties()):
+        pen = problem.get(k)
+        if pen is None:
+            pen = default
+        try:
+            pen = float(pen)
+        except (TypeError, ValueError):
+            raise ValueError(f"problem['{k}'] must be a number or None, got {problem[k]!r}") from None
+        if not (math.isfinite(pen) and pen > 0):
+            raise ValueError(f"problem['{k}'] must be a positive number or None, got {pen}")
+        out[k] = pen
     checks = [
         (out["dt"] > 0, "dt must be positive"),
         (out["v0"] >= 0, "v0 must be >= 0"),
@@ -196,6 +206,22 @@ def validate_problem(problem: Mapping[str, Any]) -> dict:
     return out
 
 
+def default_penalties() -> tuple[float, float]:
+    """eco-core's default gap penalties per metre (below d_min, above d_max): the ones every
+    problem of a Rust closed loop carries unless its settings change them."""
+    from ecotraj import _core
+
+    s = _core.preset_settings("sqp")
+    return float(s["penalty_below"]), float(s["penalty_above"])
+
+
+def resistance(k: Mapping[str, Any], v: Any, grade: Any, cos: Callable = np.cos, sin: Callable = np.sin) -> Any:
+    """The resistance R(v, grade) = k1 v^2 + k2 cos(grade) + k3 sin(grade) (m/s^2), as eco-core's
+    ``VehicleModel::resistance``; ``k`` holds ``k1``, ``k2``, ``k3`` (numbers or CasADi
+    symbols), ``cos`` and ``sin`` are numpy's or CasADi's."""
+    return k["k1"] * v * v + k["k2"] * cos(grade) + k["k3"] * sin(grade)
+
+
 def fatrop_available() -> bool:
     """Whether the installed CasADi ships the fatrop NLP solver."""
     try:
@@ -208,11 +234,6 @@ def fatrop_available() -> bool:
 # ---------------------------------------------------------------------------------------------
 # Pure-numpy evaluation of a trajectory
 # ---------------------------------------------------------------------------------------------
-
-
-def _resistance(p: Mapping[str, Any], v: np.ndarray) -> np.ndarray:
-    g = np.asarray(p["grade"], dtype=float)
-    return p["k1"] * v * v + p["k2"] * np.cos(g) + p["k3"] * np.sin(g)
 
 
 def _fuel(p: Mapping[str, Any], v: np.ndarray, u: np.ndarray):
@@ -228,8 +249,6 @@ def evaluate_trajectory(
     problem: Mapping[str, Any],
     traj: Mapping[str, Any],
     *,
-    penalty_below: float = PENALTY_BELOW,
-    penalty_above: float = PENALTY_ABOVE,
     active_tol: float = 1e-5,
 ) -> dict:
     """Measures a trajectory (dict of arrays ``s, v, a, u, b``) against a problem dict.
@@ -237,7 +256,8 @@ def evaluate_trajectory(
     Returns a dict of floats:
 
     - ``objective``: the horizon objective of DESIGN.md (no penalty), as the Rust planners
-      report it; ``penalty``: the L1 gap penalty of the implied slacks; ``total`` their sum.
+      report it; ``penalty``: the L1 gap penalty of the implied slacks (the problem's
+      penalties); ``total`` their sum.
     - ``initial_violation``: |S_0 - s0| + |V_0 - v0|; ``dynamics_violation``: worst residual of
       the kinematics and of A = U - B - R; ``bound_violation``: worst bound excess.
     - ``gap_violation`` / ``gap_excess``: worst metres below d_min / above d_max (stages >= 1).
@@ -266,11 +286,12 @@ def evaluate_trajectory(
     below = np.maximum(p["d_min"] - term, 0.0)
     above = np.maximum(term - p["d_max"], 0.0)
     below[0] = above[0] = 0.0
+    penalty_below, penalty_above = p["penalty_below"], p["penalty_above"]
     penalty = float(penalty_below * below.sum() + penalty_above * above.sum())
 
     res_s = s[1:] - (s[:-1] + v[:-1] * dt + 0.5 * a[:-1] * dt * dt)
     res_v = v[1:] - (v[:-1] + a[:-1] * dt)
-    res_d = a - (u - b - _resistance(p, v))
+    res_d = a - (u - b - resistance(p, v, p["grade"]))
     dyn = float(max(np.max(np.abs(res_s)), np.max(np.abs(res_v)), np.max(np.abs(res_d))))
     bnd = float(
         max(
@@ -479,8 +500,7 @@ def _build_nlp(n: int, jerk: bool = False, terminal: bool = False):
             o1 = lay.off(i + 1)
             g.append(x[o1] - (S + V * dt + 0.5 * dt * dt * A))
             g.append(x[o1 + 1] - (V + A * dt))
-        resist = P["k1"] * V * V + P["k2"] * ca.cos(gr[i]) + P["k3"] * ca.sin(gr[i])
-        g.append(A - U + B + resist)
+        g.append(A - U + B + resistance(P, V, gr[i], ca.cos, ca.sin))
         if i > 0:
             SLs, SUs = x[o + 5], x[o + 6]
             obj += P["penalty_below"] / _SL_SCALE * SLs + P["penalty_above"] / _SU_SCALE * SUs
@@ -578,9 +598,9 @@ class NlpPlanner:
         Pass the shifted multipliers too; default: True for ``tuned`` and ``fatrop``.
     solver_options:
         Extra options for the solver (IPOPT's or fatrop's own names), applied last.
-    penalty_below, penalty_above, violation_tolerance:
-        The L1 gap penalties (1e4, 1e3 per metre, as the Rust planners') and the slack above
-        which a plan is ``infeasible_softened`` (1e-6 m).
+    violation_tolerance:
+        The slack above which a plan is ``infeasible_softened`` (1e-6 m). The gap penalties
+        are the problem's (``penalty_below``, ``penalty_above``).
     name:
         Defaults to ``"nlp"`` for ``tuned``, ``"nlp-paper"``, ``"nlp-fatrop"``.
     """
@@ -597,8 +617,6 @@ class NlpPlanner:
         warm_start: bool = True,
         dual_warm_start: bool | None = None,
         solver_options: Mapping[str, Any] | None = None,
-        penalty_below: float = PENALTY_BELOW,
-        penalty_above: float = PENALTY_ABOVE,
         violation_tolerance: float = 1e-6,
         name: str | None = None,
     ) -> None:
@@ -625,10 +643,9 @@ class NlpPlanner:
             raise ValueError(f"linear_solver must be a solver name, got {linear_solver!r}")
         if isinstance(print_level, bool) or not isinstance(print_level, int) or not 0 <= print_level <= 12:
             raise ValueError(f"print_level must be an int in 0..12, got {print_level!r}")
-        for label, val in (("penalty_below", penalty_below), ("penalty_above", penalty_above),
-                           ("violation_tolerance", violation_tolerance)):
-            if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
-                raise ValueError(f"{label} must be a positive number, got {val!r}")
+        val = violation_tolerance
+        if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
+            raise ValueError(f"violation_tolerance must be a positive number, got {val!r}")
         self.config = config
         self.solver = solver
         self.tol = float(tol)
@@ -638,8 +655,6 @@ class NlpPlanner:
         self.warm_start = bool(warm_start)
         self.dual_warm_start = (config != "paper") if dual_warm_start is None else bool(dual_warm_start)
         self.solver_options = dict(solver_options or {})
-        self.penalty_below = float(penalty_below)
-        self.penalty_above = float(penalty_above)
         self.violation_tolerance = float(violation_tolerance)
         if name is None:
             name = {"tuned": "nlp", "paper": "nlp-paper", "fatrop": "nlp-fatrop"}[config]
@@ -797,7 +812,7 @@ class NlpPlanner:
             "dt": p["dt"], "time_headway": p["time_headway"], "w1": p["w1"], "w2": p["w2"], "w3": p["w3"],
             "k1": p["k1"], "k2": p["k2"], "k3": p["k3"],
             "o0": o[0], "o1": o[1], "o2": o[2], "o3": o[3], "o4": o[4], "c0": c[0], "c1": c[1], "c2": c[2],
-            "penalty_below": self.penalty_below, "penalty_above": self.penalty_above,
+            "penalty_below": p["penalty_below"], "penalty_above": p["penalty_above"],
             "stop_decel": -p["a_min"], "stop_jerk": p["jerk_max"] or 0.0,
             "terminal_bound": _terminal_bound(p) - p["s0"] if p["leader_decel"] is not None else 0.0,
         }
@@ -836,7 +851,7 @@ class NlpPlanner:
         x = np.zeros(lay.nx)
         v = np.full(n, p["v0"])
         s = p["v0"] * p["dt"] * np.arange(n)
-        r = p["k1"] * v * v + p["k2"] * np.cos(p["grade"]) + p["k3"] * np.sin(p["grade"])
+        r = resistance(p, v, p["grade"])
         x[idx["S"]] = s
         x[idx["V"]] = v
         x[idx["A"]] = 0.0
@@ -924,7 +939,7 @@ class NlpPlanner:
             terminal = max(s[-1] + stop - _terminal_bound(p), 0.0)
         return {
             "objective": objective,
-            "penalty": float(self.penalty_below * below.sum() + self.penalty_above * above.sum()),
+            "penalty": float(p["penalty_below"] * below.sum() + p["penalty_above"] * above.sum()),
             "gap_violation": float(below.max(initial=0.0)),
             "gap_excess": float(above.max(initial=0.0)),
             "terminal_violation": terminal,
@@ -983,6 +998,7 @@ def protocol_problem(problem: Mapping[str, Any]) -> dict:
         "dt": problem["dt"], "s0": problem["s0"], "v0": problem["v0"], "a_prev": problem["a_prev"],
         "w1": w["w1"], "w2": w["w2"], "w3": w["w3"],
         "d_min": band["d_min"], "d_max": band["d_max"], "time_headway": band["time_headway"],
+        "penalty_below": band.get("penalty_below"), "penalty_above": band.get("penalty_above"),
         "a_min": problem["a_min"], "a_max": problem["a_max"],
         "k1": veh["k1"], "k2": veh["k2"], "k3": veh["k3"],
         "v_max": veh["v_max"], "u_max": veh["u_max"], "b_max": veh["b_max"],
@@ -1023,8 +1039,8 @@ def record_solutions(problems_path: str, out_path: str, *,
                    "options": dict(REFERENCE_SOLVER_OPTIONS), "linear_solver": planner.linear_solver,
                    "casadi": ca.__version__,  # type: ignore[attr-defined]  # set at import, unknown to the stubs
                    "warm_start": False},
-        "penalty_below": planner.penalty_below,
-        "penalty_above": planner.penalty_above,
+        "penalty_below": default_penalties()[0],
+        "penalty_above": default_penalties()[1],
         "count": len(entries),
     }
     lines = []

@@ -23,6 +23,7 @@ import numpy as np
 
 from ecotraj import _core
 from ecotraj._core import InvalidParameterError
+from ecotraj.nlp import resistance
 from ecotraj.simulation import _json_safe, load_cycle, load_road, load_vehicle
 
 #: The summary's keys in the documented order (extra keys follow).
@@ -150,7 +151,6 @@ def solve_ipopt(problem: Mapping[str, Any], start: Optional[Mapping[str, np.ndar
     p = problem
     K = len(p["leader_s"])
     dt, veh, band = p["dt"], p["vehicle"], p["band"]
-    k1, k2, k3 = veh["k1"], veh["k2"], veh["k3"]
     o, c, idle = veh["fuel"]["o"], veh["fuel"]["c"], veh["fuel"]["idle_rate"]
     fuel_obj = p["objective"] == "fuel"
     Vx, B, Sx = ca.SX.sym("V", K), ca.SX.sym("B", K), ca.SX.sym("S", K - 1)
@@ -160,7 +160,7 @@ def solve_ipopt(problem: Mapping[str, Any], start: Optional[Mapping[str, np.ndar
     v = V[:K]
     A = (V[1:] - V[:K]) / dt
     th = _grade(p["road"], S)
-    U = A + B + k1 * v**2 + k2 * ca.cos(th) + k3 * ca.sin(th)
+    U = A + B + resistance(veh, v, th, ca.cos, ca.sin)
     F = o[0] + v * (o[1] + v * (o[2] + v * (o[3] + v * o[4]))) + (c[0] + v * (c[1] + v * c[2])) * U
     if fuel_obj:
         f = ca.sum1(F + R) * dt + p["regularisation"] * ca.sum1(A**2 + B**2)
@@ -171,7 +171,7 @@ def solve_ipopt(problem: Mapping[str, Any], start: Optional[Mapping[str, np.ndar
     # IPOPT must not relax the slacks' bounds (its default 1e-8 a slack, times the penalty at
     # every state, took 0.07 ml off a minute's objective).
     Lo, Hi = ca.SX.sym("sigma_below", K - 1), ca.SX.sym("sigma_above", K - 1)
-    f = f + p["penalty_below"] * ca.sum1(Lo) + p["penalty_above"] * ca.sum1(Hi)
+    f = f + band["penalty_below"] * ca.sum1(Lo) + band["penalty_above"] * ca.sum1(Hi)
     jdt = p["jerk_max"] * dt
     jerk = A - ca.vertcat(p["a_prev"], A[: K - 1])
     sl = np.asarray(p["leader_s"])

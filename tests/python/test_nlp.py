@@ -311,21 +311,36 @@ def test_missing_field_and_bad_options_raise_value_error():
         nlp.NlpPlanner(solver="snopt")
 
 
-def test_gap_penalties_are_the_rust_planners():
-    """1e4 per metre below d_min, 1e3 above d_max (the Rust QP and SQP): with 1e2 the fuel term
-    buys lag beyond d_max when the leader pulls away; with 1e3 the band's upper side holds."""
-    assert (nlp.PENALTY_BELOW, nlp.PENALTY_ABOVE) == (1e4, 1e3)
-    pl = nlp.NlpPlanner("tuned")
-    assert (pl.penalty_below, pl.penalty_above) == (1e4, 1e3)
+def test_gap_penalties_are_the_problems():
+    """The problem's penalties, by default eco-core's 1e4 per metre below d_min and 1e3 above
+    d_max (DESIGN.md): with 1e2 above, the fuel term buys lag beyond d_max when the leader pulls
+    away; with 1e3 the band's upper side holds."""
+    assert nlp.default_penalties() == (1e4, 1e3)
+    assert nlp.validate_problem(make_problem())["penalty_above"] == 1e3
     p = make_problem("truck", "steep", v0=15.0, gap=105.0, leader_acc=1.0)
     hard = nlp.NlpPlanner("tuned").plan(p)
     assert hard["status"] == "converged"
     assert hard["gap_excess"] <= 1e-9 and hard["penalty"] <= 1e-6  # tuned: no bound relaxation
     term = p["leader_s"][1:] - (hard["s"][1:] + 1.5 * hard["v"][1:])
     assert term.max() > p["d_max"] - 1e-3  # the upper side binds
-    cheap = nlp.NlpPlanner("tuned", penalty_above=1e2).plan(p)
+    cheap = nlp.NlpPlanner("tuned").plan({**p, "penalty_above": 1e2})
     assert cheap["status"] == "infeasible_softened" and cheap["gap_excess"] > 0.1
     assert cheap["objective"] < hard["objective"]  # the lag was bought with fuel
+
+
+def test_the_problem_dict_carries_the_penalties_to_every_planner():
+    """A Rust problem dict holds the band's penalties (eco-core's defaults), and the Rust side
+    reads them back from a dict: a penalty out of range is refused naming it, by the Rust
+    planners as by the NLP."""
+    _core = pytest.importorskip("ecotraj._core")
+    rust_problem = _core.horizon_problem(100.0, 15.0, leader=(160.0, 12.0, 0.0))
+    assert (rust_problem["penalty_below"], rust_problem["penalty_above"]) == nlp.default_penalties()
+    p = make_problem()
+    for key in ("penalty_below", "penalty_above"):
+        with pytest.raises(_core.InvalidParameterError, match=key):
+            _core.solve_horizon("sqp", {**p, key: -1.0})
+        with pytest.raises(ValueError, match=key):
+            nlp.NlpPlanner("tuned").plan({**p, key: 0.0})
 
 
 def test_bound_relaxation_is_not_softening():

@@ -274,7 +274,7 @@ enum EcoStatus eco_problem_default(struct EcoProblem *problem);
 
 /*
  Creates a planner: `name` "qp" or "sqp"; `settings_json` NULL for the defaults, or a JSON
- object of the settings to change (e.g. `{"penalty_below": 2e4}`; the names are those of
+ object of the settings to change (e.g. `{"violation_tolerance": 1e-5}`; the names are those of
  eco-core's `QpSettings` and `SqpSettings`). On success `*out` is the new planner.
 
  # Safety

@@ -306,7 +306,7 @@ unsafe fn to_horizon_problem(p: &EcoProblem) -> Result<HorizonProblem, Failure> 
         leader_v: array(p.leader_v, "problem.leader_v")?,
         grade: array(p.grade, "problem.grade")?,
         weights: Weights { w1: p.w1, w2: p.w2, w3: p.w3 },
-        band: GapBand { d_min: p.d_min, d_max: p.d_max, time_headway: p.time_headway },
+        band: GapBand::new(p.d_min, p.d_max, p.time_headway),
         a_min: p.a_min,
         a_max: p.a_max,
         vehicle: VehicleModel {
@@ -386,7 +386,7 @@ pub unsafe extern "C" fn eco_problem_default(problem: *mut EcoProblem) -> EcoSta
 }
 
 /// Creates a planner: `name` "qp" or "sqp"; `settings_json` NULL for the defaults, or a JSON
-/// object of the settings to change (e.g. `{"penalty_below": 2e4}`; the names are those of
+/// object of the settings to change (e.g. `{"violation_tolerance": 1e-5}`; the names are those of
 /// eco-core's `QpSettings` and `SqpSettings`). On success `*out` is the new planner.
 ///
 /// # Safety

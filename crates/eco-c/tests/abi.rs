@@ -132,18 +132,18 @@ fn plans_through_the_c_interface_equal_the_rust_planners() {
 
 #[test]
 fn settings_are_json_over_the_defaults_and_checked() {
-    let (status, planner) = new_planner("qp", Some(r#"{"penalty_below": 2e4, "clarabel": {"max_iter": 50}}"#));
+    let (status, planner) = new_planner("qp", Some(r#"{"violation_tolerance": 1e-5, "clarabel": {"max_iter": 50}}"#));
     assert_eq!(status, EcoStatus::Ok, "{}", last_error());
     unsafe { eco_planner_free(planner) };
-    let (status, _) = new_planner("qp", Some(r#"{"penalty_belwo": 1}"#));
+    let (status, _) = new_planner("qp", Some(r#"{"violation_tolerence": 1}"#));
     assert_eq!(status, EcoStatus::UnknownName);
-    assert!(last_error().contains("unknown setting `penalty_belwo` of planner `qp`"), "{}", last_error());
+    assert!(last_error().contains("unknown setting `violation_tolerence` of planner `qp`"), "{}", last_error());
     let (status, _) = new_planner("sqp", Some("{not json"));
     assert_eq!(status, EcoStatus::InvalidSettings);
     assert!(last_error().contains("not valid JSON"), "{}", last_error());
-    let (status, _) = new_planner("qp", Some(r#"{"penalty_below": -1}"#));
+    let (status, _) = new_planner("qp", Some(r#"{"violation_tolerance": -1}"#));
     assert_eq!(status, EcoStatus::InvalidParameter);
-    assert!(last_error().contains("penalty_below"), "{}", last_error());
+    assert!(last_error().contains("violation_tolerance"), "{}", last_error());
 }
 
 #[test]

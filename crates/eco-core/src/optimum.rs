@@ -18,7 +18,7 @@
 //! planners' own objective over the window.
 //!
 //! The gap band is softened as the planners soften it: slacks below d_min and above d_max
-//! under the planners' exact L1 penalties (`SqpSettings::penalty_below`, `penalty_above`, per
+//! under the planners' exact L1 penalties (`GapBand::penalty_below`, `penalty_above`, per
 //! metre and state), so that the hard optimum comes back whenever one exists and every window
 //! has a bound, also where no trajectory can keep the band (a leader faster than v_max pulls
 //! away beyond d_max). The slacks are reported (`band_below_m`, `band_above_m`).
@@ -166,7 +166,7 @@ pub struct WindowProblem {
     pub leader_s: Vec<f64>,
     /// The leader's speed at each state (m/s).
     pub leader_v: Vec<f64>,
-    /// The gap band, hard at every state k = 1..K-1.
+    /// The gap band at every state k = 1..K-1, softened under its penalties (the planners').
     pub band: GapBand,
     /// Apparent-acceleration floor (m/s^2).
     pub a_min: f64,
@@ -185,11 +185,6 @@ pub struct WindowProblem {
     /// With the fuel objective, the weight of sum (A_k^2 + B_k^2) added to it (ml per
     /// (m/s^2)^2); see [`OptimumSettings::regularisation`].
     pub regularisation: f64,
-    /// The exact L1 penalties of the softened band, per metre below d_min and above d_max
-    /// at each state (the planners': [`SqpSettings::penalty_below`], `penalty_above`).
-    pub penalty_below: f64,
-    /// See `penalty_below` (per metre above d_max).
-    pub penalty_above: f64,
 }
 
 impl WindowProblem {
@@ -199,8 +194,8 @@ impl WindowProblem {
     }
 
     /// The problem of a window of `cycle` with the closed loop's conventions of `config`
-    /// (dt, window, d_init, comfort limits, band, weights) and the objective, regularisation
-    /// and band penalties of `settings`, and the grid index of its start.
+    /// (dt, window, d_init, comfort limits, band, weights) and the objective and regularisation
+    /// of `settings`, and the grid index of its start.
     pub fn new(
         vehicle: &Vehicle,
         road: &Road,
@@ -249,8 +244,6 @@ impl WindowProblem {
                 road: road.clone(),
                 objective,
                 regularisation: if objective == OptimumObjective::Fuel { regularisation } else { 0.0 },
-                penalty_below: settings.sqp.penalty_below,
-                penalty_above: settings.sqp.penalty_above,
             },
             leader,
             i0,
@@ -395,7 +388,7 @@ pub fn optimum_from_interruptible(
     };
     let lay = ws.model.lay;
     let max_violation = violation_inf(lay.eq_rows(), ws.core.values(), ws.core.upper());
-    let objective_value = ws.model.objective(&p, &settings.sqp, &ws.core.x, false);
+    let objective_value = ws.model.objective(&p, &ws.core.x, false);
     let regularisation_ml = p.regularisation * ws.model.stages.iter().map(|e| e.a * e.a + e.b * e.b).sum::<f64>();
     let (below, above): (Vec<f64>, Vec<f64>) = (1..k).map(|i| (ws.core.x[lay.sl(i)], ws.core.x[lay.su(i)])).unzip();
     let worst = |x: &[f64]| x.iter().fold(0.0f64, |m, &y| m.max(y));
@@ -689,8 +682,8 @@ impl WindowSolver {
         let z = &mut self.core.z;
         z.iter_mut().for_each(|z| *z = 0.0);
         for i in 1..n {
-            z[lay.row(i, lay.stage_rows().sl_lo())] = p.penalty_below;
-            z[lay.row(i, lay.stage_rows().su_lo())] = p.penalty_above;
+            z[lay.row(i, lay.stage_rows().sl_lo())] = p.band.penalty_below;
+            z[lay.row(i, lay.stage_rows().su_lo())] = p.band.penalty_above;
         }
         if lay.epi {
             // r at the floor's top-up, and the multipliers r's stationarity implies (dt on
@@ -911,15 +904,13 @@ impl SqpModel for WindowModel {
             let b = x[lay.b(i)];
             let a = (v_next - v) / p.dt;
             let theta = p.road.grade(s);
-            let (sin, cos) = theta.sin_cos();
-            let u = a + b + vm.k1 * v * v + vm.k2 * cos + vm.k3 * sin;
+            let u = a + b + vm.resistance(v, theta);
             let (u_s, u_ss) = if i == 0 {
                 (0.0, 0.0)
             } else {
-                // R_theta = k3 cos - k2 sin, R_theta_theta = -(k2 cos + k3 sin).
                 let (d1, d2) = (p.road.grade_derivative(s), p.road.grade_second_derivative(s));
-                let r1 = vm.k3 * cos - vm.k2 * sin;
-                (r1 * d1, -(vm.k2 * cos + vm.k3 * sin) * d1 * d1 + r1 * d2)
+                let (r1, r2) = vm.resistance_grade_derivatives(theta);
+                (r1 * d1, r2 * d1 * d1 + r1 * d2)
             };
             let g = fuel.gradient(v, u);
             let h = fuel.hessian(v, u);
@@ -928,7 +919,7 @@ impl SqpModel for WindowModel {
         }
     }
 
-    fn objective(&self, p: &WindowProblem, _st: &SqpSettings, x: &[f64], trial: bool) -> f64 {
+    fn objective(&self, p: &WindowProblem, x: &[f64], trial: bool) -> f64 {
         let lay = self.lay;
         let e = if trial { &self.stages_trial } else { &self.stages };
         let w = objective_weights(p);
@@ -941,7 +932,7 @@ impl SqpModel for WindowModel {
                 f += p.dt * x[lay.r(i)];
             }
             if i > 0 {
-                f += stage_rows::band_penalty(lay, (p.penalty_below, p.penalty_above), x, i);
+                f += stage_rows::band_penalty(lay, p.band.penalties(), x, i);
             }
         }
         f
@@ -960,7 +951,7 @@ impl SqpModel for WindowModel {
         }
     }
 
-    fn gradient(&self, p: &WindowProblem, _st: &SqpSettings, _x: &[f64], g: &mut [f64]) {
+    fn gradient(&self, p: &WindowProblem, _x: &[f64], g: &mut [f64]) {
         let lay = self.lay;
         g.iter_mut().for_each(|x| *x = 0.0);
         let w = objective_weights(p);
@@ -969,7 +960,7 @@ impl SqpModel for WindowModel {
                 g[lay.r(i)] = p.dt;
             }
         }
-        stage_rows::band_penalty_gradient(lay, (p.penalty_below, p.penalty_above), g);
+        stage_rows::band_penalty_gradient(lay, p.band.penalties(), g);
         let dt = p.dt;
         let k1 = p.vehicle.k1;
         for i in 0..lay.n {
@@ -1095,9 +1086,8 @@ impl SqpModel for WindowModel {
     }
 
     /// The slack bounds' multipliers consistent with the penalties (slack stationarity exact).
-    /// (The problem's penalties are the settings' `penalty_below`, `penalty_above`.)
-    fn clean_multipliers(&self, st: &SqpSettings, z: &mut [f64]) {
-        stage_rows::clean_band_multipliers(self.lay, (st.penalty_below, st.penalty_above), None, z);
+    fn clean_multipliers(&self, p: &WindowProblem, z: &mut [f64]) {
+        stage_rows::clean_band_multipliers(self.lay, p.band.penalties(), None, z);
     }
 
     /// The slacks' columns do not count in the stationarity scale (their gradient is the
@@ -1213,7 +1203,7 @@ mod tests {
                             z[ws.model.lay.floor_row(i)] = w3 * uniform();
                         }
                     }
-                    let (eg, ej, eh) = derivative_check::errors(&mut ws.model, &p, &st, &mut ws.core, &x, &z, 1e-5);
+                    let (eg, ej, eh) = derivative_check::errors(&mut ws.model, &p, &mut ws.core, &x, &z, 1e-5);
                     let what = format!("{} {objective:?} from {start} s", vehicle.name);
                     assert!(eg < 1e-6, "{what}: gradient off by {eg:.2e}");
                     assert!(ej < 1e-6, "{what}: Jacobian off by {ej:.2e}");

@@ -24,7 +24,9 @@ pub struct Weights {
     pub w3: f64,
 }
 
-/// The ACC gap band on the headway term SL - (S + t_h V).
+/// The ACC gap band on the headway term SL - (S + t_h V), and the exact L1 penalties under
+/// which every planner (and the whole-window optimum) softens it: large enough that the
+/// hard-constrained plan comes back whenever one exists.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct GapBand {
     /// Lower side d_min (m): safety.
@@ -33,11 +35,38 @@ pub struct GapBand {
     pub d_max: f64,
     /// Time headway t_h (s).
     pub time_headway: f64,
+    /// Penalty per metre of the headway term below d_min (the safety side). Default 1e4.
+    #[serde(default = "default_penalty_below")]
+    pub penalty_below: f64,
+    /// Penalty per metre of the headway term above d_max (the consistency side). Default
+    /// 1e3: large enough that the band's upper side holds whenever it can (1e2 let fuel
+    /// savings buy lag).
+    #[serde(default = "default_penalty_above")]
+    pub penalty_above: f64,
+}
+
+fn default_penalty_below() -> f64 {
+    1e4
+}
+
+fn default_penalty_above() -> f64 {
+    1e3
 }
 
 impl GapBand {
+    /// The band [d_min, d_max] (m) with time headway t_h (s) and the default penalties.
+    pub fn new(d_min: f64, d_max: f64, time_headway: f64) -> Self {
+        GapBand {
+            d_min,
+            d_max,
+            time_headway,
+            penalty_below: default_penalty_below(),
+            penalty_above: default_penalty_above(),
+        }
+    }
+
     /// Checks the band: d_min finite and > 0, d_max finite and above d_min, time_headway finite
-    /// and >= 0.
+    /// and >= 0, the penalties finite and > 0.
     ///
     /// Errors: [`EcoError::InvalidParameter`] naming the first field that is out of range.
     pub fn validate(&self) -> Result<()> {
@@ -48,7 +77,14 @@ impl GapBand {
         if self.d_min >= self.d_max {
             return Err(EcoError::param("d_min", format!("must be below d_max ({} >= {})", self.d_min, self.d_max)));
         }
-        Ok(())
+        positive("penalty_below", self.penalty_below)?;
+        positive("penalty_above", self.penalty_above)
+    }
+
+    /// The penalties (below d_min, above d_max) per metre.
+    #[inline]
+    pub fn penalties(&self) -> (f64, f64) {
+        (self.penalty_below, self.penalty_above)
     }
 
     /// How far the headway term `term` lies below d_min (>= 0).
@@ -84,11 +120,26 @@ pub struct VehicleModel {
 }
 
 impl VehicleModel {
-    #[inline]
     /// Resistance R(v, theta) = k1 v^2 + k2 cos(theta) + k3 sin(theta) (m/s^2) at speed `v` (m/s)
-    /// on grade `theta` (rad).
+    /// on grade `theta` (rad): the one definition every planner, the optimum and the
+    /// simulator use.
+    #[inline]
     pub fn resistance(&self, v: f64, theta: f64) -> f64 {
         self.k1 * v * v + self.k2 * theta.cos() + self.k3 * theta.sin()
+    }
+
+    /// The grade part k2 cos(theta) + k3 sin(theta) of the resistance (m/s^2).
+    #[inline]
+    pub fn grade_resistance(&self, theta: f64) -> f64 {
+        self.k2 * theta.cos() + self.k3 * theta.sin()
+    }
+
+    /// The resistance's first and second derivatives in the grade (m/s^2 per rad, per rad^2):
+    /// k3 cos(theta) - k2 sin(theta) and -(k2 cos(theta) + k3 sin(theta)).
+    #[inline]
+    pub fn resistance_grade_derivatives(&self, theta: f64) -> (f64, f64) {
+        let (sin, cos) = theta.sin_cos();
+        (self.k3 * cos - self.k2 * sin, -(self.k2 * cos + self.k3 * sin))
     }
 }
 

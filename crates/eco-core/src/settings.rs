@@ -67,7 +67,7 @@ pub const PRESET_NAMES: &[&str] = &["qp", "sqp", "nlp", "paper-qp", "paper-nlp",
 
 /// A named preset (see the module docs).
 pub fn preset(name: &str) -> Result<ControllerSettings> {
-    let band = |d_max| GapBand { d_min: 10.0, d_max, time_headway: 1.5 };
+    let band = |d_max| GapBand::new(10.0, d_max, 1.5);
     let qp = Weights { w1: 0.1, w2: 2.0, w3: 0.0 };
     let nlp = Weights { w1: 0.1, w2: 5.0, w3: 10.0 };
     let (weights, band, safe) = match name {

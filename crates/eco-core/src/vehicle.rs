@@ -4,6 +4,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{positive, EcoError, Result};
 use crate::fuel::FuelModel;
+use crate::problem::VehicleModel;
 
 /// A vehicle: body, rolling resistance, actuator limits and fuel model. SI units.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -125,13 +126,13 @@ impl Vehicle {
     /// Resistance acceleration R(v, theta) = k1 v^2 + k2 cos(theta) + k3 sin(theta) (m/s^2).
     #[inline]
     pub fn resistance(&self, v: f64, theta: f64) -> f64 {
-        self.k1() * v * v + self.k2() * theta.cos() + self.k3() * theta.sin()
+        VehicleModel::from(self).resistance(v, theta)
     }
 
     /// The grade part k2 cos(theta) + k3 sin(theta) of the resistance (m/s^2).
     #[inline]
     pub fn grade_resistance(&self, theta: f64) -> f64 {
-        self.k2() * theta.cos() + self.k3() * theta.sin()
+        VehicleModel::from(self).grade_resistance(theta)
     }
 
     /// Traction and brake that realise apparent acceleration `a` at speed `v` on grade

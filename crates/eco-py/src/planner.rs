@@ -26,6 +26,8 @@ pub fn problem_to_dict<'py>(py: Python<'py>, p: &HorizonProblem) -> PyResult<Bou
     d.set_item("d_min", p.band.d_min)?;
     d.set_item("d_max", p.band.d_max)?;
     d.set_item("time_headway", p.band.time_headway)?;
+    d.set_item("penalty_below", p.band.penalty_below)?;
+    d.set_item("penalty_above", p.band.penalty_above)?;
     d.set_item("a_min", p.a_min)?;
     d.set_item("a_max", p.a_max)?;
     let m = &p.vehicle;
@@ -81,6 +83,15 @@ pub fn problem_from_dict(d: &Bound<'_, PyAny>) -> PyResult<HorizonProblem> {
             Some(v) => v.extract::<f64>().map(Some).map_err(|_| invalid(k, "must be a number or None")),
         }
     };
+    // The band's penalties: absent or None is the default (problems recorded before the
+    // dict carried them).
+    let mut band = GapBand::new(f("d_min")?, f("d_max")?, f("time_headway")?);
+    if let Some(x) = optional("penalty_below")? {
+        band.penalty_below = x;
+    }
+    if let Some(x) = optional("penalty_above")? {
+        band.penalty_above = x;
+    }
     let o: [f64; 5] = arr("fuel_o")?.try_into().map_err(|_| invalid("fuel_o", "needs 5 coefficients"))?;
     let c: [f64; 3] = arr("fuel_c")?.try_into().map_err(|_| invalid("fuel_c", "needs 3 coefficients"))?;
     let p = HorizonProblem {
@@ -92,7 +103,7 @@ pub fn problem_from_dict(d: &Bound<'_, PyAny>) -> PyResult<HorizonProblem> {
         leader_v: arr("leader_v")?,
         grade: arr("grade")?,
         weights: Weights { w1: f("w1")?, w2: f("w2")?, w3: f("w3")? },
-        band: GapBand { d_min: f("d_min")?, d_max: f("d_max")?, time_headway: f("time_headway")? },
+        band,
         a_min: f("a_min")?,
         a_max: f("a_max")?,
         vehicle: VehicleModel {

@@ -314,7 +314,8 @@ fn result_to_dict<'py>(py: Python<'py>, r: &SimResult, preset_name: &str) -> PyR
 }
 
 /// The settings of a named preset (`qp`, `sqp`, `nlp`, `paper-qp`, `paper-nlp`, `paper-sqp`)
-/// as a dict: weights `w1`, `w2`, `w3`, the band `d_min`, `d_max` (m) and `time_headway` (s),
+/// as a dict: weights `w1`, `w2`, `w3`, the band `d_min`, `d_max` (m), `time_headway` (s) and
+/// its penalties `penalty_below`, `penalty_above` (per m),
 /// `a_min`, `a_max` (m/s^2), `jerk_max` (m/s^3) and the safety terms. Raises
 /// `UnknownNameError` for any other name.
 #[pyfunction]
@@ -331,6 +332,8 @@ pub fn settings_to_dict<'py>(py: Python<'py>, s: &eco_core::ControllerSettings) 
     d.set_item("d_min", s.band.d_min)?;
     d.set_item("d_max", s.band.d_max)?;
     d.set_item("time_headway", s.band.time_headway)?;
+    d.set_item("penalty_below", s.band.penalty_below)?;
+    d.set_item("penalty_above", s.band.penalty_above)?;
     d.set_item("a_min", s.a_min)?;
     d.set_item("a_max", s.a_max)?;
     d.set_item("jerk_max", s.jerk_max)?;

@@ -33,10 +33,6 @@ use crate::sparse::{ClarabelSettings, Triplets};
 /// Settings of the QP planner.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct QpSettings {
-    /// L1 penalty per metre below d_min (safety side). Default 1e4.
-    pub penalty_below: f64,
-    /// L1 penalty per metre above d_max (consistency side). Default 1e3.
-    pub penalty_above: f64,
     /// A slack above this (m) marks the plan as `InfeasibleSoftened`. Default 1e-6.
     pub violation_tolerance: f64,
     /// The interior-point solver: Clarabel at tolerance 1e-8 without iterative refinement,
@@ -55,8 +51,6 @@ fn enabled() -> bool {
 impl Default for QpSettings {
     fn default() -> Self {
         QpSettings {
-            penalty_below: 1e4,
-            penalty_above: 1e3,
             violation_tolerance: 1e-6,
             clarabel: ClarabelSettings { iterative_refinement: false, ..ClarabelSettings::default() },
             active_set_warm_start: true,
@@ -65,14 +59,11 @@ impl Default for QpSettings {
 }
 
 impl QpSettings {
-    /// Checks that the penalties and the tolerance are finite and > 0, and the Clarabel
-    /// settings.
+    /// Checks that the tolerance is finite and > 0, and the Clarabel settings.
     ///
     /// Errors: [`EcoError::InvalidParameter`] naming the
     /// first setting out of range.
     pub fn validate(&self) -> Result<()> {
-        crate::error::positive("penalty_below", self.penalty_below)?;
-        crate::error::positive("penalty_above", self.penalty_above)?;
         crate::error::positive("violation_tolerance", self.violation_tolerance)?;
         self.clarabel.validate()
     }
@@ -353,11 +344,10 @@ impl QpPlanner {
     fn fill_data(&self, p: &HorizonProblem, lay: Layout, q: &mut [f64], b: &mut [f64]) {
         let n = lay.n;
         let (dt, w1) = (p.dt, p.weights.w1);
-        let st = &self.settings;
         for i in 1..n {
             q[Layout::v(i)] = -2.0 * w1 * p.leader_v[i];
-            q[Layout::sl(i)] = st.penalty_below;
-            q[Layout::su(i)] = st.penalty_above;
+            q[Layout::sl(i)] = p.band.penalty_below;
+            q[Layout::su(i)] = p.band.penalty_above;
         }
 
         b.iter_mut().for_each(|x| *x = 0.0);

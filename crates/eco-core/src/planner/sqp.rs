@@ -63,11 +63,6 @@ pub struct SqpSettings {
     /// (unscaled: scaled by the gradient it let a coasting stage keep traction and brake both
     /// 1e-5 above zero, 1.5e-6 above the optimum).
     pub kkt_tolerance: f64,
-    /// L1 penalty per metre below d_min (safety side). Default 1e4.
-    pub penalty_below: f64,
-    /// L1 penalty per metre above d_max (consistency side). Default 1e3: large enough that
-    /// the band's upper side holds whenever it can (1e2 let fuel savings buy lag).
-    pub penalty_above: f64,
     /// A slack above this (m) marks the plan as `InfeasibleSoftened`. Default 1e-6.
     pub violation_tolerance: f64,
     /// Armijo constant of the merit line search. Default 1e-4.
@@ -100,8 +95,6 @@ impl Default for SqpSettings {
         SqpSettings {
             max_iterations: 30,
             kkt_tolerance: 1e-6,
-            penalty_below: 1e4,
-            penalty_above: 1e3,
             violation_tolerance: 1e-6,
             armijo: 1e-4,
             min_step: 1e-3,
@@ -121,7 +114,7 @@ fn default_passes_per_change() -> usize {
 }
 
 impl SqpSettings {
-    /// Checks every setting: at least 1 iteration, tolerances and penalties finite and > 0,
+    /// Checks every setting: at least 1 iteration, tolerances finite and > 0,
     /// `armijo` in (0, 0.5), `min_step` in (0, 1), and the Clarabel settings.
     ///
     /// Errors: [`EcoError::InvalidParameter`] naming the first setting out of range.
@@ -130,8 +123,6 @@ impl SqpSettings {
             return Err(EcoError::param("max_iterations", "must be at least 1"));
         }
         positive("kkt_tolerance", self.kkt_tolerance)?;
-        positive("penalty_below", self.penalty_below)?;
-        positive("penalty_above", self.penalty_above)?;
         positive("violation_tolerance", self.violation_tolerance)?;
         if !(self.armijo > 0.0 && self.armijo < 0.5) {
             return Err(EcoError::param("armijo", format!("must lie in (0, 0.5), got {}", self.armijo)));
@@ -394,16 +385,16 @@ impl SqpModel for HorizonModel {
         evaluate_stages(self.lay, p, x, out);
     }
 
-    fn objective(&self, p: &HorizonProblem, st: &SqpSettings, x: &[f64], trial: bool) -> f64 {
-        objective(self.lay, p, st, x, if trial { &self.stages_trial } else { &self.stages })
+    fn objective(&self, p: &HorizonProblem, x: &[f64], trial: bool) -> f64 {
+        objective(self.lay, p, x, if trial { &self.stages_trial } else { &self.stages })
     }
 
     fn constraints(&self, p: &HorizonProblem, x: &[f64], trial: bool, val: &mut [f64]) {
         constraint_values(self.lay, p, x, if trial { &self.stages_trial } else { &self.stages }, val);
     }
 
-    fn gradient(&self, p: &HorizonProblem, st: &SqpSettings, _x: &[f64], g: &mut [f64]) {
-        gradient(self.lay, p, st, &self.stages, g);
+    fn gradient(&self, p: &HorizonProblem, _x: &[f64], g: &mut [f64]) {
+        gradient(self.lay, p, &self.stages, g);
     }
 
     /// The U rows' d U_i / d V_i = -1/dt + 2 k1 V_i at the current iterate, and the terminal
@@ -459,8 +450,8 @@ impl SqpModel for HorizonModel {
         clean_slacks(self.lay, p, x);
     }
 
-    fn clean_multipliers(&self, st: &SqpSettings, z: &mut [f64]) {
-        clean_slack_multipliers(self.lay, st, z);
+    fn clean_multipliers(&self, p: &HorizonProblem, z: &mut [f64]) {
+        clean_slack_multipliers(self.lay, p, z);
     }
 
     fn scales_stationarity(&self, col: usize) -> bool {
@@ -778,12 +769,12 @@ fn clean_slacks(lay: Layout, p: &HorizonProblem, x: &mut [f64]) {
 }
 
 /// Multipliers of the slack bounds consistent with the penalty (slack stationarity exact).
-fn clean_slack_multipliers(lay: Layout, st: &SqpSettings, z: &mut [f64]) {
+fn clean_slack_multipliers(lay: Layout, p: &HorizonProblem, z: &mut [f64]) {
     if !lay.soft {
         return;
     }
     let terminal = lay.terminal.then(|| lay.terminal_row());
-    stage_rows::clean_band_multipliers(lay, (st.penalty_below, st.penalty_above), terminal, z);
+    stage_rows::clean_band_multipliers(lay, p.band.penalties(), terminal, z);
 }
 
 fn evaluate_stages(lay: Layout, p: &HorizonProblem, x: &[f64], out: &mut [StageEval]) {
@@ -800,7 +791,7 @@ fn evaluate_stages(lay: Layout, p: &HorizonProblem, x: &[f64], out: &mut [StageE
     }
 }
 
-fn objective(lay: Layout, p: &HorizonProblem, st: &SqpSettings, x: &[f64], e: &[StageEval]) -> f64 {
+fn objective(lay: Layout, p: &HorizonProblem, x: &[f64], e: &[StageEval]) -> f64 {
     let w = p.weights;
     let mut f = 0.0;
     for i in 0..lay.n {
@@ -808,13 +799,13 @@ fn objective(lay: Layout, p: &HorizonProblem, st: &SqpSettings, x: &[f64], e: &[
         let dv = s.v - p.leader_v[i];
         f += w.w1 * dv * dv + w.w2 * (s.a * s.a + s.b * s.b) + w.w3 * s.f;
         if i > 0 && lay.soft {
-            f += stage_rows::band_penalty(lay, (st.penalty_below, st.penalty_above), x, i);
+            f += stage_rows::band_penalty(lay, p.band.penalties(), x, i);
         }
     }
     f
 }
 
-fn gradient(lay: Layout, p: &HorizonProblem, st: &SqpSettings, e: &[StageEval], g: &mut [f64]) {
+fn gradient(lay: Layout, p: &HorizonProblem, e: &[StageEval], g: &mut [f64]) {
     let w = p.weights;
     let dt = p.dt;
     let k1 = p.vehicle.k1;
@@ -829,7 +820,7 @@ fn gradient(lay: Layout, p: &HorizonProblem, st: &SqpSettings, e: &[StageEval], 
         }
     }
     if lay.soft {
-        stage_rows::band_penalty_gradient(lay, (st.penalty_below, st.penalty_above), g);
+        stage_rows::band_penalty_gradient(lay, p.band.penalties(), g);
     }
 }
 
@@ -957,7 +948,7 @@ mod tests {
                             }
                         })
                         .collect();
-                    let (eg, ej, eh) = derivative_check::errors(&mut w.model, p, &st, &mut w.core, &x, &z, 1e-5);
+                    let (eg, ej, eh) = derivative_check::errors(&mut w.model, p, &mut w.core, &x, &z, 1e-5);
                     let what = format!("{} {preset_name} soft {soft} at s0 {:.1}", vehicle.name, p.s0);
                     assert!(eg < 1e-6, "{what}: gradient off by {eg:.2e}");
                     assert!(ej < 1e-6, "{what}: Jacobian off by {ej:.2e}");

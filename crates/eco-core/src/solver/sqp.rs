@@ -31,10 +31,10 @@ pub(crate) trait SqpModel {
     fn bounds(&self, p: &Self::Problem, ub: &mut [f64]);
     /// Stage quantities at `x` into the current (`trial == false`) or the trial evaluation.
     fn evaluate(&mut self, p: &Self::Problem, x: &[f64], trial: bool);
-    fn objective(&self, p: &Self::Problem, st: &SqpSettings, x: &[f64], trial: bool) -> f64;
+    fn objective(&self, p: &Self::Problem, x: &[f64], trial: bool) -> f64;
     fn constraints(&self, p: &Self::Problem, x: &[f64], trial: bool, val: &mut [f64]);
     /// Gradient of the objective at the current evaluation.
-    fn gradient(&self, p: &Self::Problem, st: &SqpSettings, x: &[f64], g: &mut [f64]);
+    fn gradient(&self, p: &Self::Problem, x: &[f64], g: &mut [f64]);
     /// The nonlinear rows' Jacobian entries at the current evaluation, written into `a`.
     fn jacobian(&self, p: &Self::Problem, a: &mut CscMatrix<f64>);
     /// The Hessian of the Lagrangian with multipliers `z`, written into `pm`: convexified for
@@ -45,7 +45,7 @@ pub(crate) trait SqpModel {
     /// Variables implied by others (e.g. slacks) set to their exact values.
     fn clean_point(&self, _p: &Self::Problem, _x: &mut [f64]) {}
     /// Multipliers implied by others set consistently.
-    fn clean_multipliers(&self, _st: &SqpSettings, _z: &mut [f64]) {}
+    fn clean_multipliers(&self, _p: &Self::Problem, _z: &mut [f64]) {}
     /// Whether column `col`'s gradient counts in the stationarity scale (slacks do not).
     fn scales_stationarity(&self, _col: usize) -> bool {
         true
@@ -227,7 +227,7 @@ impl SqpCore {
         newton_first: bool,
         stop_on_infeasible: bool,
     ) -> RunOutcome {
-        let mut r = self.start(m, p, st);
+        let mut r = self.start(m, p);
         // From a known active set (the previous plan's, shifted one stage), Newton steps
         // alone often reach the tolerance: no QP at all. Anything short of it goes on to the QPs.
         if newton_first {
@@ -251,7 +251,7 @@ impl SqpCore {
                 m.constraints(p, &self.x, false, &mut self.value);
                 return self.outcome(&r, PlanStatus::MaxIterations, false);
             };
-            self.accept_step(m, p, st, alpha, &mut r);
+            self.accept_step(m, p, alpha, &mut r);
             if self.trace {
                 self.trace_iteration(m, &r, changed, alpha);
             }
@@ -266,11 +266,11 @@ impl SqpCore {
     }
 
     /// Bounds, stage values, objective, gradient and constraint values at the iterate.
-    fn start<M: SqpModel>(&mut self, m: &mut M, p: &M::Problem, st: &SqpSettings) -> Progress {
+    fn start<M: SqpModel>(&mut self, m: &mut M, p: &M::Problem) -> Progress {
         m.bounds(p, &mut self.ub);
         m.evaluate(p, &self.x, false);
-        let f = m.objective(p, st, &self.x, false);
-        m.gradient(p, st, &self.x, &mut self.grad);
+        let f = m.objective(p, &self.x, false);
+        m.gradient(p, &self.x, &mut self.grad);
         m.constraints(p, &self.x, false, &mut self.value);
         Progress {
             f,
@@ -382,7 +382,7 @@ impl SqpCore {
             }
             m.clean_point(p, &mut self.trial);
             m.evaluate(p, &self.trial, true);
-            let f_trial = m.objective(p, st, &self.trial, true);
+            let f_trial = m.objective(p, &self.trial, true);
             m.constraints(p, &self.trial, true, &mut self.value);
             let merit = f_trial + r.nu * violation_l1(eq, &self.value, &self.ub);
             if negligible || merit <= merit0 + st.armijo * alpha * slope.min(0.0) {
@@ -396,15 +396,15 @@ impl SqpCore {
 
     /// Moves to the trial point with the multipliers a fraction `alpha` of the way to the
     /// QP's, and evaluates the gradient, Jacobian and KKT residual there.
-    fn accept_step<M: SqpModel>(&mut self, m: &mut M, p: &M::Problem, st: &SqpSettings, alpha: f64, r: &mut Progress) {
+    fn accept_step<M: SqpModel>(&mut self, m: &mut M, p: &M::Problem, alpha: f64, r: &mut Progress) {
         std::mem::swap(&mut self.x, &mut self.trial);
         m.accept_trial();
         let sol = &self.solver.solution;
         for k in 0..self.z.len() {
             self.z[k] += alpha * (sol.z[k] - self.z[k]);
         }
-        m.clean_multipliers(st, &mut self.z);
-        m.gradient(p, st, &self.x, &mut self.grad);
+        m.clean_multipliers(p, &mut self.z);
+        m.gradient(p, &self.x, &mut self.grad);
         m.jacobian(p, &mut self.a);
         r.kkt = self.kkt_residual(m);
     }
@@ -554,8 +554,8 @@ impl SqpCore {
         }
         m.clean_point(p, &mut self.x);
         self.z.copy_from_slice(&self.z_newton);
-        m.clean_multipliers(st, &mut self.z);
-        self.evaluate_at_x(m, p, st);
+        m.clean_multipliers(p, &mut self.z);
+        self.evaluate_at_x(m, p);
         if let Some(kept) = self.chord_step(m, p, st, kkt) {
             if self.trace {
                 eprintln!("  second-order correction kept");
@@ -564,7 +564,7 @@ impl SqpCore {
         }
         self.x.copy_from_slice(&self.x_start);
         self.z.copy_from_slice(&self.z_start);
-        self.evaluate_at_x(m, p, st);
+        self.evaluate_at_x(m, p);
         None
     }
 
@@ -617,10 +617,10 @@ impl SqpCore {
             self.trial[k] = self.x[k] + self.step[k];
         }
         m.clean_point(p, &mut self.trial);
-        m.clean_multipliers(st, &mut self.z);
+        m.clean_multipliers(p, &mut self.z);
         std::mem::swap(&mut self.x, &mut self.trial);
         m.accept_trial();
-        self.evaluate_at_x(m, p, st);
+        self.evaluate_at_x(m, p);
         let new_kkt = self.kkt_residual(m);
         if self.trace {
             let (ks, kf, kc) = self.kkt_parts(m);
@@ -628,13 +628,13 @@ impl SqpCore {
             eprintln!("  {what}, kkt {kkt:.2e} -> {new_kkt:.2e} (stat {ks:.2e} feas {kf:.2e} comp {kc:.2e})");
         }
         if new_kkt <= st.kkt_tolerance || new_kkt <= 0.1 * kkt {
-            return Some((new_kkt, m.objective(p, st, &self.x, false)));
+            return Some((new_kkt, m.objective(p, &self.x, false)));
         }
         std::mem::swap(&mut self.x, &mut self.trial);
         m.accept_trial();
         self.z_newton.copy_from_slice(&self.z);
         self.z.copy_from_slice(&self.z_saved);
-        self.evaluate_at_x(m, p, st);
+        self.evaluate_at_x(m, p);
         None
     }
 
@@ -656,10 +656,10 @@ impl SqpCore {
     }
 
     /// Stage values, constraint values, gradient and Jacobian at the current iterate.
-    fn evaluate_at_x<M: SqpModel>(&mut self, m: &mut M, p: &M::Problem, st: &SqpSettings) {
+    fn evaluate_at_x<M: SqpModel>(&mut self, m: &mut M, p: &M::Problem) {
         m.evaluate(p, &self.x, false);
         m.constraints(p, &self.x, false, &mut self.value);
-        m.gradient(p, st, &self.x, &mut self.grad);
+        m.gradient(p, &self.x, &mut self.grad);
         m.jacobian(p, &mut self.a);
     }
 
@@ -741,7 +741,6 @@ pub(crate) mod derivative_check {
     pub fn errors<M: SqpModel>(
         m: &mut M,
         p: &M::Problem,
-        st: &SqpSettings,
         core: &mut SqpCore,
         x: &[f64],
         z: &[f64],
@@ -752,7 +751,7 @@ pub(crate) mod derivative_check {
         let mut grad = vec![0.0; nv];
         let at = |m: &mut M, core: &mut SqpCore, x: &[f64], grad: &mut Vec<f64>| {
             m.evaluate(p, x, false);
-            m.gradient(p, st, x, grad);
+            m.gradient(p, x, grad);
             m.jacobian(p, &mut core.a);
         };
         at(m, core, x, &mut grad);
@@ -771,10 +770,10 @@ pub(crate) mod derivative_check {
             let mut xm = x.to_vec();
             xm[k] -= h;
             m.evaluate(p, &xp, false);
-            let fp = m.objective(p, st, &xp, false);
+            let fp = m.objective(p, &xp, false);
             m.constraints(p, &xp, false, &mut vp);
             m.evaluate(p, &xm, false);
-            let fm = m.objective(p, st, &xm, false);
+            let fm = m.objective(p, &xm, false);
             m.constraints(p, &xm, false, &mut vm);
             eg = eg.max(err(grad[k], (fp - fm) / (2.0 * h)));
             for r in 0..nr {
