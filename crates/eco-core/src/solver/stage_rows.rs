@@ -473,6 +473,94 @@ pub(crate) fn clean_band_multipliers<L: StageLayout>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    /// A horizon-like layout: B_0, then S_i, V_i, B_i (and sl_i, su_i) a stage, V_n last.
+    #[derive(Debug, Clone, Copy)]
+    struct TestLayout {
+        n: usize,
+        rows: StageRows,
+    }
+
+    impl TestLayout {
+        fn width(self) -> usize {
+            3 + 2 * usize::from(self.rows.slacks)
+        }
+    }
+
+    impl StageLayout for TestLayout {
+        fn n(self) -> usize {
+            self.n
+        }
+        fn stage_rows(self) -> StageRows {
+            self.rows
+        }
+        fn base(self, i: usize) -> usize {
+            1 + self.width() * (i - 1)
+        }
+        fn vars(self) -> usize {
+            self.width() * (self.n - 1) + 2
+        }
+    }
+
+    /// The stage quantities at `x` as the models evaluate them: A_i = (V_{i+1} - V_i) / dt and
+    /// U_i = A_i + B_i + k1 V_i^2 + `grade` (a grade part fixed per stage).
+    fn evaluate(lay: TestLayout, dt: f64, k1: f64, grade: f64, (v0, x): (f64, &[f64])) -> Vec<StageEval> {
+        (0..lay.n)
+            .map(|i| {
+                let v = if i == 0 { v0 } else { x[lay.v(i)] };
+                let (a, b) = ((x[lay.v(i + 1)] - v) / dt, x[lay.b(i)]);
+                StageEval { v, a, b, u: a + b + k1 * v * v + grade, ..StageEval::default() }
+            })
+            .collect()
+    }
+
+    proptest! {
+        /// The table's Jacobian (its pattern's constant entries and the traction rows' written
+        /// ones) is the derivative of its row values, at random points of random layouts.
+        #[test]
+        fn the_jacobian_is_the_rows_derivative(
+            n in 2usize..7,
+            jerk in any::<bool>(),
+            slacks in any::<bool>(),
+            xs in proptest::collection::vec(-5.0f64..30.0, 40),
+            dt in 0.05f64..0.5,
+            th in 0.0f64..3.0,
+            k1 in 0.0f64..2e-3,
+            grade in -0.5f64..0.5,
+            (s0, v0, a_ref) in (-100.0f64..100.0, 0.0f64..30.0, -3.0f64..2.0),
+        ) {
+            let lay = TestLayout { n, rows: StageRows { jerk, slacks, floor: false } };
+            let (nv, nr) = (lay.vars(), lay.table_rows());
+            let x: Vec<f64> = xs.iter().cycle().take(nv).copied().collect();
+            let mut at = Triplets::new(nr, nv);
+            let handles = push_pattern(lay, dt, th, false, &mut at);
+            let (mut a, slot) = at.to_csc();
+            let slots = traction_slots(&handles, &slot);
+            write_traction_jacobian(&slots, &evaluate(lay, dt, k1, grade, (v0, &x)), dt, k1, |_| 0.0, &mut a);
+            let values = |x: &[f64]| {
+                let mut val = vec![0.0; nr];
+                row_values(lay, dt, th, (s0, v0), a_ref, x, &evaluate(lay, dt, k1, grade, (v0, x)), &mut val);
+                val
+            };
+            let h = 1e-6;
+            for j in 0..nv {
+                let (mut xp, mut xm) = (x.clone(), x.clone());
+                xp[j] += h;
+                xm[j] -= h;
+                let (vp, vm) = (values(&xp), values(&xm));
+                let mut column = vec![0.0; nr];
+                for k in a.colptr[j]..a.colptr[j + 1] {
+                    column[a.rowval[k]] = a.nzval[k];
+                }
+                for r in 0..nr {
+                    let fd = (vp[r] - vm[r]) / (2.0 * h);
+                    prop_assert!((column[r] - fd).abs() <= 1e-5 * (1.0 + fd.abs()),
+                        "row {r}, column {j}: {} against {fd} ({lay:?})", column[r]);
+                }
+            }
+        }
+    }
 
     #[test]
     fn each_row_has_its_own_place_in_a_stage() {
