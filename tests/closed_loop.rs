@@ -154,44 +154,27 @@ fn fixture_window(vehicle: Vehicle, road: Road, cycle: &str, window: (f64, f64))
 const HWFET_WINDOW: (f64, f64) = (100.0, 190.0);
 const NYCC_WINDOW: (f64, f64) = (70.0, 160.0);
 
-#[test]
-fn qp_truck_hwfet_flat() {
-    fixture_window(Vehicle::truck(), Road::flat(), "HWFET", HWFET_WINDOW);
+/// One test a (vehicle, road, cycle, window) of the fixtures, each under its own name.
+macro_rules! fixture_windows {
+    ($($name:ident: $vehicle:ident, $road:ident, $cycle:literal, $window:ident;)*) => {
+        $(
+            #[test]
+            fn $name() {
+                fixture_window(Vehicle::$vehicle(), Road::$road(), $cycle, $window);
+            }
+        )*
+    };
 }
 
-#[test]
-fn qp_truck_hwfet_steep() {
-    fixture_window(Vehicle::truck(), Road::steep(), "HWFET", HWFET_WINDOW);
-}
-
-#[test]
-fn qp_truck_nycc_flat() {
-    fixture_window(Vehicle::truck(), Road::flat(), "NYCC", NYCC_WINDOW);
-}
-
-#[test]
-fn qp_truck_nycc_steep() {
-    fixture_window(Vehicle::truck(), Road::steep(), "NYCC", NYCC_WINDOW);
-}
-
-#[test]
-fn qp_sedan_hwfet_flat() {
-    fixture_window(Vehicle::sedan(), Road::flat(), "HWFET", HWFET_WINDOW);
-}
-
-#[test]
-fn qp_sedan_hwfet_steep() {
-    fixture_window(Vehicle::sedan(), Road::steep(), "HWFET", HWFET_WINDOW);
-}
-
-#[test]
-fn qp_sedan_nycc_flat() {
-    fixture_window(Vehicle::sedan(), Road::flat(), "NYCC", NYCC_WINDOW);
-}
-
-#[test]
-fn qp_sedan_nycc_steep() {
-    fixture_window(Vehicle::sedan(), Road::steep(), "NYCC", NYCC_WINDOW);
+fixture_windows! {
+    qp_truck_hwfet_flat: truck, flat, "HWFET", HWFET_WINDOW;
+    qp_truck_hwfet_steep: truck, steep, "HWFET", HWFET_WINDOW;
+    qp_truck_nycc_flat: truck, flat, "NYCC", NYCC_WINDOW;
+    qp_truck_nycc_steep: truck, steep, "NYCC", NYCC_WINDOW;
+    qp_sedan_hwfet_flat: sedan, flat, "HWFET", HWFET_WINDOW;
+    qp_sedan_hwfet_steep: sedan, steep, "HWFET", HWFET_WINDOW;
+    qp_sedan_nycc_flat: sedan, flat, "NYCC", NYCC_WINDOW;
+    qp_sedan_nycc_steep: sedan, steep, "NYCC", NYCC_WINDOW;
 }
 
 // ---------------------------------------------------------------------------------------
@@ -213,6 +196,18 @@ fn run_planner(planner: &str, vehicle: &Vehicle, road: &Road, cycle: &Cycle, cfg
 
 fn scenario(name: &str, time: Vec<f64>, speed: Vec<f64>) -> Cycle {
     Cycle::new(name, time, speed).unwrap()
+}
+
+/// A scenario run with the planner's own preset: reported, checked for consistency, with no
+/// failed plan and the band kept; returns the run and its tag.
+fn run_scenario(planner: &str, vehicle: &Vehicle, road: &Road, cyc: &Cycle) -> (SimResult, String) {
+    let r = run_planner(planner, vehicle, road, cyc, &config(planner, None));
+    report(&r);
+    check_consistency(&r, vehicle, road);
+    let (m, tag) = (&r.ego, format!("{planner} {} {}", vehicle.name, road.name()));
+    assert_eq!(m.planner_failures, 0, "{tag}");
+    assert!(m.max_acc_violation_m <= TOL_GAP, "{tag}: violated by {} m", m.max_acc_violation_m);
+    (r, tag)
 }
 
 fn report(r: &SimResult) {
@@ -313,13 +308,8 @@ fn leader_stops_and_stands() {
         // 15 m/s, a comfortable stop at 1.5 m/s^2, standing for 40 s.
         let cyc = scenario("standing-leader", vec![0.0, 10.0, 20.0, 45.0], vec![15.0, 15.0, 0.0, 0.0]);
         for (vehicle, road) in [(Vehicle::truck(), Road::steep()), (Vehicle::sedan(), Road::flat())] {
-            let r = run_planner(planner, &vehicle, &road, &cyc, &config(planner, None));
-            report(&r);
-            check_consistency(&r, &vehicle, &road);
+            let (r, tag) = run_scenario(planner, &vehicle, &road, &cyc);
             let m = &r.ego;
-            let tag = format!("{planner} {} {}", vehicle.name, road.name());
-            assert_eq!(m.planner_failures, 0, "{tag}");
-            assert!(m.max_acc_violation_m <= TOL_GAP, "{tag}: violated by {} m", m.max_acc_violation_m);
             assert!(m.min_gap_m >= 10.0 - TOL_GAP, "{tag}: min gap {}", m.min_gap_m);
             let t = &r.trajectory;
             // Comes to a stand behind the leader, never rolling back on the hill. The QP closes
@@ -347,14 +337,9 @@ fn start_from_standstill() {
         // Standing 5 s, then 1.5 m/s^2 to 15 m/s, cruising.
         let cyc = scenario("standstill-start", vec![0.0, 5.0, 15.0, 40.0], vec![0.0, 0.0, 15.0, 15.0]);
         for (vehicle, road) in [(Vehicle::truck(), Road::steep()), (Vehicle::sedan(), Road::flat())] {
-            let r = run_planner(planner, &vehicle, &road, &cyc, &config(planner, None));
-            report(&r);
-            check_consistency(&r, &vehicle, &road);
+            let (r, tag) = run_scenario(planner, &vehicle, &road, &cyc);
             let m = &r.ego;
-            let tag = format!("{planner} {} {}", vehicle.name, road.name());
             assert_eq!(r.trajectory.v[0], 0.0);
-            assert_eq!(m.planner_failures, 0, "{tag}");
-            assert!(m.max_acc_violation_m <= TOL_GAP, "{tag}: violated by {} m", m.max_acc_violation_m);
             assert!(m.max_jerk_m_s3 <= 1.0 + TOL_JERK, "{tag}: jerk {}", m.max_jerk_m_s3);
             // It follows: at the end at about the leader's speed.
             assert!(
@@ -371,13 +356,8 @@ fn leader_that_never_moves() {
     for planner in PLANNERS {
         let cyc = scenario("parked-leader", vec![0.0, 30.0], vec![0.0, 0.0]);
         for (vehicle, road) in [(Vehicle::truck(), Road::steep()), (Vehicle::sedan(), Road::flat())] {
-            let r = run_planner(planner, &vehicle, &road, &cyc, &config(planner, None));
-            report(&r);
-            check_consistency(&r, &vehicle, &road);
+            let (r, tag) = run_scenario(planner, &vehicle, &road, &cyc);
             let m = &r.ego;
-            let tag = format!("{planner} {} {}", vehicle.name, road.name());
-            assert_eq!(m.planner_failures, 0, "{tag}");
-            assert!(m.max_acc_violation_m <= TOL_GAP, "{tag}: violated by {} m", m.max_acc_violation_m);
             assert!(m.min_gap_m > 10.0 - TOL_GAP, "{tag}");
             // Stays put (the interior point's first plan starts with A ~ 1e-5 m/s^2 where the
             // optimum is A = 0 on the bound V >= 0: a drift well under a millimetre).

@@ -167,7 +167,8 @@ def validate_problem(problem: Mapping[str, Any]) -> dict:
         if len(c) != m or not all(math.isfinite(x) for x in c):
             raise ValueError(f"problem['{k}'] must be {m} finite numbers, got {problem[k]!r}")
         out[k] = c
-    for k in _OPTIONAL_KEYS:
+    defaults: dict[str, Optional[float]] = dict(zip(_PENALTY_KEYS, default_penalties()))
+    for k in (*_OPTIONAL_KEYS, *_PENALTY_KEYS):
         opt = problem.get(k)
         if opt is not None:
             try:
@@ -176,18 +177,7 @@ def validate_problem(problem: Mapping[str, Any]) -> dict:
                 raise ValueError(f"problem['{k}'] must be a number or None, got {problem[k]!r}") from None
             if not (math.isfinite(opt) and opt > 0):
                 raise ValueError(f"problem['{k}'] must be a positive number or None, got {opt}")
-        out[k] = opt
-    for k, default in zip(_PENALTY_KEYS, default_penalties()):
-        pen = problem.get(k)
-        if pen is None:
-            pen = default
-        try:
-            pen = float(pen)
-        except (TypeError, ValueError):
-            raise ValueError(f"problem['{k}'] must be a number or None, got {problem[k]!r}") from None
-        if not (math.isfinite(pen) and pen > 0):
-            raise ValueError(f"problem['{k}'] must be a positive number or None, got {pen}")
-        out[k] = pen
+        out[k] = defaults.get(k) if opt is None else opt
     checks = [
         (out["dt"] > 0, "dt must be positive"),
         (out["v0"] >= 0, "v0 must be >= 0"),

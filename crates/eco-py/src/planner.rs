@@ -20,14 +20,7 @@ pub fn problem_to_dict<'py>(py: Python<'py>, p: &HorizonProblem) -> PyResult<Bou
     d.set_item("s0", p.s0)?;
     d.set_item("v0", p.v0)?;
     d.set_item("a_prev", p.a_prev)?;
-    d.set_item("w1", p.weights.w1)?;
-    d.set_item("w2", p.weights.w2)?;
-    d.set_item("w3", p.weights.w3)?;
-    d.set_item("d_min", p.band.d_min)?;
-    d.set_item("d_max", p.band.d_max)?;
-    d.set_item("time_headway", p.band.time_headway)?;
-    d.set_item("penalty_below", p.band.penalty_below)?;
-    d.set_item("penalty_above", p.band.penalty_above)?;
+    crate::sim::set_weights_and_band(&d, &p.weights, &p.band)?;
     d.set_item("a_min", p.a_min)?;
     d.set_item("a_max", p.a_max)?;
     let m = &p.vehicle;

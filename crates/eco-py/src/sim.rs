@@ -253,20 +253,8 @@ fn result_to_dict<'py>(py: Python<'py>, r: &SimResult, preset_name: &str) -> PyR
     summary.set_item("stages", cfg.stages())?;
     let settings = PyDict::new(py);
     settings.set_item("preset", preset_name)?;
-    settings.set_item("w1", ctl.weights.w1)?;
-    settings.set_item("w2", ctl.weights.w2)?;
-    settings.set_item("w3", ctl.weights.w3)?;
-    settings.set_item("d_min", ctl.band.d_min)?;
-    settings.set_item("d_max", ctl.band.d_max)?;
+    settings.update(settings_to_dict(py, ctl)?.as_mapping())?;
     settings.set_item("band", "d_min <= SL - (S + t_h V) <= d_max")?;
-    settings.set_item("time_headway", ctl.band.time_headway)?;
-    settings.set_item("a_min", ctl.a_min)?;
-    settings.set_item("a_max", ctl.a_max)?;
-    settings.set_item("jerk_max", ctl.jerk_max)?;
-    settings.set_item("plan_jerk", ctl.plan_jerk)?;
-    settings.set_item("leader_decel", ctl.terminal.map(|t| t.leader_decel))?;
-    settings.set_item("emergency_jerk_max", ctl.emergency.jerk_max)?;
-    settings.set_item("emergency_release_steps", ctl.emergency.release_steps)?;
     settings.set_item("d_init", cfg.d_init)?;
     settings.set_item("leader_stops", cfg.leader_stops)?;
     settings.set_item("forecast", ctl.forecast.label())?;
@@ -323,17 +311,23 @@ pub fn preset_settings<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, 
     settings_to_dict(py, &preset(name).map_err(to_py)?)
 }
 
+/// The weights `w1`, `w2`, `w3` and the band `d_min`, `d_max`, `time_headway`,
+/// `penalty_below`, `penalty_above` into `d` (the settings' and the problem's keys alike).
+pub fn set_weights_and_band(d: &Bound<'_, PyDict>, w: &eco_core::Weights, band: &eco_core::GapBand) -> PyResult<()> {
+    d.set_item("w1", w.w1)?;
+    d.set_item("w2", w.w2)?;
+    d.set_item("w3", w.w3)?;
+    d.set_item("d_min", band.d_min)?;
+    d.set_item("d_max", band.d_max)?;
+    d.set_item("time_headway", band.time_headway)?;
+    d.set_item("penalty_below", band.penalty_below)?;
+    d.set_item("penalty_above", band.penalty_above)
+}
+
 /// Controller settings as a dict (the keys of `preset_settings`).
 pub fn settings_to_dict<'py>(py: Python<'py>, s: &eco_core::ControllerSettings) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    d.set_item("w1", s.weights.w1)?;
-    d.set_item("w2", s.weights.w2)?;
-    d.set_item("w3", s.weights.w3)?;
-    d.set_item("d_min", s.band.d_min)?;
-    d.set_item("d_max", s.band.d_max)?;
-    d.set_item("time_headway", s.band.time_headway)?;
-    d.set_item("penalty_below", s.band.penalty_below)?;
-    d.set_item("penalty_above", s.band.penalty_above)?;
+    set_weights_and_band(&d, &s.weights, &s.band)?;
     d.set_item("a_min", s.a_min)?;
     d.set_item("a_max", s.a_max)?;
     d.set_item("jerk_max", s.jerk_max)?;
