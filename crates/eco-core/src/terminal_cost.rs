@@ -168,7 +168,7 @@ mod tests {
             leader_v: vec![leader_v; n],
             grade: vec![grade; n],
             weights: Weights { w1: 0.1, w2: 5.0, w3: 10.0 },
-            band: GapBand { d_min: 10.0, d_max: 110.0, time_headway: 1.5 },
+            band: GapBand::new(10.0, 110.0, 1.5),
             a_min: -3.0,
             a_max: 2.0,
             vehicle: VehicleModel::from(&Vehicle::truck()),
