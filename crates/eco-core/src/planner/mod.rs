@@ -18,40 +18,8 @@ pub const PLANNER_NAMES: &[&str] = &["qp", "sqp"];
 pub fn by_name(name: &str) -> Result<Box<dyn Planner>> {
     match name {
         "qp" => Ok(Box::new(QpPlanner::new(QpSettings::default())?)),
-        "sqp" => Ok(Box::new(SqpWithoutTerminalCost(SqpPlanner::new(SqpSettings::default())?))),
+        "sqp" => Ok(Box::new(SqpPlanner::new(SqpSettings::default())?)),
         _ => Err(crate::EcoError::UnknownName { kind: "planner", name: name.into(), known: PLANNER_NAMES.join(", ") }),
-    }
-}
-
-/// The SQP as [`by_name`] gives it. Its horizon model does not include the terminal cost
-/// yet (the NLP reference does), so a problem with one is refused with an error naming
-/// `terminal_cost` rather than solved without it.
-struct SqpWithoutTerminalCost(SqpPlanner);
-
-impl Planner for SqpWithoutTerminalCost {
-    fn name(&self) -> &str {
-        self.0.name()
-    }
-
-    fn plan(&mut self, problem: &HorizonProblem, out: &mut Plan) -> Result<()> {
-        if let Some(cost) = &problem.terminal_cost {
-            return Err(crate::EcoError::InvalidParameter {
-                name: "terminal_cost".into(),
-                reason: format!(
-                    "the sqp planner does not model a terminal cost yet ({}): the nlp planner does",
-                    cost.label()
-                ),
-            });
-        }
-        self.0.plan(problem, out)
-    }
-
-    fn reset(&mut self) {
-        self.0.reset();
-    }
-
-    fn set_interrupt(&mut self, interrupt: crate::Interrupt) {
-        self.0.set_interrupt(interrupt);
     }
 }
 

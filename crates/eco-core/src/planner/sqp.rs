@@ -294,12 +294,18 @@ impl Planner for SqpPlanner {
 
     fn plan(&mut self, p: &HorizonProblem, out: &mut Plan) -> Result<()> {
         p.validate()?;
+        // What the horizon model does not have yet is refused rather than planned without:
+        // an EV's battery power (the model has the fuel polynomial only) and a terminal cost.
         if p.vehicle.electric.is_some() {
-            // Its model has the fuel polynomial only: an EV's battery power would be planned
-            // as no energy at all.
             return Err(EcoError::param(
                 "vehicle",
                 "the sqp planner does not plan battery-electric vehicles yet: use qp, or nlp (the reference)",
+            ));
+        }
+        if let Some(cost) = &p.terminal_cost {
+            return Err(EcoError::param(
+                "terminal_cost",
+                format!("the sqp planner does not model a terminal cost yet ({}): the nlp planner does", cost.label()),
             ));
         }
         let n = p.stages();
