@@ -4,7 +4,7 @@
 //! The host owns the state and the clock. Every step it builds the horizon problem from what
 //! it senses ([`PlannerHandle::problem`]) and either asks for the step's command
 //! ([`PlannerHandle::command`]: the plan's first acceleration under the closed loop's
-//! emergency-braking mode, fallback and execution limits, as in [`crate::simulate`]) or plans
+//! emergency-braking mode, fallback and execution limits, as in [`mod@crate::simulate`]) or plans
 //! ([`PlannerHandle::plan`]) and decides itself what to execute. [`PlannerHandle::reset`]
 //! starts a new run.
 //!

@@ -2,7 +2,7 @@
 //! hysteresis, the fallback when no plan is usable, and the execution limits (jerk, comfort
 //! range, the vehicle's physical limits, standstill and the speed limit).
 //!
-//! The closed loop ([`crate::simulate`]) and the planner handle ([`crate::handle`], and
+//! The closed loop ([`mod@crate::simulate`]) and the planner handle ([`crate::handle`], and
 //! through it SUMO and the C API) both command through one [`Supervisor`], so that every host
 //! loop brakes, falls back and limits the same way.
 
