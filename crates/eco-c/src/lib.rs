@@ -523,13 +523,7 @@ fn c_plan(r: &Plan) -> EcoPlan {
 #[no_mangle]
 pub unsafe extern "C" fn eco_supervision_default(supervision: *mut EcoSupervision) -> EcoStatus {
     guarded(|| {
-        let c = settings::preset("sqp")?;
-        let value = EcoSupervision {
-            jerk_max: c.jerk_max,
-            emergency_braking: true,
-            emergency_jerk_max: c.emergency.jerk_max.unwrap_or(0.0),
-            emergency_release_steps: c.emergency.release_steps as u32,
-        };
+        let value = default_supervision()?;
         // SAFETY: the caller guarantees NULL or a writable EcoSupervision; NULL is refused.
         let slot = unsafe { supervision.as_mut() }.ok_or_else(|| null("supervision"))?;
         *slot = value;
@@ -537,21 +531,34 @@ pub unsafe extern "C" fn eco_supervision_default(supervision: *mut EcoSupervisio
     })
 }
 
+/// The `sqp` preset's supervision.
+fn default_supervision() -> Result<EcoSupervision, Failure> {
+    let c = settings::preset("sqp")?;
+    Ok(EcoSupervision {
+        jerk_max: c.jerk_max,
+        emergency_braking: true,
+        emergency_jerk_max: c.emergency.jerk_max.unwrap_or(0.0),
+        emergency_release_steps: c.emergency.release_steps as u32,
+    })
+}
+
+/// An invalid parameter of the C call, named as eco-core names one.
+fn invalid(name: &str, reason: String) -> Failure {
+    EcoError::InvalidParameter { name: name.into(), reason }.into()
+}
+
 /// The closed loop's settings of a supervision for problem `p`.
 fn supervision_settings(s: &EcoSupervision, p: &HorizonProblem) -> Result<ControllerSettings, Failure> {
-    let bad = |name: &str, reason: String| {
-        Failure(EcoStatus::InvalidParameter, format!("invalid parameter `{name}`: {reason}"))
-    };
     if let Some(j) = p.jerk_max {
         if s.jerk_max != j {
-            return Err(bad(
+            return Err(invalid(
                 "supervision.jerk_max",
                 format!("must be the plan's jerk limit problem.jerk_max = {j}, got {}", s.jerk_max),
             ));
         }
     }
     if !(s.emergency_jerk_max.is_finite() && s.emergency_jerk_max >= 0.0) {
-        return Err(bad(
+        return Err(invalid(
             "supervision.emergency_jerk_max",
             format!("must be >= 0 (0: none), got {}", s.emergency_jerk_max),
         ));
@@ -601,19 +608,10 @@ pub unsafe extern "C" fn eco_planner_command(
         let out = unsafe { command.as_mut() }.ok_or_else(|| null("command"))?;
         let supervision = match unsafe { supervision.as_ref() } {
             Some(s) => *s,
-            None => {
-                let mut s = std::mem::MaybeUninit::<EcoSupervision>::uninit();
-                // SAFETY: a valid pointer to writable memory for one EcoSupervision.
-                unsafe { eco_supervision_default(s.as_mut_ptr()) };
-                // SAFETY: eco_supervision_default wrote every field (the preset always exists).
-                unsafe { s.assume_init() }
-            }
+            None => default_supervision()?,
         };
         if !theta.is_finite() {
-            return Err(Failure(
-                EcoStatus::InvalidParameter,
-                format!("invalid parameter `theta`: must be finite, got {theta}"),
-            ));
+            return Err(invalid("theta", format!("must be finite, got {theta}")));
         }
         // SAFETY: the arrays hold `stages` values by contract.
         let mut p = unsafe { to_horizon_problem(problem) }?;
