@@ -436,8 +436,8 @@ def simulate(
     - ``terminal_cost``: what the plan's end state costs beyond the horizon: ``none`` (every
       preset's default), ``energy-credit[:SCALE]`` (the fuel value of the kinetic and potential
       energy the plan ends with, credited; scale default 1) or ``end-speed:WEIGHT`` (a quadratic
-      around the forecast's end speed); in the ``nlp`` planner's objective (``sqp`` does not
-      model it yet and refuses it, ``qp`` refuses ``end-speed``); README "Terminal cost";
+      around the forecast's end speed); in the ``sqp`` and ``nlp`` planners' objectives
+      (``qp`` refuses ``end-speed``); README "Terminal cost";
     - ``record_problems_every``: keep every k-th horizon problem in ``result.problems``;
     - ``progress(step, steps)``: called about every 0.2 s and after the last step;
     - ``fuel_model``: replaces the vehicle's fuel model: a MODEL.json path (``ecotraj fit

@@ -86,9 +86,10 @@ def test_a_candidate_forecast_and_terminal_cost_are_checked_as_given():
     assert seen["ego"]["max_decel_m_s2"] < blind["ego"]["max_decel_m_s2"] - 1e-3, (seen["ego"], blind["ego"])
     (default,) = check_safety("sqp", "truck", 5.0, scenarios=[name])
     assert default["forecast"] == "constant-acceleration"
-    # The terminal cost reaches the planner: the SQP, which does not model one yet, refuses it.
-    with pytest.raises(ecotraj.InvalidParameterError, match="terminal_cost"):
-        check_safety("sqp", scenarios=[name], terminal_cost="energy-credit:0.5")
+    # The terminal cost reaches the planner: it is recorded and it changes the run.
+    (credit,) = check_safety("sqp", "truck", 5.0, scenarios=[name], terminal_cost="energy-credit:0.5")
+    assert credit["terminal_cost"] == "energy-credit:0.5"
+    assert credit["ego"] != default["ego"]
     with pytest.raises(ecotraj.UnknownNameError, match="forecast"):
         check_safety("sqp", scenarios=[name], forecast="crystal-ball")
     with pytest.raises(ecotraj.InvalidParameterError, match="forecast"):

@@ -1,7 +1,8 @@
 """The terminal cost (eco-core's ``terminal_cost``): its expression in the CasADi NLP against a
 hand computation, the NLP's optimum with it a KKT point by the independent numpy check of
 ``evaluate_trajectory``, the physics it encodes (credited energy makes plans end faster), and
-the settings plumbing (bad names are typed errors, the result records the cost)."""
+the settings plumbing (bad names are typed errors, the result records the cost), and the SQP's
+optimum with it against IPOPT's, plan by plan and in closed loop."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ import numpy as np
 import pytest
 
 import ecotraj
+from ecotraj import _core
 from ecotraj.nlp import evaluate_trajectory, protocol_problem, reference_planner
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "fixtures" / "horizon_problems.json"
@@ -83,9 +85,6 @@ def test_bad_terminal_costs_are_typed_errors_and_a_run_records_its_cost():
     with pytest.raises(ValueError, match="terminal_cost"):
         evaluate_trajectory(dict(_problems()[0], terminal_cost={"kind": "energy-credit"}),
                             {k: np.zeros(50) for k in "svaub"})
-    # The SQP's horizon model has no terminal cost yet (the NLP's has): refused, not ignored.
-    with pytest.raises(ecotraj.EcoError, match="sqp planner does not model a terminal cost"):
-        ecotraj.simulate("truck", "HWFET", "flat", planner="sqp", start=12, end=14, terminal_cost="energy-credit")
     # The QP (no fuel in its objective) does not model an end-speed cost: refused, not ignored.
     with pytest.raises(ecotraj.EcoError, match="qp planner has no terminal cost"):
         ecotraj.simulate("truck", "HWFET", "flat", planner="qp", start=12, end=14, terminal_cost="end-speed:1")
@@ -107,3 +106,56 @@ def test_the_sweep_names_a_terminal_cost_in_the_agent_and_keeps_default_keys():
     assert credit.simulate_kwargs()["terminal_cost"] == "energy-credit:1"
     with pytest.raises(ecotraj.EcoError, match="terminal cost"):
         sweep.make_grid(["truck"], ["HWFET"], ["flat"], ["sqp"], [5.0], [True], terminal_costs=["free-lunch"])
+
+
+def _assert_same_optimum(p: dict, sqp: dict, ipopt: dict, what: str) -> None:
+    """The parity tolerances: objective within 1e-6 (relative, floor 1e-6), variables 1e-4."""
+    assert sqp["status"] == ipopt["status"] != "failed", (what, sqp["status"], ipopt["status"])
+    gap = abs(sqp["objective"] - ipopt["objective"])
+    assert gap <= 1e-6 * max(1.0, abs(ipopt["objective"])), (what, sqp["objective"], ipopt["objective"])
+    for key in ("s", "v", "a", "u", "b"):
+        assert np.max(np.abs(np.asarray(sqp[key]) - ipopt[key])) <= 1e-4, (what, key)
+
+
+@pytest.mark.parametrize("cost", COSTS + ({"kind": "energy-credit", "scale": 0.5},), ids=lambda c: c["kind"])
+def test_the_sqp_reaches_ipopts_optimum_with_a_terminal_cost(cost):
+    """Recorded paper problems (flat and steep, cruising, braking and gap-closing), solved cold by
+    the SQP and live by IPOPT with the terminal cost; and the cost moves the optimum, so the
+    agreement is not the no-cost optimum's."""
+    ipopt = reference_planner()
+    moved = 0.0
+    for k, p in enumerate(_problems(kinds=("even", "braking", "gap"), count=2)):
+        with_cost = dict(p, terminal_cost=cost)
+        sqp = _core.solve_horizon("sqp", with_cost)
+        _assert_same_optimum(with_cost, sqp, ipopt.plan(with_cost), f"#{k} {cost}")
+        plain = _core.solve_horizon("sqp", dict(p, terminal_cost=None))
+        moved = max(moved, float(np.max(np.abs(np.asarray(sqp["v"]) - plain["v"]))))
+    assert moved > 1e-3, moved
+
+
+def test_the_sqp_reaches_ipopts_optimum_with_a_terminal_cost_and_the_safe_rows():
+    """The default preset's problems (jerk rows, the terminal safe-stopping condition) on a
+    steep road with the energy credit, recorded in closed loop."""
+    run = ecotraj.simulate("truck", "HWFET", "steep", "sqp", start=100.0, end=120.0, record_problems_every=25,
+                           terminal_cost="energy-credit:0.5")
+    ipopt = reference_planner()
+    assert len(run.problems) >= 6
+    for k, p in enumerate(run.problems):
+        assert p["jerk_max"] is not None and p["terminal_cost"] == {"kind": "energy-credit", "scale": 0.5}
+        _assert_same_optimum(p, _core.solve_horizon("sqp", p), ipopt.plan(p), f"step {25 * k}")
+
+
+def test_the_closed_loop_with_a_terminal_cost_agrees_with_the_nlp():
+    """60 s of HWFET on the steep road, truck, energy-credit:0.5: the SQP and IPOPT in the same
+    Rust loop use the same fuel (as without a terminal cost, `test_parity`), and the credit
+    changes the run."""
+    window = dict(vehicle="truck", cycle="HWFET", road="steep", start=100.0, end=160.0)
+    sqp, nlp = (ecotraj.simulate(planner=pl, terminal_cost="energy-credit:0.5", **window).summary["ego"]
+                for pl in ("sqp", "nlp"))
+    plain = ecotraj.simulate(planner="sqp", **window).summary["ego"]
+    rel = abs(nlp["fuel_ml"] - sqp["fuel_ml"]) / sqp["fuel_ml"]
+    print(f"\nenergy-credit:0.5, 60 s: fuel sqp {sqp['fuel_ml']:.4f} ml, nlp {nlp['fuel_ml']:.4f} ml ({100 * rel:.2e} %),"
+          f" without the credit {plain['fuel_ml']:.4f} ml")
+    assert rel <= 0.003
+    assert abs(nlp["distance_m"] - sqp["distance_m"]) <= 0.01 * sqp["distance_m"]
+    assert abs(sqp["fuel_ml"] - plain["fuel_ml"]) > 10 * abs(nlp["fuel_ml"] - sqp["fuel_ml"])

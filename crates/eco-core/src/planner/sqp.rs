@@ -25,6 +25,10 @@
 //! Hessian come from D's analytic derivatives; softened, it shares the last stage's slack
 //! with the band's lower side.
 //!
+//! A terminal cost T(s_N, v_N) (`terminal_cost`) reads v_N = V_N and s_N = S_{N-1} +
+//! (V_{N-1} + V_N) dt / 2, the kinematics' next position: it is linear in s_N, so it adds
+//! three gradient entries and the one Hessian entry d2T/dv_N^2 at (V_N, V_N).
+//!
 //! Globalisation: an L1 merit line search. Stopping: the KKT residual of the NLP at the new
 //! iterate with the QP's multipliers (see [`SqpSettings::kkt_tolerance`]).
 //!
@@ -51,6 +55,7 @@ use crate::solver::sqp::{RunOutcome, SqpCore, SqpModel, StageEval};
 use crate::solver::stage_rows::{self, row, StageBounds, StageLayout, StageRows, TractionSlots};
 use crate::solver::warm_start::{end_pattern_held, end_pattern_start, shift_active_set};
 use crate::sparse::{ClarabelSettings, Triplets};
+use crate::terminal_cost::TerminalValue;
 
 /// Settings of the SQP planner.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -220,6 +225,9 @@ struct HorizonModel {
     band: Band2,
     stages: Vec<StageEval>,
     stages_trial: Vec<StageEval>,
+    /// The terminal cost at the iterate and at the trial point (zero without one).
+    end_cost: TerminalValue,
+    end_cost_trial: TerminalValue,
 }
 
 /// Everything kept from step to step for one horizon length.
@@ -295,17 +303,11 @@ impl Planner for SqpPlanner {
     fn plan(&mut self, p: &HorizonProblem, out: &mut Plan) -> Result<()> {
         p.validate()?;
         // What the horizon model does not have yet is refused rather than planned without:
-        // an EV's battery power (the model has the fuel polynomial only) and a terminal cost.
+        // an EV's battery power (the model has the fuel polynomial only).
         if p.vehicle.electric.is_some() {
             return Err(EcoError::param(
                 "vehicle",
                 "the sqp planner does not plan battery-electric vehicles yet: use qp, or nlp (the reference)",
-            ));
-        }
-        if let Some(cost) = &p.terminal_cost {
-            return Err(EcoError::param(
-                "terminal_cost",
-                format!("the sqp planner does not model a terminal cost yet ({}): the nlp planner does", cost.label()),
             ));
         }
         let n = p.stages();
@@ -395,12 +397,19 @@ impl SqpModel for HorizonModel {
     }
 
     fn evaluate(&mut self, p: &HorizonProblem, x: &[f64], trial: bool) {
-        let out = if trial { &mut self.stages_trial } else { &mut self.stages };
+        let (out, end) = if trial {
+            (&mut self.stages_trial, &mut self.end_cost_trial)
+        } else {
+            (&mut self.stages, &mut self.end_cost)
+        };
         evaluate_stages(self.lay, p, x, out);
+        *end = terminal_cost(self.lay, p, x);
     }
 
     fn objective(&self, p: &HorizonProblem, x: &[f64], trial: bool) -> f64 {
-        objective(self.lay, p, x, if trial { &self.stages_trial } else { &self.stages })
+        let (stages, end) =
+            if trial { (&self.stages_trial, self.end_cost_trial) } else { (&self.stages, self.end_cost) };
+        objective(self.lay, p, x, stages) + end.value
     }
 
     fn constraints(&self, p: &HorizonProblem, x: &[f64], trial: bool, val: &mut [f64]) {
@@ -409,6 +418,7 @@ impl SqpModel for HorizonModel {
 
     fn gradient(&self, p: &HorizonProblem, _x: &[f64], g: &mut [f64]) {
         gradient(self.lay, p, &self.stages, g);
+        add_terminal_cost_gradient(self.lay, p.dt, self.end_cost, g);
     }
 
     /// The U rows' d U_i / d V_i = -1/dt + 2 k1 V_i at the current iterate, and the terminal
@@ -445,6 +455,8 @@ impl SqpModel for HorizonModel {
             self.band.add(vi, vn, zt * (d.d_va * inv - d.d_aa * inv * inv));
             self.band.add(vn, vn, zt * d.d_aa * inv * inv);
         }
+        // The terminal cost is linear in s_N and reads v_N = V_N: its one Hessian entry.
+        self.band.add(band_v(lay.n), band_v(lay.n), self.end_cost.d_vv);
         // A Newton step on an active set takes the exact Hessian: convexifying it, even only
         // along the pinned traction rows, leaves the step but not the multipliers exact (the
         // fuel's F_vu term moves into the U row's multiplier), so the next KKT check failed
@@ -458,6 +470,7 @@ impl SqpModel for HorizonModel {
 
     fn accept_trial(&mut self) {
         std::mem::swap(&mut self.stages, &mut self.stages_trial);
+        std::mem::swap(&mut self.end_cost, &mut self.end_cost_trial);
     }
 
     fn clean_point(&self, p: &HorizonProblem, x: &mut [f64]) {
@@ -554,6 +567,8 @@ impl Workspace {
                 band,
                 stages: vec![StageEval::default(); n],
                 stages_trial: vec![StageEval::default(); n],
+                end_cost: TerminalValue::default(),
+                end_cost_trial: TerminalValue::default(),
             },
             active_seeds: false,
             last_end_pattern: None,
@@ -838,6 +853,25 @@ fn gradient(lay: Layout, p: &HorizonProblem, e: &[StageEval], g: &mut [f64]) {
     }
 }
 
+/// The terminal cost at the end state of iterate `x`: v_N = V_N, and with the trapezoidal
+/// kinematics s_N = S_{N-1} + (V_{N-1} + V_N) dt / 2 (zero without a terminal cost).
+fn terminal_cost(lay: Layout, p: &HorizonProblem, x: &[f64]) -> TerminalValue {
+    let Some(cost) = &p.terminal_cost else {
+        return TerminalValue::default();
+    };
+    let (last, v_end) = (lay.n - 1, x[lay.v(lay.n)]);
+    let s_end = x[lay.s(last)] + 0.5 * p.dt * (x[lay.v(last)] + v_end);
+    cost.evaluate(p, s_end, v_end)
+}
+
+/// The terminal cost's gradient through s_N and v_N (see [`terminal_cost`]).
+fn add_terminal_cost_gradient(lay: Layout, dt: f64, t: TerminalValue, g: &mut [f64]) {
+    let last = lay.n - 1;
+    g[lay.s(last)] += t.d_s;
+    g[lay.v(last)] += 0.5 * dt * t.d_s;
+    g[lay.v(lay.n)] += 0.5 * dt * t.d_s + t.d_v;
+}
+
 /// The bounds of the table's rows ([`stage_rows::fill_bounds`]) and of the terminal row. The
 /// jerk rows hold A_i - A_{i-1} within the problem's steps, and at stage 0 A_0 itself within
 /// a_prev less and plus them.
@@ -917,7 +951,7 @@ mod tests {
     fn the_model_derivatives_match_finite_differences() {
         // Recorded problems on the steep road (grade on every stage), the paper's problem and
         // the safe one (jerk rows, the terminal condition), truck and sedan, the hard and the
-        // softened layouts; at each, the converged plan moved by a random step, with random
+        // softened layouts, without and with each terminal cost; at each, the converged plan moved by a random step, with random
         // multipliers (inequalities >= 0).
         let mut seed = 7u64;
         let mut checked = 0;
@@ -935,7 +969,10 @@ mod tests {
             let cycle = Cycle::standard("HWFET").unwrap();
             let run = simulate(&vehicle, &Road::steep(), &cycle, &cfg, &mut planner).unwrap();
             assert!(run.problems.len() >= 3);
-            for p in &run.problems {
+            let costs =
+                [None, Some(TerminalCost::EnergyCredit { scale: 0.8 }), Some(TerminalCost::EndSpeed { weight: 0.3 })];
+            for (p, cost) in run.problems.iter().flat_map(|p| costs.iter().map(move |c| (p, c))) {
+                let p = &HorizonProblem { terminal_cost: *cost, ..p.clone() };
                 for soft in [false, true] {
                     let st = SqpSettings::default();
                     let mut w = Workspace::new(p, &st, soft).unwrap();
@@ -963,7 +1000,7 @@ mod tests {
                         })
                         .collect();
                     let (eg, ej, eh) = derivative_check::errors(&mut w.model, p, &mut w.core, &x, &z, 1e-5);
-                    let what = format!("{} {preset_name} soft {soft} at s0 {:.1}", vehicle.name, p.s0);
+                    let what = format!("{} {preset_name} soft {soft} at s0 {:.1}, {cost:?}", vehicle.name, p.s0);
                     assert!(eg < 1e-6, "{what}: gradient off by {eg:.2e}");
                     assert!(ej < 1e-6, "{what}: Jacobian off by {ej:.2e}");
                     assert!(eh < 1e-5, "{what}: Hessian off by {eh:.2e}");
@@ -971,6 +1008,6 @@ mod tests {
                 }
             }
         }
-        assert!(checked >= 12, "{checked} states checked");
+        assert!(checked >= 36, "{checked} states checked");
     }
 }
