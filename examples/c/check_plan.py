@@ -33,6 +33,10 @@ def problem_text(p: dict) -> str:
     scal["idle_rate"] = veh["fuel"]["idle_rate"]
     scal["jerk_max"] = p.get("jerk_max") or 0.0  # 0: none
     scal["terminal_leader_decel"] = (p.get("terminal") or {}).get("leader_decel", 0.0)
+    cost = p.get("terminal_cost") or {"kind": "energy-credit", "scale": 0.0}
+    if cost["kind"] != "energy-credit":
+        raise ValueError(f"the C problem has no {cost['kind']} terminal cost")
+    scal["terminal_energy_credit"] = cost["scale"]
     lines = ["problem"] + [f"{k} {float(x)!r}" for k, x in scal.items()]
     for k in ("leader_s", "leader_v", "grade"):
         lines.append(f"{k} {len(p[k])} " + " ".join(repr(float(x)) for x in p[k]))

@@ -37,6 +37,7 @@ static double *scalar_field(EcoProblem *p, const char *key) {
         {"d_min", &p->d_min}, {"d_max", &p->d_max}, {"time_headway", &p->time_headway},
         {"a_min", &p->a_min}, {"a_max", &p->a_max},
         {"jerk_max", &p->jerk_max}, {"terminal_leader_decel", &p->terminal_leader_decel},
+        {"terminal_energy_credit", &p->terminal_energy_credit},
         {"k1", &p->vehicle.k1}, {"k2", &p->vehicle.k2}, {"k3", &p->vehicle.k3},
         {"v_max", &p->vehicle.v_max}, {"u_max", &p->vehicle.u_max}, {"b_max", &p->vehicle.b_max},
         {"o0", &p->vehicle.fuel_o[0]}, {"o1", &p->vehicle.fuel_o[1]}, {"o2", &p->vehicle.fuel_o[2]},

@@ -208,8 +208,9 @@ def _fmt(x: Any, digits: int) -> str:
 def _settings_line(name: str, st: Mapping[str, Any]) -> str:
     if not st:
         return name
+    cost = st.get("terminal_cost", "none")
     return (f"{name}: w1 {st['w1']:g}, w2 {st['w2']:g}, w3 {st['w3']:g}, "
-            f"band {st['d_min']:g}..{st['d_max']:g} m")
+            f"band {st['d_min']:g}..{st['d_max']:g} m" + (f", terminal cost {cost}" if cost != "none" else ""))
 
 
 def window_note(c: Comparison) -> str:

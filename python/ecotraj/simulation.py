@@ -433,9 +433,10 @@ def simulate(
       s, default 2), ``preview`` (the recorded leader's future: non-causal, so labelled in the
       result's ``settings``) or ``learned`` (a linear model fitted on the tuning cycles other
       than this one; README "Leader forecasts");
-    - ``terminal_cost``: what the plan's end state costs beyond the horizon: ``none`` (every
-      preset's default), ``energy-credit[:SCALE]`` (the fuel value of the kinetic and potential
-      energy the plan ends with, credited; scale default 1) or ``end-speed:WEIGHT`` (a quadratic
+    - ``terminal_cost``: what the plan's end state costs beyond the horizon: default the
+      preset's (``energy-credit:0.5`` for ``sqp`` and ``nlp``, ``none`` for the others); ``none``,
+      ``energy-credit[:SCALE]`` (the fuel value of the kinetic and potential energy the plan
+      ends with, credited; scale default 1) or ``end-speed:WEIGHT`` (a quadratic
       around the forecast's end speed); in the ``sqp`` and ``nlp`` planners' objectives
       (``qp`` refuses ``end-speed``); README "Terminal cost";
     - ``record_problems_every``: keep every k-th horizon problem in ``result.problems``;

@@ -97,8 +97,11 @@ def _vehicle_label(vehicle: str) -> str:
 
 #: The forecast of a run unless told otherwise (eco-core's default).
 DEFAULT_FORECAST = "constant-acceleration"
-#: The terminal cost of a run unless told otherwise (every preset's).
+#: The terminal cost that leaves a run's key and agent name as they were before terminal
+#: costs were a setting (the paper presets' and `qp`'s).
 DEFAULT_TERMINAL_COST = "none"
+#: In a grid's ``terminal_costs``: each planner's preset's own terminal cost.
+PRESET_TERMINAL_COST = "preset"
 
 
 def agent_name(vehicle: str, planner: str, horizon_s: float, slope_prediction: bool,
@@ -278,7 +281,8 @@ def load_weights(path: str) -> dict[str, dict]:
 def resolve_settings(planner: str, weights: Optional[Mapping[str, Mapping[str, Any]]] = None,
                      presets: str = "paper") -> dict:
     """The explicit settings of a planner: its preset's values (the family ``presets``'s preset
-    of the planner, see ``PRESET_FAMILIES``), then the weights' common keys, then its own."""
+    of the planner, see ``PRESET_FAMILIES``), then the weights' common keys, then its own; and
+    the preset's terminal cost (``terminal_cost``, a label)."""
     if presets not in PRESET_FAMILIES:
         raise InvalidParameterError(f"invalid parameter `presets`: {presets!r} (known: {', '.join(PRESET_FAMILIES)})")
     weights = weights or {}
@@ -296,6 +300,7 @@ def resolve_settings(planner: str, weights: Optional[Mapping[str, Mapping[str, A
         "time_headway": float(base["time_headway"]),
     }
     out.update({k: float(v) for k, v in over.items()})
+    out["terminal_cost"] = str(base["terminal_cost"])
     return out
 
 
@@ -345,7 +350,7 @@ def make_grid(
     presets: str = "paper",
     scorers: Sequence[str] = (),
     forecasts: Sequence[str] = (DEFAULT_FORECAST,),
-    terminal_costs: Sequence[str] = (DEFAULT_TERMINAL_COST,),
+    terminal_costs: Sequence[str] = (PRESET_TERMINAL_COST,),
 ) -> list[RunSpec]:
     """The runs of a grid, in a stable order (vehicle, planner, horizon, slope prediction,
     cycle, road). Names are checked here (an unknown one raises); a window that does not fit
@@ -355,7 +360,8 @@ def make_grid(
     score every run with these energy models too (``ecotraj.scoring``), recorded under
     ``scores``. ``forecasts``: the leader forecasts to run every agent with (a grid dimension;
     a non-default one is named in the agent, e.g. ``Truck-SQP-5 [preview]``). ``terminal_costs``:
-    likewise, the terminal costs (``none``, ``energy-credit[:SCALE]``, ``end-speed:WEIGHT``)."""
+    likewise, the terminal costs (``preset``: each planner's preset's own, the default; ``none``,
+    ``energy-credit[:SCALE]``, ``end-speed:WEIGHT``)."""
     for name, seq in (("vehicles", vehicles), ("cycles", cycles), ("roads", roads), ("planners", planners),
                       ("horizons", horizons), ("slope_predictions", slope_predictions), ("forecasts", forecasts),
                       ("terminal_costs", terminal_costs)):
@@ -372,10 +378,12 @@ def make_grid(
     settings = {p: resolve_settings(p, weights, presets) for p in planners}
     specs = []
     forecasts = [_core.forecast_label(f) for f in forecasts]
-    terminal_costs = [_core.terminal_cost_label(t) for t in terminal_costs]
+    terminal_costs = [t if t == PRESET_TERMINAL_COST else _core.terminal_cost_label(t) for t in terminal_costs]
     for v in vehicles:
         for p in planners:
-            for fc, tc in [(fc, tc) for fc in forecasts for tc in terminal_costs]:
+            own = {k: x for k, x in settings[p].items() if k != "terminal_cost"}
+            costs = [settings[p]["terminal_cost"] if t == PRESET_TERMINAL_COST else t for t in terminal_costs]
+            for fc, tc in [(fc, tc) for fc in forecasts for tc in dict.fromkeys(costs)]:
                 for h in horizons:
                     for sp in slope_predictions:
                         for c in cycles:
@@ -386,7 +394,7 @@ def make_grid(
                                 specs.append(RunSpec(vehicle=str(v), cycle=str(c), road=str(r), planner=str(p),
                                                      horizon_s=float(h), slope_prediction=bool(sp), start_s=ts,
                                                      end_s=te, dt_s=float(dt), scorers=tuple(scorers),
-                                                     forecast=fc, terminal_cost=tc, **settings[p]))
+                                                     forecast=fc, terminal_cost=tc, **own))
     return specs
 
 

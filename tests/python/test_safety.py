@@ -81,15 +81,15 @@ def test_a_candidate_forecast_and_terminal_cost_are_checked_as_given():
     assert name in scenario_names()
     (seen,) = check_safety("sqp", "truck", 5.0, scenarios=[name], forecast="preview")
     (blind,) = check_safety("sqp", "truck", 5.0, scenarios=[name], forecast="constant-speed", terminal_cost="none")
-    assert (seen["forecast"], seen["terminal_cost"]) == ("preview", "none")
+    assert (seen["forecast"], seen["terminal_cost"]) == ("preview", "energy-credit:0.5")
     assert (blind["forecast"], blind["terminal_cost"]) == ("constant-speed", "none")
     assert seen["ego"]["max_decel_m_s2"] < blind["ego"]["max_decel_m_s2"] - 1e-3, (seen["ego"], blind["ego"])
     (default,) = check_safety("sqp", "truck", 5.0, scenarios=[name])
-    assert default["forecast"] == "constant-acceleration"
+    assert (default["forecast"], default["terminal_cost"]) == ("constant-acceleration", "energy-credit:0.5")
     # The terminal cost reaches the planner: it is recorded and it changes the run.
-    (credit,) = check_safety("sqp", "truck", 5.0, scenarios=[name], terminal_cost="energy-credit:0.5")
-    assert credit["terminal_cost"] == "energy-credit:0.5"
-    assert credit["ego"] != default["ego"]
+    (plain,) = check_safety("sqp", "truck", 5.0, scenarios=[name], terminal_cost="none")
+    assert plain["terminal_cost"] == "none"
+    assert plain["ego"] != default["ego"]
     with pytest.raises(ecotraj.UnknownNameError, match="forecast"):
         check_safety("sqp", scenarios=[name], forecast="crystal-ball")
     with pytest.raises(ecotraj.InvalidParameterError, match="forecast"):

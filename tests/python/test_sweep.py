@@ -360,7 +360,8 @@ def test_dask_local_cluster(tmp_path):
     runs = {x["planner"]: x for x in _csv(out / "runs.csv")}
     assert set(runs) == {"qp", "sqp"} and all(x["status"] == "ok" for x in runs.values())
     # Same closed loop as run here directly (deterministic planners).
-    direct = ecotraj.simulate("truck", "HWFET", "steep", planner="sqp", start=100, end=140)
+    direct = ecotraj.simulate("truck", "HWFET", "steep", planner="sqp", start=100, end=140,
+                              preset=runs["sqp"]["preset"])
     assert float(runs["sqp"]["ego_fuel_ml"]) == pytest.approx(direct.summary["ego"]["fuel_ml"], rel=1e-9)
     assert [x["agent"] for x in _csv(out / "table1.csv")] == ["Truck-L", "Truck-QP-5", "Truck-SQP-5"]
     assert (out / "fig3_truck_HWFET_steep.png").exists()  # trajectories come back from the workers

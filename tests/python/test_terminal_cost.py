@@ -106,6 +106,32 @@ def test_the_sweep_names_a_terminal_cost_in_the_agent_and_keeps_default_keys():
     assert credit.simulate_kwargs()["terminal_cost"] == "energy-credit:1"
     with pytest.raises(ecotraj.EcoError, match="terminal cost"):
         sweep.make_grid(["truck"], ["HWFET"], ["flat"], ["sqp"], [5.0], [True], terminal_costs=["free-lunch"])
+    # By default each planner runs with its preset's own terminal cost, named in the agent:
+    # the default family's sqp credits the end state, its qp and the paper presets do not.
+    qp, sqp = sweep.make_grid(["truck"], ["HWFET"], ["flat"], ["qp", "sqp"], [5.0], [True], presets="default")
+    assert (qp.terminal_cost, sqp.terminal_cost) == ("none", "energy-credit:0.5")
+    assert sqp.agent == "Truck-SQP-5 [energy-credit:0.5]" and sqp.key == credit_half_key()
+    (paper,) = sweep.make_grid(["truck"], ["HWFET"], ["flat"], ["sqp"], [5.0], [True])
+    assert paper.terminal_cost == "none" and paper.agent == "Truck-SQP-5"
+
+
+def credit_half_key() -> str:
+    from ecotraj import sweep
+
+    (spec,) = sweep.make_grid(["truck"], ["HWFET"], ["flat"], ["sqp"], [5.0], [True], presets="default",
+                              terminal_costs=["energy-credit:0.5"])
+    return spec.key
+
+
+def test_the_sqp_and_nlp_presets_credit_half_the_end_state_energy():
+    """The default `sqp` and `nlp` presets carry `energy-credit:0.5`, which their runs record;
+    `qp` and the paper presets carry none."""
+    for planner in ("sqp", "nlp"):
+        assert _core.preset_settings(planner)["terminal_cost"] == "energy-credit:0.5"
+    for preset in ("qp", "paper-qp", "paper-nlp", "paper-sqp", "ev"):
+        assert _core.preset_settings(preset)["terminal_cost"] == "none", preset
+    r = ecotraj.simulate("truck", "HWFET", "flat", planner="sqp", start=12, end=14)
+    assert r.summary["settings"]["terminal_cost"] == "energy-credit:0.5"
 
 
 def _assert_same_optimum(p: dict, sqp: dict, ipopt: dict, what: str) -> None:
@@ -152,7 +178,7 @@ def test_the_closed_loop_with_a_terminal_cost_agrees_with_the_nlp():
     window = dict(vehicle="truck", cycle="HWFET", road="steep", start=100.0, end=160.0)
     sqp, nlp = (ecotraj.simulate(planner=pl, terminal_cost="energy-credit:0.5", **window).summary["ego"]
                 for pl in ("sqp", "nlp"))
-    plain = ecotraj.simulate(planner="sqp", **window).summary["ego"]
+    plain = ecotraj.simulate(planner="sqp", terminal_cost="none", **window).summary["ego"]
     rel = abs(nlp["fuel_ml"] - sqp["fuel_ml"]) / sqp["fuel_ml"]
     print(f"\nenergy-credit:0.5, 60 s: fuel sqp {sqp['fuel_ml']:.4f} ml, nlp {nlp['fuel_ml']:.4f} ml ({100 * rel:.2e} %),"
           f" without the credit {plain['fuel_ml']:.4f} ml")

@@ -196,6 +196,11 @@ typedef struct EcoProblem {
    brake at from the end of the horizon. 0: no terminal condition (the paper's problem).
    */
   double terminal_leader_decel;
+  /*
+   The terminal cost `energy-credit:SCALE` (README "Terminal cost"): the share of the fuel
+   value of the energy the plan ends with that is credited, >= 0. 0: no terminal cost.
+   */
+  double terminal_energy_credit;
 } EcoProblem;
 
 /*
@@ -331,8 +336,8 @@ extern "C" {
 
 /*
  Fills `problem` with the defaults: the truck (`Vehicle::truck()`), the `sqp` preset's
- weights, gap band, comfort bounds, plan jerk limit and terminal condition, `dt` 0.1 s, a
- state at rest, no stages (arrays NULL).
+ weights, gap band, comfort bounds, plan jerk limit, terminal condition and terminal energy
+ credit, `dt` 0.1 s, a state at rest, no stages (arrays NULL).
  Call it first, then set the state, the arrays and what else differs.
 
  # Safety

@@ -24,7 +24,7 @@ use eco_core::problem::{GapBand, HorizonProblem, VehicleModel, Weights};
 use eco_core::safety::TerminalStop;
 use eco_core::settings::{ControllerSettings, EmergencySettings};
 use eco_core::supervisor::Supervisor;
-use eco_core::{settings, EcoError, FuelModel, Vehicle};
+use eco_core::{settings, EcoError, FuelModel, TerminalCost, Vehicle};
 
 /// What a call returned.
 #[repr(C)]
@@ -130,6 +130,9 @@ pub struct EcoProblem {
     /// The terminal safe-stopping condition: the deceleration (m/s^2) the leader is assumed to
     /// brake at from the end of the horizon. 0: no terminal condition (the paper's problem).
     pub terminal_leader_decel: f64,
+    /// The terminal cost `energy-credit:SCALE` (README "Terminal cost"): the share of the fuel
+    /// value of the energy the plan ends with that is credited, >= 0. 0: no terminal cost.
+    pub terminal_energy_credit: f64,
 }
 
 /// A plan: `stages` values per array, owned by the planner and valid until its next
@@ -369,7 +372,8 @@ unsafe fn to_horizon_problem(p: &EcoProblem) -> Result<HorizonProblem, Failure> 
         },
         jerk_max: (p.jerk_max != 0.0).then_some(p.jerk_max),
         terminal: (p.terminal_leader_decel != 0.0).then_some(TerminalStop { leader_decel: p.terminal_leader_decel }),
-        terminal_cost: None,
+        terminal_cost: (p.terminal_energy_credit != 0.0)
+            .then_some(TerminalCost::EnergyCredit { scale: p.terminal_energy_credit }),
     };
     problem.validate()?;
     Ok(problem)
@@ -385,9 +389,17 @@ fn plan_status(s: PlanStatus) -> EcoPlanStatus {
     }
 }
 
+/// The scale of an energy-credit terminal cost (0 for none; the C problem has no other kind).
+fn energy_credit(cost: &Option<TerminalCost>) -> f64 {
+    match cost {
+        Some(TerminalCost::EnergyCredit { scale }) => *scale,
+        _ => 0.0,
+    }
+}
+
 /// Fills `problem` with the defaults: the truck (`Vehicle::truck()`), the `sqp` preset's
-/// weights, gap band, comfort bounds, plan jerk limit and terminal condition, `dt` 0.1 s, a
-/// state at rest, no stages (arrays NULL).
+/// weights, gap band, comfort bounds, plan jerk limit, terminal condition and terminal energy
+/// credit, `dt` 0.1 s, a state at rest, no stages (arrays NULL).
 /// Call it first, then set the state, the arrays and what else differs.
 ///
 /// # Safety
@@ -427,6 +439,7 @@ pub unsafe extern "C" fn eco_problem_default(problem: *mut EcoProblem) -> EcoSta
             },
             jerk_max: c.plan_jerk_max().unwrap_or(0.0),
             terminal_leader_decel: c.terminal.map_or(0.0, |t| t.leader_decel),
+            terminal_energy_credit: energy_credit(&c.terminal_cost),
         };
         // SAFETY: the caller guarantees NULL or a writable EcoProblem; NULL is refused.
         let slot = unsafe { problem.as_mut() }.ok_or_else(|| null("problem"))?;

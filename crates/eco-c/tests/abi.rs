@@ -73,6 +73,11 @@ fn c_problem(p: &HorizonProblem) -> EcoProblem {
     };
     c.jerk_max = p.jerk_max.unwrap_or(0.0);
     c.terminal_leader_decel = p.terminal.map_or(0.0, |t| t.leader_decel);
+    c.terminal_energy_credit = match p.terminal_cost {
+        Some(eco_core::TerminalCost::EnergyCredit { scale }) => scale,
+        None => 0.0,
+        Some(other) => panic!("the C problem has no {other:?}"),
+    };
     c
 }
 
@@ -94,6 +99,7 @@ fn the_default_problem_is_the_truck_with_the_sqp_preset() {
     assert!(c.stages == 0 && c.leader_s.is_null());
     assert_eq!(Some(c.jerk_max), s.plan_jerk_max());
     assert_eq!(Some(c.terminal_leader_decel), s.terminal.map(|t| t.leader_decel));
+    assert_eq!(s.terminal_cost, Some(eco_core::TerminalCost::EnergyCredit { scale: c.terminal_energy_credit }));
     assert_eq!(unsafe { eco_problem_default(ptr::null_mut()) }, EcoStatus::NullOrInvalidArgument);
 }
 

@@ -2,7 +2,8 @@
 //!
 //! Two kinds of presets. The default presets `qp`, `sqp` and `nlp` are the ones a user
 //! drives with: their plans carry the jerk limit (what is planned is what is executed) and
-//! the terminal safe-stopping condition (`safety`). The paper presets `paper-qp`,
+//! the terminal safe-stopping condition (`safety`), and `sqp` and `nlp` credit the energy
+//! the plan ends with ([`SQP_TERMINAL_COST`]). The paper presets `paper-qp`,
 //! `paper-nlp` and `paper-sqp` are the paper's problems exactly, without either; the
 //! reproduction of its Table I uses them.
 
@@ -61,11 +62,18 @@ pub struct ControllerSettings {
     /// paper's; every preset).
     #[serde(default)]
     pub forecast: Forecast,
-    /// The terminal cost on the plan's end state ([`crate::terminal_cost`]). Default: none
-    /// (every preset).
+    /// The terminal cost on the plan's end state ([`crate::terminal_cost`]). The `sqp` and
+    /// `nlp` presets: `energy-credit:0.5` ([`SQP_TERMINAL_COST`]); the others: none.
     #[serde(default)]
     pub terminal_cost: Option<TerminalCost>,
 }
+
+/// The `sqp` and `nlp` presets' terminal cost: half the fuel value of the energy the plan
+/// ends with, credited. Chosen on the tuning cycles (HWFET, MANHATTAN, NYCC, INDIA_URBAN) among
+/// scales 0.25, 0.5 and 1 at H = 5 s (RESULTS.md, "The terminal cost in the SQP"): the full
+/// credit overpays for speed that later braking throws away, a quarter leaves the sedan most
+/// of its gap.
+pub const SQP_TERMINAL_COST: TerminalCost = TerminalCost::EnergyCredit { scale: 0.5 };
 
 /// The preset names, default presets first.
 pub const PRESET_NAMES: &[&str] = &["qp", "sqp", "nlp", "ev", "paper-qp", "paper-nlp", "paper-sqp"];
@@ -96,7 +104,7 @@ pub fn preset(name: &str) -> Result<ControllerSettings> {
         terminal: safe.then(TerminalStop::default),
         emergency: EmergencySettings::default(),
         forecast: Forecast::default(),
-        terminal_cost: None,
+        terminal_cost: matches!(name, "sqp" | "nlp").then_some(SQP_TERMINAL_COST),
     })
 }
 

@@ -262,13 +262,11 @@ fn result_to_dict<'py>(py: Python<'py>, r: &SimResult, preset_name: &str) -> PyR
     settings.set_item("band", "d_min <= SL - (S + t_h V) <= d_max")?;
     settings.set_item("d_init", cfg.d_init)?;
     settings.set_item("leader_stops", cfg.leader_stops)?;
-    settings.set_item("forecast", ctl.forecast.label())?;
     // `preview` reads the recorded leader's future: a result says so wherever it goes.
     settings.set_item("forecast_causal", ctl.forecast.is_causal())?;
     if let eco_core::Forecast::Learned { model: Some(m) } = ctl.forecast {
         settings.set_item("forecast_coefficients", m.coefficients.to_vec())?;
     }
-    settings.set_item("terminal_cost", eco_core::terminal_cost::terminal_cost_label(&ctl.terminal_cost))?;
     settings.set_item("emergency_braking", cfg.emergency_braking)?;
     summary.set_item("settings", settings)?;
 
@@ -343,6 +341,8 @@ pub fn settings_to_dict<'py>(py: Python<'py>, s: &eco_core::ControllerSettings) 
     d.set_item("leader_decel", s.terminal.map(|t| t.leader_decel))?;
     d.set_item("emergency_jerk_max", s.emergency.jerk_max)?;
     d.set_item("emergency_release_steps", s.emergency.release_steps)?;
+    d.set_item("forecast", s.forecast.label())?;
+    d.set_item("terminal_cost", eco_core::terminal_cost::terminal_cost_label(&s.terminal_cost))?;
     Ok(d)
 }
 

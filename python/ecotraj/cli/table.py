@@ -104,9 +104,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "constant-acceleration, decaying-acceleration[:T], preview (non-causal), learned; a forecast "
                    "other than the default is named in the agent, e.g. 'Truck-SQP-5 [preview]' "
                    "(default: constant-acceleration)")
-    g.add_argument("--terminal-cost", dest="terminal_costs", type=_list("terminal costs"), default=["none"],
-                   metavar="T,..", help="terminal costs to run every agent with: none, energy-credit[:SCALE], "
-                   "end-speed:WEIGHT; one other than none is named in the agent (default: none)")
+    g.add_argument("--terminal-cost", dest="terminal_costs", type=_list("terminal costs"), default=["preset"],
+                   metavar="T,..", help="terminal costs to run every agent with: preset (each planner's preset's "
+                   "own: energy-credit:0.5 for the default family's sqp and nlp, none for the others), none, "
+                   "energy-credit[:SCALE], end-speed:WEIGHT; one other than none is named in the agent "
+                   "(default: preset)")
     g.add_argument("--weights-file", metavar="W.toml", help=WEIGHTS_HELP)
     g.add_argument("--start", type=float, metavar="S", help="window start for every cycle, s of cycle time (default: each cycle's)")
     g.add_argument("--end", type=float, metavar="S", help="window end for every cycle (default: each cycle's)")
