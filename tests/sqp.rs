@@ -154,125 +154,70 @@ fn sqp_closed_loop_keeps_the_band_and_saves_fuel_over_the_qp() {
     }
 }
 
-#[test]
-fn warm_started_plans_reach_the_cold_optimum() {
-    // A closed loop's own sequence of problems, solved warm (as in the loop: most plans end in
-    // active-set Newton steps from the previous plan's active set, no QP) and each again cold
-    // (QPs from a constant-speed guess): the two must agree, or the warm path stopped short
-    // or at another point (as it once did on coasting stages, with traction and brake both
-    // 1e-5 above zero). 30 s of HWFET on the steep road: cruising, climbs, coasting descents.
-    let cycle = Cycle::standard("HWFET").unwrap();
-    let cfg = SimConfig {
-        window: Some((100.0, 130.0)),
-        record_problems_every: 1,
-        controller: settings::preset("sqp").unwrap(),
-        ..Default::default()
-    };
-    let mut recorder = SqpPlanner::new(SqpSettings::default()).unwrap();
-    let problems = simulate(&Vehicle::truck(), &Road::steep(), &cycle, &cfg, &mut recorder).unwrap().problems;
+/// Solves a closed loop's problems in order with one warm SQP planner (as in the loop: most
+/// plans end in active-set Newton steps from the previous plan's active set) and each again
+/// with a fresh one (cold: QPs from a constant-speed guess). The two must reach the same
+/// optimum (status, objective within 1e-6 relative, speeds within 1e-4 m/s), or the warm path
+/// stopped short or at another point (as it once did on coasting stages, with traction and
+/// brake both 1e-5 above zero); `check` sees each step's warm and cold plans.
+fn warm_plans_reach_the_cold_optimum(problems: &[HorizonProblem], mut check: impl FnMut(usize, &Plan, &Plan)) {
     let mut warm = SqpPlanner::new(SqpSettings::default()).unwrap();
     let (mut a, mut b) = (Plan::default(), Plan::default());
-    let (mut worst, mut worst_v, mut newton_only) = (0.0f64, 0.0f64, 0);
-    for (k, p) in problems.iter().enumerate() {
-        warm.plan(p, &mut a).unwrap();
-        SqpPlanner::new(SqpSettings::default()).unwrap().plan(p, &mut b).unwrap();
-        assert_eq!(a.status, PlanStatus::Converged, "step {k}");
-        assert_eq!(b.status, PlanStatus::Converged, "step {k}");
-        assert!(b.qp_solves >= 1, "step {k}: a cold plan starts with a QP");
-        newton_only += usize::from(a.qp_solves == 0);
-        let rel = (a.objective - b.objective).abs() / b.objective.abs();
-        assert!(rel <= 1e-6, "step {k}: warm {} cold {} ({rel:.2e})", a.objective, b.objective);
-        let dv = a.v.iter().zip(&b.v).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
-        assert!(dv <= 1e-4, "step {k}: warm and cold speeds differ by {dv:.2e} m/s");
-        worst = worst.max(rel);
-        worst_v = worst_v.max(dv);
-    }
-    let n = problems.len();
-    assert!(newton_only * 2 > n, "only {newton_only} of {n} warm plans were solved by Newton steps alone");
-    eprintln!("{n} steps ({newton_only} without a QP): objectives within {worst:.2e}, speeds within {worst_v:.2e} m/s");
-}
-
-#[test]
-fn a_leader_pulling_away_is_planned_softened_without_proving_it_again_each_step() {
-    // A leader that accelerates to 40 m/s (the ego's limit is 27): from about 20 s the band
-    // cannot be kept and every plan is softened. After the first, each plan starts on the
-    // softened problem with the previous plan's active set: no QP to prove the hard problem
-    // infeasible again (at N = 1000 that proof took half of a plan's time). It must reach
-    // the same optimum as a cold planner, which first proves it and then solves by QPs.
-    let cycle = Cycle::new("pulling away", vec![0.0, 10.0, 17.0, 30.0], vec![26.0, 26.0, 40.0, 40.0]).unwrap();
-    let cfg = SimConfig {
-        window: Some((0.0, 30.0)),
-        record_problems_every: 1,
-        controller: settings::preset("sqp").unwrap(),
-        ..Default::default()
-    };
-    let mut recorder = SqpPlanner::new(SqpSettings::default()).unwrap();
-    let problems = simulate(&Vehicle::truck(), &Road::flat(), &cycle, &cfg, &mut recorder).unwrap().problems;
-    let mut warm = SqpPlanner::new(SqpSettings::default()).unwrap();
-    let (mut a, mut b) = (Plan::default(), Plan::default());
-    let (mut softened, mut without_qp, mut previous_softened) = (0, 0, false);
-    let mut one_step = 0;
+    let (mut worst, mut worst_v) = (0.0f64, 0.0f64);
     for (k, p) in problems.iter().enumerate() {
         warm.plan(p, &mut a).unwrap();
         SqpPlanner::new(SqpSettings::default()).unwrap().plan(p, &mut b).unwrap();
         assert_eq!(a.status, b.status, "step {k}");
         let rel = (a.objective - b.objective).abs() / b.objective.abs();
         assert!(rel <= 1e-6, "step {k}: warm {} cold {} ({rel:.2e})", a.objective, b.objective);
-        if a.status == PlanStatus::InfeasibleSoftened {
-            assert!(b.qp_solves >= 2, "step {k}: a cold softened plan proves infeasibility first");
-            softened += 1;
-            without_qp += usize::from(previous_softened && a.qp_solves == 0);
-            one_step += usize::from(previous_softened && a.qp_solves == 0 && a.iterations == 1);
-        }
-        previous_softened = a.status == PlanStatus::InfeasibleSoftened;
+        let dv = a.v.iter().zip(&b.v).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+        assert!(dv <= 1e-4, "step {k}: warm and cold speeds differ by {dv:.2e} m/s");
+        check(k, &a, &b);
+        (worst, worst_v) = (worst.max(rel), worst_v.max(dv));
     }
-    assert!(softened >= 50, "only {softened} softened plans");
-    assert!(without_qp * 10 >= softened * 8, "{without_qp} of {softened} softened plans without a QP");
-    // The plans hold v_max over their last stages. The warm start keeps the last stages'
-    // speeds with their own active rows (v <= v_max among them), so one Newton step is
-    // exact there; with the last speed taken from the stage after it, every such plan took
-    // a second (chord) step.
-    assert!(one_step * 10 >= without_qp * 9, "{one_step} of {without_qp} plans without a QP took one step");
-    eprintln!("{softened} softened plans, {without_qp} of them without a QP, {one_step} in one Newton step");
+    eprintln!("{} steps: objectives within {worst:.2e}, speeds within {worst_v:.2e} m/s", problems.len());
 }
 
 #[test]
-fn a_coasting_tail_at_the_end_of_a_long_horizon_is_planned_without_qps() {
-    // The truck at the start of HWFET with a 20 s horizon (N = 200): every plan ends by
-    // coasting over its last ~70 stages (no terminal cost), a tail that stays at the end of
-    // the horizon from plan to plan instead of moving one stage earlier with the rest. The
-    // warm plans start from the previous active set with that tail kept in place, finish the
-    // traction rows' k1 V^2 remainder with chord steps, and must reach the cold optimum.
-    // (The paper's problem: the terminal stopping condition of the default preset shapes the
-    // tail instead.)
-    let cycle = Cycle::standard("HWFET").unwrap();
-    let cfg = SimConfig {
-        window: Some((12.0, 14.0)),
-        horizon: 20.0,
-        record_problems_every: 1,
-        controller: settings::preset("paper-nlp").unwrap(),
-        ..Default::default()
-    };
-    let mut recorder = SqpPlanner::new(SqpSettings::default()).unwrap();
-    let problems = simulate(&Vehicle::truck(), &Road::steep(), &cycle, &cfg, &mut recorder).unwrap().problems;
+fn warm_started_plans_reach_the_cold_optimum() {
+    // Cruising, climbs and coasting descents: every plan converged.
+    warm_plans_reach_the_cold_optimum(&common::warm_start_loop("hwfet-steep"), |k, a, b| {
+        assert_eq!(a.status, PlanStatus::Converged, "step {k}");
+        assert!(b.qp_solves >= 1, "step {k}: a cold plan starts with a QP");
+    });
+}
+
+#[test]
+fn a_leader_pulling_away_is_planned_softened_from_the_previous_softened_plan() {
+    // From about 20 s every plan is softened. After the first, each warm plan starts on the
+    // softened problem with the previous plan's active set (how many need no QP is counted by
+    // benches/warm_start.rs); it must reach the optimum of a cold planner, which first proves
+    // the hard problem infeasible and then solves the softened one by QPs.
+    let mut softened = 0;
+    warm_plans_reach_the_cold_optimum(&common::warm_start_loop("pulling-away"), |k, a, b| {
+        if a.status == PlanStatus::InfeasibleSoftened {
+            assert!(b.qp_solves >= 2, "step {k}: a cold softened plan proves infeasibility first");
+            softened += 1;
+        }
+    });
+    assert!(softened >= 50, "only {softened} softened plans");
+}
+
+#[test]
+fn a_coasting_tail_at_the_end_of_a_long_horizon_is_planned_warm_to_the_cold_optimum() {
+    // Every plan ends by coasting over its last ~70 stages (no terminal cost), a tail that
+    // stays at the end of the horizon from plan to plan instead of moving one stage earlier
+    // with the rest. The warm plans start from the previous active set with that tail kept in
+    // place and finish the traction rows' k1 V^2 remainder with chord steps. (On the default
+    // preset the terminal stopping condition shapes the tail instead.)
+    let problems = common::warm_start_loop("coasting-tail");
     assert_eq!(problems[0].stages(), 200);
-    let mut warm = SqpPlanner::new(SqpSettings::default()).unwrap();
-    let (mut a, mut b) = (Plan::default(), Plan::default());
-    let mut with_qp = 0;
-    for (k, p) in problems.iter().enumerate() {
-        warm.plan(p, &mut a).unwrap();
-        SqpPlanner::new(SqpSettings::default()).unwrap().plan(p, &mut b).unwrap();
+    warm_plans_reach_the_cold_optimum(&problems, |k, a, _| {
         assert_eq!(a.status, PlanStatus::Converged, "step {k}");
         assert!(a.kkt_residual <= 1e-6, "step {k}: KKT {:.2e}", a.kkt_residual);
-        let rel = (a.objective - b.objective).abs() / b.objective.abs();
-        assert!(rel <= 1e-6, "step {k}: warm {} cold {} ({rel:.2e})", a.objective, b.objective);
-        let dv = a.v.iter().zip(&b.v).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
-        assert!(dv <= 1e-4, "step {k}: warm and cold speeds differ by {dv:.2e} m/s");
         let coasting = a.u.iter().rev().take_while(|&&u| u <= 1e-9).count();
         assert!(coasting >= 40, "step {k}: the plan coasts over its last {coasting} stages only");
-        with_qp += usize::from(k > 0 && a.qp_solves > 0);
-    }
-    assert_eq!(with_qp, 0, "{with_qp} of {} warm plans needed a QP", problems.len() - 1);
+    });
 }
 
 /// Counts the plans a closed loop asks for.

@@ -75,3 +75,41 @@ pub fn combinations() -> Vec<(String, String, usize)> {
     }
     out
 }
+
+/// The closed loops whose own problem sequences the SQP's warm start is judged on: solved
+/// warm they must reach the cold optimum (tests/sqp.rs), and how many warm plans need no QP
+/// is counted by `cargo bench -p eco-core --bench warm_start` (BENCHMARKS.md).
+pub const WARM_START_LOOPS: &[&str] = &["hwfet-steep", "pulling-away", "coasting-tail"];
+
+/// Every step's horizon problem of one of [`WARM_START_LOOPS`], recorded by an SQP loop:
+/// - `hwfet-steep`: the truck on 30 s of HWFET (100..130 s) on the steep road, `sqp` preset:
+///   cruising, climbs, coasting descents;
+/// - `pulling-away`: the truck behind a leader that accelerates to 40 m/s (the truck's limit
+///   is 27): from about 20 s the band cannot be kept and every plan is softened;
+/// - `coasting-tail`: the truck at the start of HWFET (12..14 s) with a 20 s horizon (N = 200)
+///   on the paper's problem (`paper-nlp`: no terminal condition), so that every plan ends by
+///   coasting over its last ~70 stages.
+pub fn warm_start_loop(name: &str) -> Vec<HorizonProblem> {
+    use eco_core::{settings, simulate, Cycle, Road, SimConfig, SqpPlanner, SqpSettings, Vehicle};
+    let (cycle, road, window, horizon, preset) = match name {
+        "hwfet-steep" => (Cycle::standard("HWFET").unwrap(), Road::steep(), (100.0, 130.0), 5.0, "sqp"),
+        "pulling-away" => (
+            Cycle::new("pulling away", vec![0.0, 10.0, 17.0, 30.0], vec![26.0, 26.0, 40.0, 40.0]).unwrap(),
+            Road::flat(),
+            (0.0, 30.0),
+            5.0,
+            "sqp",
+        ),
+        "coasting-tail" => (Cycle::standard("HWFET").unwrap(), Road::steep(), (12.0, 14.0), 20.0, "paper-nlp"),
+        _ => panic!("no warm-start loop `{name}` (known: {})", WARM_START_LOOPS.join(", ")),
+    };
+    let cfg = SimConfig {
+        window: Some(window),
+        horizon,
+        record_problems_every: 1,
+        controller: settings::preset(preset).unwrap(),
+        ..Default::default()
+    };
+    let mut recorder = SqpPlanner::new(SqpSettings::default()).unwrap();
+    simulate(&Vehicle::truck(), &road, &cycle, &cfg, &mut recorder).unwrap().problems
+}
