@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 from os import PathLike
-from typing import Any, Callable, ClassVar, Mapping, Optional, Sequence, Union, final, overload
+from typing import Any, Callable, ClassVar, Final, Mapping, Optional, Sequence, Union, final, overload
 
 import numpy as np
 import numpy.typing as npt
+from typing_extensions import TypedDict, Unpack
 
 __version__: str
 __all__ = [
@@ -30,6 +31,7 @@ __all__ = [
     "PlannerError",
     "preset_names",
     "preset_settings",
+    "protocol_problem",
     "Road",
     "run_metrics",
     "run_safety_scenario",
@@ -48,6 +50,33 @@ __all__ = [
 
 _Floats = Union[Sequence[float], npt.NDArray[np.float64]]
 _Path = Union[str, PathLike[str]]
+
+class _ProblemSettings(TypedDict, total=False):
+    """The controller settings a preset gives and a keyword overrides (None: the preset's):
+    eco-core's ControllerSettings, the keys of ``preset_settings`` (with ``_Settings``'
+    ``forecast``, which ``horizon_problem`` takes as the leader's prediction)."""
+
+    w1: Optional[float]
+    w2: Optional[float]
+    w3: Optional[float]
+    d_min: Optional[float]
+    d_max: Optional[float]
+    time_headway: Optional[float]
+    penalty_below: Optional[float]
+    penalty_above: Optional[float]
+    a_min: Optional[float]
+    a_max: Optional[float]
+    jerk_max: Optional[float]
+    plan_jerk: Optional[bool]
+    leader_decel: Optional[float]
+    emergency_jerk_max: Optional[float]
+    emergency_release_steps: Optional[int]
+    # By name (``terminal_cost_label``) or in the serde form.
+    terminal_cost: Union[None, str, Mapping[str, Any]]
+
+class _Settings(_ProblemSettings, total=False):
+    # By name (``forecast_label``) or in the serde form.
+    forecast: Union[None, str, Mapping[str, Any]]
 
 class EcoError(ValueError):
     """Base class of every ecotraj error."""
@@ -107,34 +136,21 @@ class Vehicle:
     def resistance(self, v: float, theta: float) -> float: ...
     def fuel_rate(self, v: float, u: float) -> float: ...
     def battery_power(self, v: float, u: float) -> float: ...
-    @property
-    def electric(self) -> Optional[dict[str, Any]]: ...
-    @property
-    def name(self) -> str: ...
-    @property
-    def mass(self) -> float: ...
-    @property
-    def frontal_area(self) -> float: ...
-    @property
-    def air_density(self) -> float: ...
-    @property
-    def drag_coefficient(self) -> float: ...
-    @property
-    def rolling_resistance(self) -> float: ...
-    @property
-    def gravity(self) -> float: ...
-    @property
-    def v_max(self) -> float: ...
-    @property
-    def u_max(self) -> float: ...
-    @property
-    def b_max(self) -> float: ...
-    @property
-    def fuel_o(self) -> list[float]: ...
-    @property
-    def fuel_c(self) -> list[float]: ...
-    @property
-    def idle_rate(self) -> float: ...
+    # The parameters (the keys of to_dict: eco-core's Vehicle, fuel model at the top).
+    name: Final[str]
+    mass: Final[float]
+    frontal_area: Final[float]
+    air_density: Final[float]
+    drag_coefficient: Final[float]
+    rolling_resistance: Final[float]
+    gravity: Final[float]
+    v_max: Final[float]
+    u_max: Final[float]
+    b_max: Final[float]
+    fuel_o: Final[list[float]]
+    fuel_c: Final[list[float]]
+    idle_rate: Final[float]
+    electric: Final[Optional[dict[str, Any]]]
     @property
     def k1(self) -> float: ...
     @property
@@ -212,20 +228,12 @@ def simulate(
     start: Optional[float] = None,
     end: Optional[float] = None,
     preset: Optional[str] = None,
-    w1: Optional[float] = None,
-    w2: Optional[float] = None,
-    w3: Optional[float] = None,
-    d_min: Optional[float] = None,
-    d_max: Optional[float] = None,
-    time_headway: Optional[float] = None,
-    leader_decel: Optional[float] = None,
     d_init: float = 50.0,
     leader_stops: bool = True,
     emergency_braking: bool = True,
     record_problems_every: int = 0,
     progress: Optional[Callable[[int, int], Any]] = None,
-    forecast: Optional[str] = None,
-    terminal_cost: Optional[str] = None,
+    **settings: Unpack[_Settings],
 ) -> dict[str, Any]:
     """Runs one closed loop; returns ``{"summary", "trajectory", "problems"}``."""
 
@@ -239,15 +247,11 @@ def optimum(
     start: Optional[float] = None,
     end: Optional[float] = None,
     preset: str = "sqp",
-    w1: Optional[float] = None,
-    w2: Optional[float] = None,
-    w3: Optional[float] = None,
-    d_min: Optional[float] = None,
-    d_max: Optional[float] = None,
     d_init: float = 50.0,
     regularisation: float = 1e-2,
     max_iterations: int = 200,
     problem_only: bool = False,
+    **settings: Unpack[_Settings],
 ) -> dict[str, Any]:
     """The clairvoyant whole-window optimum of a scenario (the friendly front end is
     ecotraj.optimum); with ``problem_only`` the problem's data without a solve."""
@@ -259,6 +263,10 @@ def terminal_cost_label(name: str) -> str: ...
 def preset_names() -> list[str]: ...
 def planner_names() -> list[str]: ...
 def solve_horizon(planner: str, problem: Mapping[str, Any]) -> dict[str, Any]: ...
+def protocol_problem(problem: Mapping[str, Any]) -> dict[str, Any]:
+    """The protocol dict of a problem in eco-core's serde form (``weights``, ``band`` and
+    ``vehicle`` nested)."""
+
 
 # The safety scenario library (crates/eco-py/src/safety.rs; front end ecotraj.safety).
 def safety_scenario_names() -> list[str]: ...
@@ -289,13 +297,7 @@ class Planner:
         preset: Optional[str] = None,
         *,
         dt: float = 0.1,
-        w1: Optional[float] = None,
-        w2: Optional[float] = None,
-        w3: Optional[float] = None,
-        d_min: Optional[float] = None,
-        d_max: Optional[float] = None,
-        time_headway: Optional[float] = None,
-        leader_decel: Optional[float] = None,
+        **settings: Unpack[_Settings],
     ) -> Planner: ...
     @property
     def name(self) -> str: ...
@@ -339,13 +341,7 @@ def horizon_problem(
     horizon: float = 5.0,
     dt: float = 0.1,
     preset: Optional[str] = None,
-    w1: Optional[float] = None,
-    w2: Optional[float] = None,
-    w3: Optional[float] = None,
-    d_min: Optional[float] = None,
-    d_max: Optional[float] = None,
-    time_headway: Optional[float] = None,
-    leader_decel: Optional[float] = None,
+    **settings: Unpack[_ProblemSettings],
 ) -> dict[str, Any]: ...
 def run_metrics(
     trajectory_json: str, dt: float, s_end: float, *, preset: str = "sqp", leader_l_per_100km: float = ...

@@ -1174,30 +1174,14 @@ def reference_planner() -> NlpPlanner:
 
 def protocol_problem(problem: Mapping[str, Any]) -> dict:
     """A planner-protocol problem dict from a Rust ``HorizonProblem`` in its serde JSON form
-    (``weights``, ``band`` and ``vehicle`` nested, as in ``tests/fixtures/horizon_problems.json``);
-    a protocol dict is returned as a copy."""
+    (``weights``, ``band`` and ``vehicle`` nested, as in ``tests/fixtures/horizon_problems.json``),
+    converted by eco-core's own schema (``_core.protocol_problem``); a protocol dict is returned
+    as a copy."""
     if "weights" not in problem:
         return dict(problem)
-    w, band, veh = problem["weights"], problem["band"], problem["vehicle"]
-    fuel = veh["fuel"]
-    return {
-        "stages": len(problem["leader_s"]),
-        "dt": problem["dt"], "s0": problem["s0"], "v0": problem["v0"], "a_prev": problem["a_prev"],
-        "w1": w["w1"], "w2": w["w2"], "w3": w["w3"],
-        "d_min": band["d_min"], "d_max": band["d_max"], "time_headway": band["time_headway"],
-        "penalty_below": band.get("penalty_below"), "penalty_above": band.get("penalty_above"),
-        "a_min": problem["a_min"], "a_max": problem["a_max"],
-        "k1": veh["k1"], "k2": veh["k2"], "k3": veh["k3"],
-        "v_max": veh["v_max"], "u_max": veh["u_max"], "b_max": veh["b_max"],
-        "idle_rate": fuel["idle_rate"], "fuel_o": list(fuel["o"]), "fuel_c": list(fuel["c"]),
-        "leader_s": np.asarray(problem["leader_s"], dtype=float),
-        "leader_v": np.asarray(problem["leader_v"], dtype=float),
-        "grade": np.asarray(problem["grade"], dtype=float),
-        "jerk_max": problem.get("jerk_max"),
-        "leader_decel": (problem.get("terminal") or {}).get("leader_decel"),
-        "electric": veh.get("electric"),
-        "terminal_cost": problem.get("terminal_cost"),
-    }
+    from ecotraj import _core
+
+    return _core.protocol_problem(problem)
 
 
 def _sha256(path: str) -> str:

@@ -64,17 +64,17 @@ def _scenario(vehicle, cycle, road):
 
 def optimum(vehicle: Any = "truck", cycle: Any = "HWFET", road: Any = "flat", *, objective: str = "fuel",
             dt: float = 0.1, start: Optional[float] = None, end: Optional[float] = None, preset: str = "sqp",
-            w1: Optional[float] = None, w2: Optional[float] = None, w3: Optional[float] = None,
-            d_min: Optional[float] = None, d_max: Optional[float] = None, d_init: float = 50.0,
-            regularisation: float = 1e-2, max_iterations: int = 200) -> OptimumResult:
+            d_init: float = 50.0, regularisation: float = 1e-2, max_iterations: int = 200,
+            **settings: Any) -> OptimumResult:
     """The whole-window optimum (eco-core's SQP, warm-started from the QP closed loop). The
-    limits are the closed loop's with the settings preset (``sqp`` by default: band 10..110 m).
+    limits are the closed loop's with the settings preset (``sqp`` by default: band 10..110 m)
+    and ``settings``, keys of ``preset_settings`` (``w1``, ``d_min``, ...), over it.
 
     Ctrl-C stops the solve within about 0.1 s: KeyboardInterrupt, whose ``result`` holds
     the last accepted iterate (status ``interrupted``) when the SQP had started."""
     v, c, r = _scenario(vehicle, cycle, road)
     _check_numbers(dt=dt, d_init=d_init, regularisation=regularisation)
-    _check_numbers(start=start, end=end, w1=w1, w2=w2, w3=w3, d_min=d_min, d_max=d_max, optional=True)
+    _check_numbers(start=start, end=end, optional=True)
     for name, x in (("objective", objective), ("preset", preset)):
         if not isinstance(x, str):
             raise InvalidParameterError(f"invalid parameter `{name}`: must be a string, got {x!r}")
@@ -82,9 +82,8 @@ def optimum(vehicle: Any = "truck", cycle: Any = "HWFET", road: Any = "flat", *,
         raise InvalidParameterError(f"invalid parameter `max_iterations`: must be an int >= 1, got {max_iterations!r}")
     try:
         out = _core.optimum(v, c, r, objective=objective, dt=float(dt), start=_opt(start), end=_opt(end),
-                            preset=preset, w1=_opt(w1), w2=_opt(w2), w3=_opt(w3), d_min=_opt(d_min),
-                            d_max=_opt(d_max), d_init=float(d_init), regularisation=float(regularisation),
-                            max_iterations=int(max_iterations))
+                            preset=preset, d_init=float(d_init), regularisation=float(regularisation),
+                            max_iterations=int(max_iterations), **settings)
     except KeyboardInterrupt as e:
         # What the solve reached rides on the interrupt (status "interrupted": the last
         # accepted iterate, no bound; or the whole result if Ctrl-C came as it ended).

@@ -13,7 +13,7 @@ import json
 import math
 import os
 from dataclasses import dataclass, field
-from typing import Any, Callable, Mapping, Optional, Protocol, Sequence, Union
+from typing import Any, Callable, Mapping, Optional, Protocol, Sequence, TypeVar, Union
 
 import numpy as np
 
@@ -131,6 +131,20 @@ def _is_path(x: Any) -> bool:
     return isinstance(x, str) and (x.lower().endswith((".csv", ".json")) or os.sep in x or os.path.isfile(x))
 
 
+_Loaded = TypeVar("_Loaded", Cycle, Road)
+
+
+def _load(kind: str, x: Any, cls: type[_Loaded], by_name: Callable[[str], _Loaded]) -> _Loaded:
+    """`x` itself if it is a `cls`, else read from a CSV path or found by name."""
+    if isinstance(x, cls):
+        return x
+    if _is_path(x):
+        return cls.from_csv(os.fspath(x))
+    if isinstance(x, str):
+        return by_name(x)
+    raise InvalidParameterError(f"invalid parameter `{kind}`: expected a name, a CSV path or a {cls.__name__}, got {type(x).__name__}")
+
+
 def load_cycle(cycle: Union[str, PathLike, Cycle]) -> Cycle:
     """A Cycle from a Cycle, a bundled cycle's name (``Cycle.standard_names()``) or a CSV path
     (``time_s`` in s with ``speed_mph`` or ``speed_m_s``).
@@ -140,13 +154,7 @@ def load_cycle(cycle: Union[str, PathLike, Cycle]) -> Cycle:
         DataError: the CSV cannot be read or has bad content (the message names file and line).
         InvalidParameterError: ``cycle`` is of another type.
     """
-    if isinstance(cycle, Cycle):
-        return cycle
-    if _is_path(cycle):
-        return Cycle.from_csv(os.fspath(cycle))
-    if isinstance(cycle, str):
-        return Cycle.standard(cycle)
-    raise InvalidParameterError(f"invalid parameter `cycle`: expected a name, a CSV path or a Cycle, got {type(cycle).__name__}")
+    return _load("cycle", cycle, Cycle, Cycle.standard)
 
 
 def load_road(road: Union[str, PathLike, Road]) -> Road:
@@ -158,13 +166,7 @@ def load_road(road: Union[str, PathLike, Road]) -> Road:
         DataError: the CSV cannot be read or has bad content (the message names file and line).
         InvalidParameterError: ``road`` is of another type.
     """
-    if isinstance(road, Road):
-        return road
-    if _is_path(road):
-        return Road.from_csv(os.fspath(road))
-    if isinstance(road, str):
-        return Road.preset(road)
-    raise InvalidParameterError(f"invalid parameter `road`: expected a name, a CSV path or a Road, got {type(road).__name__}")
+    return _load("road", road, Road, Road.preset)
 
 
 def vehicle_from_dict(params: Mapping[str, Any]) -> Vehicle:
@@ -371,12 +373,6 @@ def _opt_float(x: Any) -> Optional[float]:
     return None if x is None else float(x)
 
 
-def _opt_str(name: str, x: Any) -> Optional[str]:
-    if x is not None and not isinstance(x, str):
-        raise InvalidParameterError(f"invalid parameter `{name}`: must be a string, got {x!r}")
-    return x
-
-
 def simulate(
     vehicle: Union[str, PathLike, Vehicle, Mapping[str, Any]],
     cycle: Union[str, PathLike, Cycle],
@@ -387,14 +383,7 @@ def simulate(
     start: Optional[float] = None,
     end: Optional[float] = None,
     *,
-    w1: Optional[float] = None,
-    w2: Optional[float] = None,
-    w3: Optional[float] = None,
-    d_min: Optional[float] = None,
-    d_max: Optional[float] = None,
     preset: Optional[str] = None,
-    time_headway: Optional[float] = None,
-    leader_decel: Optional[float] = None,
     dt: float = 0.1,
     d_init: float = 50.0,
     leader_stops: bool = True,
@@ -402,8 +391,7 @@ def simulate(
     record_problems_every: int = 0,
     progress: Optional[Callable[[int, int], Any]] = None,
     fuel_model: Any = None,
-    forecast: Optional[str] = None,
-    terminal_cost: Optional[str] = None,
+    **settings: Any,
 ) -> SimulationResult:
     """Runs one closed loop: the ego follows the leader driving ``cycle`` on ``road``.
 
@@ -420,23 +408,25 @@ def simulate(
     - ``preset``: one of ``preset_names()``: the default presets ``qp``, ``sqp``, ``nlp`` (plans
       with the jerk limit and the terminal safe-stopping condition) or the paper's problems
       ``paper-qp``, ``paper-nlp``, ``paper-sqp`` (default: the planner's own, else ``sqp``);
-      ``w1``, ``w2``, ``w3``, ``d_min``, ``d_max`` (m), ``time_headway`` (s) override it, and
-      ``leader_decel`` (m/s^2) sets the deceleration the terminal condition assumes the leader
-      brakes at (default 3; it turns the condition on for a paper preset);
     - ``d_init`` (m): initial distance to the leader, the ego at the leader's speed;
     - ``leader_stops``: a braking leader is predicted to stop rather than reverse (default
       True; False is the paper's prediction);
     - ``emergency_braking``: brake beyond the comfort limits when the gap's lower side needs
       it (default True);
-    - ``forecast``: how the leader is predicted over the horizon: ``constant-speed``,
+    - ``**settings``: any key of ``preset_settings`` overrides the preset's (None: not given):
+      the weights ``w1``, ``w2``, ``w3``, the band ``d_min``, ``d_max`` (m), ``time_headway``
+      (s), ``leader_decel`` (m/s^2, the deceleration the terminal condition assumes the leader
+      brakes at, default 3; it turns the condition on for a paper preset), ... (each is
+      documented on its field of eco-core's ``ControllerSettings``), and by name:
+      ``forecast``, how the leader is predicted over the horizon: ``constant-speed``,
       ``constant-acceleration`` (the default), ``decaying-acceleration[:T]`` (time constant T
       s, default 2), ``preview`` (the recorded leader's future: non-causal, so labelled in the
       result's ``settings``) or ``learned`` (a linear model fitted on the tuning cycles other
-      than this one; README "Leader forecasts");
-    - ``terminal_cost``: what the plan's end state costs beyond the horizon: ``none`` (every
-      preset's default), ``energy-credit[:SCALE]`` (the fuel value of the kinetic and potential
-      energy the plan ends with, credited; scale default 1) or ``end-speed:WEIGHT`` (a quadratic
-      around the forecast's end speed); in the ``nlp`` planner's objective (``sqp`` does not
+      than this one; README "Leader forecasts"), and ``terminal_cost``, what the plan's end
+      state costs beyond the horizon: ``none`` (every preset's default),
+      ``energy-credit[:SCALE]`` (the fuel value of the kinetic and potential energy the plan
+      ends with, credited; scale default 1) or ``end-speed:WEIGHT`` (a quadratic around the
+      forecast's end speed); in the ``nlp`` planner's objective (``sqp`` does not
       model it yet and refuses it, ``qp`` refuses ``end-speed``); README "Terminal cost";
     - ``record_problems_every``: keep every k-th horizon problem in ``result.problems``;
     - ``progress(step, steps)``: called about every 0.2 s and after the last step;
@@ -461,8 +451,7 @@ def simulate(
     p = resolve_planner(planner)
     for name, x in (("horizon", horizon), ("dt", dt), ("d_init", d_init)):
         _check_number(name, x)
-    for name, opt in (("start", start), ("end", end), ("w1", w1), ("w2", w2), ("w3", w3), ("d_min", d_min),
-                      ("d_max", d_max), ("time_headway", time_headway), ("leader_decel", leader_decel)):
+    for name, opt in (("start", start), ("end", end)):
         if opt is not None:
             _check_number(name, opt)
     if (isinstance(record_problems_every, bool) or not isinstance(record_problems_every, (int, np.integer))
@@ -482,20 +471,12 @@ def simulate(
         start=_opt_float(start),
         end=_opt_float(end),
         preset=preset,
-        w1=_opt_float(w1),
-        w2=_opt_float(w2),
-        w3=_opt_float(w3),
-        d_min=_opt_float(d_min),
-        d_max=_opt_float(d_max),
-        time_headway=_opt_float(time_headway),
-        leader_decel=_opt_float(leader_decel),
         d_init=float(d_init),
         leader_stops=bool(leader_stops),
         emergency_braking=bool(emergency_braking),
         record_problems_every=int(record_problems_every),
         progress=progress,
-        forecast=_opt_str("forecast", forecast),
-        terminal_cost=_opt_str("terminal_cost", terminal_cost),
+        **settings,
     )
     traj = out["trajectory"]
     traj["status"] = np.asarray(traj["status"], dtype=str)

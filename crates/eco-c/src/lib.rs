@@ -258,11 +258,7 @@ fn guarded(body: impl FnOnce() -> Result<(), Failure>) -> EcoStatus {
             status
         }
         Err(panic) => {
-            let what = panic
-                .downcast_ref::<&str>()
-                .map(|s| s.to_string())
-                .or_else(|| panic.downcast_ref::<String>().cloned())
-                .unwrap_or_else(|| "unknown panic".into());
+            let what = eco_core::error::panic_message(panic.as_ref());
             set_error(&format!("internal error (a bug in ecotraj): {what}"));
             EcoStatus::Internal
         }

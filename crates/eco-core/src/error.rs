@@ -100,3 +100,24 @@ pub(crate) fn finite(name: &str, value: f64) -> Result<()> {
         Err(EcoError::param(name, format!("must be finite, got {value}")))
     }
 }
+
+/// A setting written `name` or `name:X` with a number X (a forecast, a terminal cost): the name
+/// and X. Errors: [`EcoError::InvalidParameter`] naming `setting` for an X that is no number.
+pub(crate) fn name_and_number<'a>(setting: &str, text: &'a str) -> Result<(&'a str, Option<f64>)> {
+    let Some((name, arg)) = text.split_once(':') else { return Ok((text, None)) };
+    let x = arg
+        .trim()
+        .parse::<f64>()
+        .map_err(|_| EcoError::param(setting, format!("{name}:X needs a number, got `{arg}`")))?;
+    Ok((name, Some(x)))
+}
+
+/// The message a panic carried (a `&str` or a `String` payload), for the bindings, which turn
+/// a panic into an internal error rather than let it unwind across the boundary.
+pub fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
+    payload
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "a panic without message".into())
+}

@@ -191,22 +191,11 @@ impl FromStr for Forecast {
     /// `constant-speed`, `constant-acceleration`, `decaying-acceleration[:T]` (T in s,
     /// default [`DEFAULT_TIME_CONSTANT`]), `preview` or `learned`.
     fn from_str(text: &str) -> Result<Self> {
-        let (name, arg) = match text.split_once(':') {
-            Some((n, a)) => (n, Some(a)),
-            None => (text, None),
-        };
-        let f = match (name, arg) {
+        let f = match crate::error::name_and_number("forecast", text)? {
             ("constant-speed", None) => Forecast::ConstantSpeed,
             ("constant-acceleration", None) => Forecast::ConstantAcceleration,
-            ("decaying-acceleration", None) => Forecast::DecayingAcceleration { time_constant: DEFAULT_TIME_CONSTANT },
-            ("decaying-acceleration", Some(t)) => {
-                let time_constant = t.trim().parse::<f64>().map_err(|_| {
-                    EcoError::param(
-                        "forecast",
-                        format!("decaying-acceleration:T needs a time constant in s, got `{t}`"),
-                    )
-                })?;
-                Forecast::DecayingAcceleration { time_constant }
+            ("decaying-acceleration", t) => {
+                Forecast::DecayingAcceleration { time_constant: t.unwrap_or(DEFAULT_TIME_CONSTANT) }
             }
             ("preview", None) => Forecast::Preview,
             ("learned", None) => Forecast::Learned { model: None },

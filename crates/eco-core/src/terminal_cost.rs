@@ -110,19 +110,9 @@ impl FromStr for TerminalCost {
     /// `energy-credit[:SCALE]` (default scale 1) or `end-speed:WEIGHT`. (`none` is no terminal
     /// cost: the callers map it to `None`.)
     fn from_str(text: &str) -> Result<Self> {
-        let (name, arg) = match text.split_once(':') {
-            Some((n, a)) => (n, Some(a)),
-            None => (text, None),
-        };
-        let number = |a: &str| {
-            a.trim()
-                .parse::<f64>()
-                .map_err(|_| EcoError::param("terminal_cost", format!("{name}:X needs a number, got `{a}`")))
-        };
-        let cost = match (name, arg) {
-            ("energy-credit", None) => TerminalCost::EnergyCredit { scale: 1.0 },
-            ("energy-credit", Some(a)) => TerminalCost::EnergyCredit { scale: number(a)? },
-            ("end-speed", Some(a)) => TerminalCost::EndSpeed { weight: number(a)? },
+        let cost = match crate::error::name_and_number("terminal_cost", text)? {
+            ("energy-credit", scale) => TerminalCost::EnergyCredit { scale: scale.unwrap_or(1.0) },
+            ("end-speed", Some(weight)) => TerminalCost::EndSpeed { weight },
             _ => {
                 return Err(EcoError::UnknownName {
                     kind: "terminal cost",

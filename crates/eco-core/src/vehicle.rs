@@ -15,25 +15,29 @@ pub const PRESETS: &str = "sedan, truck, bev-sedan, bev-van";
 /// battery-electric vehicle its electric powertrain (`electric`). SI units.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Vehicle {
-    /// Name shown in results.
+    /// Name shown in results. Default `custom`.
+    #[serde(default = "defaults::name")]
     pub name: String,
     /// Mass M (kg).
     pub mass: f64,
     /// Frontal area A_v (m^2).
     pub frontal_area: f64,
-    /// Air density rho (kg/m^3).
+    /// Air density rho (kg/m^3). Default 1.184 (sea level, 25 C).
+    #[serde(default = "defaults::air_density")]
     pub air_density: f64,
     /// Drag coefficient C_d (-).
     pub drag_coefficient: f64,
     /// Rolling-resistance coefficient mu (-).
     pub rolling_resistance: f64,
-    /// Gravitational acceleration g (m/s^2).
+    /// Gravitational acceleration g (m/s^2). Default 9.81.
+    #[serde(default = "defaults::gravity")]
     pub gravity: f64,
     /// Speed limit v_max (m/s).
     pub v_max: f64,
     /// Traction acceleration limit u_max (m/s^2).
     pub u_max: f64,
-    /// Brake deceleration limit b_max (m/s^2).
+    /// Brake deceleration limit b_max (m/s^2). Default 5.
+    #[serde(default = "defaults::b_max")]
     pub b_max: f64,
     /// Fuel-rate model (of a combustion vehicle; all zero for a battery-electric one).
     #[serde(default = "FuelModel::none")]
@@ -41,6 +45,22 @@ pub struct Vehicle {
     /// The battery-electric powertrain; None: a combustion vehicle (the fuel model).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub electric: Option<ElectricDrive>,
+}
+
+/// The defaults of a vehicle given without them (a custom vehicle, a JSON file).
+mod defaults {
+    pub fn name() -> String {
+        "custom".into()
+    }
+    pub fn air_density() -> f64 {
+        1.184
+    }
+    pub fn gravity() -> f64 {
+        9.81
+    }
+    pub fn b_max() -> f64 {
+        5.0
+    }
 }
 
 impl Vehicle {

@@ -4,7 +4,7 @@
 
 use eco_core::handle::{horizon_problem as core_problem, Ego, Leader, PlannerHandle};
 use eco_core::problem::VehicleModel;
-use eco_core::settings::{default_preset, preset as preset_by_name, ControllerSettings};
+use eco_core::settings::ControllerSettings;
 use eco_core::Vehicle;
 use std::sync::{Mutex, MutexGuard};
 
@@ -14,17 +14,18 @@ use pyo3::types::PyDict;
 use crate::errors::{invalid, to_py};
 use crate::objects::{number, PyRoad, PyVehicle};
 use crate::planner::{plan_to_dict, problem_from_dict, problem_to_dict};
-use crate::sim::{guard, Overrides};
+use crate::sim::{guard, resolve_settings};
 
-/// A vehicle given as a preset name or a `Vehicle`.
-fn vehicle_from(x: &Bound<'_, PyAny>) -> PyResult<Vehicle> {
-    if let Ok(v) = x.extract::<PyRef<'_, PyVehicle>>() {
-        return Ok(v.inner.clone());
-    }
-    match x.extract::<String>() {
-        Ok(name) => Vehicle::preset(&name).map_err(to_py),
-        Err(_) => Err(invalid("vehicle", "must be a preset name (sedan, truck) or a Vehicle")),
-    }
+/// A vehicle given as a preset name or a `Vehicle`, by default the truck; validated.
+fn vehicle_or_truck(x: Option<&Bound<'_, PyAny>>) -> PyResult<Vehicle> {
+    let Some(x) = x.filter(|x| !x.is_none()) else { return Ok(Vehicle::truck()) };
+    let v = match (x.extract::<PyRef<'_, PyVehicle>>(), x.extract::<String>()) {
+        (Ok(v), _) => v.inner.clone(),
+        (_, Ok(name)) => Vehicle::preset(&name).map_err(to_py)?,
+        _ => return Err(invalid("vehicle", "must be a preset name (sedan, truck) or a Vehicle")),
+    };
+    v.validate().map_err(to_py)?;
+    Ok(v)
 }
 
 /// What the problem's keywords say of the leader; the forecast arrays are owned here.
@@ -160,30 +161,17 @@ impl PyPlanner {
 #[pymethods]
 impl PyPlanner {
     #[new]
-    #[pyo3(signature = (planner="sqp", vehicle=None, horizon=5.0, preset=None, *, dt=0.1, w1=None, w2=None,
-                        w3=None, d_min=None, d_max=None, time_headway=None, leader_decel=None))]
-    #[allow(clippy::too_many_arguments)]
+    #[pyo3(signature = (planner="sqp", vehicle=None, horizon=5.0, preset=None, *, dt=0.1, **settings))]
     fn new(
         planner: &str,
         vehicle: Option<&Bound<'_, PyAny>>,
         horizon: f64,
-        preset: Option<String>,
+        preset: Option<&str>,
         dt: f64,
-        w1: Option<f64>,
-        w2: Option<f64>,
-        w3: Option<f64>,
-        d_min: Option<f64>,
-        d_max: Option<f64>,
-        time_headway: Option<f64>,
-        leader_decel: Option<f64>,
+        settings: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
-        let vehicle = match vehicle {
-            Some(v) if !v.is_none() => vehicle_from(v)?,
-            _ => Vehicle::truck(),
-        };
-        let name = preset.unwrap_or_else(|| default_preset(planner, false).to_string());
-        let mut settings = preset_by_name(&name).map_err(to_py)?;
-        Overrides { w1, w2, w3, d_min, d_max, time_headway, leader_decel }.apply(&mut settings);
+        let vehicle = vehicle_or_truck(vehicle)?;
+        let (name, settings) = resolve_settings(planner, preset, settings)?;
         let inner = PlannerHandle::new(planner, &vehicle, horizon, dt, &name, settings).map_err(to_py)?;
         Ok(PyPlanner { inner: Mutex::new(inner) })
     }
@@ -322,8 +310,7 @@ impl PyPlanner {
 #[pyfunction]
 #[pyo3(signature = (s, v, a_prev=0.0, *, leader=None, leader_s=None, leader_v=None, grade=None, set_speed=None,
                     forecast="constant-acceleration", vehicle=None, planner="sqp", horizon=5.0, dt=0.1,
-                    preset=None, w1=None, w2=None, w3=None, d_min=None, d_max=None, time_headway=None,
-                    leader_decel=None))]
+                    preset=None, **settings))]
 #[allow(clippy::too_many_arguments)]
 pub fn horizon_problem<'py>(
     py: Python<'py>,
@@ -340,24 +327,11 @@ pub fn horizon_problem<'py>(
     planner: &str,
     horizon: f64,
     dt: f64,
-    preset: Option<String>,
-    w1: Option<f64>,
-    w2: Option<f64>,
-    w3: Option<f64>,
-    d_min: Option<f64>,
-    d_max: Option<f64>,
-    time_headway: Option<f64>,
-    leader_decel: Option<f64>,
+    preset: Option<&str>,
+    settings: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let vehicle = match vehicle {
-        Some(x) if !x.is_none() => vehicle_from(x)?,
-        _ => Vehicle::truck(),
-    };
-    vehicle.validate().map_err(to_py)?;
-    let name = preset.unwrap_or_else(|| default_preset(planner, false).to_string());
-    let mut settings = preset_by_name(&name).map_err(to_py)?;
-    Overrides { w1, w2, w3, d_min, d_max, time_headway, leader_decel }.apply(&mut settings);
-    settings.validate().map_err(to_py)?;
+    let vehicle = vehicle_or_truck(vehicle)?;
+    let (_, settings) = resolve_settings(planner, preset, settings)?;
     if !(dt.is_finite() && dt > 0.0 && horizon.is_finite() && horizon > 0.0) {
         return Err(invalid("horizon", format!("horizon and dt must be positive seconds, got {horizon} and {dt}")));
     }
@@ -408,7 +382,7 @@ pub fn run_metrics<'py>(
     if !(dt.is_finite() && dt > 0.0) {
         return Err(invalid("dt", format!("must be a finite number > 0, got {dt}")));
     }
-    let settings = preset_by_name(preset).map_err(to_py)?;
+    let (_, settings) = resolve_settings("sqp", Some(preset), None)?;
     let m = eco_core::RunMetrics::compute(&t, dt, s_end, &settings, leader_l_per_100km);
     crate::sim::to_py_value(py, serde_json::to_value(&m))
 }

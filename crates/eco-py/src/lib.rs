@@ -13,6 +13,7 @@ mod objects;
 mod optimum;
 mod planner;
 mod safety;
+mod schema;
 mod score;
 mod sim;
 
@@ -31,6 +32,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(optimum::optimum, m)?)?;
     m.add_function(wrap_pyfunction!(planner::planner_names, m)?)?;
     m.add_function(wrap_pyfunction!(planner::solve_horizon, m)?)?;
+    m.add_function(wrap_pyfunction!(planner::protocol_problem, m)?)?;
     m.add_class::<handle::PyPlanner>()?;
     m.add_function(wrap_pyfunction!(handle::horizon_problem, m)?)?;
     m.add_function(wrap_pyfunction!(handle::run_metrics, m)?)?;

@@ -1,12 +1,12 @@
 //! Vehicle, Road and Cycle: thin Python classes around the eco-core values.
 
-use eco_core::ev::ElectricDrive;
-use eco_core::{Cycle, FuelModel, Road, Vehicle};
+use eco_core::{Cycle, Road, Vehicle};
 use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict};
 
 use crate::errors::{invalid, to_py};
+use crate::schema;
 
 /// `f` at a float (a float back) or at each value of a 1-D array (an array back), as the
 /// grade/elevation helpers take.
@@ -66,187 +66,61 @@ pub struct PyVehicle {
     pub inner: Vehicle,
 }
 
-const VEHICLE_KEYS: &[&str] = &[
-    "name",
-    "mass",
-    "frontal_area",
-    "air_density",
-    "drag_coefficient",
-    "rolling_resistance",
-    "gravity",
-    "v_max",
-    "u_max",
-    "b_max",
-    "fuel_o",
-    "fuel_c",
-    "idle_rate",
-    "electric",
-];
-
-/// The vehicle's `electric` block with the keys of `val` (a dict, or None for a combustion
-/// vehicle) laid over it: a partial block changes those fields of an EV preset's.
-fn electric_from(current: Option<ElectricDrive>, val: &Bound<'_, PyAny>) -> PyResult<Option<ElectricDrive>> {
-    let py = val.py();
-    let given: String = py
-        .import("json")?
-        .call_method1("dumps", (val,))
-        .map_err(|e| invalid("vehicle.electric", e.to_string()))?
-        .extract()?;
-    let given: serde_json::Value =
-        serde_json::from_str(&given).map_err(|e| invalid("vehicle.electric", e.to_string()))?;
-    let serde_json::Value::Object(fields) = given else {
-        return Err(invalid("vehicle.electric", "must be a dict of the electric powertrain's parameters"));
-    };
-    let mut merged = match current {
-        Some(e) => serde_json::to_value(e).map_err(|e| invalid("vehicle.electric", e.to_string()))?,
-        None => serde_json::Value::Object(Default::default()),
-    };
-    for (k, x) in fields {
-        match (merged.get_mut(&k), x) {
-            (Some(serde_json::Value::Object(inner)), serde_json::Value::Object(update)) => inner.extend(update),
-            (_, x) => {
-                merged[k] = x;
-            }
-        }
-    }
-    serde_json::from_value(merged).map(Some).map_err(|e| invalid("vehicle.electric", e.to_string()))
+/// eco-core's `Vehicle` with every optional block (the `electric` one): the template of the
+/// flat vehicle dict (`schema`), whose keys are the parameters of `Vehicle(...)`.
+fn template() -> Vehicle {
+    Vehicle { electric: Vehicle::bev_sedan().electric, ..Vehicle::truck() }
 }
 
-fn apply_overrides(mut v: Vehicle, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Vehicle> {
-    let Some(kw) = overrides else { return Ok(v) };
-    for (k, val) in kw.iter() {
-        let key: String = k.extract()?;
-        if val.is_none() {
-            continue;
-        }
-        let num = |name: &str| -> PyResult<f64> { number(&format!("vehicle.{name}"), &val) };
-        match key.as_str() {
-            "name" => v.name = text("vehicle.name", &val)?,
-            "mass" => v.mass = num("mass")?,
-            "frontal_area" => v.frontal_area = num("frontal_area")?,
-            "air_density" => v.air_density = num("air_density")?,
-            "drag_coefficient" => v.drag_coefficient = num("drag_coefficient")?,
-            "rolling_resistance" => v.rolling_resistance = num("rolling_resistance")?,
-            "gravity" => v.gravity = num("gravity")?,
-            "v_max" => v.v_max = num("v_max")?,
-            "u_max" => v.u_max = num("u_max")?,
-            "b_max" => v.b_max = num("b_max")?,
-            "idle_rate" => v.fuel.idle_rate = num("idle_rate")?,
-            "electric" => v.electric = electric_from(v.electric, &val)?,
-            "fuel_o" => {
-                let o = vec_from("vehicle.fuel_o", &val)?;
-                v.fuel.o = o.try_into().map_err(|o: Vec<f64>| {
-                    invalid("vehicle.fuel_o", format!("needs 5 coefficients o0..o4, got {}", o.len()))
-                })?;
-            }
-            "fuel_c" => {
-                let c = vec_from("vehicle.fuel_c", &val)?;
-                v.fuel.c = c.try_into().map_err(|c: Vec<f64>| {
-                    invalid("vehicle.fuel_c", format!("needs 3 coefficients c0..c2, got {}", c.len()))
-                })?;
-            }
-            other => {
-                return Err(to_py(eco_core::EcoError::UnknownName {
-                    kind: "vehicle parameter",
-                    name: other.into(),
-                    known: VEHICLE_KEYS.join(", "),
-                }))
-            }
-        }
+/// What a custom vehicle must give (the rest has defaults); a battery-electric one has no
+/// fuel model (`FUEL`).
+const REQUIRED: &[&str] = &["mass", "frontal_area", "drag_coefficient", "rolling_resistance", "v_max", "u_max"];
+const FUEL: &[&str] = &["fuel_o", "fuel_c", "idle_rate"];
+
+/// The vehicle a flat dict describes, validated; `UnknownNameError` for a key that is no
+/// vehicle parameter.
+fn vehicle_from_flat(flat: &Bound<'_, PyDict>) -> PyResult<Vehicle> {
+    let template = template();
+    if let Some(name) = schema::unknown_keys(flat, &template)?.into_iter().next() {
+        let known = schema::to_flat(flat.py(), &template, &template, &[])?.keys().to_string();
+        return Err(to_py(eco_core::EcoError::UnknownName { kind: "vehicle parameter", name, known }));
     }
+    let v: Vehicle = schema::from_flat("vehicle.", flat, &template)?;
+    v.validate().map_err(to_py)?;
     Ok(v)
+}
+
+/// `v` with the parameters `overrides` gives laid over its own.
+fn with_overrides(v: &Vehicle, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Vehicle> {
+    let Some(overrides) = overrides else { return Ok(v.clone()) };
+    let flat = schema::to_flat(overrides.py(), v, &template(), &[])?;
+    vehicle_from_flat(&schema::overlay(&flat, overrides)?)
 }
 
 #[pymethods]
 impl PyVehicle {
+    /// Every parameter is checked here (not by the signature) so that a missing or mistyped
+    /// one is an InvalidParameterError naming it, never a TypeError.
     #[new]
-    #[pyo3(signature = (*, mass=None, frontal_area=None, drag_coefficient=None, rolling_resistance=None,
-                        v_max=None, u_max=None, fuel_o=None, fuel_c=None, idle_rate=None, b_max=None,
-                        air_density=None, gravity=None, name=None, electric=None))]
-    #[allow(clippy::too_many_arguments)]
-    fn new(
-        mass: Option<&Bound<'_, PyAny>>,
-        frontal_area: Option<&Bound<'_, PyAny>>,
-        drag_coefficient: Option<&Bound<'_, PyAny>>,
-        rolling_resistance: Option<&Bound<'_, PyAny>>,
-        v_max: Option<&Bound<'_, PyAny>>,
-        u_max: Option<&Bound<'_, PyAny>>,
-        fuel_o: Option<&Bound<'_, PyAny>>,
-        fuel_c: Option<&Bound<'_, PyAny>>,
-        idle_rate: Option<&Bound<'_, PyAny>>,
-        b_max: Option<&Bound<'_, PyAny>>,
-        air_density: Option<&Bound<'_, PyAny>>,
-        gravity: Option<&Bound<'_, PyAny>>,
-        name: Option<&Bound<'_, PyAny>>,
-        electric: Option<&Bound<'_, PyAny>>,
-    ) -> PyResult<Self> {
-        // Every parameter is checked here (not by the signature) so that a missing or
-        // mistyped one is an InvalidParameterError naming it, never a TypeError.
-        let electric = match electric {
-            Some(e) if !e.is_none() => electric_from(None, e)?,
-            _ => None,
-        };
-        let mut required = vec![
-            ("mass", mass),
-            ("frontal_area", frontal_area),
-            ("drag_coefficient", drag_coefficient),
-            ("rolling_resistance", rolling_resistance),
-            ("v_max", v_max),
-            ("u_max", u_max),
-        ];
-        // A battery-electric vehicle has no fuel model.
-        if electric.is_none() {
-            required.extend([("fuel_o", fuel_o), ("fuel_c", fuel_c), ("idle_rate", idle_rate)]);
+    #[pyo3(signature = (**params))]
+    fn new(py: Python<'_>, params: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        let given = schema::overlay(&PyDict::new(py), &params.cloned().unwrap_or_else(|| PyDict::new(py)))?;
+        let mut required = REQUIRED.to_vec();
+        if !given.contains("electric")? {
+            required.extend(FUEL);
         }
-        let missing: Vec<&str> = required.iter().filter(|(_, x)| x.is_none()).map(|(n, _)| *n).collect();
+        let missing: Vec<&str> = required.iter().copied().filter(|k| !given.contains(k).unwrap_or(false)).collect();
         if !missing.is_empty() {
             return Err(invalid(
                 "vehicle",
                 format!(
                     "missing {} (a custom vehicle needs every one of {}; or start from a preset)",
                     missing.join(", "),
-                    required.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", ")
+                    required.join(", ")
                 ),
             ));
         }
-        let req = |k: &str, x: Option<&Bound<'_, PyAny>>| number(&format!("vehicle.{k}"), x.expect("checked above"));
-        let opt = |k: &str, x: Option<&Bound<'_, PyAny>>, default: f64| match x {
-            Some(x) if !x.is_none() => number(&format!("vehicle.{k}"), x),
-            _ => Ok(default),
-        };
-        let fuel = match (&electric, fuel_o, fuel_c, idle_rate) {
-            (None, Some(fuel_o), Some(fuel_c), Some(idle_rate)) => {
-                let o = vec_from("vehicle.fuel_o", fuel_o)?;
-                let c = vec_from("vehicle.fuel_c", fuel_c)?;
-                let o: [f64; 5] = o.try_into().map_err(|o: Vec<f64>| {
-                    invalid("vehicle.fuel_o", format!("needs 5 coefficients o0..o4, got {}", o.len()))
-                })?;
-                let c: [f64; 3] = c.try_into().map_err(|c: Vec<f64>| {
-                    invalid("vehicle.fuel_c", format!("needs 3 coefficients c0..c2, got {}", c.len()))
-                })?;
-                FuelModel { o, c, idle_rate: number("vehicle.idle_rate", idle_rate)? }
-            }
-            _ => FuelModel::none(),
-        };
-        let inner = Vehicle {
-            name: match name {
-                Some(n) if !n.is_none() => text("vehicle.name", n)?,
-                _ => "custom".to_string(),
-            },
-            mass: req("mass", mass)?,
-            frontal_area: req("frontal_area", frontal_area)?,
-            air_density: opt("air_density", air_density, 1.184)?,
-            drag_coefficient: req("drag_coefficient", drag_coefficient)?,
-            rolling_resistance: req("rolling_resistance", rolling_resistance)?,
-            gravity: opt("gravity", gravity, 9.81)?,
-            v_max: req("v_max", v_max)?,
-            u_max: req("u_max", u_max)?,
-            b_max: opt("b_max", b_max, 5.0)?,
-            fuel,
-            electric,
-        };
-        inner.validate().map_err(to_py)?;
-        Ok(PyVehicle { inner })
+        Ok(PyVehicle { inner: vehicle_from_flat(&given)? })
     }
 
     /// A preset (`sedan` or `truck`), optionally with some parameters changed (the keywords of
@@ -255,9 +129,7 @@ impl PyVehicle {
     #[staticmethod]
     #[pyo3(signature = (name, **overrides))]
     fn preset(name: &str, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
-        let v = apply_overrides(Vehicle::preset(name).map_err(to_py)?, overrides)?;
-        v.validate().map_err(to_py)?;
-        Ok(PyVehicle { inner: v })
+        Ok(PyVehicle { inner: with_overrides(&Vehicle::preset(name).map_err(to_py)?, overrides)? })
     }
 
     /// The paper's sedan.
@@ -277,99 +149,23 @@ impl PyVehicle {
     /// range.
     #[pyo3(signature = (**overrides))]
     fn replace(&self, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
-        let v = apply_overrides(self.inner.clone(), overrides)?;
-        v.validate().map_err(to_py)?;
-        Ok(PyVehicle { inner: v })
+        Ok(PyVehicle { inner: with_overrides(&self.inner, overrides)? })
     }
 
-    /// Every parameter as a dict (the keys `Vehicle(...)` and `replace` take).
+    /// Every parameter as a dict (the keys `Vehicle(...)` and `replace` take): eco-core's
+    /// `Vehicle` in its serde form, the fuel model's fields at the top.
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let v = &self.inner;
-        let d = PyDict::new(py);
-        d.set_item("name", &v.name)?;
-        d.set_item("mass", v.mass)?;
-        d.set_item("frontal_area", v.frontal_area)?;
-        d.set_item("air_density", v.air_density)?;
-        d.set_item("drag_coefficient", v.drag_coefficient)?;
-        d.set_item("rolling_resistance", v.rolling_resistance)?;
-        d.set_item("gravity", v.gravity)?;
-        d.set_item("v_max", v.v_max)?;
-        d.set_item("u_max", v.u_max)?;
-        d.set_item("b_max", v.b_max)?;
-        d.set_item("fuel_o", v.fuel.o.to_vec())?;
-        d.set_item("fuel_c", v.fuel.c.to_vec())?;
-        d.set_item("idle_rate", v.fuel.idle_rate)?;
-        if let Some(e) = &v.electric {
-            d.set_item("electric", crate::sim::to_py_value(py, serde_json::to_value(e))?)?;
-        }
-        Ok(d)
+        schema::to_flat(py, &self.inner, &template(), &[])
     }
 
-    /// Name shown in results.
-    #[getter]
-    fn name(&self) -> &str {
-        &self.inner.name
+    /// The parameters as read-only attributes (the keys of `to_dict`; `electric` is None for a
+    /// combustion vehicle).
+    fn __getattr__<'py>(&self, py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyAny>> {
+        self.to_dict(py)?.get_item(name)?.ok_or_else(|| {
+            pyo3::exceptions::PyAttributeError::new_err(format!("'Vehicle' object has no attribute '{name}'"))
+        })
     }
-    /// Mass (kg).
-    #[getter]
-    fn mass(&self) -> f64 {
-        self.inner.mass
-    }
-    /// Frontal area (m^2).
-    #[getter]
-    fn frontal_area(&self) -> f64 {
-        self.inner.frontal_area
-    }
-    /// Air density (kg/m^3).
-    #[getter]
-    fn air_density(&self) -> f64 {
-        self.inner.air_density
-    }
-    /// Drag coefficient (-).
-    #[getter]
-    fn drag_coefficient(&self) -> f64 {
-        self.inner.drag_coefficient
-    }
-    /// Rolling-resistance coefficient (-).
-    #[getter]
-    fn rolling_resistance(&self) -> f64 {
-        self.inner.rolling_resistance
-    }
-    /// Gravitational acceleration (m/s^2).
-    #[getter]
-    fn gravity(&self) -> f64 {
-        self.inner.gravity
-    }
-    /// Speed limit (m/s).
-    #[getter]
-    fn v_max(&self) -> f64 {
-        self.inner.v_max
-    }
-    /// Traction acceleration limit (m/s^2).
-    #[getter]
-    fn u_max(&self) -> f64 {
-        self.inner.u_max
-    }
-    /// Brake deceleration limit (m/s^2).
-    #[getter]
-    fn b_max(&self) -> f64 {
-        self.inner.b_max
-    }
-    /// Fuel polynomial's speed coefficients o0..o4 (ml/s per (m/s)^k).
-    #[getter]
-    fn fuel_o(&self) -> Vec<f64> {
-        self.inner.fuel.o.to_vec()
-    }
-    /// Fuel polynomial's traction coefficients c0..c2 (ml/s per m/s^2 per (m/s)^k).
-    #[getter]
-    fn fuel_c(&self) -> Vec<f64> {
-        self.inner.fuel.c.to_vec()
-    }
-    /// Idle fuel rate (ml/s), the floor of the simulated rate.
-    #[getter]
-    fn idle_rate(&self) -> f64 {
-        self.inner.fuel.idle_rate
-    }
+
     /// Aerodynamic coefficient k1 = C_d rho A_v / (2 M) (1/m).
     #[getter]
     fn k1(&self) -> f64 {
@@ -395,13 +191,6 @@ impl PyVehicle {
     /// acceleration `u` (m/s^2).
     fn fuel_rate(&self, v: f64, u: f64) -> f64 {
         self.inner.fuel.floored_rate(v, u)
-    }
-
-    /// The battery-electric powertrain as a dict (see `eco_core::ev::ElectricDrive`), or None
-    /// for a combustion vehicle.
-    #[getter]
-    fn electric<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyAny>>> {
-        self.inner.electric.map(|e| crate::sim::to_py_value(py, serde_json::to_value(e))).transpose()
     }
 
     /// A battery-electric vehicle's battery power (W) at speed `v` (m/s) and motor specific
@@ -494,10 +283,7 @@ impl PyRoad {
         grade: &Bound<'_, PyAny>,
         name: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        let name = name.map(|n| text("road.name", n)).transpose()?.unwrap_or_else(|| "table".into());
-        let d = vec_from("road.distance", distance)?;
-        let g = vec_from("road.grade", grade)?;
-        Ok(PyRoad { inner: Road::from_grade_table(&name, d, g).map_err(to_py)? })
+        table(distance, ("road.grade", grade), name, Road::from_grade_table)
     }
 
     /// A tabulated profile from arrays: distance (m, strictly increasing), elevation (m);
@@ -509,10 +295,7 @@ impl PyRoad {
         elevation: &Bound<'_, PyAny>,
         name: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        let name = name.map(|n| text("road.name", n)).transpose()?.unwrap_or_else(|| "table".into());
-        let d = vec_from("road.distance", distance)?;
-        let h = vec_from("road.elevation", elevation)?;
-        Ok(PyRoad { inner: Road::from_elevation_table(&name, d, h).map_err(to_py)? })
+        table(distance, ("road.elevation", elevation), name, Road::from_elevation_table)
     }
 
     /// The profile's name.
@@ -545,6 +328,19 @@ impl PyRoad {
             }
         }
     }
+}
+
+/// A tabulated road from the arrays of distance and of `values` (named `values.0`), built by
+/// `build` (eco-core's grade or elevation table), named `name` (default `table`).
+fn table(
+    distance: &Bound<'_, PyAny>,
+    values: (&str, &Bound<'_, PyAny>),
+    name: Option<&Bound<'_, PyAny>>,
+    build: fn(&str, Vec<f64>, Vec<f64>) -> eco_core::Result<Road>,
+) -> PyResult<PyRoad> {
+    let name = name.map(|n| text("road.name", n)).transpose()?.unwrap_or_else(|| "table".into());
+    let (d, x) = (vec_from("road.distance", distance)?, vec_from(values.0, values.1)?);
+    Ok(PyRoad { inner: build(&name, d, x).map_err(to_py)? })
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -2,7 +2,6 @@
 //! as plain Python data (a summary dict, numpy arrays, and the problem's data for an
 //! independent solver).
 
-use eco_core::settings::preset;
 use eco_core::{optimum_interruptible, OptimumObjective, OptimumSettings, OptimumStatus, SimConfig, WindowProblem};
 use numpy::PyArray1;
 use pyo3::exceptions::PyKeyboardInterrupt;
@@ -11,7 +10,7 @@ use pyo3::types::PyDict;
 
 use crate::errors::to_py;
 use crate::objects::{default_window, PyCycle, PyRoad, PyVehicle};
-use crate::sim::{guard, python_interrupt, take_interrupt, to_py_value};
+use crate::sim::{guard, python_interrupt, resolve_settings, take_interrupt, to_py_value};
 
 /// The closed loop's conventions for a window: the preset's limits and band, overridden.
 fn config(
@@ -20,26 +19,10 @@ fn config(
     start: Option<f64>,
     end: Option<f64>,
     preset_name: &str,
-    overrides: [Option<f64>; 5],
+    overrides: Option<&Bound<'_, PyDict>>,
     d_init: f64,
 ) -> PyResult<SimConfig> {
-    let mut c = preset(preset_name).map_err(to_py)?;
-    let [w1, w2, w3, d_min, d_max] = overrides;
-    if let Some(x) = w1 {
-        c.weights.w1 = x;
-    }
-    if let Some(x) = w2 {
-        c.weights.w2 = x;
-    }
-    if let Some(x) = w3 {
-        c.weights.w3 = x;
-    }
-    if let Some(x) = d_min {
-        c.band.d_min = x;
-    }
-    if let Some(x) = d_max {
-        c.band.d_max = x;
-    }
+    let (_, c) = resolve_settings("sqp", Some(preset_name), overrides)?;
     let (ws, we) = default_window(cycle);
     Ok(SimConfig {
         dt,
@@ -53,8 +36,7 @@ fn config(
 /// The whole-window optimum. See `ecotraj.optimum` for the front end.
 #[pyfunction]
 #[pyo3(signature = (vehicle, cycle, road, *, objective="fuel", dt=0.1, start=None, end=None, preset="sqp",
-                    w1=None, w2=None, w3=None, d_min=None, d_max=None, d_init=50.0, regularisation=1e-2,
-                    max_iterations=200, problem_only=false))]
+                    d_init=50.0, regularisation=1e-2, max_iterations=200, problem_only=false, **settings))]
 pub fn optimum<'py>(
     py: Python<'py>,
     vehicle: PyRef<'py, PyVehicle>,
@@ -65,18 +47,14 @@ pub fn optimum<'py>(
     start: Option<f64>,
     end: Option<f64>,
     preset: &str,
-    w1: Option<f64>,
-    w2: Option<f64>,
-    w3: Option<f64>,
-    d_min: Option<f64>,
-    d_max: Option<f64>,
     d_init: f64,
     regularisation: f64,
     max_iterations: u32,
     problem_only: bool,
+    settings: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let objective = OptimumObjective::parse(objective).map_err(to_py)?;
-    let cfg = config(&cycle, dt, start, end, preset, [w1, w2, w3, d_min, d_max], d_init)?;
+    let cfg = config(&cycle, dt, start, end, preset, settings, d_init)?;
     let mut settings = OptimumSettings { objective, regularisation, ..Default::default() };
     settings.sqp.max_iterations = max_iterations;
     let (v, c, r) = (vehicle.inner.clone(), cycle.inner.clone(), road.inner.clone());

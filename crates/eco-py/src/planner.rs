@@ -2,85 +2,35 @@
 //! a Python object with `plan(problem) -> dict` as an `eco_core::Planner`, and Rust planners
 //! by name.
 
+use eco_core::handle::{horizon_problem, Ego, Leader};
 use eco_core::planner::{Plan, PlanStatus, Planner};
-use eco_core::problem::{GapBand, HorizonProblem, VehicleModel, Weights};
-use eco_core::safety::TerminalStop;
-use eco_core::terminal_cost::TerminalCost;
-use eco_core::{EcoError as CoreError, FuelModel};
-use numpy::PyArray1;
+use eco_core::problem::{HorizonProblem, VehicleModel};
+use eco_core::EcoError as CoreError;
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList};
+use pyo3::types::PyDict;
 
 use crate::errors::{invalid, planner_error, to_py};
+use crate::schema;
 
-/// The horizon problem as the dict of the Python planner protocol.
+/// A horizon problem with every optional field present (a terminal condition, the jerk
+/// limit, an electric powertrain): the template of the protocol dict (`schema`).
+fn problem_template() -> HorizonProblem {
+    let settings = eco_core::settings::preset("sqp").expect("the sqp preset exists");
+    let vehicle = VehicleModel::from(&eco_core::Vehicle::bev_sedan());
+    let ego = Ego { s: 0.0, v: 0.0, a_prev: 0.0 };
+    horizon_problem(&settings, &vehicle, 0.1, ego, &Leader::None { set_speed: 10.0 }, &[0.0; 2])
+        .expect("the template problem is valid")
+}
+
+/// The per-stage arrays of the protocol dict, handed out as numpy arrays.
+const PROBLEM_ARRAYS: &[&str] = &["leader_s", "leader_v", "grade"];
+
+/// The horizon problem as the dict of the Python planner protocol: eco-core's
+/// `HorizonProblem` in its flat serde form (`schema`), with the number of stages.
 pub fn problem_to_dict<'py>(py: Python<'py>, p: &HorizonProblem) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
+    let d = schema::to_flat(py, p, &problem_template(), PROBLEM_ARRAYS)?;
     d.set_item("stages", p.stages())?;
-    d.set_item("dt", p.dt)?;
-    d.set_item("s0", p.s0)?;
-    d.set_item("v0", p.v0)?;
-    d.set_item("a_prev", p.a_prev)?;
-    crate::sim::set_weights_and_band(&d, &p.weights, &p.band)?;
-    d.set_item("a_min", p.a_min)?;
-    d.set_item("a_max", p.a_max)?;
-    let m = &p.vehicle;
-    d.set_item("k1", m.k1)?;
-    d.set_item("k2", m.k2)?;
-    d.set_item("k3", m.k3)?;
-    d.set_item("v_max", m.v_max)?;
-    d.set_item("u_max", m.u_max)?;
-    d.set_item("b_max", m.b_max)?;
-    d.set_item("idle_rate", m.fuel.idle_rate)?;
-    d.set_item("fuel_o", PyList::new(py, m.fuel.o)?)?;
-    d.set_item("fuel_c", PyList::new(py, m.fuel.c)?)?;
-    d.set_item("electric", m.electric.map(|e| crate::sim::to_py_value(py, serde_json::to_value(e))).transpose()?)?;
-    d.set_item("leader_s", PyArray1::from_slice(py, &p.leader_s))?;
-    d.set_item("leader_v", PyArray1::from_slice(py, &p.leader_v))?;
-    d.set_item("grade", PyArray1::from_slice(py, &p.grade))?;
-    d.set_item("jerk_max", p.jerk_max)?;
-    d.set_item("leader_decel", p.terminal.map(|t| t.leader_decel))?;
-    d.set_item("terminal_cost", terminal_cost_to_dict(py, &p.terminal_cost)?)?;
     Ok(d)
-}
-
-/// The terminal cost as its serde form ({"kind": ..., parameter}), or None.
-fn terminal_cost_to_dict<'py>(py: Python<'py>, cost: &Option<TerminalCost>) -> PyResult<Option<Bound<'py, PyDict>>> {
-    let Some(cost) = cost else { return Ok(None) };
-    let d = PyDict::new(py);
-    match *cost {
-        TerminalCost::EnergyCredit { scale } => {
-            d.set_item("kind", "energy-credit")?;
-            d.set_item("scale", scale)?;
-        }
-        TerminalCost::EndSpeed { weight } => {
-            d.set_item("kind", "end-speed")?;
-            d.set_item("weight", weight)?;
-        }
-    }
-    Ok(Some(d))
-}
-
-/// A terminal cost from its serde form (None or absent: none).
-fn terminal_cost_from_dict(d: &Bound<'_, PyAny>) -> PyResult<Option<TerminalCost>> {
-    let Some(c) = get(d, "terminal_cost")? else { return Ok(None) };
-    if c.is_none() {
-        return Ok(None);
-    }
-    let kind: String = get(&c, "kind")?
-        .ok_or_else(|| invalid("terminal_cost", "needs a \"kind\""))?
-        .extract()
-        .map_err(|_| invalid("terminal_cost", "\"kind\" must be a string"))?;
-    let param = |k: &str| -> PyResult<f64> {
-        let v = get(&c, k)?.ok_or_else(|| invalid("terminal_cost", format!("{kind} needs \"{k}\"")))?;
-        crate::objects::number("terminal_cost", &v)
-    };
-    let cost = match kind.as_str() {
-        "energy-credit" => TerminalCost::EnergyCredit { scale: param("scale")? },
-        "end-speed" => TerminalCost::EndSpeed { weight: param("weight")? },
-        _ => return Err(invalid("terminal_cost", format!("unknown kind `{kind}` (energy-credit, end-speed)"))),
-    };
-    Ok(Some(cost))
 }
 
 /// The values of a 1-D array or sequence of numbers, or why it is refused.
@@ -96,93 +46,32 @@ fn get<'py>(d: &Bound<'py, PyAny>, key: &str) -> PyResult<Option<Bound<'py, PyAn
     }
 }
 
-/// A horizon problem from a protocol dict (as `problem_to_dict` makes, e.g. recorded ones).
+/// A horizon problem from a protocol dict (as `problem_to_dict` makes, e.g. recorded ones),
+/// validated. The optional keys (`jerk_max`, `leader_decel`, `terminal_cost`, `electric`, the
+/// band's penalties) absent or None are their defaults; `stages` is the arrays' length.
 pub fn problem_from_dict(d: &Bound<'_, PyAny>) -> PyResult<HorizonProblem> {
-    if !d.is_instance_of::<PyDict>() {
+    let Ok(d) = d.cast::<PyDict>() else {
         let ty = d.get_type().name().map(|n| n.to_string()).unwrap_or_default();
         return Err(invalid("problem", format!("must be a horizon-problem dict (the planner protocol), got {ty}")));
-    }
-    let f = |k: &str| -> PyResult<f64> {
-        let v = get(d, k)?.ok_or_else(|| invalid(k, "missing from the problem dict"))?;
-        crate::objects::number(k, &v)
     };
-    let arr = |k: &str| -> PyResult<Vec<f64>> {
-        let v = get(d, k)?.ok_or_else(|| invalid(k, "missing from the problem dict"))?;
-        float_seq(&v)?.map_err(|reason| invalid(k, reason))
-    };
-    // Optional: absent or None is the paper's problem (no jerk rows, no terminal condition).
-    let optional = |k: &str| -> PyResult<Option<f64>> {
-        match get(d, k)? {
-            None => Ok(None),
-            Some(v) if v.is_none() => Ok(None),
-            Some(v) => v.extract::<f64>().map(Some).map_err(|_| invalid(k, "must be a number or None")),
-        }
-    };
-    // The band's penalties: absent or None is the default (problems recorded before the
-    // dict carried them).
-    let mut band = GapBand::new(f("d_min")?, f("d_max")?, f("time_headway")?);
-    if let Some(x) = optional("penalty_below")? {
-        band.penalty_below = x;
-    }
-    if let Some(x) = optional("penalty_above")? {
-        band.penalty_above = x;
-    }
-    let o: [f64; 5] = arr("fuel_o")?.try_into().map_err(|_| invalid("fuel_o", "needs 5 coefficients"))?;
-    let c: [f64; 3] = arr("fuel_c")?.try_into().map_err(|_| invalid("fuel_c", "needs 3 coefficients"))?;
-    let p = HorizonProblem {
-        dt: f("dt")?,
-        s0: f("s0")?,
-        v0: f("v0")?,
-        a_prev: f("a_prev")?,
-        leader_s: arr("leader_s")?,
-        leader_v: arr("leader_v")?,
-        grade: arr("grade")?,
-        weights: Weights { w1: f("w1")?, w2: f("w2")?, w3: f("w3")? },
-        band,
-        a_min: f("a_min")?,
-        a_max: f("a_max")?,
-        vehicle: VehicleModel {
-            k1: f("k1")?,
-            k2: f("k2")?,
-            k3: f("k3")?,
-            v_max: f("v_max")?,
-            u_max: f("u_max")?,
-            b_max: f("b_max")?,
-            fuel: FuelModel { o, c, idle_rate: f("idle_rate")? },
-            electric: match get(d, "electric")? {
-                Some(e) if !e.is_none() => {
-                    let text: String = d.py().import("json")?.call_method1("dumps", (e,))?.extract()?;
-                    Some(serde_json::from_str(&text).map_err(|err| invalid("electric", err.to_string()))?)
-                }
-                _ => None,
-            },
-        },
-        jerk_max: optional("jerk_max")?,
-        terminal: optional("leader_decel")?.map(|leader_decel| TerminalStop { leader_decel }),
-        terminal_cost: terminal_cost_from_dict(d)?,
-    };
+    let p: HorizonProblem = schema::from_flat("", d, &problem_template())?;
     p.validate().map_err(to_py)?;
     Ok(p)
 }
 
-/// A plan as a dict (arrays and how the solve went).
+/// The protocol dict of a horizon problem given in eco-core's serde form (`HorizonProblem`,
+/// `weights`, `band` and `vehicle` nested, as `tests/fixtures/horizon_problems.json` records
+/// them); `InvalidParameterError` naming what does not fit.
+#[pyfunction]
+pub fn protocol_problem<'py>(py: Python<'py>, problem: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
+    let p: HorizonProblem = serde_path_to_error::deserialize(&mut pythonize::Depythonizer::from_object(problem))
+        .map_err(|e| invalid(&format!("problem.{}", e.path()), e.inner().to_string()))?;
+    problem_to_dict(py, &p)
+}
+
+/// A plan as a dict (arrays and how the solve went): eco-core's `Plan` in its serde form.
 pub fn plan_to_dict<'py>(py: Python<'py>, p: &Plan) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    d.set_item("s", PyArray1::from_slice(py, &p.s))?;
-    d.set_item("v", PyArray1::from_slice(py, &p.v))?;
-    d.set_item("a", PyArray1::from_slice(py, &p.a))?;
-    d.set_item("u", PyArray1::from_slice(py, &p.u))?;
-    d.set_item("b", PyArray1::from_slice(py, &p.b))?;
-    d.set_item("status", p.status.as_str())?;
-    d.set_item("iterations", p.iterations)?;
-    d.set_item("qp_iterations", p.qp_iterations)?;
-    d.set_item("qp_solves", p.qp_solves)?;
-    d.set_item("objective", p.objective)?;
-    d.set_item("kkt_residual", p.kkt_residual)?;
-    d.set_item("gap_violation", p.gap_violation)?;
-    d.set_item("gap_excess", p.gap_excess)?;
-    d.set_item("terminal_violation", p.terminal_violation)?;
-    Ok(d)
+    schema::to_flat(py, p, p, &["s", "v", "a", "u", "b"])
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -3,7 +3,6 @@
 //! expectation.
 
 use eco_core::scenarios::safety_scenarios;
-use eco_core::settings::{default_preset, preset};
 use eco_core::{simulate_interruptible, EcoError as CoreError, Road, SimConfig};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -11,7 +10,7 @@ use pyo3::types::PyDict;
 use crate::errors::to_py;
 use crate::objects::PyVehicle;
 use crate::planner::AnyPlanner;
-use crate::sim::{guard, python_interrupt, take_interrupt, to_py_value};
+use crate::sim::{guard, python_interrupt, resolve_settings, take_interrupt, to_py_value};
 
 /// The names of the library's scenarios, in order.
 #[pyfunction]
@@ -41,14 +40,10 @@ pub fn run_safety_scenario<'py>(
         return Err(to_py(CoreError::UnknownName { kind: "safety scenario", name: scenario.to_string(), known }));
     };
     let mut planner = AnyPlanner::from_py(planner)?;
-    let preset_name = preset.unwrap_or_else(|| default_preset(&planner.name(), false).to_string());
-    let mut controller = self::preset(&preset_name).map_err(to_py)?;
-    if let Some(f) = forecast {
-        controller.forecast = f.parse().map_err(to_py)?;
-    }
-    if let Some(c) = terminal_cost {
-        controller.terminal_cost = eco_core::terminal_cost::parse_terminal_cost(&c).map_err(to_py)?;
-    }
+    let overrides = PyDict::new(py);
+    overrides.set_item("forecast", forecast)?;
+    overrides.set_item("terminal_cost", terminal_cost)?;
+    let (preset_name, controller) = resolve_settings(&planner.name(), preset.as_deref(), Some(&overrides))?;
     let (forecast_label, cost_label) =
         (controller.forecast.label(), eco_core::terminal_cost::terminal_cost_label(&controller.terminal_cost));
     let config = SimConfig { horizon, d_init: sc.d_init, controller, ..Default::default() };

@@ -5,15 +5,16 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use eco_core::settings::preset;
+use eco_core::settings::{preset, ControllerSettings};
 use eco_core::{simulate_interruptible, EcoError as CoreError, Interrupt, SimConfig, SimResult};
 use numpy::PyArray1;
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList};
+use pyo3::types::{PyDict, PyList, PyString};
 
 use crate::errors::{invalid, to_py, InternalError};
 use crate::objects::{default_window, PyCycle, PyRoad, PyVehicle};
 use crate::planner::{problem_to_dict, AnyPlanner};
+use crate::schema;
 
 /// Time between two progress reports (the last step is always reported).
 const PROGRESS_PERIOD: Duration = Duration::from_millis(200);
@@ -61,55 +62,58 @@ pub fn guard<T>(f: impl FnOnce() -> eco_core::Result<T>) -> Result<T, Failure> {
     match catch_unwind(AssertUnwindSafe(f)) {
         Ok(Ok(x)) => Ok(x),
         Ok(Err(e)) => Err(Failure::Core(e)),
-        Err(payload) => {
-            let m = payload
-                .downcast_ref::<&str>()
-                .map(|s| s.to_string())
-                .or_else(|| payload.downcast_ref::<String>().cloned())
-                .unwrap_or_else(|| "a panic without message".into());
-            Err(Failure::Panic(m))
-        }
+        Err(payload) => Err(Failure::Panic(eco_core::error::panic_message(payload.as_ref()))),
     }
 }
 
-/// The settings keywords a caller may override on top of a preset.
-pub struct Overrides {
-    pub w1: Option<f64>,
-    pub w2: Option<f64>,
-    pub w3: Option<f64>,
-    pub d_min: Option<f64>,
-    pub d_max: Option<f64>,
-    pub time_headway: Option<f64>,
-    pub leader_decel: Option<f64>,
+/// A settings template with every optional field present (the terminal condition and
+/// cost): the keys of the flat settings dict (`schema`, `preset_settings`).
+fn settings_template() -> ControllerSettings {
+    let terminal_cost = Some(eco_core::TerminalCost::EndSpeed { weight: 1.0 });
+    ControllerSettings { terminal_cost, ..preset("sqp").expect("the sqp preset exists") }
 }
 
-impl Overrides {
-    /// Writes the given values over `controller`'s.
-    pub fn apply(&self, controller: &mut eco_core::ControllerSettings) {
-        let set = |to: &mut f64, x: Option<f64>| {
-            if let Some(x) = x {
-                *to = x;
-            }
-        };
-        set(&mut controller.weights.w1, self.w1);
-        set(&mut controller.weights.w2, self.w2);
-        set(&mut controller.weights.w3, self.w3);
-        set(&mut controller.band.d_min, self.d_min);
-        set(&mut controller.band.d_max, self.d_max);
-        set(&mut controller.band.time_headway, self.time_headway);
-        if let Some(x) = self.leader_decel {
-            controller.terminal = Some(eco_core::safety::TerminalStop { leader_decel: x });
+/// The settings a planner runs with, resolved here once for every binding: the preset
+/// `preset` (default: the planner's, `eco_core::settings::default_preset`) with the keyword
+/// overrides `overrides` laid over it, validated. The overrides are keys of
+/// `preset_settings` (None: not given; `forecast` and `terminal_cost` also by name);
+/// `UnknownNameError` for any other key.
+pub fn resolve_settings(
+    planner: &str,
+    preset: Option<&str>,
+    overrides: Option<&Bound<'_, PyDict>>,
+) -> PyResult<(String, ControllerSettings)> {
+    let name = preset.map_or_else(|| eco_core::settings::default_preset(planner, false).to_string(), str::to_string);
+    let mut settings = self::preset(&name).map_err(to_py)?;
+    if let Some(over) = overrides {
+        let py = over.py();
+        let template = settings_template();
+        if let Some(name) = schema::unknown_keys(over, &template)?.into_iter().next() {
+            let known = schema::to_flat(py, &template, &template, &[])?.keys().to_string();
+            return Err(to_py(CoreError::UnknownName { kind: "setting", name, known }));
         }
+        let over = over.copy()?;
+        if let Some(f) = over.get_item("forecast")?.filter(|f| f.is_instance_of::<PyString>()) {
+            let f: eco_core::Forecast = f.extract::<String>()?.parse().map_err(to_py)?;
+            over.set_item("forecast", schema::to_py(py, &f)?)?;
+        }
+        if let Some(c) = over.get_item("terminal_cost")?.filter(|c| c.is_instance_of::<PyString>()) {
+            let c = eco_core::terminal_cost::parse_terminal_cost(&c.extract::<String>()?).map_err(to_py)?;
+            over.set_item("terminal_cost", schema::to_py(py, &c)?)?;
+        }
+        let flat = schema::overlay(&schema::to_flat(py, &settings, &template, &[])?, &over)?;
+        settings = schema::from_flat("", &flat, &template)?;
     }
+    settings.validate().map_err(to_py)?;
+    Ok((name, settings))
 }
 
 /// Runs one closed loop. See `ecotraj.simulate` for the friendly front end.
 #[pyfunction]
 #[pyo3(signature = (vehicle, cycle, road, planner, *, horizon=5.0, dt=0.1, slope_prediction=true,
-                    start=None, end=None, preset=None, w1=None, w2=None, w3=None, d_min=None,
-                    d_max=None, time_headway=None, leader_decel=None, d_init=50.0, leader_stops=true,
-                    emergency_braking=true, record_problems_every=0, progress=None, forecast=None,
-                    terminal_cost=None))]
+                    start=None, end=None, preset=None, d_init=50.0, leader_stops=true,
+                    emergency_braking=true, record_problems_every=0, progress=None, **settings))]
+#[allow(clippy::too_many_arguments)]
 pub fn simulate<'py>(
     py: Python<'py>,
     vehicle: PyRef<'py, PyVehicle>,
@@ -122,32 +126,15 @@ pub fn simulate<'py>(
     start: Option<f64>,
     end: Option<f64>,
     preset: Option<String>,
-    w1: Option<f64>,
-    w2: Option<f64>,
-    w3: Option<f64>,
-    d_min: Option<f64>,
-    d_max: Option<f64>,
-    time_headway: Option<f64>,
-    leader_decel: Option<f64>,
     d_init: f64,
     leader_stops: bool,
     emergency_braking: bool,
     record_problems_every: usize,
     progress: Option<Py<PyAny>>,
-    forecast: Option<String>,
-    terminal_cost: Option<String>,
+    settings: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let mut planner = AnyPlanner::from_py(planner)?;
-    let planner_name = planner.name();
-    let preset_name = preset.unwrap_or_else(|| eco_core::settings::default_preset(&planner_name, false).to_string());
-    let mut controller = self::preset(&preset_name).map_err(to_py)?;
-    Overrides { w1, w2, w3, d_min, d_max, time_headway, leader_decel }.apply(&mut controller);
-    if let Some(f) = forecast {
-        controller.forecast = f.parse().map_err(to_py)?;
-    }
-    if let Some(c) = terminal_cost {
-        controller.terminal_cost = eco_core::terminal_cost::parse_terminal_cost(&c).map_err(to_py)?;
-    }
+    let (preset_name, controller) = resolve_settings(&planner.name(), preset.as_deref(), settings)?;
     let (ws, we) = default_window(&cycle);
     let window = (start.unwrap_or(ws), end.unwrap_or(we));
     let config = SimConfig {
@@ -309,41 +296,19 @@ fn result_to_dict<'py>(py: Python<'py>, r: &SimResult, preset_name: &str) -> PyR
     Ok(out)
 }
 
-/// The settings of a named preset (`qp`, `sqp`, `nlp`, `paper-qp`, `paper-nlp`, `paper-sqp`)
-/// as a dict: weights `w1`, `w2`, `w3`, the band `d_min`, `d_max` (m), `time_headway` (s) and
-/// its penalties `penalty_below`, `penalty_above` (per m),
-/// `a_min`, `a_max` (m/s^2), `jerk_max` (m/s^3) and the safety terms. Raises
-/// `UnknownNameError` for any other name.
+/// The settings of a named preset (`eco_core::settings::PRESET_NAMES`) as a dict: eco-core's
+/// `ControllerSettings` in its flat serde form (each key documented on its field there),
+/// the keys every settings keyword of the bindings takes. Raises `UnknownNameError` for any
+/// other name.
 #[pyfunction]
 pub fn preset_settings<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyDict>> {
     settings_to_dict(py, &preset(name).map_err(to_py)?)
 }
 
-/// The weights `w1`, `w2`, `w3` and the band `d_min`, `d_max`, `time_headway`,
-/// `penalty_below`, `penalty_above` into `d` (the settings' and the problem's keys alike).
-pub fn set_weights_and_band(d: &Bound<'_, PyDict>, w: &eco_core::Weights, band: &eco_core::GapBand) -> PyResult<()> {
-    d.set_item("w1", w.w1)?;
-    d.set_item("w2", w.w2)?;
-    d.set_item("w3", w.w3)?;
-    d.set_item("d_min", band.d_min)?;
-    d.set_item("d_max", band.d_max)?;
-    d.set_item("time_headway", band.time_headway)?;
-    d.set_item("penalty_below", band.penalty_below)?;
-    d.set_item("penalty_above", band.penalty_above)
-}
-
-/// Controller settings as a dict (the keys of `preset_settings`).
-pub fn settings_to_dict<'py>(py: Python<'py>, s: &eco_core::ControllerSettings) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    set_weights_and_band(&d, &s.weights, &s.band)?;
-    d.set_item("a_min", s.a_min)?;
-    d.set_item("a_max", s.a_max)?;
-    d.set_item("jerk_max", s.jerk_max)?;
-    d.set_item("plan_jerk", s.plan_jerk)?;
-    d.set_item("leader_decel", s.terminal.map(|t| t.leader_decel))?;
-    d.set_item("emergency_jerk_max", s.emergency.jerk_max)?;
-    d.set_item("emergency_release_steps", s.emergency.release_steps)?;
-    Ok(d)
+/// Controller settings as a dict (the keys of `preset_settings`): eco-core's
+/// `ControllerSettings` in its flat serde form.
+pub fn settings_to_dict<'py>(py: Python<'py>, s: &ControllerSettings) -> PyResult<Bound<'py, PyDict>> {
+    schema::to_flat(py, s, &settings_template(), &[])
 }
 
 /// The canonical name of a leader forecast (`eco_core::Forecast`), checked: an unknown or

@@ -489,9 +489,7 @@ def _result(rec: dict, leaders: list, dt: float, s_end: float, preset: str, judg
     for k in ("gap", "leader_s", "leader_v"):
         record[k] = np.where(has_leader, traj[k], 1e9 if k != "leader_v" else 0.0).tolist()
     record["headway_term"] = np.where(has_leader, traj["headway_term"], mid).tolist()
-    names = {"converged": "Converged", "infeasible_softened": "InfeasibleSoftened", "max_iterations": "MaxIterations",
-             "failed": "Failed"}
-    record["status"] = [names[x] for x in rec["status"]]
+    record["status"] = list(rec["status"])
     record["kkt_residual"] = [0.0 if not math.isfinite(x) else x for x in rec["kkt_residual"]]
     ego_metrics = dict(_core.run_metrics(json.dumps(record), dt, s_end, preset=preset))
     if driver in SUMO_DRIVERS:

@@ -23,8 +23,10 @@ pub fn by_name(name: &str) -> Result<Box<dyn Planner>> {
     }
 }
 
-/// How a solve ended. Not converging is an outcome, not an error.
+/// How a solve ended. Not converging is an outcome, not an error. Its serde form is the
+/// name [`PlanStatus::as_str`] writes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
 #[non_exhaustive]
 pub enum PlanStatus {
     /// Solved to tolerance with the gap band met.
