@@ -70,54 +70,25 @@ fn cycle_file(name: &str, text: &str) -> (TempFile, EcoError) {
 
 // --- cycle CSV ---------------------------------------------------------------------------
 
-#[test]
-fn cycle_missing_speed_column() {
-    let (f, e) = cycle_file("no_speed.csv", "time_s,velocity\n0,0\n1,5\n");
-    assert_data_error(e, f.path(), Some(1), &["missing column", "speed_m_s", "speed_mph"]);
-}
+/// Bad cycle files: a name, the text, the line the error must name and words it must hold.
+const BAD_CYCLES: &[(&str, &str, Option<usize>, &[&str])] = &[
+    ("no_speed.csv", "time_s,velocity\n0,0\n1,5\n", Some(1), &["missing column", "speed_m_s", "speed_mph"]),
+    ("no_time.csv", "t,speed_mph\n0,0\n1,5\n", Some(1), &["missing column", "time_s"]),
+    ("nan.csv", "time_s,speed_mph\n0,0\n1,NaN\n2,3\n", Some(3), &["speed_mph", "not finite"]),
+    ("inf.csv", "time_s,speed_m_s\n0,0\ninf,1\n", Some(3), &["time_s", "not finite"]),
+    ("negative.csv", "time_s,speed_m_s\n0,0\n1,2\n2,-0.5\n3,1\n", Some(4), &["negative speed"]),
+    ("repeat.csv", "time_s,speed_mph\n0,0\n1,2\n1,3\n2,4\n", Some(4), &["time_s", "increase"]),
+    ("backwards.csv", "time_s,speed_mph\n0,0\n2,2\n1,3\n", Some(4), &["time_s", "increase"]),
+    ("text.csv", "time_s,speed_mph\n0,0\n1,fast\n", Some(3), &["speed_mph", "not a number", "fast"]),
+    ("prose.csv", "This is not a driving cycle.\nJust words.\n", Some(1), &["missing column", "time_s"]),
+];
 
 #[test]
-fn cycle_missing_time_column() {
-    let (f, e) = cycle_file("no_time.csv", "t,speed_mph\n0,0\n1,5\n");
-    assert_data_error(e, f.path(), Some(1), &["missing column", "time_s"]);
-}
-
-#[test]
-fn cycle_nan_speed() {
-    let (f, e) = cycle_file("nan.csv", "time_s,speed_mph\n0,0\n1,NaN\n2,3\n");
-    assert_data_error(e, f.path(), Some(3), &["speed_mph", "not finite"]);
-}
-
-#[test]
-fn cycle_infinite_time() {
-    let (f, e) = cycle_file("inf.csv", "time_s,speed_m_s\n0,0\ninf,1\n");
-    assert_data_error(e, f.path(), Some(3), &["time_s", "not finite"]);
-}
-
-#[test]
-fn cycle_negative_speed() {
-    let (f, e) = cycle_file("negative.csv", "time_s,speed_m_s\n0,0\n1,2\n2,-0.5\n3,1\n");
-    assert_data_error(e, f.path(), Some(4), &["negative speed"]);
-}
-
-#[test]
-fn cycle_non_increasing_time() {
-    let (f, e) = cycle_file("repeat.csv", "time_s,speed_mph\n0,0\n1,2\n1,3\n2,4\n");
-    assert_data_error(e, f.path(), Some(4), &["time_s", "increase"]);
-    let (f, e) = cycle_file("backwards.csv", "time_s,speed_mph\n0,0\n2,2\n1,3\n");
-    assert_data_error(e, f.path(), Some(4), &["time_s", "increase"]);
-}
-
-#[test]
-fn cycle_text_in_a_number_field() {
-    let (f, e) = cycle_file("text.csv", "time_s,speed_mph\n0,0\n1,fast\n");
-    assert_data_error(e, f.path(), Some(3), &["speed_mph", "not a number", "fast"]);
-}
-
-#[test]
-fn cycle_not_a_csv_at_all() {
-    let (f, e) = cycle_file("prose.csv", "This is not a driving cycle.\nJust words.\n");
-    assert_data_error(e, f.path(), Some(1), &["missing column", "time_s"]);
+fn bad_cycle_files_are_data_errors_naming_the_file_and_line() {
+    for &(name, text, line, words) in BAD_CYCLES {
+        let (f, e) = cycle_file(name, text);
+        assert_data_error(e, f.path(), line, words);
+    }
 }
 
 #[test]

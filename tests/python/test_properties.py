@@ -9,6 +9,7 @@ import json
 import math
 import os
 import tempfile
+from typing import Any, Callable
 
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -37,33 +38,33 @@ def _write(text: str, suffix: str, binary: bool = False) -> str:
     return path
 
 
+def _loaded(load: Callable[[str], Any], text: Any, suffix: str, binary: bool = False) -> Any:
+    """What `load` reads from a file of `text`, or None where it raised an EcoError (any other
+    exception fails the test)."""
+    path = _write(text, suffix, binary)
+    try:
+        return load(path)
+    except ecotraj.EcoError:
+        return None
+    finally:
+        os.unlink(path)
+
+
 @FAST
 @given(st.dictionaries(st.sampled_from(VEHICLE_KEYS), json_values, max_size=6),
        st.sampled_from([None, "truck", "sedan", "bus", 3]))
 def test_vehicle_json_gives_a_vehicle_or_an_eco_error(params, base):
     if base is not None:
         params = {**params, "base": base}
-    path = _write(json.dumps(params), ".json")
-    try:
-        v = load_vehicle(path)
-    except ecotraj.EcoError:
-        return
-    finally:
-        os.unlink(path)
-    assert 50 <= v.mass <= 1e5 and math.isfinite(v.k1) and v.k1 > 0
+    v = _loaded(load_vehicle, json.dumps(params), ".json")
+    assert v is None or (50 <= v.mass <= 1e5 and math.isfinite(v.k1) and v.k1 > 0)
 
 
 @FAST
 @given(st.dictionaries(st.sampled_from(["o", "c", "idle_rate", "fit"]), json_values, max_size=4))
 def test_fuel_model_json_gives_a_model_or_an_eco_error(model):
-    path = _write(json.dumps(model), ".json")
-    try:
-        m = load_fuel_model(path)
-    except ecotraj.EcoError:
-        return
-    finally:
-        os.unlink(path)
-    assert len(m["o"]) == 5 and len(m["c"]) == 3 and all(abs(x) <= 1000 for x in [*m["o"], *m["c"]])
+    m = _loaded(load_fuel_model, json.dumps(model), ".json")
+    assert m is None or (len(m["o"]) == 5 and len(m["c"]) == 3 and all(abs(x) <= 1000 for x in [*m["o"], *m["c"]]))
 
 
 toml_lines = st.lists(st.one_of(
@@ -77,14 +78,8 @@ toml_lines = st.lists(st.one_of(
 def test_weights_file_gives_settings_or_an_eco_error(lines, latin1):
     text = "\n".join(lines) + "\n"
     data = text.encode("latin-1", "replace") if latin1 else text.encode("utf-8", "surrogatepass")
-    path = _write(data, ".toml", binary=True)
-    try:
-        w = sweep.load_weights(path)
-    except ecotraj.EcoError:
-        return
-    finally:
-        os.unlink(path)
-    assert "*" in w and all(isinstance(t, dict) for t in w.values())
+    w = _loaded(sweep.load_weights, data, ".toml", binary=True)
+    assert w is None or ("*" in w and all(isinstance(t, dict) for t in w.values()))
 
 
 csv_fields = st.one_of(st.floats(-1e3, 1e13, allow_nan=False).map(repr), st.sampled_from(["", "nan", "1e300", "x", "-0"]))

@@ -34,6 +34,23 @@ TERMINAL_COST_HELP = ("cost of the plan's end state beyond the horizon: none (de
                       "end-speed:WEIGHT (quadratic around the forecast's end speed)")
 
 
+def add_window_arguments(p: argparse.ArgumentParser) -> argparse._ArgumentGroup:
+    """The scenario flags of the subcommands that study one window (gap, optimum): vehicle,
+    cycle, road, window and step; returns the group, for the subcommand's own."""
+    g = p.add_argument_group("scenario")
+    g.add_argument("--vehicle", default="truck", metavar="{sedan,truck}|PATH.json", help="vehicle (default: truck)")
+    g.add_argument("--cycle", default="HWFET", metavar="NAME|PATH.csv", help="cycle (default: HWFET)")
+    g.add_argument("--road", default="flat", metavar="{flat,rolling,steep}|PATH.csv", help="road (default: flat)")
+    g.add_argument("--start", type=float, metavar="S", help="window start (default: the paper's)")
+    g.add_argument("--end", type=float, metavar="S", help="window end (default: the paper's)")
+    g.add_argument("--dt", type=float, default=0.1, metavar="S", help="step length (s) (default: 0.1)")
+    return g
+
+
+SCENARIO_KEYWORDS = ("vehicle", "cycle", "road", "horizon", "dt", "slope_prediction", "start", "end", "preset", "w1",
+                     "w2", "w3", "d_min", "d_max", "forecast", "terminal_cost")
+
+
 def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
     """The flags that pick a scenario: vehicle, cycle, road, window, horizon, settings."""
     g = p.add_argument_group("scenario")
@@ -78,25 +95,8 @@ def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def scenario_kwargs(args: argparse.Namespace) -> dict[str, Any]:
-    """The ``ecotraj.simulate`` keywords of the scenario flags."""
-    return dict(
-        vehicle=args.vehicle,
-        cycle=args.cycle,
-        road=args.road,
-        horizon=args.horizon,
-        dt=args.dt,
-        slope_prediction=args.slope_prediction,
-        start=args.start,
-        end=args.end,
-        preset=args.preset,
-        w1=args.w1,
-        w2=args.w2,
-        w3=args.w3,
-        d_min=args.d_min,
-        d_max=args.d_max,
-        forecast=args.forecast,
-        terminal_cost=args.terminal_cost,
-    )
+    """The ``ecotraj.simulate`` keywords of the scenario flags (each flag's dest is the keyword)."""
+    return {k: getattr(args, k) for k in SCENARIO_KEYWORDS}
 
 
 def progress_bar(enabled: bool, desc: str):

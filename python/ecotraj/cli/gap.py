@@ -7,7 +7,7 @@ import argparse
 import json
 import sys
 
-from ecotraj.cli._common import FORECAST_HELP, TERMINAL_COST_HELP, fail
+from ecotraj.cli._common import FORECAST_HELP, TERMINAL_COST_HELP, add_window_arguments, fail
 
 
 def _horizons(text: str) -> list[float]:
@@ -29,13 +29,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "runs with its forecast. Each row: L/100km, %% above the bound, ACC violations, emergency steps, RMS "
         "acceleration.",
     )
-    g = p.add_argument_group("scenario")
-    g.add_argument("--vehicle", default="truck", metavar="{sedan,truck}|PATH.json", help="vehicle (default: truck)")
-    g.add_argument("--cycle", default="HWFET", metavar="NAME|PATH.csv", help="cycle (default: HWFET)")
-    g.add_argument("--road", default="flat", metavar="{flat,rolling,steep}|PATH.csv", help="road (default: flat)")
-    g.add_argument("--start", type=float, metavar="S", help="window start (default: the paper's)")
-    g.add_argument("--end", type=float, metavar="S", help="window end (default: the paper's)")
-    g.add_argument("--dt", type=float, default=0.1, metavar="S", help="step length (s) (default: 0.1)")
+    add_window_arguments(p)
     a = p.add_argument_group("planner")
     a.add_argument("--planner", default="sqp", metavar="NAME", help="planner (default: sqp)")
     a.add_argument("--preset", metavar="NAME", help="settings preset (default: the planner's)")

@@ -7,7 +7,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ecotraj.cli._common import fail, prepare_outputs
+from ecotraj.cli._common import add_window_arguments, fail, prepare_outputs
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -20,13 +20,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Solve one problem over the whole window with the leader's exact trajectory: the bound "
         "on any controller's fuel under the closed loop's limits (eco-core's SQP).",
     )
-    g = p.add_argument_group("scenario")
-    g.add_argument("--vehicle", default="truck", metavar="{sedan,truck}|PATH.json", help="vehicle (default: truck)")
-    g.add_argument("--cycle", default="HWFET", metavar="NAME|PATH.csv", help="cycle (default: HWFET)")
-    g.add_argument("--road", default="flat", metavar="{flat,rolling,steep}|PATH.csv", help="road (default: flat)")
-    g.add_argument("--start", type=float, metavar="S", help="window start (default: the paper's)")
-    g.add_argument("--end", type=float, metavar="S", help="window end (default: the paper's)")
-    g.add_argument("--dt", type=float, default=0.1, metavar="S", help="step length (s) (default: 0.1)")
+    g = add_window_arguments(p)
     g.add_argument("--objective", choices=("fuel", "mpc"), default="fuel",
                    help="fuel: the floored fuel of the closed loop's accounting; mpc: the planners' objective")
     g.add_argument("--preset", default="sqp", metavar="NAME", help="limits and band (and mpc weights) (default: sqp)")
