@@ -244,6 +244,13 @@ fn short_config() -> SimConfig {
     SimConfig { controller: settings::preset("qp").unwrap(), window: Some((12.0, 13.0)), ..Default::default() }
 }
 
+/// The short run with `change` made to its settings must be refused, naming `name`.
+fn refused(change: impl FnOnce(&mut SimConfig), name: &str, words: &[&str]) {
+    let mut cfg = short_config();
+    change(&mut cfg);
+    assert_param_error(sim(&Vehicle::truck(), &cfg).unwrap_err(), name, words);
+}
+
 #[test]
 fn a_short_valid_run_works() {
     let r = sim(&Vehicle::truck(), &short_config()).unwrap();
@@ -276,9 +283,7 @@ fn other_vehicle_parameters() {
 #[test]
 fn dt_not_positive() {
     for dt in [0.0, -0.1, f64::NAN] {
-        let mut cfg = short_config();
-        cfg.dt = dt;
-        assert_param_error(sim(&Vehicle::truck(), &cfg).unwrap_err(), "dt", &["> 0"]);
+        refused(|c| c.dt = dt, "dt", &["> 0"]);
         assert_param_error(LeaderTrace::from_cycle(&hwfet(), dt).unwrap_err(), "dt", &["> 0"]);
     }
 }
@@ -286,9 +291,7 @@ fn dt_not_positive() {
 #[test]
 fn horizon_under_two_steps() {
     for horizon in [0.1, 0.14, 0.0, -5.0] {
-        let mut cfg = short_config();
-        cfg.horizon = horizon;
-        assert_param_error(sim(&Vehicle::truck(), &cfg).unwrap_err(), "horizon", &[]);
+        refused(|c| c.horizon = horizon, "horizon", &[]);
     }
     let mut cfg = short_config();
     cfg.horizon = 0.1;
@@ -325,39 +328,20 @@ fn a_planner_handed_a_one_stage_problem() {
 #[test]
 fn d_min_not_below_d_max() {
     for (d_min, d_max) in [(110.0, 110.0), (120.0, 110.0)] {
-        let mut cfg = short_config();
-        cfg.controller.band.d_min = d_min;
-        cfg.controller.band.d_max = d_max;
-        assert_param_error(sim(&Vehicle::truck(), &cfg).unwrap_err(), "d_min", &["d_max"]);
+        refused(|c| (c.controller.band.d_min, c.controller.band.d_max) = (d_min, d_max), "d_min", &["d_max"]);
     }
-    let mut cfg = short_config();
-    cfg.controller.band.d_max = f64::NAN;
-    assert_param_error(sim(&Vehicle::truck(), &cfg).unwrap_err(), "d_max", &["finite"]);
+    refused(|c| c.controller.band.d_max = f64::NAN, "d_max", &["finite"]);
 }
 
 #[test]
 fn other_controller_settings() {
-    let mut cfg = short_config();
-    cfg.controller.weights.w2 = -1.0;
-    assert_param_error(sim(&Vehicle::truck(), &cfg).unwrap_err(), "w2", &[">= 0"]);
-    let mut cfg = short_config();
-    cfg.controller.a_min = 0.5;
-    assert_param_error(sim(&Vehicle::truck(), &cfg).unwrap_err(), "a_min", &["a_min < 0 < a_max"]);
-    let mut cfg = short_config();
-    cfg.controller.jerk_max = 0.0;
-    assert_param_error(sim(&Vehicle::truck(), &cfg).unwrap_err(), "jerk_max", &["> 0"]);
-    let mut cfg = short_config();
-    cfg.d_init = -1.0;
-    assert_param_error(sim(&Vehicle::truck(), &cfg).unwrap_err(), "d_init", &[">= 0"]);
-    let mut cfg = short_config();
-    cfg.controller.band.time_headway = -1.5;
-    assert_param_error(sim(&Vehicle::truck(), &cfg).unwrap_err(), "time_headway", &[">= 0"]);
-    let mut cfg = short_config();
-    cfg.controller.band.penalty_below = 0.0;
-    assert_param_error(sim(&Vehicle::truck(), &cfg).unwrap_err(), "penalty_below", &["> 0"]);
-    let mut cfg = short_config();
-    cfg.controller.band.penalty_above = f64::NAN;
-    assert_param_error(sim(&Vehicle::truck(), &cfg).unwrap_err(), "penalty_above", &["> 0"]);
+    refused(|c| c.controller.weights.w2 = -1.0, "w2", &[">= 0"]);
+    refused(|c| c.controller.a_min = 0.5, "a_min", &["a_min < 0 < a_max"]);
+    refused(|c| c.controller.jerk_max = 0.0, "jerk_max", &["> 0"]);
+    refused(|c| c.d_init = -1.0, "d_init", &[">= 0"]);
+    refused(|c| c.controller.band.time_headway = -1.5, "time_headway", &[">= 0"]);
+    refused(|c| c.controller.band.penalty_below = 0.0, "penalty_below", &["> 0"]);
+    refused(|c| c.controller.band.penalty_above = f64::NAN, "penalty_above", &["> 0"]);
 }
 
 #[test]

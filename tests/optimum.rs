@@ -43,6 +43,20 @@ fn assert_feasible(veh: &Vehicle, road: &Road, cfg: &SimConfig, r: &OptimumResul
     );
 }
 
+/// The optimum of a window, checked: converged (KKT and violation at most 1e-6), feasible,
+/// and a bound on the fuel of both planners' closed loops.
+fn converged_bound(veh: &Vehicle, road: &Road, cycle: &Cycle, cfg: &SimConfig) -> OptimumResult {
+    let r = optimum(veh, road, cycle, cfg, &OptimumSettings::default()).unwrap();
+    assert_eq!(r.status, OptimumStatus::Converged, "{} KKT {}", veh.name, r.kkt_residual);
+    assert!(r.kkt_residual <= 1e-6 && r.max_violation <= 1e-6);
+    assert_feasible(veh, road, cfg, &r);
+    for name in ["qp", "sqp"] {
+        let (f, _) = closed_loop_fuel(veh, road, cycle, cfg, name);
+        assert!(r.ego.fuel_ml <= f, "{} optimum {} above {name}'s {f}", veh.name, r.ego.fuel_ml);
+    }
+    r
+}
+
 #[test]
 fn optimum_is_feasible_and_below_every_closed_loop() {
     let cycle = Cycle::standard("HWFET").unwrap();
@@ -53,16 +67,8 @@ fn optimum_is_feasible_and_below_every_closed_loop() {
         (Vehicle::sedan(), Road::rolling(), 160.0),
         (Vehicle::sedan(), Road::rolling(), 220.0),
     ] {
-        let cfg = config(100.0, end);
-        let r = optimum(&veh, &road, &cycle, &cfg, &OptimumSettings::default()).unwrap();
-        assert_eq!(r.status, OptimumStatus::Converged, "{}", r.kkt_residual);
-        assert!(r.kkt_residual <= 1e-6 && r.max_violation <= 1e-6);
+        let r = converged_bound(&veh, &road, &cycle, &config(100.0, end));
         assert_eq!(r.trajectory.time.len(), ((end - 100.0) * 10.0) as usize);
-        assert_feasible(&veh, &road, &cfg, &r);
-        for name in ["qp", "sqp"] {
-            let (f, _) = closed_loop_fuel(&veh, &road, &cycle, &cfg, name);
-            assert!(r.ego.fuel_ml <= f, "{} optimum {} above {name}'s {f}", veh.name, r.ego.fuel_ml);
-        }
     }
 }
 
@@ -75,17 +81,10 @@ fn optimum_converges_through_a_stop() {
     let cycle = Cycle::standard("NYCC").unwrap();
     let cfg = config(230.0, 290.0);
     for (veh, road) in [(Vehicle::truck(), Road::steep()), (Vehicle::sedan(), Road::rolling())] {
-        let r = optimum(&veh, &road, &cycle, &cfg, &OptimumSettings::default()).unwrap();
-        assert_eq!(r.status, OptimumStatus::Converged, "{} KKT {}", veh.name, r.kkt_residual);
-        assert!(r.kkt_residual <= 1e-6 && r.max_violation <= 1e-6);
+        let r = converged_bound(&veh, &road, &cycle, &cfg);
         assert!(r.iterations <= 60, "{} took {} iterations", veh.name, r.iterations);
         let slowest = r.trajectory.v.iter().fold(f64::INFINITY, |m, &v| m.min(v));
         assert!(slowest < 1.6, "{}: the ego never slows below {slowest} m/s", veh.name);
-        assert_feasible(&veh, &road, &cfg, &r);
-        for name in ["qp", "sqp"] {
-            let (f, _) = closed_loop_fuel(&veh, &road, &cycle, &cfg, name);
-            assert!(r.ego.fuel_ml <= f, "{} optimum {} above {name}'s {f}", veh.name, r.ego.fuel_ml);
-        }
     }
 }
 
