@@ -62,6 +62,11 @@ def _scenario(inputs: Mapping[str, Any]) -> tuple:
     return (inputs["vehicle"], inputs["cycle"], inputs["road"], inputs["start_s"], inputs["end_s"], inputs["dt_s"])
 
 
+def _ratio(num: float, den: float, scale: float = 1.0) -> float:
+    """num * scale / den, NaN where den is not positive (no distance, no time, no steps)."""
+    return num * scale / den if den > 0 else float("nan")
+
+
 @dataclass
 class AgentRow:
     """One row of Table I (sums over ``runs_ok`` runs; ``runs`` in the grid)."""
@@ -107,12 +112,12 @@ class AgentRow:
     @property
     def kwh_per_100km(self) -> float:
         """Battery energy from the sums over the runs (kWh/100km); NaN without distance."""
-        return self.kwh * 1e5 / self.distance_m if self.distance_m > 0 else float("nan")
+        return _ratio(self.kwh, self.distance_m, 1e5)
 
     @property
     def leader_kwh_per_100km(self) -> float:
         """The leaders' battery energy from the sums over the same runs (kWh/100km)."""
-        return self.leader_kwh * 1e5 / self.leader_distance_m if self.leader_distance_m > 0 else float("nan")
+        return _ratio(self.leader_kwh, self.leader_distance_m, 1e5)
 
     @property
     def gap_to_bound_pct(self) -> float:
@@ -125,22 +130,22 @@ class AgentRow:
     @property
     def fuel_rate_ml_s(self) -> float:
         """Mean fuel rate over the agent's runs (ml/s); NaN without time."""
-        return self.fuel_ml / self.time_s if self.time_s > 0 else float("nan")
+        return _ratio(self.fuel_ml, self.time_s)
 
     @property
     def l_per_100km(self) -> float:
         """Consumption from the sums over the runs (L/100km); NaN without distance."""
-        return self.fuel_ml * 100.0 / self.distance_m if self.distance_m > 0 else float("nan")
+        return _ratio(self.fuel_ml, self.distance_m, 100.0)
 
     @property
     def leader_l_per_100km(self) -> float:
         """The leaders' consumption from the sums over the same runs (L/100km)."""
-        return self.leader_fuel_ml * 100.0 / self.leader_distance_m if self.leader_distance_m > 0 else float("nan")
+        return _ratio(self.leader_fuel_ml, self.leader_distance_m, 100.0)
 
     @property
     def mean_speed_m_s(self) -> float:
         """Mean speed over the agent's runs (m/s)."""
-        return self.distance_m / self.time_s if self.time_s > 0 else float("nan")
+        return _ratio(self.distance_m, self.time_s)
 
     @property
     def improvement_pct(self) -> float:
@@ -156,7 +161,7 @@ class AgentRow:
     @property
     def solve_ms_mean(self) -> float:
         """Mean solve time a step over the agent's runs (ms)."""
-        return self.solve_ms_sum / self.steps if self.steps > 0 else float("nan")
+        return _ratio(self.solve_ms_sum, self.steps)
 
 
 def _finite(x: Any) -> bool:

@@ -10,6 +10,7 @@ use pyo3::types::PyDict;
 
 use crate::errors::to_py;
 use crate::objects::{default_window, PyCycle, PyRoad, PyVehicle};
+use crate::schema;
 use crate::sim::{guard, python_interrupt, resolve_settings, take_interrupt, to_py_value};
 
 /// The closed loop's conventions for a window: the preset's limits and band, overridden.
@@ -78,26 +79,17 @@ pub fn optimum<'py>(
     if result.status == OptimumStatus::Interrupted && interrupted.is_none() {
         return Err(PyKeyboardInterrupt::new_err("the optimum was interrupted"));
     }
-    let summary = PyDict::new(py);
+    // The summary is eco-core's OptimumResult in its serde form but for the trajectory (the
+    // arrays below), the ego's headline figures at the top and the run's names; the metrics
+    // as in `simulate` (JSON semantics: an undefined figure is None).
+    let summary = schema::to_py(py, &result)?.cast_into::<PyDict>()?;
+    for key in ["trajectory", "window", "ego", "leader"] {
+        summary.del_item(key)?;
+    }
     summary.set_item("fuel_ml", result.ego.fuel_ml)?;
     summary.set_item("distance_m", result.ego.distance_m)?;
     summary.set_item("l_per_100km", result.ego.l_per_100km)?;
     summary.set_item("mean_speed_m_s", result.ego.mean_speed_m_s)?;
-    summary.set_item("status", result.status.as_str())?;
-    summary.set_item("iterations", result.iterations)?;
-    summary.set_item("solve_s", result.solve_s)?;
-    summary.set_item("kkt_residual", result.kkt_residual)?;
-    summary.set_item("objective", objective.as_str())?;
-    summary.set_item("objective_value", result.objective_value)?;
-    summary.set_item("regularisation_ml", result.regularisation_ml)?;
-    summary.set_item("max_violation", result.max_violation)?;
-    summary.set_item("band_below_m", result.band_below_m)?;
-    summary.set_item("band_above_m", result.band_above_m)?;
-    summary.set_item("band_violations", result.band_violations)?;
-    summary.set_item("qp_solves", result.qp_solves)?;
-    summary.set_item("qp_iterations", result.qp_iterations)?;
-    summary.set_item("warm_start_s", result.warm_start_s)?;
-    summary.set_item("warm_start_fuel_ml", result.warm_start_fuel_ml)?;
     summary.set_item("vehicle", &v.name)?;
     summary.set_item("cycle", &c.name)?;
     summary.set_item("road", r.name())?;
