@@ -66,11 +66,11 @@ pub struct PyVehicle {
     pub inner: Vehicle,
 }
 
-/// eco-core's `Vehicle` with every optional block (the `electric` one): the template of the
-/// flat vehicle dict (`schema`), whose keys are the parameters of `Vehicle(...)`.
-fn template() -> Vehicle {
-    Vehicle { electric: Vehicle::bev_sedan().electric, ..Vehicle::truck() }
-}
+/// The flat vehicle dict's template (`schema`): eco-core's `Vehicle` with every optional block
+/// (the `electric` one); its keys are the parameters of `Vehicle(...)`.
+static TEMPLATE: schema::Template = schema::Template::new(|py| {
+    schema::to_py(py, &Vehicle { electric: Vehicle::bev_sedan().electric, ..Vehicle::truck() })
+});
 
 /// What a custom vehicle must give (the rest has defaults); a battery-electric one has no
 /// fuel model (`FUEL`).
@@ -80,12 +80,10 @@ const FUEL: &[&str] = &["fuel_o", "fuel_c", "idle_rate"];
 /// The vehicle a flat dict describes, validated; `UnknownNameError` for a key that is no
 /// vehicle parameter.
 fn vehicle_from_flat(flat: &Bound<'_, PyDict>) -> PyResult<Vehicle> {
-    let template = template();
-    if let Some(name) = schema::unknown_keys(flat, &template)?.into_iter().next() {
-        let known = schema::to_flat(flat.py(), &template, &template, &[])?.keys().to_string();
+    if let Some((name, known)) = schema::unknown_key(flat, &TEMPLATE)? {
         return Err(to_py(eco_core::EcoError::UnknownName { kind: "vehicle parameter", name, known }));
     }
-    let v: Vehicle = schema::from_flat("vehicle.", flat, &template)?;
+    let v: Vehicle = schema::from_flat("vehicle.", flat, &TEMPLATE)?;
     v.validate().map_err(to_py)?;
     Ok(v)
 }
@@ -93,7 +91,7 @@ fn vehicle_from_flat(flat: &Bound<'_, PyDict>) -> PyResult<Vehicle> {
 /// `v` with the parameters `overrides` gives laid over its own.
 fn with_overrides(v: &Vehicle, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Vehicle> {
     let Some(overrides) = overrides else { return Ok(v.clone()) };
-    let flat = schema::to_flat(overrides.py(), v, &template(), &[])?;
+    let flat = schema::to_flat(overrides.py(), v, &TEMPLATE, &[])?;
     vehicle_from_flat(&schema::overlay(&flat, overrides)?)
 }
 
@@ -155,7 +153,7 @@ impl PyVehicle {
     /// Every parameter as a dict (the keys `Vehicle(...)` and `replace` take): eco-core's
     /// `Vehicle` in its serde form, the fuel model's fields at the top.
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        schema::to_flat(py, &self.inner, &template(), &[])
+        schema::to_flat(py, &self.inner, &TEMPLATE, &[])
     }
 
     /// The parameters as read-only attributes (the keys of `to_dict`; `electric` is None for a

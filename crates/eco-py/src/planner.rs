@@ -12,15 +12,18 @@ use pyo3::types::PyDict;
 use crate::errors::{invalid, planner_error, to_py};
 use crate::schema;
 
-/// A horizon problem with every optional field present (a terminal condition, the jerk
-/// limit, an electric powertrain): the template of the protocol dict (`schema`).
-fn problem_template() -> HorizonProblem {
+/// The protocol dict's template (`schema`): a horizon problem with every optional field
+/// present (a terminal condition, the jerk limit, an electric powertrain).
+static PROBLEM: schema::Template = schema::Template::new(|py| {
     let settings = eco_core::settings::preset("sqp").expect("the sqp preset exists");
     let vehicle = VehicleModel::from(&eco_core::Vehicle::bev_sedan());
     let ego = Ego { s: 0.0, v: 0.0, a_prev: 0.0 };
-    horizon_problem(&settings, &vehicle, 0.1, ego, &Leader::None { set_speed: 10.0 }, &[0.0; 2])
-        .expect("the template problem is valid")
-}
+    let p = horizon_problem(&settings, &vehicle, 0.1, ego, &Leader::None { set_speed: 10.0 }, &[0.0; 2]);
+    schema::to_py(py, &p.expect("the template problem is valid"))
+});
+
+/// The plan dict's template.
+static PLAN: schema::Template = schema::Template::new(|py| schema::to_py(py, &Plan::default()));
 
 /// The per-stage arrays of the protocol dict, handed out as numpy arrays.
 const PROBLEM_ARRAYS: &[&str] = &["leader_s", "leader_v", "grade"];
@@ -28,7 +31,7 @@ const PROBLEM_ARRAYS: &[&str] = &["leader_s", "leader_v", "grade"];
 /// The horizon problem as the dict of the Python planner protocol: eco-core's
 /// `HorizonProblem` in its flat serde form (`schema`), with the number of stages.
 pub fn problem_to_dict<'py>(py: Python<'py>, p: &HorizonProblem) -> PyResult<Bound<'py, PyDict>> {
-    let d = schema::to_flat(py, p, &problem_template(), PROBLEM_ARRAYS)?;
+    let d = schema::to_flat(py, p, &PROBLEM, PROBLEM_ARRAYS)?;
     d.set_item("stages", p.stages())?;
     Ok(d)
 }
@@ -54,7 +57,7 @@ pub fn problem_from_dict(d: &Bound<'_, PyAny>) -> PyResult<HorizonProblem> {
         let ty = d.get_type().name().map(|n| n.to_string()).unwrap_or_default();
         return Err(invalid("problem", format!("must be a horizon-problem dict (the planner protocol), got {ty}")));
     };
-    let p: HorizonProblem = schema::from_flat("", d, &problem_template())?;
+    let p: HorizonProblem = schema::from_flat("", d, &PROBLEM)?;
     p.validate().map_err(to_py)?;
     Ok(p)
 }
@@ -71,7 +74,7 @@ pub fn protocol_problem<'py>(py: Python<'py>, problem: &Bound<'py, PyAny>) -> Py
 
 /// A plan as a dict (arrays and how the solve went): eco-core's `Plan` in its serde form.
 pub fn plan_to_dict<'py>(py: Python<'py>, p: &Plan) -> PyResult<Bound<'py, PyDict>> {
-    schema::to_flat(py, p, p, &["s", "v", "a", "u", "b"])
+    schema::to_flat(py, p, &PLAN, &["s", "v", "a", "u", "b"])
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -10,6 +10,7 @@
 //! (`emergency_jerk_max`, `emergency_release_steps`), which would be ambiguous.
 
 use pyo3::prelude::*;
+use pyo3::sync::PyOnceLock;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 use serde::{de::DeserializeOwned, Serialize};
 
@@ -47,6 +48,33 @@ fn as_lists(x: Bound<'_, PyAny>) -> PyResult<Bound<'_, PyAny>> {
     Ok(x)
 }
 
+/// The serde form of a value of some type with every optional field present: the shape of
+/// that type's flat dict (its keys, and the kind of each value). Made once per interpreter
+/// (a conversion is on the path of every planner call).
+pub struct Template {
+    cell: PyOnceLock<Py<PyDict>>,
+    make: fn(Python<'_>) -> PyResult<Bound<'_, PyAny>>,
+}
+
+impl Template {
+    /// The template `make` gives (the serde form of a value, see [`to_py`]).
+    pub const fn new(make: fn(Python<'_>) -> PyResult<Bound<'_, PyAny>>) -> Self {
+        Template { cell: PyOnceLock::new(), make }
+    }
+
+    fn get<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = self.cell.get_or_try_init(py, || Ok::<_, PyErr>((self.make)(py)?.cast_into::<PyDict>()?.unbind()))?;
+        Ok(d.bind(py).clone())
+    }
+
+    /// The keys of the flat dict, as a dict of their template values.
+    pub fn keys<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let (out, t) = (PyDict::new(py), self.get(py)?);
+        lift(&out, "", Some(&t), &t)?;
+        Ok(out)
+    }
+}
+
 fn as_dict<'py>(x: &Bound<'py, PyAny>) -> Option<Bound<'py, PyDict>> {
     x.cast::<PyDict>().ok().cloned()
 }
@@ -58,12 +86,12 @@ fn as_dict<'py>(x: &Bound<'py, PyAny>) -> Option<Bound<'py, PyDict>> {
 pub fn to_flat<'py, T: Serialize>(
     py: Python<'py>,
     value: &T,
-    template: &T,
+    template: &Template,
     arrays: &[&str],
 ) -> PyResult<Bound<'py, PyDict>> {
     let out = PyDict::new(py);
-    let (v, t) = (to_py(py, value)?, to_py(py, template)?);
-    lift(&out, "", as_dict(&v).as_ref(), &as_dict(&t).unwrap_or_else(|| PyDict::new(py)))?;
+    let v = to_py(py, value)?;
+    lift(&out, "", as_dict(&v).as_ref(), &template.get(py)?)?;
     for &key in arrays {
         if let Some(x) = out.get_item(key)? {
             out.set_item(key, numpy::PyArray1::from_vec(py, x.extract::<Vec<f64>>()?))?;
@@ -94,12 +122,14 @@ fn lift(out: &Bound<'_, PyDict>, block: &str, v: Option<&Bound<'_, PyDict>>, t: 
 /// form found in `flat` and not None, checked against the template's type (a number, an array
 /// of numbers, a string, a bool) so that an error names the key as `{prefix}{key}`; absent
 /// keys take the struct's serde default, or are an error naming them. Keys `template` does
-/// not have are ignored (`unknown_keys` lists them).
-pub fn from_flat<T: Serialize + DeserializeOwned>(prefix: &str, flat: &Bound<'_, PyDict>, template: &T) -> PyResult<T> {
+/// not have are ignored (`unknown_key` finds them).
+pub fn from_flat<T: DeserializeOwned>(prefix: &str, flat: &Bound<'_, PyDict>, template: &Template) -> PyResult<T> {
     let py = flat.py();
-    let t = to_py(py, template)?;
-    let nested =
-        nest(prefix, "", flat, &as_dict(&t).unwrap_or_else(|| PyDict::new(py)))?.unwrap_or_else(|| PyDict::new(py));
+    let nested = nest(prefix, "", flat, &template.get(py)?)?.unwrap_or_else(|| PyDict::new(py));
+    // Deserialised again with the path tracked only to name what a refused value is.
+    if let Ok(value) = pythonize::depythonize(nested.as_any()) {
+        return Ok(value);
+    }
     serde_path_to_error::deserialize(&mut pythonize::Depythonizer::from_object(nested.as_any())).map_err(|e| {
         let msg = e.inner().to_string();
         let (block, mut name) = flat_path(e.path());
@@ -128,16 +158,16 @@ fn flat_path(path: &serde_path_to_error::Path) -> (String, String) {
     (block, name.join("."))
 }
 
-/// The keys of `flat` that the flat form of `template` does not have.
-pub fn unknown_keys<T: Serialize>(flat: &Bound<'_, PyDict>, template: &T) -> PyResult<Vec<String>> {
-    let known = to_flat(flat.py(), template, template, &[])?;
-    let mut out = Vec::new();
+/// The first key of `flat` that the flat form of `template` does not have, and the keys it
+/// has (for the error that names them).
+pub fn unknown_key(flat: &Bound<'_, PyDict>, template: &Template) -> PyResult<Option<(String, String)>> {
+    let known = template.keys(flat.py())?;
     for k in flat.keys() {
         if !known.contains(&k)? {
-            out.push(k.extract()?);
+            return Ok(Some((k.extract()?, known.keys().iter().map(|k| k.to_string()).collect::<Vec<_>>().join(", "))));
         }
     }
-    Ok(out)
+    Ok(None)
 }
 
 /// The nested form of `flat` along `t` (a level of the template), None for a block none of

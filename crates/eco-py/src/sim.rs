@@ -66,12 +66,12 @@ pub fn guard<T>(f: impl FnOnce() -> eco_core::Result<T>) -> Result<T, Failure> {
     }
 }
 
-/// A settings template with every optional field present (the terminal condition and
-/// cost): the keys of the flat settings dict (`schema`, `preset_settings`).
-fn settings_template() -> ControllerSettings {
+/// The flat settings dict's template (`schema`, the keys of `preset_settings`): every
+/// optional field present (the terminal condition and cost).
+static SETTINGS: schema::Template = schema::Template::new(|py| {
     let terminal_cost = Some(eco_core::TerminalCost::EndSpeed { weight: 1.0 });
-    ControllerSettings { terminal_cost, ..preset("sqp").expect("the sqp preset exists") }
-}
+    schema::to_py(py, &ControllerSettings { terminal_cost, ..preset("sqp").expect("the sqp preset exists") })
+});
 
 /// The settings a planner runs with, resolved here once for every binding: the preset
 /// `preset` (default: the planner's, `eco_core::settings::default_preset`) with the keyword
@@ -87,9 +87,7 @@ pub fn resolve_settings(
     let mut settings = self::preset(&name).map_err(to_py)?;
     if let Some(over) = overrides {
         let py = over.py();
-        let template = settings_template();
-        if let Some(name) = schema::unknown_keys(over, &template)?.into_iter().next() {
-            let known = schema::to_flat(py, &template, &template, &[])?.keys().to_string();
+        if let Some((name, known)) = schema::unknown_key(over, &SETTINGS)? {
             return Err(to_py(CoreError::UnknownName { kind: "setting", name, known }));
         }
         let over = over.copy()?;
@@ -101,8 +99,8 @@ pub fn resolve_settings(
             let c = eco_core::terminal_cost::parse_terminal_cost(&c.extract::<String>()?).map_err(to_py)?;
             over.set_item("terminal_cost", schema::to_py(py, &c)?)?;
         }
-        let flat = schema::overlay(&schema::to_flat(py, &settings, &template, &[])?, &over)?;
-        settings = schema::from_flat("", &flat, &template)?;
+        let flat = schema::overlay(&schema::to_flat(py, &settings, &SETTINGS, &[])?, &over)?;
+        settings = schema::from_flat("", &flat, &SETTINGS)?;
     }
     settings.validate().map_err(to_py)?;
     Ok((name, settings))
@@ -308,7 +306,7 @@ pub fn preset_settings<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, 
 /// Controller settings as a dict (the keys of `preset_settings`): eco-core's
 /// `ControllerSettings` in its flat serde form.
 pub fn settings_to_dict<'py>(py: Python<'py>, s: &ControllerSettings) -> PyResult<Bound<'py, PyDict>> {
-    schema::to_flat(py, s, &settings_template(), &[])
+    schema::to_flat(py, s, &SETTINGS, &[])
 }
 
 /// The canonical name of a leader forecast (`eco_core::Forecast`), checked: an unknown or
