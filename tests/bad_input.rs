@@ -187,34 +187,30 @@ fn road_file(name: &str, text: &str) -> (TempFile, EcoError) {
     (f, e)
 }
 
-#[test]
-fn road_missing_columns() {
-    let (f, e) = road_file("road_no_grade.csv", "distance_m,slope_pct\n0,1\n100,2\n");
-    assert_data_error(e, f.path(), Some(1), &["missing column", "grade_rad", "elevation_m"]);
-    let (f, e) = road_file("road_no_distance.csv", "s,grade_rad\n0,0.01\n100,0.02\n");
-    assert_data_error(e, f.path(), Some(1), &["missing column", "distance_m"]);
-}
+/// Bad road files, as [`BAD_CYCLES`]: a grade of 1.5 rad is no road; an elevation table needs
+/// two points.
+const BAD_ROADS: &[(&str, &str, Option<usize>, &[&str])] = &[
+    (
+        "road_no_grade.csv",
+        "distance_m,slope_pct\n0,1\n100,2\n",
+        Some(1),
+        &["missing column", "grade_rad", "elevation_m"],
+    ),
+    ("road_no_distance.csv", "s,grade_rad\n0,0.01\n100,0.02\n", Some(1), &["missing column", "distance_m"]),
+    ("road_text.csv", "distance_m,grade_rad\n0,0.01\n100,uphill\n", Some(3), &["grade_rad", "uphill"]),
+    ("road_nan.csv", "distance_m,elevation_m\n0,1\n100,nan\n", Some(3), &["elevation_m", "not finite"]),
+    ("road_order.csv", "distance_m,grade_rad\n0,0.01\n100,0.02\n100,0.03\n", Some(4), &["distance_m", "increasing"]),
+    ("road_empty.csv", "distance_m,grade_rad\n", None, &["no data rows"]),
+    ("road_cliff.csv", "distance_m,grade_rad\n0,0.01\n100,1.5\n", Some(3), &["grade_rad", "1.5"]),
+    ("road_one_point.csv", "distance_m,elevation_m\n0,100\n", None, &["at least 2 rows"]),
+];
 
 #[test]
-fn road_bad_values() {
-    let (f, e) = road_file("road_text.csv", "distance_m,grade_rad\n0,0.01\n100,uphill\n");
-    assert_data_error(e, f.path(), Some(3), &["grade_rad", "uphill"]);
-    let (f, e) = road_file("road_nan.csv", "distance_m,elevation_m\n0,1\n100,nan\n");
-    assert_data_error(e, f.path(), Some(3), &["elevation_m", "not finite"]);
-    let (f, e) = road_file("road_order.csv", "distance_m,grade_rad\n0,0.01\n100,0.02\n100,0.03\n");
-    assert_data_error(e, f.path(), Some(4), &["distance_m", "increasing"]);
-    let (f, e) = road_file("road_empty.csv", "distance_m,grade_rad\n");
-    assert_data_error(e, f.path(), None, &["no data rows"]);
-}
-
-#[test]
-fn road_grade_out_of_range_is_named() {
-    // A grade of 1.5 rad is no road: the error names the file and the line.
-    let (f, e) = road_file("road_cliff.csv", "distance_m,grade_rad\n0,0.01\n100,1.5\n");
-    assert_data_error(e, f.path(), Some(3), &["grade_rad", "1.5"]);
-    // An elevation table needs two points.
-    let (f, e) = road_file("road_one_point.csv", "distance_m,elevation_m\n0,100\n");
-    assert_data_error(e, f.path(), None, &["at least 2 rows"]);
+fn bad_road_files_are_data_errors_naming_the_file_and_line() {
+    for &(name, text, line, words) in BAD_ROADS {
+        let (f, e) = road_file(name, text);
+        assert_data_error(e, f.path(), line, words);
+    }
 }
 
 #[test]

@@ -210,6 +210,17 @@ fn run_scenario(planner: &str, vehicle: &Vehicle, road: &Road, cyc: &Cycle) -> (
     (r, tag)
 }
 
+/// Each planner's [`run_scenario`] of the leader `cyc` with the truck on the steep road and
+/// the sedan on the flat one, handed to `check` with the planner's name and the run's tag.
+fn each_run(cyc: &Cycle, mut check: impl FnMut(&str, &SimResult, &str)) {
+    for planner in PLANNERS {
+        for (vehicle, road) in [(Vehicle::truck(), Road::steep()), (Vehicle::sedan(), Road::flat())] {
+            let (r, tag) = run_scenario(planner, &vehicle, &road, cyc);
+            check(planner, &r, &tag);
+        }
+    }
+}
+
 fn report(r: &SimResult) {
     let m = &r.ego;
     eprintln!(
@@ -304,72 +315,59 @@ fn leader_emergency_braking_without_emergency_mode_reports_the_violation() {
 
 #[test]
 fn leader_stops_and_stands() {
-    for planner in PLANNERS {
-        // 15 m/s, a comfortable stop at 1.5 m/s^2, standing for 40 s.
-        let cyc = scenario("standing-leader", vec![0.0, 10.0, 20.0, 45.0], vec![15.0, 15.0, 0.0, 0.0]);
-        for (vehicle, road) in [(Vehicle::truck(), Road::steep()), (Vehicle::sedan(), Road::flat())] {
-            let (r, tag) = run_scenario(planner, &vehicle, &road, &cyc);
-            let m = &r.ego;
-            assert!(m.min_gap_m >= 10.0 - TOL_GAP, "{tag}: min gap {}", m.min_gap_m);
-            let t = &r.trajectory;
-            // Comes to a stand behind the leader, never rolling back on the hill. The QP closes
-            // in to where the terminal condition lets it stop, d_min plus the margin that keeps
-            // the band during a stop at 3 m/s^2, 3 * 1.5^2 / 2 m (`safety`); the SQP, paying
-            // for fuel, may stop anywhere in the band (it stops 15 m short on the truck uphill).
-            let last = t.v.len() - 1;
-            assert!(t.v[last] < 1e-3, "{tag}: still moving at {} m/s", t.v[last]);
-            if planner == "qp" {
-                let stop_at = 10.0 + 0.5 * 3.0 * 1.5 * 1.5;
-                assert!(
-                    t.headway_term[last] < stop_at + 0.5,
-                    "{tag}: stopped {} m short",
-                    t.headway_term[last] - stop_at
-                );
-            }
-            assert!(t.s.windows(2).all(|w| w[1] >= w[0] - 1e-12), "{tag}: rolled back");
+    // 15 m/s, a comfortable stop at 1.5 m/s^2, standing for 40 s.
+    let cyc = scenario("standing-leader", vec![0.0, 10.0, 20.0, 45.0], vec![15.0, 15.0, 0.0, 0.0]);
+    each_run(&cyc, |planner, r, tag| {
+        let m = &r.ego;
+        assert!(m.min_gap_m >= 10.0 - TOL_GAP, "{tag}: min gap {}", m.min_gap_m);
+        let t = &r.trajectory;
+        // Comes to a stand behind the leader, never rolling back on the hill. The QP closes
+        // in to where the terminal condition lets it stop, d_min plus the margin that keeps
+        // the band during a stop at 3 m/s^2, 3 * 1.5^2 / 2 m (`safety`); the SQP, paying
+        // for fuel, may stop anywhere in the band (it stops 15 m short on the truck uphill).
+        let last = t.v.len() - 1;
+        assert!(t.v[last] < 1e-3, "{tag}: still moving at {} m/s", t.v[last]);
+        if planner == "qp" {
+            let stop_at = 10.0 + 0.5 * 3.0 * 1.5 * 1.5;
+            assert!(t.headway_term[last] < stop_at + 0.5, "{tag}: stopped {} m short", t.headway_term[last] - stop_at);
         }
-    }
+        assert!(t.s.windows(2).all(|w| w[1] >= w[0] - 1e-12), "{tag}: rolled back");
+    });
 }
 
 #[test]
 fn start_from_standstill() {
-    for planner in PLANNERS {
-        // Standing 5 s, then 1.5 m/s^2 to 15 m/s, cruising.
-        let cyc = scenario("standstill-start", vec![0.0, 5.0, 15.0, 40.0], vec![0.0, 0.0, 15.0, 15.0]);
-        for (vehicle, road) in [(Vehicle::truck(), Road::steep()), (Vehicle::sedan(), Road::flat())] {
-            let (r, tag) = run_scenario(planner, &vehicle, &road, &cyc);
-            let m = &r.ego;
-            assert_eq!(r.trajectory.v[0], 0.0);
-            assert!(m.max_jerk_m_s3 <= 1.0 + TOL_JERK, "{tag}: jerk {}", m.max_jerk_m_s3);
-            // It follows: at the end at about the leader's speed.
-            assert!(
-                (r.trajectory.v.last().unwrap() - 15.0).abs() < 1.5,
-                "{tag}: end speed {}",
-                r.trajectory.v.last().unwrap()
-            );
-        }
-    }
+    // Standing 5 s, then 1.5 m/s^2 to 15 m/s, cruising.
+    let cyc = scenario("standstill-start", vec![0.0, 5.0, 15.0, 40.0], vec![0.0, 0.0, 15.0, 15.0]);
+    each_run(&cyc, |_, r, tag| {
+        let m = &r.ego;
+        assert_eq!(r.trajectory.v[0], 0.0);
+        assert!(m.max_jerk_m_s3 <= 1.0 + TOL_JERK, "{tag}: jerk {}", m.max_jerk_m_s3);
+        // It follows: at the end at about the leader's speed.
+        assert!(
+            (r.trajectory.v.last().unwrap() - 15.0).abs() < 1.5,
+            "{tag}: end speed {}",
+            r.trajectory.v.last().unwrap()
+        );
+    });
 }
 
 #[test]
 fn leader_that_never_moves() {
-    for planner in PLANNERS {
-        let cyc = scenario("parked-leader", vec![0.0, 30.0], vec![0.0, 0.0]);
-        for (vehicle, road) in [(Vehicle::truck(), Road::steep()), (Vehicle::sedan(), Road::flat())] {
-            let (r, tag) = run_scenario(planner, &vehicle, &road, &cyc);
-            let m = &r.ego;
-            assert!(m.min_gap_m > 10.0 - TOL_GAP, "{tag}");
-            // Stays put (the interior point's first plan starts with A ~ 1e-5 m/s^2 where the
-            // optimum is A = 0 on the bound V >= 0: a drift well under a millimetre).
-            assert!(m.distance_m.abs() < 1e-2, "{tag}: moved {} m", m.distance_m);
-            assert!(r.trajectory.v.iter().all(|&v| v < 1e-3), "{tag}: moved");
-            assert!(m.fuel_ml.is_finite() && m.fuel_ml > 0.0);
-            eprintln!(
-                "{tag}: no distance: ego {} L/100km, improvement {} %, leader {} L/100km, mean speed {}",
-                m.l_per_100km, m.improvement_pct, r.leader.l_per_100km, m.mean_speed_m_s
-            );
-        }
-    }
+    let cyc = scenario("parked-leader", vec![0.0, 30.0], vec![0.0, 0.0]);
+    each_run(&cyc, |_, r, tag| {
+        let m = &r.ego;
+        assert!(m.min_gap_m > 10.0 - TOL_GAP, "{tag}");
+        // Stays put (the interior point's first plan starts with A ~ 1e-5 m/s^2 where the
+        // optimum is A = 0 on the bound V >= 0: a drift well under a millimetre).
+        assert!(m.distance_m.abs() < 1e-2, "{tag}: moved {} m", m.distance_m);
+        assert!(r.trajectory.v.iter().all(|&v| v < 1e-3), "{tag}: moved");
+        assert!(m.fuel_ml.is_finite() && m.fuel_ml > 0.0);
+        eprintln!(
+            "{tag}: no distance: ego {} L/100km, improvement {} %, leader {} L/100km, mean speed {}",
+            m.l_per_100km, m.improvement_pct, r.leader.l_per_100km, m.mean_speed_m_s
+        );
+    });
 }
 
 #[test]
