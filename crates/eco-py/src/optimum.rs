@@ -86,10 +86,10 @@ pub fn optimum<'py>(
     for key in ["trajectory", "window", "ego", "leader"] {
         summary.del_item(key)?;
     }
-    summary.set_item("fuel_ml", result.ego.fuel_ml)?;
-    summary.set_item("distance_m", result.ego.distance_m)?;
-    summary.set_item("l_per_100km", result.ego.l_per_100km)?;
-    summary.set_item("mean_speed_m_s", result.ego.mean_speed_m_s)?;
+    let ego = schema::to_py(py, &result.ego)?;
+    for key in ["fuel_ml", "distance_m", "l_per_100km", "mean_speed_m_s"] {
+        summary.set_item(key, ego.get_item(key)?)?;
+    }
     summary.set_item("vehicle", &v.name)?;
     summary.set_item("cycle", &c.name)?;
     summary.set_item("road", r.name())?;
