@@ -98,24 +98,12 @@ pub fn optimum<'py>(
     summary.set_item("steps", result.trajectory.time.len())?;
     summary.set_item("ego", to_py_value(py, serde_json::to_value(&result.ego))?)?;
     summary.set_item("leader", to_py_value(py, serde_json::to_value(&result.leader))?)?;
-    let t = &result.trajectory;
+    // The trajectory's series of the closed loop's that a window has, as numpy arrays.
+    let series = schema::to_py(py, &result.trajectory)?;
     let traj = PyDict::new(py);
-    for (name, x) in [
-        ("time", &t.time),
-        ("s", &t.s),
-        ("v", &t.v),
-        ("a", &t.a),
-        ("u", &t.u),
-        ("b", &t.b),
-        ("fuel_rate", &t.fuel_rate),
-        ("gap", &t.gap),
-        ("headway_term", &t.headway_term),
-        ("leader_s", &t.leader_s),
-        ("leader_v", &t.leader_v),
-        ("grade", &t.grade),
-        ("elevation", &t.elevation),
-    ] {
-        traj.set_item(name, PyArray1::from_slice(py, x))?;
+    let keys = "time s v a u b fuel_rate gap headway_term leader_s leader_v grade elevation";
+    for key in keys.split(' ') {
+        traj.set_item(key, PyArray1::from_vec(py, series.get_item(key)?.extract::<Vec<f64>>()?))?;
     }
     out.set_item("summary", summary)?;
     out.set_item("trajectory", traj)?;
