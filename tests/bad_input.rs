@@ -70,54 +70,25 @@ fn cycle_file(name: &str, text: &str) -> (TempFile, EcoError) {
 
 // --- cycle CSV ---------------------------------------------------------------------------
 
-#[test]
-fn cycle_missing_speed_column() {
-    let (f, e) = cycle_file("no_speed.csv", "time_s,velocity\n0,0\n1,5\n");
-    assert_data_error(e, f.path(), Some(1), &["missing column", "speed_m_s", "speed_mph"]);
-}
+/// Bad cycle files: a name, the text, the line the error must name and words it must hold.
+const BAD_CYCLES: &[(&str, &str, Option<usize>, &[&str])] = &[
+    ("no_speed.csv", "time_s,velocity\n0,0\n1,5\n", Some(1), &["missing column", "speed_m_s", "speed_mph"]),
+    ("no_time.csv", "t,speed_mph\n0,0\n1,5\n", Some(1), &["missing column", "time_s"]),
+    ("nan.csv", "time_s,speed_mph\n0,0\n1,NaN\n2,3\n", Some(3), &["speed_mph", "not finite"]),
+    ("inf.csv", "time_s,speed_m_s\n0,0\ninf,1\n", Some(3), &["time_s", "not finite"]),
+    ("negative.csv", "time_s,speed_m_s\n0,0\n1,2\n2,-0.5\n3,1\n", Some(4), &["negative speed"]),
+    ("repeat.csv", "time_s,speed_mph\n0,0\n1,2\n1,3\n2,4\n", Some(4), &["time_s", "increase"]),
+    ("backwards.csv", "time_s,speed_mph\n0,0\n2,2\n1,3\n", Some(4), &["time_s", "increase"]),
+    ("text.csv", "time_s,speed_mph\n0,0\n1,fast\n", Some(3), &["speed_mph", "not a number", "fast"]),
+    ("prose.csv", "This is not a driving cycle.\nJust words.\n", Some(1), &["missing column", "time_s"]),
+];
 
 #[test]
-fn cycle_missing_time_column() {
-    let (f, e) = cycle_file("no_time.csv", "t,speed_mph\n0,0\n1,5\n");
-    assert_data_error(e, f.path(), Some(1), &["missing column", "time_s"]);
-}
-
-#[test]
-fn cycle_nan_speed() {
-    let (f, e) = cycle_file("nan.csv", "time_s,speed_mph\n0,0\n1,NaN\n2,3\n");
-    assert_data_error(e, f.path(), Some(3), &["speed_mph", "not finite"]);
-}
-
-#[test]
-fn cycle_infinite_time() {
-    let (f, e) = cycle_file("inf.csv", "time_s,speed_m_s\n0,0\ninf,1\n");
-    assert_data_error(e, f.path(), Some(3), &["time_s", "not finite"]);
-}
-
-#[test]
-fn cycle_negative_speed() {
-    let (f, e) = cycle_file("negative.csv", "time_s,speed_m_s\n0,0\n1,2\n2,-0.5\n3,1\n");
-    assert_data_error(e, f.path(), Some(4), &["negative speed"]);
-}
-
-#[test]
-fn cycle_non_increasing_time() {
-    let (f, e) = cycle_file("repeat.csv", "time_s,speed_mph\n0,0\n1,2\n1,3\n2,4\n");
-    assert_data_error(e, f.path(), Some(4), &["time_s", "increase"]);
-    let (f, e) = cycle_file("backwards.csv", "time_s,speed_mph\n0,0\n2,2\n1,3\n");
-    assert_data_error(e, f.path(), Some(4), &["time_s", "increase"]);
-}
-
-#[test]
-fn cycle_text_in_a_number_field() {
-    let (f, e) = cycle_file("text.csv", "time_s,speed_mph\n0,0\n1,fast\n");
-    assert_data_error(e, f.path(), Some(3), &["speed_mph", "not a number", "fast"]);
-}
-
-#[test]
-fn cycle_not_a_csv_at_all() {
-    let (f, e) = cycle_file("prose.csv", "This is not a driving cycle.\nJust words.\n");
-    assert_data_error(e, f.path(), Some(1), &["missing column", "time_s"]);
+fn bad_cycle_files_are_data_errors_naming_the_file_and_line() {
+    for &(name, text, line, words) in BAD_CYCLES {
+        let (f, e) = cycle_file(name, text);
+        assert_data_error(e, f.path(), line, words);
+    }
 }
 
 #[test]
@@ -216,34 +187,30 @@ fn road_file(name: &str, text: &str) -> (TempFile, EcoError) {
     (f, e)
 }
 
-#[test]
-fn road_missing_columns() {
-    let (f, e) = road_file("road_no_grade.csv", "distance_m,slope_pct\n0,1\n100,2\n");
-    assert_data_error(e, f.path(), Some(1), &["missing column", "grade_rad", "elevation_m"]);
-    let (f, e) = road_file("road_no_distance.csv", "s,grade_rad\n0,0.01\n100,0.02\n");
-    assert_data_error(e, f.path(), Some(1), &["missing column", "distance_m"]);
-}
+/// Bad road files, as [`BAD_CYCLES`]: a grade of 1.5 rad is no road; an elevation table needs
+/// two points.
+const BAD_ROADS: &[(&str, &str, Option<usize>, &[&str])] = &[
+    (
+        "road_no_grade.csv",
+        "distance_m,slope_pct\n0,1\n100,2\n",
+        Some(1),
+        &["missing column", "grade_rad", "elevation_m"],
+    ),
+    ("road_no_distance.csv", "s,grade_rad\n0,0.01\n100,0.02\n", Some(1), &["missing column", "distance_m"]),
+    ("road_text.csv", "distance_m,grade_rad\n0,0.01\n100,uphill\n", Some(3), &["grade_rad", "uphill"]),
+    ("road_nan.csv", "distance_m,elevation_m\n0,1\n100,nan\n", Some(3), &["elevation_m", "not finite"]),
+    ("road_order.csv", "distance_m,grade_rad\n0,0.01\n100,0.02\n100,0.03\n", Some(4), &["distance_m", "increasing"]),
+    ("road_empty.csv", "distance_m,grade_rad\n", None, &["no data rows"]),
+    ("road_cliff.csv", "distance_m,grade_rad\n0,0.01\n100,1.5\n", Some(3), &["grade_rad", "1.5"]),
+    ("road_one_point.csv", "distance_m,elevation_m\n0,100\n", None, &["at least 2 rows"]),
+];
 
 #[test]
-fn road_bad_values() {
-    let (f, e) = road_file("road_text.csv", "distance_m,grade_rad\n0,0.01\n100,uphill\n");
-    assert_data_error(e, f.path(), Some(3), &["grade_rad", "uphill"]);
-    let (f, e) = road_file("road_nan.csv", "distance_m,elevation_m\n0,1\n100,nan\n");
-    assert_data_error(e, f.path(), Some(3), &["elevation_m", "not finite"]);
-    let (f, e) = road_file("road_order.csv", "distance_m,grade_rad\n0,0.01\n100,0.02\n100,0.03\n");
-    assert_data_error(e, f.path(), Some(4), &["distance_m", "increasing"]);
-    let (f, e) = road_file("road_empty.csv", "distance_m,grade_rad\n");
-    assert_data_error(e, f.path(), None, &["no data rows"]);
-}
-
-#[test]
-fn road_grade_out_of_range_is_named() {
-    // A grade of 1.5 rad is no road: the error names the file and the line.
-    let (f, e) = road_file("road_cliff.csv", "distance_m,grade_rad\n0,0.01\n100,1.5\n");
-    assert_data_error(e, f.path(), Some(3), &["grade_rad", "1.5"]);
-    // An elevation table needs two points.
-    let (f, e) = road_file("road_one_point.csv", "distance_m,elevation_m\n0,100\n");
-    assert_data_error(e, f.path(), None, &["at least 2 rows"]);
+fn bad_road_files_are_data_errors_naming_the_file_and_line() {
+    for &(name, text, line, words) in BAD_ROADS {
+        let (f, e) = road_file(name, text);
+        assert_data_error(e, f.path(), line, words);
+    }
 }
 
 #[test]
@@ -271,6 +238,13 @@ fn sim(vehicle: &Vehicle, cfg: &SimConfig) -> Result<SimResult> {
 
 fn short_config() -> SimConfig {
     SimConfig { controller: settings::preset("qp").unwrap(), window: Some((12.0, 13.0)), ..Default::default() }
+}
+
+/// The short run with `change` made to its settings must be refused, naming `name`.
+fn refused(change: impl FnOnce(&mut SimConfig), name: &str, words: &[&str]) {
+    let mut cfg = short_config();
+    change(&mut cfg);
+    assert_param_error(sim(&Vehicle::truck(), &cfg).unwrap_err(), name, words);
 }
 
 #[test]
@@ -305,9 +279,7 @@ fn other_vehicle_parameters() {
 #[test]
 fn dt_not_positive() {
     for dt in [0.0, -0.1, f64::NAN] {
-        let mut cfg = short_config();
-        cfg.dt = dt;
-        assert_param_error(sim(&Vehicle::truck(), &cfg).unwrap_err(), "dt", &["> 0"]);
+        refused(|c| c.dt = dt, "dt", &["> 0"]);
         assert_param_error(LeaderTrace::from_cycle(&hwfet(), dt).unwrap_err(), "dt", &["> 0"]);
     }
 }
@@ -315,9 +287,7 @@ fn dt_not_positive() {
 #[test]
 fn horizon_under_two_steps() {
     for horizon in [0.1, 0.14, 0.0, -5.0] {
-        let mut cfg = short_config();
-        cfg.horizon = horizon;
-        assert_param_error(sim(&Vehicle::truck(), &cfg).unwrap_err(), "horizon", &[]);
+        refused(|c| c.horizon = horizon, "horizon", &[]);
     }
     let mut cfg = short_config();
     cfg.horizon = 0.1;
@@ -354,39 +324,20 @@ fn a_planner_handed_a_one_stage_problem() {
 #[test]
 fn d_min_not_below_d_max() {
     for (d_min, d_max) in [(110.0, 110.0), (120.0, 110.0)] {
-        let mut cfg = short_config();
-        cfg.controller.band.d_min = d_min;
-        cfg.controller.band.d_max = d_max;
-        assert_param_error(sim(&Vehicle::truck(), &cfg).unwrap_err(), "d_min", &["d_max"]);
+        refused(|c| (c.controller.band.d_min, c.controller.band.d_max) = (d_min, d_max), "d_min", &["d_max"]);
     }
-    let mut cfg = short_config();
-    cfg.controller.band.d_max = f64::NAN;
-    assert_param_error(sim(&Vehicle::truck(), &cfg).unwrap_err(), "d_max", &["finite"]);
+    refused(|c| c.controller.band.d_max = f64::NAN, "d_max", &["finite"]);
 }
 
 #[test]
 fn other_controller_settings() {
-    let mut cfg = short_config();
-    cfg.controller.weights.w2 = -1.0;
-    assert_param_error(sim(&Vehicle::truck(), &cfg).unwrap_err(), "w2", &[">= 0"]);
-    let mut cfg = short_config();
-    cfg.controller.a_min = 0.5;
-    assert_param_error(sim(&Vehicle::truck(), &cfg).unwrap_err(), "a_min", &["a_min < 0 < a_max"]);
-    let mut cfg = short_config();
-    cfg.controller.jerk_max = 0.0;
-    assert_param_error(sim(&Vehicle::truck(), &cfg).unwrap_err(), "jerk_max", &["> 0"]);
-    let mut cfg = short_config();
-    cfg.d_init = -1.0;
-    assert_param_error(sim(&Vehicle::truck(), &cfg).unwrap_err(), "d_init", &[">= 0"]);
-    let mut cfg = short_config();
-    cfg.controller.band.time_headway = -1.5;
-    assert_param_error(sim(&Vehicle::truck(), &cfg).unwrap_err(), "time_headway", &[">= 0"]);
-    let mut cfg = short_config();
-    cfg.controller.band.penalty_below = 0.0;
-    assert_param_error(sim(&Vehicle::truck(), &cfg).unwrap_err(), "penalty_below", &["> 0"]);
-    let mut cfg = short_config();
-    cfg.controller.band.penalty_above = f64::NAN;
-    assert_param_error(sim(&Vehicle::truck(), &cfg).unwrap_err(), "penalty_above", &["> 0"]);
+    refused(|c| c.controller.weights.w2 = -1.0, "w2", &[">= 0"]);
+    refused(|c| c.controller.a_min = 0.5, "a_min", &["a_min < 0 < a_max"]);
+    refused(|c| c.controller.jerk_max = 0.0, "jerk_max", &["> 0"]);
+    refused(|c| c.d_init = -1.0, "d_init", &[">= 0"]);
+    refused(|c| c.controller.band.time_headway = -1.5, "time_headway", &[">= 0"]);
+    refused(|c| c.controller.band.penalty_below = 0.0, "penalty_below", &["> 0"]);
+    refused(|c| c.controller.band.penalty_above = f64::NAN, "penalty_above", &["> 0"]);
 }
 
 #[test]

@@ -2,7 +2,6 @@
 //! as plain Python data (a summary dict, numpy arrays, and the problem's data for an
 //! independent solver).
 
-use eco_core::settings::preset;
 use eco_core::{optimum_interruptible, OptimumObjective, OptimumSettings, OptimumStatus, SimConfig, WindowProblem};
 use numpy::PyArray1;
 use pyo3::exceptions::PyKeyboardInterrupt;
@@ -11,7 +10,8 @@ use pyo3::types::PyDict;
 
 use crate::errors::to_py;
 use crate::objects::{default_window, PyCycle, PyRoad, PyVehicle};
-use crate::sim::{guard, python_interrupt, take_interrupt, to_py_value};
+use crate::schema;
+use crate::sim::{guard, python_interrupt, resolve_settings, take_interrupt, to_py_value};
 
 /// The closed loop's conventions for a window: the preset's limits and band, overridden.
 fn config(
@@ -20,26 +20,10 @@ fn config(
     start: Option<f64>,
     end: Option<f64>,
     preset_name: &str,
-    overrides: [Option<f64>; 5],
+    overrides: Option<&Bound<'_, PyDict>>,
     d_init: f64,
 ) -> PyResult<SimConfig> {
-    let mut c = preset(preset_name).map_err(to_py)?;
-    let [w1, w2, w3, d_min, d_max] = overrides;
-    if let Some(x) = w1 {
-        c.weights.w1 = x;
-    }
-    if let Some(x) = w2 {
-        c.weights.w2 = x;
-    }
-    if let Some(x) = w3 {
-        c.weights.w3 = x;
-    }
-    if let Some(x) = d_min {
-        c.band.d_min = x;
-    }
-    if let Some(x) = d_max {
-        c.band.d_max = x;
-    }
+    let (_, c) = resolve_settings("sqp", Some(preset_name), overrides)?;
     let (ws, we) = default_window(cycle);
     Ok(SimConfig {
         dt,
@@ -53,8 +37,7 @@ fn config(
 /// The whole-window optimum. See `ecotraj.optimum` for the front end.
 #[pyfunction]
 #[pyo3(signature = (vehicle, cycle, road, *, objective="fuel", dt=0.1, start=None, end=None, preset="sqp",
-                    w1=None, w2=None, w3=None, d_min=None, d_max=None, d_init=50.0, regularisation=1e-2,
-                    max_iterations=200, problem_only=false))]
+                    d_init=50.0, regularisation=1e-2, max_iterations=200, problem_only=false, **settings))]
 pub fn optimum<'py>(
     py: Python<'py>,
     vehicle: PyRef<'py, PyVehicle>,
@@ -65,18 +48,14 @@ pub fn optimum<'py>(
     start: Option<f64>,
     end: Option<f64>,
     preset: &str,
-    w1: Option<f64>,
-    w2: Option<f64>,
-    w3: Option<f64>,
-    d_min: Option<f64>,
-    d_max: Option<f64>,
     d_init: f64,
     regularisation: f64,
     max_iterations: u32,
     problem_only: bool,
+    settings: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let objective = OptimumObjective::parse(objective).map_err(to_py)?;
-    let cfg = config(&cycle, dt, start, end, preset, [w1, w2, w3, d_min, d_max], d_init)?;
+    let cfg = config(&cycle, dt, start, end, preset, settings, d_init)?;
     let mut settings = OptimumSettings { objective, regularisation, ..Default::default() };
     settings.sqp.max_iterations = max_iterations;
     let (v, c, r) = (vehicle.inner.clone(), cycle.inner.clone(), road.inner.clone());
@@ -100,26 +79,17 @@ pub fn optimum<'py>(
     if result.status == OptimumStatus::Interrupted && interrupted.is_none() {
         return Err(PyKeyboardInterrupt::new_err("the optimum was interrupted"));
     }
-    let summary = PyDict::new(py);
-    summary.set_item("fuel_ml", result.ego.fuel_ml)?;
-    summary.set_item("distance_m", result.ego.distance_m)?;
-    summary.set_item("l_per_100km", result.ego.l_per_100km)?;
-    summary.set_item("mean_speed_m_s", result.ego.mean_speed_m_s)?;
-    summary.set_item("status", result.status.as_str())?;
-    summary.set_item("iterations", result.iterations)?;
-    summary.set_item("solve_s", result.solve_s)?;
-    summary.set_item("kkt_residual", result.kkt_residual)?;
-    summary.set_item("objective", objective.as_str())?;
-    summary.set_item("objective_value", result.objective_value)?;
-    summary.set_item("regularisation_ml", result.regularisation_ml)?;
-    summary.set_item("max_violation", result.max_violation)?;
-    summary.set_item("band_below_m", result.band_below_m)?;
-    summary.set_item("band_above_m", result.band_above_m)?;
-    summary.set_item("band_violations", result.band_violations)?;
-    summary.set_item("qp_solves", result.qp_solves)?;
-    summary.set_item("qp_iterations", result.qp_iterations)?;
-    summary.set_item("warm_start_s", result.warm_start_s)?;
-    summary.set_item("warm_start_fuel_ml", result.warm_start_fuel_ml)?;
+    // The summary is eco-core's OptimumResult in its serde form but for the trajectory (the
+    // arrays below), the ego's headline figures at the top and the run's names; the metrics
+    // as in `simulate` (JSON semantics: an undefined figure is None).
+    let summary = schema::to_py(py, &result)?.cast_into::<PyDict>()?;
+    for key in ["trajectory", "window", "ego", "leader"] {
+        summary.del_item(key)?;
+    }
+    let ego = schema::to_py(py, &result.ego)?;
+    for key in ["fuel_ml", "distance_m", "l_per_100km", "mean_speed_m_s"] {
+        summary.set_item(key, ego.get_item(key)?)?;
+    }
     summary.set_item("vehicle", &v.name)?;
     summary.set_item("cycle", &c.name)?;
     summary.set_item("road", r.name())?;
@@ -128,24 +98,12 @@ pub fn optimum<'py>(
     summary.set_item("steps", result.trajectory.time.len())?;
     summary.set_item("ego", to_py_value(py, serde_json::to_value(&result.ego))?)?;
     summary.set_item("leader", to_py_value(py, serde_json::to_value(&result.leader))?)?;
-    let t = &result.trajectory;
+    // The trajectory's series of the closed loop's that a window has, as numpy arrays.
+    let series = schema::to_py(py, &result.trajectory)?;
     let traj = PyDict::new(py);
-    for (name, x) in [
-        ("time", &t.time),
-        ("s", &t.s),
-        ("v", &t.v),
-        ("a", &t.a),
-        ("u", &t.u),
-        ("b", &t.b),
-        ("fuel_rate", &t.fuel_rate),
-        ("gap", &t.gap),
-        ("headway_term", &t.headway_term),
-        ("leader_s", &t.leader_s),
-        ("leader_v", &t.leader_v),
-        ("grade", &t.grade),
-        ("elevation", &t.elevation),
-    ] {
-        traj.set_item(name, PyArray1::from_slice(py, x))?;
+    let keys = "time s v a u b fuel_rate gap headway_term leader_s leader_v grade elevation";
+    for key in keys.split(' ') {
+        traj.set_item(key, PyArray1::from_vec(py, series.get_item(key)?.extract::<Vec<f64>>()?))?;
     }
     out.set_item("summary", summary)?;
     out.set_item("trajectory", traj)?;
