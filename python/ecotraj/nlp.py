@@ -697,7 +697,7 @@ def _build_nlp(n: int, jerk: bool = False, terminal: bool = False, electric: boo
 
 
 def _ipopt_options(config: str, tol: float, max_iter: int, linear_solver: str, print_level: int,
-                   extra: Mapping[str, Any]) -> dict:
+                   extra: Mapping[str, Any], linear_inequalities: bool = True) -> dict:
     ip: dict[str, Any] = {
         "tol": tol,
         "max_iter": max_iter,
@@ -714,8 +714,11 @@ def _ipopt_options(config: str, tol: float, max_iter: int, linear_solver: str, p
                 "warm_start_slack_bound_push": 1e-6,
                 "warm_start_mult_bound_push": 1e-6,
                 "mu_init": 1e-4,
-                # The inequality rows (the gap band) are linear: evaluate their Jacobian once.
-                "jac_d_constant": "yes",
+                # Where the inequality rows are linear (the gap band alone), their Jacobian is
+                # evaluated once. The terminal row and an EV's regen rows are not: with a
+                # constant Jacobian IPOPT stops at a point whose multipliers fit the first
+                # iterate's linearisation, not the solution's.
+                "jac_d_constant": "yes" if linear_inequalities else "no",
                 "hessian_approximation": "exact",
                 "mu_strategy": "monotone",
                 # Hard bounds mean hard: IPOPT's default relaxes each bound by 1e-8 relative
@@ -879,7 +882,8 @@ class NlpPlanner:
                 cold = ca.nlpsol(f"ecotraj_nlp_{stages}", "ipopt", nlp, base)
                 if self.config == "tuned":
                     opts = _ipopt_options("tuned", self.tol, self.max_iter, self.linear_solver,
-                                          self.print_level, self.solver_options)
+                                          self.print_level, self.solver_options,
+                                          linear_inequalities=not (terminal or electric))
                     warm = ca.nlpsol(f"ecotraj_nlp_{stages}_warm", "ipopt", nlp, opts)
             self._solvers[key] = _Built(cold, warm, lay, lay.index_arrays(), kkt)
         return self._solvers[key]
