@@ -128,6 +128,16 @@ fn bad_windows_are_errors() {
         .contains("regularisation"));
 }
 
+#[test]
+fn a_battery_electric_vehicle_is_refused_naming_the_vehicle() {
+    // The window's model has the fuel polynomial and its idle floor, not the battery power.
+    let (road, cycle) = (Road::flat(), Cycle::standard("HWFET").unwrap());
+    let e =
+        optimum(&Vehicle::bev_sedan(), &road, &cycle, &config(100.0, 110.0), &OptimumSettings::default()).unwrap_err();
+    assert!(matches!(&e, EcoError::InvalidParameter { name, .. } if name == "vehicle"), "{e:?}");
+    assert!(e.to_string().contains("battery-electric"), "{e}");
+}
+
 /// Where no trajectory keeps the band the optimum is still a bound: the band is softened
 /// under the planners' exact penalties and the violation is reported.
 #[test]

@@ -244,10 +244,15 @@ def test_fastsim_scores_the_bev_sedan_close_to_its_own_model():
     assert s["flagged_steps"] == 0 and np.isnan(s["fuel_ml"])
 
 
-def test_the_sqp_refuses_an_ev_rather_than_plan_it_without_energy():
+def test_the_sqp_plans_an_ev_from_the_command_line():
+    """The SQP plans the bev-sedan (battery power, regen rows): a run without failures whose
+    motor regenerates (its parity with the NLP is in test_parity.py)."""
+    import json
+
     from conftest import run_cli
 
-    out = run_cli("simulate", "--vehicle", "bev-sedan", "--planner", "sqp", "--start", "100", "--end", "110")
-    assert out.returncode == 2
-    assert "vehicle" in out.stderr and "battery-electric" in out.stderr
-    assert len(out.stderr.strip().splitlines()) == 1, out.stderr
+    out = run_cli("simulate", "--vehicle", "bev-sedan", "--planner", "sqp", "--road", "steep", "--start", "100",
+                  "--end", "130", "--json")
+    assert out.returncode == 0, out.stderr
+    ego = json.loads(out.stdout)["ego"]
+    assert ego["planner_failures"] == 0 and ego["kwh"] > 0 and ego["regen_kwh"] > 0, ego

@@ -297,6 +297,17 @@ impl EvModel {
         (full * f, full * df)
     }
 
+    /// The torque side's second derivative in v (m/s^2 per (m/s)^2): the smoothstep's
+    /// (6 - 12 x) / (hi - lo)^2 on the ramp, 0 off it (the fade is C1, not C2, at its ends).
+    pub fn regen_torque_curvature(&self, v: f64) -> f64 {
+        let (lo, hi) = (self.drive.regen_cutout_m_s, self.drive.regen_full_m_s);
+        if v <= lo || v >= hi {
+            return 0.0;
+        }
+        let x = (v - lo) / (hi - lo);
+        self.drive.regen_torque_nm / self.torque_factor() * (6.0 - 12.0 * x) / ((hi - lo) * (hi - lo))
+    }
+
     /// P_r / M (W/kg): the power side of the regen limit is v u >= -P_r / M.
     #[inline]
     pub fn regen_power_limit(&self) -> f64 {
@@ -508,6 +519,17 @@ mod tests {
             let m = model(van);
             let (_, d) = m.regen_torque_limit(v);
             let fd = central(|x| m.regen_torque_limit(x).0, v, 1e-6);
+            prop_assert!((d - fd).abs() <= 1e-5 * (1.0 + fd.abs()), "{d} vs {fd}");
+        }
+
+        #[test]
+        fn regen_torque_curvature_matches_central_differences(v in 0.0f64..10.0, van in any::<bool>()) {
+            let m = model(van);
+            let (lo, hi) = (m.drive.regen_cutout_m_s, m.drive.regen_full_m_s);
+            // Off the ramp's ends, where the second derivative jumps.
+            prop_assume!((v - lo).abs() > 1e-3 && (v - hi).abs() > 1e-3);
+            let d = m.regen_torque_curvature(v);
+            let fd = central(|x| m.regen_torque_limit(x).1, v, 1e-6);
             prop_assert!((d - fd).abs() <= 1e-5 * (1.0 + fd.abs()), "{d} vs {fd}");
         }
 

@@ -47,7 +47,7 @@ use crate::problem::{GapBand, VehicleModel, Weights};
 use crate::road::Road;
 use crate::simulate::{simulate_interruptible, SimConfig, Trajectory};
 use crate::solver::sqp::{violation_inf, SqpCore, SqpModel, StageEval};
-use crate::solver::stage_rows::{self, row, StageBounds, StageLayout, StageRows, TractionSlots};
+use crate::solver::stage_rows::{self, row, StageBounds, StageLayout, StageRows, TractionPattern};
 use crate::sparse::{ClarabelSettings, Triplets};
 use crate::vehicle::Vehicle;
 
@@ -207,6 +207,14 @@ impl WindowProblem {
         crate::error::non_negative("regularisation", regularisation)?;
         settings.sqp.validate()?;
         vehicle.validate()?;
+        if vehicle.electric.is_some() {
+            // Its model has the fuel polynomial and the idle floor, not the battery power and
+            // the regen rows of the horizon problem.
+            return Err(EcoError::param(
+                "vehicle",
+                "the whole-window optimum plans combustion vehicles only, not battery-electric ones",
+            ));
+        }
         config.validate()?;
         let dt = config.dt;
         let leader = LeaderTrace::from_cycle(cycle, dt)?;
@@ -438,7 +446,7 @@ impl StageLayout for Layout {
         self.n
     }
     fn stage_rows(self) -> StageRows {
-        StageRows { jerk: true, slacks: true, floor: self.epi }
+        StageRows { jerk: true, slacks: true, floor: self.epi, regen: false }
     }
     fn base(self, i: usize) -> usize {
         self.w0() + self.width() * (i - 1)
@@ -542,7 +550,7 @@ struct WindowModel {
     /// Log the Hessian's convexification (with `ECOTRAJ_SQP_TRACE`).
     trace: bool,
     /// A slots of the traction rows' d U_i / d V_i and d U_i / d S_i, i in 1..n.
-    traction: Vec<TractionSlots>,
+    traction: TractionPattern,
     /// A slots of the floor rows' entries (fuel objective), i in 0..n.
     floor: Vec<FloorSlots>,
     stages: Vec<StageEval>,
@@ -896,7 +904,6 @@ impl SqpModel for WindowModel {
         let lay = self.lay;
         let (out, ext) =
             if trial { (&mut self.stages_trial, &mut self.extra_trial) } else { (&mut self.stages, &mut self.extra) };
-        let fuel = &p.vehicle.fuel;
         let vm = &p.vehicle;
         for i in 0..lay.n {
             let (s, v) = if i == 0 { (p.s0, p.v0) } else { (x[lay.s(i)], x[lay.v(i)]) };
@@ -912,9 +919,7 @@ impl SqpModel for WindowModel {
                 let (r1, r2) = vm.resistance_grade_derivatives(theta);
                 (r1 * d1, r2 * d1 * d1 + r1 * d2)
             };
-            let g = fuel.gradient(v, u);
-            let h = fuel.hessian(v, u);
-            out[i] = StageEval { v, a, b, u, f: fuel.rate(v, u), f_v: g.dv, f_u: g.du, f_vv: h.vv, f_vu: h.vu };
+            out[i] = StageEval::at(vm, v, a, b, u);
             ext[i] = StageExtra { s, u_s, u_ss };
         }
     }
@@ -1154,7 +1159,7 @@ mod tests {
                 block_slots: vec![],
                 kin_slots: vec![],
                 trace: false,
-                traction: vec![],
+                traction: TractionPattern::default(),
                 floor: vec![],
                 stages: vec![],
                 stages_trial: vec![],

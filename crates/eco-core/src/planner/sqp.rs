@@ -1,14 +1,16 @@
 //! The energy-model-aware SQP planner on Clarabel.
 //!
-//! It solves the full horizon problem of [`crate::problem`] (fuel in the objective, nonlinear
-//! dynamics with grade, the gap band on every stage, all bounds) by sequential quadratic
-//! programming, each iteration one convex QP on Clarabel.
+//! It solves the full horizon problem of [`crate::problem`] (fuel, or a battery-electric
+//! vehicle's battery power, in the objective, nonlinear dynamics with grade, the gap band on
+//! every stage, all bounds) by sequential quadratic programming, each iteration one convex QP
+//! on Clarabel.
 //!
 //! The QP is made small by eliminating what the equalities determine:
 //! - A_i = (V_{i+1} - V_i) / dt (the speed kinematics), with one extra speed V_N so that the
 //!   last stage's acceleration stays a decision as in the original problem;
 //! - U_i = A_i + B_i + R(V_i, G_i) (the dynamics), so the fuel is F(V_i, U_i(V, B)) and the
-//!   traction bounds 0 <= U <= u_max are the only nonlinear constraints left;
+//!   traction bounds 0 <= U <= u_max are the only nonlinear constraints left (for an EV,
+//!   U's floor is the regen limit instead, its torque and power rows: `stage_rows`);
 //! - S_0, V_0 are the current state (constants).
 //!
 //! The variables are stage-interleaved: stage 0 holds B_0; stage i >= 1 holds S_i, V_i, B_i
@@ -48,7 +50,7 @@ use crate::solver::band::{
     add_band_hessian, band_b, band_slots, band_v, convexify, push_band_pattern, Band2, BandSlots,
 };
 use crate::solver::sqp::{RunOutcome, SqpCore, SqpModel, StageEval};
-use crate::solver::stage_rows::{self, row, StageBounds, StageLayout, StageRows, TractionSlots};
+use crate::solver::stage_rows::{self, row, StageBounds, StageLayout, StageRows, TractionPattern};
 use crate::solver::warm_start::{end_pattern_held, end_pattern_start, shift_active_set};
 use crate::sparse::{ClarabelSettings, Triplets};
 
@@ -144,6 +146,8 @@ struct Layout {
     jerk: bool,
     /// With the terminal row (the last row of all).
     terminal: bool,
+    /// A battery-electric vehicle's regen rows (U's floor is its regen limit).
+    regen: bool,
 }
 
 impl StageLayout for Layout {
@@ -151,7 +155,7 @@ impl StageLayout for Layout {
         self.n
     }
     fn stage_rows(self) -> StageRows {
-        StageRows { jerk: self.jerk, slacks: self.soft, floor: false }
+        StageRows { jerk: self.jerk, slacks: self.soft, floor: false, regen: self.regen }
     }
     fn base(self, i: usize) -> usize {
         1 + self.width() * (i - 1)
@@ -205,7 +209,13 @@ impl Layout {
 
     /// The layout of a problem's softened or hard form.
     fn of(p: &HorizonProblem, soft: bool) -> Self {
-        Layout { n: p.stages(), soft, jerk: p.jerk_max.is_some(), terminal: p.terminal.is_some() }
+        Layout {
+            n: p.stages(),
+            soft,
+            jerk: p.jerk_max.is_some(),
+            terminal: p.terminal.is_some(),
+            regen: p.vehicle.electric.is_some(),
+        }
     }
 }
 
@@ -213,8 +223,8 @@ impl Layout {
 struct HorizonModel {
     lay: Layout,
     band_slots: BandSlots,
-    /// A slots of the traction rows' d U_i / d V_i, i in 1..n.
-    traction: Vec<TractionSlots>,
+    /// A slots of the traction rows' d U_i / d V_i, i in 1..n, and of the regen power rows.
+    traction: TractionPattern,
     /// A slots of the terminal row's V_{N-1} and V_N entries.
     terminal_slots: (usize, usize),
     band: Band2,
@@ -238,7 +248,7 @@ struct Workspace {
 }
 
 /// The previous plan, layout-free, to warm-start the next: V_1..=V_N, B_0..B_{N-1} and the
-/// traction rows' multipliers.
+/// traction rows' multipliers (with regen, the power rows' too).
 #[derive(Debug, Clone, Default)]
 struct WarmStart {
     valid: bool,
@@ -246,6 +256,21 @@ struct WarmStart {
     b: Vec<f64>,
     z_u_hi: Vec<f64>,
     z_u_lo: Vec<f64>,
+    z_regen: Vec<f64>,
+}
+
+impl WarmStart {
+    /// No previous plan, for `n` stages.
+    fn cold(n: usize) -> Self {
+        WarmStart {
+            valid: false,
+            v: vec![0.0; n + 1],
+            b: vec![0.0; n],
+            z_u_hi: vec![0.0; n],
+            z_u_lo: vec![0.0; n],
+            z_regen: vec![0.0; n],
+        }
+    }
 }
 
 /// The SQP planner.
@@ -294,14 +319,7 @@ impl Planner for SqpPlanner {
 
     fn plan(&mut self, p: &HorizonProblem, out: &mut Plan) -> Result<()> {
         p.validate()?;
-        // What the horizon model does not have yet is refused rather than planned without:
-        // an EV's battery power (the model has the fuel polynomial only) and a terminal cost.
-        if p.vehicle.electric.is_some() {
-            return Err(EcoError::param(
-                "vehicle",
-                "the sqp planner does not plan battery-electric vehicles yet: use qp, or nlp (the reference)",
-            ));
-        }
+        // What the horizon model does not have yet is refused rather than planned without.
         if let Some(cost) = &p.terminal_cost {
             return Err(EcoError::param(
                 "terminal_cost",
@@ -318,13 +336,7 @@ impl Planner for SqpPlanner {
             hard.core.set_interrupt(&self.interrupt);
             self.hard = Some(hard);
             self.soft = None;
-            self.warm = WarmStart {
-                valid: false,
-                v: vec![0.0; n + 1],
-                b: vec![0.0; n],
-                z_u_hi: vec![0.0; n],
-                z_u_lo: vec![0.0; n],
-            };
+            self.warm = WarmStart::cold(n);
         }
         // After a plan that needed the softened band, the next one most likely does too:
         // proving the hard problem infeasible first would cost a QP (at N = 1000 about half
@@ -411,8 +423,9 @@ impl SqpModel for HorizonModel {
         gradient(self.lay, p, &self.stages, g);
     }
 
-    /// The U rows' d U_i / d V_i = -1/dt + 2 k1 V_i at the current iterate, and the terminal
-    /// row's d/dV_{N-1} = D_V - D_A / dt and d/dV_N = D_A / dt.
+    /// The U rows' d U_i / d V_i = -1/dt + 2 k1 V_i at the current iterate (and the regen
+    /// rows', `stage_rows::write_traction_jacobian`), and the terminal row's d/dV_{N-1} =
+    /// D_V - D_A / dt and d/dV_N = D_A / dt.
     fn jacobian(&self, p: &HorizonProblem, a: &mut CscMatrix<f64>) {
         stage_rows::write_traction_jacobian(&self.traction, &self.stages, p.dt, p.vehicle.k1, |_| 0.0, a);
         if self.lay.terminal {
@@ -433,6 +446,15 @@ impl SqpModel for HorizonModel {
         let k1 = p.vehicle.k1;
         let zu = |i: usize| stage_rows::traction_multiplier(lay, z, i);
         add_band_hessian(&mut self.band, &self.stages, p.dt, k1, w.w1, w.w2, |_| w.w3, zu);
+        if lay.regen {
+            for i in 1..lay.n {
+                let [vv, vn, vb] = stage_rows::regen_hessian(lay, &self.stages[i], p.dt, k1, z, i);
+                let v = band_v(i);
+                self.band.add(v, v, vv);
+                self.band.add(v, band_v(i + 1), vn);
+                self.band.add(v, band_b(i), vb);
+            }
+        }
         if lay.terminal {
             // z_T times D's Hessian in (V_{N-1}, V_N), A_{N-1} = (V_N - V_{N-1}) / dt.
             let n = lay.n;
@@ -591,6 +613,9 @@ impl Workspace {
                     let from = if i + 1 < c { i + 1 } else { i };
                     z[lay.row(i, row::U_HI)] = warm.z_u_hi[from];
                     z[lay.row(i, row::U_LO)] = warm.z_u_lo[from];
+                    if lay.regen {
+                        z[lay.row(i, lay.stage_rows().regen())] = warm.z_regen[from];
+                    }
                 }
             }
         } else {
@@ -655,7 +680,8 @@ impl Workspace {
             out.s[i] = if i == 0 { p.s0 } else { x[lay.s(i)] };
             out.v[i] = e.v;
             out.a[i] = e.a;
-            out.u[i] = e.u.max(0.0);
+            // An EV's traction goes negative in regen (down to its limit).
+            out.u[i] = if lay.regen { e.u } else { e.u.max(0.0) };
             out.b[i] = e.b.max(0.0);
         }
         out.measure(p);
@@ -679,6 +705,9 @@ impl Workspace {
             for i in 1..n {
                 warm.z_u_hi[i] = z[lay.row(i, row::U_HI)];
                 warm.z_u_lo[i] = z[lay.row(i, row::U_LO)];
+                if lay.regen {
+                    warm.z_regen[i] = z[lay.row(i, lay.stage_rows().regen())];
+                }
             }
         }
         Outcome::Done
@@ -692,9 +721,21 @@ impl Workspace {
     /// 0.19 off, and from the shifted ones 4e-4.
     fn shift_active(&mut self, split: usize) {
         let lay = self.model.lay;
-        // Stage 0's rows are A, B, U bounds (and the jerk rows) in the order of stage 1's.
-        let from = [row::A_HI, row::A_LO, row::B_HI, row::B_LO, row::U_HI, row::U_LO, row::JERK_HI, row::JERK_LO];
-        let stage0_from = &from[..lay.stage_rows().count0()];
+        // Stage 0's rows are A, B, U bounds (and the jerk rows, the regen power row) in the
+        // order of stage 1's.
+        let sr = lay.stage_rows();
+        let mut from = [row::A_HI, row::A_LO, row::B_HI, row::B_LO, row::U_HI, row::U_LO, 0, 0, 0];
+        let mut k = 6;
+        if lay.jerk {
+            from[6..8].copy_from_slice(&[row::JERK_HI, row::JERK_LO]);
+            k = 8;
+        }
+        if lay.regen {
+            from[k] = sr.regen();
+            k += 1;
+        }
+        debug_assert_eq!(k, sr.count0());
+        let stage0_from = &from[..k];
         let (rows, row_of, row0) = (lay.stage_rows().count(), |i, k| lay.row(i, k), |j| lay.row0(j));
         shift_active_set(&mut self.core.active, lay.n, rows, row_of, row0, stage0_from, split);
         shift_active_set(&mut self.core.z, lay.n, rows, row_of, row0, stage0_from, split);
@@ -718,11 +759,16 @@ impl Workspace {
     /// The active rows stage by stage, run-length coded (trace): "Bx126 BUx72 GBUx1" is 126
     /// stages with B >= 0 active, 72 with B >= 0 and U >= 0, then one with the gap's upper
     /// bound too. Letters: g/G gap lower/upper, v/V speed upper/lower, a/A acceleration,
-    /// b/B brake upper/lower, u/U traction upper/lower, j/J jerk upper/lower, l/h the gap
-    /// slacks at zero.
+    /// b/B brake upper/lower, u/U traction upper/lower (an EV's lower: the regen torque
+    /// limit), j/J jerk upper/lower, l/h the gap slacks at zero, p the regen power limit.
     fn pattern_summary(&self) -> String {
         let lay = self.model.lay;
-        let letters = [if lay.jerk { "gGvVaAbBuUjJ" } else { "gGvVaAbBuU" }, if lay.soft { "lh" } else { "" }].concat();
+        let letters = [
+            if lay.jerk { "gGvVaAbBuUjJ" } else { "gGvVaAbBuU" },
+            if lay.soft { "lh" } else { "" },
+            if lay.regen { "p" } else { "" },
+        ]
+        .concat();
         let letters = letters.as_bytes();
         let stage = |i: usize| -> String {
             let p: String = (0..lay.stage_rows().count())
@@ -792,16 +838,13 @@ fn clean_slack_multipliers(lay: Layout, p: &HorizonProblem, z: &mut [f64]) {
 }
 
 fn evaluate_stages(lay: Layout, p: &HorizonProblem, x: &[f64], out: &mut [StageEval]) {
-    let fuel = &p.vehicle.fuel;
     for i in 0..lay.n {
         let v = if i == 0 { p.v0 } else { x[lay.v(i)] };
         let v_next = x[lay.v(i + 1)];
         let b = x[lay.b(i)];
         let a = (v_next - v) / p.dt;
         let u = a + b + p.vehicle.resistance(v, p.grade[i]);
-        let g = fuel.gradient(v, u);
-        let h = fuel.hessian(v, u);
-        out[i] = StageEval { v, a, b, u, f: fuel.rate(v, u), f_v: g.dv, f_u: g.du, f_vv: h.vv, f_vu: h.vu };
+        out[i] = StageEval::at(&p.vehicle, v, a, b, u);
     }
 }
 
@@ -913,6 +956,44 @@ mod tests {
         (*seed >> 11) as f64 / (1u64 << 53) as f64
     }
 
+    /// The horizon model's gradient, Jacobian and exact Hessian against central differences at
+    /// `p`'s converged plan (hard or softened layout) moved by a random step, with random
+    /// multipliers (inequalities >= 0; the terminal row's 0 unless `terminal`); returns the
+    /// workspace at the converged plan.
+    fn check_model_derivatives(
+        p: &HorizonProblem,
+        soft: bool,
+        terminal: bool,
+        seed: &mut u64,
+        what: &str,
+    ) -> Workspace {
+        let st = SqpSettings::default();
+        let mut w = Workspace::new(p, &st, soft).unwrap();
+        let mut out = Plan::default();
+        let mut warm = WarmStart::cold(p.stages());
+        w.solve(p, &st, &mut out, &mut warm);
+        let lay = w.model.lay;
+        let mut x = w.core.x.clone();
+        for v in x.iter_mut() {
+            *v += 0.2 * (uniform(seed) - 0.5);
+        }
+        let mut z: Vec<f64> = (0..w.core.z.len())
+            .map(|r| if r < lay.eq_rows() { 20.0 * (uniform(seed) - 0.5) } else { 10.0 * uniform(seed) })
+            .collect();
+        if lay.terminal && !terminal {
+            z[lay.terminal_row()] = 0.0;
+        }
+        let (x_plan, z_plan, active) = (w.core.x.clone(), w.core.z.clone(), w.core.active.clone());
+        let (eg, ej, eh) = derivative_check::errors(&mut w.model, p, &mut w.core, &x, &z, 1e-5);
+        assert!(eg < 1e-6, "{what}: gradient off by {eg:.2e}");
+        assert!(ej < 1e-6, "{what}: Jacobian off by {ej:.2e}");
+        assert!(eh < 1e-5, "{what}: Hessian off by {eh:.2e}");
+        // Back to the plan, for the caller to read.
+        (w.core.x, w.core.z, w.core.active) = (x_plan, z_plan, active);
+        w.model.evaluate(p, &w.core.x, false);
+        w
+    }
+
     #[test]
     fn the_model_derivatives_match_finite_differences() {
         // Recorded problems on the steep road (grade on every stage), the paper's problem and
@@ -937,40 +1018,60 @@ mod tests {
             assert!(run.problems.len() >= 3);
             for p in &run.problems {
                 for soft in [false, true] {
-                    let st = SqpSettings::default();
-                    let mut w = Workspace::new(p, &st, soft).unwrap();
-                    let mut out = Plan::default();
-                    let mut warm = WarmStart {
-                        valid: false,
-                        v: vec![0.0; p.stages() + 1],
-                        b: vec![0.0; p.stages()],
-                        z_u_hi: vec![0.0; p.stages()],
-                        z_u_lo: vec![0.0; p.stages()],
-                    };
-                    w.solve(p, &st, &mut out, &mut warm);
-                    let lay = w.model.lay;
-                    let mut x = w.core.x.clone();
-                    for v in x.iter_mut() {
-                        *v += 0.2 * (uniform(&mut seed) - 0.5);
-                    }
-                    let z: Vec<f64> = (0..w.core.z.len())
-                        .map(|r| {
-                            if r < lay.eq_rows() {
-                                20.0 * (uniform(&mut seed) - 0.5)
-                            } else {
-                                10.0 * uniform(&mut seed)
-                            }
-                        })
-                        .collect();
-                    let (eg, ej, eh) = derivative_check::errors(&mut w.model, p, &mut w.core, &x, &z, 1e-5);
                     let what = format!("{} {preset_name} soft {soft} at s0 {:.1}", vehicle.name, p.s0);
-                    assert!(eg < 1e-6, "{what}: gradient off by {eg:.2e}");
-                    assert!(ej < 1e-6, "{what}: Jacobian off by {ej:.2e}");
-                    assert!(eh < 1e-5, "{what}: Hessian off by {eh:.2e}");
+                    check_model_derivatives(p, soft, true, &mut seed, &what);
                     checked += 1;
                 }
             }
         }
         assert!(checked >= 12, "{checked} states checked");
+    }
+
+    #[test]
+    fn the_ev_model_derivatives_match_finite_differences() {
+        // Battery-electric vehicles (battery power with its curvature in U, the regen rows):
+        // the bev-sedan on HWFET steep (grade on every stage) and the bev-van behind a leader
+        // braking at 4 m/s^2 from 25 m/s to a stop on the steep road, so that the plans
+        // regenerate at the power limit at speed and at the torque limit's fade near standstill.
+        // The terminal row's multiplier is 0 here: its stopping distance is C1, not C2, where
+        // the stop ends within the braking ramp, and the van's last plans straddle that (the
+        // test above covers the row).
+        let stop = Cycle::new("stop", vec![0.0, 10.0, 16.25, 30.0], vec![25.0, 25.0, 0.0, 0.0]).unwrap();
+        let hwfet = Cycle::standard("HWFET").unwrap();
+        let cases = [(Vehicle::bev_sedan(), &hwfet, (100.0, 112.0)), (Vehicle::bev_van(), &stop, (9.0, 22.0))];
+        let mut seed = 11u64;
+        let (mut checked, mut regen, mut torque_active, mut power_active, mut in_fade) = (0, 0, 0, 0, 0);
+        for (vehicle, cycle, window) in cases {
+            let cfg = SimConfig {
+                horizon: 2.0,
+                window: Some(window),
+                record_problems_every: 20,
+                controller: settings::preset("ev").unwrap(),
+                ..Default::default()
+            };
+            let mut planner = SqpPlanner::new(SqpSettings::default()).unwrap();
+            let run = simulate(&vehicle, &Road::steep(), cycle, &cfg, &mut planner).unwrap();
+            assert!(run.problems.len() >= 5);
+            for p in &run.problems {
+                for soft in [false, true] {
+                    let what = format!("{} soft {soft} at s0 {:.1} v0 {:.2}", vehicle.name, p.s0, p.v0);
+                    let w = check_model_derivatives(p, soft, false, &mut seed, &what);
+                    let lay = w.model.lay;
+                    let sr = lay.stage_rows();
+                    for i in 1..lay.n {
+                        let e = w.model.stages[i];
+                        regen += usize::from(e.u < -0.1);
+                        in_fade += usize::from(e.r_t_vv != 0.0);
+                        torque_active += usize::from(w.core.active[lay.row(i, row::U_LO)] && e.u < -0.1);
+                        power_active += usize::from(w.core.active[lay.row(i, sr.regen())]);
+                    }
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked >= 20, "{checked} states checked");
+        let seen =
+            format!("regen {regen}, torque row active {torque_active}, power row {power_active}, fade {in_fade}");
+        assert!(regen > 0 && torque_active > 0 && power_active > 0 && in_fade > 0, "{seen}");
     }
 }

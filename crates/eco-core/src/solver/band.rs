@@ -113,7 +113,8 @@ pub(crate) fn band_slots(handles: &[[Option<usize>; 3]], slot: &[usize]) -> Band
 /// The (V, B) terms of the Lagrangian's Hessian for stages whose objective is
 /// w1 (V_i - VL_i)^2 + w2 (A_i^2 + B_i^2) + fw(i) F(V_i, U_i), A_i = (V_{i+1} - V_i) / dt,
 /// U_i = A_i + B_i + k1 V_i^2 + (grade), with `zu(i)` the net multiplier of the traction rows
-/// (upper minus lower) and V_0 fixed.
+/// (upper minus lower) and V_0 fixed. F's curvature in U (an EV's F_uu > 0; the fuel
+/// polynomial has none) enters as fw F_uu grad U grad U^T over (V_i, V_{i+1}, B_i).
 #[inline]
 pub(crate) fn add_band_hessian(
     band: &mut Band2,
@@ -141,11 +142,32 @@ pub(crate) fn add_band_hessian(
             band.add(vi, vn, -c2 + w3 * e.f_vu / dt);
             band.add(vi, bi, w3 * e.f_vu);
         }
+        if e.f_uu != 0.0 {
+            add_along_traction(band, i, e, dt, k1, fw(i) * e.f_uu);
+        }
+    }
+}
+
+/// Adds c g g^T, g = grad U_i over (V_i, V_{i+1}, B_i) (V_0 is fixed: no V_0 terms).
+#[inline]
+fn add_along_traction(band: &mut Band2, i: usize, e: &StageEval, dt: f64, k1: f64, c: f64) {
+    let (bi, vn) = (band_b(i), band_v(i + 1));
+    let gn = 1.0 / dt;
+    band.add(vn, vn, c * gn * gn);
+    band.add(bi, bi, c);
+    band.add(bi, vn, c * gn);
+    if i > 0 {
+        let vi = band_v(i);
+        let gi = -1.0 / dt + 2.0 * k1 * e.v;
+        band.add(vi, vi, c * gi * gi);
+        band.add(vi, vn, c * gi * gn);
+        band.add(vi, bi, c * gi);
     }
 }
 
 /// Adds curvature along each stage's active-bound direction (B_i in traction, U_i in
-/// braking) until the band is positive definite. With `prox`, each attempt also adds
+/// braking: where U_i lies closer to its floor than B_i to 0; an EV's floor is its regen
+/// limit, whose rows' gradients U's approximates) until the band is positive definite. With `prox`, each attempt also adds
 /// curvature along the accelerations (V_{i+1} - V_i)^2, scaled like the fuel's bilinear
 /// term, which nothing else bounds when the objective has no acceleration weight. A last
 /// resort shifts the diagonal.
@@ -180,21 +202,10 @@ pub(crate) fn convexify(
                     band.add(vi, vn, -rho);
                 }
             }
-            if e.b <= e.u {
+            if e.b <= e.u - e.u_floor {
                 band.add(bi, bi, delta);
             } else {
-                // delta * g g^T with g = grad U_i over (V_i, V_{i+1}, B_i).
-                let gn = 1.0 / dt;
-                band.add(vn, vn, delta * gn * gn);
-                band.add(bi, bi, delta);
-                band.add(bi, vn, delta * gn);
-                if i > 0 {
-                    let vi = band_v(i);
-                    let gi = -1.0 / dt + 2.0 * k1 * e.v;
-                    band.add(vi, vi, delta * gi * gi);
-                    band.add(vi, vn, delta * gi * gn);
-                    band.add(vi, bi, delta * gi);
-                }
+                add_along_traction(band, i, e, dt, k1, delta);
             }
         }
         if band.is_positive_definite() {

@@ -22,6 +22,7 @@ use crate::solver::warm_start::correction_passes;
 const MAX_PASSES: usize = 400;
 use crate::planner::sqp::SqpSettings;
 use crate::planner::PlanStatus;
+use crate::problem::VehicleModel;
 
 /// A nonlinear program as the SQP loop sees it. Rows read value(x) <= ub; the first
 /// `eq_rows()` are equalities. The model keeps its stage evaluations twice (current iterate
@@ -714,7 +715,9 @@ pub(crate) fn violation_inf(eq: usize, val: &[f64], ub: &[f64]) -> f64 {
     v
 }
 
-/// The stage quantities at an iterate.
+/// The stage quantities at an iterate: speed, apparent acceleration, brake and traction,
+/// the energy rate F(V, U) (fuel or battery power, [`VehicleModel::energy`]) with its
+/// derivatives, and for a battery-electric vehicle the regen limit at V.
 #[derive(Debug, Clone, Copy, Default)]
 pub(crate) struct StageEval {
     pub v: f64,
@@ -726,6 +729,47 @@ pub(crate) struct StageEval {
     pub f_u: f64,
     pub f_vv: f64,
     pub f_vu: f64,
+    /// 0 for the fuel polynomial, > 0 for an EV.
+    pub f_uu: f64,
+    /// The regen torque limit r_T(V) (m/s^2) and its first and second derivatives in V: the
+    /// traction's lower row reads U + r_T(V) >= 0 (0 without regen: U >= 0).
+    pub r_t: f64,
+    pub r_t_v: f64,
+    pub r_t_vv: f64,
+    /// The least traction at V: 0, or minus the regen limit (torque and power).
+    pub u_floor: f64,
+}
+
+impl StageEval {
+    /// The stage at speed `v`, apparent acceleration `a`, brake `b` and traction `u` of the
+    /// vehicle `vm`.
+    #[inline]
+    pub fn at(vm: &VehicleModel, v: f64, a: f64, b: f64, u: f64) -> Self {
+        let e = vm.energy(v, u);
+        let (r_t, r_t_v, r_t_vv, u_floor) = match &vm.electric {
+            Some(ev) => {
+                let (r, r_v) = ev.regen_torque_limit(v);
+                (r, r_v, ev.regen_torque_curvature(v), -ev.regen_limit(v))
+            }
+            None => (0.0, 0.0, 0.0, 0.0),
+        };
+        StageEval {
+            v,
+            a,
+            b,
+            u,
+            f: e.f,
+            f_v: e.f_v,
+            f_u: e.f_u,
+            f_vv: e.f_vv,
+            f_vu: e.f_vu,
+            f_uu: e.f_uu,
+            r_t,
+            r_t_v,
+            r_t_vv,
+            u_floor,
+        }
+    }
 }
 
 /// Central finite-difference checks of an SQP model's derivatives at a point, for the

@@ -5,8 +5,9 @@
 //! constrain them by the same rows. Each row reads value(x) <= ub; this module gives each row's
 //! place in a stage, its bound, its value and its Jacobian entries (the rows are linear in the
 //! variables except the traction rows, through R's d/dV = 2 k1 V and, on the window, the
-//! grade's d/dS), and the traction rows' part of the Lagrangian's Hessian (their net
-//! multiplier, which weighs U's curvature).
+//! grade's d/dS, and a battery-electric vehicle's regen rows), and the nonlinear rows' part of
+//! the Lagrangian's Hessian (the traction rows' net multiplier, which weighs U's curvature,
+//! and the regen rows').
 //!
 //! Rows, in this order:
 //! - the kinematics S_{i+1} - S_i - dt (V_i + V_{i+1}) / 2 = 0, i = 0..n-2 (the equalities,
@@ -17,6 +18,11 @@
 //!   -(S_i + t_h V_i) - su_i <= d_max - SL_i, the speed 0 <= V_i <= v_max, and the same
 //!   acceleration, brake and traction rows; with jerk rows A_i - A_{i-1} within [-down, up];
 //!   with the band's slacks -sl_i <= 0, -su_i <= 0.
+//!
+//! A battery-electric vehicle may regenerate (U < 0) down to its regen limit (`ev`): its lower
+//! traction row is the torque side -U_i - r_T(V_i) <= 0 (r_T with the low-speed fade; r_T = 0
+//! without regen gives -U_i <= 0), and each stage, 0 included, ends with the power side
+//! -V_i U_i <= P_r / M (after every other row of the stage).
 //!
 //! A model's own rows come after these: the window's fuel-floor rows (their places are here,
 //! [`StageRows::floor`]), the horizon's terminal row (after every stage's).
@@ -81,15 +87,31 @@ pub(crate) struct StageRows {
     pub slacks: bool,
     /// The window's fuel floor: two rows a stage, written by its model.
     pub floor: bool,
+    /// A battery-electric vehicle's regen: the lower traction row is the torque side of the
+    /// regen limit, and the power side is one more row a stage (stage 0 included).
+    pub regen: bool,
 }
 
 impl StageRows {
     /// Rows of stage 0.
     pub fn count0(self) -> usize {
-        6 + 2 * usize::from(self.jerk) + 2 * usize::from(self.floor)
+        6 + 2 * usize::from(self.jerk) + 2 * usize::from(self.floor) + usize::from(self.regen)
     }
     /// Rows of each later stage.
     pub fn count(self) -> usize {
+        10 + 2 * usize::from(self.jerk)
+            + 2 * usize::from(self.slacks)
+            + 2 * usize::from(self.floor)
+            + usize::from(self.regen)
+    }
+    /// The regen power row of stage 0 (with regen).
+    pub fn regen0(self) -> usize {
+        debug_assert!(self.regen);
+        6 + 2 * usize::from(self.jerk) + 2 * usize::from(self.floor)
+    }
+    /// The regen power row of a later stage (with regen).
+    pub fn regen(self) -> usize {
+        debug_assert!(self.regen);
         10 + 2 * usize::from(self.jerk) + 2 * usize::from(self.slacks) + 2 * usize::from(self.floor)
     }
     /// The row -sl_i <= 0 (with slacks).
@@ -222,6 +244,11 @@ pub(crate) fn fill_bounds<L: StageLayout>(
         ub[lay.row0(row::J_HI0)] = b0.jerk.1;
         ub[lay.row0(row::J_LO0)] = b0.jerk.0;
     }
+    // An EV's regen power limit P_r / M (W/kg); the torque side's bound is the U_LO rows' 0.
+    let regen_power = vm.electric.map_or(0.0, |ev| ev.regen_power_limit());
+    if rows.regen {
+        ub[lay.row0(rows.regen0())] = regen_power;
+    }
     for i in 1..lay.n() {
         let r = |k| lay.row(i, k);
         let bi = stage(i);
@@ -242,6 +269,9 @@ pub(crate) fn fill_bounds<L: StageLayout>(
         if rows.slacks {
             ub[r(rows.sl_lo())] = 0.0;
             ub[r(rows.su_lo())] = 0.0;
+        }
+        if rows.regen {
+            ub[r(rows.regen())] = regen_power;
         }
     }
 }
@@ -270,10 +300,13 @@ pub(crate) fn row_values<L: StageLayout>(
     val[lay.row0(row::B_HI0)] = e0.b;
     val[lay.row0(row::B_LO0)] = -e0.b;
     val[lay.row0(row::U_HI0)] = e0.u;
-    val[lay.row0(row::U_LO0)] = -e0.u;
+    val[lay.row0(row::U_LO0)] = -e0.u - e0.r_t;
     if rows.jerk {
         val[lay.row0(row::J_HI0)] = e0.a - a_ref;
         val[lay.row0(row::J_LO0)] = a_ref - e0.a;
+    }
+    if rows.regen {
+        val[lay.row0(rows.regen0())] = -e0.v * e0.u;
     }
     for i in 1..n {
         let s = e[i];
@@ -289,7 +322,7 @@ pub(crate) fn row_values<L: StageLayout>(
         val[r(row::B_HI)] = s.b;
         val[r(row::B_LO)] = -s.b;
         val[r(row::U_HI)] = s.u;
-        val[r(row::U_LO)] = -s.u;
+        val[r(row::U_LO)] = -s.u - s.r_t;
         if rows.jerk {
             val[r(row::JERK_HI)] = s.a - e[i - 1].a;
             val[r(row::JERK_LO)] = e[i - 1].a - s.a;
@@ -298,31 +331,47 @@ pub(crate) fn row_values<L: StageLayout>(
             val[r(rows.sl_lo())] = -sl;
             val[r(rows.su_lo())] = -su;
         }
+        if rows.regen {
+            val[r(rows.regen())] = -s.v * s.u;
+        }
     }
 }
 
 /// The traction rows' nonlinear Jacobian entries of a stage i >= 1: d U_i / d V_i in the rows
-/// (U_HI, U_LO), and with a grade read at the positions d U_i / d S_i.
+/// (U_HI, U_LO), and with a grade read at the positions d U_i / d S_i; with regen, the power
+/// row's entries.
 #[derive(Debug, Clone, Copy, Default)]
 pub(crate) struct TractionSlots {
     /// A slots of d U_i / d V_i (upper row, lower row).
     pub dv: (usize, usize),
     /// A slots of d U_i / d S_i (upper row, lower row), if U depends on S_i.
     pub ds: Option<(usize, usize)>,
+    /// A slots of the regen power row's d/dV_i, d/dV_{i+1}, d/dB_i (with regen).
+    pub power: Option<[usize; 3]>,
+}
+
+/// The table's nonlinear Jacobian entries: the traction rows' of stages 1..n, and with regen
+/// the power row's d/dV_1, d/dB_0 at stage 0 (V_0 = v0 is the problem's, so they change
+/// from plan to plan).
+#[derive(Debug, Clone, Default)]
+pub(crate) struct TractionPattern {
+    /// Stages 1..n.
+    pub stages: Vec<TractionSlots>,
+    /// Stage 0's power row (with regen).
+    pub power0: Option<(usize, usize)>,
 }
 
 /// Pushes the Jacobian pattern of the kinematics and the stage rows, with the values of their
 /// constant entries (the traction rows' d/dV_i and d/dS_i as 0, to be written by
 /// [`write_traction_jacobian`]). `traction_ds`: U depends on S_i (a grade read at the
-/// positions). Returns the handles of the traction rows' entries of stages 1..n, for
-/// [`traction_slots`].
+/// positions). Returns the handles of the nonlinear entries, for [`traction_slots`].
 pub(crate) fn push_pattern<L: StageLayout>(
     lay: L,
     dt: f64,
     time_headway: f64,
     traction_ds: bool,
     at: &mut Triplets,
-) -> Vec<TractionSlots> {
+) -> TractionPattern {
     let (n, rows, th) = (lay.n(), lay.stage_rows(), time_headway);
     for i in 0..n - 1 {
         at.push(i, lay.s(i + 1), 1.0);
@@ -346,6 +395,10 @@ pub(crate) fn push_pattern<L: StageLayout>(
         at.push(lay.row0(row::J_HI0), lay.v(1), inv);
         at.push(lay.row0(row::J_LO0), lay.v(1), -inv);
     }
+    let power0 = rows.regen.then(|| {
+        let r = lay.row0(rows.regen0());
+        (at.push(r, lay.v(1), 0.0), at.push(r, lay.b(0), 0.0))
+    });
     let mut handles = Vec::with_capacity(n - 1);
     for i in 1..n {
         let row = |k| lay.row(i, k);
@@ -385,25 +438,36 @@ pub(crate) fn push_pattern<L: StageLayout>(
                 }
             }
         }
+        let power = rows.regen.then(|| {
+            let r = row(rows.regen());
+            [at.push(r, lay.v(i), 0.0), at.push(r, lay.v(i + 1), 0.0), at.push(r, lay.b(i), 0.0)]
+        });
         let [(hi, hi_s), (lo, lo_s)] = traction;
-        handles.push(TractionSlots { dv: (hi, lo), ds: hi_s.zip(lo_s) });
+        handles.push(TractionSlots { dv: (hi, lo), ds: hi_s.zip(lo_s), power });
     }
-    handles
+    TractionPattern { stages: handles, power0 }
 }
 
 /// The traction rows' handles of [`push_pattern`] as slots of the assembled matrix (`slot`
 /// from [`Triplets::to_csc`]).
-pub(crate) fn traction_slots(handles: &[TractionSlots], slot: &[usize]) -> Vec<TractionSlots> {
-    handles
+pub(crate) fn traction_slots(handles: &TractionPattern, slot: &[usize]) -> TractionPattern {
+    let stages = handles
+        .stages
         .iter()
-        .map(|h| TractionSlots { dv: (slot[h.dv.0], slot[h.dv.1]), ds: h.ds.map(|(hi, lo)| (slot[hi], slot[lo])) })
-        .collect()
+        .map(|h| TractionSlots {
+            dv: (slot[h.dv.0], slot[h.dv.1]),
+            ds: h.ds.map(|(hi, lo)| (slot[hi], slot[lo])),
+            power: h.power.map(|p| p.map(|k| slot[k])),
+        })
+        .collect();
+    TractionPattern { stages, power0: handles.power0.map(|(v, b)| (slot[v], slot[b])) }
 }
 
-/// Writes the traction rows' entries of stages 1..n at the evaluation `e`: d U_i / d V_i =
-/// -1/dt + 2 k1 V_i, and d U_i / d S_i = `u_s(i)` where U depends on S_i.
+/// Writes the nonlinear rows' entries at the evaluation `e`: d U_i / d V_i = -1/dt + 2 k1 V_i
+/// in the traction rows of stages 1..n (the lower row's less r_T'(V_i)), d U_i / d S_i =
+/// `u_s(i)` where U depends on S_i, and the regen power rows' -d(V_i U_i).
 pub(crate) fn write_traction_jacobian(
-    slots: &[TractionSlots],
+    slots: &TractionPattern,
     e: &[StageEval],
     dt: f64,
     k1: f64,
@@ -411,17 +475,39 @@ pub(crate) fn write_traction_jacobian(
     a: &mut CscMatrix<f64>,
 ) {
     let inv = 1.0 / dt;
-    for (k, t) in slots.iter().enumerate() {
+    for (k, t) in slots.stages.iter().enumerate() {
         let i = k + 1;
-        let d = -inv + 2.0 * k1 * e[i].v;
+        let s = e[i];
+        let d = -inv + 2.0 * k1 * s.v;
         a.nzval[t.dv.0] = d;
-        a.nzval[t.dv.1] = -d;
+        a.nzval[t.dv.1] = -d - s.r_t_v;
         if let Some((hi, lo)) = t.ds {
             let u_s = u_s(i);
             a.nzval[hi] = u_s;
             a.nzval[lo] = -u_s;
         }
+        if let Some([pv, pn, pb]) = t.power {
+            a.nzval[pv] = -(s.u + s.v * d);
+            a.nzval[pn] = -s.v * inv;
+            a.nzval[pb] = -s.v;
+        }
     }
+    if let Some((pn, pb)) = slots.power0 {
+        a.nzval[pn] = -e[0].v * inv;
+        a.nzval[pb] = -e[0].v;
+    }
+}
+
+/// The regen rows' part of the Lagrangian's Hessian at stage i >= 1 beyond the traction
+/// rows' net multiplier (which weighs U's 2 k1): the torque row's -z r_T''(V_i) and the
+/// power row's z times the Hessian of -V_i U_i, as the (V_i, V_i), (V_i, V_{i+1}) and
+/// (V_i, B_i) entries (with regen; U's other second derivatives are 0).
+pub(crate) fn regen_hessian<L: StageLayout>(lay: L, e: &StageEval, dt: f64, k1: f64, z: &[f64], i: usize) -> [f64; 3] {
+    let rows = lay.stage_rows();
+    debug_assert!(rows.regen && i >= 1);
+    let (z_t, z_p) = (z[lay.u_rows(i).1], z[lay.row(i, rows.regen())]);
+    let pdu = -1.0 / dt + 2.0 * k1 * e.v;
+    [-z_t * e.r_t_vv - z_p * (2.0 * pdu + 2.0 * k1 * e.v), -z_p / dt, -z_p]
 }
 
 /// The traction rows' net multiplier z_U_hi - z_U_lo at stage i: U's curvature enters the
@@ -504,13 +590,16 @@ mod tests {
     }
 
     /// The stage quantities at `x` as the models evaluate them: A_i = (V_{i+1} - V_i) / dt and
-    /// U_i = A_i + B_i + k1 V_i^2 + `grade` (a grade part fixed per stage).
+    /// U_i = A_i + B_i + k1 V_i^2 + `grade` (a grade part fixed per stage); with regen a
+    /// smooth stand-in for the regen torque limit, r_T(V) = 0.5 + 0.01 V^2 (the model's own
+    /// is tested in `ev`).
     fn evaluate(lay: TestLayout, dt: f64, k1: f64, grade: f64, (v0, x): (f64, &[f64])) -> Vec<StageEval> {
         (0..lay.n)
             .map(|i| {
                 let v = if i == 0 { v0 } else { x[lay.v(i)] };
                 let (a, b) = ((x[lay.v(i + 1)] - v) / dt, x[lay.b(i)]);
-                StageEval { v, a, b, u: a + b + k1 * v * v + grade, ..StageEval::default() }
+                let (r_t, r_t_v) = if lay.rows.regen { (0.5 + 0.01 * v * v, 0.02 * v) } else { (0.0, 0.0) };
+                StageEval { v, a, b, u: a + b + k1 * v * v + grade, r_t, r_t_v, ..StageEval::default() }
             })
             .collect()
     }
@@ -523,6 +612,7 @@ mod tests {
             n in 2usize..7,
             jerk in any::<bool>(),
             slacks in any::<bool>(),
+            regen in any::<bool>(),
             xs in proptest::collection::vec(-5.0f64..30.0, 40),
             dt in 0.05f64..0.5,
             th in 0.0f64..3.0,
@@ -530,7 +620,7 @@ mod tests {
             grade in -0.5f64..0.5,
             (s0, v0, a_ref) in (-100.0f64..100.0, 0.0f64..30.0, -3.0f64..2.0),
         ) {
-            let lay = TestLayout { n, rows: StageRows { jerk, slacks, floor: false } };
+            let lay = TestLayout { n, rows: StageRows { jerk, slacks, floor: false, regen } };
             let (nv, nr) = (lay.vars(), lay.table_rows());
             let x: Vec<f64> = xs.iter().cycle().take(nv).copied().collect();
             let mut at = Triplets::new(nr, nv);
@@ -564,8 +654,13 @@ mod tests {
 
     #[test]
     fn each_row_has_its_own_place_in_a_stage() {
-        for flags in 0..8u8 {
-            let rows = StageRows { jerk: flags & 1 != 0, slacks: flags & 2 != 0, floor: flags & 4 != 0 };
+        for flags in 0..16u8 {
+            let rows = StageRows {
+                jerk: flags & 1 != 0,
+                slacks: flags & 2 != 0,
+                floor: flags & 4 != 0,
+                regen: flags & 8 != 0,
+            };
             let mut stage = vec![row::GAP_LO, row::GAP_HI, row::V_HI, row::V_LO, row::A_HI, row::A_LO];
             stage.extend([row::B_HI, row::B_LO, row::U_HI, row::U_LO]);
             let mut stage0 = vec![row::A_HI0, row::A_LO0, row::B_HI0, row::B_LO0, row::U_HI0, row::U_LO0];
@@ -579,6 +674,10 @@ mod tests {
             if rows.floor {
                 stage.extend([rows.floor(), rows.floor() + 1]);
                 stage0.extend([rows.floor0(), rows.floor0() + 1]);
+            }
+            if rows.regen {
+                stage.push(rows.regen());
+                stage0.push(rows.regen0());
             }
             for (places, count) in [(stage, rows.count()), (stage0, rows.count0())] {
                 let mut sorted = places.clone();
