@@ -275,3 +275,75 @@ def test_sqp_converges_cold_on_the_hard_problems():
         assert gap <= OBJ_RTOL * max(1.0, abs(live["objective"])), (what, r["objective"], live["objective"])
         for key in VARIABLES:
             assert np.max(np.abs(np.asarray(r[key]) - live[key])) <= VAR_ATOL, (what, key)
+
+
+# ---------------------------------------------------------------------------------------------
+# Battery-electric vehicles: battery power in the objective, regen down to its limits
+# ---------------------------------------------------------------------------------------------
+
+#: A leader that cruises, brakes at 3 m/s^2 to a stop and stands: the plans regenerate down
+#: to standstill, through the torque limit's fade.
+EV_STOP = [(4.0, 0.0), (8.0, -3.0), (8.0, 0.0)]
+#: Leaders (s, v, a) braking hard ahead of the ego: the friction brake works beyond the regen
+#: limit, its power side at 20 m/s, its torque side's fade at 4 m/s.
+EV_HARD_STOPS = [(20.0, (150.0, 20.0, -5.0)), (4.0, (110.0, 4.0, -1.0))]
+
+
+@pytest.mark.parametrize("vehicle", ["bev-sedan", "bev-van"])
+def test_sqp_matches_ipopt_on_ev_problems(vehicle):
+    """Horizon problems with the `ev` preset, recorded along two closed loops on the steep road
+    (grade on every stage: HWFET at speed, and behind a leader braking to a stop) and two hard
+    stops. The SQP and IPOPT solve the same problem: the objective within 1e-6 (relative,
+    floor 1e-6), every variable within 1e-4; regen is used, and the friction brake beyond its
+    limit."""
+    pytest.importorskip("casadi")
+    from ecotraj.nlp import reference_planner
+
+    ipopt = reference_planner()
+    runs = [
+        ecotraj.simulate(vehicle, "HWFET", "steep", "sqp", preset="ev", start=100.0, end=130.0,
+                         record_problems_every=50),
+        ecotraj.simulate(vehicle, _leader(22.0, EV_STOP), "steep", "sqp", preset="ev", start=0.0, end=18.0,
+                         d_init=45.0, record_problems_every=15),
+    ]
+    veh = ecotraj.Vehicle.preset(vehicle)
+    stops = [ecotraj.horizon_problem(100.0, v0, leader=leader, vehicle=veh, planner="sqp", preset="ev")
+             for v0, leader in EV_HARD_STOPS]
+    problems = [p for run in runs for p in run.problems]
+    assert len(problems) >= 12 and all(np.ptp(p["grade"]) > 0 for p in problems)
+    problems += stops
+    regen = friction = 0
+    worst = 0.0
+    for k, p in enumerate(problems):
+        assert p["electric"] is not None
+        live = ipopt.plan(p)
+        r = _core.solve_horizon("sqp", p)
+        what = f"{vehicle} problem {k} (v0 {p['v0']:.2f}): sqp {r['status']}, ipopt {live['status']}"
+        assert r["status"] == live["status"] != "failed", what
+        gap = abs(r["objective"] - live["objective"]) / max(1.0, abs(live["objective"]))
+        worst = max(worst, gap)
+        assert gap <= OBJ_RTOL, (what, r["objective"], live["objective"])
+        for key in VARIABLES:
+            assert np.max(np.abs(np.asarray(r[key]) - live[key])) <= VAR_ATOL, (what, key)
+        regen += np.min(live["u"]) < -0.1
+        friction += np.max(live["b"]) > 1e-3
+    print(f"\n{vehicle}: {len(problems)} problems, worst objective difference {worst:.2e} (relative)")
+    assert regen >= 3 and friction >= 2, (regen, friction)
+
+
+@pytest.fixture(scope="module")
+def ev_closed_loops():
+    pytest.importorskip("casadi")
+    window = dict(vehicle="bev-sedan", cycle="HWFET", road="steep", start=100.0, end=160.0, preset="ev")
+    return {pl: ecotraj.simulate(planner=pl, **window) for pl in ("sqp", "nlp")}
+
+
+def test_ev_closed_loop_energy_agrees(ev_closed_loops):
+    sqp, nlp = (ev_closed_loops[k].summary["ego"] for k in ("sqp", "nlp"))
+    rel = abs(nlp["kwh"] - sqp["kwh"]) / sqp["kwh"]
+    print(f"\n60 s of HWFET steep, bev-sedan (ev): sqp {sqp['kwh']:.6f} kWh, nlp {nlp['kwh']:.6f} kWh "
+          f"({100 * rel:.2e} %), regen {sqp['regen_kwh']:.6f} / {nlp['regen_kwh']:.6f} kWh")
+    assert sqp["planner_failures"] == 0 and nlp["planner_failures"] == 0
+    assert sqp["regen_kwh"] > 0
+    assert rel <= 0.003
+    assert abs(nlp["distance_m"] - sqp["distance_m"]) <= 0.01 * sqp["distance_m"]
