@@ -285,6 +285,8 @@ class Comparison:
     baseline_l_per_100km: float
     mean_speed_m_s: float
     baseline_mean_speed_m_s: float
+    #: A battery-electric vehicle's: the L/100km fields hold kWh/100km, the saving is in it.
+    electric: bool = False
 
 
 def table2(specs: Sequence[RunSpec], records: Iterable[Mapping[str, Any]], baseline: str = "qp") -> list[Comparison]:
@@ -307,6 +309,7 @@ def table2(specs: Sequence[RunSpec], records: Iterable[Mapping[str, Any]], basel
         for p in sorted(groups[g] - {baseline}, key=lambda p: (_PLANNER_ORDER.get(p, 9), p)):
             common = [sc for (gg, pp, sc) in ok if gg == g and pp == p and (g, baseline, sc) in ok]
             sums = {}
+            electric = False
             for who in (p, baseline):
                 t = d = f = sms = steps = 0.0
                 for sc in common:
@@ -315,7 +318,8 @@ def table2(specs: Sequence[RunSpec], records: Iterable[Mapping[str, Any]], basel
                     d += ego["distance_m"]
                     # A battery-electric vehicle's energy is its kWh: its L/100km columns then
                     # hold kWh/100km, and the saving is in kWh/100km.
-                    f += ego["fuel_ml"] if ego.get("kwh") is None else ego["kwh"] * 1e3
+                    electric = ego.get("kwh") is not None
+                    f += ego["kwh"] * 1e3 if electric else ego["fuel_ml"]
                     m = (ego.get("solve_ms") or {}).get("mean")
                     if _finite(m):
                         n = ego["travel_time_s"] / sc[5]
@@ -336,6 +340,7 @@ def table2(specs: Sequence[RunSpec], records: Iterable[Mapping[str, Any]], basel
                 fuel_saving_pct=(l0 - l1) / l0 * 100 if l0 == l0 and l0 else nan,
                 solve_time_multiple=s1 / s0 if s0 == s0 and s0 else nan,
                 l_per_100km=l1, baseline_l_per_100km=l0, mean_speed_m_s=v1, baseline_mean_speed_m_s=v0,
+                electric=electric,
             ))
     return out
 
@@ -388,6 +393,31 @@ TABLE2_COLUMNS = (
     ("l_per_100km", "L/100km", 4),
     ("baseline_l_per_100km", "vs L/100km", 4),
 )
+
+#: Table II's columns for battery-electric vehicles: the saving and the figures in kWh/100km.
+TABLE2_EV_COLUMNS = tuple(
+    {"fuel_saving_pct": ("fuel_saving_pct", "energy saving (%, kWh/100km)", 2),
+     "l_per_100km": ("l_per_100km", "kWh/100km", 4),
+     "baseline_l_per_100km": ("baseline_l_per_100km", "vs kWh/100km", 4)}.get(k[0], k)
+    for k in TABLE2_COLUMNS
+)
+
+#: Table II's columns for a grid of combustion and battery-electric vehicles.
+TABLE2_MIXED_COLUMNS = tuple(
+    {"fuel_saving_pct": ("fuel_saving_pct", "energy saving (%)", 2),
+     "l_per_100km": ("l_per_100km", "L or kWh /100km", 4),
+     "baseline_l_per_100km": ("baseline_l_per_100km", "vs L or kWh /100km", 4)}.get(k[0], k)
+    for k in TABLE2_COLUMNS
+)
+
+
+def table2_columns(rows: Sequence[Comparison]) -> tuple:
+    """Table II's columns for ``rows``: in kWh when every row is battery-electric, in L when
+    none is, both named when the grid has both."""
+    kinds = {r.electric for r in rows if r.runs}
+    if kinds == {True}:
+        return TABLE2_EV_COLUMNS
+    return TABLE2_MIXED_COLUMNS if kinds == {True, False} else TABLE2_COLUMNS
 
 
 def _value(row: Any, attr: str) -> Any:
@@ -584,11 +614,11 @@ def write_reports(specs: Sequence[RunSpec], out: str, fig3: Sequence[RunSpec] = 
         f", {missing} not run yet" if missing else "")
     cols1 = table1_columns(rows)
     t1 = markdown(rows, cols1, title=f"Table I: sums over cycles and roads per agent ({note})")
-    t2 = markdown(comps, TABLE2_COLUMNS, title="Table II: SQP and NLP vs QP (same vehicle, horizon, slope prediction; common completed runs)")
+    t2 = markdown(comps, table2_columns(comps), title="Table II: SQP and NLP vs QP (same vehicle, horizon, slope prediction; common completed runs)")
     atomic_write_text(os.path.join(out, "table1.md"), t1)
     atomic_write_text(os.path.join(out, "table1.csv"), _csv(rows, cols1))
     atomic_write_text(os.path.join(out, "table2.md"), t2)
-    atomic_write_text(os.path.join(out, "table2.csv"), _csv(comps, TABLE2_COLUMNS))
+    atomic_write_text(os.path.join(out, "table2.csv"), _csv(comps, table2_columns(comps)))
     files = ["runs.jsonl", "runs.csv", "table1.md", "table1.csv", "table2.md", "table2.csv"]
     if _paper_windows(specs) and any(r.agent in PAPER_TABLE1 and r.runs_ok for r in rows):
         atomic_write_text(os.path.join(out, "table1_vs_paper.md"),

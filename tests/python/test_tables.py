@@ -89,4 +89,8 @@ def test_ev_rows_sum_kwh_and_compare_kwh_per_100km():
     md = tables.markdown(list(rows.values()), tables.table1_columns(list(rows.values())))
     assert "kWh/100km" in md and "L/100km" not in md
     (c,) = tables.table2(grid, recs)
+    assert c.electric
     assert c.fuel_saving_pct == pytest.approx((0.28 / 1500 - 0.26 / 1490) / (0.28 / 1500) * 100)
+    assert c.l_per_100km == pytest.approx(0.26e5 / 1490) and c.baseline_l_per_100km == pytest.approx(0.28e5 / 1500)
+    md2 = tables.markdown([c], tables.table2_columns([c]))
+    assert "vs kWh/100km" in md2 and "L/100km" not in md2 and "fuel" not in md2
