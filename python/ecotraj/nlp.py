@@ -23,6 +23,7 @@ end state S_N = S_{N-1} + V_{N-1} dt + A_{N-1} dt^2/2, V_N = V_{N-1} + A_{N-1} d
 ``terminal_cost`` module; the problem dict's ``terminal_cost``, None: none):
 
     energy-credit:  T = -scale w3 / dt * c1 * (V_N^2 / 2 + k3 sin(G_{N-1}) (S_N - s0))
+                    (for an EV c1 is M / 1000, the wheel work's value in kJ)
     end-speed:      T = weight (V_N - VL_{N-1})^2
 
 One two-sided row per stage
@@ -254,16 +255,23 @@ def _terminal_weights(p: Mapping[str, Any]) -> tuple[float, float]:
 def _terminal_cost(P: Mapping[str, Any], s_rel: Any, v_end: Any, vl_last: Any, sin_grade_last: Any) -> Any:
     """T(S_N, V_N) (module docs) from the scalars of ``_P_SCALARS``; ``s_rel`` = S_N - s0.
     Floats or CasADi expressions alike."""
-    k = P["credit_scale"] * P["w3"] / P["dt"] * P["c1"]
+    k = P["credit_scale"] * P["w3"] / P["dt"] * _traction_work_value(P)
     return (-k * (0.5 * v_end * v_end + P["k3"] * sin_grade_last * s_rel)
             + P["end_speed_weight"] * (v_end - vl_last) ** 2)
+
+
+def _traction_work_value(P: Mapping[str, Any]) -> Any:
+    """What a unit of specific wheel work (J/kg) is worth in the energy term (eco-core's
+    ``VehicleModel::traction_work_value``): c1 (ml per J/kg), or an EV's mass / 1000 (kJ per
+    J/kg). One of the two is 0: an EV has no fuel polynomial, a combustion vehicle no ev_mass."""
+    return P["c1"] + 1e-3 * P["ev_mass"]
 
 
 def _terminal_scalars(p: Mapping[str, Any]) -> dict:
     """The scalars ``_terminal_cost`` reads, from a validated problem dict."""
     credit, weight = _terminal_weights(p)
     return {"credit_scale": credit, "end_speed_weight": weight, "w3": p["w3"], "dt": p["dt"],
-            "c1": p["fuel_c"][1], "k3": p["k3"]}
+            "c1": p["fuel_c"][1], "ev_mass": p["ev"]["ev_mass"] if p["ev"] else 0.0, "k3": p["k3"]}
 
 
 def _end_state(p: Mapping[str, Any], s: np.ndarray, v: np.ndarray, a: np.ndarray) -> tuple[float, float]:
@@ -529,7 +537,7 @@ def evaluate_trajectory(
         # dT/dS_N = -k k3 sin G and dT/dV_N = -k V_N + 2 weight (V_N - VL) (module docs).
         sc = _terminal_scalars(p)
         _, v_end = _end_state(p, s, v, a)
-        k = sc["credit_scale"] * w3 / dt * sc["c1"]
+        k = sc["credit_scale"] * w3 / dt * _traction_work_value(sc)
         d_s = -k * p["k3"] * math.sin(gk[-1])
         d_v = -k * v_end + 2 * sc["end_speed_weight"] * (v_end - vl[-1])
         last = n - 1

@@ -293,7 +293,8 @@ EV_HARD_STOPS = [(20.0, (150.0, 20.0, -5.0)), (4.0, (110.0, 4.0, -1.0))]
 def test_sqp_matches_ipopt_on_ev_problems(vehicle):
     """Horizon problems with the `ev` preset, recorded along two closed loops on the steep road
     (grade on every stage: HWFET at speed, and behind a leader braking to a stop) and two hard
-    stops. The SQP and IPOPT solve the same problem: the objective within 1e-6 (relative,
+    stops, a third of them again with the energy credit. The SQP and IPOPT solve the same
+    problem: the objective within 1e-6 (relative,
     floor 1e-6), every variable within 1e-4; regen is used, and the friction brake beyond its
     limit."""
     pytest.importorskip("casadi")
@@ -312,6 +313,9 @@ def test_sqp_matches_ipopt_on_ev_problems(vehicle):
     problems = [p for run in runs for p in run.problems]
     assert len(problems) >= 12 and all(np.ptp(p["grade"]) > 0 for p in problems)
     problems += stops
+    # The energy credit at an EV's wheel-work value (M / 1000 kJ per J/kg), on every third.
+    credit = {"kind": "energy-credit", "scale": 1.0}
+    problems += [dict(p, terminal_cost=credit) for p in problems[::3]]
     regen = friction = 0
     worst = 0.0
     for k, p in enumerate(problems):

@@ -185,6 +185,17 @@ impl VehicleModel {
         }
     }
 
+    /// What a unit of specific wheel work (J/kg) is worth in the energy term at the margin:
+    /// the fuel polynomial's traction coefficient c1 (ml per J/kg), or for a battery-electric
+    /// vehicle the wheel work itself, M / 1000 (kJ per J/kg).
+    #[inline]
+    pub fn traction_work_value(&self) -> f64 {
+        match &self.electric {
+            Some(ev) => ev.mass * 1e-3,
+            None => self.fuel.c[1],
+        }
+    }
+
     /// The grade part k2 cos(theta) + k3 sin(theta) of the resistance (m/s^2).
     #[inline]
     pub fn grade_resistance(&self, theta: f64) -> f64 {

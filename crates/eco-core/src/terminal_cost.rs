@@ -9,7 +9,8 @@
 //! expressions in CasADi.
 //!
 //! Units: the objective sums fuel *rates* over the stages (w3 F_i, ml/s), so an amount of
-//! fuel E (ml) is worth w3 E / dt in it.
+//! fuel E (ml) is worth w3 E / dt in it (and a battery-electric vehicle's energy E (kJ),
+//! whose rate is the battery power in kW, the same).
 
 use std::str::FromStr;
 
@@ -30,9 +31,12 @@ pub enum TerminalCost {
     ///   T = -scale w3 / dt * c1 * (v_N^2 / 2 + k3 sin(G_{N-1}) (s_N - s0)),
     ///
     /// with c1 the fuel model's traction coefficient (ml per J/kg: F's fuel per unit traction
-    /// work u v at any speed) and k3 = g. A plan that ends slow (or low) has to buy that energy
-    /// back after the horizon; at scale 1 the credit repays it at c1, at 0 it is off. It
-    /// scales with w3, so it is nothing to an energy-blind objective (w3 = 0).
+    /// work u v at any speed; for a battery-electric vehicle M / 1000, kJ per J/kg: the wheel
+    /// work, [`crate::problem::VehicleModel::traction_work_value`]) and k3 = g. A plan that
+    /// ends slow (or low) has to buy that energy back after the horizon (an EV that regenerates
+    /// it within the horizon is credited for it there); at scale 1 the credit repays it at
+    /// c1, at 0 it is off. It scales with w3, so it is nothing to an energy-blind objective
+    /// (w3 = 0).
     EnergyCredit {
         /// Share of the energy's fuel value credited, >= 0 (1: all of it).
         scale: f64,
@@ -87,7 +91,7 @@ impl TerminalCost {
         let last = p.stages() - 1;
         match *self {
             TerminalCost::EnergyCredit { scale } => {
-                let k = scale * p.weights.w3 / p.dt * p.vehicle.fuel.c[1];
+                let k = scale * p.weights.w3 / p.dt * p.vehicle.traction_work_value();
                 let climb = p.vehicle.k3 * p.grade[last].sin();
                 TerminalValue {
                     value: -k * (0.5 * v_end * v_end + climb * (s_end - p.s0)),
@@ -222,6 +226,19 @@ mod tests {
         let mut blind = p.clone();
         blind.weights.w3 = 0.0;
         assert_eq!(TerminalCost::EnergyCredit { scale: 1.0 }.evaluate(&blind, s_end, v_end).value, 0.0);
+    }
+
+    #[test]
+    fn an_evs_energy_credit_is_the_wheel_work_in_kj() {
+        // bev-sedan, 1626 kg; w3 = 0.3 per kW, dt = 0.1: 1 kJ is worth 3 in the objective.
+        let grade = 0.02_f64;
+        let mut p = problem(grade, 20.0);
+        p.vehicle = VehicleModel::from(&Vehicle::bev_sedan());
+        p.weights.w3 = 0.3;
+        let (s_end, v_end) = (p.s0 + 100.0, 20.0);
+        let work_kj = 1626.0 * (0.5 * 20.0 * 20.0 + 9.81 * grade.sin() * 100.0) / 1e3;
+        let t = TerminalCost::EnergyCredit { scale: 1.0 }.evaluate(&p, s_end, v_end);
+        assert!((t.value - (-3.0 * work_kj)).abs() < 1e-9 * work_kj, "{} vs {}", t.value, -3.0 * work_kj);
     }
 
     #[test]

@@ -1065,7 +1065,8 @@ mod tests {
 
     #[test]
     fn the_ev_model_derivatives_match_finite_differences() {
-        // Battery-electric vehicles (battery power with its curvature in U, the regen rows):
+        // Battery-electric vehicles (battery power with its curvature in U, the regen rows),
+        // without and with the energy credit (an EV's wheel-work value):
         // the bev-sedan on HWFET steep (grade on every stage) and the bev-van behind a leader
         // braking at 4 m/s^2 from 25 m/s to a stop on the steep road, so that the plans
         // regenerate at the power limit at speed and at the torque limit's fade near standstill.
@@ -1088,9 +1089,11 @@ mod tests {
             let mut planner = SqpPlanner::new(SqpSettings::default()).unwrap();
             let run = simulate(&vehicle, &Road::steep(), cycle, &cfg, &mut planner).unwrap();
             assert!(run.problems.len() >= 5);
-            for p in &run.problems {
+            let costs = [None, Some(TerminalCost::EnergyCredit { scale: 1.0 })];
+            for (p, cost) in run.problems.iter().flat_map(|p| costs.iter().map(move |c| (p, c))) {
+                let p = &HorizonProblem { terminal_cost: *cost, ..p.clone() };
                 for soft in [false, true] {
-                    let what = format!("{} soft {soft} at s0 {:.1} v0 {:.2}", vehicle.name, p.s0, p.v0);
+                    let what = format!("{} soft {soft} at s0 {:.1} v0 {:.2}, {cost:?}", vehicle.name, p.s0, p.v0);
                     let w = check_model_derivatives(p, soft, false, &mut seed, &what);
                     let lay = w.model.lay;
                     let sr = lay.stage_rows();
@@ -1105,7 +1108,7 @@ mod tests {
                 }
             }
         }
-        assert!(checked >= 20, "{checked} states checked");
+        assert!(checked >= 40, "{checked} states checked");
         let seen =
             format!("regen {regen}, torque row active {torque_active}, power row {power_active}, fade {in_fade}");
         assert!(regen > 0 && torque_active > 0 && power_active > 0 && in_fade > 0, "{seen}");
