@@ -43,7 +43,7 @@ pub use forecast::Forecast;
 pub use fuel::FuelModel;
 pub use handle::PlannerHandle;
 pub use interrupt::Interrupt;
-pub use metrics::{LeaderMetrics, RunMetrics, SolveStats};
+pub use metrics::{ElectricMetrics, LeaderMetrics, RunMetrics, SolveStats};
 pub use optimum::{
     optimum, optimum_from, optimum_from_interruptible, optimum_interruptible, OptimumObjective, OptimumResult,
     OptimumSettings, OptimumStatus, WindowProblem,

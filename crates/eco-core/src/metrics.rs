@@ -122,12 +122,21 @@ pub struct RunMetrics {
     pub qp_solves_mean: f64,
     /// Largest KKT residual of a usable plan (NaN if the planner reports none).
     pub kkt_residual_max: f64,
-    /// Battery energy used (kWh), net of what regen returned; None (null) for a combustion
-    /// vehicle, whose `fuel_ml`, `fuel_rate_ml_s` and `l_per_100km` are in turn NaN (null)
-    /// for a battery-electric one.
+    /// A battery-electric vehicle's energy figures (the keys `kwh`, ..., null for a
+    /// combustion vehicle, whose `fuel_ml`, `fuel_rate_ml_s` and `l_per_100km` are in turn
+    /// NaN (null) for a battery-electric one); `improvement_pct` compares kWh/100km for an EV.
+    #[serde(flatten)]
+    pub electric: ElectricMetrics,
+}
+
+/// A run's battery-electric energy figures as its metrics carry them (ego's and leader's
+/// alike): each None (null) for a combustion vehicle.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct ElectricMetrics {
+    /// Battery energy used (kWh), net of what regen returned.
     #[serde(default)]
     pub kwh: Option<f64>,
-    /// Battery energy per distance (kWh/100km); `improvement_pct` compares it for an EV.
+    /// Battery energy per distance (kWh/100km).
     #[serde(default)]
     pub kwh_per_100km: Option<f64>,
     /// Energy regen returned (kWh): the electric power the motor gave back (battery power net
@@ -140,6 +149,18 @@ pub struct RunMetrics {
     /// State of charge at the end of the run (0..1).
     #[serde(default)]
     pub soc_end: Option<f64>,
+}
+
+impl From<ElectricFigures> for ElectricMetrics {
+    fn from(e: ElectricFigures) -> Self {
+        ElectricMetrics {
+            kwh: Some(e.kwh),
+            kwh_per_100km: Some(e.kwh_per_100km),
+            regen_kwh: Some(e.regen_kwh),
+            friction_brake_kwh: Some(e.friction_brake_kwh),
+            soc_end: Some(e.soc_end),
+        }
+    }
 }
 
 /// A battery-electric vehicle's energy figures over a run (the `kwh`, ... keys).
@@ -191,13 +212,9 @@ impl RunMetrics {
         self.fuel_ml = f64::NAN;
         self.fuel_rate_ml_s = f64::NAN;
         self.l_per_100km = f64::NAN;
-        let lead = leader.kwh_per_100km.unwrap_or(f64::NAN);
+        let lead = leader.electric.kwh_per_100km.unwrap_or(f64::NAN);
         self.improvement_pct = 100.0 * (lead - e.kwh_per_100km) / lead;
-        self.kwh = Some(e.kwh);
-        self.kwh_per_100km = Some(e.kwh_per_100km);
-        self.regen_kwh = Some(e.regen_kwh);
-        self.friction_brake_kwh = Some(e.friction_brake_kwh);
-        self.soc_end = Some(e.soc_end);
+        self.electric = e.into();
     }
 }
 
@@ -282,11 +299,7 @@ impl RunMetrics {
             iterations_mean: t.iterations.iter().map(|&i| i as f64).sum::<f64>() / steps.max(1) as f64,
             qp_solves_mean: t.qp_solves.iter().map(|&i| i as f64).sum::<f64>() / steps.max(1) as f64,
             kkt_residual_max: kkt,
-            kwh: None,
-            kwh_per_100km: None,
-            regen_kwh: None,
-            friction_brake_kwh: None,
-            soc_end: None,
+            electric: ElectricMetrics::default(),
         }
     }
 }
@@ -307,20 +320,8 @@ pub struct LeaderMetrics {
     /// Mean speed (m/s): distance over steps · dt.
     pub mean_speed_m_s: f64,
     /// As the ego's (null for a combustion vehicle, whose fuel figures are then the ones).
-    #[serde(default)]
-    pub kwh: Option<f64>,
-    /// As the ego's.
-    #[serde(default)]
-    pub kwh_per_100km: Option<f64>,
-    /// As the ego's.
-    #[serde(default)]
-    pub regen_kwh: Option<f64>,
-    /// As the ego's.
-    #[serde(default)]
-    pub friction_brake_kwh: Option<f64>,
-    /// As the ego's.
-    #[serde(default)]
-    pub soc_end: Option<f64>,
+    #[serde(flatten)]
+    pub electric: ElectricMetrics,
 }
 
 impl LeaderMetrics {
@@ -345,11 +346,7 @@ impl LeaderMetrics {
             fuel_rate_ml_s: fuel / (steps as f64 * dt),
             l_per_100km: 100.0 * fuel / distance,
             mean_speed_m_s: distance / (steps as f64 * dt),
-            kwh: None,
-            kwh_per_100km: None,
-            regen_kwh: None,
-            friction_brake_kwh: None,
-            soc_end: None,
+            electric: ElectricMetrics::default(),
         };
         if let Some(ev) = vehicle.ev_model() {
             let (mut v, mut u, mut b) =
@@ -364,11 +361,7 @@ impl LeaderMetrics {
             m.fuel_ml = f64::NAN;
             m.fuel_rate_ml_s = f64::NAN;
             m.l_per_100km = f64::NAN;
-            m.kwh = Some(e.kwh);
-            m.kwh_per_100km = Some(e.kwh_per_100km);
-            m.regen_kwh = Some(e.regen_kwh);
-            m.friction_brake_kwh = Some(e.friction_brake_kwh);
-            m.soc_end = Some(e.soc_end);
+            m.electric = e.into();
         }
         m
     }
@@ -382,20 +375,21 @@ pub(crate) fn check_finite(ego: &RunMetrics, leader: &LeaderMetrics, window: (f6
     let leader_moves = leader.distance_m > 0.0;
     let ego_moves = ego.distance_m > 0.0;
     // A battery-electric vehicle's fuel figures are NaN (null) by design; its kWh are checked.
-    let ice = ego.kwh.is_none();
+    let (ego_ev, leader_ev) = (&ego.electric, &leader.electric);
+    let ice = ego_ev.kwh.is_none();
     let figures = [
         ("leader distance_m", leader.distance_m, true),
         ("leader fuel_ml", leader.fuel_ml, ice),
         ("leader l_per_100km", leader.l_per_100km, ice && leader_moves),
-        ("leader kwh", leader.kwh.unwrap_or(0.0), true),
-        ("leader kwh_per_100km", leader.kwh_per_100km.unwrap_or(0.0), !ice && leader_moves),
+        ("leader kwh", leader_ev.kwh.unwrap_or(0.0), true),
+        ("leader kwh_per_100km", leader_ev.kwh_per_100km.unwrap_or(0.0), !ice && leader_moves),
         ("leader mean_speed_m_s", leader.mean_speed_m_s, true),
         ("travel_time_s", ego.travel_time_s, true),
         ("distance_m", ego.distance_m, true),
         ("fuel_ml", ego.fuel_ml, ice),
         ("l_per_100km", ego.l_per_100km, ice && ego_moves),
-        ("kwh", ego.kwh.unwrap_or(0.0), true),
-        ("kwh_per_100km", ego.kwh_per_100km.unwrap_or(0.0), !ice && ego_moves),
+        ("kwh", ego_ev.kwh.unwrap_or(0.0), true),
+        ("kwh_per_100km", ego_ev.kwh_per_100km.unwrap_or(0.0), !ice && ego_moves),
         ("mean_speed_m_s", ego.mean_speed_m_s, true),
         ("improvement_pct", ego.improvement_pct, leader_moves && ego_moves),
         ("min_gap_m", ego.min_gap_m, true),
@@ -417,6 +411,29 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_electric_figures_are_flat_keys_null_for_a_combustion_vehicle() {
+        let mut leader = LeaderMetrics {
+            travel_time_s: 9.9,
+            distance_m: 100.0,
+            fuel_ml: 10.0,
+            fuel_rate_ml_s: 1.0,
+            l_per_100km: 10.0,
+            mean_speed_m_s: 10.0,
+            electric: ElectricMetrics::default(),
+        };
+        let json = serde_json::to_value(&leader).unwrap();
+        for k in ["kwh", "kwh_per_100km", "regen_kwh", "friction_brake_kwh", "soc_end"] {
+            assert!(json[k].is_null() && json.get(k).is_some(), "{k}: {json}");
+        }
+        leader.electric =
+            ElectricFigures { kwh: 0.5, kwh_per_100km: 20.0, regen_kwh: 0.1, friction_brake_kwh: 0.01, soc_end: 0.8 }
+                .into();
+        let json = serde_json::to_value(&leader).unwrap();
+        assert_eq!(json["kwh_per_100km"], 20.0);
+        assert_eq!(serde_json::from_value::<LeaderMetrics>(json).unwrap(), leader);
+    }
+
+    #[test]
     fn non_finite_figures_are_an_error_unless_the_leader_stands_still() {
         let leader = LeaderMetrics {
             travel_time_s: 9.9,
@@ -425,11 +442,7 @@ mod tests {
             fuel_rate_ml_s: 1.0,
             l_per_100km: 10.0,
             mean_speed_m_s: 10.0,
-            kwh: None,
-            kwh_per_100km: None,
-            regen_kwh: None,
-            friction_brake_kwh: None,
-            soc_end: None,
+            electric: ElectricMetrics::default(),
         };
         let t = Trajectory {
             time: vec![0.0, 0.1],
