@@ -34,6 +34,27 @@ TERMINAL_COST_HELP = ("cost of the plan's end state beyond the horizon: none (de
                       "end-speed:WEIGHT (quadratic around the forecast's end speed)")
 
 
+def add_json_flag(g: argparse._ActionsContainer, what: str = "") -> None:
+    """``--json``, the same flag in every subcommand that prints a result: one JSON object on
+    stdout (``what`` names it, if the object is one part of the result)."""
+    g.add_argument("--json", action="store_true", help=f"print exactly one JSON object{what} on stdout")
+
+
+def add_forecast_arguments(g: argparse._ActionsContainer, terminal_cost_scope: str = "") -> None:
+    """``--forecast`` and ``--terminal-cost``, with ``terminal_cost_scope``
+    appended to the latter's help where it applies to part of the output only."""
+    g.add_argument("--forecast", metavar="NAME", help=FORECAST_HELP)
+    g.add_argument("--terminal-cost", dest="terminal_cost", metavar="NAME", help=TERMINAL_COST_HELP + terminal_cost_scope)
+
+
+def add_planner_arguments(g: argparse._ActionsContainer) -> None:
+    """The flags of the subcommands that drive one planner on scenarios of their own (safety,
+    sumo): vehicle, horizon and settings preset."""
+    g.add_argument("--vehicle", default="truck", metavar="{sedan,truck}|PATH.json", help="vehicle (default: truck)")
+    g.add_argument("--horizon", type=float, default=5.0, metavar="S", help="planning horizon (s) (default: 5)")
+    g.add_argument("--preset", metavar="NAME", help="settings preset (default: the planner's)")
+
+
 def add_window_arguments(p: argparse.ArgumentParser) -> argparse._ArgumentGroup:
     """The scenario flags of the subcommands that study one window (gap, optimum): vehicle,
     cycle, road, window and step; returns the group, for the subcommand's own."""
@@ -90,8 +111,7 @@ def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
     s.add_argument("--w3", type=float, help="fuel weight (ignored by qp)")
     s.add_argument("--d-min", dest="d_min", type=float, metavar="M", help="lower side of the gap band (m)")
     s.add_argument("--d-max", dest="d_max", type=float, metavar="M", help="upper side of the gap band (m)")
-    s.add_argument("--forecast", metavar="NAME", help=FORECAST_HELP)
-    s.add_argument("--terminal-cost", dest="terminal_cost", metavar="NAME", help=TERMINAL_COST_HELP)
+    add_forecast_arguments(s)
 
 
 def scenario_kwargs(args: argparse.Namespace) -> dict[str, Any]:

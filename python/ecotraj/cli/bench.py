@@ -6,6 +6,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ecotraj.cli._common import add_json_flag
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Adds ``ecotraj bench`` (solve latency of the planners on recorded horizon problems) and its
@@ -34,7 +36,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help=f"comma-separated planners (default: {DEFAULT_PLANNERS})")
     p.add_argument("--horizons", default="5,10", metavar="LIST", help="horizons in seconds (default: 5,10: N = 50, 100)")
     p.add_argument("--steps", type=int, default=300, metavar="K", help="problems recorded at each horizon (default: 300)")
-    p.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
+    add_json_flag(p)
     p.add_argument("--progress", action="store_true", help="report each planner as it starts on stderr")
     p.set_defaults(func=run)
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ecotraj.cli._common import add_scenario_arguments, prepare_outputs, scenario_kwargs
+from ecotraj.cli._common import add_json_flag, add_scenario_arguments, prepare_outputs, scenario_kwargs
 
 #: A run shorter than this (s) shows no progress bar.
 PROGRESS_DELAY_S = 3.0
@@ -28,7 +28,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--planners", default="qp,sqp,nlp", metavar="LIST",
                    help="comma-separated planners: qp, sqp, nlp, ... (default: qp,sqp,nlp)")
     out = p.add_argument_group("output")
-    out.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
+    add_json_flag(out)
     out.add_argument("--plot", metavar="FIG.png", help="draw every planner's run as the paper's Fig. 3 to a PNG file")
     bar = out.add_mutually_exclusive_group()
     bar.add_argument("--progress", dest="progress", action="store_true", default=None,

@@ -15,6 +15,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ecotraj.cli._common import add_json_flag
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Adds ``ecotraj fit`` (the fuel polynomial fitted to an engine map) and its options to the
@@ -51,7 +53,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     f.add_argument("--slip-clutch", dest="low_speed", action="store_const", const="slip-clutch", default="drop",
                    help="below the lowest gear's idle speed, let the clutch slip instead of dropping the samples")
     out = p.add_argument_group("output")
-    out.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
+    add_json_flag(out)
     out.add_argument("--out", metavar="MODEL.json",
                      help="write the fitted model (o, c, idle_rate and how it was fitted) for simulate --fuel-model")
     out.add_argument("--plot", metavar="FIG.png", help="draw the fitted surface and the chosen gears (the paper's Fig. 2)")

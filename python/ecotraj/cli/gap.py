@@ -7,7 +7,7 @@ import argparse
 import json
 import sys
 
-from ecotraj.cli._common import FORECAST_HELP, TERMINAL_COST_HELP, add_window_arguments, fail
+from ecotraj.cli._common import add_forecast_arguments, add_json_flag, add_window_arguments, fail
 
 
 def _horizons(text: str) -> list[float]:
@@ -34,13 +34,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     a.add_argument("--planner", default="sqp", metavar="NAME", help="planner (default: sqp)")
     a.add_argument("--preset", metavar="NAME", help="settings preset (default: the planner's)")
     a.add_argument("--horizon", type=float, default=5.0, metavar="S", help="horizon of the 'as run' row (default: 5)")
-    a.add_argument("--forecast", metavar="NAME", help=FORECAST_HELP)
-    a.add_argument("--terminal-cost", dest="terminal_cost", metavar="NAME",
-                   help=TERMINAL_COST_HELP + "; in the preview rows and the 'as run' row")
+    add_forecast_arguments(a, "; in the preview rows and the 'as run' row")
     a.add_argument("--preview-horizons", type=_horizons, default=[5.0, 10.0, 20.0, 50.0], metavar="H,..",
                    help="horizons of the perfect-preview rows (s) (default: 5,10,20,50)")
     out = p.add_argument_group("output")
-    out.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
+    add_json_flag(out)
     p.set_defaults(func=run)
 
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ecotraj.cli._common import add_window_arguments, fail, prepare_outputs
+from ecotraj.cli._common import add_json_flag, add_window_arguments, fail, prepare_outputs
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -29,7 +29,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--regularisation", type=float, default=1e-2, metavar="W",
                    help="weight of sum(A^2 + B^2) added to the fuel objective (default: 1e-2; see README)")
     out = p.add_argument_group("output")
-    out.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
+    add_json_flag(out)
     out.add_argument("--plot", metavar="FIG.png", help="overlay the optimum on the leader and the planners' runs")
     out.add_argument("--planners", default="qp,sqp", metavar="LIST",
                      help="planners whose closed loops the plot shows (default: qp,sqp)")

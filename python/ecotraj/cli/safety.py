@@ -6,7 +6,7 @@ import argparse
 import json
 import sys
 
-from ecotraj.cli._common import FORECAST_HELP, TERMINAL_COST_HELP
+from ecotraj.cli._common import add_forecast_arguments, add_json_flag, add_planner_arguments
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -19,14 +19,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         "alternation of modes where it does not. Exits 1 if any scenario fails.",
     )
     p.add_argument("--planner", default="sqp", metavar="NAME", help="planner: qp, sqp, nlp (default: sqp)")
-    p.add_argument("--vehicle", default="truck", metavar="{sedan,truck}|PATH.json", help="vehicle (default: truck)")
-    p.add_argument("--horizon", type=float, default=5.0, metavar="S", help="planning horizon (s) (default: 5)")
-    p.add_argument("--preset", metavar="NAME", help="settings preset (default: the planner's own)")
-    p.add_argument("--forecast", metavar="NAME", help=FORECAST_HELP)
-    p.add_argument("--terminal-cost", dest="terminal_cost", metavar="NAME", help=TERMINAL_COST_HELP)
+    add_planner_arguments(p)
+    add_forecast_arguments(p)
     p.add_argument("--scenario", metavar="NAME,..", help="scenarios to run (default: all; see --list)")
     p.add_argument("--list", action="store_true", help="print the scenarios' names and exit")
-    p.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
+    add_json_flag(p)
     p.set_defaults(func=run)
 
 

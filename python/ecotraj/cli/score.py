@@ -7,6 +7,8 @@ import argparse
 import json
 import sys
 
+from ecotraj.cli._common import add_json_flag
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Adds ``ecotraj score`` (a recorded trajectory CSV scored by other energy models) and its options
@@ -26,7 +28,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "(default: flat)")
     p.add_argument("--scorer", default="engine-map", metavar="S,..",
                    help="scorers: polynomial, engine-map, fastsim, fastsim-shipped, sumo-emissions (default: engine-map)")
-    p.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
+    add_json_flag(p)
     p.set_defaults(func=run)
 
 

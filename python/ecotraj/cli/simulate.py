@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ecotraj.cli._common import add_scenario_arguments, prepare_outputs, progress_bar, scenario_kwargs
+from ecotraj.cli._common import add_json_flag, add_scenario_arguments, prepare_outputs, progress_bar, scenario_kwargs
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -24,7 +24,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="also score the run with these energy models (polynomial, engine-map, fastsim, fastsim-shipped, "
                    "sumo-emissions); JSON: a `scores` object keyed by scorer")
     out = p.add_argument_group("output")
-    out.add_argument("--json", action="store_true", help="print exactly one JSON object (the summary) on stdout")
+    add_json_flag(out, " (the summary)")
     out.add_argument("--csv", metavar="TRAJ.csv", help="write the per-step trajectory to a CSV file")
     out.add_argument("--plot", metavar="FIG.png", help="draw the run as the paper's Fig. 3 to a PNG file")
     out.add_argument("--progress", action="store_true", help="show a progress bar on stderr")

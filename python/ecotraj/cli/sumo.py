@@ -6,6 +6,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ecotraj.cli._common import add_json_flag, add_planner_arguments
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -29,11 +31,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     d = p.add_argument_group("driver")
     d.add_argument("--driver", default="sqp", metavar="NAME", help="krauss, idm, qp or sqp (default: sqp)")
     d.add_argument("--compare", metavar="LIST", help="run each of these drivers in the same traffic, e.g. krauss,idm,qp,sqp")
-    d.add_argument("--vehicle", default="truck", metavar="{sedan,truck}|PATH.json", help="the ego's vehicle model (default: truck)")
-    d.add_argument("--horizon", type=float, default=5.0, metavar="S", help="planning horizon (s) (default: 5)")
-    d.add_argument("--preset", metavar="NAME", help="settings preset (default: the planner's)")
+    add_planner_arguments(d)
     o = p.add_argument_group("output")
-    o.add_argument("--json", action="store_true", help="print exactly one JSON object on stdout")
+    add_json_flag(o)
     o.add_argument("--csv", metavar="PATH", help="the ego's trajectory, one row per step (single run)")
     o.add_argument("--plot", metavar="PATH", help="with --compare: speed, gap and elevation of every driver (PNG)")
     p.set_defaults(func=run)
