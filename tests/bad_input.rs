@@ -62,6 +62,19 @@ fn assert_param_error(e: EcoError, param: &str, words: &[&str]) {
     }
 }
 
+/// A bad file: its name, its text, the line the error must name and words it must hold.
+type BadFile = (&'static str, &'static str, Option<usize>, &'static [&'static str]);
+
+/// Writes and reads each of `files` with `read` ([`cycle_file`], [`road_file`]): each must be
+/// a data error naming the file, its line and its words.
+#[track_caller]
+fn assert_bad_files(files: &[BadFile], read: fn(&str, &str) -> (TempFile, EcoError)) {
+    for &(name, text, line, words) in files {
+        let (f, e) = read(name, text);
+        assert_data_error(e, f.path(), line, words);
+    }
+}
+
 fn cycle_file(name: &str, text: &str) -> (TempFile, EcoError) {
     let f = TempFile::new(name, text);
     let e = Cycle::from_csv(f.path()).expect_err("bad cycle accepted");
@@ -71,7 +84,7 @@ fn cycle_file(name: &str, text: &str) -> (TempFile, EcoError) {
 // --- cycle CSV ---------------------------------------------------------------------------
 
 /// Bad cycle files: a name, the text, the line the error must name and words it must hold.
-const BAD_CYCLES: &[(&str, &str, Option<usize>, &[&str])] = &[
+const BAD_CYCLES: &[BadFile] = &[
     ("no_speed.csv", "time_s,velocity\n0,0\n1,5\n", Some(1), &["missing column", "speed_m_s", "speed_mph"]),
     ("no_time.csv", "t,speed_mph\n0,0\n1,5\n", Some(1), &["missing column", "time_s"]),
     ("nan.csv", "time_s,speed_mph\n0,0\n1,NaN\n2,3\n", Some(3), &["speed_mph", "not finite"]),
@@ -85,10 +98,7 @@ const BAD_CYCLES: &[(&str, &str, Option<usize>, &[&str])] = &[
 
 #[test]
 fn bad_cycle_files_are_data_errors_naming_the_file_and_line() {
-    for &(name, text, line, words) in BAD_CYCLES {
-        let (f, e) = cycle_file(name, text);
-        assert_data_error(e, f.path(), line, words);
-    }
+    assert_bad_files(BAD_CYCLES, cycle_file);
 }
 
 #[test]
@@ -189,7 +199,7 @@ fn road_file(name: &str, text: &str) -> (TempFile, EcoError) {
 
 /// Bad road files, as [`BAD_CYCLES`]: a grade of 1.5 rad is no road; an elevation table needs
 /// two points.
-const BAD_ROADS: &[(&str, &str, Option<usize>, &[&str])] = &[
+const BAD_ROADS: &[BadFile] = &[
     (
         "road_no_grade.csv",
         "distance_m,slope_pct\n0,1\n100,2\n",
@@ -207,10 +217,7 @@ const BAD_ROADS: &[(&str, &str, Option<usize>, &[&str])] = &[
 
 #[test]
 fn bad_road_files_are_data_errors_naming_the_file_and_line() {
-    for &(name, text, line, words) in BAD_ROADS {
-        let (f, e) = road_file(name, text);
-        assert_data_error(e, f.path(), line, words);
-    }
+    assert_bad_files(BAD_ROADS, road_file);
 }
 
 #[test]

@@ -188,10 +188,14 @@ fn config(planner: &str, window: Option<(f64, f64)>) -> SimConfig {
     SimConfig { controller: settings::preset(preset).unwrap(), window, ..Default::default() }
 }
 
-fn run_planner(planner: &str, vehicle: &Vehicle, road: &Road, cycle: &Cycle, cfg: &SimConfig) -> SimResult {
+/// A closed-loop run of `planner`, reported and checked for consistency.
+fn run_checked(planner: &str, vehicle: &Vehicle, road: &Road, cycle: &Cycle, cfg: &SimConfig) -> SimResult {
     let mut p = planner::by_name(planner).unwrap();
-    simulate(vehicle, road, cycle, cfg, p.as_mut())
-        .unwrap_or_else(|e| panic!("{planner}: {} on {} {}: {e}", vehicle.name, cycle.name, road.name()))
+    let r = simulate(vehicle, road, cycle, cfg, p.as_mut())
+        .unwrap_or_else(|e| panic!("{planner}: {} on {} {}: {e}", vehicle.name, cycle.name, road.name()));
+    report(&r);
+    check_consistency(&r, vehicle, road);
+    r
 }
 
 fn scenario(name: &str, time: Vec<f64>, speed: Vec<f64>) -> Cycle {
@@ -201,9 +205,7 @@ fn scenario(name: &str, time: Vec<f64>, speed: Vec<f64>) -> Cycle {
 /// A scenario run with the planner's own preset: reported, checked for consistency, with no
 /// failed plan and the band kept; returns the run and its tag.
 fn run_scenario(planner: &str, vehicle: &Vehicle, road: &Road, cyc: &Cycle) -> (SimResult, String) {
-    let r = run_planner(planner, vehicle, road, cyc, &config(planner, None));
-    report(&r);
-    check_consistency(&r, vehicle, road);
+    let r = run_checked(planner, vehicle, road, cyc, &config(planner, None));
     let (m, tag) = (&r.ego, format!("{planner} {} {}", vehicle.name, road.name()));
     assert_eq!(m.planner_failures, 0, "{tag}");
     assert!(m.max_acc_violation_m <= TOL_GAP, "{tag}: violated by {} m", m.max_acc_violation_m);
@@ -250,9 +252,7 @@ fn leader_emergency_braking_at_8_m_s2_from_25_m_s() {
             [(Vehicle::truck(), Road::flat()), (Vehicle::sedan(), Road::flat()), (Vehicle::truck(), Road::steep())]
         {
             let cfg = config(planner, None);
-            let r = run_planner(planner, &vehicle, &road, &cyc, &cfg);
-            report(&r);
-            check_consistency(&r, &vehicle, &road);
+            let r = run_checked(planner, &vehicle, &road, &cyc, &cfg);
             let m = &r.ego;
             let tag = format!("{planner} {} {}", vehicle.name, road.name());
             // 50 m of gap plus the leader's 39 m stopping distance: a stop at the physical brake
@@ -288,9 +288,7 @@ fn leader_emergency_braking_without_emergency_mode_reports_the_violation() {
         let road = Road::flat();
         let mut cfg = config(planner, None);
         cfg.emergency_braking = false;
-        let r = run_planner(planner, &vehicle, &road, &cyc, &cfg);
-        report(&r);
-        check_consistency(&r, &vehicle, &road);
+        let r = run_checked(planner, &vehicle, &road, &cyc, &cfg);
         let m = &r.ego;
         assert_eq!(m.emergency_steps, 0);
         assert!(m.acc_violations_below > 0, "the band cannot be kept, yet no violation was reported");
@@ -384,9 +382,7 @@ fn cut_in_starts_inside_the_lower_side_of_the_band() {
             let cyc = scenario("cut-in", vec![0.0, 30.0], vec![speed, speed]);
             let mut cfg = config(planner, None);
             cfg.d_init = d_init;
-            let r = run_planner(planner, &vehicle, &road, &cyc, &cfg);
-            report(&r);
-            check_consistency(&r, &vehicle, &road);
+            let r = run_checked(planner, &vehicle, &road, &cyc, &cfg);
             let m = &r.ego;
             let t = &r.trajectory;
             let tag = format!("{planner} {} {} {speed} m/s, {d_init} m", vehicle.name, road.name());

@@ -324,26 +324,25 @@ mod tests {
         assert!((r.grade(s) - expected).abs() < 1e-15);
     }
 
-    #[test]
-    fn grade_derivative_matches_central_differences() {
+    /// Asserts that `derivative` is the central difference of `f` (step `h`) within `tol`
+    /// along the rolling and the steep road.
+    fn assert_central_difference(f: fn(&Road, f64) -> f64, derivative: fn(&Road, f64) -> f64, h: f64, tol: f64) {
         for road in [Road::rolling(), Road::steep()] {
             for s in [0.0, 100.0, 777.7, 5000.0] {
-                let h = 1e-3;
-                let fd = (road.grade(s + h) - road.grade(s - h)) / (2.0 * h);
-                assert!((road.grade_derivative(s) - fd).abs() < 1e-9);
+                let fd = (f(&road, s + h) - f(&road, s - h)) / (2.0 * h);
+                assert!((derivative(&road, s) - fd).abs() < tol, "{} at s = {s}", road.name());
             }
         }
     }
 
     #[test]
+    fn grade_derivative_matches_central_differences() {
+        assert_central_difference(Road::grade, Road::grade_derivative, 1e-3, 1e-9);
+    }
+
+    #[test]
     fn grade_second_derivative_matches_central_differences() {
-        for road in [Road::rolling(), Road::steep()] {
-            for s in [0.0, 100.0, 777.7, 5000.0] {
-                let h = 1e-2;
-                let fd = (road.grade_derivative(s + h) - road.grade_derivative(s - h)) / (2.0 * h);
-                assert!((road.grade_second_derivative(s) - fd).abs() < 1e-11);
-            }
-        }
+        assert_central_difference(Road::grade_derivative, Road::grade_second_derivative, 1e-2, 1e-11);
     }
 
     #[test]
