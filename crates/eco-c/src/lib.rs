@@ -85,6 +85,40 @@ pub struct EcoVehicle {
     pub idle_rate: f64,
 }
 
+impl From<&VehicleModel> for EcoVehicle {
+    /// The C form of a planner's vehicle (the C API plans combustion vehicles only: an
+    /// electric drive is not carried).
+    fn from(v: &VehicleModel) -> Self {
+        EcoVehicle {
+            k1: v.k1,
+            k2: v.k2,
+            k3: v.k3,
+            v_max: v.v_max,
+            u_max: v.u_max,
+            b_max: v.b_max,
+            fuel_o: v.fuel.o,
+            fuel_c: v.fuel.c,
+            idle_rate: v.fuel.idle_rate,
+        }
+    }
+}
+
+impl From<&EcoVehicle> for VehicleModel {
+    /// The planner's vehicle of a C one (a combustion vehicle).
+    fn from(v: &EcoVehicle) -> Self {
+        VehicleModel {
+            k1: v.k1,
+            k2: v.k2,
+            k3: v.k3,
+            v_max: v.v_max,
+            u_max: v.u_max,
+            b_max: v.b_max,
+            fuel: FuelModel { o: v.fuel_o, c: v.fuel_c, idle_rate: v.idle_rate },
+            electric: None,
+        }
+    }
+}
+
 /// One horizon problem: `stages` stages of `dt` from the current state. The three arrays hold
 /// `stages` values each and are only read during [`eco_planner_plan`].
 #[repr(C)]
@@ -343,7 +377,6 @@ unsafe fn to_horizon_problem(p: &EcoProblem) -> Result<HorizonProblem, Failure> 
         // SAFETY: not NULL, and the caller guarantees `stages` readable values.
         Ok(unsafe { std::slice::from_raw_parts(ptr, p.stages) }.to_vec())
     };
-    let v = &p.vehicle;
     let problem = HorizonProblem {
         dt: p.dt,
         s0: p.s0,
@@ -356,16 +389,7 @@ unsafe fn to_horizon_problem(p: &EcoProblem) -> Result<HorizonProblem, Failure> 
         band: GapBand::new(p.d_min, p.d_max, p.time_headway),
         a_min: p.a_min,
         a_max: p.a_max,
-        vehicle: VehicleModel {
-            k1: v.k1,
-            k2: v.k2,
-            k3: v.k3,
-            v_max: v.v_max,
-            u_max: v.u_max,
-            b_max: v.b_max,
-            fuel: FuelModel { o: v.fuel_o, c: v.fuel_c, idle_rate: v.idle_rate },
-            electric: None,
-        },
+        vehicle: VehicleModel::from(&p.vehicle),
         jerk_max: (p.jerk_max != 0.0).then_some(p.jerk_max),
         terminal: (p.terminal_leader_decel != 0.0).then_some(TerminalStop { leader_decel: p.terminal_leader_decel }),
         terminal_cost: (p.terminal_energy_credit != 0.0)
@@ -404,7 +428,6 @@ fn energy_credit(cost: &Option<TerminalCost>) -> f64 {
 pub unsafe extern "C" fn eco_problem_default(problem: *mut EcoProblem) -> EcoStatus {
     guarded(|| {
         let c = settings::preset("sqp")?;
-        let t = VehicleModel::from(&Vehicle::truck());
         let value = EcoProblem {
             dt: 0.1,
             s0: 0.0,
@@ -422,17 +445,7 @@ pub unsafe extern "C" fn eco_problem_default(problem: *mut EcoProblem) -> EcoSta
             time_headway: c.band.time_headway,
             a_min: c.a_min,
             a_max: c.a_max,
-            vehicle: EcoVehicle {
-                k1: t.k1,
-                k2: t.k2,
-                k3: t.k3,
-                v_max: t.v_max,
-                u_max: t.u_max,
-                b_max: t.b_max,
-                fuel_o: t.fuel.o,
-                fuel_c: t.fuel.c,
-                idle_rate: t.fuel.idle_rate,
-            },
+            vehicle: EcoVehicle::from(&VehicleModel::from(&Vehicle::truck())),
             jerk_max: c.plan_jerk_max().unwrap_or(0.0),
             terminal_leader_decel: c.terminal.map_or(0.0, |t| t.leader_decel),
             terminal_energy_credit: energy_credit(&c.terminal_cost),

@@ -59,18 +59,7 @@ fn c_problem(p: &HorizonProblem) -> EcoProblem {
     (c.w1, c.w2, c.w3) = (p.weights.w1, p.weights.w2, p.weights.w3);
     (c.d_min, c.d_max, c.time_headway) = (p.band.d_min, p.band.d_max, p.band.time_headway);
     (c.a_min, c.a_max) = (p.a_min, p.a_max);
-    let v = &p.vehicle;
-    c.vehicle = EcoVehicle {
-        k1: v.k1,
-        k2: v.k2,
-        k3: v.k3,
-        v_max: v.v_max,
-        u_max: v.u_max,
-        b_max: v.b_max,
-        fuel_o: v.fuel.o,
-        fuel_c: v.fuel.c,
-        idle_rate: v.fuel.idle_rate,
-    };
+    c.vehicle = EcoVehicle::from(&p.vehicle);
     c.jerk_max = p.jerk_max.unwrap_or(0.0);
     c.terminal_leader_decel = p.terminal.map_or(0.0, |t| t.leader_decel);
     c.terminal_energy_credit = match p.terminal_cost {
