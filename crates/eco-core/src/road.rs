@@ -136,7 +136,7 @@ impl Road {
     /// `elevation_m`.
     pub fn from_csv(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| EcoError::Io { path: path.into(), source })?;
+        let text = crate::error::read_text(path)?;
         let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "road".into());
         Self::from_csv_text(&name, &text, path)
     }
@@ -211,11 +211,7 @@ impl Road {
     pub fn grade(&self, s: f64) -> f64 {
         match self {
             Road::Sines { theta0, amplitudes, wavelengths, .. } => {
-                let mut g = *theta0;
-                for (a, l) in amplitudes.iter().zip(wavelengths) {
-                    g += a * (std::f64::consts::TAU * s / l).sin();
-                }
-                g
+                sum_of_sines(*theta0, amplitudes, wavelengths, |a, l| a * (std::f64::consts::TAU * s / l).sin())
             }
             Road::Table { distance, grade, .. } => interpolate(distance, grade, s).0,
         }
@@ -224,14 +220,10 @@ impl Road {
     /// d theta / ds (rad/m): exact for sines, the segment slope for tables (0 beyond the ends).
     pub fn grade_derivative(&self, s: f64) -> f64 {
         match self {
-            Road::Sines { amplitudes, wavelengths, .. } => {
-                let mut d = 0.0;
-                for (a, l) in amplitudes.iter().zip(wavelengths) {
-                    let w = std::f64::consts::TAU / l;
-                    d += a * w * (w * s).cos();
-                }
-                d
-            }
+            Road::Sines { amplitudes, wavelengths, .. } => sum_of_sines(0.0, amplitudes, wavelengths, |a, l| {
+                let w = std::f64::consts::TAU / l;
+                a * w * (w * s).cos()
+            }),
             Road::Table { distance, grade, .. } => interpolate(distance, grade, s).1,
         }
     }
@@ -239,14 +231,10 @@ impl Road {
     /// d^2 theta / ds^2 (rad/m^2): exact for sines, 0 for tables (piecewise linear).
     pub fn grade_second_derivative(&self, s: f64) -> f64 {
         match self {
-            Road::Sines { amplitudes, wavelengths, .. } => {
-                let mut d = 0.0;
-                for (a, l) in amplitudes.iter().zip(wavelengths) {
-                    let w = std::f64::consts::TAU / l;
-                    d -= a * w * w * (w * s).sin();
-                }
-                d
-            }
+            Road::Sines { amplitudes, wavelengths, .. } => sum_of_sines(0.0, amplitudes, wavelengths, |a, l| {
+                let w = std::f64::consts::TAU / l;
+                -(a * w * w * (w * s).sin())
+            }),
             Road::Table { .. } => 0.0,
         }
     }
@@ -308,6 +296,12 @@ fn interpolate(x: &[f64], y: &[f64], at: f64) -> (f64, f64) {
     let i = x.partition_point(|&d| d <= at) - 1;
     let slope = (y[i + 1] - y[i]) / (x[i + 1] - x[i]);
     (y[i] + slope * (at - x[i]), slope)
+}
+
+/// `start` plus `term(amplitude, wavelength)` of each sine, added in their order: the grade of
+/// a sum of sines and its derivatives.
+fn sum_of_sines(start: f64, amplitudes: &[f64], wavelengths: &[f64], term: impl Fn(f64, f64) -> f64) -> f64 {
+    amplitudes.iter().zip(wavelengths).fold(start, |sum, (a, l)| sum + term(*a, *l))
 }
 
 #[cfg(test)]
