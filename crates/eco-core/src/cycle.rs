@@ -90,7 +90,7 @@ impl Cycle {
     /// A cycle from a CSV file with `time_s` and `speed_mph` or `speed_m_s`.
     pub fn from_csv(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| EcoError::Io { path: path.into(), source })?;
+        let text = crate::error::read_text(path)?;
         let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "cycle".into());
         Self::parse(&name, &text, path, MPH)
     }

@@ -74,6 +74,11 @@ impl EcoError {
 /// The result of every fallible eco-core call: the value, or an [`EcoError`].
 pub type Result<T, E = EcoError> = std::result::Result<T, E>;
 
+/// The text of the file at `path`, or an [`EcoError::Io`] naming it: how every input file is read.
+pub(crate) fn read_text(path: &std::path::Path) -> Result<String> {
+    std::fs::read_to_string(path).map_err(|source| EcoError::Io { path: path.to_path_buf(), source })
+}
+
 /// Checks that `value` is finite and strictly positive.
 pub(crate) fn positive(name: &str, value: f64) -> Result<()> {
     if value.is_finite() && value > 0.0 {

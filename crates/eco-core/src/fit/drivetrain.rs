@@ -105,7 +105,7 @@ impl Drivetrain {
     /// Reads and validates a drivetrain TOML file.
     pub fn from_file(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| EcoError::Io { path: path.to_path_buf(), source })?;
+        let text = crate::error::read_text(path)?;
         Self::from_toml_str(&text, path)
     }
 

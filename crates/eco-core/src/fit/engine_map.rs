@@ -72,9 +72,8 @@ impl EngineMap {
     /// Reads the map and the full-load curve from their CSV files.
     pub fn from_files(map: impl AsRef<Path>, full_load: impl AsRef<Path>) -> Result<Self> {
         let (map, full_load) = (map.as_ref(), full_load.as_ref());
-        let read =
-            |p: &Path| std::fs::read_to_string(p).map_err(|source| EcoError::Io { path: p.to_path_buf(), source });
-        Self::from_csv_str(&read(map)?, map, &read(full_load)?, full_load)
+        use crate::error::read_text;
+        Self::from_csv_str(&read_text(map)?, map, &read_text(full_load)?, full_load)
     }
 
     /// Parses the two CSV texts; `map_origin` and `full_load_origin` name them in errors.

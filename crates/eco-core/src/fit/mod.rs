@@ -237,7 +237,7 @@ impl FuelModel {
     /// Reads a model file (MODEL.json).
     pub fn load_json(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| EcoError::Io { path: path.to_path_buf(), source })?;
+        let text = crate::error::read_text(path)?;
         Self::from_json_str(&text, path)
     }
 
