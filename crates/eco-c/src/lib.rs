@@ -89,33 +89,18 @@ impl From<&VehicleModel> for EcoVehicle {
     /// The C form of a planner's vehicle (the C API plans combustion vehicles only: an
     /// electric drive is not carried).
     fn from(v: &VehicleModel) -> Self {
-        EcoVehicle {
-            k1: v.k1,
-            k2: v.k2,
-            k3: v.k3,
-            v_max: v.v_max,
-            u_max: v.u_max,
-            b_max: v.b_max,
-            fuel_o: v.fuel.o,
-            fuel_c: v.fuel.c,
-            idle_rate: v.fuel.idle_rate,
-        }
+        let VehicleModel { k1, k2, k3, v_max, u_max, b_max, fuel, .. } = *v;
+        EcoVehicle { k1, k2, k3, v_max, u_max, b_max, fuel_o: fuel.o, fuel_c: fuel.c, idle_rate: fuel.idle_rate }
     }
 }
 
 impl From<&EcoVehicle> for VehicleModel {
     /// The planner's vehicle of a C one (a combustion vehicle).
     fn from(v: &EcoVehicle) -> Self {
-        VehicleModel {
-            k1: v.k1,
-            k2: v.k2,
-            k3: v.k3,
-            v_max: v.v_max,
-            u_max: v.u_max,
-            b_max: v.b_max,
-            fuel: FuelModel { o: v.fuel_o, c: v.fuel_c, idle_rate: v.idle_rate },
-            electric: None,
-        }
+        // Every field named, so that a new one cannot be left out of the conversion.
+        let EcoVehicle { k1, k2, k3, v_max, u_max, b_max, fuel_o, fuel_c, idle_rate } = *v;
+        let fuel = FuelModel { o: fuel_o, c: fuel_c, idle_rate };
+        VehicleModel { k1, k2, k3, v_max, u_max, b_max, fuel, electric: None }
     }
 }
 
