@@ -79,6 +79,15 @@ pub(crate) fn read_text(path: &std::path::Path) -> Result<String> {
     std::fs::read_to_string(path).map_err(|source| EcoError::Io { path: path.to_path_buf(), source })
 }
 
+/// The file at `path` read with [`read_text`] and parsed by `parse` (its text, and the path
+/// that its errors name).
+pub(crate) fn parse_file<T>(
+    path: &std::path::Path,
+    parse: impl FnOnce(&str, &std::path::Path) -> Result<T>,
+) -> Result<T> {
+    parse(&read_text(path)?, path)
+}
+
 /// Checks that `value` is finite and strictly positive.
 pub(crate) fn positive(name: &str, value: f64) -> Result<()> {
     if value.is_finite() && value > 0.0 {

@@ -104,9 +104,7 @@ impl Drivetrain {
 
     /// Reads and validates a drivetrain TOML file.
     pub fn from_file(path: impl AsRef<Path>) -> Result<Self> {
-        let path = path.as_ref();
-        let text = crate::error::read_text(path)?;
-        Self::from_toml_str(&text, path)
+        crate::error::parse_file(path.as_ref(), Self::from_toml_str)
     }
 
     /// The TOML text of this drivetrain.

@@ -236,9 +236,7 @@ impl FuelModel {
 
     /// Reads a model file (MODEL.json).
     pub fn load_json(path: impl AsRef<Path>) -> Result<Self> {
-        let path = path.as_ref();
-        let text = crate::error::read_text(path)?;
-        Self::from_json_str(&text, path)
+        crate::error::parse_file(path.as_ref(), Self::from_json_str)
     }
 
     /// `{"o": [...], "c": [...], "idle_rate": ...}`.
