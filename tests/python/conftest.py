@@ -26,6 +26,19 @@ def run_cli(*args: str, cwd: os.PathLike | None = None) -> subprocess.CompletedP
     )
 
 
+def one_line_error(out: subprocess.CompletedProcess, *needles: str) -> str:
+    """Asserts the CLI's bad-input contract on a finished run: exit code 2, nothing on stdout,
+    exactly one line on stderr (no traceback) holding each of ``needles``; returns the line."""
+    assert out.returncode == 2, (out.returncode, out.stdout, out.stderr)
+    assert out.stdout == ""
+    lines = out.stderr.splitlines()
+    assert len(lines) == 1, out.stderr
+    assert "Traceback" not in out.stderr
+    for n in needles:
+        assert n in lines[0], (n, lines[0])
+    return lines[0]
+
+
 @pytest.fixture
 def write(tmp_path: Path):
     """write(name, text) -> path of a file in the test's temporary folder."""

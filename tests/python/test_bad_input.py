@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 
 import ecotraj
-from conftest import SHORT, run_cli
+from conftest import SHORT, one_line_error, run_cli
 from ecotraj.optimum import optimum
 
 BAD_CYCLES = {
@@ -31,15 +31,6 @@ BAD_SETTINGS = {
 }
 
 
-def assert_one_line_exit_2(out, *needles):
-    assert out.returncode == 2, (out.returncode, out.stdout, out.stderr)
-    assert out.stdout == ""
-    lines = out.stderr.splitlines()
-    assert len(lines) == 1, out.stderr
-    assert "Traceback" not in out.stderr
-    for n in needles:
-        assert n in lines[0], (n, lines[0])
-
 
 @pytest.mark.parametrize("case", sorted(BAD_CYCLES))
 def test_bad_cycle_csv_api(case, write):
@@ -57,8 +48,8 @@ def test_bad_cycle_csv_api(case, write):
 def test_bad_cycle_csv_cli(case, write):
     text, needle = BAD_CYCLES[case]
     path = write(f"{case}.csv", text)
-    assert_one_line_exit_2(run_cli("simulate", "--cycle", str(path)), needle, f"{case}.csv")
-    assert_one_line_exit_2(run_cli("simulate", "--cycle", str(path), "--json"), needle)
+    one_line_error(run_cli("simulate", "--cycle", str(path)), needle, f"{case}.csv")
+    one_line_error(run_cli("simulate", "--cycle", str(path), "--json"), needle)
 
 
 def test_bad_cycle_arrays():
@@ -86,7 +77,7 @@ def test_vehicle_mass_not_positive_api(mass):
 
 def test_vehicle_mass_not_positive_cli(write):
     path = write("light.json", '{"base": "truck", "mass": 0}')
-    assert_one_line_exit_2(run_cli("simulate", "--vehicle", str(path)), "vehicle.mass")
+    one_line_error(run_cli("simulate", "--vehicle", str(path)), "vehicle.mass")
 
 
 @pytest.mark.parametrize("case", sorted(BAD_SETTINGS))
@@ -101,7 +92,7 @@ def test_bad_settings_api(case):
 @pytest.mark.parametrize("case", sorted(BAD_SETTINGS))
 def test_bad_settings_cli(case):
     _, flags, parameter = BAD_SETTINGS[case]
-    assert_one_line_exit_2(run_cli("simulate", "--cycle", "HWFET", *flags), f"`{parameter}`")
+    one_line_error(run_cli("simulate", "--cycle", "HWFET", *flags), f"`{parameter}`")
 
 
 @pytest.mark.parametrize(
@@ -117,7 +108,7 @@ def test_bad_settings_cli(case):
     ],
 )
 def test_other_bad_input_cli(flags, needle):
-    assert_one_line_exit_2(run_cli("simulate", *flags), needle)
+    one_line_error(run_cli("simulate", *flags), needle)
 
 
 def test_unknown_names_api():
@@ -159,7 +150,7 @@ def test_hardening_cases_cli(case, write):
     files, args, words = BAD_CLI[case]
     paths = {name: str(write(name, text)) for name, text in files.items()}
     args = [paths[a[1:-1]] if a.startswith("{") else a for a in args]
-    assert_one_line_exit_2(run_cli("simulate", *args), *words)
+    one_line_error(run_cli("simulate", *args), *words)
 
 
 def test_hardening_cases_api(write):
@@ -209,12 +200,12 @@ def test_table_bad_input_cli(tmp_path, write):
             "--slope-prediction", "on", "--start", "100", "--end", "102", "--no-progress", "--no-bound",
             "--fig3", "none", "--out", out]
     # --dt 0 was a ZeroDivisionError in the run's cost.
-    assert_one_line_exit_2(run_cli("table", *grid, "--dt", "0"), "`dt`", "> 0")
-    assert_one_line_exit_2(run_cli("table", *grid, "--horizons", "0"), "`horizon`")
+    one_line_error(run_cli("table", *grid, "--dt", "0"), "`dt`", "> 0")
+    one_line_error(run_cli("table", *grid, "--horizons", "0"), "`horizon`")
     # A weights file not in UTF-8 was a UnicodeDecodeError.
     latin = tmp_path / "w.toml"
     latin.write_bytes("# poids: réglés\nw1 = 0.2\n".encode("latin-1"))
-    assert_one_line_exit_2(run_cli("table", *grid, "--weights-file", str(latin)), "w.toml", "UTF-8")
+    one_line_error(run_cli("table", *grid, "--weights-file", str(latin)), "w.toml", "UTF-8")
 
 
 def test_a_journal_record_without_its_summary_is_run_again(tmp_path):

@@ -14,7 +14,7 @@ import ecotraj
 from ecotraj import _core
 from ecotraj.bench import bench, parse_horizons, parse_planners, record_problems
 
-from conftest import run_cli
+from conftest import one_line_error, run_cli
 
 STEPS = 20
 KEYS = {"p50_ms", "p95_ms", "p99_ms", "max_ms", "iterations_mean", "objective_rel_diff_max"}
@@ -131,11 +131,7 @@ def test_parsers():
     ],
 )
 def test_bad_input_exits_2(args, needle):
-    r = run_cli("bench", "--planners", "sqp", "--horizons", "2", "--steps", "5", *args)
-    assert r.returncode == 2, (r.stdout, r.stderr)
-    assert r.stdout == ""
-    lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and needle in lines[0], r.stderr
+    one_line_error(run_cli("bench", "--planners", "sqp", "--horizons", "2", "--steps", "5", *args), needle)
 
 
 def test_solve_sequence_bad_input(problems):

@@ -6,7 +6,7 @@ import json
 import math
 
 import pytest
-from conftest import run_cli
+from conftest import one_line_error, run_cli
 
 import ecotraj
 from ecotraj.compare import compare
@@ -15,13 +15,6 @@ from ecotraj.compare import compare
 WINDOW = ["--vehicle", "truck", "--cycle", "HWFET", "--road", "steep", "--start", "100", "--end", "105"]
 
 
-def _one_line_error(out, *words):
-    assert out.returncode == 2
-    assert out.stdout == ""
-    lines = out.stderr.strip().splitlines()
-    assert len(lines) == 1, out.stderr
-    for w in words:
-        assert w in lines[0], lines[0]
 
 
 def test_json_is_one_object_with_every_planner(tmp_path):
@@ -82,7 +75,7 @@ def test_settings_flags_apply_to_every_planner():
 )
 def test_bad_input_is_one_line_and_exit_2(args, words):
     base = ["--cycle", "HWFET", "--road", "steep", "--start", "100", "--end", "105", "--planners", "qp"]
-    _one_line_error(run_cli("compare", *base, *args), *words)
+    one_line_error(run_cli("compare", *base, *args), *words)
 
 
 def test_help_lists_compare():

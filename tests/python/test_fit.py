@@ -13,7 +13,7 @@ import pytest
 import ecotraj
 from ecotraj.fit import FitResult, fit_fuel_model, load_fuel_model, plot_fit, with_fuel_model
 
-from conftest import SHORT, run_cli
+from conftest import SHORT, one_line_error, run_cli
 
 ROOT = Path(__file__).resolve().parents[2]
 ENGINES = ROOT / "crates" / "eco-core" / "data" / "engines"
@@ -29,14 +29,6 @@ SMALL_MAP = "speed_rad_s,torque_nm,bsfc_g_per_kwh\n" + "".join(
 )
 SMALL_CURVE = "speed_rad_s,max_torque_nm\n100,150\n300,200\n"
 
-
-def one_error_line(p) -> str:
-    assert p.returncode == 2, (p.returncode, p.stdout, p.stderr)
-    lines = p.stderr.strip().splitlines()
-    assert len(lines) == 1, p.stderr
-    assert "Traceback" not in p.stderr
-    assert p.stdout == ""
-    return lines[0]
 
 
 # --- the command line -------------------------------------------------------------------------
@@ -114,23 +106,23 @@ def test_help_lists_fit():
 def test_bad_maps_exit_2_with_one_line(write, name, text, expect):
     path = write(name, text)
     curve = write("curve.csv", SMALL_CURVE)
-    line = one_error_line(run_cli("fit", "--map", str(path), "--max-torque", str(curve)))
+    line = one_line_error(run_cli("fit", "--map", str(path), "--max-torque", str(curve)))
     assert expect in line and name in line, line
 
 
 def test_bad_curves_and_drivetrains_exit_2_with_one_line(write):
     bad_curve = write("curve.csv", "speed_rad_s,max_torque_nm\n100,150\n90,200\n")
-    line = one_error_line(run_cli("fit", "--map", str(MAP), "--max-torque", str(bad_curve)))
+    line = one_line_error(run_cli("fit", "--map", str(MAP), "--max-torque", str(bad_curve)))
     assert "curve.csv" in line and "not increasing" in line
     no_gears = write("d.toml", DRIVETRAIN.read_text().replace("[7.59, 5.06, 3.38, 2.25, 1.5, 1.0, 0.75]", "[]"))
-    line = one_error_line(run_cli("fit", "--drivetrain", str(no_gears)))
+    line = one_line_error(run_cli("fit", "--drivetrain", str(no_gears)))
     assert "no gears" in line, line
     typo = write("t.toml", DRIVETRAIN.read_text().replace("final_drive", "final_drvie"))
-    line = one_error_line(run_cli("fit", "--drivetrain", str(typo)))
+    line = one_line_error(run_cli("fit", "--drivetrain", str(typo)))
     assert "t.toml" in line and "final_drvie" in line, line
-    line = one_error_line(run_cli("fit", "--map", str(MAP)))
+    line = one_line_error(run_cli("fit", "--map", str(MAP)))
     assert "--max-torque" in line
-    line = one_error_line(run_cli("fit", "--map", str(ROOT / "absent.csv"), "--max-torque", str(CURVE)))
+    line = one_line_error(run_cli("fit", "--map", str(ROOT / "absent.csv"), "--max-torque", str(CURVE)))
     assert "absent.csv" in line
     p = run_cli("fit", "--sampling", "bogus")
     assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1
@@ -223,7 +215,7 @@ def test_fuel_model_round_trip_cli(tmp_path):
     # A bad model file: exit 2, one line naming it.
     bad = tmp_path / "bad.json"
     bad.write_text('{"o": [1, 2], "c": [0, 0, 0], "idle_rate": 0.05}')
-    line = one_error_line(run_cli("simulate", *window, "--fuel-model", str(bad)))
+    line = one_line_error(run_cli("simulate", *window, "--fuel-model", str(bad)))
     assert "bad.json" in line
 
 
