@@ -153,11 +153,11 @@ def test_bad_ev_json_is_one_line_and_exit_2(case, write):
     import json
 
     from conftest import run_cli
-    from test_bad_input import assert_one_line_exit_2
+    from conftest import one_line_error
 
     params, needle = BAD_EVS[case]
     path = write(f"{case}.json", json.dumps(params))
-    assert_one_line_exit_2(run_cli("simulate", "--vehicle", str(path), "--end", "120"), needle)
+    one_line_error(run_cli("simulate", "--vehicle", str(path), "--end", "120"), needle)
     with pytest.raises(ecotraj.InvalidParameterError, match=needle.replace(".", r"\.")):
         ecotraj.simulation.vehicle_from_dict(dict(params))
 
@@ -221,12 +221,12 @@ def test_the_presets_losses_are_the_fit_of_their_maps(preset, csv, tmp_path):
 
 def test_bad_motor_map_is_one_line_and_exit_2(write):
     from conftest import run_cli
-    from test_bad_input import assert_one_line_exit_2
+    from conftest import one_line_error
 
     path = write("m.csv", "speed_rad_s,torque_nm\n1,2\n")
-    assert_one_line_exit_2(run_cli("fit", "--motor-map", str(path)), "efficiency")
+    one_line_error(run_cli("fit", "--motor-map", str(path)), "efficiency")
     path = write("m2.csv", "speed_rad_s,torque_nm,efficiency\n" + "100,50,0.9\n" * 7 + "100,50,1.5\n")
-    assert_one_line_exit_2(run_cli("fit", "--motor-map", str(path)), "line 9")
+    one_line_error(run_cli("fit", "--motor-map", str(path)), "line 9")
 
 
 def test_fastsim_scores_the_bev_sedan_close_to_its_own_model():
