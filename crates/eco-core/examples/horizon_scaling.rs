@@ -3,7 +3,8 @@
 //! each planner warm as in the closed loop, print the median per plan and per stage, the
 //! iterations, QPs, statuses and the plans' KKT residuals (median and largest).
 //! cargo run --release --example horizon_scaling -- [truck|sedan] [START] [STEPS] [N,N,...]
-//! PLANNERS=qp,sqp selects the planners (qp-ipm, sqp-ipm: every QP on Clarabel), REPEAT=k times each problem k times (least kept); with ECOTRAJ_SQP_TRACE=1 the SQP logs every plan
+//! PLANNERS=qp,sqp selects the planners (qp-ipm, sqp-ipm: every QP on Clarabel), REPEAT=k times each problem k times (least kept), TERMINAL_COST=none (or another name) replaces the sqp
+//! preset's terminal cost in the recorded problems; with ECOTRAJ_SQP_TRACE=1 the SQP logs every plan
 //! and every active-set correction pass. Instructions, repeatable on a loaded machine:
 //! valgrind --tool=callgrind --toggle-collect='*warm_plans*' target/release/examples/horizon_scaling ...
 //! (the warm plans alone: the first, cold one is left out)
@@ -19,13 +20,17 @@ fn main() {
         .get(4)
         .map(|s| s.split(',').map(|x| x.parse().unwrap()).collect())
         .unwrap_or_else(|| vec![20, 50, 100, 200, 500, 1000]);
+    let terminal_cost = match std::env::var("TERMINAL_COST") {
+        Ok(name) => eco_core::terminal_cost::parse_terminal_cost(&name).unwrap(),
+        Err(_) => settings::preset("sqp").unwrap().terminal_cost,
+    };
     let cycle = Cycle::standard("HWFET").unwrap();
     for &n in &horizons {
         let cfg = SimConfig {
             window: Some((start, start + steps as f64 * 0.1)),
             horizon: n as f64 * 0.1,
             record_problems_every: 1,
-            controller: settings::preset("sqp").unwrap(),
+            controller: settings::ControllerSettings { terminal_cost, ..settings::preset("sqp").unwrap() },
             ..Default::default()
         };
         let mut rec = SqpPlanner::new(SqpSettings::default()).unwrap();
