@@ -410,9 +410,9 @@ pub(crate) fn check_finite(ego: &RunMetrics, leader: &LeaderMetrics, window: (f6
 mod tests {
     use super::*;
 
-    #[test]
-    fn the_electric_figures_are_flat_keys_null_for_a_combustion_vehicle() {
-        let mut leader = LeaderMetrics {
+    /// A leader's figures over 100 m, no electric figures.
+    fn leader_of_a_combustion_vehicle() -> LeaderMetrics {
+        LeaderMetrics {
             travel_time_s: 9.9,
             distance_m: 100.0,
             fuel_ml: 10.0,
@@ -420,7 +420,12 @@ mod tests {
             l_per_100km: 10.0,
             mean_speed_m_s: 10.0,
             electric: ElectricMetrics::default(),
-        };
+        }
+    }
+
+    #[test]
+    fn the_electric_figures_are_flat_keys_null_for_a_combustion_vehicle() {
+        let mut leader = leader_of_a_combustion_vehicle();
         let json = serde_json::to_value(&leader).unwrap();
         for k in ["kwh", "kwh_per_100km", "regen_kwh", "friction_brake_kwh", "soc_end"] {
             assert!(json[k].is_null() && json.get(k).is_some(), "{k}: {json}");
@@ -435,15 +440,7 @@ mod tests {
 
     #[test]
     fn non_finite_figures_are_an_error_unless_the_leader_stands_still() {
-        let leader = LeaderMetrics {
-            travel_time_s: 9.9,
-            distance_m: 100.0,
-            fuel_ml: 10.0,
-            fuel_rate_ml_s: 1.0,
-            l_per_100km: 10.0,
-            mean_speed_m_s: 10.0,
-            electric: ElectricMetrics::default(),
-        };
+        let leader = leader_of_a_combustion_vehicle();
         let t = Trajectory {
             time: vec![0.0, 0.1],
             s: vec![0.0, 1.0],
