@@ -25,6 +25,14 @@ pub fn f64_vec(x: &Bound<'_, PyAny>) -> PyResult<Result<Vec<f64>, String>> {
             }
         }
     }
+    // A list of Python floats (as JSON gives them) is read without numpy.
+    if let Ok(l) = x.cast::<pyo3::types::PyList>() {
+        let floats: Option<Vec<f64>> =
+            l.iter().map(|y| y.cast::<pyo3::types::PyFloat>().ok().map(|f| f.value())).collect();
+        if let Some(values) = floats {
+            return Ok(Ok(values));
+        }
+    }
     let np = x.py().import("numpy")?;
     let arr = match np.call_method1("asarray", (x,)) {
         Ok(a) => a,

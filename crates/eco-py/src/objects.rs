@@ -91,7 +91,7 @@ fn vehicle_from_flat(flat: &Bound<'_, PyDict>) -> PyResult<Vehicle> {
 /// `v` with the parameters `overrides` gives laid over its own.
 fn with_overrides(v: &Vehicle, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Vehicle> {
     let Some(overrides) = overrides else { return Ok(v.clone()) };
-    let flat = schema::to_flat(overrides.py(), v, &TEMPLATE, &[])?;
+    let flat = schema::to_flat(overrides.py(), v, &TEMPLATE)?;
     vehicle_from_flat(&schema::overlay(&flat, overrides)?)
 }
 
@@ -153,7 +153,7 @@ impl PyVehicle {
     /// Every parameter as a dict (the keys `Vehicle(...)` and `replace` take): eco-core's
     /// `Vehicle` in its serde form, the fuel model's fields at the top.
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        schema::to_flat(py, &self.inner, &TEMPLATE, &[])
+        schema::to_flat(py, &self.inner, &TEMPLATE)
     }
 
     /// The parameters as read-only attributes (the keys of `to_dict`; `electric` is None for a

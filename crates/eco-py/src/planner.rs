@@ -25,13 +25,24 @@ static PROBLEM: schema::Template = schema::Template::new(|py| {
 /// The plan dict's template.
 static PLAN: schema::Template = schema::Template::new(|py| schema::to_py(py, &Plan::default()));
 
-/// The per-stage arrays of the protocol dict, handed out as numpy arrays.
-const PROBLEM_ARRAYS: &[&str] = &["leader_s", "leader_v", "grade"];
+impl schema::StageArrays for HorizonProblem {
+    const KEYS: &'static [&'static str] = &["leader_s", "leader_v", "grade"];
+    fn arrays_mut(&mut self) -> Vec<&mut Vec<f64>> {
+        vec![&mut self.leader_s, &mut self.leader_v, &mut self.grade]
+    }
+}
+
+impl schema::StageArrays for Plan {
+    const KEYS: &'static [&'static str] = &["s", "v", "a", "u", "b"];
+    fn arrays_mut(&mut self) -> Vec<&mut Vec<f64>> {
+        vec![&mut self.s, &mut self.v, &mut self.a, &mut self.u, &mut self.b]
+    }
+}
 
 /// The horizon problem as the dict of the Python planner protocol: eco-core's
 /// `HorizonProblem` in its flat serde form (`schema`), with the number of stages.
 pub fn problem_to_dict<'py>(py: Python<'py>, p: &HorizonProblem) -> PyResult<Bound<'py, PyDict>> {
-    let d = schema::to_flat(py, p, &PROBLEM, PROBLEM_ARRAYS)?;
+    let d = schema::to_flat_arrays(py, p, &PROBLEM)?;
     d.set_item("stages", p.stages())?;
     Ok(d)
 }
@@ -57,7 +68,7 @@ pub fn problem_from_dict(d: &Bound<'_, PyAny>) -> PyResult<HorizonProblem> {
         let ty = d.get_type().name().map(|n| n.to_string()).unwrap_or_default();
         return Err(invalid("problem", format!("must be a horizon-problem dict (the planner protocol), got {ty}")));
     };
-    let p: HorizonProblem = schema::from_flat("", d, &PROBLEM)?;
+    let p: HorizonProblem = schema::from_flat_arrays("", d, &PROBLEM)?;
     p.validate().map_err(to_py)?;
     Ok(p)
 }
@@ -74,7 +85,7 @@ pub fn protocol_problem<'py>(py: Python<'py>, problem: &Bound<'py, PyAny>) -> Py
 
 /// A plan as a dict (arrays and how the solve went): eco-core's `Plan` in its serde form.
 pub fn plan_to_dict<'py>(py: Python<'py>, p: &Plan) -> PyResult<Bound<'py, PyDict>> {
-    schema::to_flat(py, p, &PLAN, &["s", "v", "a", "u", "b"])
+    schema::to_flat_arrays(py, p, &PLAN)
 }
 
 // ---------------------------------------------------------------------------------------------

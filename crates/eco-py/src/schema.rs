@@ -42,7 +42,9 @@ fn as_lists(x: Bound<'_, PyAny>) -> PyResult<Bound<'_, PyAny>> {
     }
     if let Ok(d) = x.cast::<PyDict>() {
         for (k, y) in d.iter().collect::<Vec<_>>() {
-            d.set_item(k, as_lists(y)?)?;
+            if y.is_instance_of::<PyTuple>() || y.is_instance_of::<PyDict>() {
+                d.set_item(k, as_lists(y)?)?;
+            }
         }
     }
     Ok(x)
@@ -79,25 +81,65 @@ fn as_dict<'py>(x: &Bound<'py, PyAny>) -> Option<Bound<'py, PyDict>> {
     x.cast::<PyDict>().ok().cloned()
 }
 
-/// `value` as the flat dict of the Python API, the keys `arrays` as numpy arrays. The keys
-/// are those of `template`, a value of the same type with every optional field present: a
-/// field that is None in `value` (and each field of a block that is, as `terminal` without a
-/// terminal condition) is None.
-pub fn to_flat<'py, T: Serialize>(
-    py: Python<'py>,
-    value: &T,
-    template: &Template,
-    arrays: &[&str],
-) -> PyResult<Bound<'py, PyDict>> {
+/// `value` as the flat dict of the Python API. The keys are those of `template`, a value of
+/// the same type with every optional field present: a field that is None in `value` (and each
+/// field of a block that is, as `terminal` without a terminal condition) is None.
+pub fn to_flat<'py, T: Serialize>(py: Python<'py>, value: &T, template: &Template) -> PyResult<Bound<'py, PyDict>> {
     let out = PyDict::new(py);
     let v = to_py(py, value)?;
     lift(&out, "", as_dict(&v).as_ref(), &template.get(py)?)?;
-    for &key in arrays {
-        if let Some(x) = out.get_item(key)? {
-            out.set_item(key, numpy::PyArray1::from_vec(py, x.extract::<Vec<f64>>()?))?;
-        }
+    Ok(out)
+}
+
+/// A value whose per-stage arrays cross as numpy arrays. They are moved out before the rest
+/// crosses as serde data, so that no stage value becomes a Python float on the way: a host
+/// loop converts a problem and a plan every step.
+pub trait StageArrays: Clone {
+    /// The arrays' keys, top-level fields of the flat dict.
+    const KEYS: &'static [&'static str];
+    /// The arrays, in the order of `KEYS`.
+    fn arrays_mut(&mut self) -> Vec<&mut Vec<f64>>;
+}
+
+/// [`to_flat`] for a value with stage arrays, the arrays as numpy arrays.
+pub fn to_flat_arrays<'py, T: Serialize + StageArrays>(
+    py: Python<'py>,
+    value: &T,
+    template: &Template,
+) -> PyResult<Bound<'py, PyDict>> {
+    let mut bare = value.clone();
+    let arrays: Vec<Vec<f64>> = bare.arrays_mut().into_iter().map(std::mem::take).collect();
+    let out = to_flat(py, &bare, template)?;
+    for (key, a) in T::KEYS.iter().zip(arrays) {
+        out.set_item(key, numpy::PyArray1::from_vec(py, a))?;
     }
     Ok(out)
+}
+
+/// [`from_flat`] for a value with stage arrays: each read straight from its array or
+/// sequence (`arrays::f64_vec`), an error naming its key if it is not one of numbers.
+pub fn from_flat_arrays<T: DeserializeOwned + StageArrays>(
+    prefix: &str,
+    flat: &Bound<'_, PyDict>,
+    template: &Template,
+) -> PyResult<T> {
+    let (py, rest) = (flat.py(), flat.copy()?);
+    let mut arrays = Vec::with_capacity(T::KEYS.len());
+    for key in T::KEYS {
+        let values = match flat.get_item(key)?.filter(|x| !x.is_none()) {
+            Some(x) => {
+                rest.set_item(key, PyList::empty(py))?;
+                crate::arrays::f64_vec(&x)?.map_err(|reason| invalid(&format!("{prefix}{key}"), reason))?
+            }
+            None => Vec::new(),
+        };
+        arrays.push(values);
+    }
+    let mut value: T = from_flat(prefix, &rest, template)?;
+    for (slot, a) in value.arrays_mut().into_iter().zip(arrays) {
+        *slot = a;
+    }
+    Ok(value)
 }
 
 fn lift(out: &Bound<'_, PyDict>, block: &str, v: Option<&Bound<'_, PyDict>>, t: &Bound<'_, PyDict>) -> PyResult<()> {
@@ -190,7 +232,7 @@ fn nest<'py>(
         }
         let name = flat_name(block, &key);
         match flat.get_item(&name)? {
-            Some(x) if !x.is_none() => out.set_item(&key, checked(&format!("{prefix}{name}"), &x, &tx)?)?,
+            Some(x) if !x.is_none() => out.set_item(&key, checked(&|| format!("{prefix}{name}"), &x, &tx)?)?,
             _ => {}
         }
     }
@@ -199,23 +241,34 @@ fn nest<'py>(
 
 /// `x` checked against the type of the template's value `like`: a number (not a bool), a
 /// whole number, an array of numbers (numpy arrays too), a string or a bool; anything else
-/// (a nested value such as a forecast) is left to serde.
-fn checked<'py>(name: &str, x: &Bound<'py, PyAny>, like: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+/// (a nested value such as a forecast) is left to serde. `name` names it in an error (made
+/// only then: a conversion is on the path of every planner call).
+fn checked<'py>(
+    name: &dyn Fn() -> String,
+    x: &Bound<'py, PyAny>,
+    like: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyAny>> {
     let py = x.py();
     if like.is_instance_of::<PyBool>() {
         if !x.is_instance_of::<PyBool>() {
-            return Err(invalid(name, format!("must be True or False, got {}", x.repr()?)));
+            return Err(invalid(&name(), format!("must be True or False, got {}", x.repr()?)));
         }
     } else if like.is_instance_of::<PyInt>() {
         if x.is_instance_of::<PyBool>() || x.extract::<u64>().is_err() {
-            return Err(invalid(name, format!("must be a whole number >= 0, got {}", x.repr()?)));
+            return Err(invalid(&name(), format!("must be a whole number >= 0, got {}", x.repr()?)));
         }
     } else if like.is_instance_of::<PyFloat>() {
-        return Ok(PyFloat::new(py, number(name, x)?).into_any());
+        if x.is_exact_instance_of::<PyFloat>() {
+            return Ok(x.clone());
+        }
+        return Ok(PyFloat::new(py, number(&name(), x)?).into_any());
     } else if like.is_instance_of::<PyString>() {
-        return Ok(PyString::new(py, &text(name, x)?).into_any());
+        if x.is_exact_instance_of::<PyString>() {
+            return Ok(x.clone());
+        }
+        return Ok(PyString::new(py, &text(&name(), x)?).into_any());
     } else if like.cast::<PyList>().is_ok_and(|l| l.iter().all(|y| y.is_instance_of::<PyFloat>())) {
-        let values = crate::arrays::f64_vec(x)?.map_err(|reason| invalid(name, reason))?;
+        let values = crate::arrays::f64_vec(x)?.map_err(|reason| invalid(&name(), reason))?;
         return Ok(PyList::new(py, values)?.into_any());
     }
     Ok(x.clone())

@@ -102,7 +102,7 @@ pub fn resolve_settings(
             named_cost = Some(eco_core::terminal_cost::parse_terminal_cost(&c.extract::<String>()?).map_err(to_py)?);
             over.del_item("terminal_cost")?;
         }
-        let flat = schema::overlay(&schema::to_flat(py, &settings, &SETTINGS, &[])?, &over)?;
+        let flat = schema::overlay(&schema::to_flat(py, &settings, &SETTINGS)?, &over)?;
         settings = schema::from_flat("", &flat, &SETTINGS)?;
         if let Some(c) = named_cost {
             settings.terminal_cost = c;
@@ -313,7 +313,7 @@ pub fn preset_settings<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, 
 /// Controller settings as a dict (the keys of `preset_settings`): eco-core's
 /// `ControllerSettings` in its flat serde form.
 pub fn settings_to_dict<'py>(py: Python<'py>, s: &ControllerSettings) -> PyResult<Bound<'py, PyDict>> {
-    schema::to_flat(py, s, &SETTINGS, &[])
+    schema::to_flat(py, s, &SETTINGS)
 }
 
 /// The canonical name of a leader forecast (`eco_core::Forecast`), checked: an unknown or
