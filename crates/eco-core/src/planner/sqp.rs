@@ -480,9 +480,9 @@ impl SqpModel for HorizonModel {
         self.band.add(band_v(lay.n), band_v(lay.n), self.end_cost.d_vv);
         // A Newton step on an active set takes the exact Hessian: convexifying it, even only
         // along the pinned traction rows, leaves the step but not the multipliers exact (the
-        // fuel's F_vu term moves into the U row's multiplier), so the next KKT check failed
-        // and a second step was needed (truck, N = 100: 2.07 -> 1.10 steps a plan). A step
-        // whose factorisation or KKT residual is off is refused as any other (`solver::sqp`).
+        // fuel's F_vu term moves into the U row's multiplier), so the next KKT check would fail
+        // and cost a second step on most plans. A step whose factorisation or KKT residual
+        // is off is refused as any other (`solver::sqp`).
         if !newton && !self.band.is_positive_definite() {
             convexify(&mut self.band, &self.stages, p.dt, k1, w.w1, |_| w.w3, false);
         }
@@ -561,12 +561,10 @@ impl Workspace {
         let mut core = SqpCore::new(pm, &p0, am, lay.eq_rows(), settings)?;
         // A plan is done at KKT 1e-6: its linear solves need not go to round-off (a
         // refinement step fewer from N = 200, the same plans), and after a Newton step the
-        // nonlinear rows' remainder is left to chord steps. At 1e-1 of the tolerance rather
-        // than 1e-2, the truck's hard plans at N = 1000 (first solve 1.4e-8 to 2.6e-8 off)
-        // skip their refinement step: 386 -> 229 steps for 401 factorisations on HWFET from
-        // 100 s, the plan's median 1.88 -> 1.70 ms, and the same iterations and QPs at every
-        // N from 20 to 1000. The whole-window optimum does neither: its fuel is checked
-        // against its objective to 1e-6 ml.
+        // nonlinear rows' remainder is left to chord steps. A tenth of the tolerance is
+        // accurate enough for the KKT check that follows, and lets long horizons' first
+        // solves skip a refinement step. The whole-window optimum does neither: its fuel is
+        // checked against its objective to 1e-6 ml.
         core.set_solve_accuracy(1e-1 * settings.kkt_tolerance);
         // The Newton steps' KKT systems factored stage by stage (`stage_kkt`): exact, where
         // the regularised sparse LDL^T needed 1-2 refinement steps a solve at N = 1000.
