@@ -29,9 +29,10 @@ class Parser(argparse.ArgumentParser):
 FORECAST_HELP = ("how the leader is predicted: constant-speed, constant-acceleration (default), "
                  "decaying-acceleration[:T] (T s, default 2), preview (the recorded leader's future: non-causal), "
                  "learned (fitted on the tuning cycles other than the one run)")
-TERMINAL_COST_HELP = ("cost of the plan's end state beyond the horizon: none (default), energy-credit[:SCALE] "
+TERMINAL_COST_HELP = ("cost of the plan's end state beyond the horizon: none, energy-credit[:SCALE] "
                       "(the fuel value of the end state's kinetic and potential energy, credited; scale default 1), "
-                      "end-speed:WEIGHT (quadratic around the forecast's end speed)")
+                      "end-speed:WEIGHT (quadratic around the forecast's end speed); default: the preset's own "
+                      "(sqp and nlp: energy-credit:0.5)")
 
 
 def add_json_flag(g: argparse._ActionsContainer, what: str = "") -> None:
