@@ -111,6 +111,10 @@ impl Default for OptimumSettings {
                     max_iter: 200,
                     ..ClarabelSettings::default()
                 },
+                // Newton steps to round-off: the optimum's fuel is checked against its
+                // objective to 1e-6 ml.
+                chord_steps: false,
+                linear_solve_accuracy: 0.0,
                 ..SqpSettings::default()
             },
         }
@@ -381,7 +385,7 @@ pub fn optimum_from_interruptible(
     ws.model.trace = ws.core.trace;
     ws.core.set_interrupt(interrupt);
     let warm_fuel = start.fuel_rate.iter().sum::<f64>() * p.dt;
-    let run = ws.core.run(&mut ws.model, &p, &settings.sqp, false, true);
+    let run = ws.core.run(&mut ws.model, &p, &settings.sqp, None, true);
     let solve_s = started.elapsed().as_secs_f64();
     let status = if run.interrupted && run.status != PlanStatus::Converged {
         OptimumStatus::Interrupted
@@ -645,7 +649,7 @@ impl WindowSolver {
                 }
             }
         }
-        let core = SqpCore::new(pm, &p0, am, lay.eq_rows(), st)?;
+        let core = SqpCore::new(pm, &p0, am, lay.eq_rows(), st, None)?;
         Ok(WindowSolver {
             core,
             model: WindowModel {

@@ -8,8 +8,9 @@ use crate::problem::HorizonProblem;
 pub mod qp;
 pub mod sqp;
 
+pub use crate::solver::status::PlanStatus;
 pub use qp::{QpPlanner, QpSettings};
-pub use sqp::{SqpPlanner, SqpSettings};
+pub use sqp::{KktSettings, SqpPlanner, SqpSettings};
 
 /// The planner names `by_name` knows.
 pub const PLANNER_NAMES: &[&str] = &["qp", "sqp"];
@@ -20,53 +21,6 @@ pub fn by_name(name: &str) -> Result<Box<dyn Planner>> {
         "qp" => Ok(Box::new(QpPlanner::new(QpSettings::default())?)),
         "sqp" => Ok(Box::new(SqpPlanner::new(SqpSettings::default())?)),
         _ => Err(crate::EcoError::UnknownName { kind: "planner", name: name.into(), known: PLANNER_NAMES.join(", ") }),
-    }
-}
-
-/// How a solve ended. Not converging is an outcome, not an error. Its serde form is the
-/// name [`PlanStatus::as_str`] writes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "snake_case")]
-#[non_exhaustive]
-pub enum PlanStatus {
-    /// Solved to tolerance with the gap band met.
-    #[default]
-    Converged,
-    /// Solved to tolerance, but the gap band could not be met: the plan minimises the
-    /// violation (exact L1 penalty) and `Plan::gap_violation` says by how much.
-    InfeasibleSoftened,
-    /// Iteration limit reached; the plan is the best iterate.
-    MaxIterations,
-    /// The solver failed; the plan must not be used (the simulator falls back).
-    Failed,
-}
-
-impl PlanStatus {
-    /// Whether the plan may be executed.
-    pub fn is_usable(self) -> bool {
-        !matches!(self, PlanStatus::Failed)
-    }
-
-    /// The status's name as results record it: `converged`, `infeasible_softened`,
-    /// `max_iterations` or `failed`.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            PlanStatus::Converged => "converged",
-            PlanStatus::InfeasibleSoftened => "infeasible_softened",
-            PlanStatus::MaxIterations => "max_iterations",
-            PlanStatus::Failed => "failed",
-        }
-    }
-
-    /// The status of a name written by [`PlanStatus::as_str`]; None for any other.
-    pub fn parse(s: &str) -> Option<Self> {
-        Some(match s {
-            "converged" => PlanStatus::Converged,
-            "infeasible_softened" => PlanStatus::InfeasibleSoftened,
-            "max_iterations" => PlanStatus::MaxIterations,
-            "failed" => PlanStatus::Failed,
-            _ => return None,
-        })
     }
 }
 
@@ -177,10 +131,4 @@ pub trait Planner: Send {
     /// Poll `interrupt` inside long solves and end them early (a plan cut short is `Failed`
     /// or the best iterate; the closed loop stops right after it).
     fn set_interrupt(&mut self, _interrupt: crate::Interrupt) {}
-}
-
-/// Whether the solvers log their iterations and active-set passes to stderr: the
-/// `ECOTRAJ_SQP_TRACE` environment variable, read when a solver is set up, never per solve.
-pub(crate) fn trace_from_env() -> bool {
-    std::env::var_os("ECOTRAJ_SQP_TRACE").is_some()
 }

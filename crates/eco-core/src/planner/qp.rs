@@ -26,7 +26,8 @@ use clarabel::solver::{DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, 
 use crate::error::{EcoError, Result};
 use crate::planner::{Plan, PlanStatus, Planner};
 use crate::problem::HorizonProblem;
-use crate::solver::eqp::{EqpSolver, ACTIVE_SET_PASSES};
+use crate::solver::eqp::EqpSolver;
+use crate::solver::settings::KktSettings;
 use crate::solver::warm_start::{correction_passes, shift_active_set};
 use crate::sparse::{ClarabelSettings, Triplets};
 use crate::terminal_cost::TerminalCost;
@@ -43,6 +44,14 @@ pub struct QpSettings {
     /// calling Clarabel. Default true; the plan is the same QP optimum either way.
     #[serde(default = "enabled")]
     pub active_set_warm_start: bool,
+    /// The warm start's linear algebra: the SQP's defaults, with bulk moves
+    /// (`KktSettings::bulk_moves`).
+    #[serde(default = "qp_kkt")]
+    pub kkt: KktSettings,
+}
+
+fn qp_kkt() -> KktSettings {
+    KktSettings { bulk_moves: true, ..KktSettings::default() }
 }
 
 fn enabled() -> bool {
@@ -55,17 +64,19 @@ impl Default for QpSettings {
             violation_tolerance: 1e-6,
             clarabel: ClarabelSettings { iterative_refinement: false, ..ClarabelSettings::default() },
             active_set_warm_start: true,
+            kkt: qp_kkt(),
         }
     }
 }
 
 impl QpSettings {
-    /// Checks that the tolerance is finite and > 0, and the Clarabel settings.
+    /// Checks that the tolerance is finite and > 0, the KKT and the Clarabel settings.
     ///
     /// Errors: [`EcoError::InvalidParameter`] naming the
     /// first setting out of range.
     pub fn validate(&self) -> Result<()> {
         crate::error::positive("violation_tolerance", self.violation_tolerance)?;
+        self.kkt.validate()?;
         self.clarabel.validate()
     }
 }
@@ -311,9 +322,8 @@ impl QpPlanner {
         let b = vec![0.0; rows];
         let solver = DefaultSolver::new(&pm, &q, &am, &b, &cones, self.settings.clarabel.to_clarabel())
             .map_err(|e| EcoError::Solver(format!("QP set-up: {e:?}")))?;
-        let mut eqp = EqpSolver::new(&pm, &am, lay.eq_rows());
+        let mut eqp = EqpSolver::new(&pm, &am, lay.eq_rows(), self.settings.kkt, 0.0);
         if let Some(e) = eqp.as_mut() {
-            e.bulk_moves = true;
             // Factored stage by stage (`stage_kkt`): exact, no refinement.
             let (var_stage, row_stage) = lay.stages();
             let staged = e.use_stages(&var_stage, &row_stage);
@@ -425,8 +435,8 @@ impl Workspace {
             &self.b,
             &mut self.x,
             &mut self.z,
-            correction_passes(self.last_qp_iterations),
-            ACTIVE_SET_PASSES,
+            correction_passes(eqp.active_set_passes(), self.last_qp_iterations),
+            Some(eqp.active_set_passes()),
         );
         found == Some(true)
     }

@@ -47,99 +47,18 @@
 
 use clarabel::algebra::CscMatrix;
 
-use crate::error::{positive, EcoError, Result};
+use crate::error::Result;
 use crate::planner::{Plan, PlanStatus, Planner};
 use crate::problem::HorizonProblem;
 use crate::solver::band::{
     add_band_hessian, band_b, band_slots, band_v, convexify, push_band_pattern, Band2, BandSlots,
 };
+pub use crate::solver::settings::{KktSettings, SqpSettings};
 use crate::solver::sqp::{RunOutcome, SqpCore, SqpModel, StageEval};
 use crate::solver::stage_rows::{self, row, StageBounds, StageLayout, StageRows, TractionPattern};
-use crate::solver::warm_start::{end_pattern_held, end_pattern_start, shift_active_set};
-use crate::sparse::{ClarabelSettings, Triplets};
+use crate::solver::warm_start::{correction_passes, end_pattern_held, end_pattern_start, shift_active_set};
+use crate::sparse::Triplets;
 use crate::terminal_cost::TerminalValue;
-
-/// Settings of the SQP planner.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct SqpSettings {
-    /// SQP iteration limit per plan. Default 30.
-    pub max_iterations: u32,
-    /// Stop when the KKT residual is at most this. Default 1e-6. The residual is the largest
-    /// of: stationarity ||grad f + J^T z||_inf / (1 + ||grad f||_inf) (trajectory variables),
-    /// the worst constraint violation (m, m/s, m/s^2), and complementarity max |z_j s_j|
-    /// (unscaled: scaled by the gradient it let a coasting stage keep traction and brake both
-    /// 1e-5 above zero, 1.5e-6 above the optimum).
-    pub kkt_tolerance: f64,
-    /// A slack above this (m) marks the plan as `InfeasibleSoftened`. Default 1e-6.
-    pub violation_tolerance: f64,
-    /// Armijo constant of the merit line search. Default 1e-4.
-    pub armijo: f64,
-    /// Smallest step length tried before the iteration is declared stalled. Default 1e-3.
-    pub min_step: f64,
-    /// Newton steps on a known active set (one sparse LDL^T each) before and after the QPs:
-    /// from the previous plan's active set shifted one stage, and after a full QP step.
-    /// Default true; false solves every iteration as a QP (the plain SQP, for comparison).
-    #[serde(default = "enabled")]
-    pub active_set_newton: bool,
-    /// Active-set passes a Newton step may take after a QP, per row that QP changed, on top
-    /// of a fixed 8 (at most 400 in all); it gives up early once more rows are off than the
-    /// passes left could move. Default 3. A cold QP far from the solution changes tens of
-    /// rows, and the correction moves about one a pass: with the fixed 8 alone the Newton
-    /// step rarely took over and the SQP crept at the QPs' linear rate to its iteration
-    /// limit. 0 gives the fixed 8.
-    #[serde(default = "default_passes_per_change")]
-    pub newton_passes_per_change: usize,
-    /// The QP solver. Default: Clarabel at tolerance 1e-9 without iterative refinement (half
-    /// the work of Clarabel's defaults: `examples/sqp_profile.rs` under callgrind). At 1e-8
-    /// the interior point leaves weakly active bounds (coasting: U = B = 0) a few 1e-7 off,
-    /// which moved the objective 6.4e-7 from IPOPT's on one recorded problem; 1e-9 keeps the
-    /// parity margin for 4 % more work.
-    pub clarabel: ClarabelSettings,
-}
-
-impl Default for SqpSettings {
-    fn default() -> Self {
-        SqpSettings {
-            max_iterations: 30,
-            kkt_tolerance: 1e-6,
-            violation_tolerance: 1e-6,
-            armijo: 1e-4,
-            min_step: 1e-3,
-            active_set_newton: true,
-            newton_passes_per_change: default_passes_per_change(),
-            clarabel: ClarabelSettings { tolerance: 1e-9, iterative_refinement: false, ..ClarabelSettings::default() },
-        }
-    }
-}
-
-fn enabled() -> bool {
-    true
-}
-
-fn default_passes_per_change() -> usize {
-    3
-}
-
-impl SqpSettings {
-    /// Checks every setting: at least 1 iteration, tolerances finite and > 0,
-    /// `armijo` in (0, 0.5), `min_step` in (0, 1), and the Clarabel settings.
-    ///
-    /// Errors: [`EcoError::InvalidParameter`] naming the first setting out of range.
-    pub fn validate(&self) -> Result<()> {
-        if self.max_iterations == 0 {
-            return Err(EcoError::param("max_iterations", "must be at least 1"));
-        }
-        positive("kkt_tolerance", self.kkt_tolerance)?;
-        positive("violation_tolerance", self.violation_tolerance)?;
-        if !(self.armijo > 0.0 && self.armijo < 0.5) {
-            return Err(EcoError::param("armijo", format!("must lie in (0, 0.5), got {}", self.armijo)));
-        }
-        if !(self.min_step > 0.0 && self.min_step < 1.0) {
-            return Err(EcoError::param("min_step", format!("must lie in (0, 1), got {}", self.min_step)));
-        }
-        self.clarabel.validate()
-    }
-}
 
 /// Where each variable and row lives.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -253,6 +172,9 @@ struct Workspace {
     last_end_pattern: Option<usize>,
     /// The same for the plan before that one.
     older_end_pattern: Option<usize>,
+    /// Interior-point iterations of this workspace's last QP, however many plans ago (0
+    /// before any): the Newton-first correction's pass budget (`warm_start::correction_passes`).
+    last_qp_iterations: usize,
 }
 
 /// The previous plan, layout-free, to warm-start the next: V_1..=V_N, B_0..B_{N-1} and the
@@ -300,7 +222,7 @@ impl SqpPlanner {
     /// An SQP planner with `settings`. The solver is set up at the first plan, and again
     /// when the number of stages or the problem's rows (jerk, terminal) change.
     ///
-    /// Errors: [`EcoError::InvalidParameter`] if the settings are out of range
+    /// Errors: [`crate::EcoError::InvalidParameter`] if the settings are out of range
     /// ([`SqpSettings::validate`]).
     pub fn new(settings: SqpSettings) -> Result<Self> {
         settings.validate()?;
@@ -558,20 +480,10 @@ impl Workspace {
                 p0.nzval[s] = 1.0;
             }
         }
-        let mut core = SqpCore::new(pm, &p0, am, lay.eq_rows(), settings)?;
-        // A plan is done at KKT 1e-6: its linear solves need not go to round-off (a
-        // refinement step fewer from N = 200, the same plans), and after a Newton step the
-        // nonlinear rows' remainder is left to chord steps. A tenth of the tolerance is
-        // accurate enough for the KKT check that follows, and lets long horizons' first
-        // solves skip a refinement step. The whole-window optimum does neither: its fuel is
-        // checked against its objective to 1e-6 ml.
-        core.set_solve_accuracy(1e-1 * settings.kkt_tolerance);
         // The Newton steps' KKT systems factored stage by stage (`stage_kkt`): exact, where
         // the regularised sparse LDL^T needed 1-2 refinement steps a solve at N = 1000.
         let (var_stage, row_stage) = lay.stages();
-        let staged = core.use_stages(&var_stage, &row_stage);
-        debug_assert!(staged, "the horizon's KKT pattern couples only neighbouring stages");
-        core.chord_steps = true;
+        let core = SqpCore::new(pm, &p0, am, lay.eq_rows(), settings, Some((&var_stage, &row_stage)))?;
         let mut band = Band2::default();
         band.resize(m);
         Ok(Workspace {
@@ -592,6 +504,7 @@ impl Workspace {
             active_seeds: false,
             last_end_pattern: None,
             older_end_pattern: None,
+            last_qp_iterations: 0,
         })
     }
 
@@ -669,7 +582,11 @@ impl Workspace {
             self.shift_active(split);
         }
         self.initialise(p, warm, split, newton_first);
-        let run = self.core.run(&mut self.model, p, st, newton_first, !lay.soft);
+        let passes = newton_first.then(|| correction_passes(st.kkt.active_set_passes, self.last_qp_iterations));
+        let run = self.core.run(&mut self.model, p, st, passes, !lay.soft);
+        if let Some(k) = run.last_qp_iterations {
+            self.last_qp_iterations = k;
+        }
         if self.core.trace {
             let problem = if lay.soft { "softened" } else { "hard" };
             eprintln!("plan ({problem} band, Newton first: {newton_first}): {run:?}");

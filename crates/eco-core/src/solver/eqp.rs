@@ -24,24 +24,9 @@
 use clarabel::algebra::CscMatrix;
 use clarabel::qdldl::{QDLDLFactorisation, QDLDLSettingsBuilder};
 
+use crate::solver::settings::KktSettings;
 use crate::solver::stage_kkt::StageKkt;
 use crate::sparse::{Ragged, Triplets};
-
-/// Static regularisation of the KKT matrix's diagonal (+ on variables, - on active rows).
-const REGULARISATION: f64 = 1e-9;
-/// An active row further than this from its bound after a solve marks a dependent working
-/// set (see `EqpSolver::drop_a_dependent_row`); exact solves leave round-off, ~1e-15.
-const DEPENDENT_ROW_OFF: f64 = 1e-9;
-/// Dependent rows tried one by one; more mean a set too far off to repair here.
-const MAX_DEPENDENT_ROWS: usize = 4;
-/// Refinement steps on the exact system, at most.
-const REFINEMENT_STEPS: usize = 3;
-/// Refinement stops at this residual relative to the right-hand side (round-off: the floor
-/// is about 3e-16 of it) or when a step no longer halves the residual.
-const REFINEMENT_TOLERANCE: f64 = 1e-14;
-/// Passes of the active-set correction before giving up (to the interior-point QP), unless
-/// the caller asks for more.
-pub(crate) const ACTIVE_SET_PASSES: usize = 8;
 
 /// A reusable solver of the equality-constrained QP for one (P, A) sparsity pattern.
 pub(crate) struct EqpSolver {
@@ -78,15 +63,16 @@ pub(crate) struct EqpSolver {
     pub interrupt: crate::Interrupt,
     /// Log each correction pass to stderr (`ECOTRAJ_SQP_TRACE`).
     trace: bool,
-    /// Move every flagged row at once when too many are off (see `solve_active_set`).
-    pub bulk_moves: bool,
+    /// The regularisation, refinement, dependent-row and pivoting settings, and whether
+    /// flagged rows move in bulk (see `solve_active_set`).
+    settings: KktSettings,
     /// Refinement stops once the residual is this small in the units of the NLP's KKT
-    /// measure (`kkt_error`); 0: only at round-off. The SQP planner asks for 1e-1 of its KKT
-    /// tolerance, whose check on the NLP after every step is what decides: at N = 200 the
-    /// first solve is off by ~1e-4 (pivots of active rows at the regularisation's scale,
-    /// 1e9-1e11), one refinement step brings that to ~1e-9, and the second that went on to
-    /// round-off changed no plan (the same iterations and QPs at 1e-3, 1e-2 and 1e-1).
-    pub accuracy: f64,
+    /// measure (`kkt_error`); 0: only at round-off. The SQP asks for a share of its KKT
+    /// tolerance (`SqpSettings::linear_solve_accuracy`), whose check on the NLP after every
+    /// step is what decides: the first solve of a long horizon is off by ~1e-4 (pivots of
+    /// active rows at the regularisation's scale), one refinement step brings that to ~1e-9,
+    /// and a second that went on to round-off changed no plan.
+    accuracy: f64,
     /// Rows below this are equalities: always active, feasibility only in `kkt_error`.
     eq_rows: usize,
     /// The stage-by-stage factorisation, when the caller gave the stages (see
@@ -101,7 +87,15 @@ pub(crate) struct EqpSolver {
 impl EqpSolver {
     /// Builds the pattern from P (upper triangle, every diagonal present) and A, whose first
     /// `eq_rows` rows are equalities (always active).
-    pub fn new(p: &CscMatrix<f64>, a: &CscMatrix<f64>, eq_rows: usize) -> Option<Self> {
+    /// `settings` are the linear algebra's knobs; `accuracy` where refinement may stop (see
+    /// the field).
+    pub fn new(
+        p: &CscMatrix<f64>,
+        a: &CscMatrix<f64>,
+        eq_rows: usize,
+        settings: KktSettings,
+        accuracy: f64,
+    ) -> Option<Self> {
         let (nv, nr) = (p.n, a.m);
         let dim = nv + nr;
         let mut t = Triplets::new(dim, dim);
@@ -141,8 +135,8 @@ impl EqpSolver {
             a_rows[r].push(j);
         }
         let signs: Vec<i8> = (0..dim).map(|k| if k < nv { 1 } else { -1 }).collect();
-        let settings = QDLDLSettingsBuilder::default().Dsigns(signs).build().ok()?;
-        let ldl = QDLDLFactorisation::new(&kkt, Some(settings)).ok()?;
+        let ldl_settings = QDLDLSettingsBuilder::default().Dsigns(signs).build().ok()?;
+        let ldl = QDLDLFactorisation::new(&kkt, Some(ldl_settings)).ok()?;
         let nnz = kkt.nzval.len();
         Some(EqpSolver {
             nv,
@@ -165,14 +159,24 @@ impl EqpSolver {
             active_off: 0,
             passes: 0,
             interrupt: crate::Interrupt::never(),
-            trace: crate::planner::trace_from_env(),
-            bulk_moves: false,
-            accuracy: 0.0,
+            trace: crate::solver::trace_from_env(),
+            settings,
+            accuracy,
             eq_rows,
             stages: None,
             by_stage: false,
             a_rows: Ragged::from(a_rows),
         })
+    }
+
+    /// The correction's fixed pass budget (`KktSettings::active_set_passes`).
+    pub fn active_set_passes(&self) -> usize {
+        self.settings.active_set_passes
+    }
+
+    /// Whether an active row with this linearised slack is off its bound (a dependent set).
+    fn off_bound(&self, lin_slack: f64) -> bool {
+        lin_slack.abs() > self.settings.dependent_row_tolerance
     }
 
     /// Factors stage by stage from now on (`stage_kkt`), given each variable's and each
@@ -183,7 +187,7 @@ impl EqpSolver {
         if var_stage.len() != self.nv || row_stage.len() != self.nr {
             return false;
         }
-        self.stages = StageKkt::new(&self.kkt, var_stage, row_stage);
+        self.stages = StageKkt::new(&self.kkt, var_stage, row_stage, &self.settings);
         self.stages.is_some()
     }
 
@@ -241,17 +245,17 @@ impl EqpSolver {
         };
         self.factored_active.copy_from_slice(active);
         self.by_stage = match self.stages.as_mut() {
-            Some(st) => st.factor(&self.kkt, active, REGULARISATION, from),
+            Some(st) => st.factor(&self.kkt, active, self.settings.regularisation, from),
             None => false,
         };
         if !self.by_stage {
             self.regularised.copy_from_slice(&self.kkt.nzval);
             for &s in &self.slot_var {
-                self.regularised[s as usize] += REGULARISATION;
+                self.regularised[s as usize] += self.settings.regularisation;
             }
             for row in 0..nr {
                 if active[row] {
-                    self.regularised[self.slot_row[row] as usize] -= REGULARISATION;
+                    self.regularised[self.slot_row[row] as usize] -= self.settings.regularisation;
                 }
             }
             self.ldl.update_values(&self.all_slots, &self.regularised);
@@ -325,8 +329,8 @@ impl EqpSolver {
         let mut worst = self.refine_residual();
         // An absolute 1e-13 was out of reach (the round-off floor of a right-hand side of
         // ~1e3 is ~2e-13), so every solve took all its steps, the last ones changing nothing.
-        let floor = REFINEMENT_TOLERANCE * (1.0 + self.rhs[nv..].iter().fold(g, |m, x| m.max(x.abs())));
-        for _ in 0..REFINEMENT_STEPS {
+        let floor = self.settings.refinement_tolerance * (1.0 + self.rhs[nv..].iter().fold(g, |m, x| m.max(x.abs())));
+        for _ in 0..self.settings.refinement_steps {
             if worst <= floor || worst.is_nan() || self.kkt_error(g, z_scale) <= self.accuracy {
                 break;
             }
@@ -371,7 +375,7 @@ impl EqpSolver {
         d: &mut [f64],
         y: &mut [f64],
         passes: usize,
-        give_up_after: usize,
+        give_up: Option<usize>,
     ) -> Option<bool> {
         let eq_rows = self.eq_rows;
         self.passes = 0;
@@ -397,7 +401,7 @@ impl EqpSolver {
             // more than twice the passes left flagged, the set cannot be corrected in time.
             let left = passes - pass - 1;
             let total = self.flagged.0 + self.flagged.1;
-            if self.bulk_moves && total > 2 * passes && total < last_bulk {
+            if self.settings.bulk_moves && total > 2 * passes && total < last_bulk {
                 // Too many rows off to move one a pass (after a jump in the leader's
                 // acceleration the far end of a long horizon changes in hundreds of rows):
                 // move every flagged row at once, the primal-dual active-set step, as long
@@ -417,7 +421,7 @@ impl EqpSolver {
                 }
                 continue;
             }
-            if pass >= give_up_after && self.flagged.0.max(self.flagged.1) > 2 * left {
+            if give_up.is_some_and(|from| pass >= from) && self.flagged.0.max(self.flagged.1) > 2 * left {
                 return Some(false);
             }
             if self.trace {
@@ -465,7 +469,7 @@ impl EqpSolver {
                     (leave, y_min) = (Some(k), y[k]);
                 }
             }
-            if active[k] && off_bound(self.lin_slack[k]) {
+            if active[k] && self.off_bound(self.lin_slack[k]) {
                 self.active_off += 1;
             }
             if !active[k] && self.lin_slack[k] < -1e-9 {
@@ -497,11 +501,12 @@ impl EqpSolver {
         d: &mut [f64],
         y: &mut [f64],
     ) {
-        if self.active_off == 0 || self.active_off > MAX_DEPENDENT_ROWS {
+        if self.active_off == 0 || self.active_off > self.settings.max_dependent_rows {
             return;
         }
         let eq_rows = self.eq_rows;
-        let rows: Vec<usize> = (eq_rows..active.len()).filter(|&k| active[k] && off_bound(self.lin_slack[k])).collect();
+        let rows: Vec<usize> =
+            (eq_rows..active.len()).filter(|&k| active[k] && self.off_bound(self.lin_slack[k])).collect();
         for &k in &rows {
             active[k] = false;
             self.passes += 1;
@@ -571,11 +576,6 @@ fn apply_inverse(stages: &mut Option<StageKkt>, ldl: &mut QDLDLFactorisation<f64
     }
 }
 
-/// Whether an active row with this linearised slack is off its bound (a dependent set).
-fn off_bound(lin_slack: f64) -> bool {
-    lin_slack.abs() > DEPENDENT_ROW_OFF
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -595,7 +595,7 @@ mod tests {
     fn solves_a_small_equality_qp() {
         let p = csc(2, 2, &[(0, 0, 1.0), (1, 1, 1.0)]);
         let a = csc(2, 2, &[(0, 0, 1.0), (0, 1, 1.0), (1, 0, 1.0)]);
-        let mut eqp = EqpSolver::new(&p, &a, 0).unwrap();
+        let mut eqp = EqpSolver::new(&p, &a, 0, KktSettings::default(), 0.0).unwrap();
         let (mut d, mut y) = (vec![0.0; 2], vec![0.0; 2]);
         let res = eqp.solve(&p, &a, &[true, false], &[-1.0, -1.0], &[1.0, 5.0], &mut d, &mut y, false).unwrap();
         assert!(res < 1e-12);
@@ -628,10 +628,10 @@ mod tests {
         let p = csc(2, 2, &[(0, 0, 1.0), (1, 1, 2.0)]);
         let a = csc(3, 2, &[(0, 0, 1.0), (1, 0, 1.0), (1, 1, 1.0), (2, 1, -1.0)]);
         let (grad, r) = ([-1e5, 0.0], [2.0, 2.0 + 1e-6, 0.0]);
-        let mut eqp = EqpSolver::new(&p, &a, 0).unwrap();
+        let mut eqp = EqpSolver::new(&p, &a, 0, KktSettings::default(), 0.0).unwrap();
         let mut active = vec![true; 3];
         let (mut d, mut y) = (vec![0.0; 2], vec![0.0; 3]);
-        assert_eq!(eqp.solve_active_set(&p, &a, &mut active, &grad, &r, &mut d, &mut y, 8, 8), Some(true));
+        assert_eq!(eqp.solve_active_set(&p, &a, &mut active, &grad, &r, &mut d, &mut y, 8, Some(8)), Some(true));
         assert_eq!(active, [true, false, true]);
         assert!((d[0] - 2.0).abs() < 1e-12 && d[1].abs() < 1e-12, "{d:?}");
         assert!((y[0] - (1e5 - 2.0)).abs() < 1e-6 && y[1] == 0.0 && y[2].abs() < 1e-6, "{y:?}");

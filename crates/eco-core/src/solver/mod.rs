@@ -26,9 +26,15 @@
 //!     a refused step gets a second-order correction (one chord step) before it is dropped
 //! ```
 //!
+//! Every knob of the engine is a field of [`settings::SqpSettings`] (its linear algebra's of
+//! [`settings::KktSettings`]), documented with its default and checked by `validate`.
+//!
 //! The heuristics, and why each is there:
 //! - **Newton first from the shifted active set**: in closed loop the active set barely moves
 //!   from one plan to the next, so one sparse factorisation replaces an interior-point QP.
+//!   Its correction may take as many passes as the planner's last QP took interior-point
+//!   iterations (`warm_start::correction_passes`; the planner keeps that count with its warm
+//!   start), since a pass costs less than an iteration.
 //! - **Newton phase after a full QP step**: the QP's Hessian is convexified and its
 //!   linearisation leaves the nonlinear rows off; exact Newton steps on its active set
 //!   converge quadratically where further QPs would creep.
@@ -45,7 +51,15 @@
 
 pub(crate) mod band;
 pub(crate) mod eqp;
+pub(crate) mod settings;
 pub(crate) mod sqp;
 mod stage_kkt;
 pub(crate) mod stage_rows;
+pub(crate) mod status;
 pub(crate) mod warm_start;
+
+/// Whether the solvers log their iterations and active-set passes to stderr: the
+/// `ECOTRAJ_SQP_TRACE` environment variable, read when a solver is set up, never per solve.
+pub(crate) fn trace_from_env() -> bool {
+    std::env::var_os("ECOTRAJ_SQP_TRACE").is_some()
+}

@@ -12,17 +12,10 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, SupportedConeT, ZeroConeT};
 
 use crate::error::{EcoError, Result};
-use crate::solver::eqp::{EqpSolver, ACTIVE_SET_PASSES};
-use crate::solver::warm_start::correction_passes;
-
-/// Cap on a Newton step's active-set passes (each costs about one interior-point iteration).
-/// The whole-window optimum asks for most (`SqpSettings::newton_passes_per_change`): on sedan NYCTRUCK steep its
-/// last Newton step needed 278 passes (160 never finished); a planner's Newton-first
-/// correction asks for at most its last QP's interior-point iterations (~40 at N = 1000).
-const MAX_PASSES: usize = 400;
-use crate::planner::sqp::SqpSettings;
-use crate::planner::PlanStatus;
 use crate::problem::VehicleModel;
+use crate::solver::eqp::EqpSolver;
+use crate::solver::settings::SqpSettings;
+use crate::solver::status::PlanStatus;
 
 /// A nonlinear program as the SQP loop sees it. Rows read value(x) <= ub; the first
 /// `eq_rows()` are equalities. The model keeps its stage evaluations twice (current iterate
@@ -65,6 +58,9 @@ pub(crate) struct RunOutcome {
     pub infeasible: bool,
     /// The caller's stop request ended the run; the iterate is the last accepted one.
     pub interrupted: bool,
+    /// Interior-point iterations of the run's last QP (None if it solved none): a
+    /// receding-horizon planner's next Newton-first correction budget (`warm_start`).
+    pub last_qp_iterations: Option<usize>,
 }
 
 /// What a run has done so far (its counters, the objective and merit at the iterate).
@@ -77,6 +73,7 @@ struct Progress {
     qp_solves: u32,
     kkt: f64,
     solved_once: bool,
+    last_qp_iterations: Option<usize>,
     /// The last line search's merit at the iterate and its slope along the step (for the trace).
     merit0: f64,
     slope: f64,
@@ -124,13 +121,6 @@ pub(crate) struct SqpCore {
     /// Log every iteration to stderr (step length, KKT parts, active-set changes, merit);
     /// set from `ECOTRAJ_SQP_TRACE` at set-up.
     pub trace: bool,
-    /// Interior-point iterations of the last QP (the Newton-first correction's budget).
-    last_qp_iterations: usize,
-    /// After a Newton step, try simplified-Newton (chord) steps on its factors first (see
-    /// `chord_step`). The planner does; the whole-window optimum does not: a chord step
-    /// stops at the tolerance (KKT 2.6e-7 on the truck's 60 s window) where a Newton step
-    /// goes on to 1e-9, and the optimum's fuel is checked against its objective to 1e-6 ml.
-    pub chord_steps: bool,
     /// The caller's stop request, polled every iteration and inside Clarabel.
     interrupt: crate::Interrupt,
 }
@@ -139,18 +129,25 @@ impl SqpCore {
     /// Sets up Clarabel and the Newton step on the patterns of P (upper triangle, every
     /// diagonal present) and A. `p0` is P with a positive-definite placeholder so that
     /// Clarabel's first factorisation is well posed; real values are written per solve.
+    /// With `stages` (each variable's and each row's stage), the Newton steps factor their
+    /// KKT systems stage by stage (`EqpSolver::use_stages`).
     pub fn new(
         p: CscMatrix<f64>,
         p0: &CscMatrix<f64>,
         a: CscMatrix<f64>,
         eq_rows: usize,
         st: &SqpSettings,
+        stages: Option<(&[usize], &[usize])>,
     ) -> Result<Self> {
         let (nv, nr) = (a.n, a.m);
         let cones: Vec<SupportedConeT<f64>> = vec![ZeroConeT(eq_rows), NonnegativeConeT(nr - eq_rows)];
         let solver = DefaultSolver::new(p0, &vec![0.0; nv], &a, &vec![1.0; nr], &cones, st.clarabel.to_clarabel())
             .map_err(|e| EcoError::Solver(format!("SQP set-up: {e:?}")))?;
-        let eqp = EqpSolver::new(&p, &a, eq_rows);
+        let mut eqp = EqpSolver::new(&p, &a, eq_rows, st.kkt, st.linear_solve_accuracy * st.kkt_tolerance);
+        if let (Some(e), Some((var_stage, row_stage))) = (eqp.as_mut(), stages) {
+            let staged = e.use_stages(var_stage, row_stage);
+            debug_assert!(staged, "a staged KKT pattern couples only neighbouring stages");
+        }
         Ok(SqpCore {
             eq_rows,
             solver,
@@ -173,9 +170,7 @@ impl SqpCore {
             z_start: vec![0.0; nr],
             stationarity: vec![0.0; nv],
             dz: vec![0.0; nr],
-            trace: crate::planner::trace_from_env(),
-            last_qp_iterations: 0,
-            chord_steps: false,
+            trace: crate::solver::trace_from_env(),
             interrupt: crate::Interrupt::never(),
         })
     }
@@ -189,20 +184,6 @@ impl SqpCore {
         self.interrupt = interrupt.clone();
     }
 
-    /// Lets the Newton steps' linear solves stop refining at `accuracy` in the KKT measure's
-    /// units (`EqpSolver::accuracy`; default 0, to round-off).
-    pub fn set_solve_accuracy(&mut self, accuracy: f64) {
-        if let Some(e) = self.eqp.as_mut() {
-            e.accuracy = accuracy;
-        }
-    }
-
-    /// Lets the Newton steps factor their KKT systems stage by stage
-    /// (`EqpSolver::use_stages`), given each variable's and each row's stage.
-    pub fn use_stages(&mut self, var_stage: &[usize], row_stage: &[usize]) -> bool {
-        self.eqp.as_mut().is_some_and(|e| e.use_stages(var_stage, row_stage))
-    }
-
     /// Constraint values at the iterate (valid after [`SqpCore::run`]).
     pub fn values(&self) -> &[f64] {
         &self.value
@@ -213,9 +194,10 @@ impl SqpCore {
         &self.ub
     }
 
-    /// The SQP from the iterate in `x`, `z`. With `newton_first`, Newton steps on the active
-    /// set the caller left in `active` come before any QP. With `stop_on_infeasible`, a
-    /// primal-infeasible QP ends the run with `infeasible` set.
+    /// The SQP from the iterate in `x`, `z`. With `newton_first` (a pass budget), Newton
+    /// steps on the active set the caller left in `active` come before any QP, correcting it
+    /// for up to that many passes (`warm_start::correction_passes`). With
+    /// `stop_on_infeasible`, a primal-infeasible QP ends the run with `infeasible` set.
     ///
     /// One iteration: the QP in the step (`qp_step`), a merit line search along it
     /// (`line_search`), the move with the multipliers (`accept_step`) and, after a full step,
@@ -225,17 +207,17 @@ impl SqpCore {
         m: &mut M,
         p: &M::Problem,
         st: &SqpSettings,
-        newton_first: bool,
+        newton_first: Option<usize>,
         stop_on_infeasible: bool,
     ) -> RunOutcome {
         let mut r = self.start(m, p);
         // From a known active set (the previous plan's, shifted one stage), Newton steps
         // alone often reach the tolerance: no QP at all. Anything short of it goes on to the QPs.
-        if newton_first {
+        if let Some(passes) = newton_first {
             m.jacobian(p, &mut self.a);
             r.kkt = self.kkt_residual(m);
-            let passes = correction_passes(self.last_qp_iterations);
-            r.kkt = self.newton_steps(m, p, st, r.kkt, passes, ACTIVE_SET_PASSES, &mut r.iterations, &mut r.f);
+            let give_up = Some(st.kkt.active_set_passes);
+            r.kkt = self.newton_steps(m, p, st, r.kkt, passes, give_up, &mut r.iterations, &mut r.f);
             if r.kkt <= st.kkt_tolerance {
                 return self.outcome(&r, PlanStatus::Converged, false);
             }
@@ -281,6 +263,7 @@ impl SqpCore {
             qp_solves: 0,
             kkt: f64::INFINITY,
             solved_once: false,
+            last_qp_iterations: None,
             merit0: 0.0,
             slope: 0.0,
         }
@@ -295,6 +278,7 @@ impl SqpCore {
             kkt: r.kkt,
             infeasible,
             interrupted: self.interrupt.requested(),
+            last_qp_iterations: r.last_qp_iterations,
         }
     }
 
@@ -329,7 +313,7 @@ impl SqpCore {
         r.qp_solves += 1;
         let sol = &self.solver.solution;
         r.qp_iterations += sol.iterations;
-        self.last_qp_iterations = sol.iterations as usize;
+        r.last_qp_iterations = Some(sol.iterations as usize);
         let ok = matches!(sol.status, SolverStatus::Solved | SolverStatus::AlmostSolved)
             && sol.x.iter().all(|v| v.is_finite())
             && sol.z.iter().all(|v| v.is_finite());
@@ -421,13 +405,16 @@ impl SqpCore {
         changed: usize,
         r: &mut Progress,
     ) {
+        let fixed = st.kkt.active_set_passes;
         let passes = if st.newton_passes_per_change == 0 {
-            ACTIVE_SET_PASSES
+            fixed
         } else {
-            (ACTIVE_SET_PASSES + st.newton_passes_per_change * changed).min(MAX_PASSES)
+            (fixed + st.newton_passes_per_change * changed).min(st.max_newton_passes)
         };
-        let give_up_after = if passes > ACTIVE_SET_PASSES { 0 } else { usize::MAX };
-        r.kkt = self.newton_steps(m, p, st, r.kkt, passes, give_up_after, &mut r.iterations, &mut r.f);
+        // A budget beyond the fixed passes may be cut short from its first pass on, once more
+        // rows are off than the passes left could move; the fixed budget alone runs out.
+        let give_up = (passes > fixed).then_some(0);
+        r.kkt = self.newton_steps(m, p, st, r.kkt, passes, give_up, &mut r.iterations, &mut r.f);
     }
 
     /// The diagnostic line of an iteration (`ECOTRAJ_SQP_TRACE`).
@@ -450,7 +437,8 @@ impl SqpCore {
 
     /// Newton steps while they are kept and the tolerance is not reached (each counted as an
     /// iteration, the objective `f` updated), each correcting the active set for up to
-    /// `passes` passes (giving up early from pass `give_up_after`); returns the KKT reached.
+    /// `passes` passes (giving up early from pass `give_up` on, if given, once more rows are
+    /// off than the passes left could move); returns the KKT reached.
     #[allow(clippy::too_many_arguments)]
     fn newton_steps<M: SqpModel>(
         &mut self,
@@ -459,16 +447,16 @@ impl SqpCore {
         st: &SqpSettings,
         mut kkt: f64,
         passes: usize,
-        give_up_after: usize,
+        give_up: Option<usize>,
         iterations: &mut u32,
         f: &mut f64,
     ) -> f64 {
         // The factors of the last full step, while they are those of the current active set.
         let mut factored = false;
         while kkt > st.kkt_tolerance && *iterations < st.max_iterations && !self.interrupt.requested() {
-            let chord = if factored && self.chord_steps { self.chord_step(m, p, st, kkt) } else { None };
+            let chord = if factored && st.chord_steps { self.chord_step(m, p, st, kkt) } else { None };
             let step = chord.or_else(|| {
-                let s = self.newton_step(m, p, st, kkt, passes, give_up_after);
+                let s = self.newton_step(m, p, st, kkt, passes, give_up);
                 factored = s.is_some();
                 s
             });
@@ -495,7 +483,7 @@ impl SqpCore {
         st: &SqpSettings,
         kkt: f64,
         passes: usize,
-        give_up_after: usize,
+        give_up: Option<usize>,
     ) -> Option<(f64, f64)> {
         m.hessian(p, &self.z, &mut self.p, true);
         self.set_bound_residuals();
@@ -511,7 +499,7 @@ impl SqpCore {
             &mut self.step,
             &mut self.z,
             passes,
-            give_up_after,
+            give_up,
         );
         if consistent != Some(true) {
             if self.trace {

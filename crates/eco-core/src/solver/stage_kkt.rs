@@ -28,12 +28,9 @@
 
 use clarabel::algebra::CscMatrix;
 
+use crate::solver::settings::KktSettings;
 use crate::sparse::Ragged;
 
-/// A pivot is taken as zero below this, relative to the largest entry of its front.
-const PIVOT_FLOOR: f64 = 1e-9;
-/// Unknowns a front may pass on beyond its ports before the factorisation gives up.
-const MAX_DELAYED: usize = 8;
 const NONE: usize = usize::MAX;
 
 /// An entry of K's upper triangle: its slot in K's values and its two KKT indices (u32: the
@@ -113,13 +110,18 @@ pub(crate) struct StageKkt {
     stage_of: Vec<usize>,
     /// Whether the fronts hold a complete factorisation (a later one may reuse them).
     complete: bool,
+    /// A pivot is taken as zero below this, relative to the largest entry of its front
+    /// (`KktSettings::pivot_floor`).
+    pivot_floor: f64,
+    /// Unknowns a front may pass on beyond its ports (`KktSettings::max_delayed_pivots`).
+    max_delayed: usize,
 }
 
 impl StageKkt {
     /// The stage structure of the KKT matrix `kkt` (upper triangle, variables then rows),
     /// given the stage of every variable and of every row. None if the pattern couples
-    /// stages that are not neighbours.
-    pub fn new(kkt: &CscMatrix<f64>, var_stage: &[usize], row_stage: &[usize]) -> Option<Self> {
+    /// stages that are not neighbours. `settings` gives the pivoting's floor and delays.
+    pub fn new(kkt: &CscMatrix<f64>, var_stage: &[usize], row_stage: &[usize], settings: &KktSettings) -> Option<Self> {
         let nv = var_stage.len();
         let dim = nv + row_stage.len();
         if kkt.n != dim || kkt.nzval.len() >= u32::MAX as usize {
@@ -217,6 +219,8 @@ impl StageKkt {
             regularised: 0,
             stage_of,
             complete: false,
+            pivot_floor: settings.pivot_floor,
+            max_delayed: settings.max_delayed_pivots,
         })
     }
 
@@ -324,14 +328,14 @@ impl StageKkt {
                 }
             }
             let a = &mut self.matrix[matrix..];
-            let floor = PIVOT_FLOOR * a[..size * size].iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            let floor = self.pivot_floor * a[..size * size].iter().fold(0.0f64, |m, x| m.max(x.abs()));
             let (rows, cols) = (&mut self.rows[index..], &mut self.cols[index..]);
             let mut pivots = partial_lu(a, size, 0, eliminable, rows, cols, floor);
             let mut regularised = false;
             // Pivots left with nothing to delay them to (stage 0), or delays piling up:
             // dependent active rows. Regularise what is left, as the sparse LDL^T would the
             // whole matrix; the caller's refinement on the exact K does the rest.
-            if pivots < eliminable && (s == 0 || size - pivots > ports + MAX_DELAYED) {
+            if pivots < eliminable && (s == 0 || size - pivots > ports + self.max_delayed) {
                 for i in pivots..eliminable {
                     for j in pivots..eliminable {
                         if rows[i] == cols[j] {
@@ -623,7 +627,7 @@ mod tests {
     fn matches_a_dense_solve_of_a_horizon_kkt() {
         for pinned in [false, true] {
             let (k, dense, var_stage, row_stage, active) = horizon_kkt(7, pinned, None);
-            let mut st = StageKkt::new(&k, &var_stage, &row_stage).expect("block tridiagonal");
+            let mut st = StageKkt::new(&k, &var_stage, &row_stage, &KktSettings::default()).expect("block tridiagonal");
             assert!(st.factor(&k, &active, 0.0, None));
             assert_eq!(st.regularised, 0);
             let rhs: Vec<f64> = (0..k.n).map(|g| ((g * 7 % 5) as f64 - 2.0) * 0.7).collect();
@@ -653,7 +657,7 @@ mod tests {
             // Non-neighbouring stages coupled: refused.
             let mut far = row_stage.clone();
             far[0] = 6;
-            assert!(StageKkt::new(&k, &var_stage, &far).is_none());
+            assert!(StageKkt::new(&k, &var_stage, &far, &KktSettings::default()).is_none());
         }
     }
 
@@ -666,7 +670,7 @@ mod tests {
         t.push(0, 1, 1.0);
         t.push(1, 1, 0.0);
         let (mut k, _) = t.to_csc();
-        let mut st = StageKkt::new(&k, &[0], &[0]).unwrap();
+        let mut st = StageKkt::new(&k, &[0], &[0], &KktSettings::default()).unwrap();
         assert!(st.factor(&k, &[true], 0.0, None));
         let mut x = vec![2.0, 3.0];
         st.solve(&mut x);

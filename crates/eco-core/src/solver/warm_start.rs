@@ -2,16 +2,15 @@
 //! is moved one stage to guess the next one's, where the end-of-horizon pattern starts and
 //! whether it moves with the horizon's end, and how many correction passes a guess may take.
 
-use crate::solver::eqp::ACTIVE_SET_PASSES;
-
-/// Passes a correction from a shifted active set may take, given the interior-point
-/// iterations of the planner's last QP (0 before any). A pass (one LDL^T and solve) costs
+/// Passes a correction from a shifted active set may take, given the fixed budget
+/// (`KktSettings::active_set_passes`) and the interior-point iterations of the planner's
+/// last QP (0 before any; the planner keeps it with its warm start). A pass (one LDL^T and solve) costs
 /// less than one interior-point iteration (about a third: Clarabel factors a larger system and
 /// refines more), so up to as many passes as the last QP took iterations cost less than that
 /// QP would; at N = 1000 it takes ~40, at N = 50 ~11. Callers give up early (too many rows
-/// flagged to finish) only beyond `ACTIVE_SET_PASSES`: a join often fixes several rows.
-pub(crate) fn correction_passes(last_qp_iterations: usize) -> usize {
-    ACTIVE_SET_PASSES.max(last_qp_iterations)
+/// flagged to finish) only beyond the fixed budget: a join often fixes several rows.
+pub(crate) fn correction_passes(fixed: usize, last_qp_iterations: usize) -> usize {
+    fixed.max(last_qp_iterations)
 }
 
 /// Moves a plan's active set (or any value a row has: its multipliers) one stage earlier to

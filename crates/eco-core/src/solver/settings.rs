@@ -1,0 +1,199 @@
+//! The settings of the SQP engine ([`SqpSettings`]) and of the active-set solver under it
+//! ([`KktSettings`], which the QP planner's warm start shares): every knob, with its default
+//! and the reason for it, validated.
+
+use crate::error::{positive, EcoError, Result};
+use crate::sparse::ClarabelSettings;
+
+/// Settings of the SQP: the receding-horizon planner's defaults (the whole-window optimum
+/// starts from them, `optimum::OptimumSettings::sqp`). Every knob of the engine is here.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SqpSettings {
+    /// SQP iteration limit per plan. Default 30.
+    pub max_iterations: u32,
+    /// Stop when the KKT residual is at most this. Default 1e-6. The residual is the largest
+    /// of: stationarity ||grad f + J^T z||_inf / (1 + ||grad f||_inf) (trajectory variables),
+    /// the worst constraint violation (m, m/s, m/s^2), and complementarity max |z_j s_j|
+    /// (unscaled: scaled by the gradient it let a coasting stage keep traction and brake both
+    /// 1e-5 above zero, 1.5e-6 above the optimum).
+    pub kkt_tolerance: f64,
+    /// A slack above this (m) marks the plan as `InfeasibleSoftened`. Default 1e-6.
+    pub violation_tolerance: f64,
+    /// Armijo constant of the merit line search. Default 1e-4.
+    pub armijo: f64,
+    /// Smallest step length tried before the iteration is declared stalled. Default 1e-3.
+    pub min_step: f64,
+    /// Newton steps on a known active set (one sparse LDL^T each) before and after the QPs:
+    /// from the previous plan's active set shifted one stage, and after a full QP step.
+    /// Default true; false solves every iteration as a QP (the plain SQP, for comparison).
+    #[serde(default = "enabled")]
+    pub active_set_newton: bool,
+    /// Active-set passes a Newton step may take after a QP, per row that QP changed, on top
+    /// of a fixed 8 (at most 400 in all); it gives up early once more rows are off than the
+    /// passes left could move. Default 3. A cold QP far from the solution changes tens of
+    /// rows, and the correction moves about one a pass: with the fixed 8 alone the Newton
+    /// step rarely took over and the SQP crept at the QPs' linear rate to its iteration
+    /// limit. 0 gives the fixed 8.
+    #[serde(default = "default_passes_per_change")]
+    pub newton_passes_per_change: usize,
+    /// The QP solver. Default: Clarabel at tolerance 1e-9 without iterative refinement (half
+    /// the work of Clarabel's defaults: `examples/sqp_profile.rs` under callgrind). At 1e-8
+    /// the interior point leaves weakly active bounds (coasting: U = B = 0) a few 1e-7 off,
+    /// which moved the objective 6.4e-7 from IPOPT's on one recorded problem; 1e-9 keeps the
+    /// parity margin for 4 % more work.
+    pub clarabel: ClarabelSettings,
+    /// Cap on one Newton step's active-set passes, however many the QP's changes ask for
+    /// (each pass costs about one interior-point iteration). Default 400: the whole-window
+    /// optimum's hardest windows need a few hundred.
+    #[serde(default = "default_max_newton_passes")]
+    pub max_newton_passes: usize,
+    /// After a Newton step, try simplified-Newton (chord) steps on its factors first. Default
+    /// true. The whole-window optimum turns them off: a chord step stops at the tolerance
+    /// where a Newton step goes on to round-off, and the optimum's fuel is checked against its
+    /// objective to 1e-6 ml.
+    #[serde(default = "enabled")]
+    pub chord_steps: bool,
+    /// How far a Newton step's linear solves refine, as a share of `kkt_tolerance` in the
+    /// KKT measure's units. Default 0.1: accurate enough for the KKT check that follows, and
+    /// long horizons' first solves skip a refinement step. 0 refines to round-off (the
+    /// whole-window optimum).
+    #[serde(default = "default_linear_solve_accuracy")]
+    pub linear_solve_accuracy: f64,
+    /// The active-set Newton steps' linear algebra.
+    #[serde(default)]
+    pub kkt: KktSettings,
+}
+
+impl Default for SqpSettings {
+    fn default() -> Self {
+        SqpSettings {
+            max_iterations: 30,
+            kkt_tolerance: 1e-6,
+            violation_tolerance: 1e-6,
+            armijo: 1e-4,
+            min_step: 1e-3,
+            active_set_newton: true,
+            newton_passes_per_change: default_passes_per_change(),
+            clarabel: ClarabelSettings { tolerance: 1e-9, iterative_refinement: false, ..ClarabelSettings::default() },
+            max_newton_passes: default_max_newton_passes(),
+            chord_steps: true,
+            linear_solve_accuracy: default_linear_solve_accuracy(),
+            kkt: KktSettings::default(),
+        }
+    }
+}
+
+fn enabled() -> bool {
+    true
+}
+
+fn default_passes_per_change() -> usize {
+    3
+}
+
+fn default_max_newton_passes() -> usize {
+    400
+}
+
+fn default_linear_solve_accuracy() -> f64 {
+    0.1
+}
+
+impl SqpSettings {
+    /// Checks every setting: at least 1 iteration, tolerances finite and > 0,
+    /// `armijo` in (0, 0.5), `min_step` in (0, 1), at least one Newton pass, the solve
+    /// accuracy in [0, 1], the Clarabel and the KKT settings.
+    ///
+    /// Errors: [`EcoError::InvalidParameter`] naming the first setting out of range.
+    pub fn validate(&self) -> Result<()> {
+        if self.max_iterations == 0 {
+            return Err(EcoError::param("max_iterations", "must be at least 1"));
+        }
+        positive("kkt_tolerance", self.kkt_tolerance)?;
+        positive("violation_tolerance", self.violation_tolerance)?;
+        if !(self.armijo > 0.0 && self.armijo < 0.5) {
+            return Err(EcoError::param("armijo", format!("must lie in (0, 0.5), got {}", self.armijo)));
+        }
+        if !(self.min_step > 0.0 && self.min_step < 1.0) {
+            return Err(EcoError::param("min_step", format!("must lie in (0, 1), got {}", self.min_step)));
+        }
+        if self.max_newton_passes == 0 {
+            return Err(EcoError::param("max_newton_passes", "must be at least 1"));
+        }
+        if !(0.0..=1.0).contains(&self.linear_solve_accuracy) {
+            return Err(EcoError::param(
+                "linear_solve_accuracy",
+                format!("must lie in [0, 1], got {}", self.linear_solve_accuracy),
+            ));
+        }
+        self.kkt.validate()?;
+        self.clarabel.validate()
+    }
+}
+
+/// The active-set solver's linear algebra (`solver/eqp.rs`, `solver/stage_kkt.rs`): the
+/// sparse LDL^T's regularisation and refinement, the repair of a dependent working set, and
+/// the stage-wise factorisation's pivoting.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
+pub struct KktSettings {
+    /// Passes of the active-set correction before it gives up to the interior-point QP,
+    /// unless the caller asks for more. Default 8.
+    pub active_set_passes: usize,
+    /// Static regularisation of the sparse LDL^T's diagonal (+ on variables, - on active
+    /// rows). Default 1e-9.
+    pub regularisation: f64,
+    /// Refinement steps on the exact system, at most. Default 3.
+    pub refinement_steps: usize,
+    /// Refinement stops at this residual relative to the right-hand side, or when a step no
+    /// longer halves the residual. Default 1e-14 (round-off is about 3e-16 of it).
+    pub refinement_tolerance: f64,
+    /// An active row further than this from its bound after a solve marks a dependent
+    /// working set. Default 1e-9 (exact solves leave ~1e-15).
+    pub dependent_row_tolerance: f64,
+    /// Dependent rows tried one by one; more mean a set too far off to repair. Default 4.
+    pub max_dependent_rows: usize,
+    /// The stage-wise factorisation takes a pivot as zero below this, relative to the
+    /// largest entry of its front. Default 1e-9.
+    pub pivot_floor: f64,
+    /// Unknowns a front may pass on beyond its ports before the stage-wise factorisation
+    /// gives up (to the sparse LDL^T). Default 8.
+    pub max_delayed_pivots: usize,
+    /// When more rows are flagged than single moves could correct in all the passes, move
+    /// every flagged row at once, for as long as that reduces their number. Default false;
+    /// the QP planner's warm start: true (its QP is linear, so a bulk move cannot overshoot
+    /// into a worse linearisation).
+    pub bulk_moves: bool,
+}
+
+impl Default for KktSettings {
+    fn default() -> Self {
+        KktSettings {
+            active_set_passes: 8,
+            regularisation: 1e-9,
+            refinement_steps: 3,
+            refinement_tolerance: 1e-14,
+            dependent_row_tolerance: 1e-9,
+            max_dependent_rows: 4,
+            pivot_floor: 1e-9,
+            max_delayed_pivots: 8,
+            bulk_moves: false,
+        }
+    }
+}
+
+impl KktSettings {
+    /// Checks every setting: at least one pass, the tolerances and the regularisation
+    /// finite and > 0.
+    ///
+    /// Errors: [`EcoError::InvalidParameter`] naming the first setting out of range.
+    pub fn validate(&self) -> Result<()> {
+        if self.active_set_passes == 0 {
+            return Err(EcoError::param("kkt.active_set_passes", "must be at least 1"));
+        }
+        positive("kkt.regularisation", self.regularisation)?;
+        positive("kkt.refinement_tolerance", self.refinement_tolerance)?;
+        positive("kkt.dependent_row_tolerance", self.dependent_row_tolerance)?;
+        positive("kkt.pivot_floor", self.pivot_floor)
+    }
+}
