@@ -300,17 +300,8 @@ def resolve_settings(planner: str, weights: Optional[Mapping[str, Mapping[str, A
         "time_headway": float(base["time_headway"]),
     }
     out.update({k: float(v) for k, v in over.items()})
-    out["terminal_cost"] = _cost_label(base["terminal_cost"])
+    out["terminal_cost"] = str(_core.terminal_cost_label(base["terminal_cost"]))
     return out
-
-
-def _cost_label(cost: Optional[Mapping[str, Any]]) -> str:
-    """The name of a terminal cost in its serde form (``preset_settings``'), e.g.
-    ``energy-credit:0.5``; ``none`` for None."""
-    if cost is None:
-        return DEFAULT_TERMINAL_COST
-    (param,) = (v for k, v in cost.items() if k != "kind")
-    return str(_core.terminal_cost_label(f"{cost['kind']}:{param!r}"))
 
 
 # -- the grid ------------------------------------------------------------------------------

@@ -94,6 +94,20 @@ def test_bad_terminal_costs_are_typed_errors_and_a_run_records_its_cost():
     assert r.summary["settings"]["terminal_cost"] == "none"
 
 
+def test_a_named_override_replaces_the_presets_cost_and_none_keeps_it():
+    """The sqp preset credits the end state: the name `none` removes its cost, a named cost
+    replaces it whole (no field of the preset's cost left over), None is "not given"."""
+    assert _core.Planner("sqp", terminal_cost="none").settings["terminal_cost"] is None
+    assert _core.Planner("sqp", terminal_cost=None).settings["terminal_cost"] == {"kind": "energy-credit", "scale": 0.5}
+    assert _core.Planner("sqp", terminal_cost="end-speed:2").settings["terminal_cost"] == {"kind": "end-speed", "weight": 2.0}
+    # The label of a cost given by name or in its serde form (None: none) is the same.
+    for name in ("none", "energy-credit:0.25", "end-speed:2"):
+        serde = _core.Planner("sqp", terminal_cost=name).settings["terminal_cost"]
+        assert _core.terminal_cost_label(serde) == _core.terminal_cost_label(name) == name
+    with pytest.raises(ecotraj.InvalidParameterError, match="terminal_cost"):
+        _core.terminal_cost_label({"kind": "free-lunch"})
+
+
 def test_the_sweep_names_a_terminal_cost_in_the_agent_and_keeps_default_keys():
     from ecotraj import sweep
 

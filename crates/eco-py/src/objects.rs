@@ -92,7 +92,7 @@ fn vehicle_from_flat(flat: &Bound<'_, PyDict>) -> PyResult<Vehicle> {
 fn with_overrides(v: &Vehicle, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Vehicle> {
     let Some(overrides) = overrides else { return Ok(v.clone()) };
     let flat = schema::to_flat(overrides.py(), v, &TEMPLATE, &[])?;
-    vehicle_from_flat(&schema::overlay(&flat, overrides)?)
+    vehicle_from_flat(&schema::overlay(&flat, overrides, &TEMPLATE)?)
 }
 
 #[pymethods]
@@ -102,7 +102,7 @@ impl PyVehicle {
     #[new]
     #[pyo3(signature = (**params))]
     fn new(py: Python<'_>, params: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
-        let given = schema::overlay(&PyDict::new(py), &params.cloned().unwrap_or_else(|| PyDict::new(py)))?;
+        let given = schema::overlay(&PyDict::new(py), &params.cloned().unwrap_or_else(|| PyDict::new(py)), &TEMPLATE)?;
         let mut required = REQUIRED.to_vec();
         if !given.contains("electric")? {
             required.extend(FUEL);

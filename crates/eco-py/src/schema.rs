@@ -54,12 +54,37 @@ fn as_lists(x: Bound<'_, PyAny>) -> PyResult<Bound<'_, PyAny>> {
 pub struct Template {
     cell: PyOnceLock<Py<PyDict>>,
     make: fn(Python<'_>) -> PyResult<Bound<'_, PyAny>>,
+    named: &'static [NamedField],
+}
+
+/// A flat key that may also be set by name (a string), and the parse of the name into the
+/// key's serde form; the serde form may be None (`terminal_cost="none"`), a value like any
+/// other where the name gives it.
+pub struct NamedField {
+    /// The flat key.
+    pub key: &'static str,
+    /// The name's serde form, or the error naming what is wrong with it.
+    pub parse: for<'py> fn(Python<'py>, &str) -> PyResult<Bound<'py, PyAny>>,
 }
 
 impl Template {
     /// The template `make` gives (the serde form of a value, see [`to_py`]).
     pub const fn new(make: fn(Python<'_>) -> PyResult<Bound<'_, PyAny>>) -> Self {
-        Template { cell: PyOnceLock::new(), make }
+        Template { cell: PyOnceLock::new(), make, named: &[] }
+    }
+
+    /// As [`Template::new`], with the keys `named` also set by name in [`overlay`].
+    pub const fn with_named(make: fn(Python<'_>) -> PyResult<Bound<'_, PyAny>>, named: &'static [NamedField]) -> Self {
+        Template { cell: PyOnceLock::new(), make, named }
+    }
+
+    /// The serde form of `x` given for `key` by name, if `key` takes a name and `x` is a string.
+    fn parse_named<'py>(&self, key: &Bound<'py, PyAny>, x: &Bound<'py, PyAny>) -> PyResult<Option<Bound<'py, PyAny>>> {
+        let Some(field) = self.named.iter().find(|f| key.eq(f.key).unwrap_or(false)) else { return Ok(None) };
+        if !x.is_instance_of::<PyString>() {
+            return Ok(None);
+        }
+        (field.parse)(x.py(), &x.extract::<String>()?).map(Some)
     }
 
     fn get<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
@@ -221,13 +246,23 @@ fn checked<'py>(name: &str, x: &Bound<'py, PyAny>, like: &Bound<'py, PyAny>) -> 
     Ok(x.clone())
 }
 
-/// The flat dict `base` with `update`'s entries laid over it, but for None (not given); a dict
-/// laid over a dict changes only the entries it gives (a partial `electric` block over a
-/// preset's, where None is a value: `{"loss": None}`).
-pub fn overlay<'py>(base: &Bound<'py, PyDict>, update: &Bound<'py, PyDict>) -> PyResult<Bound<'py, PyDict>> {
+/// The flat dict `base` (of `template`'s type) with `update`'s entries laid over it, but for
+/// None (not given); a dict laid over a dict changes only the entries it gives (a partial
+/// `electric` block over a preset's, where None is a value: `{"loss": None}`). A key that
+/// `template` lets be set by name takes the whole value the name gives, None included
+/// (`terminal_cost="none"` replaces the preset's cost).
+pub fn overlay<'py>(
+    base: &Bound<'py, PyDict>,
+    update: &Bound<'py, PyDict>,
+    template: &Template,
+) -> PyResult<Bound<'py, PyDict>> {
     let out = base.copy()?;
-    for (k, x) in update.iter().filter(|(_, x)| !x.is_none()) {
-        out.set_item(&k, merged(out.get_item(&k)?, x)?)?;
+    for (k, x) in update.iter() {
+        if let Some(named) = template.parse_named(&k, &x)? {
+            out.set_item(&k, named)?;
+        } else if !x.is_none() {
+            out.set_item(&k, merged(out.get_item(&k)?, x)?)?;
+        }
     }
     Ok(out)
 }

@@ -9,7 +9,7 @@ use eco_core::settings::{preset, ControllerSettings};
 use eco_core::{simulate_interruptible, EcoError as CoreError, Interrupt, SimConfig, SimResult};
 use numpy::PyArray1;
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList, PyString};
+use pyo3::types::{PyDict, PyList};
 
 use crate::errors::{invalid, to_py, InternalError};
 use crate::objects::{default_window, PyCycle, PyRoad, PyVehicle};
@@ -67,11 +67,26 @@ pub fn guard<T>(f: impl FnOnce() -> eco_core::Result<T>) -> Result<T, Failure> {
 }
 
 /// The flat settings dict's template (`schema`, the keys of `preset_settings`): every
-/// optional field present (the terminal condition and cost).
-static SETTINGS: schema::Template = schema::Template::new(|py| {
-    let terminal_cost = Some(eco_core::TerminalCost::EndSpeed { weight: 1.0 });
-    schema::to_py(py, &ControllerSettings { terminal_cost, ..preset("sqp").expect("the sqp preset exists") })
-});
+/// optional field present (the terminal condition and cost); the forecast and the terminal
+/// cost may also be set by name.
+static SETTINGS: schema::Template = schema::Template::with_named(
+    |py| {
+        let terminal_cost = Some(eco_core::TerminalCost::EndSpeed { weight: 1.0 });
+        schema::to_py(py, &ControllerSettings { terminal_cost, ..preset("sqp").expect("the sqp preset exists") })
+    },
+    &[
+        schema::NamedField { key: "forecast", parse: |py, name| schema::to_py(py, &parse_forecast(name)?) },
+        schema::NamedField { key: "terminal_cost", parse: |py, name| schema::to_py(py, &parse_terminal_cost(name)?) },
+    ],
+);
+
+fn parse_forecast(name: &str) -> PyResult<eco_core::Forecast> {
+    name.parse().map_err(to_py)
+}
+
+fn parse_terminal_cost(name: &str) -> PyResult<Option<eco_core::TerminalCost>> {
+    eco_core::terminal_cost::parse_terminal_cost(name).map_err(to_py)
+}
 
 /// The settings a planner runs with, resolved here once for every binding: the preset
 /// `preset` (default: the planner's, `eco_core::settings::default_preset`) with the keyword
@@ -86,27 +101,11 @@ pub fn resolve_settings(
     let name = preset.map_or_else(|| eco_core::settings::default_preset(planner, false).to_string(), str::to_string);
     let mut settings = self::preset(&name).map_err(to_py)?;
     if let Some(over) = overrides {
-        let py = over.py();
         if let Some((name, known)) = schema::unknown_key(over, &SETTINGS)? {
             return Err(to_py(CoreError::UnknownName { kind: "setting", name, known }));
         }
-        let over = over.copy()?;
-        if let Some(f) = over.get_item("forecast")?.filter(|f| f.is_instance_of::<PyString>()) {
-            let f: eco_core::Forecast = f.extract::<String>()?.parse().map_err(to_py)?;
-            over.set_item("forecast", schema::to_py(py, &f)?)?;
-        }
-        // A terminal cost by name is set after the overlay: `none` must replace the preset's
-        // cost, where a None value in the overlay means "not given".
-        let mut named_cost = None;
-        if let Some(c) = over.get_item("terminal_cost")?.filter(|c| c.is_instance_of::<PyString>()) {
-            named_cost = Some(eco_core::terminal_cost::parse_terminal_cost(&c.extract::<String>()?).map_err(to_py)?);
-            over.del_item("terminal_cost")?;
-        }
-        let flat = schema::overlay(&schema::to_flat(py, &settings, &SETTINGS, &[])?, &over)?;
+        let flat = schema::overlay(&schema::to_flat(over.py(), &settings, &SETTINGS, &[])?, over, &SETTINGS)?;
         settings = schema::from_flat("", &flat, &SETTINGS)?;
-        if let Some(c) = named_cost {
-            settings.terminal_cost = c;
-        }
     }
     settings.validate().map_err(to_py)?;
     Ok((name, settings))
@@ -320,14 +319,18 @@ pub fn settings_to_dict<'py>(py: Python<'py>, s: &ControllerSettings) -> PyResul
 /// malformed name is an error naming what is known.
 #[pyfunction]
 pub fn forecast_label(name: &str) -> PyResult<String> {
-    Ok(name.parse::<eco_core::Forecast>().map_err(to_py)?.label())
+    Ok(parse_forecast(name)?.label())
 }
 
-/// The canonical name of a terminal cost (`eco_core::TerminalCost`, `none` for none),
-/// checked: an unknown or malformed name is an error naming what is known.
+/// The canonical name of a terminal cost (`eco_core::TerminalCost`, `none` for none) given
+/// by name or in its serde form (`preset_settings`' `terminal_cost`, None for none), checked:
+/// an unknown or malformed name or form is an error naming what is known or wrong.
 #[pyfunction]
-pub fn terminal_cost_label(name: &str) -> PyResult<String> {
-    let cost = eco_core::terminal_cost::parse_terminal_cost(name).map_err(to_py)?;
+pub fn terminal_cost_label(cost: &Bound<'_, PyAny>) -> PyResult<String> {
+    let cost = match cost.extract::<String>() {
+        Ok(name) => parse_terminal_cost(&name)?,
+        Err(_) => pythonize::depythonize(cost).map_err(|e| invalid("terminal_cost", e.to_string()))?,
+    };
     Ok(eco_core::terminal_cost::terminal_cost_label(&cost))
 }
 
