@@ -1,7 +1,7 @@
-"""The ``ecotraj`` command line. Each subcommand lives in its own module of this package and
-provides ``register(subparsers)``, which adds its parser and sets ``func`` to the function
-that runs it (``func(args) -> int``). To add one, write the module and list it in
-``SUBCOMMANDS``.
+"""The ``ecotraj`` command line. Each subcommand lives in its own module of this package, named
+as the subcommand, which provides ``HELP`` (its line in ``ecotraj --help``), ``DESCRIPTION``,
+``add_arguments(parser)`` and ``run(args) -> int``. To add one, write the module and list it
+in ``SUBCOMMANDS``.
 
 Exit codes: 0 success; 1 some runs or solves failed; 2 bad input (one line on stderr, no
 traceback); 3 a sweep ended with runs not recorded (``ecotraj table``); 130 interrupted.
@@ -31,7 +31,10 @@ def build_parser() -> Parser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for name in SUBCOMMANDS:
-        importlib.import_module(f"ecotraj.cli.{name}").register(sub)
+        command = importlib.import_module(f"ecotraj.cli.{name}")
+        p = sub.add_parser(name, help=command.HELP, description=command.DESCRIPTION)
+        command.add_arguments(p)
+        p.set_defaults(func=command.run)
     return parser
 
 

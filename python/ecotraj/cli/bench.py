@@ -9,22 +9,20 @@ import sys
 from ecotraj.cli._common import add_json_flag
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    """Adds ``ecotraj bench`` (solve latency of the planners on recorded horizon problems) and its
-    options to the subparsers ``sub``.
-    """
+HELP = "time the planners on the same recorded horizon problems"
+DESCRIPTION = (
+    "Record the sqp closed loop's horizon problems once (every step, at each horizon), then "
+    "solve that sequence with each planner in order, warm as in the closed loop, and print the median, "
+    "p95, p99 and max solve time, the iterations, each planner's ratio to the fastest and whether all "
+    "reached the SQP's objective. Rust planners (qp, sqp) are timed in Rust; NLP planners around plan() "
+    "in Python. Planners: qp, sqp, qp-handle and sqp-handle (the same through ecotraj.Planner.plan, timed in Python: a host loop's cost), nlp-paper (IPOPT in the paper's configuration), nlp-tuned (IPOPT "
+    "tuned; also nlp, as in simulate and compare), nlp-fatrop."
+)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
     from ecotraj.bench import DEFAULT_PLANNERS
 
-    p = sub.add_parser(
-        "bench",
-        help="time the planners on the same recorded horizon problems",
-        description="Record the sqp closed loop's horizon problems once (every step, at each horizon), then "
-        "solve that sequence with each planner in order, warm as in the closed loop, and print the median, "
-        "p95, p99 and max solve time, the iterations, each planner's ratio to the fastest and whether all "
-        "reached the SQP's objective. Rust planners (qp, sqp) are timed in Rust; NLP planners around plan() "
-        "in Python. Planners: qp, sqp, qp-handle and sqp-handle (the same through ecotraj.Planner.plan, timed in Python: a host loop's cost), nlp-paper (IPOPT in the paper's configuration), nlp-tuned (IPOPT "
-        "tuned; also nlp, as in simulate and compare), nlp-fatrop.",
-    )
     g = p.add_argument_group("scenario")
     g.add_argument("--vehicle", default="truck", metavar="{sedan,truck}|PATH.json", help="vehicle (default: truck)")
     g.add_argument("--cycle", default="HWFET", metavar="NAME|PATH.csv", help="leader's cycle (default: HWFET)")
@@ -38,7 +36,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--steps", type=int, default=300, metavar="K", help="problems recorded at each horizon (default: 300)")
     add_json_flag(p)
     p.add_argument("--progress", action="store_true", help="report each planner as it starts on stderr")
-    p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -12,18 +12,16 @@ from ecotraj.cli._common import add_json_flag, add_scenario_arguments, prepare_o
 PROGRESS_DELAY_S = 3.0
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    """Adds ``ecotraj compare`` (several planners on one scenario, with savings against the leader and
-    the first planner) and its options to the subparsers ``sub``.
-    """
-    p = sub.add_parser(
-        "compare",
-        help="run several planners on one scenario and compare them",
-        description="Run several planners on the same scenario (vehicle, cycle window, road, horizon) in the "
-        "Rust closed loop; print each planner's metrics, its saving against the leader and against the "
-        "QP, and its solve time. Each planner uses its own settings preset unless --preset or "
-        "--w1 ... --d-max are given (they then apply to every planner).",
-    )
+HELP = "run several planners on one scenario and compare them"
+DESCRIPTION = (
+    "Run several planners on the same scenario (vehicle, cycle window, road, horizon) in the "
+    "Rust closed loop; print each planner's metrics, its saving against the leader and against the "
+    "QP, and its solve time. Each planner uses its own settings preset unless --preset or "
+    "--w1 ... --d-max are given (they then apply to every planner)."
+)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
     add_scenario_arguments(p)
     p.add_argument("--planners", default="qp,sqp,nlp", metavar="LIST",
                    help="comma-separated planners: qp, sqp, nlp, ... (default: qp,sqp,nlp)")
@@ -35,7 +33,6 @@ def register(sub: argparse._SubParsersAction) -> None:
                      help="always show a progress bar on stderr")
     bar.add_argument("--no-progress", dest="progress", action="store_false",
                      help="never show one (default: on a terminal, for runs longer than a few seconds)")
-    p.set_defaults(func=run)
 
 
 def _progress_bar(enabled: bool):

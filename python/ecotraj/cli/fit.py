@@ -18,17 +18,15 @@ import sys
 from ecotraj.cli._common import add_json_flag
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    """Adds ``ecotraj fit`` (the fuel polynomial fitted to an engine map) and its options to the
-    subparsers ``sub``.
-    """
-    p = sub.add_parser(
-        "fit",
-        help="fit the fuel model F(v, u) from an engine map",
-        description="Fit F(v, u) = o0 + o1 v + ... + o4 v^4 + (c0 + c1 v + c2 v^2) u from an engine's BSFC map, "
-        "its full-load curve and a drivetrain: pick the best gear for each sampled (v, u) (the paper's "
-        "Algorithm 1), then least squares. Without --map: the shipped truck engine.",
-    )
+HELP = "fit the fuel model F(v, u) from an engine map"
+DESCRIPTION = (
+    "Fit F(v, u) = o0 + o1 v + ... + o4 v^4 + (c0 + c1 v + c2 v^2) u from an engine's BSFC map, "
+    "its full-load curve and a drivetrain: pick the best gear for each sampled (v, u) (the paper's "
+    "Algorithm 1), then least squares. Without --map: the shipped truck engine."
+)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
     i = p.add_argument_group("engine and drivetrain (default: the shipped truck)")
     i.add_argument("--map", metavar="MAP.csv", help="BSFC map, columns speed_rad_s,torque_nm,bsfc_g_per_kwh (a full grid)")
     i.add_argument("--max-torque", dest="max_torque", metavar="CURVE.csv",
@@ -57,7 +55,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     out.add_argument("--out", metavar="MODEL.json",
                      help="write the fitted model (o, c, idle_rate and how it was fitted) for simulate --fuel-model")
     out.add_argument("--plot", metavar="FIG.png", help="draw the fitted surface and the chosen gears (the paper's Fig. 2)")
-    p.set_defaults(func=run)
 
 
 def _fmt(x) -> str:

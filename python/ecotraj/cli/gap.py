@@ -20,15 +20,16 @@ def _horizons(text: str) -> list[float]:
     return out
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "gap",
-        help="decompose a planner's gap to the clairvoyant optimum (objective, horizon, forecast)",
-        description="From the fuel bound upwards: the whole-window optimum of the planner's own objective, the "
-        "planner with a perfect preview of the leader (non-causal) at each preview horizon, and the planner as it "
-        "runs with its forecast. Each row: L/100km, %% above the bound, ACC violations, emergency steps, RMS "
-        "acceleration.",
-    )
+HELP = "decompose a planner's gap to the clairvoyant optimum (objective, horizon, forecast)"
+DESCRIPTION = (
+    "From the fuel bound upwards: the whole-window optimum of the planner's own objective, the "
+    "planner with a perfect preview of the leader (non-causal) at each preview horizon, and the planner as it "
+    "runs with its forecast. Each row: L/100km, %% above the bound, ACC violations, emergency steps, RMS "
+    "acceleration."
+)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
     add_window_arguments(p)
     a = p.add_argument_group("planner")
     a.add_argument("--planner", default="sqp", metavar="NAME", help="planner (default: sqp)")
@@ -39,7 +40,6 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="horizons of the perfect-preview rows (s) (default: 5,10,20,50)")
     out = p.add_argument_group("output")
     add_json_flag(out)
-    p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -10,16 +10,14 @@ import sys
 from ecotraj.cli._common import add_json_flag, add_window_arguments, fail, prepare_outputs
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    """Adds ``ecotraj optimum`` (the clairvoyant whole-window optimum, the bound on any controller's
-    fuel) and its options to the subparsers ``sub``.
-    """
-    p = sub.add_parser(
-        "optimum",
-        help="the least fuel any controller can use on a window (the clairvoyant bound)",
-        description="Solve one problem over the whole window with the leader's exact trajectory: the bound "
-        "on any controller's fuel under the closed loop's limits (eco-core's SQP).",
-    )
+HELP = "the least fuel any controller can use on a window (the clairvoyant bound)"
+DESCRIPTION = (
+    "Solve one problem over the whole window with the leader's exact trajectory: the bound "
+    "on any controller's fuel under the closed loop's limits (eco-core's SQP)."
+)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
     g = add_window_arguments(p)
     g.add_argument("--objective", choices=("fuel", "mpc"), default="fuel",
                    help="fuel: the floored fuel of the closed loop's accounting; mpc: the planners' objective")
@@ -33,7 +31,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     out.add_argument("--plot", metavar="FIG.png", help="overlay the optimum on the leader and the planners' runs")
     out.add_argument("--planners", default="qp,sqp", metavar="LIST",
                      help="planners whose closed loops the plot shows (default: qp,sqp)")
-    p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:

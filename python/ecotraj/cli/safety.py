@@ -9,22 +9,22 @@ import sys
 from ecotraj.cli._common import add_forecast_arguments, add_json_flag, add_planner_arguments
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "safety",
-        help="run a planner on the safety scenario library and check each expectation",
-        description="Run a planner on each leader of the safety scenario library (flat road) and check what an "
-        "ACC must do there: no emergency braking, the gap at least d_min and jerk within the comfort limit "
-        "where the leader brakes within the comfort limits; no collision, one emergency episode at most and no "
-        "alternation of modes where it does not. Exits 1 if any scenario fails.",
-    )
+HELP = "run a planner on the safety scenario library and check each expectation"
+DESCRIPTION = (
+    "Run a planner on each leader of the safety scenario library (flat road) and check what an "
+    "ACC must do there: no emergency braking, the gap at least d_min and jerk within the comfort limit "
+    "where the leader brakes within the comfort limits; no collision, one emergency episode at most and no "
+    "alternation of modes where it does not. Exits 1 if any scenario fails."
+)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--planner", default="sqp", metavar="NAME", help="planner: qp, sqp, nlp (default: sqp)")
     add_planner_arguments(p)
     add_forecast_arguments(p)
     p.add_argument("--scenario", metavar="NAME,..", help="scenarios to run (default: all; see --list)")
     p.add_argument("--list", action="store_true", help="print the scenarios' names and exit")
     add_json_flag(p)
-    p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -10,16 +10,14 @@ import sys
 from ecotraj.cli._common import add_json_flag
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    """Adds ``ecotraj score`` (a recorded trajectory CSV scored by other energy models) and its options
-    to the subparsers ``sub``.
-    """
-    p = sub.add_parser(
-        "score",
-        help="score a saved trajectory with energy models (engine map, FASTSim, SUMO)",
-        description="Score a trajectory CSV written by `ecotraj simulate --csv` (columns time_s, v_m_s, a_m_s2, "
-        "grade_rad; the leader from leader_s_m and leader_v_m_s when there) with each scorer.",
-    )
+HELP = "score a saved trajectory with energy models (engine map, FASTSim, SUMO)"
+DESCRIPTION = (
+    "Score a trajectory CSV written by `ecotraj simulate --csv` (columns time_s, v_m_s, a_m_s2, "
+    "grade_rad; the leader from leader_s_m and leader_v_m_s when there) with each scorer."
+)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("trajectory", metavar="TRAJ.csv", help="trajectory CSV (ecotraj simulate --csv)")
     p.add_argument("--vehicle", default="truck", metavar="{sedan,truck}|PATH.json",
                    help="the vehicle that drove it (default: truck)")
@@ -29,7 +27,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--scorer", default="engine-map", metavar="S,..",
                    help="scorers: polynomial, engine-map, fastsim, fastsim-shipped, sumo-emissions (default: engine-map)")
     add_json_flag(p)
-    p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -9,13 +9,11 @@ import sys
 from ecotraj.cli._common import add_json_flag, add_scenario_arguments, prepare_outputs, progress_bar, scenario_kwargs
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    """Adds ``ecotraj simulate`` (one closed-loop run) and its options to the subparsers ``sub``."""
-    p = sub.add_parser(
-        "simulate",
-        help="run one closed loop and print its summary",
-        description="Run one closed loop: the ego follows the leader driving a cycle on a road.",
-    )
+HELP = "run one closed loop and print its summary"
+DESCRIPTION = "Run one closed loop: the ego follows the leader driving a cycle on a road."
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
     add_scenario_arguments(p)
     p.add_argument("--planner", default="qp", metavar="NAME", help="planner: qp, sqp, nlp, ... (default: qp)")
     p.add_argument("--fuel-model", dest="fuel_model", metavar="MODEL.json",
@@ -31,7 +29,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     out.add_argument("--optimum", action="store_true",
                      help="also solve the window's clairvoyant optimum and report the run's gap to it "
                      "(JSON: optimum_l_per_100km, gap_to_optimum_pct)")
-    p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -9,14 +9,15 @@ import sys
 from ecotraj.cli._common import add_json_flag, add_planner_arguments
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "sumo",
-        help="drive a vehicle of a SUMO scenario with an ecotraj planner (co-simulation)",
-        description="Run a SUMO scenario in-process (libsumo) with the ego driven at every 0.1 s step by "
-        "an ecotraj planner (qp, sqp) or by SUMO's own models (krauss, idm). Needs the sumo extra: "
-        "pip install 'ecotraj[sumo]'.",
-    )
+HELP = "drive a vehicle of a SUMO scenario with an ecotraj planner (co-simulation)"
+DESCRIPTION = (
+    "Run a SUMO scenario in-process (libsumo) with the ego driven at every 0.1 s step by "
+    "an ecotraj planner (qp, sqp) or by SUMO's own models (krauss, idm). Needs the sumo extra: "
+    "pip install 'ecotraj[sumo]'."
+)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
     src = p.add_argument_group("scenario")
     src.add_argument("--list", action="store_true", help="name the bundled scenarios and exit")
     src.add_argument("--scenario", metavar="NAME", help="a bundled scenario (see --list)")
@@ -36,7 +37,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_json_flag(o)
     o.add_argument("--csv", metavar="PATH", help="the ego's trajectory, one row per step (single run)")
     o.add_argument("--plot", metavar="PATH", help="with --compare: speed, gap and elevation of every driver (PNG)")
-    p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -69,18 +69,13 @@ def _on_off(text: str) -> bool:
     raise ValueError(text)
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    """Adds ``ecotraj table`` (the paper's grid of runs as a resumable sweep, and its tables) and its
-    options to the subparsers ``sub``.
-    """
+HELP = "run a grid of closed loops and write the paper's Table I and II"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
     from ecotraj.sweep import PAPER_GRID
 
-    p = sub.add_parser(
-        "table",
-        help="run a grid of closed loops and write the paper's Table I and II",
-        description=DESCRIPTION,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+    p.formatter_class = argparse.RawDescriptionHelpFormatter
     g = p.add_argument_group("grid (comma-separated lists; default: the paper's)")
     g.add_argument("--vehicles", type=_list("vehicles"), default=list(PAPER_GRID["vehicles"]), metavar="V,..",
                    help="vehicle presets or JSON files (default: sedan,truck)")
@@ -134,7 +129,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     o.add_argument("--fig3", action="append", metavar="VEHICLE:CYCLE:ROAD",
                    help="draw Fig. 3 (every planner of the grid at the first horizon, slope prediction on) for this "
                    "scenario; repeatable; 'none' for no Fig. 3 (default: each vehicle on the first cycle and the last road)")
-    p.set_defaults(func=run)
 
 
 def _fig3_scenarios(args: argparse.Namespace) -> list[tuple[str, str, str]]:
