@@ -67,6 +67,11 @@ def _ratio(num: float, den: float, scale: float = 1.0) -> float:
     return num * scale / den if den > 0 else float("nan")
 
 
+def _ratio_of(num: str, den: str, scale: float = 1.0, *, doc: str) -> Any:
+    """A read-only property: the ratio (``_ratio``) of two of a row's sums."""
+    return property(lambda row: _ratio(getattr(row, num), getattr(row, den), scale), doc=doc)
+
+
 @dataclass
 class AgentRow:
     """One row of Table I (sums over ``runs_ok`` runs; ``runs`` in the grid)."""
@@ -109,15 +114,21 @@ class AgentRow:
     regen_kwh: float = 0.0
     friction_brake_kwh: float = 0.0
 
-    @property
-    def kwh_per_100km(self) -> float:
-        """Battery energy from the sums over the runs (kWh/100km); NaN without distance."""
-        return _ratio(self.kwh, self.distance_m, 1e5)
-
-    @property
-    def leader_kwh_per_100km(self) -> float:
-        """The leaders' battery energy from the sums over the same runs (kWh/100km)."""
-        return _ratio(self.leader_kwh, self.leader_distance_m, 1e5)
+    # The sums' ratios (``_ratio``: NaN where the denominator is not positive).
+    kwh_per_100km = _ratio_of("kwh", "distance_m", 1e5,
+        doc="Battery energy from the sums over the runs (kWh/100km).")
+    leader_kwh_per_100km = _ratio_of("leader_kwh", "leader_distance_m", 1e5,
+        doc="The leaders' battery energy from the sums over the same runs (kWh/100km).")
+    fuel_rate_ml_s = _ratio_of("fuel_ml", "time_s",
+        doc="Mean fuel rate over the agent's runs (ml/s).")
+    l_per_100km = _ratio_of("fuel_ml", "distance_m", 100.0,
+        doc="Consumption from the sums over the runs (L/100km).")
+    leader_l_per_100km = _ratio_of("leader_fuel_ml", "leader_distance_m", 100.0,
+        doc="The leaders' consumption from the sums over the same runs (L/100km).")
+    mean_speed_m_s = _ratio_of("distance_m", "time_s",
+        doc="Mean speed over the agent's runs (m/s).")
+    solve_ms_mean = _ratio_of("solve_ms_sum", "steps",
+        doc="Mean solve time a step over the agent's runs (ms).")
 
     @property
     def gap_to_bound_pct(self) -> float:
@@ -126,26 +137,6 @@ class AgentRow:
             return float("nan")
         lb = self.bound_fuel_ml / self.bound_distance_m
         return (self.bounded_fuel_ml / self.bounded_distance_m - lb) / lb * 100.0
-
-    @property
-    def fuel_rate_ml_s(self) -> float:
-        """Mean fuel rate over the agent's runs (ml/s); NaN without time."""
-        return _ratio(self.fuel_ml, self.time_s)
-
-    @property
-    def l_per_100km(self) -> float:
-        """Consumption from the sums over the runs (L/100km); NaN without distance."""
-        return _ratio(self.fuel_ml, self.distance_m, 100.0)
-
-    @property
-    def leader_l_per_100km(self) -> float:
-        """The leaders' consumption from the sums over the same runs (L/100km)."""
-        return _ratio(self.leader_fuel_ml, self.leader_distance_m, 100.0)
-
-    @property
-    def mean_speed_m_s(self) -> float:
-        """Mean speed over the agent's runs (m/s)."""
-        return _ratio(self.distance_m, self.time_s)
 
     @property
     def improvement_pct(self) -> float:
@@ -158,10 +149,6 @@ class AgentRow:
             ll, x = self.leader_l_per_100km, self.l_per_100km
         return (ll - x) / ll * 100.0 if ll > 0 else float("nan")
 
-    @property
-    def solve_ms_mean(self) -> float:
-        """Mean solve time a step over the agent's runs (ms)."""
-        return _ratio(self.solve_ms_sum, self.steps)
 
 
 def _finite(x: Any) -> bool:
