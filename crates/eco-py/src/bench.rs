@@ -80,7 +80,3 @@ pub fn solve_sequence<'py>(
     d.set_item("status", PyList::new(py, status)?)?;
     Ok(d)
 }
-
-pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_function(wrap_pyfunction!(solve_sequence, m)?)
-}

@@ -103,15 +103,3 @@ impl ToPy for Option<usize> {
         }
     }
 }
-
-pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    let py = m.py();
-    m.add("EcoError", py.get_type::<EcoError>())?;
-    m.add("InvalidParameterError", py.get_type::<InvalidParameterError>())?;
-    m.add("DataError", py.get_type::<DataError>())?;
-    m.add("UnknownNameError", py.get_type::<UnknownNameError>())?;
-    m.add("SolverError", py.get_type::<SolverError>())?;
-    m.add("PlannerError", py.get_type::<PlannerError>())?;
-    m.add("InternalError", py.get_type::<InternalError>())?;
-    Ok(())
-}

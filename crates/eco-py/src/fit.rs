@@ -128,11 +128,3 @@ pub fn fit_motor_loss<'py>(py: Python<'py>, map: PathBuf) -> PyResult<Bound<'py,
 pub fn truck_drivetrain_toml() -> &'static str {
     eco_core::fit::drivetrain::TRUCK_TOML
 }
-
-pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_function(wrap_pyfunction!(truck_drivetrain_toml, m)?)?;
-    m.add_function(wrap_pyfunction!(fit_fuel_model, m)?)?;
-    m.add_function(wrap_pyfunction!(load_fuel_model, m)?)?;
-    m.add_function(wrap_pyfunction!(fit_motor_loss, m)?)?;
-    Ok(())
-}

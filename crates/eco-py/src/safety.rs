@@ -73,8 +73,3 @@ pub fn run_safety_scenario<'py>(
     out.set_item("ego", to_py_value(py, serde_json::to_value(&run.ego))?)?;
     Ok(out)
 }
-
-pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_function(wrap_pyfunction!(safety_scenario_names, m)?)?;
-    m.add_function(wrap_pyfunction!(run_safety_scenario, m)?)
-}

@@ -74,11 +74,3 @@ pub fn check_trace(time: Vec<f64>, v: Vec<f64>, a: Vec<f64>, grade: Vec<f64>) ->
 pub fn rust_scorer_names() -> Vec<&'static str> {
     RUST_SCORERS.to_vec()
 }
-
-pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_function(wrap_pyfunction!(score_trace, m)?)?;
-    m.add_function(wrap_pyfunction!(leader_trace, m)?)?;
-    m.add_function(wrap_pyfunction!(rust_scorer_names, m)?)?;
-    m.add_function(wrap_pyfunction!(check_trace, m)?)?;
-    Ok(())
-}
