@@ -88,22 +88,8 @@ class FitResult:
 
     def summary(self) -> dict:
         """The headline figures as plain data (JSON-ready), :data:`SUMMARY_KEYS` first."""
-        d = {
-            "o": list(self.o),
-            "c": list(self.c),
-            "samples": self.samples,
-            "mean_abs_error_ml_s": self.mean_abs_error_ml_s,
-            "mean_abs_error_general_ml_s": self.mean_abs_error_general_ml_s,
-            "max_abs_error_ml_s": self.max_abs_error_ml_s,
-            "dropped": self.dropped,
-            "general_samples": self.general_samples,
-            "rms_error_ml_s": self.rms_error_ml_s,
-            "min_fitted_rate_ml_s": self.min_fitted_rate_ml_s,
-            "idle_rate": self.idle_rate,
-            "constrained": self.constrained,
-            "sampling": self.sampling,
-            "solver_status": self.solver_status,
-        }
+        d = {k: getattr(self, k) for k in SUMMARY_KEYS}
+        d["o"], d["c"] = list(self.o), list(self.c)
         d.update(self.sources)
         return d
 

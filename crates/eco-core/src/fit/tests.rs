@@ -101,19 +101,14 @@ fn the_constrained_fit_satisfies_its_constraints_exactly() {
 fn report_json_has_the_keys_and_a_model_file_round_trips() {
     let r = truck_fit(&FitSettings::default());
     let v: serde_json::Value = serde_json::from_str(&r.to_json()).unwrap();
-    for key in [
-        "o",
-        "c",
-        "samples",
-        "mean_abs_error_ml_s",
-        "mean_abs_error_general_ml_s",
-        "max_abs_error_ml_s",
-        "gear_map",
-        "idle_rate",
-    ] {
-        assert!(v.get(key).is_some(), "missing {key}");
-    }
-    assert_eq!(v["o"].as_array().unwrap().len(), 5);
+    // The keys the model loader and the Python summary read, each with the report's value.
+    assert_eq!(v["o"], serde_json::json!(r.o));
+    assert_eq!(v["c"], serde_json::json!(r.c));
+    assert_eq!(v["idle_rate"], r.idle_rate);
+    assert_eq!(v["samples"], r.samples);
+    assert_eq!(v["mean_abs_error_ml_s"], r.mean_abs_error_ml_s);
+    assert_eq!(v["mean_abs_error_general_ml_s"], serde_json::json!(r.mean_abs_error_general_ml_s));
+    assert_eq!(v["max_abs_error_ml_s"], r.max_abs_error_ml_s);
     assert_eq!(v["gear_map"]["gear"].as_array().unwrap().len(), r.samples);
     let dir = std::env::temp_dir().join(format!("ecotraj-fit-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
