@@ -699,7 +699,7 @@ impl WindowSolver {
             self.model.evaluate(p, x, false);
             let idle = p.vehicle.fuel.idle_rate;
             for i in 0..n {
-                let f = self.model.stages[i].f;
+                let f = self.model.stages[i].energy.f;
                 x[lay.r(i)] = (idle - f).max(0.0);
                 z[if f < idle { lay.floor_row(i) } else { lay.r_lo_row(i) }] = p.dt;
             }
@@ -800,7 +800,7 @@ impl WindowModel {
             if i == 0 || i >= lay.n || (!exact && self.u_pinned(z, i)) {
                 0.0
             } else {
-                fw(i) * self.stages[i].f_vu / dt
+                fw(i) * self.stages[i].energy.f_vu / dt
             }
         };
         let (e, x) = (self.stages[i], self.extra[i]);
@@ -816,7 +816,7 @@ impl WindowModel {
         h[(3, 3)] += 2.0 * w2;
         if i > 0 {
             let fw = fw(i);
-            h[(1, 1)] += 2.0 * w1 + fw * e.f_vv;
+            h[(1, 1)] += 2.0 * w1 + fw * e.energy.f_vv;
             if exact || !self.u_pinned(z, i) {
                 let mut g = self.grad_u(p, i);
                 if !exact {
@@ -826,11 +826,11 @@ impl WindowModel {
                     g[3] = 0.0;
                 }
                 for k in 0..BLOCK {
-                    h[(1, k)] += fw * e.f_vu * g[k];
-                    h[(k, 1)] += fw * e.f_vu * g[k];
+                    h[(1, k)] += fw * e.energy.f_vu * g[k];
+                    h[(k, 1)] += fw * e.energy.f_vu * g[k];
                 }
             }
-            let cu = fw * e.f_u + zu;
+            let cu = fw * e.energy.f_u + zu;
             h[(0, 0)] += if exact { cu * x.u_ss } else { (cu * x.u_ss).abs() };
             h[(1, 1)] += cu * 2.0 * k1;
         } else {
@@ -932,7 +932,7 @@ impl SqpModel for WindowModel {
         for i in 0..lay.n {
             let s = e[i];
             let dv = s.v - p.leader_v[i];
-            f += w.w1 * dv * dv + w.w2 * (s.a * s.a + s.b * s.b) + w.w3 * s.f;
+            f += w.w1 * dv * dv + w.w2 * (s.a * s.a + s.b * s.b) + w.w3 * s.energy.f;
             if lay.epi {
                 f += p.dt * x[lay.r(i)];
             }
@@ -950,7 +950,7 @@ impl SqpModel for WindowModel {
         if lay.epi {
             for (i, s) in e.iter().enumerate().take(lay.n) {
                 let r = x[lay.r(i)];
-                val[lay.floor_row(i)] = -s.f - r;
+                val[lay.floor_row(i)] = -s.energy.f - r;
                 val[lay.r_lo_row(i)] = -r;
             }
         }
@@ -970,13 +970,13 @@ impl SqpModel for WindowModel {
         let k1 = p.vehicle.k1;
         for i in 0..lay.n {
             let s = self.stages[i];
-            g[lay.v(i + 1)] += 2.0 * w.w2 * s.a / dt + w.w3 * s.f_u / dt;
-            g[lay.b(i)] += 2.0 * w.w2 * s.b + w.w3 * s.f_u;
+            g[lay.v(i + 1)] += 2.0 * w.w2 * s.a / dt + w.w3 * s.energy.f_u / dt;
+            g[lay.b(i)] += 2.0 * w.w2 * s.b + w.w3 * s.energy.f_u;
             if i > 0 {
                 let pdu = -1.0 / dt + 2.0 * k1 * s.v;
-                g[lay.v(i)] +=
-                    2.0 * w.w1 * (s.v - p.leader_v[i]) - 2.0 * w.w2 * s.a / dt + w.w3 * (s.f_v + s.f_u * pdu);
-                g[lay.s(i)] += w.w3 * s.f_u * self.extra[i].u_s;
+                g[lay.v(i)] += 2.0 * w.w1 * (s.v - p.leader_v[i]) - 2.0 * w.w2 * s.a / dt
+                    + w.w3 * (s.energy.f_v + s.energy.f_u * pdu);
+                g[lay.s(i)] += w.w3 * s.energy.f_u * self.extra[i].u_s;
             }
         }
     }
@@ -996,11 +996,11 @@ impl SqpModel for WindowModel {
             let j = self.floor[i];
             if i > 0 {
                 let d = -inv + 2.0 * k1 * e.v;
-                a.nzval[j[0]] = -(e.f_v + e.f_u * d);
-                a.nzval[j[3]] = -e.f_u * self.extra[i].u_s;
+                a.nzval[j[0]] = -(e.energy.f_v + e.energy.f_u * d);
+                a.nzval[j[3]] = -e.energy.f_u * self.extra[i].u_s;
             }
-            a.nzval[j[1]] = -e.f_u * inv;
-            a.nzval[j[2]] = -e.f_u;
+            a.nzval[j[1]] = -e.energy.f_u * inv;
+            a.nzval[j[2]] = -e.energy.f_u;
         }
     }
 

@@ -128,7 +128,7 @@ pub struct VehicleModel {
 
 /// The objective's energy rate and its derivatives at (v, u): the fuel rate F (ml/s) of a
 /// combustion vehicle, the battery power P_b (kW) of a battery-electric one.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct EnergyEval {
     /// The rate (ml/s or kW).
     pub f: f64,

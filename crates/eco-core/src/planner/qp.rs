@@ -26,7 +26,7 @@ use clarabel::solver::{DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, 
 use crate::error::{EcoError, Result};
 use crate::planner::{Plan, PlanStatus, Planner};
 use crate::problem::HorizonProblem;
-use crate::solver::eqp::{EqpSolver, ACTIVE_SET_PASSES};
+use crate::solver::eqp::{EqpSolver, QpData, ACTIVE_SET_PASSES};
 use crate::solver::warm_start::{correction_passes, shift_active_set};
 use crate::sparse::{ClarabelSettings, Triplets};
 use crate::terminal_cost::TerminalCost;
@@ -418,11 +418,8 @@ impl Workspace {
         // on the sedan at N = 1000).
         self.z.iter_mut().for_each(|z| *z = 0.0);
         let found = eqp.solve_active_set(
-            &self.p,
-            &self.a,
+            QpData { p: &self.p, a: &self.a, grad: &self.q, r: &self.b },
             &mut self.active,
-            &self.q,
-            &self.b,
             &mut self.x,
             &mut self.z,
             correction_passes(self.last_qp_iterations),

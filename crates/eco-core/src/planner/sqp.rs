@@ -868,7 +868,7 @@ fn objective(lay: Layout, p: &HorizonProblem, x: &[f64], e: &[StageEval]) -> f64
     for i in 0..lay.n {
         let s = e[i];
         let dv = s.v - p.leader_v[i];
-        f += w.w1 * dv * dv + w.w2 * (s.a * s.a + s.b * s.b) + w.w3 * s.f;
+        f += w.w1 * dv * dv + w.w2 * (s.a * s.a + s.b * s.b) + w.w3 * s.energy.f;
         if i > 0 && lay.soft {
             f += stage_rows::band_penalty(lay, p.band.penalties(), x, i);
         }
@@ -883,11 +883,12 @@ fn gradient(lay: Layout, p: &HorizonProblem, e: &[StageEval], g: &mut [f64]) {
     g.iter_mut().for_each(|x| *x = 0.0);
     for i in 0..lay.n {
         let s = e[i];
-        g[lay.v(i + 1)] += 2.0 * w.w2 * s.a / dt + w.w3 * s.f_u / dt;
-        g[lay.b(i)] += 2.0 * w.w2 * s.b + w.w3 * s.f_u;
+        g[lay.v(i + 1)] += 2.0 * w.w2 * s.a / dt + w.w3 * s.energy.f_u / dt;
+        g[lay.b(i)] += 2.0 * w.w2 * s.b + w.w3 * s.energy.f_u;
         if i > 0 {
             let pdu = -1.0 / dt + 2.0 * k1 * s.v;
-            g[lay.v(i)] += 2.0 * w.w1 * (s.v - p.leader_v[i]) - 2.0 * w.w2 * s.a / dt + w.w3 * (s.f_v + s.f_u * pdu);
+            g[lay.v(i)] +=
+                2.0 * w.w1 * (s.v - p.leader_v[i]) - 2.0 * w.w2 * s.a / dt + w.w3 * (s.energy.f_v + s.energy.f_u * pdu);
         }
     }
     if lay.soft {

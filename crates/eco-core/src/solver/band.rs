@@ -137,13 +137,16 @@ pub(crate) fn add_band_hessian(
             let w3 = fw(i);
             let vi = band_v(i);
             let pdu = -1.0 / dt + 2.0 * k1 * e.v;
-            let h_vv = 2.0 * w1 + c2 + w3 * (e.f_vv + 2.0 * e.f_vu * pdu + 2.0 * k1 * e.f_u) + 2.0 * k1 * zu(i);
+            let h_vv = 2.0 * w1
+                + c2
+                + w3 * (e.energy.f_vv + 2.0 * e.energy.f_vu * pdu + 2.0 * k1 * e.energy.f_u)
+                + 2.0 * k1 * zu(i);
             band.add(vi, vi, h_vv);
-            band.add(vi, vn, -c2 + w3 * e.f_vu / dt);
-            band.add(vi, bi, w3 * e.f_vu);
+            band.add(vi, vn, -c2 + w3 * e.energy.f_vu / dt);
+            band.add(vi, bi, w3 * e.energy.f_vu);
         }
-        if e.f_uu != 0.0 {
-            add_along_traction(band, i, e, dt, k1, fw(i) * e.f_uu);
+        if e.energy.f_uu != 0.0 {
+            add_along_traction(band, i, e, dt, k1, fw(i) * e.energy.f_uu);
         }
     }
 }
@@ -186,7 +189,7 @@ pub(crate) fn convexify(
         band.h.copy_from_slice(&band.base);
         for (i, e) in stages.iter().enumerate() {
             let w3 = fw(i);
-            let delta = scale * (w3 * e.f_vu).powi(2) / floor + 1e-6;
+            let delta = scale * (w3 * e.energy.f_vu).powi(2) / floor + 1e-6;
             let bi = band_b(i);
             let vn = band_v(i + 1);
             if prox {
@@ -194,7 +197,7 @@ pub(crate) fn convexify(
                 // bilinear term is fw F_vu / dt [[-2, 1], [1, 0]] in (V_i, V_{i+1}), which
                 // rho [[1, -1], [-1, 1]] turns into rho (V_{i+1}^2 - V_i^2), telescoping to
                 // nearly nothing; more would only shorten the steps.
-                let rho = (1.0 + 0.05 * scale) * (w3 * e.f_vu).abs() / dt + 1e-6;
+                let rho = (1.0 + 0.05 * scale) * (w3 * e.energy.f_vu).abs() / dt + 1e-6;
                 band.add(vn, vn, rho);
                 if i > 0 {
                     let vi = band_v(i);

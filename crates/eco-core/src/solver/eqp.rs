@@ -43,6 +43,16 @@ const REFINEMENT_TOLERANCE: f64 = 1e-14;
 /// the caller asks for more.
 pub(crate) const ACTIVE_SET_PASSES: usize = 8;
 
+/// The QP a solve works on: min 1/2 d^T P d + grad^T d subject to the rows A d <= r (the
+/// equality rows first, always active); `r[j]` is row j's residual to its bound.
+#[derive(Clone, Copy)]
+pub(crate) struct QpData<'a> {
+    pub p: &'a CscMatrix<f64>,
+    pub a: &'a CscMatrix<f64>,
+    pub grad: &'a [f64],
+    pub r: &'a [f64],
+}
+
 /// A reusable solver of the equality-constrained QP for one (P, A) sparsity pattern.
 pub(crate) struct EqpSolver {
     nv: usize,
@@ -199,18 +209,15 @@ impl EqpSolver {
     /// stages they reach are refactored.
     /// Returns the largest residual of the exact system (0, not computed, when the factors are
     /// exact: by stage and unregularised), or None if the factorisation failed.
-    #[allow(clippy::too_many_arguments)]
     pub fn solve(
         &mut self,
-        p: &CscMatrix<f64>,
-        a: &CscMatrix<f64>,
+        qp: QpData<'_>,
         active: &[bool],
-        grad: &[f64],
-        r: &[f64],
         d: &mut [f64],
         y: &mut [f64],
         same_values: bool,
     ) -> Option<f64> {
+        let QpData { p, a, grad, r } = qp;
         let nr = self.nr;
         let k = &mut self.kkt.nzval;
         if same_values {
@@ -360,14 +367,10 @@ impl EqpSolver {
     /// least zero, every other row satisfied to 1e-9): then (d, y) is a KKT point of the QP,
     /// with the multipliers clamped at zero. A consistent set that is linearly dependent
     /// first loses a row if it can (`drop_a_dependent_row`).
-    #[allow(clippy::too_many_arguments)]
     pub fn solve_active_set(
         &mut self,
-        p: &CscMatrix<f64>,
-        a: &CscMatrix<f64>,
+        qp: QpData<'_>,
         active: &mut [bool],
-        grad: &[f64],
-        r: &[f64],
         d: &mut [f64],
         y: &mut [f64],
         passes: usize,
@@ -381,13 +384,13 @@ impl EqpSolver {
                 return Some(false);
             }
             self.passes += 1;
-            self.solve(p, a, active, grad, r, d, y, pass > 0)?;
+            self.solve(qp, active, d, y, pass > 0)?;
             if !d.iter().all(|x| x.is_finite()) {
                 return Some(false);
             }
-            let (leave, join, y_tol) = self.flag_rows(a, active, r, d, y);
+            let (leave, join, y_tol) = self.flag_rows(qp, active, d, y);
             if self.flagged == (0, 0) {
-                self.drop_a_dependent_row(p, a, active, grad, r, d, y);
+                self.drop_a_dependent_row(qp, active, d, y);
                 for z in &mut y[eq_rows..] {
                     *z = z.max(0.0);
                 }
@@ -439,15 +442,14 @@ impl EqpSolver {
     /// multipliers' tolerance.
     fn flag_rows(
         &mut self,
-        a: &CscMatrix<f64>,
+        qp: QpData<'_>,
         active: &[bool],
-        r: &[f64],
         d: &[f64],
         y: &[f64],
     ) -> (Option<usize>, Option<usize>, f64) {
-        let eq_rows = self.eq_rows;
+        let (a, eq_rows) = (qp.a, self.eq_rows);
         let y_max = y[eq_rows..].iter().fold(0.0f64, |m, z| m.max(z.abs()));
-        self.lin_slack.copy_from_slice(r);
+        self.lin_slack.copy_from_slice(qp.r);
         for col in 0..a.n {
             for k in a.colptr[col]..a.colptr[col + 1] {
                 self.lin_slack[a.rowval[k]] -= a.nzval[k] * d[col];
@@ -486,17 +488,7 @@ impl EqpSolver {
     /// stays at 1e-2-1e-1). A working set must be independent: drop one of those rows at a
     /// time and keep the first drop that leaves a consistent set with every active row met.
     /// If none does, the set and its factors are left as they were.
-    #[allow(clippy::too_many_arguments)]
-    fn drop_a_dependent_row(
-        &mut self,
-        p: &CscMatrix<f64>,
-        a: &CscMatrix<f64>,
-        active: &mut [bool],
-        grad: &[f64],
-        r: &[f64],
-        d: &mut [f64],
-        y: &mut [f64],
-    ) {
+    fn drop_a_dependent_row(&mut self, qp: QpData<'_>, active: &mut [bool], d: &mut [f64], y: &mut [f64]) {
         if self.active_off == 0 || self.active_off > MAX_DEPENDENT_ROWS {
             return;
         }
@@ -505,8 +497,8 @@ impl EqpSolver {
         for &k in &rows {
             active[k] = false;
             self.passes += 1;
-            if self.solve(p, a, active, grad, r, d, y, true).is_some() && d.iter().all(|x| x.is_finite()) {
-                self.flag_rows(a, active, r, d, y);
+            if self.solve(qp, active, d, y, true).is_some() && d.iter().all(|x| x.is_finite()) {
+                self.flag_rows(qp, active, d, y);
                 if self.flagged == (0, 0) && self.active_off == 0 {
                     if self.trace {
                         eprintln!("    dependent rows {rows:?}: dropped {k}");
@@ -518,8 +510,8 @@ impl EqpSolver {
         }
         // No single drop: back to the compromise (its factors too, for a chord step).
         self.passes += 1;
-        if self.solve(p, a, active, grad, r, d, y, true).is_some() {
-            self.flag_rows(a, active, r, d, y);
+        if self.solve(qp, active, d, y, true).is_some() {
+            self.flag_rows(qp, active, d, y);
         }
     }
 
@@ -596,22 +588,23 @@ mod tests {
         let p = csc(2, 2, &[(0, 0, 1.0), (1, 1, 1.0)]);
         let a = csc(2, 2, &[(0, 0, 1.0), (0, 1, 1.0), (1, 0, 1.0)]);
         let mut eqp = EqpSolver::new(&p, &a, 0).unwrap();
+        let qp = QpData { p: &p, a: &a, grad: &[-1.0, -1.0], r: &[1.0, 5.0] };
         let (mut d, mut y) = (vec![0.0; 2], vec![0.0; 2]);
-        let res = eqp.solve(&p, &a, &[true, false], &[-1.0, -1.0], &[1.0, 5.0], &mut d, &mut y, false).unwrap();
+        let res = eqp.solve(qp, &[true, false], &mut d, &mut y, false).unwrap();
         assert!(res < 1e-12);
         assert!((d[0] - 0.5).abs() < 1e-9 && (d[1] - 0.5).abs() < 1e-9, "{d:?}");
         assert!((y[0] - 0.5).abs() < 1e-9 && y[1] == 0.0, "{y:?}");
         // From other multipliers (a warm start's): the same solution; an inactive row's
         // start is dropped.
         let mut y = vec![123.0, 7.0];
-        let res = eqp.solve(&p, &a, &[true, false], &[-1.0, -1.0], &[1.0, 5.0], &mut d, &mut y, false).unwrap();
+        let res = eqp.solve(qp, &[true, false], &mut d, &mut y, false).unwrap();
         assert!(res < 1e-12);
         assert!((d[0] - 0.5).abs() < 1e-9 && (d[1] - 0.5).abs() < 1e-9, "{d:?}");
         assert!((y[0] - 0.5).abs() < 1e-9 && y[1] == 0.0, "{y:?}");
         // Factored by stage (one stage here): the same solution, exactly.
         assert!(eqp.use_stages(&[0, 0], &[0, 0]));
         let mut y = vec![123.0, 7.0];
-        eqp.solve(&p, &a, &[true, false], &[-1.0, -1.0], &[1.0, 5.0], &mut d, &mut y, false).unwrap();
+        eqp.solve(qp, &[true, false], &mut d, &mut y, false).unwrap();
         assert!(eqp.by_stage);
         assert!((d[0] - 0.5).abs() < 1e-12 && (d[1] - 0.5).abs() < 1e-12, "{d:?}");
         assert!((y[0] - 0.5).abs() < 1e-12 && y[1] == 0.0, "{y:?}");
@@ -631,7 +624,10 @@ mod tests {
         let mut eqp = EqpSolver::new(&p, &a, 0).unwrap();
         let mut active = vec![true; 3];
         let (mut d, mut y) = (vec![0.0; 2], vec![0.0; 3]);
-        assert_eq!(eqp.solve_active_set(&p, &a, &mut active, &grad, &r, &mut d, &mut y, 8, 8), Some(true));
+        assert_eq!(
+            eqp.solve_active_set(QpData { p: &p, a: &a, grad: &grad, r: &r }, &mut active, &mut d, &mut y, 8, 8),
+            Some(true)
+        );
         assert_eq!(active, [true, false, true]);
         assert!((d[0] - 2.0).abs() < 1e-12 && d[1].abs() < 1e-12, "{d:?}");
         assert!((y[0] - (1e5 - 2.0)).abs() < 1e-6 && y[1] == 0.0 && y[2].abs() < 1e-6, "{y:?}");

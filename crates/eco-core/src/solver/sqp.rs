@@ -12,7 +12,7 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, SupportedConeT, ZeroConeT};
 
 use crate::error::{EcoError, Result};
-use crate::solver::eqp::{EqpSolver, ACTIVE_SET_PASSES};
+use crate::solver::eqp::{EqpSolver, QpData, ACTIVE_SET_PASSES};
 use crate::solver::warm_start::correction_passes;
 
 /// Cap on a Newton step's active-set passes (each costs about one interior-point iteration).
@@ -22,7 +22,7 @@ use crate::solver::warm_start::correction_passes;
 const MAX_PASSES: usize = 400;
 use crate::planner::sqp::SqpSettings;
 use crate::planner::PlanStatus;
-use crate::problem::VehicleModel;
+use crate::problem::{EnergyEval, VehicleModel};
 
 /// A nonlinear program as the SQP loop sees it. Rows read value(x) <= ub; the first
 /// `eq_rows()` are equalities. The model keeps its stage evaluations twice (current iterate
@@ -503,11 +503,8 @@ impl SqpCore {
         let t0 = self.trace.then(std::time::Instant::now);
         self.z_saved.copy_from_slice(&self.z);
         let consistent = eqp.solve_active_set(
-            &self.p,
-            &self.a,
+            QpData { p: &self.p, a: &self.a, grad: &self.grad, r: &self.rhs },
             &mut self.active,
-            &self.grad,
-            &self.rhs,
             &mut self.step,
             &mut self.z,
             passes,
@@ -724,13 +721,8 @@ pub(crate) struct StageEval {
     pub a: f64,
     pub b: f64,
     pub u: f64,
-    pub f: f64,
-    pub f_v: f64,
-    pub f_u: f64,
-    pub f_vv: f64,
-    pub f_vu: f64,
-    /// 0 for the fuel polynomial, > 0 for an EV.
-    pub f_uu: f64,
+    /// The energy rate F(V, U) and its derivatives.
+    pub energy: EnergyEval,
     /// The regen torque limit r_T(V) (m/s^2) and its first and second derivatives in V: the
     /// traction's lower row reads U + r_T(V) >= 0 (0 without regen: U >= 0).
     pub r_t: f64,
@@ -745,7 +737,6 @@ impl StageEval {
     /// vehicle `vm`.
     #[inline]
     pub fn at(vm: &VehicleModel, v: f64, a: f64, b: f64, u: f64) -> Self {
-        let e = vm.energy(v, u);
         let (r_t, r_t_v, r_t_vv, u_floor) = match &vm.electric {
             Some(ev) => {
                 let (r, r_v) = ev.regen_torque_limit(v);
@@ -753,22 +744,7 @@ impl StageEval {
             }
             None => (0.0, 0.0, 0.0, 0.0),
         };
-        StageEval {
-            v,
-            a,
-            b,
-            u,
-            f: e.f,
-            f_v: e.f_v,
-            f_u: e.f_u,
-            f_vv: e.f_vv,
-            f_vu: e.f_vu,
-            f_uu: e.f_uu,
-            r_t,
-            r_t_v,
-            r_t_vv,
-            u_floor,
-        }
+        StageEval { v, a, b, u, energy: vm.energy(v, u), r_t, r_t_v, r_t_vv, u_floor }
     }
 }
 
