@@ -26,7 +26,7 @@ use clarabel::solver::{DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, 
 use crate::error::{EcoError, Result};
 use crate::planner::{Plan, PlanStatus, Planner};
 use crate::problem::HorizonProblem;
-use crate::solver::eqp::EqpSolver;
+use crate::solver::eqp::{EqpSolver, QpData};
 use crate::solver::settings::KktSettings;
 use crate::solver::warm_start::{correction_passes, shift_active_set};
 use crate::sparse::{ClarabelSettings, Triplets};
@@ -428,11 +428,8 @@ impl Workspace {
         // on the sedan at N = 1000).
         self.z.iter_mut().for_each(|z| *z = 0.0);
         let found = eqp.solve_active_set(
-            &self.p,
-            &self.a,
+            QpData { p: &self.p, a: &self.a, grad: &self.q, r: &self.b },
             &mut self.active,
-            &self.q,
-            &self.b,
             &mut self.x,
             &mut self.z,
             correction_passes(eqp.active_set_passes(), self.last_qp_iterations),

@@ -12,8 +12,8 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, SupportedConeT, ZeroConeT};
 
 use crate::error::{EcoError, Result};
-use crate::problem::VehicleModel;
-use crate::solver::eqp::EqpSolver;
+use crate::problem::{EnergyEval, VehicleModel};
+use crate::solver::eqp::{EqpSolver, QpData};
 use crate::solver::settings::SqpSettings;
 use crate::solver::status::PlanStatus;
 
@@ -491,11 +491,8 @@ impl SqpCore {
         let t0 = self.trace.then(std::time::Instant::now);
         self.z_saved.copy_from_slice(&self.z);
         let consistent = eqp.solve_active_set(
-            &self.p,
-            &self.a,
+            QpData { p: &self.p, a: &self.a, grad: &self.grad, r: &self.rhs },
             &mut self.active,
-            &self.grad,
-            &self.rhs,
             &mut self.step,
             &mut self.z,
             passes,
@@ -712,13 +709,8 @@ pub(crate) struct StageEval {
     pub a: f64,
     pub b: f64,
     pub u: f64,
-    pub f: f64,
-    pub f_v: f64,
-    pub f_u: f64,
-    pub f_vv: f64,
-    pub f_vu: f64,
-    /// 0 for the fuel polynomial, > 0 for an EV.
-    pub f_uu: f64,
+    /// The energy rate F(V, U) and its derivatives.
+    pub energy: EnergyEval,
     /// The regen torque limit r_T(V) (m/s^2) and its first and second derivatives in V: the
     /// traction's lower row reads U + r_T(V) >= 0 (0 without regen: U >= 0).
     pub r_t: f64,
@@ -733,7 +725,6 @@ impl StageEval {
     /// vehicle `vm`.
     #[inline]
     pub fn at(vm: &VehicleModel, v: f64, a: f64, b: f64, u: f64) -> Self {
-        let e = vm.energy(v, u);
         let (r_t, r_t_v, r_t_vv, u_floor) = match &vm.electric {
             Some(ev) => {
                 let (r, r_v) = ev.regen_torque_limit(v);
@@ -741,22 +732,7 @@ impl StageEval {
             }
             None => (0.0, 0.0, 0.0, 0.0),
         };
-        StageEval {
-            v,
-            a,
-            b,
-            u,
-            f: e.f,
-            f_v: e.f_v,
-            f_u: e.f_u,
-            f_vv: e.f_vv,
-            f_vu: e.f_vu,
-            f_uu: e.f_uu,
-            r_t,
-            r_t_v,
-            r_t_vv,
-            u_floor,
-        }
+        StageEval { v, a, b, u, energy: vm.energy(v, u), r_t, r_t_v, r_t_vv, u_floor }
     }
 }
 
