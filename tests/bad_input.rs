@@ -351,6 +351,22 @@ fn other_controller_settings() {
 fn planner_settings() {
     let s = QpSettings { violation_tolerance: 0.0, ..Default::default() };
     assert_param_error(QpPlanner::new(s).err().unwrap(), "violation_tolerance", &["> 0"]);
+    let kkt = KktSettings { regularisation: -1e-9, ..QpSettings::default().kkt };
+    assert_param_error(
+        QpPlanner::new(QpSettings { kkt, ..Default::default() }).err().unwrap(),
+        "kkt.regularisation",
+        &["> 0"],
+    );
+    // The SQP engine's knobs, each named where it is out of range.
+    let sqp =
+        |s: SqpSettings, name: &str, words: &[&str]| assert_param_error(SqpPlanner::new(s).err().unwrap(), name, words);
+    sqp(SqpSettings { max_newton_passes: 0, ..Default::default() }, "max_newton_passes", &["at least 1"]);
+    sqp(SqpSettings { linear_solve_accuracy: 1.5, ..Default::default() }, "linear_solve_accuracy", &["[0, 1]"]);
+    sqp(SqpSettings { linear_solve_accuracy: f64::NAN, ..Default::default() }, "linear_solve_accuracy", &[]);
+    let kkt = KktSettings { active_set_passes: 0, ..Default::default() };
+    sqp(SqpSettings { kkt, ..Default::default() }, "kkt.active_set_passes", &["at least 1"]);
+    let kkt = KktSettings { pivot_floor: f64::INFINITY, ..Default::default() };
+    sqp(SqpSettings { kkt, ..Default::default() }, "kkt.pivot_floor", &[]);
 }
 
 #[test]

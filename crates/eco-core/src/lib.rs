@@ -48,7 +48,7 @@ pub use optimum::{
     optimum, optimum_from, optimum_from_interruptible, optimum_interruptible, OptimumObjective, OptimumResult,
     OptimumSettings, OptimumStatus, WindowProblem,
 };
-pub use planner::{Plan, PlanStatus, Planner, QpPlanner, QpSettings, SqpPlanner, SqpSettings};
+pub use planner::{KktSettings, Plan, PlanStatus, Planner, QpPlanner, QpSettings, SqpPlanner, SqpSettings};
 pub use problem::{GapBand, HorizonProblem, VehicleModel, Weights};
 pub use road::Road;
 pub use settings::ControllerSettings;

@@ -106,9 +106,7 @@ impl SqpSettings {
     ///
     /// Errors: [`EcoError::InvalidParameter`] naming the first setting out of range.
     pub fn validate(&self) -> Result<()> {
-        if self.max_iterations == 0 {
-            return Err(EcoError::param("max_iterations", "must be at least 1"));
-        }
+        at_least_one("max_iterations", self.max_iterations as usize)?;
         positive("kkt_tolerance", self.kkt_tolerance)?;
         positive("violation_tolerance", self.violation_tolerance)?;
         if !(self.armijo > 0.0 && self.armijo < 0.5) {
@@ -117,9 +115,7 @@ impl SqpSettings {
         if !(self.min_step > 0.0 && self.min_step < 1.0) {
             return Err(EcoError::param("min_step", format!("must lie in (0, 1), got {}", self.min_step)));
         }
-        if self.max_newton_passes == 0 {
-            return Err(EcoError::param("max_newton_passes", "must be at least 1"));
-        }
+        at_least_one("max_newton_passes", self.max_newton_passes)?;
         if !(0.0..=1.0).contains(&self.linear_solve_accuracy) {
             return Err(EcoError::param(
                 "linear_solve_accuracy",
@@ -188,12 +184,22 @@ impl KktSettings {
     ///
     /// Errors: [`EcoError::InvalidParameter`] naming the first setting out of range.
     pub fn validate(&self) -> Result<()> {
-        if self.active_set_passes == 0 {
-            return Err(EcoError::param("kkt.active_set_passes", "must be at least 1"));
-        }
-        positive("kkt.regularisation", self.regularisation)?;
-        positive("kkt.refinement_tolerance", self.refinement_tolerance)?;
-        positive("kkt.dependent_row_tolerance", self.dependent_row_tolerance)?;
-        positive("kkt.pivot_floor", self.pivot_floor)
+        at_least_one("kkt.active_set_passes", self.active_set_passes)?;
+        [
+            ("kkt.regularisation", self.regularisation),
+            ("kkt.refinement_tolerance", self.refinement_tolerance),
+            ("kkt.dependent_row_tolerance", self.dependent_row_tolerance),
+            ("kkt.pivot_floor", self.pivot_floor),
+        ]
+        .into_iter()
+        .try_for_each(|(name, x)| positive(name, x))
     }
+}
+
+/// A count that must be at least 1, else an error naming it.
+fn at_least_one(name: &str, n: usize) -> Result<()> {
+    if n == 0 {
+        return Err(EcoError::param(name, "must be at least 1"));
+    }
+    Ok(())
 }
