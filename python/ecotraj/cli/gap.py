@@ -24,7 +24,7 @@ HELP = "decompose a planner's gap to the clairvoyant optimum (objective, horizon
 DESCRIPTION = (
     "From the fuel bound upwards: the whole-window optimum of the planner's own objective, the "
     "planner with a perfect preview of the leader (non-causal) at each preview horizon, and the planner as it "
-    "runs with its forecast. Each row: L/100km, %% above the bound, ACC violations, emergency steps, RMS "
+    "runs with its forecast. Each row: L/100km, % above the bound, ACC violations, emergency steps, RMS "
     "acceleration."
 )
 
