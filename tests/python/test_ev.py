@@ -256,3 +256,33 @@ def test_the_sqp_plans_an_ev_from_the_command_line():
     assert out.returncode == 0, out.stderr
     ego = json.loads(out.stdout)["ego"]
     assert ego["planner_failures"] == 0 and ego["kwh"] > 0 and ego["regen_kwh"] > 0, ego
+
+
+@pytest.mark.parametrize("preset", PRESETS)
+def test_the_ev_preset_uses_less_battery_energy_than_the_qp(preset):
+    """What the `ev` preset was tuned for, on a tuning cycle: behind MANHATTAN's stop-and-go
+    (flat road, 100..300 s) the sqp with it uses at least 0.5 % less battery energy per km than
+    the energy-blind qp. Both energies are recomputed from the executed trajectory with the
+    vehicle's battery power, with the kinetic energy each run ends with counted as energy not
+    spent (so that the saving is not a plan that merely ends slower), at the same distance
+    within 3 %, with no emergency step, no step below d_min, and RMS acceleration within 5 % of
+    the qp's."""
+    veh = ecotraj.Vehicle.preset(preset)
+    window = dict(start=100.0, end=300.0)
+
+    def kwh_per_km(r):
+        t = r.trajectory
+        v, u = np.asarray(t["v"]), np.asarray(t["u"])
+        battery_j = sum(veh.battery_power(a, c) for a, c in zip(v, u)) * r.summary["dt_s"]
+        kinetic_j = 0.5 * veh.mass * v[-1] ** 2
+        return (battery_j - kinetic_j) / 3.6e6 / (r.summary["ego"]["distance_m"] / 1e3)
+
+    qp = ecotraj.simulate(veh, "MANHATTAN", "flat", "qp", **window)
+    sqp = ecotraj.simulate(veh, "MANHATTAN", "flat", "sqp", preset="ev", **window)
+    assert sqp.summary["settings"]["preset"] == "ev"
+    saving = 1 - kwh_per_km(sqp) / kwh_per_km(qp)
+    q, s = qp.summary["ego"], sqp.summary["ego"]
+    assert saving >= 0.005, f"{preset}: {100 * saving:.2f} %"
+    assert s["distance_m"] == pytest.approx(q["distance_m"], rel=0.03)
+    assert s["planner_failures"] == 0 and s["emergency_steps"] == 0 and s["acc_violations_below"] == 0
+    assert s["rms_accel_m_s2"] <= 1.05 * q["rms_accel_m_s2"]

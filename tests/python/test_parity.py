@@ -292,7 +292,8 @@ EV_HARD_STOPS = [(20.0, (150.0, 20.0, -5.0)), (4.0, (110.0, 4.0, -1.0))]
 @pytest.mark.parametrize("vehicle", ["bev-sedan", "bev-van"])
 def test_sqp_matches_ipopt_on_ev_problems(vehicle):
     """Horizon problems with the `ev` preset, recorded along two closed loops on the steep road
-    (grade on every stage: HWFET at speed, and behind a leader braking to a stop) and two hard
+    (HWFET at speed, and behind a leader braking to a stop; at least 12 of them with the grade
+    changing over the horizon, the others standing behind the stopped leader) and two hard
     stops, a third of them again with the energy credit. The SQP and IPOPT solve the same
     problem: the objective within 1e-6 (relative,
     floor 1e-6), every variable within 1e-4; regen is used, and the friction brake beyond its
@@ -311,7 +312,7 @@ def test_sqp_matches_ipopt_on_ev_problems(vehicle):
     stops = [ecotraj.horizon_problem(100.0, v0, leader=leader, vehicle=veh, planner="sqp", preset="ev")
              for v0, leader in EV_HARD_STOPS]
     problems = [p for run in runs for p in run.problems]
-    assert len(problems) >= 12 and all(np.ptp(p["grade"]) > 0 for p in problems)
+    assert sum(np.ptp(p["grade"]) > 0 for p in problems) >= 12
     problems += stops
     # The energy credit at an EV's wheel-work value (M / 1000 kJ per J/kg), on every third.
     credit = {"kind": "energy-credit", "scale": 1.0}

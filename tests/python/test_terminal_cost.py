@@ -125,10 +125,12 @@ def credit_half_key() -> str:
 
 def test_the_sqp_and_nlp_presets_credit_half_the_end_state_energy():
     """The default `sqp` and `nlp` presets carry `energy-credit:0.5`, which their runs record;
-    `qp` and the paper presets carry none."""
+    the `ev` preset `end-speed:10` (an energy credit large enough to beat the QP on an EV
+    fails the safety library's hard stop: RESULTS.md); `qp` and the paper presets carry none."""
     for planner in ("sqp", "nlp"):
         assert _core.preset_settings(planner)["terminal_cost"] == {"kind": "energy-credit", "scale": 0.5}
-    for preset in ("qp", "paper-qp", "paper-nlp", "paper-sqp", "ev"):
+    assert _core.preset_settings("ev")["terminal_cost"] == {"kind": "end-speed", "weight": 10.0}
+    for preset in ("qp", "paper-qp", "paper-nlp", "paper-sqp"):
         assert _core.preset_settings(preset)["terminal_cost"] is None, preset
     r = ecotraj.simulate("truck", "HWFET", "flat", planner="sqp", start=12, end=14)
     assert r.summary["settings"]["terminal_cost"] == "energy-credit:0.5"

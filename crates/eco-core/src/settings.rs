@@ -3,7 +3,10 @@
 //! Two kinds of presets. The default presets `qp`, `sqp` and `nlp` are the ones a user
 //! drives with: their plans carry the jerk limit (what is planned is what is executed) and
 //! the terminal safe-stopping condition (`safety`), and `sqp` and `nlp` credit the energy
-//! the plan ends with ([`SQP_TERMINAL_COST`]). The paper presets `paper-qp`,
+//! the plan ends with ([`SQP_TERMINAL_COST`]). `ev` is the `sqp` preset's problem with a
+//! battery-electric vehicle's energy weight and terminal cost ([`EV_WEIGHTS`],
+//! [`EV_TERMINAL_COST`]).
+//! The paper presets `paper-qp`,
 //! `paper-nlp` and `paper-sqp` are the paper's problems exactly, without either; the
 //! reproduction of its Table I uses them.
 
@@ -63,7 +66,8 @@ pub struct ControllerSettings {
     #[serde(default)]
     pub forecast: Forecast,
     /// The terminal cost on the plan's end state ([`crate::terminal_cost`]). The `sqp` and
-    /// `nlp` presets: `energy-credit:0.5` ([`SQP_TERMINAL_COST`]); the others: none.
+    /// `nlp` presets: `energy-credit:0.5` ([`SQP_TERMINAL_COST`]); `ev`: `end-speed:10`
+    /// ([`EV_TERMINAL_COST`]); the others: none.
     #[serde(default)]
     pub terminal_cost: Option<TerminalCost>,
 }
@@ -74,6 +78,24 @@ pub struct ControllerSettings {
 /// credit overpays for speed that later braking throws away, a quarter leaves the sedan most
 /// of its gap.
 pub const SQP_TERMINAL_COST: TerminalCost = TerminalCost::EnergyCredit { scale: 0.5 };
+
+/// The `ev` preset's weights: w1 = 0.1, w2 = 5 (the `sqp` preset's) and w3 = 0.05 per kW of
+/// battery power. Chosen with [`EV_TERMINAL_COST`] on the tuning cycles (HWFET, MANHATTAN,
+/// NYCC, INDIA_URBAN; bev-sedan and bev-van, flat and steep, H = 5 s; checked at H = 10 s)
+/// among w3 = 0 to 1, w2 = 2, 5, 10, energy credits at scales 0.5 to 3 and end-speed weights
+/// 0.5 to 50, as the largest mean saving against the `qp` preset over both EVs of the
+/// settings with which the safety scenario library passes (RESULTS.md, "Weights and a
+/// terminal cost for EVs"). A larger w3 buys a lower battery power inside the horizon with a
+/// plan that ends slower than the leader and falls behind, which costs after the horizon.
+pub const EV_WEIGHTS: Weights = Weights { w1: 0.1, w2: 5.0, w3: 0.05 };
+
+/// The `ev` preset's terminal cost: `end-speed:10`, the plan's end speed drawn to the
+/// forecast leader's (which a stopping leader's forecast brings to 0). The energy credit
+/// does not serve an EV: at scales up to 1.1 the plans still end slow and use more energy
+/// than the QP's, from 1.15 up the credit pays more for the end speed than the battery
+/// energy that buys it, and behind a leader stopping at 8.5 m/s^2 the plan then holds its
+/// speed into two emergency episodes.
+pub const EV_TERMINAL_COST: TerminalCost = TerminalCost::EndSpeed { weight: 10.0 };
 
 /// The preset names, default presets first.
 pub const PRESET_NAMES: &[&str] = &["qp", "sqp", "nlp", "ev", "paper-qp", "paper-nlp", "paper-sqp"];
@@ -86,9 +108,7 @@ pub fn preset(name: &str) -> Result<ControllerSettings> {
     let (weights, band, safe) = match name {
         "qp" => (qp, band(110.0), true),
         "sqp" | "nlp" => (nlp, band(110.0), true),
-        // A battery-electric vehicle's: w3 per kW of battery power. 0.3 weighs a kJ as
-        // `sqp`'s 10 per ml/s weighs a kJ of gasoline (32 kJ/ml); README has the sweep.
-        "ev" => (Weights { w1: 0.1, w2: 5.0, w3: 0.3 }, band(110.0), true),
+        "ev" => (EV_WEIGHTS, band(110.0), true),
         "paper-qp" => (qp, band(110.0), false),
         "paper-nlp" => (nlp, band(110.0), false),
         "paper-sqp" => (Weights { w1: 0.1, w2: 5.0, w3: 2.0 }, band(210.0), false),
@@ -104,7 +124,11 @@ pub fn preset(name: &str) -> Result<ControllerSettings> {
         terminal: safe.then(TerminalStop::default),
         emergency: EmergencySettings::default(),
         forecast: Forecast::default(),
-        terminal_cost: matches!(name, "sqp" | "nlp").then_some(SQP_TERMINAL_COST),
+        terminal_cost: match name {
+            "sqp" | "nlp" => Some(SQP_TERMINAL_COST),
+            "ev" => Some(EV_TERMINAL_COST),
+            _ => None,
+        },
     })
 }
 
@@ -185,6 +209,10 @@ mod tests {
         }
         let ps = preset("paper-sqp").unwrap();
         assert_eq!((ps.weights.w3, ps.band.d_max), (2.0, 210.0));
+        // `ev` is the `sqp` problem with an EV's energy weight and terminal cost.
+        let (ev, sqp) = (preset("ev").unwrap(), preset("sqp").unwrap());
+        assert_eq!((ev.weights, ev.terminal_cost), (EV_WEIGHTS, Some(EV_TERMINAL_COST)));
+        assert_eq!((ev.band, ev.plan_jerk, ev.terminal), (sqp.band, sqp.plan_jerk, sqp.terminal));
         for name in PRESET_NAMES {
             preset(name).unwrap().validate().unwrap();
         }

@@ -1083,7 +1083,13 @@ mod tests {
                 horizon: 2.0,
                 window: Some(window),
                 record_problems_every: 20,
-                controller: settings::preset("ev").unwrap(),
+                // The `ev` preset's problem at w3 = 0.3 without a terminal cost, the closed loop
+                // the tolerances were set on: its plans regenerate at both regen limits.
+                controller: ControllerSettings {
+                    weights: Weights { w3: 0.3, ..settings::EV_WEIGHTS },
+                    terminal_cost: None,
+                    ..settings::preset("ev").unwrap()
+                },
                 ..Default::default()
             };
             let mut planner = SqpPlanner::new(SqpSettings::default()).unwrap();
