@@ -4,7 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{positive, EcoError, Result};
-use crate::ev::{Battery, ElectricDrive, EvModel, MotorLoss};
+use crate::ev::{ElectricDrive, EvModel};
 use crate::fuel::FuelModel;
 use crate::problem::VehicleModel;
 
@@ -100,77 +100,21 @@ impl Vehicle {
         }
     }
 
-    /// A battery-electric sedan: the 2020 Chevrolet Bolt EV. Body (mass, C_d, frontal area,
-    /// rolling resistance, wheel radius), auxiliary load, usable battery energy and the motor's
-    /// peak power as in FASTSim 3's `2020 Chevrolet Bolt EV` resource; peak torque 360 N m and
-    /// reduction 7.05:1 from GM's published specification; internal resistance from FASTSim's
-    /// battery efficiency at 1C and 23 C (97.8 %) at a 350 V nominal voltage; losses fitted
-    /// to `data/motors/bolt_ev_motor_map.csv` (FASTSim's efficiency curve). The regen limits
-    /// (70 kW, the full torque, fading out between 1 and 3 m/s) are assumed.
+    /// A battery-electric sedan: the 2020 Chevrolet Bolt EV, after FASTSim 3's resource and
+    /// GM's specification (`data/vehicles/bev_sedan.toml` gives each figure's source).
     pub fn bev_sedan() -> Self {
-        let drive = ElectricDrive {
-            motor_power_w: 149_140.0,
-            motor_torque_nm: 360.0,
-            regen_power_w: 70_000.0,
-            regen_torque_nm: 360.0,
-            regen_cutout_m_s: 1.0,
-            regen_full_m_s: 3.0,
-            gear_ratio: 7.05,
-            wheel_radius_m: 0.3234,
-            aux_power_w: 250.0,
-            loss: Some(loss_of(BOLT_LOSS)),
-            battery: Battery { capacity_kwh: 66.0, voltage_v: 350.0, internal_resistance_ohm: 0.041, initial_soc: 0.9 },
-        };
-        Vehicle {
-            name: "bev-sedan".into(),
-            mass: 1626.0,
-            frontal_area: 2.397,
-            air_density: 1.2,
-            drag_coefficient: 0.309,
-            rolling_resistance: 0.00777,
-            gravity: 9.81,
-            v_max: 27.0,
-            u_max: 4.8,
-            b_max: 5.0,
-            fuel: FuelModel::none(),
-            electric: Some(drive),
-        }
+        Self::shipped(BEV_SEDAN_TOML)
     }
 
-    /// A battery-electric delivery van after the Ford E-Transit (2022): peak power 198 kW,
-    /// peak torque 430 N m and usable battery energy 68 kWh from Ford's published
-    /// specification; test mass 3500 kg (between its kerb and gross masses), C_d 0.42,
-    /// frontal area 4.6 m^2, rolling resistance 0.008, reduction 9.0:1, 400 V with 0.04 ohm,
-    /// 500 W of auxiliaries and the regen limits (100 kW, the full torque) assumed; losses fitted
-    /// to `data/motors/e_transit_motor_map.csv` (FASTSim's Bolt efficiency curve on this motor).
+    /// A battery-electric delivery van after the Ford E-Transit (2022), from Ford's
+    /// specification and assumed figures (`data/vehicles/bev_van.toml` says which are which).
     pub fn bev_van() -> Self {
-        let drive = ElectricDrive {
-            motor_power_w: 198_000.0,
-            motor_torque_nm: 430.0,
-            regen_power_w: 100_000.0,
-            regen_torque_nm: 430.0,
-            regen_cutout_m_s: 1.0,
-            regen_full_m_s: 3.0,
-            gear_ratio: 9.0,
-            wheel_radius_m: 0.356,
-            aux_power_w: 500.0,
-            loss: Some(loss_of(VAN_LOSS)),
-            battery: Battery { capacity_kwh: 68.0, voltage_v: 400.0, internal_resistance_ohm: 0.04, initial_soc: 0.9 },
-        };
-        Vehicle {
-            name: "bev-van".into(),
-            mass: 3500.0,
-            frontal_area: 4.6,
-            air_density: 1.2,
-            drag_coefficient: 0.42,
-            rolling_resistance: 0.008,
-            gravity: 9.81,
-            v_max: 27.0,
-            u_max: 3.0,
-            b_max: 5.0,
-            fuel: FuelModel::none(),
-            electric: Some(drive),
-        }
+        Self::shipped(BEV_VAN_TOML)
+    }
+
+    /// A preset shipped as a TOML file of `data/vehicles/` (its figures with their sources).
+    fn shipped(toml_text: &str) -> Self {
+        toml::from_str(toml_text).expect("the shipped vehicle files parse (tested)")
     }
 
     /// The electric powertrain with this vehicle's mass, if it is battery-electric.
@@ -264,19 +208,28 @@ impl Vehicle {
     }
 }
 
-/// The bev-sedan's loss coefficients k1..k5, fitted to `data/motors/bolt_ev_motor_map.csv`
-/// (`ecotraj fit --motor-map`; a test refits them).
-const BOLT_LOSS: [f64; 5] = [1.5095039567862207, 0.0, 0.008062494947361297, 0.0, 2.7360927250098164e-7];
-/// The bev-van's, fitted to `data/motors/e_transit_motor_map.csv`.
-const VAN_LOSS: [f64; 5] = [1.9103342124244531, 0.0, 0.007379590886942896, 0.0, 2.0486149937123623e-7];
-
-fn loss_of(k: [f64; 5]) -> MotorLoss {
-    MotorLoss { k1: k[0], k2: k[1], k3: k[2], k4: k[3], k5: k[4] }
-}
+/// The battery-electric presets, as shipped in eco-core.
+const BEV_SEDAN_TOML: &str = include_str!("../data/vehicles/bev_sedan.toml");
+const BEV_VAN_TOML: &str = include_str!("../data/vehicles/bev_van.toml");
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_shipped_ev_presets_validate_and_carry_their_published_figures() {
+        for (v, mass, power_w, torque_nm, kwh) in [
+            (Vehicle::bev_sedan(), 1626.0, 149_140.0, 360.0, 66.0),
+            (Vehicle::bev_van(), 3500.0, 198_000.0, 430.0, 68.0),
+        ] {
+            v.validate().unwrap();
+            let drive = v.electric.unwrap();
+            assert_eq!((v.mass, drive.motor_power_w, drive.motor_torque_nm), (mass, power_w, torque_nm), "{}", v.name);
+            assert_eq!((drive.battery.capacity_kwh, drive.regen_torque_nm), (kwh, torque_nm), "{}", v.name);
+            assert_eq!(v.fuel, FuelModel::none(), "{}: no fuel model", v.name);
+            assert_eq!(Vehicle::preset(&v.name).unwrap(), v);
+        }
+    }
 
     #[test]
     fn resistance_is_the_sum_of_drag_rolling_and_grade() {
