@@ -142,7 +142,9 @@ fn closed_loop(c: &mut Criterion) {
                 let cfg = config(n, STEPS, false);
                 let mut planner = make();
                 group.bench_function(BenchmarkId::new(format!("{}/100-steps", vehicle.name), n), |b| {
-                    b.iter(|| simulate(&vehicle, &road, &cycle, black_box(&cfg), planner.as_mut()).unwrap().ego.fuel_ml)
+                    b.iter(|| {
+                        simulate(&vehicle, &road, &cycle, black_box(&cfg), planner.as_mut()).unwrap().ego.travel.fuel_ml
+                    })
                 });
             }
         }

@@ -544,21 +544,15 @@ fn an_interrupt_stops_the_closed_loop_and_the_optimum() {
     assert!(matches!(e, EcoError::Interrupted { .. }), "{e:?}");
     let mut qp = QpPlanner::new(QpSettings::default()).unwrap();
     let warm = simulate(&Vehicle::truck(), &Road::flat(), &hwfet(), &cfg, &mut qp).unwrap();
-    let r = optimum_from_interruptible(
-        &Vehicle::truck(),
-        &Road::flat(),
-        &hwfet(),
-        &cfg,
-        &st,
-        &warm.trajectory,
-        &stop_now(),
-    )
-    .unwrap();
+    let r = optimum_from(&Vehicle::truck(), &Road::flat(), &hwfet(), &cfg, &st, &warm.trajectory, &stop_now()).unwrap();
     assert_eq!(r.status, OptimumStatus::Interrupted);
     assert_eq!(r.status.as_str(), "interrupted");
     assert_eq!(r.qp_solves, 0);
-    assert!((r.ego.fuel_ml - warm.ego.fuel_ml).abs() < 1e-6 * warm.ego.fuel_ml, "the kept iterate is the start");
-    assert!(r.ego.l_per_100km.is_finite() && r.trajectory.v.iter().all(|v| v.is_finite()));
+    assert!(
+        (r.ego.travel.fuel_ml - warm.ego.travel.fuel_ml).abs() < 1e-6 * warm.ego.travel.fuel_ml,
+        "the kept iterate is the start"
+    );
+    assert!(r.ego.travel.l_per_100km.is_finite() && r.trajectory.v.iter().all(|v| v.is_finite()));
 }
 
 #[test]

@@ -81,10 +81,13 @@ fn check_consistency(r: &SimResult, vehicle: &Vehicle, road: &Road) {
     // The metrics are those of the record.
     let m = &r.ego;
     let fuel: f64 = t.fuel_rate.iter().sum::<f64>() * DT;
-    assert!((m.fuel_ml - fuel).abs() < 1e-9 * fuel.max(1.0), "{tag}: fuel {} vs {fuel}", m.fuel_ml);
+    assert!((m.travel.fuel_ml - fuel).abs() < 1e-9 * fuel.max(1.0), "{tag}: fuel {} vs {fuel}", m.travel.fuel_ml);
     let s_end = t.s[n - 1] + t.v[n - 1] * DT + 0.5 * t.a[n - 1] * DT * DT;
-    assert!((m.distance_m - (s_end - t.s[0])).abs() < 1e-9 * m.distance_m.abs().max(1.0), "{tag}: distance");
-    assert!((m.travel_time_s - (n - 1) as f64 * DT).abs() < 1e-9, "{tag}: travel time");
+    assert!(
+        (m.travel.distance_m - (s_end - t.s[0])).abs() < 1e-9 * m.travel.distance_m.abs().max(1.0),
+        "{tag}: distance"
+    );
+    assert!((m.travel.travel_time_s - (n - 1) as f64 * DT).abs() < 1e-9, "{tag}: travel time");
     let min_gap = t.gap.iter().copied().fold(f64::INFINITY, f64::min);
     assert_eq!(m.min_gap_m, min_gap, "{tag}: min gap");
     let band = r.config.controller.band;
@@ -102,11 +105,14 @@ fn check_consistency(r: &SimResult, vehicle: &Vehicle, road: &Road) {
     assert!((m.max_jerk_m_s3 - jerk).abs() < 1e-9, "{tag}: max jerk");
     assert!(t.solve_ms.iter().all(|&x| x.is_finite() && x >= 0.0), "{tag}: solve times");
     let lm = &r.leader;
-    assert!(lm.fuel_ml.is_finite() && lm.distance_m.is_finite());
-    if lm.distance_m > 0.0 && m.distance_m > 0.0 {
-        assert!((lm.l_per_100km - 100.0 * lm.fuel_ml / lm.distance_m).abs() < 1e-12);
-        assert!((m.l_per_100km - 100.0 * m.fuel_ml / m.distance_m).abs() < 1e-12);
-        assert!((m.improvement_pct - 100.0 * (lm.l_per_100km - m.l_per_100km) / lm.l_per_100km).abs() < 1e-9);
+    assert!(lm.travel.fuel_ml.is_finite() && lm.travel.distance_m.is_finite());
+    if lm.travel.distance_m > 0.0 && m.travel.distance_m > 0.0 {
+        assert!((lm.travel.l_per_100km - 100.0 * lm.travel.fuel_ml / lm.travel.distance_m).abs() < 1e-12);
+        assert!((m.travel.l_per_100km - 100.0 * m.travel.fuel_ml / m.travel.distance_m).abs() < 1e-12);
+        assert!(
+            (m.improvement_pct - 100.0 * (lm.travel.l_per_100km - m.travel.l_per_100km) / lm.travel.l_per_100km).abs()
+                < 1e-9
+        );
     }
 }
 
@@ -123,8 +129,8 @@ fn fixture_window(vehicle: Vehicle, road: Road, cycle: &str, window: (f64, f64))
         r.cycle,
         r.road,
         window,
-        m.l_per_100km,
-        r.leader.l_per_100km,
+        m.travel.l_per_100km,
+        r.leader.travel.l_per_100km,
         m.improvement_pct,
         m.min_gap_m,
         m.acc_violations,
@@ -140,7 +146,12 @@ fn fixture_window(vehicle: Vehicle, road: Road, cycle: &str, window: (f64, f64))
     assert!(m.max_acc_violation_m <= TOL_GAP, "{tag}: ACC violated by {} m", m.max_acc_violation_m);
     assert_eq!(m.acc_violations, 0, "{tag}: ACC violations");
     assert_eq!(m.emergency_steps, 0, "{tag}: emergency braking on a standard cycle");
-    assert!(m.l_per_100km < r.leader.l_per_100km, "{tag}: {} L/100km, leader {}", m.l_per_100km, r.leader.l_per_100km);
+    assert!(
+        m.travel.l_per_100km < r.leader.travel.l_per_100km,
+        "{tag}: {} L/100km, leader {}",
+        m.travel.l_per_100km,
+        r.leader.travel.l_per_100km
+    );
     assert!(m.max_jerk_m_s3 <= r.config.controller.jerk_max + TOL_JERK, "{tag}: jerk {}", m.max_jerk_m_s3);
     // The first step starts from a_prev = 0.
     assert!(r.trajectory.a[0].abs() <= r.config.controller.jerk_max * DT + TOL_JERK);
@@ -239,7 +250,7 @@ fn report(r: &SimResult) {
         m.softened_plans,
         m.planner_failures,
         m.max_jerk_m_s3,
-        m.distance_m
+        m.travel.distance_m
     );
 }
 
@@ -358,12 +369,12 @@ fn leader_that_never_moves() {
         assert!(m.min_gap_m > 10.0 - TOL_GAP, "{tag}");
         // Stays put (the interior point's first plan starts with A ~ 1e-5 m/s^2 where the
         // optimum is A = 0 on the bound V >= 0: a drift well under a millimetre).
-        assert!(m.distance_m.abs() < 1e-2, "{tag}: moved {} m", m.distance_m);
+        assert!(m.travel.distance_m.abs() < 1e-2, "{tag}: moved {} m", m.travel.distance_m);
         assert!(r.trajectory.v.iter().all(|&v| v < 1e-3), "{tag}: moved");
-        assert!(m.fuel_ml.is_finite() && m.fuel_ml > 0.0);
+        assert!(m.travel.fuel_ml.is_finite() && m.travel.fuel_ml > 0.0);
         eprintln!(
             "{tag}: no distance: ego {} L/100km, improvement {} %, leader {} L/100km, mean speed {}",
-            m.l_per_100km, m.improvement_pct, r.leader.l_per_100km, m.mean_speed_m_s
+            m.travel.l_per_100km, m.improvement_pct, r.leader.travel.l_per_100km, m.travel.mean_speed_m_s
         );
     });
 }

@@ -53,9 +53,9 @@ fn rel(a: f64, b: f64) -> f64 {
 fn check_table_row(vehicle: &'static str, row: (f64, f64, f64, f64, f64)) {
     let runs = all_runs(vehicle);
     assert_eq!(runs.len(), 18);
-    let time: f64 = runs.iter().map(|r| r.m.travel_time_s).sum();
-    let dist: f64 = runs.iter().map(|r| r.m.distance_m).sum();
-    let fuel: f64 = runs.iter().map(|r| r.m.fuel_ml).sum();
+    let time: f64 = runs.iter().map(|r| r.m.travel.travel_time_s).sum();
+    let dist: f64 = runs.iter().map(|r| r.m.travel.distance_m).sum();
+    let fuel: f64 = runs.iter().map(|r| r.m.travel.fuel_ml).sum();
     let l100 = 100.0 * fuel / dist;
     let speed = dist / time;
     let (pt, pd, pf, pl, ps) = row;
@@ -132,27 +132,27 @@ fn each_leader_run_matches_the_authors_code() {
         // plus float noise. The fuel agrees to a few 1e-4 (relative), not to the digit: the
         // authors' code differs from ours in some detail of the leader's fuel (see
         // tests/fixtures/README.md).
-        let dt = (run.m.travel_time_s - r.travel_time_s).abs();
-        let dd = (run.m.distance_m - r.distance_m).abs();
-        let df = rel(run.m.fuel_ml, r.fuel_ml);
+        let dt = (run.m.travel.travel_time_s - r.travel_time_s).abs();
+        let dd = (run.m.travel.distance_m - r.distance_m).abs();
+        let df = rel(run.m.travel.fuel_ml, r.fuel_ml);
         eprintln!(
             "{tag:28} fuel {:10.4} ml vs {:10.4} (diff {:+.4} ml, rel {:.1e}); distance diff {:.1e} m",
-            run.m.fuel_ml,
+            run.m.travel.fuel_ml,
             r.fuel_ml,
-            run.m.fuel_ml - r.fuel_ml,
+            run.m.travel.fuel_ml - r.fuel_ml,
             df,
             dd
         );
-        assert!(dt <= 1e-4, "{tag}: travel time {} vs {}", run.m.travel_time_s, r.travel_time_s);
-        assert!(dd <= 1e-4, "{tag}: distance {} vs {}", run.m.distance_m, r.distance_m);
-        assert!(df <= 5e-4, "{tag}: fuel {} vs {} (rel {df:.2e})", run.m.fuel_ml, r.fuel_ml);
+        assert!(dt <= 1e-4, "{tag}: travel time {} vs {}", run.m.travel.travel_time_s, r.travel_time_s);
+        assert!(dd <= 1e-4, "{tag}: distance {} vs {}", run.m.travel.distance_m, r.distance_m);
+        assert!(df <= 5e-4, "{tag}: fuel {} vs {} (rel {df:.2e})", run.m.travel.fuel_ml, r.fuel_ml);
         worst = (worst.0.max(dt), worst.1.max(dd), worst.2.max(df));
         // Derived figures are consistent with the three measured ones.
-        assert!((run.m.l_per_100km - 100.0 * run.m.fuel_ml / run.m.distance_m).abs() < 1e-12);
+        assert!((run.m.travel.l_per_100km - 100.0 * run.m.travel.fuel_ml / run.m.travel.distance_m).abs() < 1e-12);
         // The mean speed takes the distance over the span it was covered in, steps * dt (the
         // travel time is the paper's (steps - 1) * dt).
-        assert!((run.m.mean_speed_m_s - run.m.distance_m / (run.steps as f64 * DT)).abs() < 1e-12);
-        assert!((run.m.fuel_rate_ml_s - run.m.fuel_ml / (run.steps as f64 * DT)).abs() < 1e-12);
+        assert!((run.m.travel.mean_speed_m_s - run.m.travel.distance_m / (run.steps as f64 * DT)).abs() < 1e-12);
+        assert!((run.m.travel.fuel_rate_ml_s - run.m.travel.fuel_ml / (run.steps as f64 * DT)).abs() < 1e-12);
     }
     eprintln!(
         "36 leader runs vs the authors' code: worst |diff| time {:.2e} s, distance {:.2e} m, fuel rel {:.2e}",

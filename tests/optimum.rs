@@ -11,7 +11,7 @@ fn closed_loop_fuel(v: &Vehicle, r: &Road, c: &Cycle, cfg: &SimConfig, name: &st
     cfg.controller = settings::preset(name).unwrap();
     let mut p = planner::by_name(name).unwrap();
     let res = simulate(v, r, c, &cfg, p.as_mut()).unwrap();
-    (res.ego.fuel_ml, res.trajectory)
+    (res.ego.travel.fuel_ml, res.trajectory)
 }
 
 /// The closed loop's limits, checked on the optimum's record itself, and its fuel as the
@@ -32,11 +32,11 @@ fn assert_feasible(veh: &Vehicle, road: &Road, cfg: &SimConfig, r: &OptimumResul
             .zip(&t.s)
             .map(|((&v, &a), &s)| veh.fuel.floored_rate(v, veh.actuation(v, a, road.grade(s)).0) * 0.1)
             .sum();
-    assert!((fuel - r.ego.fuel_ml).abs() < 1e-9 * fuel);
+    assert!((fuel - r.ego.travel.fuel_ml).abs() < 1e-9 * fuel);
     assert!(
-        r.ego.fuel_ml <= r.objective_value - r.regularisation_ml + 1e-6,
+        r.ego.travel.fuel_ml <= r.objective_value - r.regularisation_ml + 1e-6,
         "fuel {} ml, objective {} ml, regularisation {} ml, KKT {}",
-        r.ego.fuel_ml,
+        r.ego.travel.fuel_ml,
         r.objective_value,
         r.regularisation_ml,
         r.kkt_residual
@@ -52,7 +52,7 @@ fn converged_bound(veh: &Vehicle, road: &Road, cycle: &Cycle, cfg: &SimConfig) -
     assert_feasible(veh, road, cfg, &r);
     for name in ["qp", "sqp"] {
         let (f, _) = closed_loop_fuel(veh, road, cycle, cfg, name);
-        assert!(r.ego.fuel_ml <= f, "{} optimum {} above {name}'s {f}", veh.name, r.ego.fuel_ml);
+        assert!(r.ego.travel.fuel_ml <= f, "{} optimum {} above {name}'s {f}", veh.name, r.ego.travel.fuel_ml);
     }
     r
 }
@@ -95,7 +95,7 @@ fn the_start_trajectory_does_not_change_the_optimum() {
     let st = OptimumSettings::default();
     let a = optimum(&veh, &road, &cycle, &cfg, &st).unwrap();
     let (_, sqp_traj) = closed_loop_fuel(&veh, &road, &cycle, &cfg, "sqp");
-    let b = optimum_from(&veh, &road, &cycle, &cfg, &st, &sqp_traj).unwrap();
+    let b = optimum_from(&veh, &road, &cycle, &cfg, &st, &sqp_traj, &Interrupt::never()).unwrap();
     assert_eq!(b.status, OptimumStatus::Converged);
     assert!((a.objective_value - b.objective_value).abs() <= 1e-6 * a.objective_value);
 }
@@ -109,7 +109,7 @@ fn mpc_objective_converges_and_spends_more_fuel_than_the_fuel_optimum() {
     assert_eq!(r.status, OptimumStatus::Converged);
     assert_eq!(r.regularisation_ml, 0.0);
     let f = optimum(&veh, &road, &cycle, &cfg, &OptimumSettings::default()).unwrap();
-    assert!(f.ego.fuel_ml <= r.ego.fuel_ml + 1e-6);
+    assert!(f.ego.travel.fuel_ml <= r.ego.travel.fuel_ml + 1e-6);
 }
 
 #[test]
@@ -148,7 +148,7 @@ fn a_leader_faster_than_v_max_still_has_a_bound_and_its_violation() {
     let cfg = SimConfig { window: Some((0.0, 60.0)), ..config(0.0, 60.0) };
     let r = optimum(&veh, &road, &cycle, &cfg, &OptimumSettings::default()).unwrap();
     assert_eq!(r.status, OptimumStatus::Converged, "KKT {}", r.kkt_residual);
-    assert!(r.max_violation <= 1e-6 && r.ego.fuel_ml.is_finite() && r.ego.fuel_ml > 0.0);
+    assert!(r.max_violation <= 1e-6 && r.ego.travel.fuel_ml.is_finite() && r.ego.travel.fuel_ml > 0.0);
     // The slack above d_max at the last state is how far the headway term lies beyond it.
     let t = &r.trajectory;
     let last = t.time.len() - 1;
@@ -164,7 +164,7 @@ fn a_leader_faster_than_v_max_still_has_a_bound_and_its_violation() {
     let cut_in = SimConfig { d_init: 10.0, ..config(100.0, 130.0) };
     let r = optimum(&veh, &road, &hwfet, &cut_in, &OptimumSettings::default()).unwrap();
     assert_eq!(r.status, OptimumStatus::Converged);
-    assert!(r.band_below_m > 1.0 && r.ego.fuel_ml.is_finite());
+    assert!(r.band_below_m > 1.0 && r.ego.travel.fuel_ml.is_finite());
 }
 
 /// Where the band can be kept the softened optimum is the hard one: no slack.

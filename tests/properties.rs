@@ -157,8 +157,8 @@ proptest! {
                 }
                 prop_assert!(t.v.iter().all(|&y| y >= 0.0 && y <= v.v_max + 1e-9));
                 let e = &r.ego;
-                for x in [e.distance_m, e.fuel_ml, e.l_per_100km, e.mean_speed_m_s, e.improvement_pct, e.min_gap_m,
-                          r.leader.l_per_100km] {
+                for x in [e.travel.distance_m, e.travel.fuel_ml, e.travel.l_per_100km, e.travel.mean_speed_m_s, e.improvement_pct, e.min_gap_m,
+                          r.leader.travel.l_per_100km] {
                     prop_assert!(x.is_finite());
                 }
             }

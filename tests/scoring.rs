@@ -24,10 +24,15 @@ fn the_polynomial_scorer_is_the_simulators_accounting() {
         let poly = scorer("polynomial", &vehicle, &EngineMapSettings::default()).unwrap();
         let ego = poly.score(&Trace::ego(&run).unwrap()).unwrap();
         assert_eq!(ego.rate_ml_s, run.trajectory.fuel_rate);
-        assert!(close(ego.fuel_ml, run.ego.fuel_ml) && close(ego.l_per_100km, run.ego.l_per_100km));
+        assert!(close(ego.fuel_ml, run.ego.travel.fuel_ml) && close(ego.l_per_100km, run.ego.travel.l_per_100km));
         let leader = poly.score(&Trace::leader_of(&run, &cycle, &road).unwrap()).unwrap();
-        assert!(close(leader.fuel_ml, run.leader.fuel_ml), "{} vs {}", leader.fuel_ml, run.leader.fuel_ml);
-        assert!(close(leader.l_per_100km, run.leader.l_per_100km));
+        assert!(
+            close(leader.fuel_ml, run.leader.travel.fuel_ml),
+            "{} vs {}",
+            leader.fuel_ml,
+            run.leader.travel.fuel_ml
+        );
+        assert!(close(leader.l_per_100km, run.leader.travel.l_per_100km));
         assert!(leader.modes.idle > 0, "{}: the leader stops on NYCC", vehicle.name);
     }
 }
@@ -42,7 +47,7 @@ fn the_engine_map_scores_a_run() {
     let trace = Trace::ego(&run).unwrap();
     let map = scorer("engine-map", &truck, &EngineMapSettings::default()).unwrap().score(&trace).unwrap();
     let poly = scorer("polynomial", &truck, &EngineMapSettings::default()).unwrap().score(&trace).unwrap();
-    assert_eq!(map.distance_m, run.ego.distance_m);
+    assert_eq!(map.distance_m, run.ego.travel.distance_m);
     assert_eq!(map.traction_work_j, poly.traction_work_j);
     let t = &run.trajectory;
     for k in 0..trace.len() {

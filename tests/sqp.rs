@@ -142,14 +142,14 @@ fn sqp_closed_loop_keeps_the_band_and_saves_fuel_over_the_qp() {
         assert!(m.kkt_residual_max <= TOL, "{tag}: KKT {:.2e}", m.kkt_residual_max);
         assert!(m.max_jerk_m_s3 <= 1.0 + 1e-9, "{tag}: jerk {}", m.max_jerk_m_s3);
         assert!(
-            m.l_per_100km < qp.ego.l_per_100km,
+            m.travel.l_per_100km < qp.ego.travel.l_per_100km,
             "{tag}: sqp {:.4} L/100km, qp {:.4}",
-            m.l_per_100km,
-            qp.ego.l_per_100km
+            m.travel.l_per_100km,
+            qp.ego.travel.l_per_100km
         );
         eprintln!(
             "{tag}: sqp {:.4} L/100km, qp {:.4}, leader {:.4}; {:.2} QPs a step",
-            m.l_per_100km, qp.ego.l_per_100km, sqp.leader.l_per_100km, m.iterations_mean
+            m.travel.l_per_100km, qp.ego.travel.l_per_100km, sqp.leader.travel.l_per_100km, m.iterations_mean
         );
     }
 }

@@ -25,7 +25,7 @@ fn main() {
             let res = simulate(&veh, &road, &cycle, &c, pl.as_mut()).unwrap();
             println!(
                 "closed loop {name}: {:.3} ml, {:.4} L/100km over {:.1} m, violations {}",
-                res.ego.fuel_ml, res.ego.l_per_100km, res.ego.distance_m, res.ego.acc_violations
+                res.ego.travel.fuel_ml, res.ego.travel.l_per_100km, res.ego.travel.distance_m, res.ego.acc_violations
             );
         }
     }
@@ -68,11 +68,11 @@ fn main() {
         r.max_violation,
         r.solve_s,
         r.warm_start_s,
-        r.ego.fuel_ml,
+        r.ego.travel.fuel_ml,
         r.objective_value,
-        r.ego.l_per_100km,
-        r.ego.distance_m,
+        r.ego.travel.l_per_100km,
+        r.ego.travel.distance_m,
         r.warm_start_fuel_ml,
-        r.leader.l_per_100km,
+        r.leader.travel.l_per_100km,
     );
 }

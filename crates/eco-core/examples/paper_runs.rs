@@ -28,8 +28,8 @@ fn main() {
                 "{vehicle} {cycle} {road} {planner}: {:.4} L/100km (authors' NLP {nlp}, QP {qp_ref}; leader {:.4}); \
                  violations {}, failures {}, softened {}, iteration limit {}, emergency {}, iterations/step {:.3} (QPs {:.3}), KKT max {:.1e}, \
                  solve p50 {:.3} p95 {:.3} p99 {:.3} max {:.3} ms",
-                m.l_per_100km,
-                res.leader.l_per_100km,
+                m.travel.l_per_100km,
+                res.leader.travel.l_per_100km,
                 m.acc_violations,
                 m.planner_failures,
                 m.softened_plans,

@@ -43,10 +43,10 @@ pub use forecast::Forecast;
 pub use fuel::FuelModel;
 pub use handle::PlannerHandle;
 pub use interrupt::Interrupt;
-pub use metrics::{ElectricMetrics, LeaderMetrics, RunMetrics, SolveStats};
+pub use metrics::{ElectricMetrics, LeaderMetrics, RunMetrics, SolveStats, TravelMetrics};
 pub use optimum::{
-    optimum, optimum_from, optimum_from_interruptible, optimum_interruptible, OptimumObjective, OptimumResult,
-    OptimumSettings, OptimumStatus, WindowProblem,
+    optimum, optimum_from, optimum_interruptible, OptimumObjective, OptimumResult, OptimumSettings, OptimumStatus,
+    WindowProblem,
 };
 pub use planner::{KktSettings, Plan, PlanStatus, Planner, QpPlanner, QpSettings, SqpPlanner, SqpSettings};
 pub use problem::{GapBand, HorizonProblem, VehicleModel, Weights};

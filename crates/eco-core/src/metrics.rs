@@ -55,22 +55,53 @@ pub fn percentile(sorted: &[f64], q: f64) -> f64 {
     sorted[lo] + (sorted[hi] - sorted[lo]) * (pos - lo as f64)
 }
 
-/// The ego's metrics over a run.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RunMetrics {
-    /// (steps - 1) dt: the record holds the state before each step (the paper's convention).
+/// What the ego and the leader alike travelled and burnt over a run's steps of dt.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TravelMetrics {
+    /// (steps - 1) dt (s): the record holds the state before each step (the paper's convention).
     pub travel_time_s: f64,
     /// Distance driven (m).
     pub distance_m: f64,
-    /// Fuel used (ml): the floored rate max(F, idle) times dt, summed over the steps.
+    /// Fuel used (ml): the floored rate max(F, idle) times dt, summed over the steps; NaN for a
+    /// battery-electric vehicle.
     pub fuel_ml: f64,
     /// Mean fuel rate (ml/s): fuel over steps · dt.
     pub fuel_rate_ml_s: f64,
-    /// Consumption (L/100km): 100 · fuel (ml) / distance (m). NaN or infinite if the ego did not
-    /// move.
+    /// Consumption (L/100km): 100 · fuel (ml) / distance (m). NaN or infinite if the vehicle did
+    /// not move.
     pub l_per_100km: f64,
     /// Mean speed (m/s): distance over steps · dt.
     pub mean_speed_m_s: f64,
+}
+
+impl TravelMetrics {
+    /// The figures of `steps` steps of `dt` (s) that covered `distance` (m) on `fuel` (ml).
+    pub fn new(steps: usize, dt: f64, distance: f64, fuel: f64) -> Self {
+        let duration = steps as f64 * dt;
+        TravelMetrics {
+            travel_time_s: steps.saturating_sub(1) as f64 * dt,
+            distance_m: distance,
+            fuel_ml: fuel,
+            fuel_rate_ml_s: fuel / duration,
+            l_per_100km: 100.0 * fuel / distance,
+            mean_speed_m_s: distance / duration,
+        }
+    }
+
+    /// A battery-electric vehicle burns no fuel: its fuel figures become NaN (null in JSON).
+    fn without_fuel(&mut self) {
+        self.fuel_ml = f64::NAN;
+        self.fuel_rate_ml_s = f64::NAN;
+        self.l_per_100km = f64::NAN;
+    }
+}
+
+/// The ego's metrics over a run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunMetrics {
+    /// Time, distance, fuel, consumption and mean speed (flat keys in JSON).
+    #[serde(flatten)]
+    pub travel: TravelMetrics,
     /// L/100km saved against the leader (%).
     pub improvement_pct: f64,
     /// Smallest distance to the leader SL - S (m).
@@ -208,10 +239,8 @@ impl RunMetrics {
     /// vehicle.
     pub fn add_electric(&mut self, vehicle: &Vehicle, t: &Trajectory, dt: f64, leader: &LeaderMetrics) {
         let Some(ev) = vehicle.ev_model() else { return };
-        let e = ElectricFigures::compute(&ev, &t.v, &t.u, &t.b, dt, self.distance_m);
-        self.fuel_ml = f64::NAN;
-        self.fuel_rate_ml_s = f64::NAN;
-        self.l_per_100km = f64::NAN;
+        let e = ElectricFigures::compute(&ev, &t.v, &t.u, &t.b, dt, self.travel.distance_m);
+        self.travel.without_fuel();
         let lead = leader.electric.kwh_per_100km.unwrap_or(f64::NAN);
         self.improvement_pct = 100.0 * (lead - e.kwh_per_100km) / lead;
         self.electric = e.into();
@@ -224,10 +253,8 @@ impl RunMetrics {
     pub fn compute(t: &Trajectory, dt: f64, s_end: f64, ctl: &ControllerSettings, leader_l_per_100km: f64) -> Self {
         let band = &ctl.band;
         let steps = t.time.len();
-        let travel_time = (steps.saturating_sub(1)) as f64 * dt;
-        let distance = s_end - t.s[0];
-        let fuel: f64 = t.fuel_rate.iter().sum::<f64>() * dt;
-        let l100 = 100.0 * fuel / distance;
+        let travel = TravelMetrics::new(steps, dt, s_end - t.s[0], t.fuel_rate.iter().sum::<f64>() * dt);
+        let l100 = travel.l_per_100km;
         let tol = 1e-6;
         let (mut viol, mut below_count, mut worst) = (0, 0, 0.0f64);
         for &term in &t.headway_term {
@@ -272,12 +299,7 @@ impl RunMetrics {
             .map(|(k, _)| *k)
             .fold(f64::NAN, f64::max);
         RunMetrics {
-            travel_time_s: travel_time,
-            distance_m: distance,
-            fuel_ml: fuel,
-            fuel_rate_ml_s: fuel / (steps as f64 * dt),
-            l_per_100km: l100,
-            mean_speed_m_s: distance / (steps as f64 * dt),
+            travel,
             improvement_pct: 100.0 * (leader_l_per_100km - l100) / leader_l_per_100km,
             min_gap_m: t.gap.iter().copied().fold(f64::INFINITY, f64::min),
             acc_violations: viol,
@@ -307,18 +329,10 @@ impl RunMetrics {
 /// The leader's metrics over the same window.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LeaderMetrics {
-    /// (steps - 1) dt (s), as for the ego.
-    pub travel_time_s: f64,
-    /// Distance the leader gained over the window (m).
-    pub distance_m: f64,
-    /// Fuel the leader used (ml), from its cycle acceleration and the ego's vehicle model.
-    pub fuel_ml: f64,
-    /// Mean fuel rate (ml/s): fuel over steps · dt.
-    pub fuel_rate_ml_s: f64,
-    /// Consumption (L/100km); NaN if the leader did not move in the window.
-    pub l_per_100km: f64,
-    /// Mean speed (m/s): distance over steps · dt.
-    pub mean_speed_m_s: f64,
+    /// As the ego's: the distance the leader gained over the window, the fuel it used from its
+    /// cycle acceleration and the ego's vehicle model (flat keys in JSON).
+    #[serde(flatten)]
+    pub travel: TravelMetrics,
     /// As the ego's (null for a combustion vehicle, whose fuel figures are then the ones).
     #[serde(flatten)]
     pub electric: ElectricMetrics,
@@ -338,14 +352,8 @@ impl LeaderMetrics {
                 vehicle.fuel.floored_rate(leader.v[k], u) * dt
             })
             .sum();
-        let travel_time = (steps - 1) as f64 * dt;
         let mut m = LeaderMetrics {
-            travel_time_s: travel_time,
-            distance_m: distance,
-            fuel_ml: fuel,
-            fuel_rate_ml_s: fuel / (steps as f64 * dt),
-            l_per_100km: 100.0 * fuel / distance,
-            mean_speed_m_s: distance / (steps as f64 * dt),
+            travel: TravelMetrics::new(steps, dt, distance, fuel),
             electric: ElectricMetrics::default(),
         };
         if let Some(ev) = vehicle.ev_model() {
@@ -358,9 +366,7 @@ impl LeaderMetrics {
                 b.push(bk);
             }
             let e = ElectricFigures::compute(&ev, &v, &u, &b, dt, distance);
-            m.fuel_ml = f64::NAN;
-            m.fuel_rate_ml_s = f64::NAN;
-            m.l_per_100km = f64::NAN;
+            m.travel.without_fuel();
             m.electric = e.into();
         }
         m
@@ -372,29 +378,31 @@ impl LeaderMetrics {
 /// undefined for it (and the improvement against it, and the ego's own if it stays put too);
 /// those figures are NaN or infinite, and the summary says `no_distance`.
 pub(crate) fn check_finite(ego: &RunMetrics, leader: &LeaderMetrics, window: (f64, f64)) -> crate::Result<()> {
-    let leader_moves = leader.distance_m > 0.0;
-    let ego_moves = ego.distance_m > 0.0;
     // A battery-electric vehicle's fuel figures are NaN (null) by design; its kWh are checked.
-    let (ego_ev, leader_ev) = (&ego.electric, &leader.electric);
-    let ice = ego_ev.kwh.is_none();
-    let figures = [
-        ("leader distance_m", leader.distance_m, true),
-        ("leader fuel_ml", leader.fuel_ml, ice),
-        ("leader l_per_100km", leader.l_per_100km, ice && leader_moves),
-        ("leader kwh", leader_ev.kwh.unwrap_or(0.0), true),
-        ("leader kwh_per_100km", leader_ev.kwh_per_100km.unwrap_or(0.0), !ice && leader_moves),
-        ("leader mean_speed_m_s", leader.mean_speed_m_s, true),
-        ("travel_time_s", ego.travel_time_s, true),
-        ("distance_m", ego.distance_m, true),
-        ("fuel_ml", ego.fuel_ml, ice),
-        ("l_per_100km", ego.l_per_100km, ice && ego_moves),
-        ("kwh", ego_ev.kwh.unwrap_or(0.0), true),
-        ("kwh_per_100km", ego_ev.kwh_per_100km.unwrap_or(0.0), !ice && ego_moves),
-        ("mean_speed_m_s", ego.mean_speed_m_s, true),
-        ("improvement_pct", ego.improvement_pct, leader_moves && ego_moves),
-        ("min_gap_m", ego.min_gap_m, true),
-    ];
-    match figures.iter().find(|(_, x, defined)| *defined && !x.is_finite()) {
+    let ice = ego.electric.kwh.is_none();
+    let moves = |t: &TravelMetrics| t.distance_m > 0.0;
+    // The figures the leader and the ego share, in this order for each.
+    let travel = |side: &str, t: &TravelMetrics, e: &ElectricMetrics| {
+        [
+            ("travel_time_s", t.travel_time_s, true),
+            ("distance_m", t.distance_m, true),
+            ("fuel_ml", t.fuel_ml, ice),
+            ("l_per_100km", t.l_per_100km, ice && moves(t)),
+            ("kwh", e.kwh.unwrap_or(0.0), true),
+            ("kwh_per_100km", e.kwh_per_100km.unwrap_or(0.0), !ice && moves(t)),
+            ("mean_speed_m_s", t.mean_speed_m_s, true),
+        ]
+        .map(|(name, x, defined)| (format!("{side}{name}"), x, defined))
+    };
+    let both_move = moves(&leader.travel) && moves(&ego.travel);
+    let mut figures = travel("leader ", &leader.travel, &leader.electric)
+        .into_iter()
+        .chain(travel("", &ego.travel, &ego.electric))
+        .chain([
+            ("improvement_pct".to_string(), ego.improvement_pct, both_move),
+            ("min_gap_m".into(), ego.min_gap_m, true),
+        ]);
+    match figures.find(|(_, x, defined)| *defined && !x.is_finite()) {
         None => Ok(()),
         Some((name, x, _)) => Err(crate::EcoError::param(
             "window",
@@ -412,21 +420,14 @@ mod tests {
 
     /// A leader's figures over 100 m, no electric figures.
     fn leader_of_a_combustion_vehicle() -> LeaderMetrics {
-        LeaderMetrics {
-            travel_time_s: 9.9,
-            distance_m: 100.0,
-            fuel_ml: 10.0,
-            fuel_rate_ml_s: 1.0,
-            l_per_100km: 10.0,
-            mean_speed_m_s: 10.0,
-            electric: ElectricMetrics::default(),
-        }
+        LeaderMetrics { travel: TravelMetrics::new(100, 0.1, 100.0, 10.0), electric: ElectricMetrics::default() }
     }
 
     #[test]
     fn the_electric_figures_are_flat_keys_null_for_a_combustion_vehicle() {
         let mut leader = leader_of_a_combustion_vehicle();
         let json = serde_json::to_value(&leader).unwrap();
+        assert!(json.get("travel").is_none() && json["fuel_ml"] == 10.0 && json["mean_speed_m_s"] == 10.0, "{json}");
         for k in ["kwh", "kwh_per_100km", "regen_kwh", "friction_brake_kwh", "soc_end"] {
             assert!(json[k].is_null() && json.get(k).is_some(), "{k}: {json}");
         }
@@ -460,14 +461,17 @@ mod tests {
             ..Default::default()
         };
         let ctl = ControllerSettings::default();
-        let ego = RunMetrics::compute(&t, 0.1, 2.0, &ctl, leader.l_per_100km);
+        let ego = RunMetrics::compute(&t, 0.1, 2.0, &ctl, leader.travel.l_per_100km);
         assert!(check_finite(&ego, &leader, (0.0, 0.2)).is_ok());
         let mut broken = ego.clone();
-        broken.fuel_ml = f64::INFINITY;
+        broken.travel.fuel_ml = f64::INFINITY;
         let e = check_finite(&broken, &leader, (0.0, 0.2)).unwrap_err().to_string();
         assert!(e.contains("`window`") && e.contains("fuel_ml over") && e.contains("is inf"), "{e}");
-        let parked = LeaderMetrics { distance_m: 0.0, l_per_100km: f64::INFINITY, ..leader };
-        let ego = RunMetrics::compute(&t, 0.1, 2.0, &ctl, parked.l_per_100km);
+        let parked = LeaderMetrics {
+            travel: TravelMetrics { distance_m: 0.0, l_per_100km: f64::INFINITY, ..leader.travel },
+            ..leader
+        };
+        let ego = RunMetrics::compute(&t, 0.1, 2.0, &ctl, parked.travel.l_per_100km);
         assert!(check_finite(&ego, &parked, (0.0, 0.2)).is_ok());
     }
 }

@@ -47,7 +47,7 @@ use crate::problem::{GapBand, VehicleModel, Weights};
 use crate::road::Road;
 use crate::simulate::{simulate_interruptible, SimConfig, Trajectory};
 use crate::solver::sqp::{violation_inf, SqpCore, SqpModel, StageEval};
-use crate::solver::stage_rows::{self, row, StageBounds, StageLayout, StageRows, TractionPattern};
+use crate::solver::stage_rows::{self, row, StageBounds, StageLayout, StageRows, StageShape, TractionPattern};
 use crate::sparse::{ClarabelSettings, Triplets};
 use crate::vehicle::Vehicle;
 
@@ -338,26 +338,15 @@ pub fn optimum_interruptible(
     let mut qp = QpPlanner::new(QpSettings::default())?;
     let warm = simulate_interruptible(vehicle, road, cycle, config, &mut qp, &mut |_, _| true, interrupt)?;
     let warm_s = started.elapsed().as_secs_f64();
-    let mut r = optimum_from_interruptible(vehicle, road, cycle, config, settings, &warm.trajectory, interrupt)?;
+    let mut r = optimum_from(vehicle, road, cycle, config, settings, &warm.trajectory, interrupt)?;
     r.warm_start_s = warm_s;
     Ok(r)
 }
 
 /// The optimum of a window from a given start trajectory (a closed loop's record on the same
-/// window: its v, a and b per step are used).
+/// window: its v, a and b per step are used), polling `interrupt` (see
+/// [`optimum_interruptible`]; [`Interrupt::never`] for none).
 pub fn optimum_from(
-    vehicle: &Vehicle,
-    road: &Road,
-    cycle: &Cycle,
-    config: &SimConfig,
-    settings: &OptimumSettings,
-    start: &Trajectory,
-) -> Result<OptimumResult> {
-    optimum_from_interruptible(vehicle, road, cycle, config, settings, start, &Interrupt::never())
-}
-
-/// As [`optimum_from`], polling `interrupt` (see [`optimum_interruptible`]).
-pub fn optimum_from_interruptible(
     vehicle: &Vehicle,
     road: &Road,
     cycle: &Cycle,
@@ -385,7 +374,7 @@ pub fn optimum_from_interruptible(
     ws.model.trace = ws.core.trace;
     ws.core.set_interrupt(interrupt);
     let warm_fuel = start.fuel_rate.iter().sum::<f64>() * p.dt;
-    let run = ws.core.run(&mut ws.model, &p, &settings.sqp, None, true);
+    let run = ws.core.run(&mut ws.model, &p, None, true);
     let solve_s = started.elapsed().as_secs_f64();
     let status = if run.interrupted && run.status != PlanStatus::Converged {
         OptimumStatus::Interrupted
@@ -400,16 +389,17 @@ pub fn optimum_from_interruptible(
     };
     let lay = ws.model.lay;
     let max_violation = violation_inf(lay.eq_rows(), ws.core.values(), ws.core.upper());
-    let objective_value = ws.model.objective(&p, &ws.core.x, false);
+    let objective_value = ws.model.objective(&p, &ws.core.iterate.x, false);
     let regularisation_ml = p.regularisation * ws.model.stages.iter().map(|e| e.a * e.a + e.b * e.b).sum::<f64>();
-    let (below, above): (Vec<f64>, Vec<f64>) = (1..k).map(|i| (ws.core.x[lay.sl(i)], ws.core.x[lay.su(i)])).unzip();
+    let (below, above): (Vec<f64>, Vec<f64>) =
+        (1..k).map(|i| (ws.core.iterate.x[lay.sl(i)], ws.core.iterate.x[lay.su(i)])).unzip();
     let worst = |x: &[f64]| x.iter().fold(0.0f64, |m, &y| m.max(y));
     let band_violations = below.iter().zip(&above).filter(|(b, a)| b.max(**a) > 1e-6).count();
     let traj = ws.trajectory(&p, vehicle, road);
-    let x = &ws.core.x;
+    let x = &ws.core.iterate.x;
     let s_end = x[lay.s(k - 1)] + 0.5 * p.dt * (x[lay.v(k - 1)] + x[lay.v(k)]);
     let leader_metrics = LeaderMetrics::compute(vehicle, road, &leader, i0, k);
-    let ego = RunMetrics::compute(&traj, p.dt, s_end, &config.controller, leader_metrics.l_per_100km);
+    let ego = RunMetrics::compute(&traj, p.dt, s_end, &config.controller, leader_metrics.travel.l_per_100km);
     Ok(OptimumResult {
         status,
         objective: settings.objective,
@@ -446,35 +436,15 @@ struct Layout {
 }
 
 impl StageLayout for Layout {
-    fn n(self) -> usize {
-        self.n
-    }
-    fn stage_rows(self) -> StageRows {
-        StageRows { jerk: true, slacks: true, floor: self.epi, regen: false }
-    }
-    fn base(self, i: usize) -> usize {
-        self.w0() + self.width() * (i - 1)
-    }
-    fn vars(self) -> usize {
-        self.w0() + self.width() * (self.n - 1) + 1
+    /// B_0 (and r_0) first; S, V, B, the two slacks (and r) a stage.
+    fn shape(self) -> StageShape {
+        let epi = usize::from(self.epi);
+        let rows = StageRows { jerk: true, slacks: true, floor: self.epi, regen: false };
+        StageShape { n: self.n, rows, lead: 1 + epi, width: 5 + epi }
     }
 }
 
 impl Layout {
-    fn w0(self) -> usize {
-        if self.epi {
-            2
-        } else {
-            1
-        }
-    }
-    fn width(self) -> usize {
-        if self.epi {
-            6
-        } else {
-            5
-        }
-    }
     fn r(self, i: usize) -> usize {
         debug_assert!(self.epi);
         if i == 0 {
@@ -672,7 +642,7 @@ impl WindowSolver {
     fn initialise(&mut self, p: &WindowProblem, start: &Trajectory) {
         let lay = self.model.lay;
         let n = lay.n;
-        let x = &mut self.core.x;
+        let x = &mut self.core.iterate.x;
         let (mut s, mut v) = (p.s0, p.v0);
         for i in 0..n {
             let vn = (v + start.a[i] * p.dt).max(0.0);
@@ -691,7 +661,7 @@ impl WindowSolver {
             x[lay.sl(i)] = p.band.below(term);
             x[lay.su(i)] = p.band.above(term);
         }
-        let z = &mut self.core.z;
+        let z = &mut self.core.iterate.z;
         z.iter_mut().for_each(|z| *z = 0.0);
         for i in 1..n {
             z[lay.row(i, lay.stage_rows().sl_lo())] = p.band.penalty_below;
@@ -1102,11 +1072,8 @@ impl SqpModel for WindowModel {
     /// The slacks' columns do not count in the stationarity scale (their gradient is the
     /// penalty).
     fn scales_stationarity(&self, col: usize) -> bool {
-        let lay = self.lay;
-        let slack = col >= lay.w0()
-            && col < lay.v(lay.n)
-            && (col - lay.w0()) % lay.width() >= 3
-            && (col - lay.w0()) % lay.width() <= 4;
+        let (lay, shape) = (self.lay, self.lay.shape());
+        let slack = col >= shape.lead && col < lay.v(lay.n) && (3..=4).contains(&((col - shape.lead) % shape.width));
         !slack
     }
 }
@@ -1200,8 +1167,8 @@ mod tests {
                     let mut ws = WindowSolver::new(&p, &st).unwrap();
                     ws.initialise(&p, &warm.trajectory);
                     let eq = ws.model.lay.eq_rows();
-                    let x: Vec<f64> = ws.core.x.iter().map(|v| v + 0.2 * (uniform() - 0.5)).collect();
-                    let mut z: Vec<f64> = (0..ws.core.z.len())
+                    let x: Vec<f64> = ws.core.iterate.x.iter().map(|v| v + 0.2 * (uniform() - 0.5)).collect();
+                    let mut z: Vec<f64> = (0..ws.core.iterate.z.len())
                         .map(|r| if r < eq { 20.0 * (uniform() - 0.5) } else { 10.0 * uniform() })
                         .collect();
                     if ws.model.lay.epi {

@@ -86,7 +86,7 @@ impl Trace {
     /// The ego's trace of a closed-loop run, with the run's distance.
     pub fn ego(run: &SimResult) -> Result<Self> {
         let t = &run.trajectory;
-        Trace::new(t.time.clone(), t.v.clone(), t.a.clone(), t.grade.clone())?.with_distance(run.ego.distance_m)
+        Trace::new(t.time.clone(), t.v.clone(), t.a.clone(), t.grade.clone())?.with_distance(run.ego.travel.distance_m)
     }
 
     /// The leader's trace over a run's window, as the simulator accounts for its fuel

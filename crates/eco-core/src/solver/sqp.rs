@@ -90,17 +90,39 @@ enum QpStep {
     Unusable(PlanStatus),
 }
 
+/// A primal-dual point of the SQP: the variables x and the rows' multipliers z.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct PrimalDual {
+    /// The variables (or their step).
+    pub x: Vec<f64>,
+    /// One multiplier a row (or their step).
+    pub z: Vec<f64>,
+}
+
+impl PrimalDual {
+    fn zeros(variables: usize, rows: usize) -> Self {
+        PrimalDual { x: vec![0.0; variables], z: vec![0.0; rows] }
+    }
+
+    fn copy_from(&mut self, other: &PrimalDual) {
+        self.x.copy_from_slice(&other.x);
+        self.z.copy_from_slice(&other.z);
+    }
+}
+
 /// The numeric state of an SQP: Clarabel, the matrices, iterate, multipliers and work.
 pub(crate) struct SqpCore {
     eq_rows: usize,
     solver: DefaultSolver<f64>,
     pub p: CscMatrix<f64>,
+    /// The constraints' Jacobian at the iterate: written by `start` and by every move of
+    /// the iterate (`accept_step`, `evaluate_at_x`), so the QP and the Newton steps read it
+    /// as it is.
     pub a: CscMatrix<f64>,
     q: Vec<f64>,
     rhs: Vec<f64>,
     /// The iterate and its multipliers (the caller initialises and reads them).
-    pub x: Vec<f64>,
-    pub z: Vec<f64>,
+    pub iterate: PrimalDual,
     trial: Vec<f64>,
     grad: Vec<f64>,
     value: Vec<f64>,
@@ -109,20 +131,21 @@ pub(crate) struct SqpCore {
     eqp: Option<EqpSolver>,
     /// Rows the last QP held active (equalities always); the caller may seed it.
     pub active: Vec<bool>,
-    step: Vec<f64>,
+    /// The Newton step (x; its multipliers go to the iterate) or chord step (x and z).
+    step: PrimalDual,
     z_saved: Vec<f64>,
     /// A refused step's multipliers, and the iterate before it (`second_order_correction`).
     z_newton: Vec<f64>,
-    x_start: Vec<f64>,
-    z_start: Vec<f64>,
-    /// Work of the simplified-Newton step: the Lagrangian's gradient, the multipliers' step.
+    start: PrimalDual,
+    /// Work of the simplified-Newton step: the Lagrangian's gradient.
     stationarity: Vec<f64>,
-    dz: Vec<f64>,
     /// Log every iteration to stderr (step length, KKT parts, active-set changes, merit);
     /// set from `ECOTRAJ_SQP_TRACE` at set-up.
     pub trace: bool,
     /// The caller's stop request, polled every iteration and inside Clarabel.
     interrupt: crate::Interrupt,
+    /// The settings it was built with, which every run follows.
+    settings: SqpSettings,
 }
 
 impl SqpCore {
@@ -155,24 +178,27 @@ impl SqpCore {
             a,
             q: vec![0.0; nv],
             rhs: vec![0.0; nr],
-            x: vec![0.0; nv],
-            z: vec![0.0; nr],
+            iterate: PrimalDual::zeros(nv, nr),
             trial: vec![0.0; nv],
             grad: vec![0.0; nv],
             value: vec![0.0; nr],
             ub: vec![0.0; nr],
             eqp,
             active: vec![false; nr],
-            step: vec![0.0; nv],
+            step: PrimalDual::zeros(nv, nr),
             z_saved: vec![0.0; nr],
             z_newton: vec![0.0; nr],
-            x_start: vec![0.0; nv],
-            z_start: vec![0.0; nr],
+            start: PrimalDual::zeros(nv, nr),
             stationarity: vec![0.0; nv],
-            dz: vec![0.0; nr],
+            settings: *st,
             trace: crate::solver::trace_from_env(),
             interrupt: crate::Interrupt::never(),
         })
+    }
+
+    /// The settings the core was built with.
+    pub fn settings(&self) -> &SqpSettings {
+        &self.settings
     }
 
     /// Polls `interrupt` in every iteration, Newton step and interior-point iteration.
@@ -206,7 +232,6 @@ impl SqpCore {
         &mut self,
         m: &mut M,
         p: &M::Problem,
-        st: &SqpSettings,
         newton_first: Option<usize>,
         stop_on_infeasible: bool,
     ) -> RunOutcome {
@@ -214,47 +239,48 @@ impl SqpCore {
         // From a known active set (the previous plan's, shifted one stage), Newton steps
         // alone often reach the tolerance: no QP at all. Anything short of it goes on to the QPs.
         if let Some(passes) = newton_first {
-            m.jacobian(p, &mut self.a);
             r.kkt = self.kkt_residual(m);
-            let give_up = Some(st.kkt.active_set_passes);
-            r.kkt = self.newton_steps(m, p, st, r.kkt, passes, give_up, &mut r.iterations, &mut r.f);
-            if r.kkt <= st.kkt_tolerance {
+            let give_up = Some(self.settings.kkt.active_set_passes);
+            r.kkt = self.newton_steps(m, p, r.kkt, passes, give_up, &mut r.iterations, &mut r.f);
+            if r.kkt <= self.settings.kkt_tolerance {
                 return self.outcome(&r, PlanStatus::Converged, false);
             }
         }
-        while r.iterations < st.max_iterations && !self.interrupt.requested() {
+        while r.iterations < self.settings.max_iterations && !self.interrupt.requested() {
             r.iterations += 1;
-            let changed = match self.qp_step(m, p, st, &mut r, stop_on_infeasible) {
+            let changed = match self.qp_step(m, p, &mut r, stop_on_infeasible) {
                 QpStep::Solved { changed } => changed,
                 QpStep::Infeasible => return self.outcome(&r, PlanStatus::MaxIterations, true),
                 QpStep::Unusable(status) => return self.outcome(&r, status, false),
             };
-            let Some(alpha) = self.line_search(m, p, st, &mut r) else {
+            let Some(alpha) = self.line_search(m, p, &mut r) else {
                 // Stalled: the current iterate stays (its constraint values restored).
-                m.constraints(p, &self.x, false, &mut self.value);
+                m.constraints(p, &self.iterate.x, false, &mut self.value);
                 return self.outcome(&r, PlanStatus::MaxIterations, false);
             };
             self.accept_step(m, p, alpha, &mut r);
             if self.trace {
                 self.trace_iteration(m, &r, changed, alpha);
             }
-            if st.active_set_newton && alpha == 1.0 {
-                self.newton_phase(m, p, st, changed, &mut r);
+            if self.settings.active_set_newton && alpha == 1.0 {
+                self.newton_phase(m, p, changed, &mut r);
             }
-            if r.kkt <= st.kkt_tolerance {
+            if r.kkt <= self.settings.kkt_tolerance {
                 return self.outcome(&r, PlanStatus::Converged, false);
             }
         }
         self.outcome(&r, PlanStatus::MaxIterations, false)
     }
 
-    /// Bounds, stage values, objective, gradient and constraint values at the iterate.
+    /// Bounds, stage values, objective, gradient, constraint values and Jacobian at the
+    /// iterate.
     fn start<M: SqpModel>(&mut self, m: &mut M, p: &M::Problem) -> Progress {
         m.bounds(p, &mut self.ub);
-        m.evaluate(p, &self.x, false);
-        let f = m.objective(p, &self.x, false);
-        m.gradient(p, &self.x, &mut self.grad);
-        m.constraints(p, &self.x, false, &mut self.value);
+        m.evaluate(p, &self.iterate.x, false);
+        let f = m.objective(p, &self.iterate.x, false);
+        m.gradient(p, &self.iterate.x, &mut self.grad);
+        m.constraints(p, &self.iterate.x, false, &mut self.value);
+        m.jacobian(p, &mut self.a);
         Progress {
             f,
             nu: 0.0,
@@ -288,12 +314,10 @@ impl SqpCore {
         &mut self,
         m: &mut M,
         p: &M::Problem,
-        st: &SqpSettings,
         r: &mut Progress,
         stop_on_infeasible: bool,
     ) -> QpStep {
-        m.jacobian(p, &mut self.a);
-        m.hessian(p, &self.z, &mut self.p, false);
+        m.hessian(p, &self.iterate.z, &mut self.p, false);
         self.set_bound_residuals();
         self.q.copy_from_slice(&self.grad);
         let updated = self
@@ -324,7 +348,8 @@ impl SqpCore {
         }
         if !ok {
             // A QP that failed after a usable one leaves a usable iterate if it is feasible.
-            let usable = r.solved_once && violation_inf(self.eq_rows, &self.value, &self.ub) <= st.violation_tolerance;
+            let usable = r.solved_once
+                && violation_inf(self.eq_rows, &self.value, &self.ub) <= self.settings.violation_tolerance;
             return QpStep::Unusable(if usable { PlanStatus::MaxIterations } else { PlanStatus::Failed });
         }
         r.solved_once = true;
@@ -340,13 +365,7 @@ impl SqpCore {
     /// Backtracking along the QP's step on the exact penalty f + nu ||violation||_1 (nu
     /// raised above the QP's largest multiplier): the step length kept, or None if none down
     /// to `min_step` decreases the merit enough. The trial point is left in `trial`.
-    fn line_search<M: SqpModel>(
-        &mut self,
-        m: &mut M,
-        p: &M::Problem,
-        st: &SqpSettings,
-        r: &mut Progress,
-    ) -> Option<f64> {
+    fn line_search<M: SqpModel>(&mut self, m: &mut M, p: &M::Problem, r: &mut Progress) -> Option<f64> {
         let eq = self.eq_rows;
         let sol = &self.solver.solution;
         let z_max = sol.z.iter().fold(0.0f64, |m, z| m.max(z.abs()));
@@ -360,17 +379,17 @@ impl SqpCore {
         r.merit0 = merit0;
         r.slope = slope;
         let mut alpha = 1.0;
-        while alpha >= st.min_step {
+        while alpha >= self.settings.min_step {
             let sol = &self.solver.solution;
-            for k in 0..self.x.len() {
-                self.trial[k] = self.x[k] + alpha * sol.x[k];
+            for k in 0..self.iterate.x.len() {
+                self.trial[k] = self.iterate.x[k] + alpha * sol.x[k];
             }
             m.clean_point(p, &mut self.trial);
             m.evaluate(p, &self.trial, true);
             let f_trial = m.objective(p, &self.trial, true);
             m.constraints(p, &self.trial, true, &mut self.value);
             let merit = f_trial + r.nu * violation_l1(eq, &self.value, &self.ub);
-            if negligible || merit <= merit0 + st.armijo * alpha * slope.min(0.0) {
+            if negligible || merit <= merit0 + self.settings.armijo * alpha * slope.min(0.0) {
                 r.f = f_trial;
                 return Some(alpha);
             }
@@ -382,14 +401,14 @@ impl SqpCore {
     /// Moves to the trial point with the multipliers a fraction `alpha` of the way to the
     /// QP's, and evaluates the gradient, Jacobian and KKT residual there.
     fn accept_step<M: SqpModel>(&mut self, m: &mut M, p: &M::Problem, alpha: f64, r: &mut Progress) {
-        std::mem::swap(&mut self.x, &mut self.trial);
+        std::mem::swap(&mut self.iterate.x, &mut self.trial);
         m.accept_trial();
         let sol = &self.solver.solution;
-        for k in 0..self.z.len() {
-            self.z[k] += alpha * (sol.z[k] - self.z[k]);
+        for k in 0..self.iterate.z.len() {
+            self.iterate.z[k] += alpha * (sol.z[k] - self.iterate.z[k]);
         }
-        m.clean_multipliers(p, &mut self.z);
-        m.gradient(p, &self.x, &mut self.grad);
+        m.clean_multipliers(p, &mut self.iterate.z);
+        m.gradient(p, &self.iterate.x, &mut self.grad);
         m.jacobian(p, &mut self.a);
         r.kkt = self.kkt_residual(m);
     }
@@ -397,24 +416,17 @@ impl SqpCore {
     /// After a full step the QP's active set is trusted: Newton steps on it finish the job,
     /// each one sparse factorisation instead of an interior-point QP. The active-set
     /// correction may take `newton_passes_per_change` passes per row the QP changed.
-    fn newton_phase<M: SqpModel>(
-        &mut self,
-        m: &mut M,
-        p: &M::Problem,
-        st: &SqpSettings,
-        changed: usize,
-        r: &mut Progress,
-    ) {
-        let fixed = st.kkt.active_set_passes;
-        let passes = if st.newton_passes_per_change == 0 {
+    fn newton_phase<M: SqpModel>(&mut self, m: &mut M, p: &M::Problem, changed: usize, r: &mut Progress) {
+        let fixed = self.settings.kkt.active_set_passes;
+        let passes = if self.settings.newton_passes_per_change == 0 {
             fixed
         } else {
-            (fixed + st.newton_passes_per_change * changed).min(st.max_newton_passes)
+            (fixed + self.settings.newton_passes_per_change * changed).min(self.settings.max_newton_passes)
         };
         // A budget beyond the fixed passes may be cut short from its first pass on, once more
         // rows are off than the passes left could move; the fixed budget alone runs out.
         let give_up = (passes > fixed).then_some(0);
-        r.kkt = self.newton_steps(m, p, st, r.kkt, passes, give_up, &mut r.iterations, &mut r.f);
+        r.kkt = self.newton_steps(m, p, r.kkt, passes, give_up, &mut r.iterations, &mut r.f);
     }
 
     /// The diagnostic line of an iteration (`ECOTRAJ_SQP_TRACE`).
@@ -444,7 +456,6 @@ impl SqpCore {
         &mut self,
         m: &mut M,
         p: &M::Problem,
-        st: &SqpSettings,
         mut kkt: f64,
         passes: usize,
         give_up: Option<usize>,
@@ -453,10 +464,13 @@ impl SqpCore {
     ) -> f64 {
         // The factors of the last full step, while they are those of the current active set.
         let mut factored = false;
-        while kkt > st.kkt_tolerance && *iterations < st.max_iterations && !self.interrupt.requested() {
-            let chord = if factored && st.chord_steps { self.chord_step(m, p, st, kkt) } else { None };
+        while kkt > self.settings.kkt_tolerance
+            && *iterations < self.settings.max_iterations
+            && !self.interrupt.requested()
+        {
+            let chord = if factored && self.settings.chord_steps { self.chord_step(m, p, kkt) } else { None };
             let step = chord.or_else(|| {
-                let s = self.newton_step(m, p, st, kkt, passes, give_up);
+                let s = self.newton_step(m, p, kkt, passes, give_up);
                 factored = s.is_some();
                 s
             });
@@ -480,21 +494,20 @@ impl SqpCore {
         &mut self,
         m: &mut M,
         p: &M::Problem,
-        st: &SqpSettings,
         kkt: f64,
         passes: usize,
         give_up: Option<usize>,
     ) -> Option<(f64, f64)> {
-        m.hessian(p, &self.z, &mut self.p, true);
+        m.hessian(p, &self.iterate.z, &mut self.p, true);
         self.set_bound_residuals();
         let eqp = self.eqp.as_mut()?;
         let t0 = self.trace.then(std::time::Instant::now);
-        self.z_saved.copy_from_slice(&self.z);
+        self.z_saved.copy_from_slice(&self.iterate.z);
         let consistent = eqp.solve_active_set(
             QpData { p: &self.p, a: &self.a, grad: &self.grad, r: &self.rhs },
             &mut self.active,
-            &mut self.step,
-            &mut self.z,
+            &mut self.step.x,
+            &mut self.iterate.z,
             passes,
             give_up,
         );
@@ -507,14 +520,14 @@ impl SqpCore {
                     t0.map_or(0.0, |t| t.elapsed().as_secs_f64() * 1e3)
                 );
             }
-            self.z.copy_from_slice(&self.z_saved);
+            self.iterate.z.copy_from_slice(&self.z_saved);
             return None;
         }
         let passes = Some(eqp.passes);
-        if let Some(kept) = self.take_step(m, p, st, kkt, passes) {
+        if let Some(kept) = self.take_step(m, p, kkt, passes) {
             return Some(kept);
         }
-        self.second_order_correction(m, p, st, kkt)
+        self.second_order_correction(m, p, kkt)
     }
 
     /// Second-order correction of a refused Newton step (the Maratos effect). Far from the
@@ -524,32 +537,24 @@ impl SqpCore {
     /// A chord step on the same factors removes that remainder: the Newton step and its
     /// correction are kept together if together they pass the Newton step's test against
     /// `kkt`, the residual before both; otherwise the iterate is restored.
-    fn second_order_correction<M: SqpModel>(
-        &mut self,
-        m: &mut M,
-        p: &M::Problem,
-        st: &SqpSettings,
-        kkt: f64,
-    ) -> Option<(f64, f64)> {
+    fn second_order_correction<M: SqpModel>(&mut self, m: &mut M, p: &M::Problem, kkt: f64) -> Option<(f64, f64)> {
         // `take_step` restored the iterate and its multipliers; the step and the Newton
         // multipliers are in `step` and `z_newton`.
-        self.x_start.copy_from_slice(&self.x);
-        self.z_start.copy_from_slice(&self.z);
-        for k in 0..self.x.len() {
-            self.x[k] += self.step[k];
+        self.start.copy_from(&self.iterate);
+        for k in 0..self.iterate.x.len() {
+            self.iterate.x[k] += self.step.x[k];
         }
-        m.clean_point(p, &mut self.x);
-        self.z.copy_from_slice(&self.z_newton);
-        m.clean_multipliers(p, &mut self.z);
+        m.clean_point(p, &mut self.iterate.x);
+        self.iterate.z.copy_from_slice(&self.z_newton);
+        m.clean_multipliers(p, &mut self.iterate.z);
         self.evaluate_at_x(m, p);
-        if let Some(kept) = self.chord_step(m, p, st, kkt) {
+        if let Some(kept) = self.chord_step(m, p, kkt) {
             if self.trace {
                 eprintln!("  second-order correction kept");
             }
             return Some(kept);
         }
-        self.x.copy_from_slice(&self.x_start);
-        self.z.copy_from_slice(&self.z_start);
+        self.iterate.copy_from(&self.start);
         self.evaluate_at_x(m, p);
         None
     }
@@ -559,32 +564,32 @@ impl SqpCore {
     /// step the nonlinear rows (traction, k1 V^2) are left off by the square of the step;
     /// the chord step removes most of that at the cost of a few triangular solves instead of
     /// a new factorisation. Kept on the same terms as a Newton step.
-    fn chord_step<M: SqpModel>(&mut self, m: &mut M, p: &M::Problem, st: &SqpSettings, kkt: f64) -> Option<(f64, f64)> {
+    fn chord_step<M: SqpModel>(&mut self, m: &mut M, p: &M::Problem, kkt: f64) -> Option<(f64, f64)> {
         let eq = self.eq_rows;
         for col in 0..self.a.n {
             self.stationarity[col] = self.lagrangian_gradient(col);
         }
         self.set_bound_residuals();
-        let z_scale = self.z[eq..].iter().fold(0.0f64, |m, z| m.max(z.abs()));
+        let z_scale = self.iterate.z[eq..].iter().fold(0.0f64, |m, z| m.max(z.abs()));
         let eqp = self.eqp.as_mut()?;
-        eqp.resolve(&self.stationarity, &self.rhs, z_scale, &mut self.step, &mut self.dz)?;
-        if !self.step.iter().chain(&self.dz).all(|x| x.is_finite()) {
+        eqp.resolve(&self.stationarity, &self.rhs, z_scale, &mut self.step.x, &mut self.step.z)?;
+        if !self.step.x.iter().chain(&self.step.z).all(|x| x.is_finite()) {
             return None;
         }
-        self.z_saved.copy_from_slice(&self.z);
-        for k in 0..self.z.len() {
-            self.z[k] += self.dz[k];
+        self.z_saved.copy_from_slice(&self.iterate.z);
+        for k in 0..self.iterate.z.len() {
+            self.iterate.z[k] += self.step.z[k];
         }
         // The active rows' multipliers must stay dual feasible, as in a Newton step.
-        let z_max = self.z[eq..].iter().fold(0.0f64, |m, z| m.max(z.abs()));
-        if self.z[eq..].iter().any(|&z| z < -1e-9 * (1.0 + z_max)) {
-            self.z.copy_from_slice(&self.z_saved);
+        let z_max = self.iterate.z[eq..].iter().fold(0.0f64, |m, z| m.max(z.abs()));
+        if self.iterate.z[eq..].iter().any(|&z| z < -1e-9 * (1.0 + z_max)) {
+            self.iterate.z.copy_from_slice(&self.z_saved);
             return None;
         }
-        for z in &mut self.z[eq..] {
+        for z in &mut self.iterate.z[eq..] {
             *z = z.max(0.0);
         }
-        self.take_step(m, p, st, kkt, None)
+        self.take_step(m, p, kkt, None)
     }
 
     /// Moves to x + step with the multipliers in `z` (the old ones in `z_saved`); keeps the
@@ -595,16 +600,15 @@ impl SqpCore {
         &mut self,
         m: &mut M,
         p: &M::Problem,
-        st: &SqpSettings,
         kkt: f64,
         passes: Option<usize>,
     ) -> Option<(f64, f64)> {
-        for k in 0..self.x.len() {
-            self.trial[k] = self.x[k] + self.step[k];
+        for k in 0..self.iterate.x.len() {
+            self.trial[k] = self.iterate.x[k] + self.step.x[k];
         }
         m.clean_point(p, &mut self.trial);
-        m.clean_multipliers(p, &mut self.z);
-        std::mem::swap(&mut self.x, &mut self.trial);
+        m.clean_multipliers(p, &mut self.iterate.z);
+        std::mem::swap(&mut self.iterate.x, &mut self.trial);
         m.accept_trial();
         self.evaluate_at_x(m, p);
         let new_kkt = self.kkt_residual(m);
@@ -613,13 +617,13 @@ impl SqpCore {
             let what = passes.map_or("chord".to_string(), |k| format!("newton: {k} passes"));
             eprintln!("  {what}, kkt {kkt:.2e} -> {new_kkt:.2e} (stat {ks:.2e} feas {kf:.2e} comp {kc:.2e})");
         }
-        if new_kkt <= st.kkt_tolerance || new_kkt <= 0.1 * kkt {
-            return Some((new_kkt, m.objective(p, &self.x, false)));
+        if new_kkt <= self.settings.kkt_tolerance || new_kkt <= 0.1 * kkt {
+            return Some((new_kkt, m.objective(p, &self.iterate.x, false)));
         }
-        std::mem::swap(&mut self.x, &mut self.trial);
+        std::mem::swap(&mut self.iterate.x, &mut self.trial);
         m.accept_trial();
-        self.z_newton.copy_from_slice(&self.z);
-        self.z.copy_from_slice(&self.z_saved);
+        self.z_newton.copy_from_slice(&self.iterate.z);
+        self.iterate.z.copy_from_slice(&self.z_saved);
         self.evaluate_at_x(m, p);
         None
     }
@@ -629,7 +633,7 @@ impl SqpCore {
     fn lagrangian_gradient(&self, col: usize) -> f64 {
         let mut r = self.grad[col];
         for k in self.a.colptr[col]..self.a.colptr[col + 1] {
-            r += self.a.nzval[k] * self.z[self.a.rowval[k]];
+            r += self.a.nzval[k] * self.iterate.z[self.a.rowval[k]];
         }
         r
     }
@@ -643,9 +647,9 @@ impl SqpCore {
 
     /// Stage values, constraint values, gradient and Jacobian at the current iterate.
     fn evaluate_at_x<M: SqpModel>(&mut self, m: &mut M, p: &M::Problem) {
-        m.evaluate(p, &self.x, false);
-        m.constraints(p, &self.x, false, &mut self.value);
-        m.gradient(p, &self.x, &mut self.grad);
+        m.evaluate(p, &self.iterate.x, false);
+        m.constraints(p, &self.iterate.x, false, &mut self.value);
+        m.gradient(p, &self.iterate.x, &mut self.grad);
         m.jacobian(p, &mut self.a);
     }
 
@@ -670,7 +674,7 @@ impl SqpCore {
         let feas = violation_inf(self.eq_rows, &self.value, &self.ub);
         let mut comp = 0.0f64;
         for k in self.eq_rows..self.value.len() {
-            comp = comp.max((self.z[k] * (self.ub[k] - self.value[k])).abs());
+            comp = comp.max((self.iterate.z[k] * (self.ub[k] - self.value[k])).abs());
         }
         (stat / scale, feas, comp)
     }

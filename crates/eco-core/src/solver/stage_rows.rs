@@ -135,19 +135,46 @@ impl StageRows {
     }
 }
 
+/// What sets a model's [`StageLayout`]: the stages, the optional rows and how many variables
+/// come before stage 1's and with each stage.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct StageShape {
+    /// Stages n.
+    pub n: usize,
+    /// The optional rows.
+    pub rows: StageRows,
+    /// Variables before stage 1's: B_0 first, then any of stage 0's the model keeps.
+    pub lead: usize,
+    /// Variables a stage i >= 1: S_i, V_i, B_i, the slacks and any the model keeps.
+    pub width: usize,
+}
+
 /// Where a model keeps the stage variables, stage by stage: B_0 first (column 0), then for
 /// each stage i >= 1 from [`Self::base`] on S_i, V_i, B_i (and with slacks sl_i, su_i; a
 /// model may keep more after them), and V_n last; the rows' places follow from
 /// [`Self::stage_rows`].
 pub(crate) trait StageLayout: Copy {
+    /// The model's stages, rows and variables a stage.
+    fn shape(self) -> StageShape;
+
     /// Stages n.
-    fn n(self) -> usize;
+    fn n(self) -> usize {
+        self.shape().n
+    }
     /// The optional rows.
-    fn stage_rows(self) -> StageRows;
+    fn stage_rows(self) -> StageRows {
+        self.shape().rows
+    }
     /// The first variable of stage i >= 1 (S_i).
-    fn base(self, i: usize) -> usize;
+    fn base(self, i: usize) -> usize {
+        let shape = self.shape();
+        shape.lead + shape.width * (i - 1)
+    }
     /// Variables in all (V_n is the last).
-    fn vars(self) -> usize;
+    fn vars(self) -> usize {
+        let shape = self.shape();
+        shape.lead + shape.width * (shape.n - 1) + 1
+    }
 
     /// S_i, i in 1..n.
     fn s(self, i: usize) -> usize {
@@ -568,24 +595,9 @@ mod tests {
         rows: StageRows,
     }
 
-    impl TestLayout {
-        fn width(self) -> usize {
-            3 + 2 * usize::from(self.rows.slacks)
-        }
-    }
-
     impl StageLayout for TestLayout {
-        fn n(self) -> usize {
-            self.n
-        }
-        fn stage_rows(self) -> StageRows {
-            self.rows
-        }
-        fn base(self, i: usize) -> usize {
-            1 + self.width() * (i - 1)
-        }
-        fn vars(self) -> usize {
-            self.width() * (self.n - 1) + 2
+        fn shape(self) -> StageShape {
+            StageShape { n: self.n, rows: self.rows, lead: 1, width: 3 + 2 * usize::from(self.rows.slacks) }
         }
     }
 
