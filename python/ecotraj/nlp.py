@@ -2,7 +2,7 @@
 
 The planner solves exactly the horizon problem every ecotraj planner solves::
 
-    minimise  sum_i w1 (V_i - VL_i)^2 + w2 A_i^2 + w2 B_i^2 + w3 F(V_i, U_i)
+    minimise  sum_i w1_i (V_i - VL_i)^2 + w2 A_i^2 + w2 B_i^2 + w3 F(V_i, U_i)
               + sum_{i>=1} (penalty_below * sl_i + penalty_above * su_i) + T(S_N, V_N)
     s.t.      S_0 = s0, V_0 = v0,
               S_{i+1} = S_i + V_i dt + A_i dt^2/2,  V_{i+1} = V_i + A_i dt   (i = 0..N-2)
@@ -13,7 +13,9 @@ The planner solves exactly the horizon problem every ecotraj planner solves::
               |A_0 - a_prev| <= j dt, |A_i - A_{i-1}| <= j dt     (with a jerk limit j)
               S_{N-1} + D(V_{N-1}, A_{N-1}) - sl_{N-1} <= bound   (with the terminal condition)
 
-with F(v, u) = o0 + o1 v + ... + o4 v^4 + (c0 + c1 v + c2 v^2) u. For a battery-electric
+with w1_i = w1 exp(-i dt / tracking_fade) (the problem dict's ``tracking_fade``, eco-core's
+``problem::tracking_weight``; None: w1 on every stage) and
+F(v, u) = o0 + o1 v + ... + o4 v^4 + (c0 + c1 v + c2 v^2) u. For a battery-electric
 vehicle (the problem dict's ``electric``, eco-core's ``ev::EvModel``) F is the battery power
 P_b(V, U) in kW (eco-core's ``ev`` module gives the expression), U may go negative (regen) and
 the lower bound U >= 0 becomes the regen limit, two rows per stage appended after the others:
@@ -111,7 +113,7 @@ _SCALAR_KEYS = (
 )
 _ARRAY_KEYS = ("leader_s", "leader_v", "grade")
 #: Optional keys: a number, or None / absent for the paper's problem.
-_OPTIONAL_KEYS = ("jerk_max", "leader_decel")
+_OPTIONAL_KEYS = ("jerk_max", "leader_decel", "tracking_fade")
 #: The band's penalties: a positive number, or None / absent for eco-core's default.
 _PENALTY_KEYS = ("penalty_below", "penalty_above")
 
@@ -120,6 +122,8 @@ _P_SCALARS = (
     "dt", "time_headway", "w1", "w2", "w3", "k1", "k2", "k3",
     "o0", "o1", "o2", "o3", "o4", "c0", "c1", "c2", "penalty_below", "penalty_above",
     "stop_decel", "stop_jerk", "terminal_bound", "credit_scale", "end_speed_weight",
+    # 1 / tracking_fade (0 without a fade): w1_i = w1 exp(-i dt fade_rate).
+    "fade_rate",
     # A battery-electric vehicle's (zero otherwise): see _ev_scalars.
     "ev_mass", "ev_g", "ev_h", "ev_l1", "ev_l2", "ev_l3", "ev_l4", "ev_l5", "ev_aux", "ev_c",
     "ev_regen_u", "ev_fade_lo", "ev_fade_hi", "ev_regen_p",
@@ -152,15 +156,7 @@ def validate_problem(problem: Mapping[str, Any]) -> dict:
     missing = [k for k in (*_SCALAR_KEYS, "stages", "fuel_o", "fuel_c", *_ARRAY_KEYS) if k not in problem]
     if missing:
         raise ValueError(f"problem is missing field(s): {', '.join(missing)}")
-    out: dict[str, Any] = {}
-    for k in _SCALAR_KEYS:
-        try:
-            x = float(problem[k])
-        except (TypeError, ValueError):
-            raise ValueError(f"problem['{k}'] must be a number, got {problem[k]!r}") from None
-        if not math.isfinite(x):
-            raise ValueError(f"problem['{k}'] must be finite, got {x}")
-        out[k] = x
+    out: dict[str, Any] = {k: _finite_number(problem, k) for k in _SCALAR_KEYS}
     stages = problem["stages"]
     if isinstance(stages, bool) or not isinstance(stages, (int, np.integer)) or stages < 2:
         raise ValueError(f"problem['stages'] must be an int >= 2, got {stages!r}")
@@ -186,14 +182,9 @@ def validate_problem(problem: Mapping[str, Any]) -> dict:
         out[k] = c
     defaults: dict[str, Optional[float]] = dict(zip(_PENALTY_KEYS, default_penalties()))
     for k in (*_OPTIONAL_KEYS, *_PENALTY_KEYS):
-        opt = problem.get(k)
-        if opt is not None:
-            try:
-                opt = float(opt)
-            except (TypeError, ValueError):
-                raise ValueError(f"problem['{k}'] must be a number or None, got {problem[k]!r}") from None
-            if not (math.isfinite(opt) and opt > 0):
-                raise ValueError(f"problem['{k}'] must be a positive number or None, got {opt}")
+        opt = None if problem.get(k) is None else _finite_number(problem, k)
+        if opt is not None and not opt > 0:
+            raise ValueError(f"problem['{k}'] must be a positive number or None, got {opt}")
         out[k] = defaults.get(k) if opt is None else opt
     electric = problem.get("electric")
     if electric is not None:
@@ -220,6 +211,25 @@ def validate_problem(problem: Mapping[str, Any]) -> dict:
         if not ok:
             raise ValueError(f"invalid problem: {msg}")
     return out
+
+
+def _finite_number(problem: Mapping[str, Any], k: str) -> float:
+    """``problem[k]`` as a float; ``ValueError`` naming ``k`` unless it is a finite number."""
+    try:
+        x = float(problem[k])
+    except (TypeError, ValueError):
+        raise ValueError(f"problem['{k}'] must be a number, got {problem[k]!r}") from None
+    if not math.isfinite(x):
+        raise ValueError(f"problem['{k}'] must be finite, got {x}")
+    return x
+
+
+def tracking_weights(p: Mapping[str, Any]) -> np.ndarray:
+    """The speed-tracking weight of each stage of a validated problem dict: w1 exp(-i dt /
+    tracking_fade), or w1 on every stage without a fade (eco-core's ``tracking_weight``)."""
+    n = len(p["leader_v"])
+    rate = 0.0 if p["tracking_fade"] is None else 1.0 / p["tracking_fade"]
+    return p["w1"] * np.exp(-np.arange(n) * p["dt"] * rate)
 
 
 #: The terminal costs (eco-core's ``TerminalCost``) and the parameter each kind carries.
@@ -415,7 +425,7 @@ def evaluate_trajectory(
         x[k] = arr
     s, v, a, u, b = x["s"], x["v"], x["a"], x["u"], x["b"]
     dt, th = p["dt"], p["time_headway"]
-    w1, w2, w3 = p["w1"], p["w2"], p["w3"]
+    w1, w2, w3 = tracking_weights(p), p["w2"], p["w3"]
     vl, sl_ = p["leader_v"], p["leader_s"]
     f, fv, fu = _fuel(p, v, u)
     objective = float(np.sum(w1 * (v - vl) ** 2 + w2 * a * a + w2 * b * b + w3 * f)) + _terminal_value(p, s, v, a)
@@ -464,7 +474,7 @@ def evaluate_trajectory(
     gk = np.asarray(p["grade"], dtype=float)
     for i in range(n):
         if i > 0:
-            grad[col(i, 1)] += 2 * w1 * (v[i] - vl[i]) + w3 * fv[i]
+            grad[col(i, 1)] += 2 * w1[i] * (v[i] - vl[i]) + w3 * fv[i]
         grad[col(i, 2)] += 2 * w2 * a[i]
         grad[col(i, 3)] += w3 * fu[i]
         grad[col(i, 4)] += 2 * w2 * b[i]
@@ -670,7 +680,7 @@ def _build_nlp(n: int, jerk: bool = False, terminal: bool = False, electric: boo
                 P["o0"] + V * (P["o1"] + V * (P["o2"] + V * (P["o3"] + V * P["o4"])))
                 + (P["c0"] + V * (P["c1"] + P["c2"] * V)) * U
             )
-        obj += P["w1"] * (V - vl[i]) ** 2 + P["w2"] * (A * A + B * B) + P["w3"] * fuel
+        obj += P["w1"] * ca.exp(-i * dt * P["fade_rate"]) * (V - vl[i]) ** 2 + P["w2"] * (A * A + B * B) + P["w3"] * fuel
         if i < n - 1:
             o1 = lay.off(i + 1)
             g.append(x[o1] - (S + V * dt + 0.5 * dt * dt * A))
@@ -1001,6 +1011,7 @@ class NlpPlanner:
             "o0": o[0], "o1": o[1], "o2": o[2], "o3": o[3], "o4": o[4], "c0": c[0], "c1": c[1], "c2": c[2],
             "penalty_below": p["penalty_below"], "penalty_above": p["penalty_above"],
             "stop_decel": -p["a_min"], "stop_jerk": p["jerk_max"] or 0.0,
+            "fade_rate": 0.0 if p["tracking_fade"] is None else 1.0 / p["tracking_fade"],
             "terminal_bound": _terminal_bound(p) - p["s0"] if p["leader_decel"] is not None else 0.0,
             **(p["ev"] or dict.fromkeys(_EV_SCALARS, 0.0)),
             **_terminal_scalars(p),
@@ -1125,7 +1136,7 @@ class NlpPlanner:
     def _measure(self, p: dict, traj: dict) -> dict:
         v, u, a, b, s = traj["v"], traj["u"], traj["a"], traj["b"], traj["s"]
         f, _, _ = _fuel(p, v, u)
-        objective = float(np.sum(p["w1"] * (v - p["leader_v"]) ** 2 + p["w2"] * (a * a + b * b) + p["w3"] * f))
+        objective = float(np.sum(tracking_weights(p) * (v - p["leader_v"]) ** 2 + p["w2"] * (a * a + b * b) + p["w3"] * f))
         objective += _terminal_value(p, s, v, a)
         term = p["leader_s"][1:] - (s[1:] + p["time_headway"] * v[1:])
         below = np.maximum(p["d_min"] - term, 0.0)

@@ -33,6 +33,7 @@ def check_safety(
     scenarios: Optional[Iterable[str]] = None,
     forecast: Optional[str] = None,
     terminal_cost: Optional[str] = None,
+    tracking_fade: Optional[float] = None,
 ) -> list[dict[str, Any]]:
     """Runs ``planner`` on each scenario (default: all of them) and checks it.
 
@@ -42,16 +43,19 @@ def check_safety(
     - ``preset``: the settings preset (default: the planner's own, the safe one);
     - ``scenarios``: names from :func:`scenario_names`;
     - ``forecast``, ``terminal_cost``: override the preset's, names as in
-      :func:`ecotraj.simulate` (a candidate preset is checked here before it becomes one).
+      :func:`ecotraj.simulate` (a candidate preset is checked here before it becomes one);
+    - ``tracking_fade`` (s): the forecast fade, as in :func:`ecotraj.simulate` (None: the preset's).
 
     Returns one dict a scenario: ``scenario``, ``within_comfort``, ``planner``, ``preset``,
-    ``horizon_s``, ``forecast``, ``terminal_cost``, ``failures`` (the broken expectations, one line each; empty when the run
+    ``horizon_s``, ``forecast``, ``terminal_cost``, ``tracking_fade``, ``failures`` (the broken expectations, one line each; empty when the run
     passes) and ``ego`` (the run's metrics, as in :func:`ecotraj.simulate`'s summary).
     Raises :class:`ecotraj.UnknownNameError` or :class:`ecotraj.InvalidParameterError` on bad
     input.
     """
     v = load_vehicle(vehicle)
     _check_number("horizon", horizon)
+    if tracking_fade is not None:
+        _check_number("tracking_fade", tracking_fade)
     if preset is None and planner == "nlp":
         preset = "nlp"
     p = resolve_planner(planner)
@@ -60,4 +64,4 @@ def check_safety(
         if opt is not None and not isinstance(opt, str):
             raise InvalidParameterError(f"invalid parameter `{name}`: must be a name (str), got {opt!r}")
     return [_core.run_safety_scenario(v, name, p, horizon=float(horizon), preset=preset, forecast=forecast,
-                                      terminal_cost=terminal_cost) for name in names]
+                                      terminal_cost=terminal_cost, tracking_fade=tracking_fade) for name in names]

@@ -105,11 +105,15 @@ PRESET_TERMINAL_COST = "preset"
 
 
 def agent_name(vehicle: str, planner: str, horizon_s: float, slope_prediction: bool,
-               forecast: str = DEFAULT_FORECAST, terminal_cost: str = DEFAULT_TERMINAL_COST) -> str:
+               forecast: str = DEFAULT_FORECAST, terminal_cost: str = DEFAULT_TERMINAL_COST,
+               tracking_fade: Optional[float] = None) -> str:
     """The paper's agent name: ``Truck-QP-5``, ``Sedan-NLP-10``, ``Truck-NLP-5F`` (F: no slope
-    prediction), with a non-default forecast and terminal cost in brackets."""
+    prediction), with a non-default forecast, terminal cost and forecast fade (``fade:5``) in
+    brackets."""
     name = f"{_vehicle_label(vehicle)}-{planner.upper()}-{_fmt_num(horizon_s)}{'' if slope_prediction else 'F'}"
     tags = [t for t, default in ((forecast, DEFAULT_FORECAST), (terminal_cost, DEFAULT_TERMINAL_COST)) if t != default]
+    if tracking_fade is not None:
+        tags.append(f"fade:{_fmt_num(tracking_fade)}")
     return name if not tags else f"{name} [{', '.join(tags)}]"
 
 
@@ -149,6 +153,9 @@ class RunSpec:
     #: The terminal cost (``ecotraj.simulate``'s ``terminal_cost``); part of the key only when
     #: not the default (none).
     terminal_cost: str = DEFAULT_TERMINAL_COST
+    #: The forecast fade (s; ``ecotraj.simulate``'s ``tracking_fade``); part of the key only
+    #: when set.
+    tracking_fade: Optional[float] = None
 
     def inputs(self) -> dict:
         """What identifies the run, as plain data (the journal's and runs.csv's input columns)."""
@@ -157,6 +164,8 @@ class RunSpec:
             del d["forecast"]
         if d["terminal_cost"] == DEFAULT_TERMINAL_COST:
             del d["terminal_cost"]
+        if d["tracking_fade"] is None:
+            del d["tracking_fade"]
         if not d["scorers"]:
             del d["scorers"]
         else:
@@ -172,7 +181,7 @@ class RunSpec:
     def agent(self) -> str:
         """The paper's agent name of the run (:func:`agent_name`), with a non-default forecast."""
         return agent_name(self.vehicle, self.planner, self.horizon_s, self.slope_prediction, self.forecast,
-                          self.terminal_cost)
+                          self.terminal_cost, self.tracking_fade)
 
     @property
     def steps(self) -> int:
@@ -207,6 +216,7 @@ class RunSpec:
             time_headway=self.time_headway,
             forecast=self.forecast,
             terminal_cost=self.terminal_cost,
+            tracking_fade=self.tracking_fade,
         )
 
     @classmethod
@@ -351,6 +361,7 @@ def make_grid(
     scorers: Sequence[str] = (),
     forecasts: Sequence[str] = (DEFAULT_FORECAST,),
     terminal_costs: Sequence[str] = (PRESET_TERMINAL_COST,),
+    tracking_fades: Sequence[Optional[float]] = (None,),
 ) -> list[RunSpec]:
     """The runs of a grid, in a stable order (vehicle, planner, horizon, slope prediction,
     cycle, road). Names are checked here (an unknown one raises); a window that does not fit
@@ -361,16 +372,20 @@ def make_grid(
     ``scores``. ``forecasts``: the leader forecasts to run every agent with (a grid dimension;
     a non-default one is named in the agent, e.g. ``Truck-SQP-5 [preview]``). ``terminal_costs``:
     likewise, the terminal costs (``preset``: each planner's preset's own, the default; ``none``,
-    ``energy-credit[:SCALE]``, ``end-speed:WEIGHT``)."""
+    ``energy-credit[:SCALE]``, ``end-speed:WEIGHT``). ``tracking_fades``: likewise, the forecast
+    fades (s, None: none, the default; ``ecotraj.simulate``'s ``tracking_fade``)."""
     for name, seq in (("vehicles", vehicles), ("cycles", cycles), ("roads", roads), ("planners", planners),
                       ("horizons", horizons), ("slope_predictions", slope_predictions), ("forecasts", forecasts),
-                      ("terminal_costs", terminal_costs)):
+                      ("terminal_costs", terminal_costs), ("tracking_fades", tracking_fades)):
         if not seq:
             raise InvalidParameterError(f"invalid parameter `{name}`: empty")
     # Checked here, before any run: a grid's costs and keys are computed from them.
     _positive_number("dt", dt)
     for h in horizons:
         _positive_number("horizon", h)
+    for f in tracking_fades:
+        if f is not None:
+            _positive_number("tracking_fade", f)
     for name, x in (("start", start), ("end", end)):
         if x is not None:
             _finite_number(name, x)
@@ -383,7 +398,8 @@ def make_grid(
         for p in planners:
             own = {k: x for k, x in settings[p].items() if k != "terminal_cost"}
             costs = [settings[p]["terminal_cost"] if t == PRESET_TERMINAL_COST else t for t in terminal_costs]
-            for fc, tc in [(fc, tc) for fc in forecasts for tc in dict.fromkeys(costs)]:
+            for fc, tc, tf in [(fc, tc, tf) for fc in forecasts for tc in dict.fromkeys(costs)
+                               for tf in dict.fromkeys(None if f is None else float(f) for f in tracking_fades)]:
                 for h in horizons:
                     for sp in slope_predictions:
                         for c in cycles:
@@ -394,7 +410,7 @@ def make_grid(
                                 specs.append(RunSpec(vehicle=str(v), cycle=str(c), road=str(r), planner=str(p),
                                                      horizon_s=float(h), slope_prediction=bool(sp), start_s=ts,
                                                      end_s=te, dt_s=float(dt), scorers=tuple(scorers),
-                                                     forecast=fc, terminal_cost=tc, **own))
+                                                     forecast=fc, terminal_cost=tc, tracking_fade=tf, **own))
     return specs
 
 

@@ -379,6 +379,7 @@ unsafe fn to_horizon_problem(p: &EcoProblem) -> Result<HorizonProblem, Failure> 
         terminal: (p.terminal_leader_decel != 0.0).then_some(TerminalStop { leader_decel: p.terminal_leader_decel }),
         terminal_cost: (p.terminal_energy_credit != 0.0)
             .then_some(TerminalCost::EnergyCredit { scale: p.terminal_energy_credit }),
+        tracking_fade: None,
     };
     problem.validate()?;
     Ok(problem)

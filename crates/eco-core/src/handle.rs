@@ -150,6 +150,7 @@ pub fn horizon_problem(
         jerk_max: settings.plan_jerk_max(),
         terminal: settings.terminal,
         terminal_cost: settings.terminal_cost,
+        tracking_fade: settings.tracking_fade,
     };
     problem.validate()?;
     Ok(problem)

@@ -1,11 +1,16 @@
 //! The horizon problem a planner solves at each closed-loop step:
 //!
-//! minimise  sum_i w1 (V_i - VL_i)^2 + w2 A_i^2 + w2 B_i^2 + w3 F(V_i, U_i)
+//! minimise  sum_i w1_i (V_i - VL_i)^2 + w2 A_i^2 + w2 B_i^2 + w3 F(V_i, U_i)
 //! s.t.      kinematics, A_i = U_i - B_i - R(V_i, G_i), S_0 = s0, V_0 = v0,
 //!           d_min <= SL_i - (S_i + t_h V_i) <= d_max, and bounds;
 //! optionally the jerk rows |A_0 - a_prev| <= j dt, |A_{i+1} - A_i| <= j dt, the
 //! terminal safe-stopping condition of [`crate::safety`] and a terminal cost T(s_N, v_N) on
 //! the end state ([`crate::terminal_cost`]) added to the objective.
+//!
+//! The speed-tracking weight w1_i is w1 on every stage, or with a forecast fade tau
+//! ([`HorizonProblem::tracking_fade`]) w1 exp(-i dt / tau): the forecast's speed is trusted
+//! less the further ahead it lies. The band's rows, the terminal condition and the other
+//! terms keep their weights on every stage.
 
 use serde::{Deserialize, Serialize};
 
@@ -101,6 +106,29 @@ impl GapBand {
     #[inline]
     pub fn above(&self, term: f64) -> f64 {
         (term - self.d_max).max(0.0)
+    }
+}
+
+/// The speed-tracking weight at stage time `t` (s) under the forecast fade `fade` (s):
+/// w1 exp(-t / fade), or w1 without a fade. The one definition the planners, the closed
+/// loop and the NLP reference (`nlp.py`, the same expression) share.
+#[inline]
+pub fn tracking_weight(w1: f64, fade: Option<f64>, t: f64) -> f64 {
+    match fade {
+        Some(tau) => w1 * (-t / tau).exp(),
+        None => w1,
+    }
+}
+
+/// Checks a forecast fade: None, or finite and > 0 s.
+///
+/// Errors: [`EcoError::InvalidParameter`] naming `tracking_fade`.
+pub fn validate_tracking_fade(fade: Option<f64>) -> Result<()> {
+    match fade {
+        Some(tau) if !(tau.is_finite() && tau > 0.0) => {
+            Err(EcoError::param("tracking_fade", format!("must be finite and > 0 s, got {tau}")))
+        }
+        _ => Ok(()),
     }
 }
 
@@ -263,6 +291,10 @@ pub struct HorizonProblem {
     /// The terminal cost on the end state, in the objective. None: none (the paper's).
     #[serde(default)]
     pub terminal_cost: Option<TerminalCost>,
+    /// The forecast fade tau (s), > 0: stage i's speed-tracking weight is w1 exp(-i dt / tau)
+    /// ([`HorizonProblem::tracking_weight`]). None: w1 on every stage (the paper's).
+    #[serde(default)]
+    pub tracking_fade: Option<f64>,
 }
 
 impl HorizonProblem {
@@ -311,7 +343,14 @@ impl HorizonProblem {
         if let Some(c) = &self.terminal_cost {
             c.validate()?;
         }
-        Ok(())
+        validate_tracking_fade(self.tracking_fade)
+    }
+
+    /// The speed-tracking weight of stage i: w1 exp(-i dt / tau) with the forecast fade tau,
+    /// w1 without one.
+    #[inline]
+    pub fn tracking_weight(&self, i: usize) -> f64 {
+        tracking_weight(self.weights.w1, self.tracking_fade, i as f64 * self.dt)
     }
 
     /// The apparent-acceleration bounds of stage i. With a plan jerk limit they widen to what
@@ -373,7 +412,9 @@ impl HorizonProblem {
         let stages: f64 = (0..self.stages())
             .map(|i| {
                 let dv = v[i] - self.leader_v[i];
-                w.w1 * dv * dv + w.w2 * (a[i] * a[i] + b[i] * b[i]) + w.w3 * self.vehicle.energy_rate(v[i], u[i])
+                self.tracking_weight(i) * dv * dv
+                    + w.w2 * (a[i] * a[i] + b[i] * b[i])
+                    + w.w3 * self.vehicle.energy_rate(v[i], u[i])
             })
             .sum();
         stages + self.terminal_cost_at(v, a)
@@ -396,6 +437,31 @@ impl HorizonProblem {
                 c.evaluate(self, s, ve).value
             }
             None => 0.0,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_tracking_weight_fades_with_the_stage_time() {
+        // Hand values: w1 = 0.1, tau = 2 s; exp(-0.5) = 0.60653066, exp(-5) = 0.00673795.
+        assert_eq!(tracking_weight(0.1, Some(2.0), 0.0), 0.1);
+        assert!((tracking_weight(0.1, Some(2.0), 1.0) - 0.060653066).abs() < 1e-9);
+        assert!((tracking_weight(0.1, Some(2.0), 10.0) - 0.000673795).abs() < 1e-9);
+        assert_eq!(tracking_weight(0.1, None, 10.0), 0.1);
+    }
+
+    #[test]
+    fn a_fade_that_is_not_a_positive_time_is_an_error_naming_it() {
+        assert!(validate_tracking_fade(None).is_ok() && validate_tracking_fade(Some(0.5)).is_ok());
+        for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            match validate_tracking_fade(Some(bad)) {
+                Err(EcoError::InvalidParameter { name, .. }) => assert_eq!(name, "tracking_fade"),
+                other => panic!("{bad}: {other:?}"),
+            }
         }
     }
 }

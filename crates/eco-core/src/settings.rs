@@ -70,6 +70,11 @@ pub struct ControllerSettings {
     /// ([`EV_TERMINAL_COST`]); the others: none.
     #[serde(default)]
     pub terminal_cost: Option<TerminalCost>,
+    /// The forecast fade tau (s), > 0: the speed-tracking weight of the stage at time t
+    /// ahead is w1 exp(-t / tau) ([`crate::problem::tracking_weight`]). Default: none (w1 on
+    /// every stage; every preset).
+    #[serde(default)]
+    pub tracking_fade: Option<f64>,
 }
 
 /// The `sqp` and `nlp` presets' terminal cost: half the fuel value of the energy the plan
@@ -129,6 +134,7 @@ pub fn preset(name: &str) -> Result<ControllerSettings> {
             "ev" => Some(EV_TERMINAL_COST),
             _ => None,
         },
+        tracking_fade: None,
     })
 }
 
@@ -154,7 +160,8 @@ impl Default for ControllerSettings {
 
 impl ControllerSettings {
     /// Checks every setting: weights finite and >= 0, the band ([`GapBand::validate`]),
-    /// a_min < 0 < a_max, the jerk limits finite and > 0, the terminal condition and cost.
+    /// a_min < 0 < a_max, the jerk limits finite and > 0, the terminal condition and cost,
+    /// the forecast fade (finite and > 0 s).
     ///
     /// Errors: [`EcoError::InvalidParameter`] naming the first setting out of range.
     pub fn validate(&self) -> Result<()> {
@@ -178,6 +185,7 @@ impl ControllerSettings {
         if let Some(c) = &self.terminal_cost {
             c.validate()?;
         }
+        crate::problem::validate_tracking_fade(self.tracking_fade)?;
         self.forecast.validate()
     }
 

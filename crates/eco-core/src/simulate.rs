@@ -308,6 +308,7 @@ pub fn simulate_interruptible(
         jerk_max: ctl.plan_jerk_max(),
         terminal: ctl.terminal,
         terminal_cost: ctl.terminal_cost,
+        tracking_fade: ctl.tracking_fade,
     };
     let mut plan = Plan::with_stages(n);
     // The emergency mode and the fallback plan (the last usable one also predicts the grade).
@@ -399,7 +400,7 @@ pub fn simulate_interruptible(
     }
 
     let leader_metrics = LeaderMetrics::compute(vehicle, road, &leader, i0, steps);
-    let mut ego = RunMetrics::compute(&traj, dt, s, &ctl, leader_metrics.l_per_100km);
+    let mut ego = RunMetrics::compute(&traj, dt, s, &ctl, leader_metrics.travel.l_per_100km);
     ego.add_electric(vehicle, &traj, dt, &leader_metrics);
     crate::metrics::check_finite(&ego, &leader_metrics, (ts, te))?;
     Ok(SimResult {

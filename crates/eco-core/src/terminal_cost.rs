@@ -169,6 +169,7 @@ mod tests {
             jerk_max: None,
             terminal: None,
             terminal_cost: None,
+            tracking_fade: None,
         }
     }
 

@@ -13,9 +13,12 @@ use crate::errors::{invalid, planner_error, to_py};
 use crate::schema;
 
 /// The protocol dict's template (`schema`): a horizon problem with every optional field
-/// present (a terminal condition, the jerk limit, an electric powertrain).
+/// present (a terminal condition, the jerk limit, an electric powertrain, a forecast fade).
 static PROBLEM: schema::Template = schema::Template::new(|py| {
-    let settings = eco_core::settings::preset("sqp").expect("the sqp preset exists");
+    let settings = eco_core::settings::ControllerSettings {
+        tracking_fade: Some(1.0),
+        ..eco_core::settings::preset("sqp").expect("the sqp preset exists")
+    };
     let vehicle = VehicleModel::from(&eco_core::Vehicle::bev_sedan());
     let ego = Ego { s: 0.0, v: 0.0, a_prev: 0.0 };
     let p = horizon_problem(&settings, &vehicle, 0.1, ego, &Leader::None { set_speed: 10.0 }, &[0.0; 2]);

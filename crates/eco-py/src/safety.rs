@@ -19,11 +19,14 @@ pub fn safety_scenario_names() -> Vec<&'static str> {
 }
 
 /// Runs one scenario of the library on a flat road and checks it; returns a dict with
-/// `scenario`, `within_comfort`, `preset`, `forecast`, `terminal_cost`, `failures` (a list of
-/// the broken expectations, empty when the run passes) and `ego` (the run's metrics).
-/// `forecast` and `terminal_cost` (names as in `simulate`) override the preset's.
+/// `scenario`, `within_comfort`, `preset`, `forecast`, `terminal_cost`, `tracking_fade`,
+/// `failures` (a list of the broken expectations, empty when the run passes) and `ego` (the
+/// run's metrics). `forecast`, `terminal_cost` (names as in `simulate`) and `tracking_fade`
+/// (s) override the preset's.
 #[pyfunction]
-#[pyo3(signature = (vehicle, scenario, planner, *, horizon=5.0, preset=None, forecast=None, terminal_cost=None))]
+#[pyo3(signature = (vehicle, scenario, planner, *, horizon=5.0, preset=None, forecast=None, terminal_cost=None,
+                    tracking_fade=None))]
+#[allow(clippy::too_many_arguments)]
 pub fn run_safety_scenario<'py>(
     py: Python<'py>,
     vehicle: PyRef<'py, PyVehicle>,
@@ -33,6 +36,7 @@ pub fn run_safety_scenario<'py>(
     preset: Option<String>,
     forecast: Option<String>,
     terminal_cost: Option<String>,
+    tracking_fade: Option<f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let library = safety_scenarios();
     let Some(sc) = library.iter().find(|s| s.name == scenario) else {
@@ -43,9 +47,13 @@ pub fn run_safety_scenario<'py>(
     let overrides = PyDict::new(py);
     overrides.set_item("forecast", forecast)?;
     overrides.set_item("terminal_cost", terminal_cost)?;
+    overrides.set_item("tracking_fade", tracking_fade)?;
     let (preset_name, controller) = resolve_settings(&planner.name(), preset.as_deref(), Some(&overrides))?;
-    let (forecast_label, cost_label) =
-        (controller.forecast.label(), eco_core::terminal_cost::terminal_cost_label(&controller.terminal_cost));
+    let (forecast_label, cost_label, fade) = (
+        controller.forecast.label(),
+        eco_core::terminal_cost::terminal_cost_label(&controller.terminal_cost),
+        controller.tracking_fade,
+    );
     let config = SimConfig { horizon, d_init: sc.d_init, controller, ..Default::default() };
     let v = vehicle.inner.clone();
     let (stop, signal) = python_interrupt();
@@ -69,6 +77,7 @@ pub fn run_safety_scenario<'py>(
     out.set_item("horizon_s", horizon)?;
     out.set_item("forecast", forecast_label)?;
     out.set_item("terminal_cost", cost_label)?;
+    out.set_item("tracking_fade", fade)?;
     out.set_item("failures", sc.failures(&run))?;
     out.set_item("ego", to_py_value(py, serde_json::to_value(&run.ego))?)?;
     Ok(out)

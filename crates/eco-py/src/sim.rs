@@ -67,12 +67,16 @@ pub fn guard<T>(f: impl FnOnce() -> eco_core::Result<T>) -> Result<T, Failure> {
 }
 
 /// The flat settings dict's template (`schema`, the keys of `preset_settings`): every
-/// optional field present (the terminal condition and cost); the forecast and the terminal
+/// optional field present (the terminal condition and cost, the forecast fade); the forecast and the terminal
 /// cost may also be set by name.
 static SETTINGS: schema::Template = schema::Template::with_named(
     |py| {
         let terminal_cost = Some(eco_core::TerminalCost::EndSpeed { weight: 1.0 });
-        schema::to_py(py, &ControllerSettings { terminal_cost, ..preset("sqp").expect("the sqp preset exists") })
+        let tracking_fade = Some(1.0);
+        schema::to_py(
+            py,
+            &ControllerSettings { terminal_cost, tracking_fade, ..preset("sqp").expect("the sqp preset exists") },
+        )
     },
     &[
         schema::NamedField { key: "forecast", parse: |py, name| schema::to_py(py, &parse_forecast(name)?) },
@@ -243,7 +247,7 @@ fn result_to_dict<'py>(py: Python<'py>, r: &SimResult, preset_name: &str) -> PyR
     summary.set_item("leader", to_py_value(py, serde_json::to_value(&r.leader))?)?;
     summary.set_item("window_s", vec![r.window.0, r.window.1])?;
     // The leader does not move in the window: L/100km (and the improvement) are undefined.
-    summary.set_item("no_distance", r.leader.distance_m <= 0.0)?;
+    summary.set_item("no_distance", r.leader.travel.distance_m <= 0.0)?;
     summary.set_item("dt_s", cfg.dt)?;
     summary.set_item("stages", cfg.stages())?;
     let settings = PyDict::new(py);

@@ -34,6 +34,9 @@ TERMINAL_COST_HELP = ("cost of the plan's end state beyond the horizon: none, en
                       "end-speed:WEIGHT (quadratic around the forecast's end speed); default: the preset's own "
                       "(sqp and nlp: energy-credit:0.5)")
 
+TRACKING_FADE_HELP = ("forecast fade (s): the speed-tracking weight of the stage t s ahead is w1 exp(-t / S), "
+                      "trusting the leader's forecast less the further ahead it lies; default: none (w1 on every stage)")
+
 
 def add_json_flag(g: argparse._ActionsContainer, what: str = "") -> None:
     """``--json``, the same flag in every subcommand that prints a result: one JSON object on
@@ -46,6 +49,11 @@ def add_forecast_arguments(g: argparse._ActionsContainer, terminal_cost_scope: s
     appended to the latter's help where it applies to part of the output only."""
     g.add_argument("--forecast", metavar="NAME", help=FORECAST_HELP)
     g.add_argument("--terminal-cost", dest="terminal_cost", metavar="NAME", help=TERMINAL_COST_HELP + terminal_cost_scope)
+
+
+def add_tracking_fade_argument(g: argparse._ActionsContainer) -> None:
+    """``--tracking-fade``: the forecast fade of the speed-tracking weight."""
+    g.add_argument("--tracking-fade", dest="tracking_fade", type=float, metavar="S", help=TRACKING_FADE_HELP)
 
 
 def add_planner_arguments(g: argparse._ActionsContainer) -> None:
@@ -70,7 +78,7 @@ def add_window_arguments(p: argparse.ArgumentParser) -> argparse._ArgumentGroup:
 
 
 SCENARIO_KEYWORDS = ("vehicle", "cycle", "road", "horizon", "dt", "slope_prediction", "start", "end", "preset", "w1",
-                     "w2", "w3", "d_min", "d_max", "forecast", "terminal_cost")
+                     "w2", "w3", "d_min", "d_max", "forecast", "terminal_cost", "tracking_fade")
 
 
 def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
@@ -113,6 +121,7 @@ def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
     s.add_argument("--d-min", dest="d_min", type=float, metavar="M", help="lower side of the gap band (m)")
     s.add_argument("--d-max", dest="d_max", type=float, metavar="M", help="upper side of the gap band (m)")
     add_forecast_arguments(s)
+    add_tracking_fade_argument(s)
 
 
 def scenario_kwargs(args: argparse.Namespace) -> dict[str, Any]:

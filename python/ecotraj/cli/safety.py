@@ -6,7 +6,7 @@ import argparse
 import json
 import sys
 
-from ecotraj.cli._common import add_forecast_arguments, add_json_flag, add_planner_arguments
+from ecotraj.cli._common import add_forecast_arguments, add_json_flag, add_planner_arguments, add_tracking_fade_argument
 
 
 HELP = "run a planner on the safety scenario library and check each expectation"
@@ -22,6 +22,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--planner", default="sqp", metavar="NAME", help="planner: qp, sqp, nlp (default: sqp)")
     add_planner_arguments(p)
     add_forecast_arguments(p)
+    add_tracking_fade_argument(p)
     p.add_argument("--scenario", metavar="NAME,..", help="scenarios to run (default: all; see --list)")
     p.add_argument("--list", action="store_true", help="print the scenarios' names and exit")
     add_json_flag(p)
@@ -36,12 +37,14 @@ def run(args: argparse.Namespace) -> int:
         return 0
     names = None if args.scenario is None else [s.strip() for s in args.scenario.split(",") if s.strip()]
     runs = check_safety(args.planner, args.vehicle, args.horizon, preset=args.preset, scenarios=names,
-                        forecast=args.forecast, terminal_cost=args.terminal_cost)
+                        forecast=args.forecast, terminal_cost=args.terminal_cost,
+                        tracking_fade=args.tracking_fade)
     passed = all(not r["failures"] for r in runs)
     if args.json:
         out = {"planner": args.planner, "vehicle": args.vehicle, "horizon_s": args.horizon,
                "forecast": runs[0]["forecast"] if runs else args.forecast,
-               "terminal_cost": runs[0]["terminal_cost"] if runs else args.terminal_cost, "passed": passed, "runs": runs}
+               "terminal_cost": runs[0]["terminal_cost"] if runs else args.terminal_cost,
+               "tracking_fade": runs[0]["tracking_fade"] if runs else args.tracking_fade, "passed": passed, "runs": runs}
         sys.stdout.write(json.dumps(_json_safe(out), allow_nan=False) + "\n")
         return 0 if passed else 1
     for r in runs:

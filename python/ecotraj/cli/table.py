@@ -8,6 +8,7 @@ import argparse
 import os
 import sys
 import time
+from typing import Optional
 
 from ecotraj.cli._common import fail
 
@@ -69,6 +70,10 @@ def _on_off(text: str) -> bool:
     raise ValueError(text)
 
 
+def _fade(text: str) -> Optional[float]:
+    return None if text.lower() == "none" else float(text)
+
+
 HELP = "run a grid of closed loops and write the paper's Table I and II"
 
 
@@ -104,6 +109,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "own: energy-credit:0.5 for the default family's sqp and nlp, none for the others), none, "
                    "energy-credit[:SCALE], end-speed:WEIGHT; one other than none is named in the agent "
                    "(default: preset)")
+    g.add_argument("--tracking-fade", dest="tracking_fades", type=_list("forecast fades", _fade), default=[None],
+                   metavar="S,..", help="forecast fades to run every agent with: none (the default) or a time "
+                   "constant S (s): the speed-tracking weight of the stage t s ahead is w1 exp(-t / S); one "
+                   "other than none is named in the agent, e.g. 'Truck-SQP-20 [fade:5]'")
     g.add_argument("--weights-file", metavar="W.toml", help=WEIGHTS_HELP)
     g.add_argument("--start", type=float, metavar="S", help="window start for every cycle, s of cycle time (default: each cycle's)")
     g.add_argument("--end", type=float, metavar="S", help="window end for every cycle (default: each cycle's)")
@@ -174,7 +183,7 @@ def run(args: argparse.Namespace) -> int:
     specs = sweep.make_grid(args.vehicles, args.cycles, args.roads, args.planners, args.horizons,
                             args.slope_predictions, weights=weights, start=args.start, end=args.end, dt=args.dt,
                             presets=args.presets, scorers=scorers, forecasts=args.forecasts,
-                            terminal_costs=args.terminal_costs)
+                            terminal_costs=args.terminal_costs, tracking_fades=args.tracking_fades)
     scenarios = _fig3_scenarios(args)
     fig_specs = [s for s in specs if (s.vehicle, s.cycle, s.road) in set(scenarios)
                  and s.horizon_s == specs[0].horizon_s and s.slope_prediction == args.slope_predictions[0]]

@@ -1,7 +1,7 @@
 //! The model-agnostic QP planner (the paper's general-energy baseline):
 //!
-//! minimise w1 ||VL - V||^2 + w2 ||A||^2 over S, V, A with the kinematics, the gap band on
-//! every stage and bounds on V and A. The gap band is softened by slacks under an exact L1
+//! minimise sum_i w1_i (VL_i - V_i)^2 + w2 ||A||^2 over S, V, A with the kinematics, the gap band on
+//! every stage and bounds on V and A (w1_i: `HorizonProblem::tracking_weight`). The gap band is softened by slacks under an exact L1
 //! penalty, so a plan always exists; it is the hard solution whenever one does.
 //!
 //! Variables, stage-interleaved so the KKT matrix is banded: stage 0 holds A_0 (S_0, V_0 are
@@ -188,6 +188,8 @@ struct Workspace {
     dt: f64,
     time_headway: f64,
     weights: (f64, f64),
+    /// The forecast fade the P diagonal was built with.
+    tracking_fade: Option<f64>,
     solver: DefaultSolver<f64>,
     q: Vec<f64>,
     b: Vec<f64>,
@@ -236,14 +238,14 @@ impl QpPlanner {
         let n = lay.n;
         let nv = lay.vars();
         let (dt, th) = (p.dt, p.band.time_headway);
-        let (w1, w2) = (p.weights.w1, p.weights.w2);
+        let w2 = p.weights.w2;
 
         // P: diagonal (upper triangle); explicit zeros keep every diagonal slot in the pattern.
         let mut pt = Triplets::new(nv, nv);
         pt.push(Layout::A0, Layout::A0, 2.0 * w2);
         for i in 1..n {
             pt.push(Layout::s(i), Layout::s(i), 0.0);
-            pt.push(Layout::v(i), Layout::v(i), 2.0 * w1);
+            pt.push(Layout::v(i), Layout::v(i), 2.0 * p.tracking_weight(i));
             pt.push(Layout::a(i), Layout::a(i), 2.0 * w2);
             pt.push(Layout::sl(i), Layout::sl(i), 0.0);
             pt.push(Layout::su(i), Layout::su(i), 0.0);
@@ -333,7 +335,8 @@ impl QpPlanner {
             lay,
             dt,
             time_headway: th,
-            weights: (w1, w2),
+            weights: (p.weights.w1, w2),
+            tracking_fade: p.tracking_fade,
             solver,
             q,
             b,
@@ -354,9 +357,9 @@ impl QpPlanner {
 
     fn fill_data(&self, p: &HorizonProblem, lay: Layout, q: &mut [f64], b: &mut [f64]) {
         let n = lay.n;
-        let (dt, w1) = (p.dt, p.weights.w1);
+        let dt = p.dt;
         for i in 1..n {
-            q[Layout::v(i)] = -2.0 * w1 * p.leader_v[i];
+            q[Layout::v(i)] = -2.0 * p.tracking_weight(i) * p.leader_v[i];
             q[Layout::sl(i)] = p.band.penalty_below;
             q[Layout::su(i)] = p.band.penalty_above;
         }
@@ -575,6 +578,7 @@ impl Planner for QpPlanner {
                     || w.dt != p.dt
                     || w.time_headway != p.band.time_headway
                     || w.weights != (p.weights.w1, p.weights.w2)
+                    || w.tracking_fade != p.tracking_fade
             }
             None => true,
         };

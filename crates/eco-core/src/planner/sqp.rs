@@ -55,7 +55,7 @@ use crate::solver::band::{
 };
 pub use crate::solver::settings::{KktSettings, SqpSettings};
 use crate::solver::sqp::{RunOutcome, SqpCore, SqpModel, StageEval};
-use crate::solver::stage_rows::{self, row, StageBounds, StageLayout, StageRows, TractionPattern};
+use crate::solver::stage_rows::{self, row, StageBounds, StageLayout, StageRows, StageShape, TractionPattern};
 use crate::solver::warm_start::{correction_passes, end_pattern_held, end_pattern_start, shift_active_set};
 use crate::sparse::Triplets;
 use crate::terminal_cost::TerminalValue;
@@ -75,29 +75,14 @@ struct Layout {
 }
 
 impl StageLayout for Layout {
-    fn n(self) -> usize {
-        self.n
-    }
-    fn stage_rows(self) -> StageRows {
-        StageRows { jerk: self.jerk, slacks: self.soft, floor: false, regen: self.regen }
-    }
-    fn base(self, i: usize) -> usize {
-        1 + self.width() * (i - 1)
-    }
-    fn vars(self) -> usize {
-        self.width() * (self.n - 1) + 2
+    /// B_0 first; S, V, B a stage (and sl, su when soft).
+    fn shape(self) -> StageShape {
+        let rows = StageRows { jerk: self.jerk, slacks: self.soft, floor: false, regen: self.regen };
+        StageShape { n: self.n, rows, lead: 1, width: 3 + 2 * usize::from(self.soft) }
     }
 }
 
 impl Layout {
-    /// Variables per stage: S, V, B (and sl, su when soft).
-    fn width(self) -> usize {
-        if self.soft {
-            5
-        } else {
-            3
-        }
-    }
     fn rows(self) -> usize {
         self.table_rows() + usize::from(self.terminal)
     }
@@ -111,7 +96,7 @@ impl Layout {
     fn stages(self) -> (Vec<usize>, Vec<usize>) {
         let mut var = vec![0; self.vars()];
         for i in 1..self.n {
-            for k in 0..self.width() {
+            for k in 0..self.shape().width {
                 var[self.base(i) + k] = i;
             }
         }
@@ -269,7 +254,7 @@ impl Planner for SqpPlanner {
         let mut proof = None;
         if !soft_first {
             let hard = self.hard.as_mut().expect("workspace built above");
-            match hard.solve(p, &self.settings, out, &mut self.warm) {
+            match hard.solve(p, out, &mut self.warm) {
                 Outcome::Done => {
                     if let Some(soft) = self.soft.as_mut() {
                         soft.active_seeds = false;
@@ -287,7 +272,7 @@ impl Planner for SqpPlanner {
             self.soft = Some(soft);
         }
         let soft = self.soft.as_mut().expect("workspace built above");
-        soft.solve(p, &self.settings, out, &mut self.warm);
+        soft.solve(p, out, &mut self.warm);
         if let Some(run) = proof {
             // The plan's work includes the hard attempt that proved the band infeasible.
             out.iterations += run.iterations;
@@ -376,7 +361,7 @@ impl SqpModel for HorizonModel {
         let w = p.weights;
         let k1 = p.vehicle.k1;
         let zu = |i: usize| stage_rows::traction_multiplier(lay, z, i);
-        add_band_hessian(&mut self.band, &self.stages, p.dt, k1, w.w1, w.w2, |_| w.w3, zu);
+        add_band_hessian(&mut self.band, &self.stages, p.dt, k1, |i| p.tracking_weight(i), w.w2, |_| w.w3, zu);
         if lay.regen {
             for i in 1..lay.n {
                 let [vv, vn, vb] = stage_rows::regen_hessian(lay, &self.stages[i], p.dt, k1, z, i);
@@ -514,7 +499,7 @@ impl Workspace {
     fn initialise(&mut self, p: &HorizonProblem, warm: &WarmStart, split: usize, multipliers_shifted: bool) {
         let lay = self.model.lay;
         let n = lay.n;
-        let (x, z) = (&mut self.core.x, &mut self.core.z);
+        let (x, z) = (&mut self.core.iterate.x, &mut self.core.iterate.z);
         if warm.valid {
             // Shifted one stage, the way the active set is (eqp::shift_active_set): the stages
             // from `split - 1` on keep their own rows, so they keep their own accelerations and
@@ -565,7 +550,8 @@ impl Workspace {
         clean_slacks(lay, p, x);
     }
 
-    fn solve(&mut self, p: &HorizonProblem, st: &SqpSettings, out: &mut Plan, warm: &mut WarmStart) -> Outcome {
+    fn solve(&mut self, p: &HorizonProblem, out: &mut Plan, warm: &mut WarmStart) -> Outcome {
+        let st = *self.core.settings();
         let lay = self.model.lay;
         let n = lay.n;
         // From the previous plan's active set, shifted one stage, Newton steps alone often
@@ -583,7 +569,7 @@ impl Workspace {
         }
         self.initialise(p, warm, split, newton_first);
         let passes = newton_first.then(|| correction_passes(st.kkt.active_set_passes, self.last_qp_iterations));
-        let run = self.core.run(&mut self.model, p, st, passes, !lay.soft);
+        let run = self.core.run(&mut self.model, p, passes, !lay.soft);
         if let Some(k) = run.last_qp_iterations {
             self.last_qp_iterations = k;
         }
@@ -598,7 +584,7 @@ impl Workspace {
         let mut status = run.status;
 
         // Output.
-        let (x, z) = (&self.core.x, &self.core.z);
+        let (x, z) = (&self.core.iterate.x, &self.core.iterate.z);
         out.resize(n);
         out.iterations = run.iterations;
         out.qp_iterations = run.qp_iterations;
@@ -667,8 +653,8 @@ impl Workspace {
         let stage0_from = &from[..k];
         let (rows, row_of, row0) = (lay.stage_rows().count(), |i, k| lay.row(i, k), |j| lay.row0(j));
         shift_active_set(&mut self.core.active, lay.n, rows, row_of, row0, stage0_from, split);
-        shift_active_set(&mut self.core.z, lay.n, rows, row_of, row0, stage0_from, split);
-        position_multipliers(lay, &mut self.core.z);
+        shift_active_set(&mut self.core.iterate.z, lay.n, rows, row_of, row0, stage0_from, split);
+        position_multipliers(lay, &mut self.core.iterate.z);
     }
 
     /// The stage from which the seeding plan's end-of-horizon pattern (the coasting tail, say)
@@ -783,7 +769,7 @@ fn objective(lay: Layout, p: &HorizonProblem, x: &[f64], e: &[StageEval]) -> f64
     for i in 0..lay.n {
         let s = e[i];
         let dv = s.v - p.leader_v[i];
-        f += w.w1 * dv * dv + w.w2 * (s.a * s.a + s.b * s.b) + w.w3 * s.energy.f;
+        f += p.tracking_weight(i) * dv * dv + w.w2 * (s.a * s.a + s.b * s.b) + w.w3 * s.energy.f;
         if i > 0 && lay.soft {
             f += stage_rows::band_penalty(lay, p.band.penalties(), x, i);
         }
@@ -802,8 +788,8 @@ fn gradient(lay: Layout, p: &HorizonProblem, e: &[StageEval], g: &mut [f64]) {
         g[lay.b(i)] += 2.0 * w.w2 * s.b + w.w3 * s.energy.f_u;
         if i > 0 {
             let pdu = -1.0 / dt + 2.0 * k1 * s.v;
-            g[lay.v(i)] +=
-                2.0 * w.w1 * (s.v - p.leader_v[i]) - 2.0 * w.w2 * s.a / dt + w.w3 * (s.energy.f_v + s.energy.f_u * pdu);
+            g[lay.v(i)] += 2.0 * p.tracking_weight(i) * (s.v - p.leader_v[i]) - 2.0 * w.w2 * s.a / dt
+                + w.w3 * (s.energy.f_v + s.energy.f_u * pdu);
         }
     }
     if lay.soft {
@@ -885,7 +871,7 @@ mod tests {
             let soft = out.status == PlanStatus::InfeasibleSoftened;
             assert!(soft || out.status == PlanStatus::Converged, "step {k}: {:?}", out.status);
             let w = if soft { planner.soft.as_ref() } else { planner.hard.as_ref() }.unwrap();
-            let (lay, z) = (w.model.lay, &w.core.z);
+            let (lay, z) = (w.model.lay, &w.core.iterate.z);
             let mut from_gaps = z.clone();
             from_gaps[..lay.eq_rows()].iter_mut().for_each(|y| *y = 0.0);
             position_multipliers(lay, &mut from_gaps);
@@ -920,26 +906,26 @@ mod tests {
         let mut w = Workspace::new(p, &st, soft).unwrap();
         let mut out = Plan::default();
         let mut warm = WarmStart::cold(p.stages());
-        w.solve(p, &st, &mut out, &mut warm);
+        w.solve(p, &mut out, &mut warm);
         let lay = w.model.lay;
-        let mut x = w.core.x.clone();
+        let mut x = w.core.iterate.x.clone();
         for v in x.iter_mut() {
             *v += 0.2 * (uniform(seed) - 0.5);
         }
-        let mut z: Vec<f64> = (0..w.core.z.len())
+        let mut z: Vec<f64> = (0..w.core.iterate.z.len())
             .map(|r| if r < lay.eq_rows() { 20.0 * (uniform(seed) - 0.5) } else { 10.0 * uniform(seed) })
             .collect();
         if lay.terminal && !terminal {
             z[lay.terminal_row()] = 0.0;
         }
-        let (x_plan, z_plan, active) = (w.core.x.clone(), w.core.z.clone(), w.core.active.clone());
+        let (plan, active) = (w.core.iterate.clone(), w.core.active.clone());
         let (eg, ej, eh) = derivative_check::errors(&mut w.model, p, &mut w.core, &x, &z, 1e-5);
         assert!(eg < 1e-6, "{what}: gradient off by {eg:.2e}");
         assert!(ej < 1e-6, "{what}: Jacobian off by {ej:.2e}");
         assert!(eh < 1e-5, "{what}: Hessian off by {eh:.2e}");
         // Back to the plan, for the caller to read.
-        (w.core.x, w.core.z, w.core.active) = (x_plan, z_plan, active);
-        w.model.evaluate(p, &w.core.x, false);
+        (w.core.iterate, w.core.active) = (plan, active);
+        w.model.evaluate(p, &w.core.iterate.x, false);
         w
     }
 

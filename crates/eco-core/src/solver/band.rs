@@ -111,7 +111,7 @@ pub(crate) fn band_slots(handles: &[[Option<usize>; 3]], slot: &[usize]) -> Band
 }
 
 /// The (V, B) terms of the Lagrangian's Hessian for stages whose objective is
-/// w1 (V_i - VL_i)^2 + w2 (A_i^2 + B_i^2) + fw(i) F(V_i, U_i), A_i = (V_{i+1} - V_i) / dt,
+/// w1(i) (V_i - VL_i)^2 + w2 (A_i^2 + B_i^2) + fw(i) F(V_i, U_i), A_i = (V_{i+1} - V_i) / dt,
 /// U_i = A_i + B_i + k1 V_i^2 + (grade), with `zu(i)` the net multiplier of the traction rows
 /// (upper minus lower) and V_0 fixed. F's curvature in U (an EV's F_uu > 0; the fuel
 /// polynomial has none) enters as fw F_uu grad U grad U^T over (V_i, V_{i+1}, B_i).
@@ -121,7 +121,7 @@ pub(crate) fn add_band_hessian(
     stages: &[StageEval],
     dt: f64,
     k1: f64,
-    w1: f64,
+    w1: impl Fn(usize) -> f64,
     w2: f64,
     fw: impl Fn(usize) -> f64,
     zu: impl Fn(usize) -> f64,
@@ -137,7 +137,7 @@ pub(crate) fn add_band_hessian(
             let w3 = fw(i);
             let vi = band_v(i);
             let pdu = -1.0 / dt + 2.0 * k1 * e.v;
-            let h_vv = 2.0 * w1
+            let h_vv = 2.0 * w1(i)
                 + c2
                 + w3 * (e.energy.f_vv + 2.0 * e.energy.f_vu * pdu + 2.0 * k1 * e.energy.f_u)
                 + 2.0 * k1 * zu(i);
