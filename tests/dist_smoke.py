@@ -58,6 +58,10 @@ def main(wheel: str) -> None:
           "without the extra nlp: exit 2, one line naming it")
     p = subprocess.run([str(Path(sys.executable).parent / "ecotraj"), "fit", "--show-drivetrain"], capture_output=True, text=True)
     check(p.returncode == 0 and "gear_ratios" in p.stdout, "the ecotraj script; the shipped drivetrain")
+    from ecotraj.tables import PAPER_TABLE1
+
+    check("ecotraj/data/paper_table1.csv" in files and PAPER_TABLE1["Truck-NLP-5"][3] == 14.2306,
+          "the paper's Table I shipped as package data")
     print(f"dist smoke test: {len(PASSED)} passed, 0 failed")
 
 

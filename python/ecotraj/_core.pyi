@@ -73,6 +73,8 @@ class _ProblemSettings(TypedDict, total=False):
     emergency_release_steps: Optional[int]
     # By name (``terminal_cost_label``) or in the serde form.
     terminal_cost: Union[None, str, Mapping[str, Any]]
+    # The forecast fade (s): stage t's speed-tracking weight is w1 exp(-t / fade).
+    tracking_fade: Optional[float]
 
 class _Settings(_ProblemSettings, total=False):
     # By name (``forecast_label``) or in the serde form.
@@ -279,11 +281,33 @@ def run_safety_scenario(
     preset: Optional[str] = None,
     forecast: Optional[str] = None,
     terminal_cost: Optional[str] = None,
+    tracking_fade: Optional[float] = None,
 ) -> dict[str, Any]: ...
 
 # The planner handle for host loops (crates/eco-py/src/handle.rs).
 _Leader = Optional[Sequence[float]]
 _Grade = Union[None, float, _Floats, Road, Callable[[float], float]]
+
+class _StepKeywords(TypedDict, total=False):
+    """A step's keywords after (s, v, a_prev): the leader as a state (with ``forecast``,
+    default constant-acceleration), as a forecast, or absent (cruise at ``set_speed``); the grade."""
+
+    leader: _Leader
+    leader_s: Optional[_Floats]
+    leader_v: Optional[_Floats]
+    grade: _Grade
+    set_speed: Optional[float]
+    forecast: str
+
+class _HorizonProblemKeywords(_StepKeywords, _ProblemSettings, total=False):
+    """``horizon_problem``'s keywords: a step's, and the planner's vehicle (default the truck),
+    planner (default sqp), horizon (s, default 5), dt (s, default 0.1), preset and settings."""
+
+    vehicle: Union[None, str, Vehicle]
+    planner: str
+    horizon: float
+    dt: float
+    preset: Optional[str]
 
 @final
 class Planner:
@@ -310,38 +334,11 @@ class Planner:
     def plan(self, problem: Mapping[str, Any]) -> dict[str, Any]: ...
     def command(self, problem: Mapping[str, Any], grade: Optional[float] = None) -> dict[str, Any]: ...
     def comfort_stopping_distance(self, v: float, a: float) -> float: ...
-    def problem(
-        self,
-        s: float,
-        v: float,
-        a_prev: float = 0.0,
-        *,
-        leader: _Leader = None,
-        leader_s: Optional[_Floats] = None,
-        leader_v: Optional[_Floats] = None,
-        grade: _Grade = None,
-        set_speed: Optional[float] = None,
-        forecast: str = "constant-acceleration",
-    ) -> dict[str, Any]: ...
+    def problem(self, s: float, v: float, a_prev: float = 0.0, **keywords: Unpack[_StepKeywords]) -> dict[str, Any]: ...
     def reset(self) -> None: ...
 
 def horizon_problem(
-    s: float,
-    v: float,
-    a_prev: float = 0.0,
-    *,
-    leader: _Leader = None,
-    leader_s: Optional[_Floats] = None,
-    leader_v: Optional[_Floats] = None,
-    grade: _Grade = None,
-    set_speed: Optional[float] = None,
-    forecast: str = "constant-acceleration",
-    vehicle: Union[None, str, Vehicle] = None,
-    planner: str = "sqp",
-    horizon: float = 5.0,
-    dt: float = 0.1,
-    preset: Optional[str] = None,
-    **settings: Unpack[_ProblemSettings],
+    s: float, v: float, a_prev: float = 0.0, **keywords: Unpack[_HorizonProblemKeywords]
 ) -> dict[str, Any]: ...
 def run_metrics(
     trajectory_json: str, dt: float, s_end: float, *, preset: str = "sqp", leader_l_per_100km: float = ...

@@ -29,6 +29,7 @@ import io
 import math
 import os
 from dataclasses import dataclass, field
+from importlib import resources
 from typing import Any, Iterable, Mapping, Optional, Sequence
 
 from ecotraj.journal import atomic_write_text
@@ -36,24 +37,18 @@ from ecotraj.sweep import RunSpec, agent_name, leader_name, load_trajectory, rec
 
 __all__ = ["PAPER_TABLE1", "AgentRow", "run_gap_pct", "table1", "table2", "write_reports", "markdown", "plot_saving_vs_solve_time"]
 
+
+def _read_paper_table1() -> dict[str, tuple[Optional[float], ...]]:
+    """The paper's Table I as shipped in ``ecotraj/data/paper_table1.csv`` (an empty solve
+    time: a leader row, which plans nothing)."""
+    text = resources.files("ecotraj").joinpath("data/paper_table1.csv").read_text(encoding="utf-8")
+    return {row.pop("agent"): tuple(float(x) if x else None for x in row.values())
+            for row in csv.DictReader(io.StringIO(text))}
+
+
 #: The paper's Table I (data/README.md): agent -> (time s, distance m, fuel ml, L/100km,
 #: mean speed m/s, improvement %, solve ms on an i7).
-PAPER_TABLE1 = {
-    "Truck-L": (13477.20, 123177.83, 20525.89, 16.6636, 9.1397, 0.0, None),
-    "Truck-QP-5": (13477.20, 123058.27, 18861.42, 15.3272, 9.1308, 8.02, 1.18),
-    "Truck-SQP-5": (13477.20, 121924.53, 19398.65, 15.9104, 9.0467, 4.52, 5.31),
-    "Truck-NLP-5": (13477.20, 119981.86, 17074.13, 14.2306, 8.9026, 14.60, 10.97),
-    "Truck-QP-10": (13477.20, 122871.33, 19497.51, 15.8682, 9.1170, 4.77, 1.66),
-    "Truck-NLP-10": (13477.20, 119677.71, 17439.35, 14.5719, 8.8800, 12.55, 18.56),
-    "Truck-NLP-5F": (13477.20, 119987.92, 17079.31, 14.2342, 8.9030, 14.58, 10.86),
-    "Sedan-L": (13477.20, 123177.83, 8329.70, 6.7623, 9.1397, 0.0, None),
-    "Sedan-QP-5": (13477.20, 122265.88, 7814.52, 6.3914, 9.0721, 5.49, 1.20),
-    "Sedan-SQP-5": (13477.20, 120890.79, 7867.88, 6.5083, 8.9700, 3.76, 5.30),
-    "Sedan-NLP-5": (13477.20, 119719.42, 7368.26, 6.1546, 8.8831, 8.99, 10.44),
-    "Sedan-QP-10": (13477.20, 122912.78, 7996.89, 6.5061, 9.1201, 3.79, 1.64),
-    "Sedan-SQP-10": (13477.20, 120802.82, 7878.56, 6.5218, 8.9635, 3.56, 9.03),
-    "Sedan-NLP-10": (13477.20, 119437.12, 7432.23, 6.2227, 8.8622, 7.98, 18.51),
-}
+PAPER_TABLE1 = _read_paper_table1()
 
 _PLANNER_ORDER = {"qp": 0, "sqp": 1, "nlp": 2}
 

@@ -65,6 +65,18 @@ def test_paper_comparison_names_and_values(grid):
     assert sweep.agent_name("trucks/heavy.json", "qp", 2.5, True) == "Heavy-QP-2.5"
 
 
+def test_the_shipped_paper_table_is_self_consistent():
+    # Each published row's L/100km and mean speed follow from its own sums (to the four
+    # decimals printed), and only the leader rows have no solve time.
+    assert len(tables.PAPER_TABLE1) == 14
+    for agent, (time_s, dist, fuel, lkm, speed, _, solve_ms) in tables.PAPER_TABLE1.items():
+        assert time_s == 13477.2, agent
+        assert abs(100.0 * fuel / dist - lkm) < 6e-5, agent
+        assert abs(dist / time_s - speed) < 6e-5, agent
+        assert (solve_ms is None) == agent.endswith("-L"), agent
+    assert tables.PAPER_TABLE1["Truck-NLP-5"][3] == 14.2306
+
+
 def _ev_rec(spec, kwh, dist, lkwh, ldist=1000.0):
     ego = {"travel_time_s": 100.0, "distance_m": dist, "fuel_ml": None, "kwh": kwh, "regen_kwh": 0.1 * kwh,
            "friction_brake_kwh": 0.01, "solve_ms": {"mean": 1.0, "p95": 2.0, "max": 3.0}, "planner_failures": 0,
