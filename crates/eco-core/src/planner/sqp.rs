@@ -933,8 +933,8 @@ mod tests {
     fn the_model_derivatives_match_finite_differences() {
         // Recorded problems on the steep road (grade on every stage), the paper's problem and
         // the safe one (jerk rows, the terminal condition), truck and sedan, the hard and the
-        // softened layouts, without and with each terminal cost; at each, the converged plan moved by a random step, with random
-        // multipliers (inequalities >= 0).
+        // softened layouts, without and with each terminal cost and a forecast fade; at each, the
+        // converged plan moved by a random step, with random multipliers (inequalities >= 0).
         let mut seed = 7u64;
         let mut checked = 0;
         for (vehicle, preset_name) in
@@ -951,12 +951,19 @@ mod tests {
             let cycle = Cycle::standard("HWFET").unwrap();
             let run = simulate(&vehicle, &Road::steep(), &cycle, &cfg, &mut planner).unwrap();
             assert!(run.problems.len() >= 3);
-            let costs =
-                [None, Some(TerminalCost::EnergyCredit { scale: 0.8 }), Some(TerminalCost::EndSpeed { weight: 0.3 })];
-            for (p, cost) in run.problems.iter().flat_map(|p| costs.iter().map(move |c| (p, c))) {
-                let p = &HorizonProblem { terminal_cost: *cost, ..p.clone() };
+            // Each terminal cost, the last with a forecast fade (stage-dependent tracking weights).
+            let costs = [
+                (None, None),
+                (Some(TerminalCost::EnergyCredit { scale: 0.8 }), None),
+                (Some(TerminalCost::EndSpeed { weight: 0.3 }), Some(0.7)),
+            ];
+            for (p, (cost, fade)) in run.problems.iter().flat_map(|p| costs.iter().map(move |c| (p, c))) {
+                let p = &HorizonProblem { terminal_cost: *cost, tracking_fade: *fade, ..p.clone() };
                 for soft in [false, true] {
-                    let what = format!("{} {preset_name} soft {soft} at s0 {:.1}, {cost:?}", vehicle.name, p.s0);
+                    let what = format!(
+                        "{} {preset_name} soft {soft} at s0 {:.1}, {cost:?}, fade {fade:?}",
+                        vehicle.name, p.s0
+                    );
                     check_model_derivatives(p, soft, true, &mut seed, &what);
                     checked += 1;
                 }
