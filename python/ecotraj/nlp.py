@@ -227,9 +227,12 @@ def _finite_number(problem: Mapping[str, Any], k: str) -> float:
 def tracking_weights(p: Mapping[str, Any]) -> np.ndarray:
     """The speed-tracking weight of each stage of a validated problem dict: w1 exp(-i dt /
     tracking_fade), or w1 on every stage without a fade (eco-core's ``tracking_weight``)."""
-    n = len(p["leader_v"])
-    rate = 0.0 if p["tracking_fade"] is None else 1.0 / p["tracking_fade"]
-    return p["w1"] * np.exp(-np.arange(n) * p["dt"] * rate)
+    return p["w1"] * np.exp(-np.arange(len(p["leader_v"])) * p["dt"] * _fade_rate(p))
+
+
+def _fade_rate(p: Mapping[str, Any]) -> float:
+    """1 / tracking_fade of a validated problem dict, 0 without a fade."""
+    return 0.0 if p["tracking_fade"] is None else 1.0 / p["tracking_fade"]
 
 
 #: The terminal costs (eco-core's ``TerminalCost``) and the parameter each kind carries.
@@ -1011,7 +1014,7 @@ class NlpPlanner:
             "o0": o[0], "o1": o[1], "o2": o[2], "o3": o[3], "o4": o[4], "c0": c[0], "c1": c[1], "c2": c[2],
             "penalty_below": p["penalty_below"], "penalty_above": p["penalty_above"],
             "stop_decel": -p["a_min"], "stop_jerk": p["jerk_max"] or 0.0,
-            "fade_rate": 0.0 if p["tracking_fade"] is None else 1.0 / p["tracking_fade"],
+            "fade_rate": _fade_rate(p),
             "terminal_bound": _terminal_bound(p) - p["s0"] if p["leader_decel"] is not None else 0.0,
             **(p["ev"] or dict.fromkeys(_EV_SCALARS, 0.0)),
             **_terminal_scalars(p),

@@ -386,6 +386,7 @@ def make_grid(
     for f in tracking_fades:
         if f is not None:
             _positive_number("tracking_fade", f)
+    fades = list(dict.fromkeys(None if f is None else float(f) for f in tracking_fades))
     for name, x in (("start", start), ("end", end)):
         if x is not None:
             _finite_number(name, x)
@@ -398,8 +399,7 @@ def make_grid(
         for p in planners:
             own = {k: x for k, x in settings[p].items() if k != "terminal_cost"}
             costs = [settings[p]["terminal_cost"] if t == PRESET_TERMINAL_COST else t for t in terminal_costs]
-            for fc, tc, tf in [(fc, tc, tf) for fc in forecasts for tc in dict.fromkeys(costs)
-                               for tf in dict.fromkeys(None if f is None else float(f) for f in tracking_fades)]:
+            for fc, tc, tf in [(fc, tc, tf) for fc in forecasts for tc in dict.fromkeys(costs) for tf in fades]:
                 for h in horizons:
                     for sp in slope_predictions:
                         for c in cycles:

@@ -110,8 +110,8 @@ impl GapBand {
 }
 
 /// The speed-tracking weight at stage time `t` (s) under the forecast fade `fade` (s):
-/// w1 exp(-t / fade), or w1 without a fade. The one definition the planners, the closed
-/// loop and the NLP reference (`nlp.py`, the same expression) share.
+/// w1 exp(-t / fade), or w1 without a fade: the one definition, which every planner reads
+/// through [`HorizonProblem::tracking_weight`] (`nlp.py` writes the same expression).
 #[inline]
 pub fn tracking_weight(w1: f64, fade: Option<f64>, t: f64) -> f64 {
     match fade {

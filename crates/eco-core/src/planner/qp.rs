@@ -1,8 +1,9 @@
 //! The model-agnostic QP planner (the paper's general-energy baseline):
 //!
-//! minimise sum_i w1_i (VL_i - V_i)^2 + w2 ||A||^2 over S, V, A with the kinematics, the gap band on
-//! every stage and bounds on V and A (w1_i: `HorizonProblem::tracking_weight`). The gap band is softened by slacks under an exact L1
-//! penalty, so a plan always exists; it is the hard solution whenever one does.
+//! minimise sum_i w1_i (VL_i - V_i)^2 + w2 ||A||^2 over S, V, A with the kinematics, the gap
+//! band on every stage and bounds on V and A (w1_i: `HorizonProblem::tracking_weight`). The
+//! gap band is softened by slacks under an exact L1 penalty, so a plan always exists; it is
+//! the hard solution whenever one does.
 //!
 //! Variables, stage-interleaved so the KKT matrix is banded: stage 0 holds A_0 (S_0, V_0 are
 //! the current state); stage i >= 1 holds S_i, V_i, A_i and the slacks sl_i (below d_min),
