@@ -398,6 +398,8 @@ def bench(vehicle: Any = "truck", cycle: Any = "HWFET", road: Any = "steep", *,
         "horizons_s": hs,
         "planners": names,
         "recorded_from": "sqp",
+        # The simulate keywords of the recording (preset, overrides): what the problems are.
+        "settings": {k: v for k, v in settings.items() if isinstance(v, (str, int, float, bool)) or v is None},
         "timing": {"rust": "in Rust around Planner::plan, no Python",
                    "python": "in Python around NlpPlanner.plan() or ecotraj.Planner.plan()"},
     }

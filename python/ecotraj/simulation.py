@@ -406,8 +406,10 @@ def simulate(
     - ``start``, ``end`` (s of cycle time): default the paper's window for a bundled cycle and
       the whole cycle otherwise;
     - ``preset``: one of ``preset_names()``: the default presets ``qp``, ``sqp``, ``nlp`` (plans
-      with the jerk limit and the terminal safe-stopping condition) or the paper's problems
-      ``paper-qp``, ``paper-nlp``, ``paper-sqp`` (default: the planner's own, else ``sqp``);
+      with the jerk limit and the terminal safe-stopping condition), ``ev`` and ``v2v`` (the
+      ``sqp`` problem for an EV, and with the ``preview`` forecast and w1 = 0.001: non-causal)
+      or the paper's problems ``paper-qp``, ``paper-nlp``, ``paper-sqp`` (default: the
+      planner's own, else ``sqp``);
     - ``d_init`` (m): initial distance to the leader, the ego at the leader's speed;
     - ``leader_stops``: a braking leader is predicted to stop rather than reverse (default
       True; False is the paper's prediction);

@@ -97,6 +97,9 @@ def _vehicle_label(vehicle: str) -> str:
 
 #: The forecast of a run unless told otherwise (eco-core's default).
 DEFAULT_FORECAST = "constant-acceleration"
+#: In a grid's ``forecasts``: each planner's preset's own forecast (``preview`` for ``v2v``,
+#: else the default).
+PRESET_FORECAST = "preset"
 #: The terminal cost that leaves a run's key and agent name as they were before terminal
 #: costs were a setting (the paper presets' and `qp`'s).
 DEFAULT_TERMINAL_COST = "none"
@@ -292,7 +295,7 @@ def resolve_settings(planner: str, weights: Optional[Mapping[str, Mapping[str, A
                      presets: str = "paper") -> dict:
     """The explicit settings of a planner: its preset's values (the family ``presets``'s preset
     of the planner, see ``PRESET_FAMILIES``), then the weights' common keys, then its own; and
-    the preset's terminal cost (``terminal_cost``, a label)."""
+    the preset's forecast and terminal cost (``forecast``, ``terminal_cost``, labels)."""
     if presets not in PRESET_FAMILIES:
         raise InvalidParameterError(f"invalid parameter `presets`: {presets!r} (known: {', '.join(PRESET_FAMILIES)})")
     weights = weights or {}
@@ -310,6 +313,7 @@ def resolve_settings(planner: str, weights: Optional[Mapping[str, Mapping[str, A
         "time_headway": float(base["time_headway"]),
     }
     out.update({k: float(v) for k, v in over.items()})
+    out["forecast"] = str(_core.forecast_label(base["forecast"]))
     out["terminal_cost"] = str(_core.terminal_cost_label(base["terminal_cost"]))
     return out
 
@@ -359,7 +363,7 @@ def make_grid(
     dt: float = 0.1,
     presets: str = "paper",
     scorers: Sequence[str] = (),
-    forecasts: Sequence[str] = (DEFAULT_FORECAST,),
+    forecasts: Sequence[str] = (PRESET_FORECAST,),
     terminal_costs: Sequence[str] = (PRESET_TERMINAL_COST,),
     tracking_fades: Sequence[Optional[float]] = (None,),
 ) -> list[RunSpec]:
@@ -370,7 +374,8 @@ def make_grid(
     (``PRESET_FAMILIES``; the weights file may still name a preset per planner). ``scorers``:
     score every run with these energy models too (``ecotraj.scoring``), recorded under
     ``scores``. ``forecasts``: the leader forecasts to run every agent with (a grid dimension;
-    a non-default one is named in the agent, e.g. ``Truck-SQP-5 [preview]``). ``terminal_costs``:
+    ``preset``: each planner's preset's own, the default; a non-default one is named in the
+    agent, e.g. ``Truck-SQP-5 [preview]``). ``terminal_costs``:
     likewise, the terminal costs (``preset``: each planner's preset's own, the default; ``none``,
     ``energy-credit[:SCALE]``, ``end-speed:WEIGHT``). ``tracking_fades``: likewise, the forecast
     fades (s, None: none, the default; ``ecotraj.simulate``'s ``tracking_fade``)."""
@@ -393,13 +398,14 @@ def make_grid(
     cyc = _check_names(vehicles, cycles, roads, planners)
     settings = {p: resolve_settings(p, weights, presets) for p in planners}
     specs = []
-    forecasts = [_core.forecast_label(f) for f in forecasts]
+    forecasts = [f if f == PRESET_FORECAST else _core.forecast_label(f) for f in forecasts]
     terminal_costs = [t if t == PRESET_TERMINAL_COST else _core.terminal_cost_label(t) for t in terminal_costs]
     for v in vehicles:
         for p in planners:
-            own = {k: x for k, x in settings[p].items() if k != "terminal_cost"}
+            own = {k: x for k, x in settings[p].items() if k not in ("forecast", "terminal_cost")}
+            fcs = [settings[p]["forecast"] if f == PRESET_FORECAST else f for f in forecasts]
             costs = [settings[p]["terminal_cost"] if t == PRESET_TERMINAL_COST else t for t in terminal_costs]
-            for fc, tc, tf in [(fc, tc, tf) for fc in forecasts for tc in dict.fromkeys(costs) for tf in fades]:
+            for fc, tc, tf in [(fc, tc, tf) for fc in dict.fromkeys(fcs) for tc in dict.fromkeys(costs) for tf in fades]:
                 for h in horizons:
                     for sp in slope_predictions:
                         for c in cycles:

@@ -61,11 +61,13 @@ def test_recorded_problems_are_consecutive_steps(problems):
 
 
 def test_json_shape():
-    r = run_cli("bench", "--planners", "qp,sqp", "--horizons", "2,3", "--steps", str(STEPS), "--start", "100", "--json")
+    r = run_cli("bench", "--planners", "qp,sqp", "--horizons", "2,3", "--steps", str(STEPS), "--start", "100",
+                "--preset", "sqp", "--json")
     assert r.returncode == 0, r.stderr
     doc = json.loads(r.stdout)
     assert set(doc) == {"scenario", "machine", "results"}
     assert doc["scenario"]["steps"] == STEPS and doc["scenario"]["recorded_from"] == "sqp"
+    assert doc["scenario"]["settings"] == {"preset": "sqp"}
     rows = doc["results"]
     assert [(x["planner"], x["stages"]) for x in rows] == [("qp", 20), ("sqp", 20), ("qp", 30), ("sqp", 30)]
     for x in rows:

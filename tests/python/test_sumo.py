@@ -156,6 +156,10 @@ def test_bad_input_in_python_is_typed(small, tmp_path):
         ecotraj.sumo.run(sumocfg=str(tmp_path / "none.sumocfg"))
     with pytest.raises(ecotraj.sumo.SumoError, match="unknown ego"):
         ecotraj.sumo.run(sumocfg=small, ego="nobody", end=10.0)
+    # The coupling senses the leader's state only: a preset that plans on the leader's
+    # future (v2v's preview) is refused, not run without it.
+    with pytest.raises(ecotraj.InvalidParameterError, match="preview"):
+        ecotraj.sumo.run(sumocfg=small, driver="sqp", preset="v2v", end=10.0)
 
 
 def test_a_run_that_sumo_ends_early_keeps_what_it_recorded(tmp_path, capfd):

@@ -114,6 +114,17 @@ pub fn horizon_problem(
     let n = grade.len();
     let mut vehicle = *vehicle;
     let (leader_s, leader_v) = match *leader {
+        Leader::State { .. } if !settings.forecast.is_causal() => {
+            // A preview preset (`v2v`) plans on the leader's future, which its state does not
+            // give: the host passes the leader's communicated plan.
+            return Err(EcoError::param(
+                "leader",
+                format!(
+                    "the settings' forecast is {} (the leader's future): pass the leader's forecast, not its state",
+                    settings.forecast.label()
+                ),
+            ));
+        }
         Leader::State { s, v, a } => forecast("constant-acceleration", s, v, a, dt, n)?,
         Leader::Forecast { s, v } => {
             if s.len() != n || v.len() != n {
@@ -367,6 +378,16 @@ mod tests {
         assert!((p.leader_v[19] - 0.1).abs() < 1e-12);
         assert_eq!(p.leader_v[29], 0.0);
         assert!((p.leader_s[29] - 41.9).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_preview_preset_takes_the_leaders_forecast_and_refuses_its_state() {
+        let h = PlannerHandle::with_preset("sqp", &Vehicle::truck(), 3.0, 0.1, Some("v2v")).unwrap();
+        let e = h.problem(ego(), &Leader::State { s: 40.0, v: 2.0, a: 0.0 }, &[0.0; 30]).unwrap_err();
+        assert!(matches!(&e, EcoError::InvalidParameter { name, .. } if name == "leader"), "{e}");
+        let (ls, lv): (Vec<f64>, Vec<f64>) = (0..30).map(|i| (40.0 + 0.2 * i as f64, 2.0)).unzip();
+        let p = h.problem(ego(), &Leader::Forecast { s: &ls, v: &lv }, &[0.0; 30]).unwrap();
+        assert_eq!((p.leader_s, p.weights), (ls, crate::settings::V2V_WEIGHTS));
     }
 
     #[test]

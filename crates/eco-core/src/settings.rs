@@ -5,7 +5,11 @@
 //! the terminal safe-stopping condition (`safety`), and `sqp` and `nlp` credit the energy
 //! the plan ends with ([`SQP_TERMINAL_COST`]). `ev` is the `sqp` preset's problem with a
 //! battery-electric vehicle's energy weight and terminal cost ([`EV_WEIGHTS`],
-//! [`EV_TERMINAL_COST`]).
+//! [`EV_TERMINAL_COST`]). `v2v` is the `sqp` preset's problem for a leader that tells the
+//! ego its future (vehicle-to-vehicle communication): the perfect-preview forecast and a
+//! small speed-tracking weight ([`V2V_WEIGHTS`]). It is non-causal in the closed loop, which
+//! reads the recorded leader's future; a host passes the leader's communicated plan as the
+//! forecast.
 //! The paper presets `paper-qp`,
 //! `paper-nlp` and `paper-sqp` are the paper's problems exactly, without either; the
 //! reproduction of its Table I uses them.
@@ -62,11 +66,11 @@ pub struct ControllerSettings {
     #[serde(default)]
     pub emergency: EmergencySettings,
     /// How the leader is predicted over the horizon. Default: constant acceleration (the
-    /// paper's; every preset).
+    /// paper's; every preset but `v2v`, whose is the perfect preview).
     #[serde(default)]
     pub forecast: Forecast,
     /// The terminal cost on the plan's end state ([`crate::terminal_cost`]). The `sqp` and
-    /// `nlp` presets: `energy-credit:0.5` ([`SQP_TERMINAL_COST`]); `ev`: `end-speed:10`
+    /// `nlp` (and `v2v`) presets: `energy-credit:0.5` ([`SQP_TERMINAL_COST`]); `ev`: `end-speed:10`
     /// ([`EV_TERMINAL_COST`]); the others: none.
     #[serde(default)]
     pub terminal_cost: Option<TerminalCost>,
@@ -102,8 +106,17 @@ pub const EV_WEIGHTS: Weights = Weights { w1: 0.1, w2: 5.0, w3: 0.05 };
 /// speed into two emergency episodes.
 pub const EV_TERMINAL_COST: TerminalCost = TerminalCost::EndSpeed { weight: 10.0 };
 
+/// The `v2v` preset's weights: w1 = 0.001, w2 = 5 and w3 = 10 (the `sqp` preset's but w1).
+/// With the leader's future known, tracking its speed only costs fuel: the band keeps the
+/// gap. Chosen with perfect preview and the preset's terminal cost at H = 50 s on the tuning
+/// cycles (HWFET, MANHATTAN, NYCC, INDIA_URBAN; sedan and truck, flat and steep) among
+/// w1 = 0.1, 0.03, 0.01, 0.003 and 0.001, as the smallest mean gap to the clairvoyant bound
+/// over both vehicles: +0.73 % (sedan) and +1.26 % (truck) at 0.001, against +1.26 and +1.73 %
+/// at the `sqp` preset's 0.1 (RESULTS.md, "V2V preview: the `v2v` preset").
+pub const V2V_WEIGHTS: Weights = Weights { w1: 0.001, w2: 5.0, w3: 10.0 };
+
 /// The preset names, default presets first.
-pub const PRESET_NAMES: &[&str] = &["qp", "sqp", "nlp", "ev", "paper-qp", "paper-nlp", "paper-sqp"];
+pub const PRESET_NAMES: &[&str] = &["qp", "sqp", "nlp", "ev", "v2v", "paper-qp", "paper-nlp", "paper-sqp"];
 
 /// A named preset (see the module docs).
 pub fn preset(name: &str) -> Result<ControllerSettings> {
@@ -114,6 +127,7 @@ pub fn preset(name: &str) -> Result<ControllerSettings> {
         "qp" => (qp, band(110.0), true),
         "sqp" | "nlp" => (nlp, band(110.0), true),
         "ev" => (EV_WEIGHTS, band(110.0), true),
+        "v2v" => (V2V_WEIGHTS, band(110.0), true),
         "paper-qp" => (qp, band(110.0), false),
         "paper-nlp" => (nlp, band(110.0), false),
         "paper-sqp" => (Weights { w1: 0.1, w2: 5.0, w3: 2.0 }, band(210.0), false),
@@ -128,9 +142,9 @@ pub fn preset(name: &str) -> Result<ControllerSettings> {
         plan_jerk: safe,
         terminal: safe.then(TerminalStop::default),
         emergency: EmergencySettings::default(),
-        forecast: Forecast::default(),
+        forecast: if name == "v2v" { Forecast::Preview } else { Forecast::default() },
         terminal_cost: match name {
-            "sqp" | "nlp" => Some(SQP_TERMINAL_COST),
+            "sqp" | "nlp" | "v2v" => Some(SQP_TERMINAL_COST),
             "ev" => Some(EV_TERMINAL_COST),
             _ => None,
         },
@@ -221,6 +235,15 @@ mod tests {
         let (ev, sqp) = (preset("ev").unwrap(), preset("sqp").unwrap());
         assert_eq!((ev.weights, ev.terminal_cost), (EV_WEIGHTS, Some(EV_TERMINAL_COST)));
         assert_eq!((ev.band, ev.plan_jerk, ev.terminal), (sqp.band, sqp.plan_jerk, sqp.terminal));
+        // `v2v` is the `sqp` problem with perfect preview and its own w1; no other preset
+        // reads the leader's future.
+        let v2v = preset("v2v").unwrap();
+        assert_eq!((v2v.weights, v2v.forecast), (V2V_WEIGHTS, Forecast::Preview));
+        assert_eq!((v2v.weights.w2, v2v.weights.w3), (sqp.weights.w2, sqp.weights.w3));
+        assert_eq!((v2v.band, v2v.terminal, v2v.terminal_cost), (sqp.band, sqp.terminal, sqp.terminal_cost));
+        for name in PRESET_NAMES.iter().filter(|n| **n != "v2v") {
+            assert!(preset(name).unwrap().forecast.is_causal(), "{name}");
+        }
         for name in PRESET_NAMES {
             preset(name).unwrap().validate().unwrap();
         }

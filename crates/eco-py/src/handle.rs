@@ -45,6 +45,7 @@ impl LeaderArg {
         leader_v: Option<&Bound<'_, PyAny>>,
         set_speed: Option<f64>,
         forecast: &str,
+        settings: &ControllerSettings,
         v_max: f64,
         dt: f64,
         stages: usize,
@@ -54,6 +55,14 @@ impl LeaderArg {
         };
         let leader = leader.filter(|l| !l.is_none());
         match (leader, leader_s, leader_v) {
+            (Some(_), None, None) if !settings.forecast.is_causal() => Err(invalid(
+                "leader",
+                format!(
+                    "the settings' forecast is {} (the leader's future): pass the leader's forecast \
+                     (leader_s, leader_v), not its state",
+                    settings.forecast.label()
+                ),
+            )),
             (Some(l), None, None) => {
                 let t: Vec<Bound<'_, PyAny>> = l
                     .try_iter()
@@ -269,8 +278,17 @@ impl PyPlanner {
         forecast: &str,
     ) -> PyResult<Bound<'py, PyDict>> {
         let h = self.handle();
-        let leader =
-            LeaderArg::parse(leader, leader_s, leader_v, set_speed, forecast, h.vehicle().v_max, h.dt(), h.stages())?;
+        let leader = LeaderArg::parse(
+            leader,
+            leader_s,
+            leader_v,
+            set_speed,
+            forecast,
+            h.settings(),
+            h.vehicle().v_max,
+            h.dt(),
+            h.stages(),
+        )?;
         let grade = match grade {
             Some(g) if !g.is_none() => grade_from(g, &h.grade_positions(s, v))?,
             _ => vec![0.0; h.stages()],
@@ -344,7 +362,7 @@ pub fn horizon_problem<'py>(
     }
     let n = n as usize;
     let model = VehicleModel::from(&vehicle);
-    let leader = LeaderArg::parse(leader, leader_s, leader_v, set_speed, forecast, model.v_max, dt, n)?;
+    let leader = LeaderArg::parse(leader, leader_s, leader_v, set_speed, forecast, &settings, model.v_max, dt, n)?;
     let positions: Vec<f64> = (0..n).map(|i| s + v * dt * i as f64).collect();
     let grade = match grade {
         Some(g) if !g.is_none() => grade_from(g, &positions)?,

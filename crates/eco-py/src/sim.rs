@@ -319,11 +319,17 @@ pub fn settings_to_dict<'py>(py: Python<'py>, s: &ControllerSettings) -> PyResul
     schema::to_flat(py, s, &SETTINGS)
 }
 
-/// The canonical name of a leader forecast (`eco_core::Forecast`), checked: an unknown or
-/// malformed name is an error naming what is known.
+/// The canonical name of a leader forecast (`eco_core::Forecast`) given by name or in its
+/// serde form (`preset_settings`' `forecast`), checked: an unknown or malformed name or form
+/// is an error naming what is known or wrong.
 #[pyfunction]
-pub fn forecast_label(name: &str) -> PyResult<String> {
-    Ok(parse_forecast(name)?.label())
+pub fn forecast_label(forecast: &Bound<'_, PyAny>) -> PyResult<String> {
+    let forecast: eco_core::Forecast = match forecast.extract::<String>() {
+        Ok(name) => parse_forecast(&name)?,
+        Err(_) => pythonize::depythonize(forecast).map_err(|e| invalid("forecast", e.to_string()))?,
+    };
+    forecast.validate().map_err(to_py)?;
+    Ok(forecast.label())
 }
 
 /// The canonical name of a terminal cost (`eco_core::TerminalCost`, `none` for none) given

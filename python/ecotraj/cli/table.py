@@ -99,11 +99,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="settings presets: 'paper' (the paper's problems, Table I: paper-qp, paper-nlp) or "
                    "'default' (qp, sqp, nlp: plans with the jerk limit and the terminal safe-stopping "
                    "condition) (default: paper)")
-    g.add_argument("--forecast", dest="forecasts", type=_list("forecasts"), default=["constant-acceleration"],
-                   metavar="F,..", help="leader forecasts to run every agent with: constant-speed, "
+    g.add_argument("--forecast", dest="forecasts", type=_list("forecasts"), default=["preset"],
+                   metavar="F,..", help="leader forecasts to run every agent with: preset (each planner's preset's "
+                   "own: preview for v2v, constant-acceleration for the others), constant-speed, "
                    "constant-acceleration, decaying-acceleration[:T], preview (non-causal), learned; a forecast "
-                   "other than the default is named in the agent, e.g. 'Truck-SQP-5 [preview]' "
-                   "(default: constant-acceleration)")
+                   "other than constant-acceleration is named in the agent, e.g. 'Truck-SQP-5 [preview]' "
+                   "(default: preset)")
     g.add_argument("--terminal-cost", dest="terminal_costs", type=_list("terminal costs"), default=["preset"],
                    metavar="T,..", help="terminal costs to run every agent with: preset (each planner's preset's "
                    "own: energy-credit:0.5 for the default family's sqp and nlp, none for the others), none, "
