@@ -216,7 +216,7 @@ def run(
     planner = None
     settings_preset = preset or _core.default_preset(driver if driver in PLANNER_DRIVERS else "sqp")
     judge = _core.preset_settings(settings_preset)
-    if judge["forecast"] != {"kind": "constant-acceleration"}:
+    if driver in PLANNER_DRIVERS and judge["forecast"] != {"kind": "constant-acceleration"}:
         # The coupling forecasts SUMO's leader from its sensed state; a preset that relies on
         # another forecast (v2v's preview of the leader's future) would run without it.
         raise InvalidParameterError(f"invalid parameter `preset`: {settings_preset!r} forecasts the leader with "
