@@ -83,21 +83,28 @@ pub enum Leader<'a> {
     },
 }
 
+/// Checks a forecast name against `FORECAST_NAMES`.
+///
+/// Errors: [`EcoError::UnknownName`] naming the forecasts known.
+pub fn check_forecast_name(name: &str) -> Result<()> {
+    if FORECAST_NAMES.contains(&name) {
+        Ok(())
+    } else {
+        Err(EcoError::UnknownName { kind: "forecast", name: name.into(), known: FORECAST_NAMES.join(", ") })
+    }
+}
+
 /// A leader forecast by name (`FORECAST_NAMES`) from the leader's current state: positions and
 /// speeds of `stages` stages of `dt`.
 pub fn forecast(name: &str, s: f64, v: f64, a: f64, dt: f64, stages: usize) -> Result<(Vec<f64>, Vec<f64>)> {
-    match name {
-        "constant-acceleration" => {
-            finite("leader.s", s)?;
-            non_negative("leader.v", v)?;
-            finite("leader.a", a)?;
-            positive("dt", dt)?;
-            let (mut ls, mut lv) = (vec![0.0; stages], vec![0.0; stages]);
-            predict_leader(s, v, a, dt, true, &mut ls, &mut lv);
-            Ok((ls, lv))
-        }
-        _ => Err(EcoError::UnknownName { kind: "forecast", name: name.into(), known: FORECAST_NAMES.join(", ") }),
-    }
+    check_forecast_name(name)?;
+    finite("leader.s", s)?;
+    non_negative("leader.v", v)?;
+    finite("leader.a", a)?;
+    positive("dt", dt)?;
+    let (mut ls, mut lv) = (vec![0.0; stages], vec![0.0; stages]);
+    predict_leader(s, v, a, dt, true, &mut ls, &mut lv);
+    Ok((ls, lv))
 }
 
 /// Builds the horizon problem of one step from the ego's state, what is known of the leader,

@@ -30,39 +30,29 @@ fn vehicle_or_truck(x: Option<&Bound<'_, PyAny>>) -> PyResult<Vehicle> {
 
 /// What the problem's keywords say of the leader; the forecast arrays are owned here.
 enum LeaderArg {
+    /// Its state (s, v, a), predicted by eco-core's `horizon_problem`.
+    State(f64, f64, f64),
     Forecast(Vec<f64>, Vec<f64>),
     None(f64),
 }
 
 impl LeaderArg {
-    /// The leader from the keywords: `leader=(s, v, a)` predicted over `stages` of `dt` with
-    /// the forecast named `forecast`, a forecast `leader_s`/`leader_v`, or neither (cruise at
-    /// `set_speed`, default `v_max`).
-    #[allow(clippy::too_many_arguments)]
+    /// The leader from the keywords: `leader=(s, v, a)` with the forecast named `forecast`
+    /// (checked here, computed by eco-core), a forecast `leader_s`/`leader_v`, or neither
+    /// (cruise at `set_speed`, default `v_max`).
     fn parse(
         leader: Option<&Bound<'_, PyAny>>,
         leader_s: Option<&Bound<'_, PyAny>>,
         leader_v: Option<&Bound<'_, PyAny>>,
         set_speed: Option<f64>,
         forecast: &str,
-        settings: &ControllerSettings,
         v_max: f64,
-        dt: f64,
-        stages: usize,
     ) -> PyResult<Self> {
         let arr = |name: &str, x: &Bound<'_, PyAny>| -> PyResult<Vec<f64>> {
             crate::arrays::f64_vec(x)?.map_err(|reason| invalid(name, reason))
         };
         let leader = leader.filter(|l| !l.is_none());
         match (leader, leader_s, leader_v) {
-            (Some(_), None, None) if !settings.forecast.is_causal() => Err(invalid(
-                "leader",
-                format!(
-                    "the settings' forecast is {} (the leader's future): pass the leader's forecast \
-                     (leader_s, leader_v), not its state",
-                    settings.forecast.label()
-                ),
-            )),
             (Some(l), None, None) => {
                 let t: Vec<Bound<'_, PyAny>> = l
                     .try_iter()
@@ -72,8 +62,8 @@ impl LeaderArg {
                     return Err(invalid("leader", format!("must be the leader's (s, v, a), got {} values", t.len())));
                 }
                 let (s, v, a) = (number("leader.s", &t[0])?, number("leader.v", &t[1])?, number("leader.a", &t[2])?);
-                let (ls, lv) = eco_core::handle::forecast(forecast, s, v, a, dt, stages).map_err(to_py)?;
-                Ok(LeaderArg::Forecast(ls, lv))
+                eco_core::handle::check_forecast_name(forecast).map_err(to_py)?;
+                Ok(LeaderArg::State(s, v, a))
             }
             (None, Some(s), Some(v)) => Ok(LeaderArg::Forecast(arr("leader_s", s)?, arr("leader_v", v)?)),
             (None, None, None) => Ok(LeaderArg::None(set_speed.unwrap_or(v_max))),
@@ -86,6 +76,7 @@ impl LeaderArg {
 
     fn as_leader(&self) -> Leader<'_> {
         match self {
+            LeaderArg::State(s, v, a) => Leader::State { s: *s, v: *v, a: *a },
             LeaderArg::Forecast(s, v) => Leader::Forecast { s, v },
             LeaderArg::None(set_speed) => Leader::None { set_speed: *set_speed },
         }
@@ -278,17 +269,7 @@ impl PyPlanner {
         forecast: &str,
     ) -> PyResult<Bound<'py, PyDict>> {
         let h = self.handle();
-        let leader = LeaderArg::parse(
-            leader,
-            leader_s,
-            leader_v,
-            set_speed,
-            forecast,
-            h.settings(),
-            h.vehicle().v_max,
-            h.dt(),
-            h.stages(),
-        )?;
+        let leader = LeaderArg::parse(leader, leader_s, leader_v, set_speed, forecast, h.vehicle().v_max)?;
         let grade = match grade {
             Some(g) if !g.is_none() => grade_from(g, &h.grade_positions(s, v))?,
             _ => vec![0.0; h.stages()],
@@ -362,7 +343,7 @@ pub fn horizon_problem<'py>(
     }
     let n = n as usize;
     let model = VehicleModel::from(&vehicle);
-    let leader = LeaderArg::parse(leader, leader_s, leader_v, set_speed, forecast, &settings, model.v_max, dt, n)?;
+    let leader = LeaderArg::parse(leader, leader_s, leader_v, set_speed, forecast, model.v_max)?;
     let positions: Vec<f64> = (0..n).map(|i| s + v * dt * i as f64).collect();
     let grade = match grade {
         Some(g) if !g.is_none() => grade_from(g, &positions)?,

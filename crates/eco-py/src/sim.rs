@@ -319,15 +319,25 @@ pub fn settings_to_dict<'py>(py: Python<'py>, s: &ControllerSettings) -> PyResul
     schema::to_flat(py, s, &SETTINGS)
 }
 
+/// A setting given by name (read by `parse`) or in its serde form (`preset_settings`'s);
+/// a malformed form is an error naming `what`.
+fn by_name_or_serde<T: serde::de::DeserializeOwned>(
+    x: &Bound<'_, PyAny>,
+    what: &str,
+    parse: impl FnOnce(&str) -> PyResult<T>,
+) -> PyResult<T> {
+    match x.extract::<String>() {
+        Ok(name) => parse(&name),
+        Err(_) => pythonize::depythonize(x).map_err(|e| invalid(what, e.to_string())),
+    }
+}
+
 /// The canonical name of a leader forecast (`eco_core::Forecast`) given by name or in its
 /// serde form (`preset_settings`' `forecast`), checked: an unknown or malformed name or form
 /// is an error naming what is known or wrong.
 #[pyfunction]
 pub fn forecast_label(forecast: &Bound<'_, PyAny>) -> PyResult<String> {
-    let forecast: eco_core::Forecast = match forecast.extract::<String>() {
-        Ok(name) => parse_forecast(&name)?,
-        Err(_) => pythonize::depythonize(forecast).map_err(|e| invalid("forecast", e.to_string()))?,
-    };
+    let forecast = by_name_or_serde(forecast, "forecast", parse_forecast)?;
     forecast.validate().map_err(to_py)?;
     Ok(forecast.label())
 }
@@ -337,10 +347,7 @@ pub fn forecast_label(forecast: &Bound<'_, PyAny>) -> PyResult<String> {
 /// an unknown or malformed name or form is an error naming what is known or wrong.
 #[pyfunction]
 pub fn terminal_cost_label(cost: &Bound<'_, PyAny>) -> PyResult<String> {
-    let cost = match cost.extract::<String>() {
-        Ok(name) => parse_terminal_cost(&name)?,
-        Err(_) => pythonize::depythonize(cost).map_err(|e| invalid("terminal_cost", e.to_string()))?,
-    };
+    let cost = by_name_or_serde(cost, "terminal_cost", parse_terminal_cost)?;
     Ok(eco_core::terminal_cost::terminal_cost_label(&cost))
 }
 

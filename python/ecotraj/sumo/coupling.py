@@ -216,12 +216,13 @@ def run(
     planner = None
     settings_preset = preset or _core.default_preset(driver if driver in PLANNER_DRIVERS else "sqp")
     judge = _core.preset_settings(settings_preset)
-    if driver in PLANNER_DRIVERS and judge["forecast"] != {"kind": "constant-acceleration"}:
+    forecast = _core.forecast_label(judge["forecast"])
+    if driver in PLANNER_DRIVERS and forecast != "constant-acceleration":
         # The coupling forecasts SUMO's leader from its sensed state; a preset that relies on
         # another forecast (v2v's preview of the leader's future) would run without it.
         raise InvalidParameterError(f"invalid parameter `preset`: {settings_preset!r} forecasts the leader with "
-                                    f"{_core.forecast_label(judge['forecast'])}; the SUMO coupling knows the leader's "
-                                    "current state only (constant-acceleration forecast)")
+                                    f"{forecast}; the SUMO coupling knows the leader's current state only "
+                                    "(constant-acceleration forecast)")
     if driver in PLANNER_DRIVERS:
         planner = _core.Planner(driver, veh, horizon, preset, dt=STEP_S)
     traci, via = connection()
