@@ -363,6 +363,9 @@ fn planner_settings() {
     sqp(SqpSettings { max_newton_passes: 0, ..Default::default() }, "max_newton_passes", &["at least 1"]);
     sqp(SqpSettings { linear_solve_accuracy: 1.5, ..Default::default() }, "linear_solve_accuracy", &["[0, 1]"]);
     sqp(SqpSettings { linear_solve_accuracy: f64::NAN, ..Default::default() }, "linear_solve_accuracy", &[]);
+    sqp(SqpSettings { stall_decrease: -1e-5, ..Default::default() }, "stall_decrease", &[">= 0"]);
+    sqp(SqpSettings { stall_decrease: f64::NAN, ..Default::default() }, "stall_decrease", &["finite"]);
+    sqp(SqpSettings { stall_kkt: 0.0, ..Default::default() }, "stall_kkt", &["> 0"]);
     let kkt = KktSettings { active_set_passes: 0, ..Default::default() };
     sqp(SqpSettings { kkt, ..Default::default() }, "kkt.active_set_passes", &["at least 1"]);
     let kkt = KktSettings { pivot_floor: f64::INFINITY, ..Default::default() };

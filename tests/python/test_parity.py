@@ -277,6 +277,32 @@ def test_sqp_converges_cold_on_the_hard_problems():
             assert np.max(np.abs(np.asarray(r[key]) - live[key])) <= VAR_ATOL, (what, key)
 
 
+STALLED = FIXTURES / "stalled_long_horizon.json"
+
+
+def test_sqp_stops_early_when_it_stalls():
+    """Two problems of the v2v preset's closed loops (N = 500) on which the SQP stalls: its
+    Newton steps are refused and its convexified QPs creep. It must stop before its iteration
+    limit (the stall stop, not the limit, ends it) with a plan that keeps every constraint and
+    lies within 2e-4 of IPOPT's optimum (solved live), never below it."""
+    pytest.importorskip("casadi")
+    from ecotraj.nlp import reference_planner
+
+    ipopt = reference_planner()
+    entries = json.loads(STALLED.read_text())["problems"]
+    assert len(entries) == 2
+    for entry in entries:
+        p = entry["problem"]
+        what = f"{entry['vehicle']} {entry['cycle']} {entry['road']} step {entry['step']}"
+        r = _core.solve_horizon("sqp", p)
+        live = ipopt.plan(p)
+        assert live["status"] == "converged", what
+        assert r["status"] == "max_iterations" and r["iterations"] < 30, (what, r["status"], r["iterations"])
+        assert r["gap_violation"] <= 1e-6 and r["terminal_violation"] <= 1e-6, what
+        excess = (r["objective"] - live["objective"]) / abs(live["objective"])
+        assert -1e-8 <= excess <= 2e-4, (what, r["objective"], live["objective"])
+
+
 # ---------------------------------------------------------------------------------------------
 # Battery-electric vehicles: battery power in the objective, regen down to its limits
 # ---------------------------------------------------------------------------------------------

@@ -120,7 +120,8 @@ pub struct RunMetrics {
     pub planner_failures: usize,
     /// Plans that could not meet the band and minimised the violation.
     pub softened_plans: usize,
-    /// Plans that hit the iteration limit.
+    /// Plans that ended short of the solver's tolerance (status `max_iterations`): at the
+    /// iteration limit, or stalled (`SqpSettings::stall_iterations`).
     pub iteration_limit_plans: usize,
     /// Steps braked beyond the comfort limits.
     pub emergency_steps: usize,

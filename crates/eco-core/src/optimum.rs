@@ -115,6 +115,8 @@ impl Default for OptimumSettings {
                 // objective to 1e-6 ml.
                 chord_steps: false,
                 linear_solve_accuracy: 0.0,
+                // The bound runs to its tolerance or its iteration limit, never stopped early.
+                stall_iterations: 0,
                 ..SqpSettings::default()
             },
         }

@@ -16,6 +16,8 @@
 //!     accept_step: move, multipliers a step-length of the way to the QP's
 //!     if the full step was taken: newton_phase on the QP's active set
 //!     if KKT <= tol: return converged
+//!     if stall_iterations QP steps in a row promised a negligible merit decrease
+//!         near a solution (KKT <= stall_kkt): return max_iterations (stalled)
 //! return max_iterations (the last accepted iterate)
 //!
 //! newton_steps: repeat while each step cuts the KKT residual tenfold
@@ -45,6 +47,9 @@
 //!   band's large multipliers outweighs what the step gained.
 //! - **Chord steps**: after a Newton step the nonlinear rows are off by the step squared; a
 //!   few triangular solves on the same factors remove most of it.
+//! - **A stalled plan stops** (`SqpSettings::stall_iterations`): at a degenerate solution the
+//!   exact-Hessian Newton step can be refused or alternate one weakly active row in and out,
+//!   and the convexified QPs alone then creep by a millionth of the merit an iteration.
 //! - **Dependent working sets lose a row** (`eqp`): where a traction limit meets a_max both
 //!   rows fix the same acceleration, and the regularised factors would give a compromise that
 //!   is no KKT point.

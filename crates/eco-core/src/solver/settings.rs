@@ -23,6 +23,28 @@ pub struct SqpSettings {
     pub armijo: f64,
     /// Smallest step length tried before the iteration is declared stalled. Default 1e-3.
     pub min_step: f64,
+    /// QP iterations in a row whose step promises less than `stall_decrease` of the merit,
+    /// with the KKT residual at most `stall_kkt`, end the plan as stalled (`MaxIterations`, the iterate kept). Default 3; 0 never stops
+    /// early (the whole-window optimum). Near a degenerate solution (behind a leader that
+    /// stops within a long horizon, with a small tracking weight and the concave energy
+    /// credit) the exact-Hessian Newton step is refused or alternates one row in and out, and
+    /// the convexified QPs then creep, each gaining 1e-7 to 1e-5 of the merit: without this
+    /// stop such a plan ran to the iteration limit, 30 QPs and up to 1.8 s at N = 500.
+    #[serde(default = "default_stall_iterations")]
+    pub stall_iterations: u32,
+    /// The predicted decrease of the merit along a QP step, relative to 1 + |merit|, below
+    /// which the step counts towards `stall_iterations`. Default 1e-4: a plan that gains
+    /// less than that a QP is not worth the QP's time in a 0.1 s control step (tens of ms at
+    /// N = 500); with it, the `v2v` preset's closed loops at 20-50 s moved their fuel by at
+    /// most 1.3e-4 (relative), most often down.
+    #[serde(default = "default_stall_decrease")]
+    pub stall_decrease: f64,
+    /// Only a QP step that leaves a KKT residual of at most this counts towards
+    /// `stall_iterations`: the stop is for plans near a solution. Default 1e-3: a cold start far from the solution (a band that
+    /// cannot be kept, its merit dominated by the penalty) can gain less than
+    /// `stall_decrease` a QP for several QPs at a residual of 1e-2 and still converge.
+    #[serde(default = "default_stall_kkt")]
+    pub stall_kkt: f64,
     /// Newton steps on a known active set (one sparse LDL^T each) before and after the QPs:
     /// from the previous plan's active set shifted one stage, and after a full QP step.
     /// Default true; false solves every iteration as a QP (the plain SQP, for comparison).
@@ -72,6 +94,9 @@ impl Default for SqpSettings {
             violation_tolerance: 1e-6,
             armijo: 1e-4,
             min_step: 1e-3,
+            stall_iterations: default_stall_iterations(),
+            stall_decrease: default_stall_decrease(),
+            stall_kkt: default_stall_kkt(),
             active_set_newton: true,
             newton_passes_per_change: default_passes_per_change(),
             clarabel: ClarabelSettings { tolerance: 1e-9, iterative_refinement: false, ..ClarabelSettings::default() },
@@ -85,6 +110,18 @@ impl Default for SqpSettings {
 
 fn enabled() -> bool {
     true
+}
+
+fn default_stall_iterations() -> u32 {
+    3
+}
+
+fn default_stall_decrease() -> f64 {
+    1e-4
+}
+
+fn default_stall_kkt() -> f64 {
+    1e-3
 }
 
 fn default_passes_per_change() -> usize {
@@ -101,7 +138,7 @@ fn default_linear_solve_accuracy() -> f64 {
 
 impl SqpSettings {
     /// Checks every setting: at least 1 iteration, tolerances finite and > 0,
-    /// `armijo` in (0, 0.5), `min_step` in (0, 1), at least one Newton pass, the solve
+    /// `armijo` in (0, 0.5), `min_step` in (0, 1), `stall_decrease` finite and >= 0, `stall_kkt` finite and > 0, at least one Newton pass, the solve
     /// accuracy in [0, 1], the Clarabel and the KKT settings.
     ///
     /// Errors: [`EcoError::InvalidParameter`] naming the first setting out of range.
@@ -115,6 +152,13 @@ impl SqpSettings {
         if !(self.min_step > 0.0 && self.min_step < 1.0) {
             return Err(EcoError::param("min_step", format!("must lie in (0, 1), got {}", self.min_step)));
         }
+        if !(self.stall_decrease.is_finite() && self.stall_decrease >= 0.0) {
+            return Err(EcoError::param(
+                "stall_decrease",
+                format!("must be finite and >= 0, got {}", self.stall_decrease),
+            ));
+        }
+        positive("stall_kkt", self.stall_kkt)?;
         at_least_one("max_newton_passes", self.max_newton_passes)?;
         if !(0.0..=1.0).contains(&self.linear_solve_accuracy) {
             return Err(EcoError::param(

@@ -74,7 +74,8 @@ struct Progress {
     kkt: f64,
     solved_once: bool,
     last_qp_iterations: Option<usize>,
-    /// The last line search's merit at the iterate and its slope along the step (for the trace).
+    /// The last line search's merit at the iterate and its slope along the step (the trace,
+    /// and the stall test).
     merit0: f64,
     slope: f64,
 }
@@ -246,6 +247,8 @@ impl SqpCore {
                 return self.outcome(&r, PlanStatus::Converged, false);
             }
         }
+        // QP iterations in a row whose step promised a negligible decrease of the merit.
+        let mut stalled = 0u32;
         while r.iterations < self.settings.max_iterations && !self.interrupt.requested() {
             r.iterations += 1;
             let changed = match self.qp_step(m, p, &mut r, stop_on_infeasible) {
@@ -267,6 +270,12 @@ impl SqpCore {
             }
             if r.kkt <= self.settings.kkt_tolerance {
                 return self.outcome(&r, PlanStatus::Converged, false);
+            }
+            // A stall: near a solution, the QP's step promised next to nothing.
+            let negligible = -r.slope <= self.settings.stall_decrease * (1.0 + r.merit0.abs());
+            stalled = if negligible && r.kkt <= self.settings.stall_kkt { stalled + 1 } else { 0 };
+            if self.settings.stall_iterations > 0 && stalled >= self.settings.stall_iterations {
+                return self.outcome(&r, PlanStatus::MaxIterations, false);
             }
         }
         self.outcome(&r, PlanStatus::MaxIterations, false)

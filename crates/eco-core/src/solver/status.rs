@@ -14,7 +14,8 @@ pub enum PlanStatus {
     /// Solved to tolerance, but the gap band could not be met: the plan minimises the
     /// violation (exact L1 penalty) and `Plan::gap_violation` says by how much.
     InfeasibleSoftened,
-    /// Iteration limit reached; the plan is the best iterate.
+    /// Iteration limit reached, or the iterates stalled short of the tolerance
+    /// (`SqpSettings::stall_iterations`, a refused line search); the plan is the best iterate.
     MaxIterations,
     /// The solver failed; the plan must not be used (the simulator falls back).
     Failed,
