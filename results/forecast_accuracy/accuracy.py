@@ -10,7 +10,10 @@ s_i = s_{i-1} + v_i dt, a braking leader stopping at 0) and checked against
 speed as a linear function of its acceleration, its last second's mean acceleration, its
 speed and 1, one fit per lead time on the tuning cycles' windows (HWFET, MANHATTAN, NYCC,
 INDIA_URBAN) and never on a held-out one. It is the forecast whose positions are right on
-average, the best any linear model of these features can do, and not a planner setting."""
+average, the best any linear model of these features can do, and not a planner setting.
+`least-squares + mean speeds` adds the leader's mean speed over its last 10, 30 and 60 s (over
+what the window has recorded so far where it is shorter): whether the leader's recent
+history says more about where it will be than its current state does."""
 import numpy as np
 
 import ecotraj
@@ -53,17 +56,24 @@ def samples(s, v):
     return range(PAST, len(v) - int(round(max(LEADS) / DT)), EVERY)
 
 
-def features(s, v, a, k):
-    return np.array([a[k], (v[k] - v[k - PAST]) / (PAST * DT), v[k], 1.0])
+MEAN_SPEED_SPANS = (10.0, 30.0, 60.0)         # s of past, for `least-squares + mean speeds`
 
 
-def fit_least_squares():
+def features(s, v, a, k, spans=()):
+    recent = [np.mean(v[max(0, k - int(round(span / DT))):k + 1]) for span in spans]
+    return np.array([a[k], (v[k] - v[k - PAST]) / (PAST * DT), v[k], 1.0, *recent])
+
+
+LINEAR_MODELS = {"least-squares": (), "least-squares + mean speeds": MEAN_SPEED_SPANS}
+
+
+def fit_least_squares(spans=()):
     """One coefficient vector per lead: displacement beyond constant speed on the features."""
     x, y = [], {t: [] for t in LEADS}
     for cycle in TUNING:
         s, v, a = trace(cycle)
         for k in samples(s, v):
-            x.append(features(s, v, a, k))
+            x.append(features(s, v, a, k, spans))
             for t in LEADS:
                 y[t].append(s[k + int(round(t / DT))] - s[k] - v[k] * t)
     return {t: np.linalg.lstsq(np.array(x), np.array(y[t]), rcond=None)[0] for t in LEADS}
@@ -71,8 +81,8 @@ def fit_least_squares():
 
 def errors():
     """{forecast: {lead: (position errors, speed errors)}} over the held-out windows."""
-    coefficients = fit_least_squares()
-    out = {f: {t: ([], []) for t in LEADS} for f in (*FORECASTS, "least-squares")}
+    coefficients = {name: fit_least_squares(spans) for name, spans in LINEAR_MODELS.items()}
+    out = {f: {t: ([], []) for t in LEADS} for f in (*FORECASTS, *LINEAR_MODELS)}
     n = int(round(max(LEADS) / DT)) + 1
     for cycle in HELD_OUT:
         s, v, a = trace(cycle)
@@ -83,11 +93,12 @@ def errors():
                     i = int(round(t / DT))
                     out[f][t][0].append(ps[i] - s[k + i])
                     out[f][t][1].append(pv[i] - v[k + i])
-            x = features(s, v, a, k)
-            for t in LEADS:
-                i = int(round(t / DT))
-                out["least-squares"][t][0].append(s[k] + v[k] * t + x @ coefficients[t] - s[k + i])
-                out["least-squares"][t][1].append(np.nan)      # a position model only
+            for name, spans in LINEAR_MODELS.items():
+                x = features(s, v, a, k, spans)
+                for t in LEADS:
+                    i = int(round(t / DT))
+                    out[name][t][0].append(s[k] + v[k] * t + x @ coefficients[name][t] - s[k + i])
+                    out[name][t][1].append(np.nan)      # a position model only
     return out
 
 
