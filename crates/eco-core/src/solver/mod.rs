@@ -49,7 +49,7 @@
 //!   few triangular solves on the same factors remove most of it.
 //! - **A stalled plan stops** (`SqpSettings::stall_iterations`): at a degenerate solution the
 //!   exact-Hessian Newton step can be refused or alternate one weakly active row in and out,
-//!   and the convexified QPs alone then creep by a millionth of the merit an iteration.
+//!   and the convexified QPs alone then creep by 1e-7 to 1e-5 of the merit an iteration.
 //! - **Dependent working sets lose a row** (`eqp`): where a traction limit meets a_max both
 //!   rows fix the same acceleration, and the regularised factors would give a compromise that
 //!   is no KKT point.

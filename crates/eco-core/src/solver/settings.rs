@@ -24,12 +24,13 @@ pub struct SqpSettings {
     /// Smallest step length tried before the iteration is declared stalled. Default 1e-3.
     pub min_step: f64,
     /// QP iterations in a row whose step promises less than `stall_decrease` of the merit,
-    /// with the KKT residual at most `stall_kkt`, end the plan as stalled (`MaxIterations`, the iterate kept). Default 3; 0 never stops
-    /// early (the whole-window optimum). Near a degenerate solution (behind a leader that
-    /// stops within a long horizon, with a small tracking weight and the concave energy
-    /// credit) the exact-Hessian Newton step is refused or alternates one row in and out, and
-    /// the convexified QPs then creep, each gaining 1e-7 to 1e-5 of the merit: without this
-    /// stop such a plan ran to the iteration limit, 30 QPs and up to 1.8 s at N = 500.
+    /// with the KKT residual at most `stall_kkt`, end the plan as stalled (`MaxIterations`,
+    /// the iterate kept). Default 3; 0 never stops early (the whole-window optimum). Near a
+    /// degenerate solution (behind a leader that stops within a long horizon, with a small
+    /// tracking weight and the concave energy credit) the exact-Hessian Newton step is
+    /// refused or alternates one row in and out, and the convexified QPs then creep, each
+    /// gaining 1e-7 to 1e-5 of the merit: without this stop such a plan runs to the
+    /// iteration limit, 30 QPs and well over a second at N = 500.
     #[serde(default = "default_stall_iterations")]
     pub stall_iterations: u32,
     /// The predicted decrease of the merit along a QP step, relative to 1 + |merit|, below
@@ -40,9 +41,10 @@ pub struct SqpSettings {
     #[serde(default = "default_stall_decrease")]
     pub stall_decrease: f64,
     /// Only a QP step that leaves a KKT residual of at most this counts towards
-    /// `stall_iterations`: the stop is for plans near a solution. Default 1e-3: a cold start far from the solution (a band that
-    /// cannot be kept, its merit dominated by the penalty) can gain less than
-    /// `stall_decrease` a QP for several QPs at a residual of 1e-2 and still converge.
+    /// `stall_iterations`: the stop is for plans near a solution. Default 1e-3: a cold start
+    /// far from the solution (a band that cannot be kept, its merit dominated by the
+    /// penalty) can gain less than `stall_decrease` a QP for several QPs at a residual of
+    /// 1e-2 and still converge.
     #[serde(default = "default_stall_kkt")]
     pub stall_kkt: f64,
     /// Newton steps on a known active set (one sparse LDL^T each) before and after the QPs:
@@ -138,8 +140,9 @@ fn default_linear_solve_accuracy() -> f64 {
 
 impl SqpSettings {
     /// Checks every setting: at least 1 iteration, tolerances finite and > 0,
-    /// `armijo` in (0, 0.5), `min_step` in (0, 1), `stall_decrease` finite and >= 0, `stall_kkt` finite and > 0, at least one Newton pass, the solve
-    /// accuracy in [0, 1], the Clarabel and the KKT settings.
+    /// `armijo` in (0, 0.5), `min_step` in (0, 1), `stall_decrease` finite and >= 0,
+    /// `stall_kkt` finite and > 0, at least one Newton pass, the solve accuracy in [0, 1],
+    /// the Clarabel and the KKT settings.
     ///
     /// Errors: [`EcoError::InvalidParameter`] naming the first setting out of range.
     pub fn validate(&self) -> Result<()> {
