@@ -37,7 +37,7 @@ pub struct SqpSettings {
     /// which the step counts towards `stall_iterations`. Default 1e-4: a plan that gains
     /// less than that a QP is not worth the QP's time in a 0.1 s control step (tens of ms at
     /// N = 500); with it, the `v2v` preset's closed loops at 20-50 s moved their fuel by at
-    /// most 1.3e-4 (relative), most often down.
+    /// most 1.3e-4 (relative), in either direction.
     #[serde(default = "default_stall_decrease")]
     pub stall_decrease: f64,
     /// Only a QP step that leaves a KKT residual of at most this counts towards
