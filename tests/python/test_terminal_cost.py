@@ -106,6 +106,12 @@ def test_a_named_override_replaces_the_presets_cost_and_none_keeps_it():
         assert _core.terminal_cost_label(serde) == _core.terminal_cost_label(name) == name
     with pytest.raises(ecotraj.InvalidParameterError, match="terminal_cost"):
         _core.terminal_cost_label({"kind": "free-lunch"})
+    # A serde form is checked as a name is: a negative scale names the cost and its field.
+    for bad in ({"kind": "energy-credit", "scale": -0.5}, {"kind": "end-speed", "weight": float("nan")}):
+        with pytest.raises(ecotraj.InvalidParameterError, match="terminal_cost.*(scale|weight)"):
+            _core.terminal_cost_label(bad)
+    with pytest.raises(ecotraj.InvalidParameterError, match="terminal_cost"):
+        _core.terminal_cost_label("energy-credit:-0.5")
 
 
 def test_the_sweep_names_a_terminal_cost_in_the_agent_and_keeps_default_keys():

@@ -348,6 +348,9 @@ pub fn forecast_label(forecast: &Bound<'_, PyAny>) -> PyResult<String> {
 #[pyfunction]
 pub fn terminal_cost_label(cost: &Bound<'_, PyAny>) -> PyResult<String> {
     let cost = by_name_or_serde(cost, "terminal_cost", parse_terminal_cost)?;
+    if let Some(c) = &cost {
+        c.validate().map_err(to_py)?;
+    }
     Ok(eco_core::terminal_cost::terminal_cost_label(&cost))
 }
 
