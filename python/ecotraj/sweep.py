@@ -349,6 +349,16 @@ def _positive_number(name: str, x: Any) -> None:
         raise InvalidParameterError(f"invalid parameter `{name}`: must be > 0, got {x!r}")
 
 
+def _labels(choices: Sequence[Any], preset: str, label: Callable[[Any], str]) -> list[str]:
+    """A grid dimension's choices as canonical labels, the sentinel ``preset`` kept as it is."""
+    return [c if c == preset else label(c) for c in choices]
+
+
+def _resolved(labels: Sequence[str], preset: str, own: str) -> list[str]:
+    """A planner's values of a grid dimension: ``preset`` is its preset's own, each value once."""
+    return list(dict.fromkeys(own if c == preset else c for c in labels))
+
+
 def make_grid(
     vehicles: Sequence[str] = PAPER_GRID["vehicles"],
     cycles: Sequence[str] = PAPER_GRID["cycles"],
@@ -398,14 +408,14 @@ def make_grid(
     cyc = _check_names(vehicles, cycles, roads, planners)
     settings = {p: resolve_settings(p, weights, presets) for p in planners}
     specs = []
-    forecasts = [f if f == PRESET_FORECAST else _core.forecast_label(f) for f in forecasts]
-    terminal_costs = [t if t == PRESET_TERMINAL_COST else _core.terminal_cost_label(t) for t in terminal_costs]
+    forecasts = _labels(forecasts, PRESET_FORECAST, _core.forecast_label)
+    terminal_costs = _labels(terminal_costs, PRESET_TERMINAL_COST, _core.terminal_cost_label)
     for v in vehicles:
         for p in planners:
             own = {k: x for k, x in settings[p].items() if k not in ("forecast", "terminal_cost")}
-            fcs = [settings[p]["forecast"] if f == PRESET_FORECAST else f for f in forecasts]
-            costs = [settings[p]["terminal_cost"] if t == PRESET_TERMINAL_COST else t for t in terminal_costs]
-            for fc, tc, tf in [(fc, tc, tf) for fc in dict.fromkeys(fcs) for tc in dict.fromkeys(costs) for tf in fades]:
+            fcs = _resolved(forecasts, PRESET_FORECAST, settings[p]["forecast"])
+            costs = _resolved(terminal_costs, PRESET_TERMINAL_COST, settings[p]["terminal_cost"])
+            for fc, tc, tf in [(fc, tc, tf) for fc in fcs for tc in costs for tf in fades]:
                 for h in horizons:
                     for sp in slope_predictions:
                         for c in cycles:

@@ -113,8 +113,9 @@ pub const EV_TERMINAL_COST: TerminalCost = TerminalCost::EndSpeed { weight: 10.0
 /// w1 = 0.1, 0.03, 0.01, 0.003 and 0.001, as the smallest mean gap to the clairvoyant bound
 /// over both vehicles: +0.73 % (sedan) and +1.26 % (truck) at 0.001, against +1.26 and +1.73 %
 /// at the `sqp` preset's 0.1 (RESULTS.md, "V2V preview: the `v2v` preset"). The small
-/// weight costs the SQP: at H = 20-50 s one plan in 500 to 11,000 (behind a leader that
-/// stops within the horizon) runs to the iteration limit, up to 1.5 s; none at 5-10 s.
+/// weight costs the SQP: at H = 20-50 s up to one plan in 200 (behind a leader that stops
+/// within the horizon) ends short of its tolerance, most of them stalled after a few QPs
+/// (`SqpSettings::stall_iterations`); none at 5-10 s.
 pub const V2V_WEIGHTS: Weights = Weights { w1: 0.001, w2: 5.0, w3: 10.0 };
 
 /// The preset names, default presets first.
