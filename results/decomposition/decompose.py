@@ -122,20 +122,38 @@ def complete(planner, rows, bounds):
         sys.exit(f"{planner}: {len(missing)} rows missing, e.g. {missing[:3]}")
 
 
-def main():
-    bounds, dur = load_bounds(), durations()
-    planners = {"sqp": sqp_rows(), "qp": qp_rows()}
-    for name, rows in planners.items():
-        complete(name, rows, bounds)
+def gap_of(a):
+    """% above the bound of a sum."""
+    return pct(a["fuel"], a["dist"], a["bfuel"], a["bdist"])
+
+
+def safety_of(a):
+    """The safety and comfort cells of a sum."""
+    return f"{int(a['viol'])} | {int(a['below'])} | {int(a['emerg'])} | {(a['a2t'] / a['t']) ** 0.5:.3f}"
+
+
+def header(text, *columns):
+    """A table's header: the first `text` columns left-aligned, the others right-aligned."""
+    print("| " + " | ".join(columns) + " |")
+    print("| " + " | ".join("---" if k < text else "---:" for k in range(len(columns))) + " |")
+
+
+SAFETY = ("ACC violations", "below d_min", "emergency steps", "RMS accel (m/s^2)")
+
+
+def per_scenario(planners, bounds):
     print("Per scenario, % above the bound (`as run` is the planner at H = 5 s with its causal forecast):\n")
-    print("| planner | vehicle | cycle | road | split | bound (L/100km) | " + " | ".join(KINDS) + " |")
-    print("| --- | --- | --- | --- | --- | ---: | " + " | ".join("---:" for _ in KINDS) + " |")
+    header(5, "planner", "vehicle", "cycle", "road", "split", "bound (L/100km)", *KINDS)
     for name, rows in planners.items():
         for s in sorted(bounds, key=lambda s: (s[0], split_of(s[1]) != "tuning", s[1], s[2])):
             b = bounds[s]
             cells = [f"{pct(r['fuel'], r['dist'], b['fuel'], b['dist']):+.2f}" for r in (rows[s][k] for k in KINDS)]
             print(f"| {name} | {' | '.join(s)} | {split_of(s[1])} | {100 * b['fuel'] / b['dist']:.4f} | "
                   + " | ".join(cells) + " |")
+
+
+def summed(planners, bounds, dur):
+    """{(split, vehicle, planner, row kind or "bound"): sums}."""
     sums = defaultdict(lambda: defaultdict(float))
     for name, rows in planners.items():
         for s, b in bounds.items():
@@ -148,44 +166,47 @@ def main():
                 a["bdist"] += b["dist"]
                 a["a2t"] += r["rms"] ** 2 * dur[s]
                 a["t"] += dur[s]
-    print("\nPer split and vehicle (sums over the split's scenarios):\n")
-    print("| split | vehicle | planner | row | L/100km | above bound (%) | ACC violations | below d_min | emergency steps "
-          "| RMS accel (m/s^2) |")
-    print("| --- | --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |")
+    return sums
+
+
+def agents(planners):
     for split in ("tuning", "held-out"):
         for v in ("sedan", "truck"):
             for name in planners:
-                for k in (("bound",) if name == "sqp" else ()) + KINDS:
-                    a = sums[(split, v, name, k)]
-                    head = f"| {split} | {v} | {'' if k == 'bound' else name} | {'fuel bound' if k == 'bound' else k} | "
-                    safety = (" | | | | |" if k == "bound" else  # the bounds' files keep no ego metrics
-                              f" | {int(a['viol'])} | {int(a['below'])} | {int(a['emerg'])} | {(a['a2t'] / a['t']) ** 0.5:.3f} |")
-                    print(head + f"{100 * a['fuel'] / a['dist']:.4f} | "
-                          f"{pct(a['fuel'], a['dist'], a['bfuel'], a['bdist']):+.2f}" + safety)
+                yield split, v, name
+
+
+def main():
+    bounds, dur = load_bounds(), durations()
+    planners = {"sqp": sqp_rows(), "qp": qp_rows()}
+    for name, rows in planners.items():
+        complete(name, rows, bounds)
+    per_scenario(planners, bounds)
+    sums = summed(planners, bounds, dur)
+    print("\nPer split and vehicle (sums over the split's scenarios):\n")
+    header(4, "split", "vehicle", "planner", "row", "L/100km", "above bound (%)", *SAFETY)
+    for split, v, name in agents(planners):
+        for k in (("bound",) if name == "sqp" else ()) + KINDS:
+            a = sums[(split, v, name, k)]
+            # The bounds' files keep no ego metrics.
+            safety = " | ".join([""] * len(SAFETY)) if k == "bound" else safety_of(a)
+            print(f"| {split} | {v} | {'' if k == 'bound' else name} | {'fuel bound' if k == 'bound' else k} | "
+                  f"{100 * a['fuel'] / a['dist']:.4f} | {gap_of(a):+.2f} | {safety} |")
     print("\nPer agent, % above the bound (sums as above; the `as run` row's steps outside the band, emergency steps "
           "and RMS acceleration):\n")
-    print("| split | vehicle | planner | bound (L/100km) | " + " | ".join(KINDS) + " | ACC violations | below d_min "
-          "| emergency steps | RMS accel (m/s^2) |")
-    print("| --- | --- | --- | ---: | " + " | ".join("---:" for _ in KINDS) + " | ---: | ---: | ---: | ---: |")
-    for split in ("tuning", "held-out"):
-        for v in ("sedan", "truck"):
-            for name in planners:
-                b, r = sums[(split, v, name, "bound")], sums[(split, v, name, "as run 5 s")]
-                cells = [f"{pct(a['fuel'], a['dist'], a['bfuel'], a['bdist']):+.2f}"
-                         for a in (sums[(split, v, name, k)] for k in KINDS)]
-                print(f"| {split} | {v} | {name} | {100 * b['fuel'] / b['dist']:.4f} | " + " | ".join(cells)
-                      + f" | {int(r['viol'])} | {int(r['below'])} | {int(r['emerg'])} | {(r['a2t'] / r['t']) ** 0.5:.3f} |")
+    header(3, "split", "vehicle", "planner", "bound (L/100km)", *KINDS, *SAFETY)
+    for split, v, name in agents(planners):
+        b = sums[(split, v, name, "bound")]
+        cells = [f"{gap_of(sums[(split, v, name, k)]):+.2f}" for k in KINDS]
+        print(f"| {split} | {v} | {name} | {100 * b['fuel'] / b['dist']:.4f} | " + " | ".join(cells)
+              + f" | {safety_of(sums[(split, v, name, 'as run 5 s')])} |")
     print("\nThe shares (points of the gap at H = 5 s: objective + horizon + forecast = as run):\n")
-    print("| split | vehicle | planner | objective's share | horizon's share (preview 5 s - objective) "
-          "| forecast's share (as run - preview 5 s) | as run | preview 50 s |")
-    print("| --- | --- | --- | ---: | ---: | ---: | ---: | ---: |")
-    for split in ("tuning", "held-out"):
-        for v in ("sedan", "truck"):
-            for name in planners:
-                g = {k: pct(a["fuel"], a["dist"], a["bfuel"], a["bdist"])
-                     for k, a in ((k, sums[(split, v, name, k)]) for k in KINDS)}
-                print(f"| {split} | {v} | {name} | {g['objective']:+.2f} | {g['preview 5 s'] - g['objective']:+.2f} | "
-                      f"{g['as run 5 s'] - g['preview 5 s']:+.2f} | {g['as run 5 s']:+.2f} | {g['preview 50 s']:+.2f} |")
+    header(3, "split", "vehicle", "planner", "objective's share", "horizon's share (preview 5 s - objective)",
+           "forecast's share (as run - preview 5 s)", "as run", "preview 50 s")
+    for split, v, name in agents(planners):
+        g = {k: gap_of(sums[(split, v, name, k)]) for k in KINDS}
+        print(f"| {split} | {v} | {name} | {g['objective']:+.2f} | {g['preview 5 s'] - g['objective']:+.2f} | "
+              f"{g['as run 5 s'] - g['preview 5 s']:+.2f} | {g['as run 5 s']:+.2f} | {g['preview 50 s']:+.2f} |")
 
 
 if __name__ == "__main__":
