@@ -18,17 +18,28 @@ comfort. The optimum rows are solved under the planners' softened band (the viol
 report are those of the optimum itself). The bound is on fuel (ml): no run that keeps the band
 uses less. Its L/100km is not a bound: a row that ends the window further ahead (more
 distance) may lie below it on a short window.
+
+:func:`decompose_grid` runs the decomposition over a grid of scenarios into a folder (one
+JSON file a scenario, kept as it finishes, so that a stopped grid resumes), and
+:func:`summed` sums its rows per vehicle: the fuel and distances summed, each row's
+``above bound`` from the summed fuel over the summed distance against the bounds' (as
+``ecotraj table`` sums an agent), the steps summed and the RMS acceleration weighted by each
+window's duration.
 """
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+import json
+import os
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import asdict, dataclass, fields
 from typing import Any, Optional, Sequence
 
 from ecotraj import _core
-from ecotraj.simulation import load_cycle
+from ecotraj._core import InvalidParameterError
+from ecotraj.simulation import _json_safe, load_cycle
 
-__all__ = ["GapRow", "PREVIEW_HORIZONS", "as_dicts", "decompose", "markdown"]
+__all__ = ["GapRow", "PREVIEW_HORIZONS", "as_dicts", "decompose", "decompose_grid", "markdown", "summed"]
 
 #: The horizons of the perfect-preview rows (s).
 PREVIEW_HORIZONS = (5.0, 10.0, 20.0, 50.0)
@@ -53,6 +64,8 @@ class GapRow:
     emergency_steps: int
     rms_accel_m_s2: float
     status: str
+    #: The window's duration (s).
+    duration_s: float = float("nan")
 
 
 def _pct(x: float, bound: float) -> float:
@@ -118,7 +131,92 @@ def decompose(vehicle: Any = "truck", cycle: Any = "HWFET", road: Any = "flat", 
     rows.append(as_run)
     for r in rows:
         r.above_bound_pct = _pct(r.l_per_100km, bound.l_per_100km)
+        r.duration_s = te - ts
     return rows
+
+
+def _name(x: Any) -> str:
+    """A scenario part's name in a file name: a bundled name, or a path's stem."""
+    text = str(getattr(x, "name", x))
+    return os.path.splitext(os.path.basename(text))[0]
+
+
+#: The fields JSON writes as null when NaN.
+_FLOATS = ("l_per_100km", "above_bound_pct", "fuel_ml", "distance_m", "rms_accel_m_s2", "duration_s")
+
+
+def _row_from_json(d: dict) -> GapRow:
+    known = {f.name for f in fields(GapRow)}
+    row: dict[str, Any] = {k: x for k, x in d.items() if k in known}
+    for k in _FLOATS:
+        if row.get(k) is None:
+            row[k] = float("nan")
+    return GapRow(**row)
+
+
+def decompose_grid(vehicles: Sequence[Any], cycles: Sequence[Any], roads: Sequence[Any], planner: str = "sqp", *,
+                   out: str, jobs: int = 1, progress: Any = None,
+                   **settings: Any) -> dict[tuple[str, str, str], list[GapRow]]:
+    """:func:`decompose` on every (vehicle, cycle, road) of the grid, ``settings`` its keyword
+    arguments (``horizon``, ``forecast``, ...), ``jobs`` scenarios at a time. Each scenario's
+    rows are written to ``out/VEHICLE_CYCLE_ROAD.json`` as it finishes, and a scenario whose
+    file is there is read instead of solved. A file made with other settings is an
+    InvalidParameterError naming it. ``progress(scenario)`` is told as each one starts."""
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+        raise InvalidParameterError(f"invalid parameter `jobs`: must be an int >= 1, got {jobs!r}")
+    os.makedirs(out, exist_ok=True)
+    # As JSON reads it back, so that a resumed grid compares like with like.
+    inputs = json.loads(json.dumps(_json_safe({"planner": planner, **{k: settings[k] for k in sorted(settings)}})))
+    scenarios = [(v, c, r) for v in vehicles for c in cycles for r in roads]
+
+    def one(scenario: tuple[Any, Any, Any]) -> list[GapRow]:
+        path = os.path.join(out, "_".join(_name(x) for x in scenario) + ".json")
+        if os.path.exists(path):
+            with open(path) as f:
+                kept = json.load(f)
+            if kept.get("inputs") != inputs:
+                raise InvalidParameterError(f"invalid parameter `out`: {path} holds a decomposition with other "
+                                            f"settings ({kept.get('inputs')}, not {inputs})")
+            return [_row_from_json(r) for r in kept["rows"]]
+        if progress is not None:
+            progress(scenario)
+        rows = decompose(*scenario, planner, **settings)
+        record = {"vehicle": _name(scenario[0]), "cycle": _name(scenario[1]), "road": _name(scenario[2]),
+                  "inputs": inputs, "rows": as_dicts(rows)}
+        with open(path + ".tmp", "w") as f:
+            f.write(json.dumps(_json_safe(record), allow_nan=False) + "\n")
+        os.replace(path + ".tmp", path)
+        return rows
+
+    names = [(_name(v), _name(c), _name(r)) for v, c, r in scenarios]
+    if len(set(names)) < len(names):
+        raise InvalidParameterError(f"invalid parameter `out`: two scenarios of the grid share a file name ({names})")
+    if jobs == 1:  # in this thread, so that Ctrl-C stops the solve at once
+        return dict(zip(names, map(one, scenarios)))
+    with ThreadPoolExecutor(jobs) as pool:
+        return dict(zip(names, pool.map(one, scenarios)))
+
+
+def summed(grid: dict[tuple[str, str, str], list[GapRow]]) -> dict[str, list[GapRow]]:
+    """The rows of :func:`decompose_grid` summed per vehicle (see the module docs)."""
+    out: dict[str, list[GapRow]] = {}
+    for vehicle in dict.fromkeys(k[0] for k in grid):
+        parts = [rows for k, rows in grid.items() if k[0] == vehicle]
+        total = []
+        for same in zip(*parts):
+            fuel, dist = sum(r.fuel_ml for r in same), sum(r.distance_m for r in same)
+            time = sum(r.duration_s for r in same)
+            rms = (sum(r.rms_accel_m_s2 ** 2 * r.duration_s for r in same) / time) ** 0.5
+            status = "ok" if all(r.status in ("ok", "converged") for r in same) else "; ".join(
+                sorted({r.status for r in same if r.status not in ("ok", "converged")}))
+            first = same[0]
+            total.append(GapRow(first.kind, first.label, 100.0 * fuel / dist, float("nan"), fuel, dist,
+                                first.horizon_s, first.forecast, first.causal, sum(r.acc_violations for r in same),
+                                sum(r.emergency_steps for r in same), rms, status, time))
+        for r in total:
+            r.above_bound_pct = _pct(r.l_per_100km, total[0].l_per_100km)
+        out[vehicle] = total
+    return out
 
 
 def as_dicts(rows: Sequence[GapRow]) -> list[dict]:

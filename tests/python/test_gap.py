@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 from conftest import run_cli
 
 import ecotraj
@@ -44,3 +45,41 @@ def test_cli_json_and_bad_input():
     assert bad.returncode == 2 and "horizons" in bad.stderr
     bad = run_cli("gap", "--cycle", "HWFET", "--start", "100", "--end", "115", "--forecast", "oracle")
     assert bad.returncode == 2 and "oracle" in bad.stderr
+
+
+def test_grid_sums_its_scenarios_and_resumes_from_its_folder(tmp_path, monkeypatch):
+    import ecotraj.gap as gap
+    from ecotraj._core import InvalidParameterError
+
+    settings = dict(start=100.0, end=115.0, preview_horizons=[5.0])
+    grid = gap.decompose_grid(["truck"], ["HWFET"], ["flat", "steep"], "sqp", out=str(tmp_path), jobs=2, **settings)
+    assert sorted(grid) == [("truck", "HWFET", "flat"), ("truck", "HWFET", "steep")]
+    alone = {road: decompose("truck", "HWFET", road, "sqp", **settings) for road in ("flat", "steep")}
+    for road, rows in alone.items():
+        assert [(r.label, r.fuel_ml, r.distance_m) for r in grid[("truck", "HWFET", road)]] == \
+            [(r.label, r.fuel_ml, r.distance_m) for r in rows]
+    total = gap.summed(grid)["truck"]
+    for k, row in enumerate(total):
+        flat, steep = alone["flat"][k], alone["steep"][k]
+        fuel, dist = flat.fuel_ml + steep.fuel_ml, flat.distance_m + steep.distance_m
+        assert np.isclose(row.l_per_100km, 100 * fuel / dist)
+        bound = 100 * (alone["flat"][0].fuel_ml + alone["steep"][0].fuel_ml) / total[0].distance_m
+        assert np.isclose(row.above_bound_pct, 100 * (row.l_per_100km - bound) / bound)
+        # Equal windows: the RMS acceleration of the two runs together.
+        assert np.isclose(row.rms_accel_m_s2, np.sqrt((flat.rms_accel_m_s2 ** 2 + steep.rms_accel_m_s2 ** 2) / 2))
+        assert row.emergency_steps == flat.emergency_steps + steep.emergency_steps
+    # A second call reads the folder instead of solving again...
+    def solve_again(*args, **kwargs):
+        raise AssertionError("solved again")
+
+    monkeypatch.setattr(gap, "decompose", solve_again)
+    again = gap.decompose_grid(["truck"], ["HWFET"], ["flat", "steep"], "sqp", out=str(tmp_path), **settings)
+    assert [r.fuel_ml for r in again[("truck", "HWFET", "steep")]] == [r.fuel_ml for r in alone["steep"]]
+    # ...and refuses a folder made with other settings.
+    with pytest.raises(InvalidParameterError, match="truck_HWFET_flat.json holds a decomposition with other settings"):
+        gap.decompose_grid(["truck"], ["HWFET"], ["flat"], "sqp", out=str(tmp_path), **{**settings, "horizon": 10.0})
+
+
+def test_cli_grid_flags_need_a_folder():
+    bad = run_cli("gap", "--vehicles", "truck,sedan")
+    assert bad.returncode == 2 and "--out" in bad.stderr

@@ -38,6 +38,19 @@ TRACKING_FADE_HELP = ("forecast fade (s): the speed-tracking weight of the stage
                       "trusting the leader's forecast less the further ahead it lies; default: none (w1 on every stage)")
 
 
+def comma_list(kind: str, cast: Any = str) -> Any:
+    """An argparse type: a comma-separated list of `kind`, each item cast."""
+    def parse(text: str) -> list:
+        items = [t.strip() for t in text.split(",") if t.strip()]
+        if not items:
+            raise argparse.ArgumentTypeError(f"empty list of {kind}")
+        try:
+            return [cast(t) for t in items]
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"invalid list of {kind}: {text!r}") from None
+    return parse
+
+
 def add_json_flag(g: argparse._ActionsContainer, what: str = "") -> None:
     """``--json``, the same flag in every subcommand that prints a result: one JSON object on
     stdout (``what`` names it, if the object is one part of the result)."""

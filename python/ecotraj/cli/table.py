@@ -10,7 +10,7 @@ import sys
 import time
 from typing import Optional
 
-from ecotraj.cli._common import fail
+from ecotraj.cli._common import comma_list, fail
 
 DESCRIPTION = """\
 Run a grid of closed loops and write the paper's tables. Defaults: the paper's full grid
@@ -49,18 +49,6 @@ def _resume_command(args: argparse.Namespace) -> str:
     return " ".join(shlex.quote(a) for a in ["ecotraj", *argv])
 
 
-def _list(kind: str, cast=str):
-    def parse(text: str):
-        items = [t.strip() for t in text.split(",") if t.strip()]
-        if not items:
-            raise argparse.ArgumentTypeError(f"empty list of {kind}")
-        try:
-            return [cast(t) for t in items]
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"invalid list of {kind}: {text!r}") from None
-    return parse
-
-
 def _on_off(text: str) -> bool:
     t = text.lower()
     if t in ("on", "true", "yes", "1"):
@@ -82,35 +70,35 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
     p.formatter_class = argparse.RawDescriptionHelpFormatter
     g = p.add_argument_group("grid (comma-separated lists; default: the paper's)")
-    g.add_argument("--vehicles", type=_list("vehicles"), default=list(PAPER_GRID["vehicles"]), metavar="V,..",
+    g.add_argument("--vehicles", type=comma_list("vehicles"), default=list(PAPER_GRID["vehicles"]), metavar="V,..",
                    help="vehicle presets or JSON files (default: sedan,truck)")
-    g.add_argument("--cycles", type=_list("cycles"), default=list(PAPER_GRID["cycles"]), metavar="C,..",
+    g.add_argument("--cycles", type=comma_list("cycles"), default=list(PAPER_GRID["cycles"]), metavar="C,..",
                    help="bundled cycles or CSV files (default: all six bundled cycles)")
-    g.add_argument("--roads", type=_list("roads"), default=list(PAPER_GRID["roads"]), metavar="R,..",
+    g.add_argument("--roads", type=comma_list("roads"), default=list(PAPER_GRID["roads"]), metavar="R,..",
                    help="road profiles or CSV files (default: flat,rolling,steep)")
-    g.add_argument("--planners", type=_list("planners"), default=list(PAPER_GRID["planners"]), metavar="P,..",
+    g.add_argument("--planners", type=comma_list("planners"), default=list(PAPER_GRID["planners"]), metavar="P,..",
                    help="planners (default: qp,sqp,nlp)")
-    g.add_argument("--horizons", type=_list("horizons", float), default=list(PAPER_GRID["horizons"]), metavar="H,..",
+    g.add_argument("--horizons", type=comma_list("horizons", float), default=list(PAPER_GRID["horizons"]), metavar="H,..",
                    help="horizons in s (default: 5,10)")
-    g.add_argument("--slope-prediction", dest="slope_predictions", type=_list("slope-prediction values", _on_off),
+    g.add_argument("--slope-prediction", dest="slope_predictions", type=comma_list("slope-prediction values", _on_off),
                    default=list(PAPER_GRID["slope_predictions"]), metavar="on,off",
                    help="slope prediction on and/or off ('off' are the paper's F agents) (default: on,off)")
     g.add_argument("--presets", choices=("paper", "default"), default="paper",
                    help="settings presets: 'paper' (the paper's problems, Table I: paper-qp, paper-nlp) or "
                    "'default' (qp, sqp, nlp: plans with the jerk limit and the terminal safe-stopping "
                    "condition) (default: paper)")
-    g.add_argument("--forecast", dest="forecasts", type=_list("forecasts"), default=["preset"],
+    g.add_argument("--forecast", dest="forecasts", type=comma_list("forecasts"), default=["preset"],
                    metavar="F,..", help="leader forecasts to run every agent with: preset (each planner's preset's "
                    "own: preview for v2v, constant-acceleration for the others), constant-speed, "
                    "constant-acceleration, decaying-acceleration[:T], preview (non-causal), learned; a forecast "
                    "other than constant-acceleration is named in the agent, e.g. 'Truck-SQP-5 [preview]' "
                    "(default: preset)")
-    g.add_argument("--terminal-cost", dest="terminal_costs", type=_list("terminal costs"), default=["preset"],
+    g.add_argument("--terminal-cost", dest="terminal_costs", type=comma_list("terminal costs"), default=["preset"],
                    metavar="T,..", help="terminal costs to run every agent with: preset (each planner's preset's "
                    "own: energy-credit:0.5 for the default family's sqp and nlp, none for the others), none, "
                    "energy-credit[:SCALE], end-speed:WEIGHT; one other than none is named in the agent "
                    "(default: preset)")
-    g.add_argument("--tracking-fade", dest="tracking_fades", type=_list("forecast fades", _fade), default=[None],
+    g.add_argument("--tracking-fade", dest="tracking_fades", type=comma_list("forecast fades", _fade), default=[None],
                    metavar="S,..", help="forecast fades to run every agent with: none (the default) or a time "
                    "constant S (s): the speed-tracking weight of the stage t s ahead is w1 exp(-t / S); one "
                    "other than none is named in the agent, e.g. 'Truck-SQP-20 [fade:5]'")
