@@ -15,7 +15,7 @@ Sources (each folder's commands are in RESULTS.md): the bounds of results/termin
 results/terminal_cost_heldout; the sqp planner's runs there (preview and as run at 5/10/20 s,
 `energy-credit:0.5`, the preset's) and in results/preview_h50* (50 s); its objective's optima
 in results/decomposition/objective_sqp; the qp planner's rows from `ecotraj gap --planner qp
---json` in results/decomposition/qp. Sums per split and vehicle as in the other tables
+--out results/decomposition/qp`. Sums per split and vehicle as in the other tables
 (summed fuel over summed distance against the bounds' sums); RMS acceleration weighted by
 the window's duration; ACC violations are steps outside the band (either side), of which
 `below d_min` on the lower side."""

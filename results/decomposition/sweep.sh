@@ -4,7 +4,7 @@
 # scenario whose JSON exists is skipped. The sqp planner's preview and as-run rows are the
 # runs of results/terminal_cost*, results/preview_h50* (their commands are in RESULTS.md);
 # this adds the whole-window optimum of the `sqp` preset's objective (24 scenarios) and the
-# qp planner's whole decomposition (`ecotraj gap`, 24 scenarios x 6 rows).
+# qp planner's whole decomposition (`ecotraj gap --out`, 24 scenarios x 6 rows).
 set -e
 out=results/decomposition
 part=${1:-all}
@@ -19,15 +19,11 @@ for v in sedan truck; do
           mv $f.tmp $f
         fi
       fi
-      if [ "$part" != sqp ]; then
-        f=$out/qp/${v}_${c}_${r}.json
-        mkdir -p $out/qp
-        if [ ! -s $f ]; then
-          ecotraj gap --vehicle $v --cycle $c --road $r --planner qp --preview-horizons 5,10,20,50 --json > $f.tmp
-          mv $f.tmp $f
-        fi
-      fi
     done
   done
 done
+if [ "$part" != sqp ]; then
+  ecotraj gap --planner qp --preview-horizons 5,10,20,50 --out $out/qp --jobs 2 --vehicles sedan,truck \
+    --cycles HWFET,MANHATTAN,NYCC,INDIA_URBAN,INDIA_HWY,NYCTRUCK --roads flat,steep
+fi
 python $out/decompose.py
