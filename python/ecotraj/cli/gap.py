@@ -61,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
     if args.out is None:
         given = [f"--{k}" for k in ("vehicles", "cycles", "roads", "jobs") if getattr(args, k) is not None]
         if given:
-            return fail(f"{', '.join(given)} need --out DIR")
+            return fail(f"{', '.join(given)} {'needs' if len(given) == 1 else 'need'} --out DIR")
     else:
         return _run_grid(args)
     rows = decompose(args.vehicle, args.cycle, args.road, args.planner, horizon=args.horizon,
