@@ -169,8 +169,8 @@ def decompose_grid(vehicles: Sequence[Any], cycles: Sequence[Any], roads: Sequen
     inputs = json.loads(json.dumps(_json_safe({"planner": planner, **{k: settings[k] for k in sorted(settings)}})))
     scenarios = [(v, c, r) for v in vehicles for c in cycles for r in roads]
 
-    def one(scenario: tuple[Any, Any, Any]) -> list[GapRow]:
-        path = os.path.join(out, "_".join(_name(x) for x in scenario) + ".json")
+    def one(scenario: tuple[Any, Any, Any], name: tuple[str, str, str]) -> list[GapRow]:
+        path = os.path.join(out, "_".join(name) + ".json")
         if os.path.exists(path):
             with open(path) as f:
                 kept = json.load(f)
@@ -181,8 +181,7 @@ def decompose_grid(vehicles: Sequence[Any], cycles: Sequence[Any], roads: Sequen
         if progress is not None:
             progress(scenario)
         rows = decompose(*scenario, planner, **settings)
-        record = {"vehicle": _name(scenario[0]), "cycle": _name(scenario[1]), "road": _name(scenario[2]),
-                  "inputs": inputs, "rows": as_dicts(rows)}
+        record = {"vehicle": name[0], "cycle": name[1], "road": name[2], "inputs": inputs, "rows": as_dicts(rows)}
         with open(path + ".tmp", "w") as f:
             f.write(json.dumps(_json_safe(record), allow_nan=False) + "\n")
         os.replace(path + ".tmp", path)
@@ -192,9 +191,9 @@ def decompose_grid(vehicles: Sequence[Any], cycles: Sequence[Any], roads: Sequen
     if len(set(names)) < len(names):
         raise InvalidParameterError(f"invalid parameter `out`: two scenarios of the grid share a file name ({names})")
     if jobs == 1:  # in this thread, so that Ctrl-C stops the solve at once
-        return dict(zip(names, map(one, scenarios)))
+        return dict(zip(names, map(one, scenarios, names)))
     with ThreadPoolExecutor(jobs) as pool:
-        return dict(zip(names, pool.map(one, scenarios)))
+        return dict(zip(names, pool.map(one, scenarios, names)))
 
 
 def summed(grid: dict[tuple[str, str, str], list[GapRow]]) -> dict[str, list[GapRow]]:

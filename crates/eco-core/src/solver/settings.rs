@@ -2,7 +2,7 @@
 //! ([`KktSettings`], which the QP planner's warm start shares): every knob, with its default
 //! and the reason for it, validated.
 
-use crate::error::{positive, EcoError, Result};
+use crate::error::{non_negative, positive, EcoError, Result};
 use crate::sparse::ClarabelSettings;
 
 /// Settings of the SQP: the receding-horizon planner's defaults (the whole-window optimum
@@ -155,12 +155,7 @@ impl SqpSettings {
         if !(self.min_step > 0.0 && self.min_step < 1.0) {
             return Err(EcoError::param("min_step", format!("must lie in (0, 1), got {}", self.min_step)));
         }
-        if !(self.stall_decrease.is_finite() && self.stall_decrease >= 0.0) {
-            return Err(EcoError::param(
-                "stall_decrease",
-                format!("must be finite and >= 0, got {}", self.stall_decrease),
-            ));
-        }
+        non_negative("stall_decrease", self.stall_decrease)?;
         positive("stall_kkt", self.stall_kkt)?;
         at_least_one("max_newton_passes", self.max_newton_passes)?;
         if !(0.0..=1.0).contains(&self.linear_solve_accuracy) {
